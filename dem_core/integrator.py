@@ -1,0 +1,354 @@
+"""The time-stepping kernel: contact forces, walls, drive, basal friction, integration, ledger.
+
+One call advances the system by up to ``n_steps`` steps without returning to Python. The scheme is
+the semi-implicit (symplectic) Euler used by LIGGGHTS-style DEM codes:
+
+    v_{n+1} = v_n + dt F(x_n, v_n) / m,      x_{n+1} = x_n + dt v_{n+1}
+
+so the stored velocities are the ones that move the bodies over the *next* step. Energy
+bookkeeping is exact for kinetic energy: with v_bar = (v_n + v_{n+1}) / 2, the per-body identity
+1/2 m (v_{n+1}^2 - v_n^2) = dt F . v_bar holds to round-off, so the work of every non-conservative
+force is booked with v_bar: the drive, basal friction, and the viscous contact forces (summed per
+body into their own accumulators, ``visc``). Booking viscous work with the pre-step velocity
+instead would miss a boundary term of order gamma dt / m per collision (about 1% here, because
+Herman's k_n, hence gamma, is finite at first touch). Coulomb slip is booked per contact as
+cap |d xi|. The balance then closes up to the integrator's O(dt^2) elastic error.
+
+Basal friction (DESIGN §2.2), after all in-plane forces F are known, with N = m g:
+  |v| > v'            -> F += -mu_d N v/|v|                      (sliding)
+  |v| <= v', |F| <= mu_s N -> held: v = 0, no motion this step   (static friction cancels F)
+  otherwise           -> F += -mu_d N F/|F|                      (breaking loose)
+A sliding body whose friction impulse would reverse its velocity is held instead (only possible
+for dt far above the paper's). A held body keeps its spin: the rule acts on translation only, as
+in the paper; with ``spin_torque`` on, the same static/dynamic rule acts on the spin with the
+Coulomb torque of a uniformly loaded flat disk, (2/3) mu N r, and rim speed |omega| r.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+from .contact import contact_force, herman_f
+from .neighbors import build_half_list, carry_history
+
+# Return codes of `advance`.
+OK = 0
+NEED_CAPACITY = 1
+NONFINITE = 2
+PAIR_OVERLAP = 3
+WALL_OVERLAP = 4
+
+# Ledger slots (cumulative, J).
+DRIVE_WORK = 0
+BASAL = 1
+NORMAL_DAMPING = 2
+TANGENTIAL_DAMPING = 3
+COULOMB_SLIP = 4
+LEDGER_SIZE = 5
+
+# Stats slots (of the last step).
+N_CONTACTS = 0
+N_SLIDING = 1
+N_REBUILDS = 2
+N_HELD = 3
+STATS_SIZE = 4
+
+# Wall order: x_lo (normal +x), x_hi (-x), y_lo (+y), y_hi (-y).
+WALL_NX = np.array([1.0, -1.0, 0.0, 0.0])
+WALL_NY = np.array([0.0, 0.0, 1.0, -1.0])
+
+
+@njit
+def _history_energy(xi, E_c, g_ratio, h_m):
+    """Spring energy dropped when a contact opens: 1/2 k_t(0) xi^2."""
+    k_t0 = 6.0 * g_ratio * math.pi * E_c * h_m * herman_f(0.0)
+    return 0.5 * k_t0 * xi * xi
+
+
+# fmt: off
+@njit
+def advance(
+    # state (modified in place)
+    x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
+    # neighbour list (modified in place) and its rebuild buffers
+    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j,
+    # bodies
+    radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
+    # pair tables [kind_i, kind_j] and wall tables [kind]
+    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+    # box: has_walls, (x_lo, x_hi, y_lo, y_hi)
+    has_walls, box,
+    # parameters
+    dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
+    # forcing: constant external forces per body, and the oscillating drive on one body
+    ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
+    # outputs
+    ledger, stats, err_i, err_f, fx, fy, tz, visc,
+    n_steps,
+):
+    # fmt: on
+    """Advance by ``n_steps``; returns ``(code, steps_done)``.
+
+    ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step that
+    failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP, ``err_i`` holds
+    (step, i, j or wall) and ``err_f`` (value, bound) for the diagnostic. ``visc`` is (5, n)
+    scratch: the normal-damping force (x, y) and tangential-damping force and torque (x, y, z).
+    """
+    n = x.shape[0]
+    half_skin_sq = 0.25 * skin * skin
+    for s in range(n_steps):
+        step = counters[0]
+        # ---------------------------------------------------------------- neighbour list
+        if counters[1] != 0:
+            n_pairs = build_half_list(
+                x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
+            )
+            if n_pairs < 0:
+                err_i[0] = -n_pairs
+                return NEED_CAPACITY, s
+            carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b)
+            start[:] = start_b
+            nbr_j[:n_pairs] = nbr_j_b[:n_pairs]
+            nbr_xi[:n_pairs] = nbr_xi_b[:n_pairs]
+            x_ref[:] = x
+            y_ref[:] = y
+            counters[1] = 0
+            stats[N_REBUILDS] += 1
+        fx[:] = 0.0
+        fy[:] = 0.0
+        tz[:] = 0.0
+        visc[:, :] = 0.0
+        n_contacts = 0
+        n_sliding = 0
+        # ---------------------------------------------------------------- pair contacts
+        for i in range(n):
+            for k in range(start[i], start[i + 1]):
+                j = nbr_j[k]
+                dx = x[i] - x[j]
+                dy = y[i] - y[j]
+                r_sum = radius[i] + radius[j]
+                d2 = dx * dx + dy * dy
+                ki = kind[i]
+                kj = kind[j]
+                h_m = min(height[i], height[j])
+                if d2 >= r_sum * r_sum:
+                    if nbr_xi[k] != 0.0:
+                        ledger[COULOMB_SLIP] += _history_energy(
+                            nbr_xi[k], pair_Ec[ki, kj], pair_g[ki, kj], h_m
+                        )
+                        nbr_xi[k] = 0.0
+                    continue
+                d = math.sqrt(d2)
+                delta = r_sum - d
+                bound = max_overlap_ratio * min(radius[i], radius[j])
+                if delta > bound:
+                    err_i[0] = step
+                    err_i[1] = i
+                    err_i[2] = j
+                    err_f[0] = delta
+                    err_f[1] = bound
+                    return PAIR_OVERLAP, s
+                nx = dx / d
+                ny = dy / d
+                tx = -ny
+                ty = nx
+                dvx = vx[i] - vx[j]
+                dvy = vy[i] - vy[j]
+                c_i = radius[i] - 0.5 * delta
+                c_j = radius[j] - 0.5 * delta
+                v_n = dvx * nx + dvy * ny
+                u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+                r_c = radius[i] * radius[j] / r_sum
+                if fixed[j]:
+                    m_eff = mass[i]
+                elif fixed[i]:
+                    m_eff = mass[j]
+                else:
+                    m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+                F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
+                    delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
+                    pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
+                )
+                nbr_xi[k] = xi_new
+                f_x = F_n * nx + F_t * tx
+                f_y = F_n * ny + F_t * ty
+                fx[i] += f_x
+                fy[i] += f_y
+                fx[j] -= f_x
+                fy[j] -= f_y
+                tz[i] -= c_i * F_t
+                tz[j] -= c_j * F_t
+                visc[0, i] += Fd_n * nx
+                visc[1, i] += Fd_n * ny
+                visc[0, j] -= Fd_n * nx
+                visc[1, j] -= Fd_n * ny
+                visc[2, i] += Fd_t * tx
+                visc[3, i] += Fd_t * ty
+                visc[2, j] -= Fd_t * tx
+                visc[3, j] -= Fd_t * ty
+                visc[4, i] -= c_i * Fd_t
+                visc[4, j] -= c_j * Fd_t
+                ledger[COULOMB_SLIP] += d_s
+                n_contacts += 1
+                if sliding:
+                    n_sliding += 1
+        # ---------------------------------------------------------------- lateral walls
+        if has_walls:
+            for i in range(n):
+                ki = kind[i]
+                for wall in range(4):
+                    if wall == 0:
+                        gap = x[i] - box[0]
+                    elif wall == 1:
+                        gap = box[1] - x[i]
+                    elif wall == 2:
+                        gap = y[i] - box[2]
+                    else:
+                        gap = box[3] - y[i]
+                    delta = radius[i] - gap
+                    if delta <= 0.0:
+                        if wall_xi[i, wall] != 0.0:
+                            ledger[COULOMB_SLIP] += _history_energy(
+                                wall_xi[i, wall], wall_Ec[ki], wall_g[ki], height[i]
+                            )
+                            wall_xi[i, wall] = 0.0
+                        continue
+                    bound = max_overlap_ratio * radius[i]
+                    if delta > bound:
+                        err_i[0] = step
+                        err_i[1] = i
+                        err_i[2] = wall
+                        err_f[0] = delta
+                        err_f[1] = bound
+                        return WALL_OVERLAP, s
+                    nx = WALL_NX[wall]
+                    ny = WALL_NY[wall]
+                    tx = -ny
+                    ty = nx
+                    c_i = radius[i] - 0.5 * delta
+                    v_n = vx[i] * nx + vy[i] * ny
+                    u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
+                    F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
+                        delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
+                        wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
+                    )
+                    wall_xi[i, wall] = xi_new
+                    fx[i] += F_n * nx + F_t * tx
+                    fy[i] += F_n * ny + F_t * ty
+                    tz[i] -= c_i * F_t
+                    visc[0, i] += Fd_n * nx
+                    visc[1, i] += Fd_n * ny
+                    visc[2, i] += Fd_t * tx
+                    visc[3, i] += Fd_t * ty
+                    visc[4, i] -= c_i * Fd_t
+                    ledger[COULOMB_SLIP] += d_s
+                    n_contacts += 1
+                    if sliding:
+                        n_sliding += 1
+        # ---------------------------------------------------------------- drive
+        drive_x = 0.0
+        drive_y = 0.0
+        if driven >= 0 and F0 != 0.0:
+            theta = phase_ref + omega * ((step - step_ref) * dt)
+            drive_x = abs(F0 * math.cos(theta))
+            drive_y = F0 * math.sin(theta)
+        # ---------------------------------------------------------------- basal friction + update
+        n_held = 0
+        for i in range(n):
+            if fixed[i]:
+                vx[i] = 0.0
+                vy[i] = 0.0
+                w[i] = 0.0
+                continue
+            ex = ext_fx[i]
+            ey = ext_fy[i]
+            if i == driven:
+                ex += drive_x
+                ey += drive_y
+            Fx = fx[i] + ex
+            Fy = fy[i] + ey
+            m = mass[i]
+            normal_load = m * gravity
+            speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
+            fbx = 0.0
+            fby = 0.0
+            is_held = False
+            if speed > speed_threshold:
+                fbx = -mu_d[i] * normal_load * vx[i] / speed
+                fby = -mu_d[i] * normal_load * vy[i] / speed
+            else:
+                F_mag = math.sqrt(Fx * Fx + Fy * Fy)
+                if F_mag <= mu_s[i] * normal_load:
+                    is_held = True
+                else:
+                    fbx = -mu_d[i] * normal_load * Fx / F_mag
+                    fby = -mu_d[i] * normal_load * Fy / F_mag
+            if not is_held:
+                vnx = vx[i] + (Fx + fbx) * dt / m
+                vny = vy[i] + (Fy + fby) * dt / m
+                if (
+                    speed > speed_threshold
+                    and vnx * vx[i] + vny * vy[i] < 0.0
+                    and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
+                ):
+                    is_held = True  # friction would reverse the motion: it stops instead
+            if is_held:
+                ledger[BASAL] += 0.5 * m * speed * speed
+                vx[i] = 0.0
+                vy[i] = 0.0
+                n_held += 1
+            else:
+                vbx = 0.5 * (vx[i] + vnx)
+                vby = 0.5 * (vy[i] + vny)
+                ledger[DRIVE_WORK] += (ex * vbx + ey * vby) * dt
+                ledger[BASAL] -= (fbx * vbx + fby * vby) * dt
+                ledger[NORMAL_DAMPING] -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
+                ledger[TANGENTIAL_DAMPING] -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
+                vx[i] = vnx
+                vy[i] = vny
+                x[i] += vnx * dt
+                y[i] += vny * dt
+            # spin
+            T = tz[i]
+            tb = 0.0
+            spin_held = False
+            if spin_torque:
+                lever = (2.0 / 3.0) * radius[i] * normal_load
+                if abs(w[i]) * radius[i] > speed_threshold:
+                    tb = -mu_d[i] * lever if w[i] > 0.0 else mu_d[i] * lever
+                elif abs(T) <= mu_s[i] * lever:
+                    spin_held = True
+                else:
+                    tb = -mu_d[i] * lever if T > 0.0 else mu_d[i] * lever
+            if spin_held:
+                ledger[BASAL] += 0.5 * inertia[i] * w[i] * w[i]
+                w[i] = 0.0
+            else:
+                wn = w[i] + (T + tb) * dt / inertia[i]
+                wb = 0.5 * (w[i] + wn)
+                ledger[BASAL] -= tb * wb * dt
+                ledger[TANGENTIAL_DAMPING] -= visc[4, i] * wb * dt
+                w[i] = wn
+            held[i] = is_held
+            if not (
+                math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
+                and math.isfinite(vy[i]) and math.isfinite(w[i])
+            ):
+                err_i[0] = step
+                err_i[1] = i
+                err_i[2] = -1
+                err_f[0] = np.nan
+                err_f[1] = np.nan
+                return NONFINITE, s
+            ddx = x[i] - x_ref[i]
+            ddy = y[i] - y_ref[i]
+            if ddx * ddx + ddy * ddy > half_skin_sq:
+                counters[1] = 1
+        counters[0] = step + 1
+        stats[N_CONTACTS] = n_contacts
+        stats[N_SLIDING] = n_sliding
+        stats[N_HELD] = n_held
+    return OK, n_steps

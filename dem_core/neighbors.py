@@ -1,0 +1,138 @@
+"""Verlet neighbour lists built from a cell list, with tangential history carried across rebuilds.
+
+The list is a *half* list in CSR form: the partners j > i of body i are
+``nbr_j[start[i]:start[i+1]]``, each with its tangential spring ``nbr_xi``. A pair is listed when
+its gap is below the skin, so no contact can form between rebuilds as long as no body moves more
+than skin/2; the integrator tracks that displacement and asks for a rebuild when it exceeds it.
+
+Bodies much larger than the grains (the intruder) would force a huge cell size, so they are kept
+out of the cell grid: "small" bodies are binned in cells of side 2 r_small_max + skin, and each
+large body is tested against every other body directly (O(N) per large body and rebuild).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+
+
+@njit
+def build_half_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, pair_i, pair_j):
+    """Fill the CSR half list; returns the number of pairs, or -(needed) if capacity is short.
+
+    ``pair_i`` and ``pair_j`` are scratch arrays of the same capacity as ``nbr_j``.
+    """
+    n = x.shape[0]
+    cap = nbr_j.shape[0]
+    cell = 2.0 * r_small_max + skin
+    xmin = np.inf
+    ymin = np.inf
+    xmax = -np.inf
+    ymax = -np.inf
+    for i in range(n):
+        if not is_large[i]:
+            xmin = min(xmin, x[i])
+            xmax = max(xmax, x[i])
+            ymin = min(ymin, y[i])
+            ymax = max(ymax, y[i])
+    n_pairs = 0
+    if xmin <= xmax:
+        nx = int((xmax - xmin) / cell) + 1
+        ny = int((ymax - ymin) / cell) + 1
+        head = np.full(nx * ny, -1, dtype=np.int64)
+        link = np.full(n, -1, dtype=np.int64)
+        cx = np.empty(n, dtype=np.int64)
+        cy = np.empty(n, dtype=np.int64)
+        # Insert in reverse so each cell's chain lists bodies in increasing index order.
+        for i in range(n - 1, -1, -1):
+            if is_large[i]:
+                continue
+            ix = int((x[i] - xmin) / cell)
+            iy = int((y[i] - ymin) / cell)
+            cx[i] = ix
+            cy[i] = iy
+            c = ix + nx * iy
+            link[i] = head[c]
+            head[c] = i
+        for i in range(n):
+            if is_large[i]:
+                continue
+            for jy in range(max(cy[i] - 1, 0), min(cy[i] + 2, ny)):
+                for jx in range(max(cx[i] - 1, 0), min(cx[i] + 2, nx)):
+                    j = head[jx + nx * jy]
+                    while j >= 0:
+                        if j > i:
+                            dx = x[i] - x[j]
+                            dy = y[i] - y[j]
+                            reach = radius[i] + radius[j] + skin
+                            if dx * dx + dy * dy < reach * reach:
+                                if n_pairs < cap:
+                                    pair_i[n_pairs] = i
+                                    pair_j[n_pairs] = j
+                                n_pairs += 1
+                        j = link[j]
+    for big in range(n):
+        if not is_large[big]:
+            continue
+        for j in range(n):
+            if j == big or (is_large[j] and j < big):
+                continue
+            dx = x[big] - x[j]
+            dy = y[big] - y[j]
+            reach = radius[big] + radius[j] + skin
+            if dx * dx + dy * dy < reach * reach:
+                if n_pairs < cap:
+                    pair_i[n_pairs] = min(big, j)
+                    pair_j[n_pairs] = max(big, j)
+                n_pairs += 1
+    if n_pairs > cap:
+        return -n_pairs
+    # Counting sort into CSR by the first index, keeping emission order within a row.
+    start[:] = 0
+    for k in range(n_pairs):
+        start[pair_i[k] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    fill = start[:-1].copy()
+    for k in range(n_pairs):
+        i = pair_i[k]
+        nbr_j[fill[i]] = pair_j[k]
+        fill[i] += 1
+    return n_pairs
+
+
+@njit
+def carry_history(old_start, old_j, old_xi, new_start, new_j, new_xi):
+    """Copy each pair's tangential spring from the old list to the new one (0 for new pairs)."""
+    n = new_start.shape[0] - 1
+    for i in range(n):
+        a0 = old_start[i]
+        a1 = old_start[i + 1]
+        for k in range(new_start[i], new_start[i + 1]):
+            j = new_j[k]
+            value = 0.0
+            for m in range(a0, a1):
+                if old_j[m] == j:
+                    value = old_xi[m]
+                    break
+            new_xi[k] = value
+
+
+def classify_large(radius: np.ndarray) -> tuple[np.ndarray, float]:
+    """Bodies with r > 2 x the median radius are "large"; returns the mask and r_small_max."""
+    median = float(np.median(radius))
+    is_large = radius > 2.0 * median
+    r_small_max = float(radius[~is_large].max()) if (~is_large).any() else float(radius.max())
+    return is_large, r_small_max
+
+
+def initial_capacity(n: int) -> int:
+    """A generous first guess for the number of listed pairs (grows on demand)."""
+    return max(64, 6 * n)
+
+
+def grow(capacity: int, needed: int) -> int:
+    return max(needed + needed // 4 + 16, int(math.ceil(1.5 * capacity)))

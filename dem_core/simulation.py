@@ -1,0 +1,368 @@
+"""The public simulator: a :class:`State` of plain arrays and a :class:`Simulation` that runs it.
+
+    sim = Simulation(system, x, y)        # bodies at rest
+    sim.set_drive(F0=0.8, omega=100.0)     # |F0 cos wt| i + F0 sin wt j on the intruder
+    sim.run(10_000)                        # one Numba call; raises SimulationError on blow-up
+    sim.energy().relative_balance_error    # energy bookkeeping since the start
+
+The drive's phase is integrated continuously: ``set_drive(omega=...)`` changes the frequency from
+the current phase on, so the force never jumps. Time is ``step * dt`` (an integer step count), so
+splitting a run into several ``run`` calls gives the same trajectory bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import integrator as _k
+from .energy import EnergyReport, elastic_energy, kinetic_energy
+from .neighbors import classify_large, grow, initial_capacity
+from .system import System
+
+
+class SimulationError(RuntimeError):
+    """The simulation left its domain of validity (NaN/inf, or an overlap beyond the bound)."""
+
+    def __init__(self, message: str, *, step: int, bodies: tuple[int, ...], value: float):
+        super().__init__(message)
+        self.step = step
+        self.bodies = bodies
+        self.value = value
+
+
+@dataclass
+class State:
+    """Dynamic state (float64 arrays of length n unless noted), mutated in place by `run`."""
+
+    x: np.ndarray
+    y: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    omega: np.ndarray  # spin about z, rad/s
+    held: np.ndarray  # uint8: held by static basal friction during the last step
+    wall_xi: np.ndarray  # (n, 4) tangential springs against the walls x_lo, x_hi, y_lo, y_hi
+    counters: np.ndarray  # int64 [step, neighbour-list rebuild needed]
+    # half neighbour list (CSR) with one tangential spring per listed pair
+    nbr_start: np.ndarray
+    nbr_j: np.ndarray
+    nbr_xi: np.ndarray
+    x_ref: np.ndarray  # positions at the last rebuild
+    y_ref: np.ndarray
+    ledger: np.ndarray  # cumulative energies, see integrator.LEDGER slots
+    # forcing
+    ext_fx: np.ndarray
+    ext_fy: np.ndarray
+    drive: np.ndarray  # [F0, omega, phase_ref, step_ref]
+    initial_mechanical: float = 0.0
+
+    @property
+    def step(self) -> int:
+        return int(self.counters[0])
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.nbr_start[-1])
+
+
+def init_state(system: System, x, y, vx=None, vy=None, omega=None) -> State:
+    """A state with the given positions (and velocities, default rest), drive off."""
+    n = system.n
+    x = np.array(x, dtype=np.float64).reshape(n)
+    y = np.array(y, dtype=np.float64).reshape(n)
+
+    def vec(v):
+        return np.zeros(n) if v is None else np.array(v, dtype=np.float64).reshape(n)
+
+    cap = initial_capacity(n)
+    return State(
+        x=x,
+        y=y,
+        vx=vec(vx),
+        vy=vec(vy),
+        omega=vec(omega),
+        held=np.zeros(n, dtype=np.uint8),
+        wall_xi=np.zeros((n, 4)),
+        counters=np.array([0, 1], dtype=np.int64),
+        nbr_start=np.zeros(n + 1, dtype=np.int64),
+        nbr_j=np.zeros(cap, dtype=np.int64),
+        nbr_xi=np.zeros(cap),
+        x_ref=x.copy(),
+        y_ref=y.copy(),
+        ledger=np.zeros(_k.LEDGER_SIZE),
+        ext_fx=np.zeros(n),
+        ext_fy=np.zeros(n),
+        drive=np.zeros(4),
+    )
+
+
+@dataclass
+class StepStats:
+    contacts: int
+    sliding_contacts: int
+    held_bodies: int
+    neighbour_rebuilds: int
+
+
+class Simulation:
+    """A system and its state, advanced by :meth:`run`."""
+
+    def __init__(self, system: System, x, y, vx=None, vy=None, omega=None, *, state=None):
+        self.system = system
+        self.state = state if state is not None else init_state(system, x, y, vx, vy, omega)
+        self._validate()
+        self._is_large, self._r_small_max = classify_large(system.bodies.radius)
+        self._stats = np.zeros(_k.STATS_SIZE, dtype=np.int64)
+        self._err_i = np.zeros(4, dtype=np.int64)
+        self._err_f = np.zeros(2)
+        n = system.n
+        self._fx = np.zeros(n)
+        self._fy = np.zeros(n)
+        self._tz = np.zeros(n)
+        self._visc = np.zeros((5, n))
+        self._alloc_buffers(self.state.nbr_j.shape[0])
+        self._box = np.array(system.box if system.box is not None else (0.0, 0.0, 0.0, 0.0))
+        if state is None:
+            self.state.initial_mechanical = self.mechanical_energy()
+
+    # ------------------------------------------------------------------ set-up
+    def _validate(self) -> None:
+        s, st = self.system, self.state
+        if not (math.isfinite(s.dt) and s.dt > 0):
+            raise ValueError(f"dt = {s.dt!r}: must be finite and > 0")
+        for name in ("x", "y", "vx", "vy", "omega"):
+            a = getattr(st, name)
+            if not np.all(np.isfinite(a)):
+                i = int(np.flatnonzero(~np.isfinite(a))[0])
+                raise ValueError(f"state.{name}[{i}] = {a[i]!r}: must be finite")
+        if s.box is not None:
+            x_lo, x_hi, y_lo, y_hi = s.box
+            r = s.bodies.radius
+            bad = (st.x - r < x_lo) | (st.x + r > x_hi) | (st.y - r < y_lo) | (st.y + r > y_hi)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"body {i} at ({st.x[i]:.6g}, {st.y[i]:.6g}) with radius {r[i]:.6g} lies "
+                    f"outside the box x in [{x_lo:.6g}, {x_hi:.6g}], y in [{y_lo:.6g}, {y_hi:.6g}]"
+                )
+
+    def _alloc_buffers(self, cap: int) -> None:
+        n = self.system.n
+        self._start_b = np.zeros(n + 1, dtype=np.int64)
+        self._nbr_j_b = np.zeros(cap, dtype=np.int64)
+        self._nbr_xi_b = np.zeros(cap)
+        self._pair_i = np.zeros(cap, dtype=np.int64)
+        self._pair_j = np.zeros(cap, dtype=np.int64)
+
+    def _grow_list(self, needed: int) -> None:
+        st = self.state
+        cap = grow(st.nbr_j.shape[0], needed)
+        for name in ("nbr_j", "nbr_xi"):
+            old = getattr(st, name)
+            new = np.zeros(cap, dtype=old.dtype)
+            new[: old.shape[0]] = old
+            setattr(st, name, new)
+        self._alloc_buffers(cap)
+
+    def radii_changed(self) -> None:
+        """Call after editing ``system.bodies.radius`` in place (e.g. to grow a packing)."""
+        self._is_large, self._r_small_max = classify_large(self.system.bodies.radius)
+        self.state.counters[1] = 1
+
+    # ------------------------------------------------------------------ forcing
+    @property
+    def time(self) -> float:
+        return self.state.step * self.system.dt
+
+    def drive_phase(self) -> float:
+        """Current phase theta of the drive, F = |F0 cos theta| i + F0 sin theta j."""
+        F0, omega, phase_ref, step_ref = self.state.drive
+        return float(phase_ref + omega * ((self.state.step - step_ref) * self.system.dt))
+
+    def set_drive(
+        self, F0: float | None = None, omega: float | None = None, phase: float | None = None
+    ) -> None:
+        """Set the oscillating force on the intruder; unspecified values are kept.
+
+        Without ``phase`` the new frequency continues from the current phase (no jump). A
+        constant-direction force at angle a is ``set_drive(F0, omega=0, phase=a)``.
+        """
+        if self.system.intruder < 0:
+            raise ValueError("set_drive: this system has no intruder (System.intruder = -1)")
+        d = self.state.drive
+        current = self.drive_phase()
+        for name, value in (("F0", F0), ("omega", omega), ("phase", phase)):
+            if value is not None and not math.isfinite(value):
+                raise ValueError(f"set_drive: {name} = {value!r} must be finite")
+        if F0 is not None:
+            d[0] = F0
+        if omega is not None:
+            d[1] = omega
+        d[2] = current if phase is None else phase
+        d[3] = self.state.step
+
+    def drive_force(self) -> tuple[float, float]:
+        """The drive force (N) that the next step applies."""
+        F0 = self.state.drive[0]
+        theta = self.drive_phase()
+        return abs(F0 * math.cos(theta)), F0 * math.sin(theta)
+
+    def set_external_force(self, body: int, fx: float, fy: float) -> None:
+        """A constant force (N) on one body's centre, applied every step until changed."""
+        if not (math.isfinite(fx) and math.isfinite(fy)):
+            raise ValueError(f"set_external_force: ({fx!r}, {fy!r}) must be finite")
+        self.state.ext_fx[body] = fx
+        self.state.ext_fy[body] = fy
+
+    # ------------------------------------------------------------------ running
+    def run(self, n_steps: int) -> StepStats:
+        """Advance by ``n_steps`` steps. Raises :class:`SimulationError` on NaN or overlap."""
+        if n_steps < 0:
+            raise ValueError(f"n_steps = {n_steps}: must be >= 0")
+        s, st, b, c = self.system, self.state, self.system.bodies, self.system.contacts
+        remaining = int(n_steps)
+        while remaining > 0:
+            code, done = _k.advance(
+                st.x, st.y, st.vx, st.vy, st.omega, st.held, st.x_ref, st.y_ref, st.wall_xi,
+                st.counters,
+                st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b, self._nbr_xi_b,
+                self._pair_i, self._pair_j,
+                b.radius, b.height, b.mass, b.inertia, b.kind, b.basal_static, b.basal_dynamic,
+                b.fixed, self._is_large, self._r_small_max,
+                c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
+                c.wall_mu,
+                s.box is not None, self._box,
+                s.dt, s.gravity, s.speed_threshold, s.spin_torque, s.max_overlap_ratio, s.skin,
+                st.ext_fx, st.ext_fy, s.intruder, st.drive[0], st.drive[1], st.drive[2],
+                int(st.drive[3]),
+                st.ledger, self._stats, self._err_i, self._err_f, self._fx, self._fy, self._tz,
+                self._visc, remaining,
+            )  # fmt: skip
+            remaining -= done
+            if code == _k.OK:
+                break
+            if code == _k.NEED_CAPACITY:
+                self._grow_list(int(self._err_i[0]))
+                continue
+            self._raise(code)
+        return self.stats()
+
+    def _raise(self, code: int) -> None:
+        step, i, j = (int(v) for v in self._err_i[:3])
+        value, bound = (float(v) for v in self._err_f)
+        st = self.state
+        if code == _k.NONFINITE:
+            raise SimulationError(
+                f"non-finite state at step {step} (t = {step * self.system.dt:.6g} s): body {i} "
+                f"x = ({st.x[i]!r}, {st.y[i]!r}), v = ({st.vx[i]!r}, {st.vy[i]!r}), "
+                f"omega = {st.omega[i]!r}",
+                step=step, bodies=(i,), value=value,
+            )  # fmt: skip
+        if code == _k.PAIR_OVERLAP:
+            raise SimulationError(
+                f"overlap {value:.4g} m between bodies {i} and {j} at step {step} "
+                f"(t = {step * self.system.dt:.6g} s) exceeds the bound {bound:.4g} m "
+                f"(max_overlap_ratio = {self.system.max_overlap_ratio} x the smaller radius); "
+                f"positions ({st.x[i]:.6g}, {st.y[i]:.6g}) and ({st.x[j]:.6g}, {st.y[j]:.6g})",
+                step=step, bodies=(i, j), value=value,
+            )  # fmt: skip
+        if code == _k.WALL_OVERLAP:
+            names = ("x_lo", "x_hi", "y_lo", "y_hi")
+            raise SimulationError(
+                f"body {i} overlaps wall {names[j]} by {value:.4g} m at step {step} "
+                f"(t = {step * self.system.dt:.6g} s), beyond the bound {bound:.4g} m "
+                f"(max_overlap_ratio = {self.system.max_overlap_ratio} x its radius)",
+                step=step, bodies=(i,), value=value,
+            )  # fmt: skip
+        raise RuntimeError(f"advance returned unknown code {code}")
+
+    def stats(self) -> StepStats:
+        """Contact and hold counts of the last step."""
+        s = self._stats
+        return StepStats(
+            contacts=int(s[_k.N_CONTACTS]),
+            sliding_contacts=int(s[_k.N_SLIDING]),
+            held_bodies=int(s[_k.N_HELD]),
+            neighbour_rebuilds=int(s[_k.N_REBUILDS]),
+        )
+
+    # ------------------------------------------------------------------ energy
+    def kinetic_energy(self) -> tuple[float, float]:
+        b, st = self.system.bodies, self.state
+        return kinetic_energy(st.vx, st.vy, st.omega, b.mass, b.inertia, b.fixed)
+
+    def elastic_energy(self) -> tuple[float, float]:
+        """(normal, tangential) spring energy over the current neighbour list and walls."""
+        b, st, c = self.system.bodies, self.state, self.system.contacts
+        if st.counters[1]:
+            # The list is stale (never built): build it with a zero-step run so that every
+            # contact is seen. This changes no positions or velocities.
+            self._build_list_only()
+        return elastic_energy(
+            st.x, st.y, b.radius, b.height, b.kind, st.nbr_start, st.nbr_j, st.nbr_xi,
+            c.pair_Ec, c.pair_g, self.system.box is not None, self._box, st.wall_xi,
+            c.wall_Ec, c.wall_g,
+        )  # fmt: skip
+
+    def _build_list_only(self) -> None:
+        from .neighbors import build_half_list, carry_history
+
+        st = self.state
+        while True:
+            n_pairs = build_half_list(
+                st.x, st.y, self.system.bodies.radius, self._is_large, self.system.skin,
+                self._r_small_max, self._start_b, self._nbr_j_b, self._pair_i, self._pair_j,
+            )  # fmt: skip
+            if n_pairs >= 0:
+                break
+            self._grow_list(-n_pairs)
+        carry_history(st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b,
+                      self._nbr_xi_b)  # fmt: skip
+        st.nbr_start[:] = self._start_b
+        st.nbr_j[:n_pairs] = self._nbr_j_b[:n_pairs]
+        st.nbr_xi[:n_pairs] = self._nbr_xi_b[:n_pairs]
+        st.x_ref[:] = st.x
+        st.y_ref[:] = st.y
+        st.counters[1] = 0
+
+    def mechanical_energy(self) -> float:
+        return float(sum(self.kinetic_energy()) + sum(self.elastic_energy()))
+
+    def energy(self) -> EnergyReport:
+        """Energies now and the ledger since the start (or the last :meth:`reset_ledger`)."""
+        e_t, e_r = self.kinetic_energy()
+        e_n, e_s = self.elastic_energy()
+        L = self.state.ledger
+        return EnergyReport(
+            kinetic=e_t,
+            kinetic_rotational=e_r,
+            elastic_normal=e_n,
+            elastic_tangential=e_s,
+            drive_work=float(L[_k.DRIVE_WORK]),
+            dissipated_basal=float(L[_k.BASAL]),
+            dissipated_normal_damping=float(L[_k.NORMAL_DAMPING]),
+            dissipated_tangential_damping=float(L[_k.TANGENTIAL_DAMPING]),
+            dissipated_coulomb_slip=float(L[_k.COULOMB_SLIP]),
+            initial_mechanical=self.state.initial_mechanical,
+        )
+
+    def reset_ledger(self) -> None:
+        """Start the energy bookkeeping afresh from the current state."""
+        self.state.ledger[:] = 0.0
+        self.state.initial_mechanical = self.mechanical_energy()
+
+    # ------------------------------------------------------------------ observables
+    @property
+    def intruder_position(self) -> tuple[float, float]:
+        i = self.system.intruder
+        return float(self.state.x[i]), float(self.state.y[i])
+
+    @property
+    def intruder_velocity(self) -> tuple[float, float]:
+        i = self.system.intruder
+        return float(self.state.vx[i]), float(self.state.vy[i])
+
+
+__all__ = ["Simulation", "SimulationError", "State", "StepStats", "init_state", "field"]
