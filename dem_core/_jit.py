@@ -13,6 +13,9 @@ import numba
 JIT_FLAGS: dict = {"cache": True, "fastmath": False, "error_model": "numpy"}
 
 
-def njit(func):
-    """Compile ``func`` with the project's flags."""
-    return numba.njit(**JIT_FLAGS)(func)
+def njit(func=None, **extra):
+    """Compile ``func`` with the project's flags (``@njit`` or ``@njit(parallel=True)``)."""
+    flags = {**JIT_FLAGS, **extra}
+    if func is None:
+        return lambda f: numba.njit(**flags)(f)
+    return numba.njit(**flags)(func)

@@ -51,11 +51,36 @@ _ALPHA = (_P * _R_PLUS + _Q) / (_R_PLUS - _R_MINUS)
 _BETA = (_P * _R_MINUS + _Q) / (_R_MINUS - _R_PLUS)
 
 
+def _series_coefficients(n_terms: int) -> np.ndarray:
+    """Taylor coefficients c_n of f(x) = sum c_n x^n, from (x^2 + D x + E) f = A x^2 + B x + C."""
+    c = np.zeros(n_terms)
+    c[0] = HERMAN_C / HERMAN_E
+    c[1] = (HERMAN_B - HERMAN_D * c[0]) / HERMAN_E
+    c[2] = (HERMAN_A - HERMAN_D * c[1] - c[0]) / HERMAN_E
+    for k in range(3, n_terms):
+        c[k] = (-HERMAN_D * c[k - 1] - c[k - 2]) / HERMAN_E
+    return c
+
+
+# Below X_SERIES the closed form cancels O(X) terms to leave O(X^2) (relative error ~2e-14 / X), so
+# G is summed as a series instead; its radius of convergence is |r_plus| = 0.0213, and at
+# X < 0.002 sixteen terms are exact to ~1e-16.
+_X_SERIES = 0.002
+_SERIES = _series_coefficients(16)
+
+
 @njit
 def herman_x_f_integral(x: float) -> float:
-    """G(X) = int_0^X s f(s) ds, in closed form (log1p keeps small X accurate)."""
+    """G(X) = int_0^X s f(s) ds: a series for small X, the closed form above it."""
     if x <= 0.0:
         return 0.0
+    if x < _X_SERIES:
+        total = 0.0
+        power = x * x
+        for k in range(_SERIES.shape[0]):
+            total += _SERIES[k] * power / (k + 2)
+            power *= x
+        return total
     return (
         0.5 * HERMAN_A * x * x
         + _Q1 * x

@@ -139,13 +139,16 @@ class Simulation:
                 raise ValueError(f"state.{name}[{i}] = {a[i]!r}: must be finite")
         if s.box is not None:
             x_lo, x_hi, y_lo, y_hi = s.box
-            r = s.bodies.radius
+            # A body may touch a wall elastically, but by less than the overlap guard allows.
+            r = s.bodies.radius * (1.0 - s.max_overlap_ratio)
             bad = (st.x - r < x_lo) | (st.x + r > x_hi) | (st.y - r < y_lo) | (st.y + r > y_hi)
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 raise ValueError(
-                    f"body {i} at ({st.x[i]:.6g}, {st.y[i]:.6g}) with radius {r[i]:.6g} lies "
-                    f"outside the box x in [{x_lo:.6g}, {x_hi:.6g}], y in [{y_lo:.6g}, {y_hi:.6g}]"
+                    f"body {i} at ({st.x[i]:.6g}, {st.y[i]:.6g}) with radius "
+                    f"{s.bodies.radius[i]:.6g} lies outside the box x in [{x_lo:.6g}, {x_hi:.6g}],"
+                    f" y in [{y_lo:.6g}, {y_hi:.6g}] (it may overlap a wall by at most "
+                    f"max_overlap_ratio = {s.max_overlap_ratio} of its radius)"
                 )
 
     def _alloc_buffers(self, cap: int) -> None:
