@@ -12,7 +12,8 @@ force is booked with v_bar: the drive, basal friction, and the viscous contact f
 body into their own accumulators, ``visc``). Booking viscous work with the pre-step velocity
 instead would miss a boundary term of order gamma dt / m per collision (about 1% here, because
 Herman's k_n, hence gamma, is finite at first touch). Coulomb slip is booked per contact as
-cap |d xi|. The balance then closes up to the integrator's O(dt^2) elastic error.
+cap |d xi|. The balance then closes up to the elastic energy error of the symplectic scheme: a
+bounded oscillation of order dt F.v / 2 (its modified energy is conserved), with no drift.
 
 Basal friction (DESIGN §2.2), after all in-plane forces F are known, with N = m g:
   |v| > v'            -> F += -mu_d N v/|v|                      (sliding)

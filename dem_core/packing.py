@@ -5,8 +5,8 @@ is filled. We do the equivalent in the box's own frame: grains are placed at ran
 sequential addition, no overlaps) with radii shrunk by a factor s0, then grown back to full size in
 small stages with frictionless, strongly damped contacts while basal friction drains kinetic energy
 (shrinking the radii by s is the same geometry as a box larger by 1/s, compressed). A final stage
-relaxes with the real coefficients. The intruder is held fixed at its start position throughout,
-and released at the end. Everything is deterministic from ``seed``.
+relaxes with the real coefficients, the intruder free. The intruder is held fixed at its start
+position while the grains grow. Everything is deterministic from ``seed``.
 """
 
 from __future__ import annotations
@@ -83,9 +83,11 @@ class PackingProtocol:
     growth_stages: int = 60
     steps_per_stage: int = 400
     growth_restitution: float = 0.1  # strong damping while growing
-    relax_steps: int = 20_000  # final relaxation with the real coefficients (upper bound)
+    relax_steps: int = 60_000  # final relaxation with the real coefficients (upper bound)
     relax_chunk: int = 1_000
-    kinetic_energy_per_grain: float = 1e-14  # J: stop relaxing below this mean kinetic energy
+    # J: stop relaxing once the mean translational kinetic energy is below this (a 4 mm grain at
+    # 2e-5 m/s, 25x below the basal speed threshold v')
+    kinetic_energy_per_grain: float = 1e-14
 
 
 def grain_radii(cfg: SimulationConfig, packing_fraction: float, seed: int) -> np.ndarray:
@@ -158,14 +160,19 @@ def prepare_packing(
     sim.radii_changed()
     sim.state.nbr_xi[:] = 0.0
     sim.state.wall_xi[:] = 0.0
+    # Final relaxation with the real coefficients and the intruder free, so that the hand-over
+    # state is one the intruder itself is in balance with. The criterion is translational: without
+    # a basal torque (the paper has none) a spinning grain keeps its spin forever.
+    system.bodies.fixed[0] = 0
     target = protocol.kinetic_energy_per_grain * grains.size
     done = 0
+    e_trans = np.inf
     while done < protocol.relax_steps:
         sim.run(protocol.relax_chunk)
         done += protocol.relax_chunk
-        if sum(sim.kinetic_energy()) < target:
+        e_trans = sim.kinetic_energy()[0]
+        if e_trans < target:
             break
-    system.bodies.fixed[0] = 0
     st = sim.state
     st.vx[:] = 0.0
     st.vy[:] = 0.0
@@ -173,7 +180,13 @@ def prepare_packing(
     st.counters[0] = 0
     st.ledger[:] = 0.0
     sim.state.initial_mechanical = sim.mechanical_energy()
-    system.metadata.update(packing_fraction=key, seed=seed)
+    system.metadata.update(
+        packing_fraction=key,
+        seed=seed,
+        relax_steps_used=done,
+        relaxed_translational_energy=float(e_trans),
+        relaxed=bool(e_trans < target),
+    )
     return sim
 
 

@@ -219,8 +219,13 @@ def test_packing_quality(default_packings, phi: float) -> None:
     # test below checks whether the packing actually stays at rest.
     assert q["kinetic_energy_per_grain"] < PackingProtocol().kinetic_energy_per_grain
     assert q["n_outside_box"] == 0
-    assert q["intruder_displacement"] < 1e-9
-    assert q["intruder_position"] == pytest.approx(list(SMALL.intruder.start), abs=1e-9)
+    # The intruder is pinned at its start while the grains grow, then relaxes with them: in the
+    # jammed small box the packing pushes it by up to ~0.5 mm (measured), far below the 80 mm
+    # path; at phi = 0.76 (unjammed) it does not move.
+    assert q["intruder_displacement"] < 1e-3
+    assert q["intruder_position"] == pytest.approx(list(SMALL.intruder.start), abs=1e-3)
+    if phi == 0.76:
+        assert q["intruder_displacement"] < 1e-6
 
 
 def test_overlaps_are_computed_independently() -> None:
@@ -233,23 +238,13 @@ def test_overlaps_are_computed_independently() -> None:
     assert q["n_overlapping_pairs"] == 1 and q["counts"] == {"small": 2, "large": 0, "unmatched": 0}
 
 
-# Released without drive for 5000 steps (16 ms), a relaxed packing would stay put: static basal
-# friction holds every grain. Measured (seed 0, default protocol): KE/grain after 5000 steps
-# 0.76: 8e-24 J, 0.79: 2e-14, 0.80: 3e-9, 0.805: 5e-9, 0.807: 1e-10, 0.81: 1e-12, 0.82: 2e-11;
-# the released intruder drifts 0.05-0.38 mm at phi >= 0.80. Causes (dem_core/packing.py, not this
-# module): the final relaxation never meets its kinetic-energy target (free spinners keep their
-# rotational energy, there is no basal torque, and the dense packings are still creeping when the
-# relax_steps cap ends it), and the intruder, held fixed during preparation, is released while
-# the compressed packing pushes on it harder than its static basal friction (0.7 m g = 0.039 N).
-SETTLED = {0.76}
+# Released without drive for 5000 steps (16 ms), a relaxed packing stays put: static basal
+# friction holds every grain. The final relaxation runs with the intruder free and stops on the
+# translational kinetic energy (free spinners keep their spin: there is no basal torque).
 
 
 @pytest.mark.parametrize("phi", sorted(SMALL.packings))
-def test_packing_stays_at_rest_when_released(default_packings, phi: float, request) -> None:
-    if phi not in SETTLED:
-        request.applymarker(
-            pytest.mark.xfail(reason="packing not in equilibrium at hand-over (see comment)")
-        )
+def test_packing_stays_at_rest_when_released(default_packings, phi: float) -> None:
     sim, _ = default_packings[phi]
     q = packing_quality(sim, SMALL, settle_steps=5000)
     ke = q["kinetic_energy_per_grain_after_settle"]
