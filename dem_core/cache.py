@@ -43,7 +43,7 @@ from .simulation import Simulation
 from .system import GRAIN
 
 #: Version of the packing preparation; part of every cache key (bump to invalidate the cache).
-PACKING_ALGORITHM_VERSION = 2
+PACKING_ALGORITHM_VERSION = 3
 
 #: The default preparation (a frozen dataclass, so one shared instance is safe as a default).
 DEFAULT_PROTOCOL = PackingProtocol()

@@ -100,6 +100,13 @@ def grain_radii(cfg: SimulationConfig, packing_fraction: float, seed: int) -> np
     return np.random.default_rng(seed).permutation(radii)
 
 
+def spatial_order(x: np.ndarray, y: np.ndarray, column_width: float, x_lo: float) -> np.ndarray:
+    """Permutation visiting points column by column, alternating up and down (a snake)."""
+    column = np.floor((x - x_lo) / column_width).astype(np.int64)
+    along = np.where(column % 2 == 0, y, -y)
+    return np.lexsort((along, column))
+
+
 def _packing_key(cfg: SimulationConfig, packing_fraction: float | None) -> float:
     if packing_fraction is None:
         return cfg.packing_fraction
@@ -143,6 +150,11 @@ def prepare_packing(
             f"prepare_packing: could not place grain {failed} of {grains.size} at "
             f"initial_packing_fraction = {protocol.initial_packing_fraction}; lower it"
         )
+    # Number the grains along a space-filling snake (columns two grain diameters wide), so that
+    # neighbours are close in memory: the force loop then stays in cache.
+    order = spatial_order(gx, gy, 4.0 * float(grains.max()), float(box[0]))
+    grains, gx, gy = grains[order], gx[order], gy[order]
+    radius = np.concatenate([[r_int], grains])
     fixed = np.zeros(radius.size, dtype=np.uint8)
     fixed[0] = 1
     system = system_from_config(cfg, radius, kind, walls=True, intruder=0, fixed=fixed)
