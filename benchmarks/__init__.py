@@ -1,0 +1,1 @@
+"""Benchmarks of the DEM core against the peer engines (not installed with the package)."""
