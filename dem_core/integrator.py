@@ -33,7 +33,7 @@ import numpy as np
 
 from ._jit import njit
 from .contact import contact_force, herman_f
-from .neighbors import build_half_list, carry_history
+from .neighbors import build_half_list, build_wall_candidates, carry_history
 
 # Return codes of `advance`.
 OK = 0
@@ -80,8 +80,8 @@ def advance(
     radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
     # pair tables [kind_i, kind_j] and wall tables [kind]
     pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-    # box: has_walls, (x_lo, x_hi, y_lo, y_hi)
-    has_walls, box,
+    # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
+    has_walls, box, near_wall, n_near,
     # parameters
     dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
     # forcing: constant external forces per body, and the oscillating drive on one body
@@ -114,6 +114,8 @@ def advance(
             start[:] = start_b
             nbr_j[:n_pairs] = nbr_j_b[:n_pairs]
             nbr_xi[:n_pairs] = nbr_xi_b[:n_pairs]
+            if has_walls:
+                n_near[0] = build_wall_candidates(x, y, radius, box, skin, near_wall)
             x_ref[:] = x
             y_ref[:] = y
             counters[1] = 0
@@ -198,7 +200,8 @@ def advance(
                     n_sliding += 1
         # ---------------------------------------------------------------- lateral walls
         if has_walls:
-            for i in range(n):
+            for q in range(n_near[0]):
+                i = near_wall[q]
                 ki = kind[i]
                 for wall in range(4):
                     if wall == 0:

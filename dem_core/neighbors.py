@@ -121,6 +121,27 @@ def carry_history(old_start, old_j, old_xi, new_start, new_j, new_xi):
             new_xi[k] = value
 
 
+@njit
+def build_wall_candidates(x, y, radius, box, skin, out):
+    """Bodies within radius + skin of a lateral wall, in index order; returns their count.
+
+    Only these can touch a wall before the next rebuild, so the wall loop visits them alone (on the
+    paper's box about 4% of the bodies).
+    """
+    count = 0
+    for i in range(x.shape[0]):
+        reach = radius[i] + skin
+        if (
+            x[i] - box[0] < reach
+            or box[1] - x[i] < reach
+            or y[i] - box[2] < reach
+            or box[3] - y[i] < reach
+        ):
+            out[count] = i
+            count += 1
+    return count
+
+
 def classify_large(radius: np.ndarray) -> tuple[np.ndarray, float]:
     """Bodies with r > 2 x the median radius are "large"; returns the mask and r_small_max."""
     median = float(np.median(radius))

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import integrator as _k
 from .energy import EnergyReport, elastic_energy, kinetic_energy
-from .neighbors import classify_large, grow, initial_capacity
+from .neighbors import build_wall_candidates, classify_large, grow, initial_capacity
 from .system import System
 
 
@@ -124,6 +124,9 @@ class Simulation:
         self._visc = np.zeros((5, n))
         self._alloc_buffers(self.state.nbr_j.shape[0])
         self._box = np.array(system.box if system.box is not None else (0.0, 0.0, 0.0, 0.0))
+        self._near_wall = np.zeros(n, dtype=np.int64)
+        self._n_near = np.zeros(1, dtype=np.int64)
+        self._update_wall_candidates()
         if state is None:
             self.state.initial_mechanical = self.mechanical_energy()
 
@@ -158,6 +161,14 @@ class Simulation:
         self._nbr_xi_b = np.zeros(cap)
         self._pair_i = np.zeros(cap, dtype=np.int64)
         self._pair_j = np.zeros(cap, dtype=np.int64)
+
+    def _update_wall_candidates(self) -> None:
+        """Bodies that may touch a wall before the next rebuild (the kernel refreshes it too)."""
+        if self.system.box is not None:
+            st = self.state
+            self._n_near[0] = build_wall_candidates(
+                st.x, st.y, self.system.bodies.radius, self._box, self.system.skin, self._near_wall
+            )
 
     def _grow_list(self, needed: int) -> None:
         st = self.state
@@ -236,7 +247,7 @@ class Simulation:
                 b.fixed, self._is_large, self._r_small_max,
                 c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
                 c.wall_mu,
-                s.box is not None, self._box,
+                s.box is not None, self._box, self._near_wall, self._n_near,
                 s.dt, s.gravity, s.speed_threshold, s.spin_torque, s.max_overlap_ratio, s.skin,
                 st.ext_fx, st.ext_fy, s.intruder, st.drive[0], st.drive[1], st.drive[2],
                 int(st.drive[3]),
@@ -326,6 +337,7 @@ class Simulation:
         st.nbr_start[:] = self._start_b
         st.nbr_j[:n_pairs] = self._nbr_j_b[:n_pairs]
         st.nbr_xi[:n_pairs] = self._nbr_xi_b[:n_pairs]
+        self._update_wall_candidates()
         st.x_ref[:] = st.x
         st.y_ref[:] = st.y
         st.counters[1] = 0
