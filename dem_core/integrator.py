@@ -136,14 +136,14 @@ def advance(
                 d2 = dx * dx + dy * dy
                 ki = kind[i]
                 kj = kind[j]
-                h_m = min(height[i], height[j])
                 if d2 >= r_sum * r_sum:
                     if nbr_xi[k] != 0.0:
                         ledger[COULOMB_SLIP] += _history_energy(
-                            nbr_xi[k], pair_Ec[ki, kj], pair_g[ki, kj], h_m
+                            nbr_xi[k], pair_Ec[ki, kj], pair_g[ki, kj], min(height[i], height[j])
                         )
                         nbr_xi[k] = 0.0
                     continue
+                h_m = min(height[i], height[j])
                 d = math.sqrt(d2)
                 delta = r_sum - d
                 bound = max_overlap_ratio * min(radius[i], radius[j])
@@ -154,8 +154,9 @@ def advance(
                     err_f[0] = delta
                     err_f[1] = bound
                     return PAIR_OVERLAP, s
-                nx = dx / d
-                ny = dy / d
+                inv_d = 1.0 / d
+                nx = dx * inv_d
+                ny = dy * inv_d
                 tx = -ny
                 ty = nx
                 dvx = vx[i] - vx[j]
