@@ -5,9 +5,9 @@ sweep run and test starts from one, so :func:`cached_packing` keeps each packing
 file keyed by a SHA-256 of *everything that determines it*: the physics and geometry of the config
 (not the drive, which the preparation does not use), the grain counts of the requested packing
 fraction, the seed, the :class:`~dem_core.packing.PackingProtocol`, and
-:data:`PACKING_ALGORITHM_VERSION`. Bump that constant whenever the preparation or the integrator
-changes the bits a given key produces; old entries then miss (their key no longer matches) and are
-rebuilt.
+:data:`PACKING_ALGORITHM_VERSION` and a hash of the source of the modules whose code decides the
+bits a preparation produces (:data:`PHYSICS_SOURCES`): editing the integrator, the contact law or
+the preparation makes old entries miss (their key no longer matches), and they are rebuilt.
 
 A cache entry is trusted only if it opens, passes the snapshot's own content checksum, carries the
 expected key, and its position/velocity/radius checksum matches. Anything else (truncated, corrupt,
@@ -44,6 +44,28 @@ from .system import GRAIN
 
 #: Version of the packing preparation; part of every cache key (bump to invalidate the cache).
 PACKING_ALGORITHM_VERSION = 3
+
+#: Modules whose code determines a prepared packing bit for bit.
+PHYSICS_SOURCES = (
+    "_jit.py", "contact.py", "integrator.py", "neighbors.py", "packing.py", "simulation.py",
+    "system.py",
+)  # fmt: skip
+
+
+def physics_source_hash() -> str:
+    """sha256 over the source of :data:`PHYSICS_SOURCES` (cached per process)."""
+    global _SOURCE_HASH
+    if _SOURCE_HASH is None:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent
+        for name in PHYSICS_SOURCES:
+            h.update(name.encode())
+            h.update((root / name).read_bytes())
+        _SOURCE_HASH = h.hexdigest()
+    return _SOURCE_HASH
+
+
+_SOURCE_HASH: str | None = None
 
 #: The default preparation (a frozen dataclass, so one shared instance is safe as a default).
 DEFAULT_PROTOCOL = PackingProtocol()
@@ -105,6 +127,7 @@ def key_payload(
     config["counts"] = dict(cfg.packings[phi].counts)
     return {
         "algorithm_version": PACKING_ALGORITHM_VERSION,
+        "physics_source": physics_source_hash(),
         "config": config,
         "packing_fraction": float(phi),
         "seed": int(seed),
