@@ -80,8 +80,19 @@ packings:
   0.807: {small: 301, large: 192}   # implied 0.80765, N_l/N_s 0.6379
   0.81:  {small: 301, large: 193}   # implied 0.80970, N_l/N_s 0.6412
   0.82:  {small: 306, large: 195}   # implied 0.82033, N_l/N_s 0.6373
-# provisional; the preset's default will be set where the intruder is measured to move
-packing_fraction: 0.807
+# Default: the highest phi at which the intruder still makes clear progress under the paper's
+# forcing (omega = 100 rad/s, phase 0), i.e. every seed advances >= 0.5 d_int in 0.5 s at both
+# F0. Measured dx (mm) in 0.5 s, packing seeds 0/1/2/3 (`benchmarks/small_mobility.py`):
+#   phi    F0 = 0.8 N                F0 = 1.5 N
+#   0.76   x_f reached (80 mm) in 0.28 / 0.32 s   reached in 0.19 / 0.19 s
+#   0.79   31.7 / 38.5               56.7 / 64.5
+#   0.80   22.8 / 11.3 / 12.5 / 12.5 53.7 / 33.3 / 36.4 / 36.5
+#   0.805  15.0 /  3.7 /  4.5 /  6.0 30.6 / 12.8 / 14.7 / 22.9
+#   0.807   2.5 /  3.4 /  2.6 /  1.9 20.4 /  8.2 /  8.8 /  8.8
+#   0.81    4.1 /  0.6               14.8 /  9.3
+#   0.82    0.3 /  0.6                2.1 /  4.5
+# The small box jams more easily than the paper's: its 0.807 barely moves at 0.8 N.
+packing_fraction: 0.80
 
 numerics:
   neighbor_skin: 5.0e-4

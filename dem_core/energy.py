@@ -8,6 +8,7 @@ import numpy as np
 
 from ._jit import njit
 from .contact import normal_elastic_energy, normal_stiffness
+from .jit_cache import guard
 
 
 @njit
@@ -113,3 +114,7 @@ class EnergyReport:
             relative_balance_error=self.relative_balance_error,
         )
         return out
+
+
+# These kernels inline contact.py's law: flush their on-disk cache when it changes.
+guard([elastic_energy, kinetic_energy])

@@ -33,6 +33,7 @@ import numpy as np
 
 from ._jit import njit
 from .contact import contact_force, herman_f
+from .jit_cache import guard
 from .neighbors import build_half_list, build_wall_candidates, carry_history
 
 # Return codes of `advance`.
@@ -357,3 +358,7 @@ def advance(
         stats[N_SLIDING] = n_sliding
         stats[N_HELD] = n_held
     return OK, n_steps
+
+
+# `advance` inlines code from contact.py and neighbors.py: flush its on-disk cache when they change.
+guard([advance])

@@ -94,7 +94,7 @@ def test_small_preset_loads() -> None:
     assert cfg.name == "small"
     assert (cfg.box.length_x, cfg.box.length_y) == (0.12, 0.08)
     assert cfg.intruder.start == (-0.04, 0.0) and cfg.intruder.target_x == 0.04
-    assert cfg.packing_fraction == 0.807
+    assert cfg.packing_fraction == 0.80  # measured default, see configs/small.yaml
     paper = load_config("paper")
     assert cfg.materials == paper.materials and cfg.contacts == paper.contacts
     assert cfg.basal_friction == paper.basal_friction and cfg.drive == paper.drive

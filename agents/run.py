@@ -1,0 +1,507 @@
+"""One run of the paper's experiment: a packing, a policy, the stop rule, metrics, one HDF5 file.
+
+:func:`execute` loads (or builds) the packing with :func:`dem_core.cache.cached_packing`, lets the
+policy set the drive (the sinusoid once, with phase 0: exactly the paper's Eq. 3), and advances the
+simulation, sampling
+
+* the intruder every ``sample_every`` steps (default 125 = 0.4 ms): position, velocity, drive
+  force F_h, contact force F_c (grains + walls), resultant F_res = F_h + F_c + basal friction;
+* the near-intruder observables every ``contact_every`` steps (default 375 = 1.2 ms, the paper's
+  storage interval): summed grain-grain contact force per angular sector and the number of
+  grain-grain contacts within 2.5 d_int, the local packing fraction within 2.5 d_int (the disk
+  area inside the circle over the part of the circle inside the box) and the coordination number
+  Z within 2 d_int (:mod:`dem_core.observables`);
+
+and calling the policy every ``control_steps`` steps. The run stops at the first intruder sample at
+which x_f is reached, the run is declared jammed (:class:`agents.metrics.JamDetector`; the
+after-jam policy switches to the sinusoid at its first jam instead) or the physical time cap is
+hit. The result is written with :func:`dem_core.io.write_atomic` (never half-written), with every
+parameter, the code version and the honest labels ``reduced_domain`` (not the paper's box and
+Table III counts) and ``time_capped`` (ended by the cap, not by x_f or a jam) as attributes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import functools
+import hashlib
+import json
+import math
+import os
+import re
+import subprocess
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from dem_core import __version__ as dem_version
+from dem_core import observables as obs
+from dem_core.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
+from dem_core.config import SimulationConfig, config_to_dict, load_config
+from dem_core.io import to_json, write_atomic
+from dem_core.packing import PackingProtocol
+from dem_core.simulation import SimulationError
+
+from . import metrics as M
+from .policies import CONSTANT, POLICIES, make_policy
+
+RUN_FORMAT = "undulate-run"
+RUN_FORMAT_VERSION = 1
+
+#: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV D, Fig. 9).
+SECTOR_RADIUS = 2.5
+Z_RADIUS = 2.0
+N_SECTORS = 16
+
+_INTRUDER_SERIES = ("time", "x", "y", "vx", "vy", "fhx", "fhy", "fcx", "fcy", "frx", "fry")
+_CONTACT_SERIES = ("time", "x", "y", "grain_contacts", "local_packing_fraction", "Z")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that determines one run (``cache_dir`` excepted: it only says where packings are).
+
+    ``preset`` is a preset name or a YAML path; ``overrides`` a nested mapping merged into it
+    (:func:`dem_core.load_config`). ``time_cap`` is physical time (s). ``packing_protocol``
+    overrides fields of :class:`dem_core.packing.PackingProtocol` (tests use a faster one).
+    """
+
+    packing_fraction: float
+    omega: float
+    F0: float
+    seed: int = 0
+    preset: str = "small"
+    policy: str = "sinusoid"
+    time_cap: float = 0.3
+    sample_every: int = 125
+    contact_every: int = 375
+    control_steps: int = 625
+    jam_window: float = 1.0
+    jam_min_progress: float = 1.0e-4
+    histogram_bins: int = 50
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    packing_protocol: Mapping[str, Any] = field(default_factory=dict)
+    cache_dir: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy = {self.policy!r}: must be one of {', '.join(POLICIES)}")
+        if self.policy == CONSTANT:
+            object.__setattr__(self, "omega", 0.0)  # a constant force has no frequency
+        for name in ("sample_every", "contact_every", "control_steps"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} = {getattr(self, name)!r}: must be >= 1")
+        if not (self.time_cap > 0 and math.isfinite(self.time_cap)):
+            raise ValueError(f"time_cap = {self.time_cap!r}: must be a finite time > 0 (s)")
+        if not (self.jam_window > 0 and self.jam_min_progress >= 0):
+            raise ValueError("jam_window must be > 0 and jam_min_progress >= 0")
+
+    def identity(self) -> dict[str, Any]:
+        """The fields that determine the result (JSON-able), in canonical form."""
+        d = dataclasses.asdict(self)
+        d.pop("cache_dir")
+        d["overrides"] = json.loads(to_json(dict(self.overrides)))
+        d["packing_protocol"] = json.loads(to_json(dict(self.packing_protocol)))
+        for k in ("packing_fraction", "omega", "F0", "time_cap", "jam_window", "jam_min_progress"):
+            d[k] = float(d[k])
+        return d
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**self.identity(), "cache_dir": self.cache_dir}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RunSpec:
+        return cls(**dict(d))
+
+    @property
+    def key(self) -> str:
+        """SHA-256 (hex) of the canonical JSON of :meth:`identity`."""
+        return hashlib.sha256(to_json(self.identity()).encode()).hexdigest()
+
+    @property
+    def run_id(self) -> str:
+        """Deterministic readable id: preset, phi, F0, omega, policy, seed, a hash of the rest."""
+        preset = re.sub(r"[^A-Za-z0-9.-]+", "_", Path(self.preset).stem)
+        return (
+            f"{preset}_phi{self.packing_fraction:g}_F{self.F0:g}_w{self.omega:g}_"
+            f"{self.policy}_s{self.seed}_{self.key[:8]}"
+        )
+
+    @property
+    def filename(self) -> str:
+        return f"{self.run_id}.h5"
+
+    def config(self) -> SimulationConfig:
+        return load_config(self.preset, dict(self.overrides) or None)
+
+    def protocol(self) -> PackingProtocol:
+        return dataclasses.replace(DEFAULT_PROTOCOL, **dict(self.packing_protocol))
+
+
+# ------------------------------------------------------------------------------ labels
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    """``dem_core`` version plus the git commit (and ``.dirty``) when run from a checkout."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True,
+            text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return dem_version
+    return f"{dem_version}+g{sha}{'.dirty' if dirty else ''}"
+
+
+def is_reduced_domain(cfg: SimulationConfig, packing_fraction: float) -> bool:
+    """True unless box, intruder start/target and grain counts are the paper's (Table III)."""
+    paper = load_config("paper")
+    if (cfg.box.length_x, cfg.box.length_y) != (paper.box.length_x, paper.box.length_y):
+        return True
+    ci, pi = cfg.intruder, paper.intruder
+    if (ci.start, ci.target_x) != (pi.start, pi.target_x):
+        return True
+    ours = next((p for k, p in cfg.packings.items() if abs(k - packing_fraction) < 1e-9), None)
+    theirs = next((p for k, p in paper.packings.items() if abs(k - packing_fraction) < 1e-9), None)
+    return ours is None or theirs is None or dict(ours.counts) != dict(theirs.counts)
+
+
+def label(reduced_domain: bool, time_capped: bool, time_cap: float) -> str:
+    """Human-readable honesty label of a run."""
+    parts = ["reduced domain (not the paper's box)" if reduced_domain else "paper domain"]
+    if time_capped:
+        parts.append(f"time-capped at {time_cap:g} s (did not finish)")
+    return ", ".join(parts)
+
+
+# ------------------------------------------------------------------------------ the run
+def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] | None) -> dict:
+    """Run ``spec``; write its HDF5 file to ``out_path`` (None: don't write). Returns the summary.
+
+    A :class:`dem_core.SimulationError` (blow-up) ends the run with outcome ``error``; the file is
+    still written (so a sweep does not retry it forever) with the message in ``error``.
+    """
+    spec = spec if isinstance(spec, RunSpec) else RunSpec.from_dict(spec)
+    cfg = spec.config()
+    phi = spec.packing_fraction
+    t_wall0 = time.perf_counter()
+    sim = cached_packing(cfg, phi, spec.seed, spec.protocol(), spec.cache_dir)
+    packing_wall = time.perf_counter() - t_wall0
+    system = sim.system
+    dt = system.dt
+    i = system.intruder
+    b = system.bodies
+    d_int = 2.0 * float(b.radius[i])
+    target_x = float(cfg.intruder.target_x)
+    basal = (
+        float(b.mass[i]), system.gravity, float(b.basal_static[i]), float(b.basal_dynamic[i]),
+        system.speed_threshold,
+    )  # fmt: skip
+
+    policy = make_policy(spec.policy, spec.omega, spec.F0)
+    policy.reset(sim)
+    step0 = sim.state.step
+    t0 = sim.time
+    x0 = sim.intruder_position[0]
+    jam = M.JamDetector(spec.jam_window, spec.jam_min_progress, 1.0 if target_x >= x0 else -1.0)
+    jam.reset(t0, x0)
+    cap_steps = int(math.ceil(spec.time_cap / dt - 1e-9))
+
+    intr: dict[str, list] = {k: [] for k in (*_INTRUDER_SERIES, "step", "held")}
+    cont: dict[str, list] = {k: [] for k in (*_CONTACT_SERIES, "step", "sectors")}
+
+    def sample_intruder() -> None:
+        x, y = sim.intruder_position
+        vx, vy = sim.intruder_velocity
+        fhx, fhy = sim.drive_force()
+        fcx, fcy = obs.intruder_contact_force(sim)
+        bx, by, held = M.basal_force(fhx + fcx, fhy + fcy, vx, vy, *basal)
+        row = (sim.time - t0, x, y, vx, vy, fhx, fhy, fcx, fcy, fhx + fcx + bx, fhy + fcy + by)
+        for k, v in zip(_INTRUDER_SERIES, row, strict=True):
+            intr[k].append(float(v))
+        intr["step"].append(sim.state.step - step0)
+        intr["held"].append(bool(held))
+
+    def sample_contacts() -> None:
+        c = sim.intruder_position
+        cont["time"].append(sim.time - t0)
+        cont["step"].append(sim.state.step - step0)
+        cont["x"].append(c[0])
+        cont["y"].append(c[1])
+        r = SECTOR_RADIUS * d_int
+        f = obs.contact_forces(sim)
+        sectors = obs.contact_force_sectors(sim, c, r, N_SECTORS, forces=f)
+        cont["sectors"].append(np.asarray(sectors, dtype=np.float64))
+        cont["grain_contacts"].append(int(obs.grain_contacts_within(sim, c, r, forces=f)))
+        # clipped to the box: a circle reaching past a wall is not diluted by the outside
+        phi_local = obs.local_packing_fraction(sim, c, r, clip_to_box=True)
+        cont["local_packing_fraction"].append(float(phi_local))
+        cont["Z"].append(float(obs.coordination_number(sim, c, Z_RADIUS * d_int, forces=f)))
+
+    outcome = M.TIME_CAP
+    error = ""
+    sample_intruder()
+    sample_contacts()
+    t_run0 = time.perf_counter()
+    try:
+        while True:
+            k = sim.state.step - step0
+            nxt = min(
+                (k // spec.sample_every + 1) * spec.sample_every,
+                (k // spec.contact_every + 1) * spec.contact_every,
+                (k // spec.control_steps + 1) * spec.control_steps,
+                cap_steps,
+            )
+            sim.run(nxt - k)
+            k = nxt
+            if k % spec.control_steps == 0:
+                policy.control(sim)
+            if k % spec.contact_every == 0:
+                sample_contacts()
+            if k % spec.sample_every == 0 or k >= cap_steps:
+                sample_intruder()
+                t, x = intr["time"][-1], intr["x"][-1]
+                if M.reached_target(x0, x, target_x):
+                    outcome = M.REACHED
+                    break
+                if jam.update(t, x):
+                    if policy.stop_on_jam or not policy.on_jam(sim):
+                        outcome = M.JAMMED
+                        break
+                    jam.reset(t, x)  # the policy reacted (after-jam switch): a fresh window
+            if k >= cap_steps:
+                outcome = M.TIME_CAP
+                break
+    except SimulationError as exc:
+        outcome, error = M.ERROR, str(exc)
+    run_wall = time.perf_counter() - t_run0
+    steps = sim.state.step - step0
+
+    series = {k: np.asarray(v, dtype=np.float64) for k, v in intr.items() if k not in ("step",)}
+    series["step"] = np.asarray(intr["step"], dtype=np.int64)
+    series["held"] = np.asarray(intr["held"], dtype=np.uint8)
+    contacts = _contact_arrays(cont)
+    met = M.run_metrics(*(series[k] for k in _INTRUDER_SERIES))
+    counts, edges = M.speed_histogram(M.speed(series["vx"], series["vy"]), spec.histogram_bins)
+    energy = sim.energy().as_dict()
+    duration = met["delta_t"]
+    met["W_applied_ledger"] = energy["drive_work"] / duration if duration > 0 else float("nan")
+    met["energy_balance_error"] = energy["relative_balance_error"]
+    if contacts["time"].size:
+        met["mean_grain_contacts"] = float(np.mean(contacts["grain_contacts"]))
+        met["mean_local_packing_fraction"] = float(np.mean(contacts["local_packing_fraction"]))
+        met["mean_Z"] = float(np.mean(contacts["Z"]))
+    else:
+        met.update(mean_grain_contacts=np.nan, mean_local_packing_fraction=np.nan, mean_Z=np.nan)
+
+    reduced = is_reduced_domain(cfg, phi)
+    capped = outcome == M.TIME_CAP
+    attrs: dict[str, Any] = {
+        "format": RUN_FORMAT,
+        "format_version": RUN_FORMAT_VERSION,
+        "run_id": spec.run_id,
+        "run_key": spec.key,
+        "spec_json": to_json(spec.identity()),
+        "config_json": to_json(config_to_dict(cfg)),
+        "policy_json": to_json(policy.describe()),
+        "code_version": code_version(),
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "preset": spec.preset,
+        "config_name": cfg.name,
+        "packing_fraction": float(phi),
+        "omega": float(spec.omega),
+        "F0": float(spec.F0),
+        "seed": int(spec.seed),
+        "policy": spec.policy,
+        "switch_time": _or_nan(getattr(policy, "switch_time", None)),
+        "outcome": outcome,
+        "error": error,
+        "reduced_domain": bool(reduced),
+        "time_cap": float(spec.time_cap),
+        "time_capped": bool(capped),
+        "paper_configuration": bool(not reduced and not capped and outcome != M.ERROR),
+        "label": label(reduced, capped, spec.time_cap),
+        "box": [cfg.box.length_x, cfg.box.length_y],
+        "n_bodies": int(system.n),
+        "dt": float(dt),
+        "steps": int(steps),
+        "physical_time": float(steps * dt),
+        "target_x": target_x,
+        "x_start": float(x0),
+        "intruder_diameter": d_int,
+        "sample_every": spec.sample_every,
+        "contact_every": spec.contact_every,
+        "control_steps": spec.control_steps,
+        "jam_window": spec.jam_window,
+        "jam_min_progress": spec.jam_min_progress,
+        "sector_radius": SECTOR_RADIUS * d_int,
+        "z_radius": Z_RADIUS * d_int,
+        "packing_cache_file": cache_path(cfg, phi, spec.seed, spec.protocol(), spec.cache_dir).name,
+        "packing_wall_time_s": packing_wall,
+        "wall_time_s": run_wall,
+        "particle_steps_per_s": system.n * steps / run_wall if run_wall > 0 else float("nan"),
+    }
+    final = {
+        "x": sim.state.x.copy(),
+        "y": sim.state.y.copy(),
+        "radius": b.radius.copy(),
+        "kind": b.kind.copy(),
+    }
+    attrs["content_sha256"] = _content_hash(series, contacts, final)
+    if out_path is not None:
+        out_path = Path(out_path)
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(
+            out_path,
+            lambda f: _write(f, attrs, met, energy, series, contacts, counts, edges, final),
+        )
+    return summary_row(attrs, met, out_path)
+
+
+def _or_nan(v: float | None) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _contact_arrays(cont: dict[str, list]) -> dict[str, np.ndarray]:
+    out = {k: np.asarray(cont[k], dtype=np.float64) for k in _CONTACT_SERIES}
+    out["step"] = np.asarray(cont["step"], dtype=np.int64)
+    out["grain_contacts"] = np.asarray(cont["grain_contacts"], dtype=np.int64)
+    sectors = cont["sectors"]
+    out["sectors"] = np.asarray(sectors, dtype=np.float64) if sectors else np.zeros((0, N_SECTORS))
+    return out
+
+
+def _content_hash(*groups: Mapping[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for g, arrays in enumerate(groups):
+        for name in sorted(arrays):
+            a = np.ascontiguousarray(arrays[name])
+            h.update(f"{g}|{name}|{a.dtype.str}|{a.shape}|".encode())
+            h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _attr(value: Any) -> Any:
+    if isinstance(value, (list, tuple)):
+        return np.asarray(value, dtype=np.float64)
+    return value
+
+
+def _write(f: h5py.File, attrs, met, energy, series, contacts, counts, edges, final) -> None:
+    g = f.create_group("series/intruder")
+    for k, v in series.items():
+        g.create_dataset(k, data=v, compression="gzip", shuffle=True)
+    g.attrs["sample_every"] = attrs["sample_every"]
+    g = f.create_group("series/contacts")
+    for k, v in contacts.items():
+        g.create_dataset(k, data=v, compression="gzip", shuffle=True)
+    g.attrs["sector_radius"] = attrs["sector_radius"]
+    g.attrs["z_radius"] = attrs["z_radius"]
+    g.attrs["n_sectors"] = N_SECTORS
+    g = f.create_group("histogram")
+    g.create_dataset("counts", data=counts)
+    g.create_dataset("edges", data=edges)
+    g = f.create_group("final")
+    for k, v in final.items():
+        g.create_dataset(k, data=v, compression="gzip", shuffle=True)
+    m = f.create_group("metrics")
+    for k, v in met.items():
+        m.attrs[k] = v
+    e = f.create_group("energy")
+    for k, v in energy.items():
+        e.attrs[k] = v
+    for k, v in attrs.items():
+        f.attrs[k] = _attr(v)
+    f.attrs["complete"] = True  # last: a file without it is not a finished run
+
+
+# ------------------------------------------------------------------------------ reading
+SUMMARY_COLUMNS = (
+    "run_id", "preset", "packing_fraction", "omega", "F0", "seed", "policy", "outcome",
+    "reduced_domain", "time_cap", "time_capped", "delta_s", "delta_s_path", "delta_x", "delta_t",
+    "mean_velocity", "W_applied", "W_res", "W_diss", "drag_x", "mean_grain_contacts",
+    "mean_local_packing_fraction", "mean_Z", "energy_balance_error", "n_bodies", "steps",
+    "wall_time_s", "particle_steps_per_s", "code_version", "file",
+)  # fmt: skip
+
+
+def summary_row(attrs: Mapping[str, Any], met: Mapping[str, Any], path) -> dict[str, Any]:
+    """One flat row of the sweep summary table."""
+    row = {k: attrs[k] for k in SUMMARY_COLUMNS if k in attrs}
+    row.update({k: met[k] for k in SUMMARY_COLUMNS if k in met})
+    row["file"] = "" if path is None else Path(path).name
+    return {k: _plain(row.get(k, "")) for k in SUMMARY_COLUMNS}
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def validate_run_file(path: str | os.PathLike[str], spec: RunSpec | None = None) -> dict | None:
+    """The summary row of a finished, intact run file (matching ``spec`` if given), else None."""
+    path = Path(path)
+    try:
+        with h5py.File(path, "r") as f:
+            a = {k: _plain(v) for k, v in f.attrs.items()}
+            if a.get("format") != RUN_FORMAT or not a.get("complete", False):
+                return None
+            if spec is not None and a.get("run_key") != spec.key:
+                return None
+            groups = [
+                {k: f[f"{name}/{k}"][()] for k in f[name]}
+                for name in ("series/intruder", "series/contacts", "final")
+            ]
+            if _content_hash(*groups) != a.get("content_sha256"):
+                return None
+            met = {k: _plain(v) for k, v in f["metrics"].attrs.items()}
+    except (OSError, KeyError, ValueError, RuntimeError):
+        return None
+    return summary_row(a, met, path)
+
+
+def load_run(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A run file as nested dicts: ``attrs``, ``metrics``, ``energy``, ``intruder``, ``contacts``,
+    ``histogram``, ``final`` (arrays) and ``spec`` (decoded)."""
+    with h5py.File(path, "r") as f:
+        out: dict[str, Any] = {"attrs": {k: _plain(v) for k, v in f.attrs.items()}}
+        for name in ("metrics", "energy"):
+            out[name] = {k: _plain(v) for k, v in f[name].attrs.items()}
+        for key, name in (
+            ("intruder", "series/intruder"), ("contacts", "series/contacts"),
+            ("histogram", "histogram"), ("final", "final"),
+        ):  # fmt: skip
+            out[key] = {k: f[f"{name}/{k}"][()] for k in f[name]}
+    out["spec"] = json.loads(out["attrs"]["spec_json"])
+    out["path"] = str(path)
+    return out
+
+
+__all__ = [
+    "N_SECTORS",
+    "RUN_FORMAT",
+    "SECTOR_RADIUS",
+    "SUMMARY_COLUMNS",
+    "Z_RADIUS",
+    "RunSpec",
+    "code_version",
+    "execute",
+    "is_reduced_domain",
+    "label",
+    "load_run",
+    "summary_row",
+    "validate_run_file",
+]

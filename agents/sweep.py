@@ -1,0 +1,510 @@
+"""The sweep runner (DESIGN §6): packing fraction x omega x F0 x seeds (x policies), from YAML.
+
+    sweep = load_sweep("configs/sweeps/quick.yaml")
+    result = run_sweep(sweep, "demo_output/quick")                 # local processes
+    result = run_sweep(sweep, out, scheduler="tcp://host:8786")    # the same code on Dask
+
+Each run is one HDF5 file ``<run_id>.h5`` in the output directory, written atomically by
+:func:`agents.run.execute`; run ids are deterministic (:attr:`agents.run.RunSpec.run_id`), so a
+rerun of the same sweep finds the finished files, validates them (format, completion flag, the
+run's key, a content checksum) and skips them: a sweep killed mid-way resumes where it stopped,
+recomputes nothing that was finished and never leaves a half-written ``.h5``. Temporary files of
+dead writers are removed; a file that fails validation is moved aside to ``<name>.h5.invalid``
+and recomputed.
+
+Runs fan out over any :class:`concurrent.futures.Executor`: a process pool by default (spawned
+workers that exit if the sweep process dies), ``Client(address).get_executor()`` of Dask
+distributed with ``scheduler``, or one passed in. Missing packings are prepared first, one task
+per packing, so that two runs never build the same one. A tqdm bar shows progress; at the end a
+summary table is printed and saved (``summary.csv``, ``summary.txt``), with the minimum model's
+omega_0 beside the omega at which <V> peaks.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import csv
+import io
+import itertools
+import math
+import multiprocessing
+import os
+import re
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from dem_core.cache import cache_path, cached_packing
+from dem_core.minimum_model import natural_frequency
+
+from .policies import POLICIES
+from .run import SUMMARY_COLUMNS, RunSpec, code_version, execute, validate_run_file
+
+_TMP_RE = re.compile(r"^\..+\.tmp-(\d+)-[0-9a-f]+$")
+
+_AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies")
+_SCALARS = (
+    "time_cap", "sample_every", "contact_every", "control_steps", "histogram_bins",
+)  # fmt: skip
+_KEYS = ("name", "preset", *_AXES, *_SCALARS, "jam", "overrides", "packing_protocol", "workers")
+
+
+class SweepError(ValueError):
+    """An invalid sweep file: the message names the key."""
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep: the grid axes, the preset and the per-run settings."""
+
+    name: str
+    preset: str
+    packing_fractions: tuple[float, ...]
+    omegas: tuple[float, ...]
+    F0: tuple[float, ...]
+    seeds: tuple[int, ...] = (0,)
+    policies: tuple[str, ...] = ("sinusoid",)
+    time_cap: float = 0.3
+    sample_every: int = 125
+    contact_every: int = 375
+    control_steps: int = 625
+    histogram_bins: int = 50
+    jam_window: float = 1.0
+    jam_min_progress: float = 1.0e-4
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    packing_protocol: Mapping[str, Any] = field(default_factory=dict)
+    workers: int = 2
+
+    def specs(self, cache_dir: str | None = None) -> list[RunSpec]:
+        """The grid as run specs, in a deterministic order (phi, F0, policy, omega, seed)."""
+        out: dict[str, RunSpec] = {}
+        for phi, F0, policy, omega, seed in itertools.product(
+            self.packing_fractions, self.F0, self.policies, self.omegas, self.seeds
+        ):
+            spec = RunSpec(
+                packing_fraction=phi, omega=omega, F0=F0,
+                seed=seed, preset=self.preset, policy=policy, time_cap=self.time_cap,
+                sample_every=self.sample_every, contact_every=self.contact_every,
+                control_steps=self.control_steps, jam_window=self.jam_window,
+                jam_min_progress=self.jam_min_progress, histogram_bins=self.histogram_bins,
+                overrides=dict(self.overrides), packing_protocol=dict(self.packing_protocol),
+                cache_dir=cache_dir,
+            )  # fmt: skip
+            out.setdefault(spec.run_id, spec)  # constant-angle runs ignore omega: one each
+        return list(out.values())
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "preset": self.preset,
+            **{k: list(getattr(self, k)) for k in _AXES},
+            **{k: getattr(self, k) for k in _SCALARS},
+            "jam": {"window": self.jam_window, "min_progress": self.jam_min_progress},
+            "overrides": dict(self.overrides),
+            "packing_protocol": dict(self.packing_protocol),
+            "workers": self.workers,
+        }
+
+
+def _list(raw: Mapping[str, Any], key: str, cast: Callable[[Any], Any]) -> tuple:
+    value = raw[key]
+    values = value if isinstance(value, (list, tuple)) else [value]
+    if not values:
+        raise SweepError(f"{key}: must not be empty")
+    try:
+        return tuple(cast(v) for v in values)
+    except (TypeError, ValueError) as exc:
+        raise SweepError(f"{key}: got {value!r}; {exc}") from None
+
+
+def _number(v: Any) -> float:
+    x = float(v)
+    if not math.isfinite(x) or x < 0:
+        raise ValueError(f"{v!r} must be a finite number >= 0")
+    return x
+
+
+def _policy(v: Any) -> str:
+    if v not in POLICIES:
+        raise ValueError(f"{v!r} must be one of {', '.join(POLICIES)}")
+    return str(v)
+
+
+def sweep_from_dict(raw: Mapping[str, Any], name: str = "sweep") -> Sweep:
+    """Validate a sweep mapping (see ``configs/sweeps/quick.yaml``)."""
+    if not isinstance(raw, Mapping):
+        raise SweepError(f"sweep: got {raw!r}; must be a mapping")
+    unknown = [k for k in raw if k not in _KEYS]
+    if unknown:
+        raise SweepError(f"{unknown[0]}: unknown key; accepted keys: {', '.join(_KEYS)}")
+    for key in ("preset", "packing_fractions", "omegas", "F0", "time_cap"):
+        if key not in raw:
+            raise SweepError(f"{key}: missing required key")
+    kw: dict[str, Any] = {
+        "name": str(raw.get("name", name)),
+        "preset": str(raw["preset"]),
+        "packing_fractions": _list(raw, "packing_fractions", float),
+        "omegas": _list(raw, "omegas", _number),
+        "F0": _list(raw, "F0", _number),
+    }
+    if "seeds" in raw:
+        kw["seeds"] = _list(raw, "seeds", int)
+    if "policies" in raw:
+        kw["policies"] = _list(raw, "policies", _policy)
+    for key in _SCALARS:
+        if key in raw:
+            kw[key] = (float if key == "time_cap" else int)(raw[key])
+    jam = raw.get("jam") or {}
+    if not isinstance(jam, Mapping) or set(jam) - {"window", "min_progress"}:
+        raise SweepError(f"jam: got {jam!r}; accepted keys: window (s), min_progress (m)")
+    if "window" in jam:
+        kw["jam_window"] = float(jam["window"])
+    if "min_progress" in jam:
+        kw["jam_min_progress"] = float(jam["min_progress"])
+    for key in ("overrides", "packing_protocol"):
+        value = raw.get(key) or {}
+        if not isinstance(value, Mapping):
+            raise SweepError(f"{key}: got {value!r}; must be a mapping")
+        kw[key] = dict(value)
+    if "workers" in raw:
+        kw["workers"] = int(raw["workers"])
+    sweep = Sweep(**kw)
+    try:
+        specs = sweep.specs()
+        specs[0].config()  # the preset and its overrides load and validate
+        for phi in sweep.packing_fractions:
+            if not any(abs(phi - k) < 1e-9 for k in specs[0].config().packings):
+                raise SweepError(f"packing_fractions: {phi} is not in the preset's packings table")
+    except SweepError:
+        raise
+    except ValueError as exc:
+        raise SweepError(str(exc)) from exc
+    return sweep
+
+
+def load_sweep(path: str | os.PathLike[str]) -> Sweep:
+    """Read and validate a sweep YAML file."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise SweepError(f"{path}: cannot read sweep file: {exc}") from exc
+    return sweep_from_dict(raw, name=path.stem)
+
+
+# ------------------------------------------------------------------------------ files
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write a text file under a temporary name, then rename it into place."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{os.urandom(4).hex()}")
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_temp_files(out_dir: Path) -> list[Path]:
+    """Remove temporary files left by writers that died (their pid is gone); return them."""
+    removed = []
+    for p in out_dir.iterdir():
+        m = _TMP_RE.match(p.name)
+        if m and not _pid_alive(int(m.group(1))):
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+                removed.append(p)
+    return removed
+
+
+# ------------------------------------------------------------------------------ executors
+def _watch_parent(parent: int) -> None:
+    while True:
+        if os.getppid() != parent:
+            os._exit(3)  # the sweep died: stop rather than finish orphaned work
+        time.sleep(0.5)
+
+
+def _worker_init(parent: int) -> None:
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+class InlineExecutor(cf.Executor):
+    """Runs each task in the calling process at submit time (``workers = 0``; debugging)."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut: cf.Future = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except Exception as exc:
+            fut.set_exception(exc)
+        return fut
+
+
+def _prepare(spec: dict[str, Any]) -> str:
+    s = RunSpec.from_dict(spec)
+    cached_packing(s.config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir)
+    return f"phi={s.packing_fraction:g} seed={s.seed}"
+
+
+@contextlib.contextmanager
+def _executor(workers: int, scheduler: str | None):
+    if scheduler:
+        from dask.distributed import Client
+
+        client = Client(scheduler)
+        try:
+            yield client.get_executor(pure=False)
+        finally:
+            client.close()
+    elif workers <= 0:
+        yield InlineExecutor()
+    else:
+        ex = cf.ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_init, initargs=(os.getpid(),),
+        )  # fmt: skip
+        try:
+            yield ex
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+
+
+# ------------------------------------------------------------------------------ the sweep
+@dataclass
+class SweepResult:
+    rows: list[dict[str, Any]]
+    skipped: int
+    computed: int
+    failed: list[tuple[str, str]]
+    wall_time_s: float
+    peaks: list[dict[str, Any]]
+    omega_0: float
+    table: str
+
+
+def run_sweep(
+    sweep: Sweep,
+    out_dir: str | os.PathLike[str],
+    *,
+    executor: cf.Executor | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    cache_dir: str | None = None,
+    progress: bool = True,
+    echo: Callable[[str], None] = print,
+) -> SweepResult:
+    """Run (or resume) ``sweep`` into ``out_dir``; return the rows and the printed summary."""
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for p in clean_temp_files(out):
+        echo(f"removed stale temporary file {p.name}")
+    specs = sweep.specs(cache_dir)
+    write_text_atomic(out / "sweep.yaml", yaml.safe_dump(sweep.as_dict(), sort_keys=False))
+
+    done: dict[str, dict[str, Any]] = {}
+    todo: list[RunSpec] = []
+    for spec in specs:
+        path = out / spec.filename
+        row = validate_run_file(path, spec) if path.exists() else None
+        if row is not None:
+            done[spec.run_id] = row
+            continue
+        if path.exists():
+            bad = path.with_name(path.name + ".invalid")
+            os.replace(path, bad)
+            echo(f"{path.name}: not a valid finished run; moved to {bad.name}, recomputing")
+        todo.append(spec)
+    skipped = len(done)
+    other = sorted({str(r["code_version"]) for r in done.values()} - {code_version()})
+    if other:
+        echo(
+            f"note: finished runs made by other code versions ({', '.join(other)}) are kept, "
+            f"not recomputed (this is {code_version()}); use a new --out to recompute them"
+        )
+    echo(
+        f"sweep {sweep.name!r}: {len(specs)} runs, {skipped} already finished, "
+        f"{len(todo)} to run -> {out}"
+    )
+    failed: list[tuple[str, str]] = []
+    n_workers = sweep.workers if workers is None else workers
+    with contextlib.ExitStack() as stack:
+        ex = executor or stack.enter_context(_executor(n_workers, scheduler))
+        if todo:
+            _prepare_packings(ex, todo, echo)
+        futures = {ex.submit(execute, s.to_dict(), str(out / s.filename)): s for s in todo}
+        bar = _bar(len(specs), skipped, progress)
+        try:
+            for fut in cf.as_completed(futures):
+                spec = futures[fut]
+                try:
+                    done[spec.run_id] = fut.result()
+                except Exception as exc:  # a crashed run: report it, keep the others going
+                    failed.append((spec.run_id, f"{type(exc).__name__}: {exc}"))
+                    echo(f"run {spec.run_id} failed: {type(exc).__name__}: {exc}")
+                if bar is not None:
+                    bar.update(1)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+    rows = [done[s.run_id] for s in specs if s.run_id in done]
+    mm = natural_frequency(specs[0].config())
+    peaks = velocity_peaks(rows)
+    table = format_summary(rows, sweep, mm.omega_0, peaks)
+    _write_csv(out / "summary.csv", rows)
+    write_text_atomic(out / "summary.txt", table + "\n")
+    echo(table)
+    echo(f"wrote {out / 'summary.csv'} and {out / 'summary.txt'}")
+    return SweepResult(
+        rows=rows, skipped=skipped, computed=len(todo) - len(failed), failed=failed,
+        wall_time_s=time.perf_counter() - t0, peaks=peaks, omega_0=mm.omega_0, table=table,
+    )  # fmt: skip
+
+
+def _bar(total: int, initial: int, progress: bool):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="run", desc="sweep", file=sys.stderr)
+
+
+def _prepare_packings(ex: cf.Executor, todo: Sequence[RunSpec], echo) -> None:
+    """Build the missing packings first, one task each, so that no two runs build the same one."""
+    need: dict[str, RunSpec] = {}
+    for s in todo:
+        path = cache_path(s.config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir)
+        if not path.exists():
+            need.setdefault(str(path), s)
+    if not need:
+        return
+    echo(f"preparing {len(need)} packing(s) (cached for later runs)")
+    for fut in cf.as_completed([ex.submit(_prepare, s.to_dict()) for s in need.values()]):
+        fut.result()
+
+
+# ------------------------------------------------------------------------------ summary
+def velocity_peaks(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per (phi, F0, policy): the omega whose seed-averaged <V> is largest."""
+    groups: dict[tuple, dict[float, list[float]]] = {}
+    for r in rows:
+        v = r.get("mean_velocity")
+        if r.get("outcome") == "error" or not isinstance(v, (int, float)) or not math.isfinite(v):
+            continue
+        key = (r["packing_fraction"], r["F0"], r["policy"])
+        groups.setdefault(key, {}).setdefault(float(r["omega"]), []).append(float(v))
+    out = []
+    for (phi, F0, policy), by_omega in sorted(groups.items()):
+        means = {w: sum(vs) / len(vs) for w, vs in by_omega.items()}
+        w_best = max(means, key=means.get)
+        out.append(
+            {"packing_fraction": phi, "F0": F0, "policy": policy, "omega_peak": w_best,
+             "mean_velocity_peak": means[w_best], "n_omegas": len(means)}
+        )  # fmt: skip
+    return out
+
+
+def _cell(row: Mapping[str, Any], key: str, spec: str) -> str:
+    v = row.get(key, "")
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        if not math.isfinite(v):
+            return "nan"
+        return format(v * 1e3 if key == "delta_s" else v, spec)
+    return str(v)
+
+
+_TABLE = (
+    ("phi", "packing_fraction", "g"), ("F0", "F0", "g"), ("omega", "omega", "g"),
+    ("policy", "policy", ""), ("seed", "seed", "d"), ("outcome", "outcome", ""),
+    ("dS_mm", "delta_s", ".3g"), ("dt_s", "delta_t", ".3g"), ("<V>_m/s", "mean_velocity", ".3g"),
+    ("<W_app>", "W_applied", ".3g"), ("<W_res>", "W_res", ".3g"), ("<W_diss>", "W_diss", ".3g"),
+    ("<Fdx>_N", "drag_x", ".3g"), ("contacts", "mean_grain_contacts", ".4g"),
+    ("phi_loc", "mean_local_packing_fraction", ".3f"), ("Z", "mean_Z", ".3g"),
+    ("E_err", "energy_balance_error", ".1e"), ("wall_s", "wall_time_s", ".1f"),
+)  # fmt: skip
+
+
+def format_summary(
+    rows: Sequence[Mapping[str, Any]], sweep: Sweep, omega_0: float, peaks: Sequence[Mapping]
+) -> str:
+    """The printed summary: honesty labels, one line per run, the peaks beside omega_0."""
+    buf = io.StringIO()
+    reduced = any(r.get("reduced_domain") for r in rows)
+    capped = sum(bool(r.get("time_capped")) for r in rows)
+    buf.write(f"sweep {sweep.name!r}, preset {sweep.preset!r}: {len(rows)} runs\n")
+    buf.write(
+        ("REDUCED DOMAIN (not the paper's 0.4 m x 0.4 m box / Table III counts); " if reduced
+         else "paper domain; ")
+        + f"time cap {sweep.time_cap:g} s physical: {capped} of {len(rows)} runs ended by the cap"
+        + (" (not finished: not the paper's configuration)" if capped else "")
+        + "\n"
+    )  # fmt: skip
+    cells = [[h for h, _, _ in _TABLE]]
+    for r in rows:
+        cells.append([_cell(r, k, f) for _, k, f in _TABLE])
+    widths = [max(len(c[i]) for c in cells) for i in range(len(_TABLE))]
+    for c in cells:
+        buf.write("  ".join(s.rjust(w) for s, w in zip(c, widths, strict=True)) + "\n")
+    buf.write(
+        f"minimum model (DESIGN §2.7): omega_0 = sqrt(k_eff / m_int) = {omega_0:.1f} rad/s "
+        f"(small-overlap Herman k_contact, N_fc = 2, L_fc = 50 d_g)\n"
+    )
+    for p in peaks:
+        buf.write(
+            f"  phi = {p['packing_fraction']:g}, F0 = {p['F0']:g} N, {p['policy']}: <V> peaks at "
+            f"omega = {p['omega_peak']:g} rad/s (<V> = {p['mean_velocity_peak']:.3g} m/s, "
+            f"{p['n_omegas']} omegas; omega_peak / omega_0 = {p['omega_peak'] / omega_0:.2f})\n"
+        )
+    return buf.getvalue().rstrip("\n")
+
+
+def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=[*SUMMARY_COLUMNS, "label"], extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        lab = ("reduced domain" if r.get("reduced_domain") else "paper domain") + (
+            "; time-capped" if r.get("time_capped") else ""
+        )
+        w.writerow({**r, "label": lab})
+    write_text_atomic(path, buf.getvalue())
+
+
+__all__ = [
+    "InlineExecutor",
+    "Sweep",
+    "SweepError",
+    "SweepResult",
+    "clean_temp_files",
+    "format_summary",
+    "load_sweep",
+    "run_sweep",
+    "sweep_from_dict",
+    "velocity_peaks",
+    "write_text_atomic",
+]

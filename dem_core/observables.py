@@ -1,0 +1,540 @@
+"""Near-intruder observables (DESIGN §2.6): contact forces, local packing fraction, coordination
+number, grain-grain contacts and contact-force sectors.
+
+Everything is computed from the current state without changing it. The contact forces are the
+ones :func:`dem_core.integrator.advance` applies on the *next* step (it evaluates forces from the
+positions, velocities and tangential springs before updating them): same contact law
+(:func:`dem_core.contact.contact_force` with the stored spring ``xi``), same neighbour list.
+When the state's list is stale (a body moved more than skin/2 since the last rebuild, so
+``advance`` would rebuild it first), a fresh list is built into local buffers with the history
+carried over, exactly as ``advance`` would do, and the state's own list is left alone.
+
+Public API (stable; used by the env and by the sweep metrics):
+
+- :func:`contact_forces` -> :class:`ContactForces` (one row per touching pair or wall contact)
+- :func:`intruder_contact_force` -> ``(fx, fy)``, the resultant contact force on the intruder
+- :func:`local_packing_fraction`, :func:`coordination_number`, :func:`grain_contacts_within`,
+  :func:`contact_force_sectors`
+
+Each of the last four accepts ``forces=`` (a :class:`ContactForces` of the same state) to avoid
+recomputing the contacts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import njit
+from .contact import contact_force
+from .integrator import WALL_NX, WALL_NY
+from .jit_cache import guard
+from .neighbors import build_half_list, carry_history
+from .simulation import Simulation
+from .system import GRAIN
+
+#: ``ContactForces.j`` codes of the four lateral walls.
+WALL_X_LO = -1
+WALL_X_HI = -2
+WALL_Y_LO = -3
+WALL_Y_HI = -4
+
+
+@dataclass(frozen=True)
+class ContactForces:
+    """Contacts of the current state, one row each (arrays of equal length).
+
+    ``i`` < ``j`` for a pair; for a wall contact ``j`` is -1..-4 (x_lo, x_hi, y_lo, y_hi).
+    ``fx``, ``fy``: the force on ``i`` (N; on ``j`` it is the opposite). ``fn``: its normal
+    component along the unit vector from ``j`` to ``i`` (positive = repulsive; it can be
+    slightly negative as a damped contact opens, DESIGN §2.1), ``ft`` the tangential one,
+    ``overlap`` the overlap delta (m), ``px``, ``py`` the contact point (m), on the line of
+    centres at r - delta/2 from each centre.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    fn: np.ndarray
+    ft: np.ndarray
+    overlap: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.i.shape[0])
+
+    @property
+    def magnitude(self) -> np.ndarray:
+        """|F| of each contact (normal and tangential together), N."""
+        return np.hypot(self.fx, self.fy)
+
+    @property
+    def is_pair(self) -> np.ndarray:
+        return self.j >= 0
+
+
+# ---------------------------------------------------------------------------------- kernels
+@njit
+def current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi, stale):
+    """The neighbour list ``advance`` would use for the next step: the state's, or a rebuilt copy.
+
+    Returns ``(start, nbr_j, nbr_xi)``; the inputs are never modified.
+    """
+    if stale == 0:
+        return start, nbr_j, nbr_xi
+    n = x.shape[0]
+    cap = max(nbr_j.shape[0], 64)
+    while True:
+        start_b = np.zeros(n + 1, dtype=np.int64)
+        nbr_j_b = np.zeros(cap, dtype=np.int64)
+        pair_i = np.zeros(cap, dtype=np.int64)
+        pair_j = np.zeros(cap, dtype=np.int64)
+        n_pairs = build_half_list(
+            x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
+        )
+        if n_pairs >= 0:
+            break
+        cap = max(-n_pairs + (-n_pairs) // 4 + 16, int(math.ceil(1.5 * cap)))
+    nbr_xi_b = np.zeros(cap)
+    carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b)
+    return start_b, nbr_j_b, nbr_xi_b
+
+
+# fmt: off
+@njit
+def contacts_kernel(
+    x, y, vx, vy, w, radius, height, mass, kind, fixed, start, nbr_j, nbr_xi, wall_xi,
+    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, has_walls, box, dt,
+):
+    # fmt: on
+    """Rows (i, j, fx, fy, fn, ft, overlap, px, py) of every touching pair and wall contact.
+
+    The force loop of :func:`dem_core.integrator.advance`, read-only.
+    """
+    n = x.shape[0]
+    cap = start[n] + (4 * n if has_walls else 0)
+    ci = np.empty(cap, dtype=np.int64)
+    cj = np.empty(cap, dtype=np.int64)
+    out = np.empty((7, cap))
+    m = 0
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            j = nbr_j[k]
+            dx = x[i] - x[j]
+            dy = y[i] - y[j]
+            r_sum = radius[i] + radius[j]
+            d2 = dx * dx + dy * dy
+            if d2 >= r_sum * r_sum:
+                continue
+            ki = kind[i]
+            kj = kind[j]
+            h_m = min(height[i], height[j])
+            d = math.sqrt(d2)
+            delta = r_sum - d
+            inv_d = 1.0 / d  # as advance computes it, bit for bit
+            nx = dx * inv_d
+            ny = dy * inv_d
+            tx = -ny
+            ty = nx
+            dvx = vx[i] - vx[j]
+            dvy = vy[i] - vy[j]
+            c_i = radius[i] - 0.5 * delta
+            c_j = radius[j] - 0.5 * delta
+            v_n = dvx * nx + dvy * ny
+            u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+            r_c = radius[i] * radius[j] / r_sum
+            if fixed[j]:
+                m_eff = mass[i]
+            elif fixed[i]:
+                m_eff = mass[j]
+            else:
+                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+            F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = contact_force(
+                delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
+                pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
+            )
+            ci[m] = i
+            cj[m] = j
+            out[0, m] = F_n * nx + F_t * tx
+            out[1, m] = F_n * ny + F_t * ty
+            out[2, m] = F_n
+            out[3, m] = F_t
+            out[4, m] = delta
+            out[5, m] = x[i] - c_i * nx
+            out[6, m] = y[i] - c_i * ny
+            m += 1
+    if has_walls:
+        for i in range(n):
+            ki = kind[i]
+            for wall in range(4):
+                if wall == 0:
+                    gap = x[i] - box[0]
+                elif wall == 1:
+                    gap = box[1] - x[i]
+                elif wall == 2:
+                    gap = y[i] - box[2]
+                else:
+                    gap = box[3] - y[i]
+                delta = radius[i] - gap
+                if delta <= 0.0:
+                    continue
+                nx = WALL_NX[wall]
+                ny = WALL_NY[wall]
+                tx = -ny
+                ty = nx
+                c_i = radius[i] - 0.5 * delta
+                v_n = vx[i] * nx + vy[i] * ny
+                u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
+                F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = contact_force(
+                    delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
+                    wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
+                )
+                ci[m] = i
+                cj[m] = -(wall + 1)
+                out[0, m] = F_n * nx + F_t * tx
+                out[1, m] = F_n * ny + F_t * ty
+                out[2, m] = F_n
+                out[3, m] = F_t
+                out[4, m] = delta
+                out[5, m] = x[i] - c_i * nx
+                out[6, m] = y[i] - c_i * ny
+                m += 1
+    return ci[:m].copy(), cj[:m].copy(), out[:, :m].copy()
+
+
+@njit
+def circle_overlap_area(d, R, r):
+    """Area of the intersection of circles of radii R and r whose centres are d apart."""
+    if d >= R + r:
+        return 0.0
+    if d <= abs(R - r):
+        s = min(R, r)
+        return math.pi * s * s
+    a = (d * d + r * r - R * R) / (2.0 * d * r)
+    b = (d * d + R * R - r * r) / (2.0 * d * R)
+    a = min(1.0, max(-1.0, a))
+    b = min(1.0, max(-1.0, b))
+    k = (-d + r + R) * (d + r - R) * (d - r + R) * (d + r + R)
+    return r * r * math.acos(a) + R * R * math.acos(b) - 0.5 * math.sqrt(max(k, 0.0))
+
+
+@njit
+def _chord_integral(R, lo, hi):
+    """Integral of sqrt(R^2 - x^2) over [lo, hi] (clipped to [-R, R])."""
+    lo = max(lo, -R)
+    hi = min(hi, R)
+    if hi <= lo:
+        return 0.0
+    s_hi = math.sqrt(max(R * R - hi * hi, 0.0))
+    s_lo = math.sqrt(max(R * R - lo * lo, 0.0))
+    g_hi = hi * s_hi + R * R * math.asin(min(1.0, max(-1.0, hi / R)))
+    g_lo = lo * s_lo + R * R * math.asin(min(1.0, max(-1.0, lo / R)))
+    return 0.5 * (g_hi - g_lo)
+
+
+@njit
+def _quadrant_area(R, X, Y):
+    """Area of the centred circle of radius R intersected with {x <= X, y <= Y}."""
+    hi = min(X, R)
+    if hi <= -R or Y <= -R:
+        return 0.0
+    if Y >= R:
+        return 2.0 * _chord_integral(R, -R, hi)
+    xc = math.sqrt(R * R - Y * Y)
+    # |x| < xc: the column spans y in [-s, Y] -> s + Y; |x| >= xc: [-s, s] if Y > 0, else empty.
+    area = _chord_integral(R, -xc, min(hi, xc)) + Y * max(0.0, min(hi, xc) + xc)
+    if Y > 0.0:
+        area += 2.0 * (_chord_integral(R, -R, min(hi, -xc)) + _chord_integral(R, xc, hi))
+    return area
+
+
+@njit
+def circle_box_area(cx, cy, R, x_lo, x_hi, y_lo, y_hi):
+    """Exact area of the circle (cx, cy, R) inside the box [x_lo, x_hi] x [y_lo, y_hi]."""
+    a, b, c, d = x_lo - cx, x_hi - cx, y_lo - cy, y_hi - cy
+    return (
+        _quadrant_area(R, b, d) - _quadrant_area(R, a, d) - _quadrant_area(R, b, c)
+        + _quadrant_area(R, a, c)
+    )  # fmt: skip
+
+
+@njit
+def packing_fraction_kernel(x, y, radius, kind, cx, cy, R, include_intruder, area):
+    """Sum of disk areas inside the circle (cx, cy, R), divided by ``area``."""
+    total = 0.0
+    for i in range(x.shape[0]):
+        if not include_intruder and kind[i] != GRAIN:
+            continue
+        d = math.hypot(x[i] - cx, y[i] - cy)
+        total += circle_overlap_area(d, R, radius[i])
+    return total / area
+
+
+@njit
+def coordination_kernel(ci, cj, x, y, kind, cx, cy, R):
+    """Mean contacts (grain-grain and grain-intruder) per grain with its centre within R."""
+    n = x.shape[0]
+    counts = np.zeros(n, dtype=np.int64)
+    for m in range(ci.shape[0]):
+        j = cj[m]
+        if j < 0:
+            continue
+        i = ci[m]
+        counts[i] += 1
+        counts[j] += 1
+    R2 = R * R
+    members = 0
+    total = 0
+    for i in range(n):
+        if kind[i] != GRAIN:
+            continue
+        dx = x[i] - cx
+        dy = y[i] - cy
+        if dx * dx + dy * dy <= R2:
+            members += 1
+            total += counts[i]
+    return total / members if members > 0 else 0.0
+
+
+@njit
+def grain_contacts_kernel(ci, cj, px, py, kind, cx, cy, R):
+    """Number of grain-grain contacts whose contact point lies within R of (cx, cy)."""
+    R2 = R * R
+    count = 0
+    for m in range(ci.shape[0]):
+        j = cj[m]
+        if j < 0 or kind[ci[m]] != GRAIN or kind[j] != GRAIN:
+            continue
+        dx = px[m] - cx
+        dy = py[m] - cy
+        if dx * dx + dy * dy <= R2:
+            count += 1
+    return count
+
+
+@njit
+def sectors_kernel(ci, cj, fx, fy, px, py, kind, cx, cy, R, n_sectors):
+    """Summed |F| of grain-grain contacts within R, by angle of the contact point (sector 0 on
+    +x, counter-clockwise)."""
+    out = np.zeros(n_sectors)
+    R2 = R * R
+    width = 2.0 * math.pi / n_sectors
+    for m in range(ci.shape[0]):
+        j = cj[m]
+        if j < 0 or kind[ci[m]] != GRAIN or kind[j] != GRAIN:
+            continue
+        dx = px[m] - cx
+        dy = py[m] - cy
+        if dx * dx + dy * dy > R2:
+            continue
+        angle = math.atan2(dy, dx) + 0.5 * width
+        s = int(math.floor(angle / width)) % n_sectors
+        out[s] += math.sqrt(fx[m] * fx[m] + fy[m] * fy[m])
+    return out
+
+
+# fmt: off
+@njit
+def neighbourhood_kernel(
+    x, y, vx, vy, w, radius, height, mass, kind, fixed, is_large, r_small_max, skin, stale,
+    start, nbr_j, nbr_xi, wall_xi,
+    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, has_walls, box, dt,
+    cx, cy, phi_radius, phi_area, z_radius, sector_radius, n_sectors,
+):
+    # fmt: on
+    """Local packing fraction, coordination number, grain-grain contact count and force sectors
+    around (cx, cy), with one contact pass. Returns ``(phi, Z, n_contacts, sectors)``."""
+    s, nj, xi = current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi,
+                             stale)
+    ci, cj, f = contacts_kernel(
+        x, y, vx, vy, w, radius, height, mass, kind, fixed, s, nj, xi, wall_xi,
+        pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, has_walls, box,
+        dt,
+    )
+    phi = packing_fraction_kernel(x, y, radius, kind, cx, cy, phi_radius, True, phi_area)
+    z = coordination_kernel(ci, cj, x, y, kind, cx, cy, z_radius)
+    nc = grain_contacts_kernel(ci, cj, f[5], f[6], kind, cx, cy, sector_radius)
+    sectors = sectors_kernel(ci, cj, f[0], f[1], f[5], f[6], kind, cx, cy, sector_radius,
+                             n_sectors)
+    return phi, z, nc, sectors
+
+
+# Recompile the cached kernels above when dem_core's sources (their callees) change.
+guard(
+    [current_list, contacts_kernel, circle_overlap_area, _chord_integral, _quadrant_area,
+     circle_box_area, packing_fraction_kernel, coordination_kernel, grain_contacts_kernel,
+     sectors_kernel, neighbourhood_kernel]
+)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------- Python API
+def _list_args(sim: Simulation) -> tuple:
+    st = sim.state
+    return (
+        st.x, st.y, sim.system.bodies.radius, sim._is_large, sim.system.skin, sim._r_small_max,
+        st.nbr_start, st.nbr_j, st.nbr_xi, int(st.counters[1]),
+    )  # fmt: skip
+
+
+def _box(sim: Simulation) -> tuple[bool, np.ndarray]:
+    box = sim.system.box
+    return box is not None, np.array(box if box is not None else (0.0, 0.0, 0.0, 0.0))
+
+
+def contact_forces(sim: Simulation) -> ContactForces:
+    """Every touching pair and wall contact of the current state, with the force ``advance``
+    would apply on the next step. The state is not changed."""
+    st, b, c = sim.state, sim.system.bodies, sim.system.contacts
+    start, nbr_j, nbr_xi = current_list(*_list_args(sim))
+    has_walls, box = _box(sim)
+    ci, cj, f = contacts_kernel(
+        st.x, st.y, st.vx, st.vy, st.omega, b.radius, b.height, b.mass, b.kind, b.fixed,
+        start, nbr_j, nbr_xi, st.wall_xi,
+        c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta, c.wall_mu,
+        has_walls, box, sim.system.dt,
+    )  # fmt: skip
+    return ContactForces(
+        i=ci, j=cj, fx=f[0], fy=f[1], fn=f[2], ft=f[3], overlap=f[4], px=f[5], py=f[6]
+    )
+
+
+def body_forces(forces: ContactForces, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Resultant contact force (fx, fy) on each of ``n`` bodies (what ``advance`` sums)."""
+    fx = np.bincount(forces.i, weights=forces.fx, minlength=n)
+    fy = np.bincount(forces.i, weights=forces.fy, minlength=n)
+    pair = forces.is_pair
+    fx -= np.bincount(forces.j[pair], weights=forces.fx[pair], minlength=n)
+    fy -= np.bincount(forces.j[pair], weights=forces.fy[pair], minlength=n)
+    return fx, fy
+
+
+def intruder_contact_force(
+    sim: Simulation, *, forces: ContactForces | None = None
+) -> tuple[float, float]:
+    """Resultant contact force (N) on the intruder from grains and walls."""
+    k = sim.system.intruder
+    if k < 0:
+        raise ValueError("intruder_contact_force: this system has no intruder")
+    f = contact_forces(sim) if forces is None else forces
+    on_i = f.i == k
+    on_j = f.j == k
+    return (
+        float(f.fx[on_i].sum() - f.fx[on_j].sum()),
+        float(f.fy[on_i].sum() - f.fy[on_j].sum()),
+    )
+
+
+def _centre(center) -> tuple[float, float]:
+    cx, cy = (float(v) for v in center)
+    if not (math.isfinite(cx) and math.isfinite(cy)):
+        raise ValueError(f"center = {center!r}: must be finite")
+    return cx, cy
+
+
+def _radius(radius: float) -> float:
+    R = float(radius)
+    if not (math.isfinite(R) and R > 0.0):
+        raise ValueError(f"radius = {radius!r}: must be finite and > 0")
+    return R
+
+
+def local_packing_fraction(
+    sim: Simulation,
+    center,
+    radius: float,
+    *,
+    include_intruder: bool = True,
+    clip_to_box: bool = False,
+) -> float:
+    """Exact area of the disks inside the circle (center, radius), divided by the circle's area.
+
+    Disks are intersected with the circle exactly (lens areas); the small overlaps between soft
+    disks are counted twice. With ``clip_to_box`` the denominator is the part of the circle
+    inside the box instead (exact), so that a circle reaching past a wall is not diluted.
+    """
+    cx, cy = _centre(center)
+    R = _radius(radius)
+    area = math.pi * R * R
+    if clip_to_box and sim.system.box is not None:
+        area = circle_box_area(cx, cy, R, *sim.system.box)
+    b = sim.system.bodies
+    return float(
+        packing_fraction_kernel(
+            sim.state.x, sim.state.y, b.radius, b.kind, cx, cy, R, include_intruder, area
+        )
+    )
+
+
+def coordination_number(
+    sim: Simulation, center, radius: float, *, forces: ContactForces | None = None
+) -> float:
+    """Mean number of contacts (with grains or the intruder) of the grains whose centre lies
+    within ``radius`` of ``center``; 0.0 if there are none. Wall contacts are not counted."""
+    cx, cy = _centre(center)
+    R = _radius(radius)
+    f = contact_forces(sim) if forces is None else forces
+    st = sim.state
+    return float(coordination_kernel(f.i, f.j, st.x, st.y, sim.system.bodies.kind, cx, cy, R))
+
+
+def grain_contacts_within(
+    sim: Simulation, center, radius: float, *, forces: ContactForces | None = None
+) -> int:
+    """Number of grain-grain contacts whose contact point lies within ``radius`` of ``center``."""
+    cx, cy = _centre(center)
+    R = _radius(radius)
+    f = contact_forces(sim) if forces is None else forces
+    return int(grain_contacts_kernel(f.i, f.j, f.px, f.py, sim.system.bodies.kind, cx, cy, R))
+
+
+def contact_force_sectors(
+    sim: Simulation,
+    center,
+    radius: float,
+    n_sectors: int = 16,
+    *,
+    forces: ContactForces | None = None,
+) -> np.ndarray:
+    """Summed |F| (N) of the grain-grain contacts whose contact point lies within ``radius``,
+    binned by the angle of the contact point about ``center``: sector k covers
+    [(k - 1/2), (k + 1/2)) x 2 pi / n_sectors, so sector 0 is centred on +x; counter-clockwise."""
+    if int(n_sectors) < 1:
+        raise ValueError(f"n_sectors = {n_sectors!r}: must be >= 1")
+    cx, cy = _centre(center)
+    R = _radius(radius)
+    f = contact_forces(sim) if forces is None else forces
+    return sectors_kernel(
+        f.i, f.j, f.fx, f.fy, f.px, f.py, sim.system.bodies.kind, cx, cy, R, int(n_sectors)
+    )
+
+
+def intruder_diameter(sim: Simulation) -> float:
+    """2 x the intruder's radius (m), the length scale of the near-intruder regions."""
+    k = sim.system.intruder
+    if k < 0:
+        raise ValueError("this system has no intruder")
+    return 2.0 * float(sim.system.bodies.radius[k])
+
+
+__all__ = [
+    "WALL_X_HI",
+    "WALL_X_LO",
+    "WALL_Y_HI",
+    "WALL_Y_LO",
+    "ContactForces",
+    "body_forces",
+    "circle_box_area",
+    "circle_overlap_area",
+    "contact_force_sectors",
+    "contact_forces",
+    "coordination_number",
+    "grain_contacts_within",
+    "intruder_contact_force",
+    "intruder_diameter",
+    "local_packing_fraction",
+    "neighbourhood_kernel",
+]

@@ -1,0 +1,213 @@
+"""The sweep runner: grid expansion, one run's file, Dask, and kill-then-resume."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from agents import metrics as M
+from agents.run import RunSpec, execute, load_run, validate_run_file
+from agents.sweep import SweepError, clean_temp_files, load_sweep, run_sweep, sweep_from_dict
+from dem_core.cache import cached_packing
+from dem_core.packing import PackingProtocol
+
+ROOT = Path(__file__).resolve().parent.parent
+FAST = {"growth_stages": 20, "steps_per_stage": 200, "relax_steps": 2000}
+
+
+def tiny(**kw) -> dict:
+    """A sweep of tiny runs on the small preset (a fast packing, 10 ms of physical time)."""
+    raw = {
+        "name": "tiny",
+        "preset": "small",
+        "packing_fractions": [0.807],
+        "omegas": [50, 125],
+        "F0": [0.8],
+        "seeds": [0],
+        "time_cap": 0.01,
+        "packing_protocol": FAST,
+        "workers": 1,
+    }
+    raw.update(kw)
+    return raw
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> str:
+    d = tmp_path_factory.mktemp("packings")
+    cached_packing("small", 0.807, 0, PackingProtocol(**FAST), cache_dir=d)
+    return str(d)
+
+
+def snapshot(d: Path) -> dict[str, tuple[int, int, int]]:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns, p.stat().st_size) for p in
+            sorted(d.glob("*.h5"))}  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ grid
+def test_grid_is_deterministic_and_complete() -> None:
+    s = sweep_from_dict(tiny(packing_fractions=[0.76, 0.807], F0=[0.8, 1.5], seeds=[0, 1]))
+    ids = [spec.run_id for spec in s.specs()]
+    assert len(ids) == len(set(ids)) == 2 * 2 * 2 * 2
+    assert ids == [spec.run_id for spec in sweep_from_dict(tiny(
+        packing_fractions=[0.76, 0.807], F0=[0.8, 1.5], seeds=[0, 1])).specs()]  # fmt: skip
+    longer = sweep_from_dict(tiny(time_cap=0.02)).specs()
+    assert {x.run_id for x in longer}.isdisjoint(ids)  # another cap: other files
+    const = sweep_from_dict(tiny(policies=["constant"])).specs()
+    assert len(const) == 1 and const[0].omega == 0.0  # omega is irrelevant to a constant force
+    for name in ("quick", "paper"):
+        sw = load_sweep(ROOT / "configs" / "sweeps" / f"{name}.yaml")
+        assert sw.time_cap > 0 and sw.specs()
+    paper = load_sweep(ROOT / "configs" / "sweeps" / "paper.yaml")
+    assert sorted(paper.packing_fractions) == [0.76, 0.79, 0.80, 0.805, 0.806, 0.807, 0.81]
+    assert min(paper.omegas) == 1 and max(paper.omegas) == 1000
+    assert sorted(paper.F0) == [0.8, 1.5] and paper.preset == "paper"
+
+
+def test_bad_sweep_files_are_rejected() -> None:
+    with pytest.raises(SweepError, match="unknown key"):
+        sweep_from_dict(tiny(omgeas=[1]))
+    with pytest.raises(SweepError, match="packing_fractions"):
+        sweep_from_dict(tiny(packing_fractions=[0.5]))
+    with pytest.raises(SweepError, match="policies"):
+        sweep_from_dict(tiny(policies=["wiggle"]))
+    raw = tiny()
+    del raw["time_cap"]
+    with pytest.raises(SweepError, match="time_cap"):
+        sweep_from_dict(raw)
+
+
+# ------------------------------------------------------------------------------ one run
+def test_run_file_is_complete_labelled_and_consistent(tmp_path: Path, cache: str) -> None:
+    spec = RunSpec(packing_fraction=0.807, omega=125.0, F0=0.8, time_cap=0.01,
+                   packing_protocol=FAST, cache_dir=cache)  # fmt: skip
+    path = tmp_path / spec.filename
+    row = execute(spec, path)
+    assert validate_run_file(path, spec) == row
+    run = load_run(path)
+    a, s = run["attrs"], run["intruder"]
+    assert a["reduced_domain"] and a["time_capped"] and not a["paper_configuration"]
+    assert a["outcome"] == M.TIME_CAP and "reduced domain" in a["label"]
+    assert a["code_version"].startswith("0.") and a["run_key"] == spec.key
+    assert a["steps"] == 3125 and s["time"][-1] == pytest.approx(0.01)
+    assert np.all(np.diff(s["step"]) == 125)
+    # the drive series is exactly Eq. 3
+    assert s["fhx"] == pytest.approx(np.abs(0.8 * np.cos(125.0 * s["time"])), abs=1e-12)
+    assert s["fhy"] == pytest.approx(0.8 * np.sin(125.0 * s["time"]), abs=1e-12)
+    # the metrics are those of the stored series, and the stop rule agrees with the loop
+    k, outcome = M.stop_index(s["time"], s["x"], a["target_x"], spec.jam_window,
+                              spec.jam_min_progress, spec.time_cap)  # fmt: skip
+    assert (k, outcome) == (s["time"].size - 1, a["outcome"])
+    m = M.run_metrics(*(s[c] for c in ("time", "x", "y", "vx", "vy", "fhx", "fhy", "fcx", "fcy",
+                                       "frx", "fry")))  # fmt: skip
+    for key, value in m.items():
+        assert run["metrics"][key] == pytest.approx(value)
+    c = run["contacts"]
+    assert c["sectors"].shape == (c["time"].size, 16) and c["time"].size == 3125 // 375 + 1
+    assert np.all(c["local_packing_fraction"] > 0.5) and np.all(c["grain_contacts"] > 0)
+    assert abs(run["metrics"]["energy_balance_error"]) < 1e-2
+    assert run["histogram"]["counts"].sum() == s["time"].size
+    # a damaged file no longer validates
+    with h5py.File(path, "r+") as f:
+        f["series/intruder/x"][3] += 1e-3
+    assert validate_run_file(path, spec) is None
+
+
+def test_after_jam_run_switches_then_stops(tmp_path: Path, cache: str) -> None:
+    # A 1 mm progress requirement over 5 ms: the constant force "jams" at once, the sinusoid
+    # starts, and the second jam ends the run.
+    spec = RunSpec(packing_fraction=0.807, omega=200.0, F0=0.8, policy="after_jam",
+                   time_cap=0.05, jam_window=0.005, jam_min_progress=1e-3,
+                   packing_protocol=FAST, cache_dir=cache)  # fmt: skip
+    execute(spec, tmp_path / spec.filename)
+    run = load_run(tmp_path / spec.filename)
+    a, s = run["attrs"], run["intruder"]
+    ts = a["switch_time"]
+    # jams are seen at intruder samples (every 125 steps = 0.4 ms): the first at or after 5 ms
+    assert a["outcome"] == M.JAMMED and ts == pytest.approx(0.0052, abs=1e-9)
+    assert s["time"][-1] == pytest.approx(0.0104, abs=1e-9)
+    before, after = s["time"] < ts - 1e-12, s["time"] >= ts
+    assert np.all(s["fhx"][before] == 0.8) and np.all(s["fhy"][before] == 0.0)
+    assert s["fhy"][after] == pytest.approx(0.8 * np.sin(200.0 * (s["time"][after] - ts)),
+                                           abs=1e-9)  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ Dask
+def test_dask_local_cluster_runs_two_tiny_runs(tmp_path: Path, cache: str) -> None:
+    distributed = pytest.importorskip("distributed")
+    sweep = sweep_from_dict(tiny())
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        result = run_sweep(sweep, tmp_path, scheduler=cluster.scheduler_address,
+                           cache_dir=cache, progress=False, echo=lambda s: None)  # fmt: skip
+    assert result.computed == 2 and not result.failed
+    files = sorted(tmp_path.glob("*.h5"))
+    assert len(files) == 2
+    for spec in sweep.specs(cache):
+        assert validate_run_file(tmp_path / spec.filename, spec) is not None
+    assert (tmp_path / "summary.csv").read_text().count("\n") == 3
+    assert "omega_0 = sqrt(k_eff / m_int) = 143.8 rad/s" in result.table
+
+
+# ------------------------------------------------------------------------------ resume
+def test_kill_then_resume_loses_and_recomputes_nothing(tmp_path: Path, cache: str) -> None:
+    cfg = tmp_path / "sweep.yaml"
+    cfg.write_text(yaml.safe_dump(tiny(omegas=[10, 50, 125, 250], time_cap=0.05)))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "agents.cli", "sweep", str(cfg), "--out", str(out),
+           "--workers", "1", "--cache-dir", cache, "--no-progress"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not list(out.glob("*.h5")) and time.monotonic() < deadline:
+            assert proc.poll() is None, "the sweep ended before it could be killed"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, as a crash would
+        proc.wait()
+    before = snapshot(out)
+    assert 1 <= len(before) < 4, before
+    for name in before:  # nothing half-written under a final name
+        assert validate_run_file(out / name) is not None
+    sweep = load_sweep(cfg)
+    result = run_sweep(sweep, out, workers=0, cache_dir=cache, progress=False,
+                       echo=lambda s: None)  # fmt: skip
+    assert result.skipped == len(before) and result.computed == 4 - len(before)
+    after = snapshot(out)
+    assert len(after) == 4
+    assert {k: after[k] for k in before} == before  # finished files untouched (inode, mtime)
+    assert not [p for p in out.iterdir() if ".tmp-" in p.name]  # dead writers' temp files gone
+    for spec in sweep.specs(cache):
+        assert validate_run_file(out / spec.filename, spec) is not None
+    # a third pass computes nothing; a damaged file is moved aside and recomputed
+    again = run_sweep(sweep, out, workers=0, cache_dir=cache, progress=False, echo=lambda s: None)
+    assert again.computed == 0 and again.skipped == 4
+    victim = out / sweep.specs(cache)[0].filename
+    victim.write_bytes(victim.read_bytes()[:1000])
+    fixed = run_sweep(sweep, out, workers=0, cache_dir=cache, progress=False, echo=lambda s: None)
+    assert fixed.computed == 1 and fixed.skipped == 3
+    assert (out / (victim.name + ".invalid")).exists()
+    assert validate_run_file(victim, sweep.specs(cache)[0]) is not None
+
+
+def test_temp_files_of_dead_writers_are_removed(tmp_path: Path) -> None:
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()  # fmt: skip
+    stale = tmp_path / f".a.h5.tmp-{dead}-0123abcd"
+    live = tmp_path / f".b.h5.tmp-{os.getpid()}-0123abcd"
+    stale.write_bytes(b"x")
+    live.write_bytes(b"x")
+    assert clean_temp_files(tmp_path) == [stale]
+    assert live.exists() and not stale.exists()
