@@ -51,7 +51,7 @@ TANGENTIAL_DAMPING = 3
 COULOMB_SLIP = 4
 LEDGER_SIZE = 5
 
-# Stats slots (of the last step).
+# Stats slots: counts of the last step, except N_REBUILDS (cumulative).
 N_CONTACTS = 0
 N_SLIDING = 1
 N_REBUILDS = 2

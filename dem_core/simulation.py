@@ -13,7 +13,7 @@ splitting a run into several ``run`` calls gives the same trajectory bit for bit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -293,7 +293,7 @@ class Simulation:
         raise RuntimeError(f"advance returned unknown code {code}")
 
     def stats(self) -> StepStats:
-        """Contact and hold counts of the last step."""
+        """Contact, sliding and hold counts of the last step; rebuilds since this object was made."""
         s = self._stats
         return StepStats(
             contacts=int(s[_k.N_CONTACTS]),
@@ -380,4 +380,4 @@ class Simulation:
         return float(self.state.vx[i]), float(self.state.vy[i])
 
 
-__all__ = ["Simulation", "SimulationError", "State", "StepStats", "init_state", "field"]
+__all__ = ["Simulation", "SimulationError", "State", "StepStats", "init_state"]
