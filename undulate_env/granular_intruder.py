@@ -567,7 +567,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     The default preset `small` is a reduced domain (120 mm x 80 mm, about 490 grains, start
     x = -40 mm, x_f = +40 mm), **not** the paper's configuration; `preset="paper"` gives the
     paper's 400 mm x 400 mm box with the Table III grain counts (about 8400 bodies, about 17x slower
-    per step, and its packings take minutes each to prepare the first time).
+    per step; each of its packings takes 10-20 s to prepare the first time, then loads from the
+    cache).
 
     ## Action Space
     The action space is a `Box(-1, 1, (1,), float32)`; its meaning depends on `action_mode`:
