@@ -293,7 +293,7 @@ class Simulation:
         raise RuntimeError(f"advance returned unknown code {code}")
 
     def stats(self) -> StepStats:
-        """Contact, sliding and hold counts of the last step; rebuilds since this object was made."""
+        """Contact, sliding and hold counts of the last step; rebuilds since this object exists."""
         s = self._stats
         return StepStats(
             contacts=int(s[_k.N_CONTACTS]),
