@@ -1,0 +1,420 @@
+"""``undulate evaluate MODEL``: a trained PPO model vs the sinusoid baselines, held-out packings.
+
+    undulate evaluate runs/ppo/small_angle [--n-seeds 4] [--omegas 10 30 100 300 1000]
+                      [--max-episode-steps N] [--out DIR] [--save-episodes] [--gif]
+
+MODEL is a training directory (``model.zip``, ``config.yaml``, ``vecnormalize.pkl``) or a model
+zip next to them. The evaluation packings are held out: training uses packings 0 .. n_packings-1
+(the env's ``seed % n_packings``), so evaluation builds the env with ``n_packings`` large enough
+and resets it with seeds ``n_packings, n_packings + 1, ...`` (by default), which the env maps to
+packing numbers never seen in training (built and cached on first use).
+
+On every seed the model is replayed deterministically (observations normalised with the saved
+statistics), then each sinusoid F = |F0 cos wt| i + F0 sin wt j of the omega grid, run in the env's
+``"frequency"`` mode at constant omega, which integrates the phase exactly (the paper's Eq. 3,
+not a piecewise-constant approximation). Episodes have the training config's length unless
+``--max-episode-steps`` is given.
+
+Written (atomically) to ``--out`` (default ``MODEL_DIR/eval``): ``episodes.csv`` (one row per
+policy and seed), ``summary.csv`` and ``summary.md`` (mean over seeds per policy: mean velocity,
+progress per dissipated energy, transit time, outcomes), naming the best sinusoid (highest progress
+per dissipated energy) and whether PPO beats it: a higher progress per energy at no lower mean
+velocity. ``--save-episodes`` writes each PPO episode as HDF5 (:class:`dem_core.io.TrajectoryWriter`
+plus the per-step actions and rewards); ``--gif`` renders the first PPO episode to a GIF
+(matplotlib + pillow; skipped if unavailable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import os
+import pickle
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE
+
+DEFAULT_OMEGAS = (10.0, 30.0, 100.0, 300.0, 1000.0)
+EPISODE_FIELDS = (
+    "policy", "omega", "seed", "packing", "outcome", "mean_velocity", "progress_per_energy",
+    "transit_time", "net_progress", "total_dissipated_energy", "elapsed_steps",
+)  # fmt: skip
+SUMMARY_FIELDS = (
+    "policy", "omega", "n", "mean_velocity", "mean_velocity_std", "progress_per_energy",
+    "progress_per_energy_std", "transit_time", "net_progress", "total_dissipated_energy",
+    "reached", "jammed", "truncated",
+)  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ loading
+def resolve_model(path: str | os.PathLike[str]) -> tuple[Path, Path]:
+    """(model zip, its directory) from a training directory or a zip path."""
+    p = Path(path)
+    if p.is_dir():
+        return p / MODEL_FILE, p
+    if p.suffix != ".zip" and p.with_suffix(".zip").exists():
+        p = p.with_suffix(".zip")
+    return p, p.parent
+
+
+def load_model(path: str | os.PathLike[str]):
+    """(PPO model, training config, VecNormalize or None) of a training directory or zip."""
+    from stable_baselines3 import PPO
+
+    zip_path, directory = resolve_model(path)
+    if not zip_path.exists():
+        raise FileNotFoundError(f"{zip_path}: no such model")
+    cfg_path = directory / CONFIG_FILE
+    cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.exists() else {}
+    vecnorm = None
+    vn_path = directory / VECNORM_FILE
+    if vn_path.exists():
+        with open(vn_path, "rb") as f:
+            vecnorm = pickle.load(f)  # what VecNormalize.load does, without a venv
+        vecnorm.training = False
+        vecnorm.norm_reward = False
+    model = PPO.load(zip_path, device="cpu")
+    return model, cfg, vecnorm
+
+
+# ------------------------------------------------------------------------------ episodes
+def held_out_seeds(env_kwargs: Mapping[str, Any], n: int, start: int | None = None) -> list[int]:
+    """``n`` seeds from ``start`` (default: the training ``n_packings``), disjoint from training."""
+    first = int(env_kwargs.get("n_packings", 8)) if start is None else int(start)
+    return list(range(first, first + int(n)))
+
+
+def make_eval_env(env_kwargs: Mapping[str, Any], seeds: Sequence[int], **overrides: Any):
+    """A single GranularIntruderEnv whose ``n_packings`` covers ``seeds`` (seed = packing)."""
+    from undulate_env.granular_intruder import GranularIntruderEnv
+
+    kw = {**env_kwargs, **overrides}
+    kw["n_packings"] = max(int(kw.get("n_packings", 8)), max(seeds) + 1)
+    return GranularIntruderEnv(**kw)
+
+
+def run_episode(
+    env, act, seed: int, *, trajectory: str | os.PathLike[str] | None = None, frames=None
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """One episode from ``env.reset(seed=seed)`` with ``act(obs, info) -> action``.
+
+    Returns the episode summary and per-step series (action, reward, x, time, dissipated energy).
+    With ``trajectory`` the intruder and ledger are recorded every control interval and the full
+    state every 10 (:class:`dem_core.io.TrajectoryWriter`); ``frames`` (a list) collects
+    rgb_array renders.
+    """
+    from contextlib import nullcontext
+
+    from dem_core.io import TrajectoryWriter
+
+    obs, info = env.reset(seed=int(seed))
+    sim = env.unwrapped.sim
+    fs = env.unwrapped.task.frame_skip
+    series: dict[str, list[float]] = {k: [] for k in ("time", "x", "action", "reward", "w_diss")}
+    ctx = (
+        TrajectoryWriter(
+            trajectory,
+            sim,
+            intruder_every=fs,
+            frames_every=10 * fs,
+            attrs={"packing_seed": int(seed)},
+        )  # fmt: skip
+        if trajectory is not None
+        else nullcontext()
+    )
+    with ctx as tw:
+        if frames is not None:
+            frames.append(env.render())
+        while True:
+            action = np.asarray(act(obs, info), dtype=np.float32).reshape(env.action_space.shape)
+            obs, reward, terminated, truncated, info = env.step(action)
+            if tw is not None:
+                tw.record(sim)
+            if frames is not None:
+                frames.append(env.render())
+            series["time"].append(info["time"])
+            series["x"].append(info["x_position"])
+            series["action"].append(float(action[0]))
+            series["reward"].append(float(reward))
+            series["w_diss"].append(info["dissipated_energy"])
+            if terminated or truncated:
+                break
+    summary = info.get("episode_summary") or env.unwrapped.episode_summary()
+    return summary, {k: np.asarray(v) for k, v in series.items()}
+
+
+def ppo_actor(model, vecnorm):
+    def act(obs, info):
+        o = np.asarray(obs, dtype=np.float32)[None]
+        if vecnorm is not None:
+            o = vecnorm.normalize_obs(o)
+        action, _ = model.predict(o, deterministic=True)
+        return action[0]
+
+    return act
+
+
+def sinusoid_actor(env, omega: float):
+    from .policies import SinusoidPolicy
+
+    policy = SinusoidPolicy(float(omega), env.unwrapped.task.F0)
+    return lambda obs, info: policy.act(env, info)
+
+
+# ------------------------------------------------------------------------------ tables
+def _row(policy: str, omega: float | None, seed: int, summary: Mapping[str, Any]) -> dict[str, Any]:
+    return {
+        "policy": policy,
+        "omega": omega,
+        "seed": int(seed),
+        "packing": int(seed),
+        **{k: summary[k] for k in EPISODE_FIELDS if k in summary},
+    }
+
+
+def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Mean (and std) over seeds per (policy, omega), in the order first seen."""
+    groups: dict[tuple[str, float | None], list[Mapping[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["policy"], r["omega"]), []).append(r)
+    out = []
+    for (policy, omega), rs in groups.items():
+
+        def col(k, rs=rs):
+            return np.array([float(r[k]) for r in rs])
+
+        out.append({
+            "policy": policy, "omega": omega, "n": len(rs),
+            "mean_velocity": col("mean_velocity").mean(),
+            "mean_velocity_std": col("mean_velocity").std(),
+            "progress_per_energy": col("progress_per_energy").mean(),
+            "progress_per_energy_std": col("progress_per_energy").std(),
+            "transit_time": col("transit_time").mean(),
+            "net_progress": col("net_progress").mean(),
+            "total_dissipated_energy": col("total_dissipated_energy").mean(),
+            **{o: sum(r["outcome"] == o for r in rs) for o in ("reached", "jammed", "truncated")},
+        })  # fmt: skip
+    return out
+
+
+def verdict(summary: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The best sinusoid (highest mean progress per energy) and whether PPO beats it."""
+    sins = [r for r in summary if r["policy"] == "sinusoid"]
+    ppo = next((r for r in summary if r["policy"] == "ppo"), None)
+    best = max(sins, key=lambda r: r["progress_per_energy"]) if sins else None
+    out: dict[str, Any] = {"best_sinusoid_omega": None if best is None else best["omega"]}
+    if best is not None and ppo is not None:
+        out["ppo_better"] = bool(
+            ppo["progress_per_energy"] > best["progress_per_energy"]
+            and ppo["mean_velocity"] >= best["mean_velocity"]
+        )
+    return out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> str:
+    best = verdict(summary)
+    head = (
+        "| policy | omega (rad/s) | n | mean velocity (mm/s) | progress per energy F0 dx/W | "
+        "transit time (s) | net progress (mm) | W_diss (mJ) | reached / jammed / truncated |"
+    )
+    lines = [head, "|" + "---|" * 9]
+    for r in summary:
+        mark = " **(best sinusoid)**" if r["omega"] == best["best_sinusoid_omega"] else ""
+        omega = "-" if r["policy"] == "ppo" else _fmt(r["omega"]) + mark
+        lines.append(
+            f"| {r['policy']} | {omega} | {r['n']} | "
+            f"{1e3 * r['mean_velocity']:.3g} ± {1e3 * r['mean_velocity_std']:.2g} | "
+            f"{r['progress_per_energy']:.3g} ± {r['progress_per_energy_std']:.2g} | "
+            f"{r['transit_time']:.3g} | {1e3 * r['net_progress']:.3g} | "
+            f"{1e3 * r['total_dissipated_energy']:.3g} | "
+            f"{r['reached']} / {r['jammed']} / {r['truncated']} |"
+        )
+    lines.append("")
+    lines.append(
+        f"Held-out packings (seeds) {meta.get('seeds')}, {meta.get('max_episode_steps')} control "
+        f"intervals max per episode; model `{meta.get('model')}`."
+    )
+    if best["best_sinusoid_omega"] is not None:
+        lines.append(
+            f"Best sinusoid (progress per energy): omega = {best['best_sinusoid_omega']:g}"
+        )
+    if "ppo_better" in best:
+        lines.append(
+            "PPO beats it (higher progress per energy at no lower mean velocity): "
+            + ("**yes**" if best["ppo_better"] else "**no**")
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "w", newline="") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _csv_text(rows: Sequence[Mapping[str, Any]], fields: Sequence[str]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(fields), extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k) for k in fields})
+    return buf.getvalue()
+
+
+def save_gif(frames: Sequence[np.ndarray], path: Path, fps: int = 25) -> bool:
+    """Frames -> GIF via matplotlib's pillow writer; False (and nothing written) if unavailable."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.animation as animation
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    frames = [f for f in frames if f is not None]
+    if not frames or not animation.writers.is_available("pillow"):
+        return False
+    h, w = frames[0].shape[:2]
+    fig = plt.figure(figsize=(w / 100, h / 100), dpi=100)
+    ax = fig.add_axes([0, 0, 1, 1])
+    ax.axis("off")
+    im = ax.imshow(frames[0])
+    anim = animation.FuncAnimation(
+        fig, lambda i: (im.set_data(frames[i]), [im])[1], frames=len(frames), blit=True
+    )
+    anim.save(str(path), writer=animation.PillowWriter(fps=fps))
+    plt.close(fig)
+    return True
+
+
+# ------------------------------------------------------------------------------ evaluate
+def evaluate(
+    model_path: str | os.PathLike[str],
+    *,
+    seeds: Sequence[int] | None = None,
+    n_seeds: int = 4,
+    omegas: Sequence[float] = DEFAULT_OMEGAS,
+    max_episode_steps: int | None = None,
+    out: str | os.PathLike[str] | None = None,
+    save_episodes: bool = False,
+    gif: bool = False,
+) -> dict[str, Any]:
+    """Replay the model and the sinusoids on held-out seeds; write and return the tables."""
+    model, cfg, vecnorm = load_model(model_path)
+    env_kwargs = dict(cfg.get("env_kwargs") or {})
+    if seeds is None:
+        seeds = held_out_seeds(env_kwargs, n_seeds)
+    seeds = [int(s) for s in seeds]
+    train_packings = int(env_kwargs.get("n_packings", 8))
+    if any(s < train_packings for s in seeds):
+        print(
+            f"undulate evaluate: warning: seeds below {train_packings} are training packings",
+            file=sys.stderr,
+        )
+    over: dict[str, Any] = {}
+    if max_episode_steps is not None:
+        over["max_episode_steps"] = int(max_episode_steps)
+    elif env_kwargs.get("max_episode_steps") is None:
+        over["max_episode_steps"] = 500
+    steps = over.get("max_episode_steps", env_kwargs.get("max_episode_steps"))
+    _, directory = resolve_model(model_path)
+    out = Path(out) if out is not None else directory / "eval"
+    out.mkdir(parents=True, exist_ok=True)
+
+    render = {"render_mode": "rgb_array", "width": 256, "height": 192} if gif else {}
+    ppo_env = make_eval_env(env_kwargs, seeds, **over, **render)
+    sin_env = make_eval_env(env_kwargs, seeds, **over, action_mode="frequency")
+    rows: list[dict[str, Any]] = []
+    act = ppo_actor(model, vecnorm)
+    for i, s in enumerate(seeds):
+        traj = out / f"ppo_seed{s}.h5" if save_episodes else None
+        frames = [] if (gif and i == 0) else None
+        summary, series = run_episode(ppo_env, act, s, trajectory=traj, frames=frames)
+        rows.append(_row("ppo", None, s, summary))
+        if save_episodes:
+            import h5py
+
+            with h5py.File(traj, "a") as f:
+                g = f.require_group("agent")
+                for k, v in series.items():
+                    g.create_dataset(k, data=v)
+        if frames is not None and not save_gif(frames, out / f"ppo_seed{s}.gif"):
+            print("undulate evaluate: GIF skipped (matplotlib/pillow unavailable)", file=sys.stderr)
+    for omega in omegas:
+        for s in seeds:
+            summary, _ = run_episode(sin_env, sinusoid_actor(sin_env, omega), s)
+            rows.append(_row("sinusoid", float(omega), s, summary))
+    ppo_env.close()
+    sin_env.close()
+
+    summary = summarise(rows)
+    meta = {"seeds": seeds, "max_episode_steps": steps, "model": str(model_path)}
+    md = markdown_table(summary, meta)
+    _write_text_atomic(out / "episodes.csv", _csv_text(rows, EPISODE_FIELDS))
+    _write_text_atomic(out / "summary.csv", _csv_text(summary, SUMMARY_FIELDS))
+    _write_text_atomic(out / "summary.md", md)
+    return {"rows": rows, "summary": summary, "markdown": md, "out": out, **verdict(summary)}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="undulate evaluate", description=__doc__.splitlines()[0])
+    p.add_argument("model", help="training directory or model zip")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="evaluation seeds = packing numbers (default: n_packings, +1, ...)",
+    )
+    p.add_argument("--n-seeds", type=int, default=4, help="number of held-out seeds (default 4)")
+    p.add_argument(
+        "--omegas",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_OMEGAS),
+        help="sinusoid omega grid, rad/s",
+    )
+    p.add_argument("--max-episode-steps", type=int, default=None)
+    p.add_argument("--out", default=None, help="output directory (default: MODEL_DIR/eval)")
+    p.add_argument("--save-episodes", action="store_true", help="PPO episodes as HDF5")
+    p.add_argument("--gif", action="store_true", help="render the first PPO episode to a GIF")
+    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))  # fmt: skip
+    try:
+        res = evaluate(
+            args.model, seeds=args.seeds, n_seeds=args.n_seeds, omegas=args.omegas,
+            max_episode_steps=args.max_episode_steps, out=args.out,
+            save_episodes=args.save_episodes, gif=args.gif,
+        )  # fmt: skip
+    except FileNotFoundError as exc:
+        print(f"undulate evaluate: {exc}", file=sys.stderr)
+        return 2
+    print(res["markdown"])
+    print(f"tables in {res['out']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,314 @@
+"""``undulate train CONFIG.yaml``: SB3 PPO on GranularIntruder-v0 through the batched vector env.
+
+The config is RL Zoo style (``configs/ppo/*.yaml``)::
+
+    seed: 0
+    n_envs: 8                  # systems stepped together by one Numba call
+    n_timesteps: 40000         # env steps in total (all envs)
+    policy: MlpPolicy
+    normalize: {norm_obs: true, norm_reward: true}   # VecNormalize (false: none)
+    checkpoint_freq: 10000     # env steps between checkpoints (0: none)
+    hyperparameters: {n_steps: 128, batch_size: 256, learning_rate: 3.0e-4, ...}  # PPO kwargs
+    policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
+    env_kwargs: {action_mode: angle, n_packings: 8, max_episode_steps: 250}
+
+Training uses packings 0 .. n_packings-1 only (the env picks packing ``seed % n_packings``, or a
+random one of those); :mod:`agents.evaluate` replays on packings from ``n_packings`` upwards.
+
+Written to ``--out DIR``: ``model.zip`` (final), ``vecnormalize.pkl`` (normalisation statistics),
+``config.yaml`` (the config as run, with the overrides), ``checkpoints/``, ``tb/`` (TensorBoard:
+SB3's metrics and ``physics/*`` from :class:`agents.callbacks.PhysicsLoggerCallback`),
+``tb/progress.csv`` (the same scalars), ``episodes.csv`` (one row per finished episode) and
+``train_info.json`` (wall time, steps, versions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+MODEL_FILE = "model.zip"
+VECNORM_FILE = "vecnormalize.pkl"
+CONFIG_FILE = "config.yaml"
+DEFAULTS: dict[str, Any] = {
+    "env_id": "GranularIntruder-v0",
+    "seed": 0,
+    "n_envs": 8,
+    "n_timesteps": 10_000,
+    "policy": "MlpPolicy",
+    "normalize": {"norm_obs": True, "norm_reward": True},
+    "checkpoint_freq": 0,
+    "hyperparameters": {},
+    "policy_kwargs": {},
+    "env_kwargs": {},
+}
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[str, Any]:
+    """The YAML config (or a mapping) merged onto :data:`DEFAULTS` and checked."""
+    if isinstance(path, Mapping):
+        raw = dict(path)
+    else:
+        with open(path) as f:
+            raw = yaml.safe_load(f) or {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: the config must be a mapping")
+    unknown = set(raw) - set(DEFAULTS)
+    if unknown:
+        raise ConfigError(f"unknown config key(s): {', '.join(sorted(unknown))}")
+    cfg = {**DEFAULTS, **raw}
+    if cfg["env_id"] != "GranularIntruder-v0":
+        raise ConfigError(f"env_id = {cfg['env_id']!r}: only GranularIntruder-v0 is supported")
+    for key in ("n_envs", "n_timesteps"):
+        if int(cfg[key]) != cfg[key] or int(cfg[key]) < 1:
+            raise ConfigError(f"{key} = {cfg[key]!r}: must be an integer >= 1")
+    for key in ("hyperparameters", "policy_kwargs", "env_kwargs"):
+        if not isinstance(cfg[key] or {}, dict):
+            raise ConfigError(f"{key}: must be a mapping")
+        cfg[key] = dict(cfg[key] or {})
+    if cfg["normalize"] in (None, False):
+        cfg["normalize"] = False
+    elif cfg["normalize"] is True:
+        cfg["normalize"] = {"norm_obs": True, "norm_reward": True}
+    elif not isinstance(cfg["normalize"], dict):
+        raise ConfigError("normalize: must be a bool or a mapping of VecNormalize kwargs")
+    return cfg
+
+
+def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """YAML-friendly policy kwargs: ``activation_fn`` given by name (``tanh``, ``relu``)."""
+    import torch.nn as nn
+
+    out = dict(kwargs)
+    act = out.get("activation_fn")
+    if isinstance(act, str):
+        names = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+        if act.lower() not in names:
+            raise ConfigError(f"policy_kwargs.activation_fn = {act!r}: one of {sorted(names)}")
+        out["activation_fn"] = names[act.lower()]
+    return out
+
+
+def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None):
+    """The SB3 vector env of the config (batched GranularIntruder-v0, VecMonitor)."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from undulate_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(num_envs=int(n_envs or cfg["n_envs"]), **cfg["env_kwargs"])
+    return VecMonitor(venv)
+
+
+def train(
+    cfg: Mapping[str, Any],
+    out: str | os.PathLike[str],
+    *,
+    verbose: int = 1,
+    progress_bar: bool = False,
+) -> dict[str, Any]:
+    """Train PPO as configured into ``out``; returns ``train_info`` (also in train_info.json)."""
+    import stable_baselines3
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .callbacks import PhysicsLoggerCallback
+
+    torch.set_num_threads(1)  # the DEM (Numba) has the cores
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = dict(cfg)
+    with open(out / CONFIG_FILE, "w") as f:
+        yaml.safe_dump(cfg, f, sort_keys=False)
+
+    venv = make_venv(cfg)
+    if cfg["normalize"]:
+        norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
+        venv = VecNormalize(venv, **norm)
+    venv.seed(int(cfg["seed"]))
+
+    model = PPO(
+        cfg["policy"], venv, seed=int(cfg["seed"]), device="cpu", verbose=verbose,
+        policy_kwargs=_policy_kwargs(cfg["policy_kwargs"]), **cfg["hyperparameters"],
+    )  # fmt: skip
+    formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
+    model.set_logger(configure(str(out / "tb"), formats))
+    physics = PhysicsLoggerCallback(out / "episodes.csv")
+    callbacks = [physics]
+    freq = int(cfg.get("checkpoint_freq") or 0)
+    if freq > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(freq // int(cfg["n_envs"]), 1),
+                save_path=str(out / "checkpoints"),
+                name_prefix="ppo",
+                save_vecnormalize=bool(cfg["normalize"]),
+            )  # fmt: skip
+        )
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=int(cfg["n_timesteps"]), callback=CallbackList(callbacks),
+        progress_bar=progress_bar,
+    )  # fmt: skip
+    wall = time.perf_counter() - t0
+    model.save(out / MODEL_FILE)
+    if cfg["normalize"]:
+        venv.save(str(out / VECNORM_FILE))
+    info = {
+        "wall_time_s": wall,
+        "timesteps": int(model.num_timesteps),
+        "steps_per_s": model.num_timesteps / wall if wall > 0 else float("nan"),
+        "episodes": physics.n_episodes,
+        "n_envs": int(cfg["n_envs"]),
+        "train_packings": list(range(int(cfg["env_kwargs"].get("n_packings", 8)))),
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+    }
+    with open(out / "train_info.json", "w") as f:
+        json.dump(info, f, indent=2)
+    venv.close()
+    plot_learning_curves(out)
+    return info
+
+
+def plot_learning_curves(
+    run_dir: str | os.PathLike[str],
+    path: str | os.PathLike[str] | None = None,
+    baselines: Sequence[Mapping[str, Any]] | None = None,
+    window: int = 20,
+) -> Path | None:
+    """Learning curves of a training directory (``episodes.csv``, ``tb/progress.csv``) to a PNG.
+
+    Panels against env steps: episode return, progress per dissipated energy, mean velocity
+    (running means over ``window`` episodes) and the outcome rates per rollout. ``baselines``
+    (rows of ``agents.evaluate``'s summary) are drawn as horizontal lines. Returns the path, or
+    None if matplotlib is missing or nothing was logged.
+    """
+    import csv
+
+    import numpy as np
+
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    run_dir = Path(run_dir)
+    path = Path(path) if path is not None else run_dir / "learning_curves.png"
+    with open(run_dir / "episodes.csv") as f:
+        eps = list(csv.DictReader(f))
+    if not eps:
+        return None
+    t = np.array([float(e["timesteps"]) for e in eps])
+
+    def smooth(key: str) -> np.ndarray:
+        v = np.array([float(e[key]) for e in eps])
+        k = min(window, len(v))
+        c = np.cumsum(np.insert(v, 0, 0.0))
+        head = c[1:k] / np.arange(1, k)
+        return np.concatenate([head, (c[k:] - c[:-k]) / k])
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    panels = [
+        ("episode_return", "episode return", 1.0, None),
+        ("progress_per_energy", "progress per energy F0 dx / W_diss", 1.0, "progress_per_energy"),
+        ("mean_velocity", "mean velocity (mm/s)", 1e3, "mean_velocity"),
+    ]
+    for ax, (key, label, scale, base_key) in zip(axes.flat, panels, strict=False):
+        v = np.array([float(e[key]) for e in eps])
+        ax.plot(t, scale * v, ".", ms=2, alpha=0.3, color="C0")
+        ax.plot(t, scale * smooth(key), color="C0", label=f"PPO (mean of {window} episodes)")
+        for i, b in enumerate(baselines or []):
+            if base_key is None or b.get("policy") != "sinusoid":
+                continue
+            ax.axhline(
+                scale * float(b[base_key]), ls="--", lw=0.8, color=f"C{i + 1}",
+                label=f"sinusoid omega={float(b['omega']):g} (held-out)",
+            )  # fmt: skip
+        ax.set_ylabel(label)
+    axes.flat[1].legend(fontsize=7)
+    ax = axes.flat[3]
+    prog = run_dir / "tb" / "progress.csv"
+    if prog.exists():
+        with open(prog) as f:
+            rows = [r for r in csv.DictReader(f) if r.get("physics/rate_reached")]
+        ts = [float(r["time/total_timesteps"]) for r in rows]
+        for o in ("reached", "jammed", "truncated"):
+            ax.plot(ts, [float(r[f"physics/rate_{o}"]) for r in rows], label=o)
+        ax.legend(fontsize=8)
+    ax.set_ylabel("outcome rate per rollout")
+    for ax in axes[1]:
+        ax.set_xlabel("env steps")
+    fig.suptitle(f"PPO training: {run_dir.name}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _set(cfg: dict[str, Any], assignment: str) -> None:
+    """``--set a.b=value`` (value parsed as YAML)."""
+    key, sep, value = assignment.partition("=")
+    if not sep:
+        raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE")
+    node = cfg
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = yaml.safe_load(value)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="undulate train", description=__doc__.splitlines()[0])
+    p.add_argument("config", help="RL Zoo style YAML, e.g. configs/ppo/small_angle.yaml")
+    p.add_argument("--out", default=None, help="output directory (default: runs/ppo/<config>)")
+    p.add_argument("--n-timesteps", type=int, default=None, help="override n_timesteps")
+    p.add_argument("--seed", type=int, default=None, help="override seed")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a config entry, e.g. env_kwargs.max_episode_steps=100",
+    )  # fmt: skip
+    p.add_argument("--progress-bar", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no SB3 stdout table")
+    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        with open(args.config) as f:
+            raw = yaml.safe_load(f) or {}
+        for a in args.set:
+            _set(raw, a)
+        if args.n_timesteps is not None:
+            raw["n_timesteps"] = args.n_timesteps
+        if args.seed is not None:
+            raw["seed"] = args.seed
+        cfg = load_train_config(raw)
+    except (OSError, ConfigError, yaml.YAMLError) as exc:
+        print(f"undulate train: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
+    info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar)
+    print(
+        f"trained {info['timesteps']} steps ({info['episodes']} episodes) in "
+        f"{info['wall_time_s']:.1f} s ({info['steps_per_s']:.1f} steps/s); model in {out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,26 @@
+# PPO on the small preset, "frequency" mode: the agent sets omega (log scale, 1..1000 rad/s) every 2 ms.
+# Packings 0..7 for training; `undulate evaluate` uses packings 8, 9, ... (held out).
+seed: 0
+n_envs: 8
+n_timesteps: 36000
+policy: MlpPolicy
+normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+checkpoint_freq: 10000
+hyperparameters:
+  n_steps: 128            # x 8 envs = 1024 steps per update
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+policy_kwargs:
+  net_arch: [64, 64]
+  log_std_init: -0.5
+  activation_fn: tanh
+env_kwargs:
+  action_mode: frequency
+  n_packings: 8
+  max_episode_steps: 250  # 0.5 s of physical time

@@ -1,0 +1,97 @@
+"""Smoke test of the PPO pipeline (issue #6): train a few hundred steps with real SB3 on the real
+batched env, save, reload, evaluate against a 2-omega sinusoid grid on held-out packings."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from agents import cli
+from agents.evaluate import evaluate, held_out_seeds, load_model
+from agents.train import load_train_config
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "configs" / "ppo" / "smoke.yaml"
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ppo") / "smoke"
+    assert cli.main(["train", str(SMOKE), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_configs_load() -> None:
+    for name in ("smoke", "small_angle", "small_frequency"):
+        cfg = load_train_config(ROOT / "configs" / "ppo" / f"{name}.yaml")
+        assert cfg["n_envs"] >= 1 and cfg["n_timesteps"] >= 1
+        assert cfg["env_kwargs"]["action_mode"] in ("angle", "frequency")
+
+
+def test_train_writes_outputs(trained: Path) -> None:
+    assert (trained / "model.zip").is_file()
+    assert (trained / "vecnormalize.pkl").is_file()
+    cfg = yaml.safe_load((trained / "config.yaml").read_text())
+    assert cfg["n_envs"] == 2 and cfg["env_kwargs"]["max_episode_steps"] == 20
+    assert list((trained / "tb").glob("events.out.tfevents.*"))
+    assert list((trained / "checkpoints").glob("ppo_*_steps.zip"))
+    assert (trained / "train_info.json").is_file()
+    pytest.importorskip("matplotlib")
+    assert (trained / "learning_curves.png").is_file()
+    with open(trained / "tb" / "progress.csv") as f:
+        header = next(csv.reader(f))
+    for key in ("physics/progress_per_energy", "physics/mean_velocity_m_s",
+                "physics/dissipated_energy_J", "physics/rate_reached", "physics/rate_jammed",
+                "physics/rate_truncated", "rollout/ep_rew_mean"):  # fmt: skip
+        assert key in header
+    with open(trained / "episodes.csv") as f:
+        episodes = list(csv.DictReader(f))
+    assert len(episodes) >= 10  # 256 steps / 20-step episodes
+    assert {int(e["packing_seed"]) for e in episodes} <= {0, 1}  # training packings only
+
+
+def test_reload_and_evaluate(trained: Path, tmp_path: Path) -> None:
+    model, cfg, vecnorm = load_model(trained)
+    assert vecnorm is not None and not vecnorm.training
+    obs = np.zeros((1, model.observation_space.shape[0]), dtype=np.float32)
+    action, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
+    assert action.shape == (1, 1)
+
+    seeds = held_out_seeds(cfg["env_kwargs"], 2)
+    assert seeds == [2, 3]  # n_packings = 2 in training
+    kw = dict(seeds=seeds, omegas=[30.0, 300.0], max_episode_steps=8)
+    res = evaluate(trained, out=tmp_path / "a", **kw)
+    rows = res["summary"]
+    assert [(r["policy"], r["omega"]) for r in rows] == [
+        ("ppo", None), ("sinusoid", 30.0), ("sinusoid", 300.0)
+    ]  # fmt: skip
+    for r in rows:
+        assert r["n"] == 2
+        assert np.isfinite(r["mean_velocity"]) and np.isfinite(r["progress_per_energy"])
+        assert r["reached"] + r["jammed"] + r["truncated"] == 2
+    assert res["best_sinusoid_omega"] in (30.0, 300.0)
+    assert isinstance(res["ppo_better"], bool)
+    for name in ("episodes.csv", "summary.csv", "summary.md"):
+        assert (tmp_path / "a" / name).is_file()
+    md = (tmp_path / "a" / "summary.md").read_text()
+    assert "best sinusoid" in md.lower() and md.count("\n| sinusoid") == 2
+    assert {int(r["packing"]) for r in res["rows"]} == {2, 3}
+
+    again = evaluate(trained, out=tmp_path / "b", **kw)  # deterministic for fixed seeds
+    assert (tmp_path / "a" / "episodes.csv").read_text() == (
+        tmp_path / "b" / "episodes.csv"
+    ).read_text()
+    assert again["summary"] == rows
+
+
+def test_evaluate_cli(trained: Path, tmp_path: Path, capsys) -> None:
+    argv = ["evaluate", str(trained / "model.zip"), "--n-seeds", "1", "--omegas", "100",
+            "--max-episode-steps", "4", "--out", str(tmp_path), "--save-episodes"]  # fmt: skip
+    assert cli.main(argv) == 0
+    assert "Best sinusoid" in capsys.readouterr().out
+    assert (tmp_path / "ppo_seed2.h5").is_file()
+    assert cli.main(["evaluate", str(tmp_path / "missing")]) == 2
