@@ -169,3 +169,46 @@ def contact_force(
         return F_n, F_t, xi_new, Fd_n, 0.0, d_slip, True
     Fd_t = -gamma_t * u_t
     return F_n, spring + Fd_t, xi_trial, Fd_n, Fd_t, 0.0, False
+
+
+@njit
+def pair_kinematics(i, j, dx, dy, d2, vx, vy, w, radius, mass, fixed):
+    """Geometry and relative motion of a touching pair (d2 < (r_i + r_j)^2), n from j to i.
+
+    Returns ``(delta, nx, ny, c_i, c_j, v_n, u_t, r_c, m_eff)``: overlap, unit normal, lever arms
+    r - delta/2, normal and tangential (t = z x n, spins included) relative velocities, effective
+    radius and reduced mass (a fixed body counts as infinitely heavy). Shared by the integrator and
+    the observables so that both see the same contact, bit for bit.
+    """
+    r_sum = radius[i] + radius[j]
+    d = math.sqrt(d2)
+    delta = r_sum - d
+    inv_d = 1.0 / d
+    nx = dx * inv_d
+    ny = dy * inv_d
+    dvx = vx[i] - vx[j]
+    dvy = vy[i] - vy[j]
+    c_i = radius[i] - 0.5 * delta
+    c_j = radius[j] - 0.5 * delta
+    v_n = dvx * nx + dvy * ny
+    u_t = -dvx * ny + dvy * nx - (c_i * w[i] + c_j * w[j])
+    r_c = radius[i] * radius[j] / r_sum
+    if fixed[j]:
+        m_eff = mass[i]
+    elif fixed[i]:
+        m_eff = mass[j]
+    else:
+        m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+    return delta, nx, ny, c_i, c_j, v_n, u_t, r_c, m_eff
+
+
+@njit
+def wall_gap(x_i, y_i, box, wall):
+    """Distance from a centre to lateral wall ``wall`` (0 x_lo, 1 x_hi, 2 y_lo, 3 y_hi)."""
+    if wall == 0:
+        return x_i - box[0]
+    if wall == 1:
+        return box[1] - x_i
+    if wall == 2:
+        return y_i - box[2]
+    return box[3] - y_i
