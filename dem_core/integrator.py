@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from ._jit import njit
-from .contact import contact_force, herman_f, pair_kinematics, wall_gap
+from .contact import contact_force, herman_f
 from .jit_cache import guard
 from .neighbors import build_half_list, build_wall_candidates, carry_history
 
@@ -145,9 +145,8 @@ def advance(
                         nbr_xi[k] = 0.0
                     continue
                 h_m = min(height[i], height[j])
-                delta, nx, ny, c_i, c_j, v_n, u_t, r_c, m_eff = pair_kinematics(
-                    i, j, dx, dy, d2, vx, vy, w, radius, mass, fixed
-                )
+                d = math.sqrt(d2)
+                delta = r_sum - d
                 bound = max_overlap_ratio * min(radius[i], radius[j])
                 if delta > bound:
                     err_i[0] = step
@@ -156,8 +155,24 @@ def advance(
                     err_f[0] = delta
                     err_f[1] = bound
                     return PAIR_OVERLAP, s
+                inv_d = 1.0 / d
+                nx = dx * inv_d
+                ny = dy * inv_d
                 tx = -ny
                 ty = nx
+                dvx = vx[i] - vx[j]
+                dvy = vy[i] - vy[j]
+                c_i = radius[i] - 0.5 * delta
+                c_j = radius[j] - 0.5 * delta
+                v_n = dvx * nx + dvy * ny
+                u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+                r_c = radius[i] * radius[j] / r_sum
+                if fixed[j]:
+                    m_eff = mass[i]
+                elif fixed[i]:
+                    m_eff = mass[j]
+                else:
+                    m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
                 F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
                     delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
                     pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
@@ -191,7 +206,15 @@ def advance(
                 i = near_wall[q]
                 ki = kind[i]
                 for wall in range(4):
-                    delta = radius[i] - wall_gap(x[i], y[i], box, wall)
+                    if wall == 0:
+                        gap = x[i] - box[0]
+                    elif wall == 1:
+                        gap = box[1] - x[i]
+                    elif wall == 2:
+                        gap = y[i] - box[2]
+                    else:
+                        gap = box[3] - y[i]
+                    delta = radius[i] - gap
                     if delta <= 0.0:
                         if wall_xi[i, wall] != 0.0:
                             ledger[COULOMB_SLIP] += _history_energy(

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import njit
-from .contact import contact_force, pair_kinematics, wall_gap
+from .contact import contact_force
 from .integrator import WALL_NX, WALL_NY
 from .jit_cache import guard
 from .neighbors import build_half_list, carry_history
@@ -106,20 +106,6 @@ def current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi
 
 # fmt: off
 @njit
-def _store(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, px, py):
-    """Row m of the contact table: bodies, force on i (x, y, normal, tangential), overlap, point."""
-    ci[m] = i
-    cj[m] = j
-    out[0, m] = F_n * nx - F_t * ny
-    out[1, m] = F_n * ny + F_t * nx
-    out[2, m] = F_n
-    out[3, m] = F_t
-    out[4, m] = delta
-    out[5, m] = px
-    out[6, m] = py
-
-
-@njit
 def contacts_kernel(
     x, y, vx, vy, w, radius, height, mass, kind, fixed, start, nbr_j, nbr_xi, wall_xi,
     pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, has_walls, box, dt,
@@ -147,20 +133,53 @@ def contacts_kernel(
             ki = kind[i]
             kj = kind[j]
             h_m = min(height[i], height[j])
-            delta, nx, ny, c_i, c_j, v_n, u_t, r_c, m_eff = pair_kinematics(
-                i, j, dx, dy, d2, vx, vy, w, radius, mass, fixed
-            )
+            d = math.sqrt(d2)
+            delta = r_sum - d
+            inv_d = 1.0 / d  # as advance computes it, bit for bit
+            nx = dx * inv_d
+            ny = dy * inv_d
+            tx = -ny
+            ty = nx
+            dvx = vx[i] - vx[j]
+            dvy = vy[i] - vy[j]
+            c_i = radius[i] - 0.5 * delta
+            c_j = radius[j] - 0.5 * delta
+            v_n = dvx * nx + dvy * ny
+            u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+            r_c = radius[i] * radius[j] / r_sum
+            if fixed[j]:
+                m_eff = mass[i]
+            elif fixed[i]:
+                m_eff = mass[j]
+            else:
+                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
             F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = contact_force(
                 delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
                 pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
             )
-            _store(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, x[i] - c_i * nx, y[i] - c_i * ny)
+            ci[m] = i
+            cj[m] = j
+            out[0, m] = F_n * nx + F_t * tx
+            out[1, m] = F_n * ny + F_t * ty
+            out[2, m] = F_n
+            out[3, m] = F_t
+            out[4, m] = delta
+            out[5, m] = x[i] - c_i * nx
+            out[6, m] = y[i] - c_i * ny
             m += 1
     if has_walls:
         for i in range(n):
             ki = kind[i]
             for wall in range(4):
-                delta = radius[i] - wall_gap(x[i], y[i], box, wall)
+                if wall == 0:
+                    gap = x[i] - box[0]
+                elif wall == 1:
+                    gap = box[1] - x[i]
+                elif wall == 2:
+                    gap = y[i] - box[2]
+                else:
+                    gap = box[3] - y[i]
+                delta = radius[i] - gap
                 if delta <= 0.0:
                     continue
                 nx = WALL_NX[wall]
@@ -174,10 +193,15 @@ def contacts_kernel(
                     delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
                     wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
                 )
-                _store(
-                    ci, cj, out, m, i, -(wall + 1), F_n, F_t, nx, ny, delta,
-                    x[i] - c_i * nx, y[i] - c_i * ny,
-                )  # fmt: skip
+                ci[m] = i
+                cj[m] = -(wall + 1)
+                out[0, m] = F_n * nx + F_t * tx
+                out[1, m] = F_n * ny + F_t * ty
+                out[2, m] = F_n
+                out[3, m] = F_t
+                out[4, m] = delta
+                out[5, m] = x[i] - c_i * nx
+                out[6, m] = y[i] - c_i * ny
                 m += 1
     return ci[:m].copy(), cj[:m].copy(), out[:, :m].copy()
 
