@@ -11,11 +11,14 @@ What is measured (particle-steps per second = bodies x steps / wall time, compil
    ``dem_core.cache.cached_packing`` if that module exists (``preparation_cached_s``: a cache hit).
    Paper preset: phi = 0.807, 8416 bodies (5131 small + 3284 large grains + the intruder).
 2. Ours: the intruder driven by the paper's force, F0 = 0.8 N, omega = 100 rad/s, phase 0 at the
-   start; ``--warmup`` steps (default 20,000: they also compile), then two copies of the warmed-up,
-   driven, contacting state (``copy.deepcopy``) are each advanced ``--steps`` steps (default
-   20,000): one with ``numba.set_num_threads(1)`` (``ours_1t``), one with all threads
-   (``ours_all``, ``numba.config.NUMBA_NUM_THREADS``); the kernel reads the thread count at call
-   time. All of our physics is on: basal friction, the energy ledger, the overlap/NaN guards.
+   start; ``--warmup`` steps (default 20,000: they also compile), then three copies of the
+   warmed-up, driven, contacting state (``copy.deepcopy``) are each advanced ``--steps`` steps
+   (default 20,000): the serial kernel on one thread (``ours_1t``, ``Simulation.strips = 1``), the
+   strip kernel (``strips = 8``) on one thread (``ours_strips_1t``: the cost of the decomposition)
+   and on all threads (``ours_all``, ``numba.config.NUMBA_NUM_THREADS``); the last two must end in
+   the same state bit for bit (``all_threads_same_state``). ``OMP_WAIT_POLICY=active`` is set for
+   this process unless already set. All of our physics is on: basal friction, the energy ledger,
+   the overlap/NaN guards.
    With ``--repeat R`` each variant (ours and the peers') is timed R times from the same start and
    the best is reported (all runs are in the JSON): the machine may be shared.
 3. JIT start-up: ``import dem_core`` + a first tiny run in a subprocess with a fresh, empty
@@ -83,12 +86,17 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+# The threaded kernel launches two parallel regions per step: keep the OpenMP team spinning
+# between them (DESIGN §4 all-threads figure; see dem_core/_jit.py). Must precede numba's import.
+os.environ.setdefault("OMP_WAIT_POLICY", "active")
+
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks import peers  # noqa: E402
 
 F0, OMEGA = 0.8, 100.0  # the paper's forcing (Eq. 3)
+PARALLEL_STRIPS = 8  # index strips of the threaded kernel (Simulation.strips)
 
 JIT_PROBE = textwrap.dedent(
     """
@@ -200,17 +208,23 @@ def time_ours(sim, steps: int, warmup: int, repeat: int = 1) -> dict:
     log(f"ours: warm-up {warmup} steps (compile included) in {warm_s:.1f} s")
     # Exercise each thread setting once on a throwaway copy, so that nothing the kernel might
     # compile or allocate per thread count lands in the timed runs.
+    strips_all = PARALLEL_STRIPS if all_threads > 1 else 1
+    variants = (("1t", 1, 1), ("strips_1t", 1, strips_all), ("all", all_threads, strips_all))
     primer = copy.deepcopy(sim)
-    for threads in (1, all_threads):
+    for _, threads, strips in variants:
         numba.set_num_threads(threads)
+        primer.strips = strips
         primer.run(min(200, max(steps, 1)))
     del primer
-    out: dict = {"threads_all": all_threads, "warmup_s": warm_s}
+    out: dict = {"threads_all": all_threads, "strips_all": strips_all, "warmup_s": warm_s,
+                 "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+                 "threading_layer": None}  # fmt: skip
     finals = {}
-    for label, threads in (("1t", 1), ("all", all_threads)):
+    for label, threads, strips in variants:
         rates, loads = [], []
         for _ in range(repeat):
             run = copy.deepcopy(sim)  # every timed run starts from the same warmed-up state
+            run.strips = strips
             numba.set_num_threads(threads)
             rebuilds0 = run.stats().neighbour_rebuilds
             loads.append(load_average())
@@ -221,7 +235,8 @@ def time_ours(sim, steps: int, warmup: int, repeat: int = 1) -> dict:
             stats = run.stats()
             rebuilds = stats.neighbour_rebuilds - rebuilds0
             log(
-                f"ours, {threads} thread(s): {steps} steps in {wall:.2f} s = {rates[-1]:.4g} "
+                f"ours, {threads} thread(s), {strips} strip(s): {steps} steps in {wall:.2f} s = "
+                f"{rates[-1]:.4g} "
                 f"particle-steps/s ({1e9 / rates[-1]:.0f} ns), {stats.contacts} contacts, "
                 f"{stats.held_bodies} held, {rebuilds} neighbour rebuilds (load {loads[-1]})"
             )
@@ -231,7 +246,9 @@ def time_ours(sim, steps: int, warmup: int, repeat: int = 1) -> dict:
         out["ours_neighbour_rebuilds_timed"] = rebuilds
         finals[label] = run
     numba.set_num_threads(all_threads)
-    a, b = finals["1t"], finals["all"]
+    if all_threads > 1:
+        out["threading_layer"] = numba.threading_layer()
+    a, b = finals["strips_1t"], finals["all"]
     out["contacts_per_body"] = 2.0 * a.stats().contacts / n
     out["contacts_per_body_pairs"] = 2.0 * pair_contacts(a) / n
     out["held_fraction"] = a.stats().held_bodies / n
@@ -376,8 +393,11 @@ def markdown_table(r: dict) -> str:
         else f"{r['contacts_per_body']:.2f} ({r['contacts_per_body_pairs']:.2f} disk-disk)"
     )
     row("undulate dem_core (all physics)", "1 thread", r.get("ours_1t"), cpb_ours, "")
-    row("undulate dem_core (all physics)", f"{r.get('threads_all')} threads", r.get("ours_all"),
+    strips = r.get("strips_all")
+    row("undulate dem_core (all physics)", f"1 thread, {strips} strips", r.get("ours_strips_1t"),
         cpb_ours, "")  # fmt: skip
+    row("undulate dem_core (all physics)", f"{r.get('threads_all')} threads, {strips} strips",
+        r.get("ours_all"), cpb_ours, "")  # fmt: skip
     names = {"lammps": "LAMMPS", "liggghts": "LIGGGHTS"}
     for engine in peers.ENGINES:
         version = (r.get("versions") or {}).get(engine) or f"{names[engine]} (not installed)"
@@ -445,6 +465,7 @@ def main(argv=None) -> None:
         "contacts_per_body": None,
         "contacts_per_body_pairs": None,
         "ours_1t": None,
+        "ours_strips_1t": None,
         "ours_all": None,
         "threads_all": int(numba.config.NUMBA_NUM_THREADS),
         "preparation_s": prep,

@@ -4,11 +4,23 @@ Kernels are compiled ahead of their first call and cached on disk (``cache=True`
 process starts in about a second instead of recompiling. ``fastmath`` stays off: the runtime guard
 relies on NaN/inf checks that fast-math would be allowed to remove, and bitwise determinism is a
 tested property.
+
+Threads: the strip kernel (``Simulation.strips > 1``) and the batched env launch two short
+parallel regions per time step, so the cost of waking the thread team matters. GNU OpenMP does it
+in a few microseconds; TBB took ~650 us per region on the project's 2-core VMs (slower than the
+step itself). OpenMP is therefore preferred when available; ``NUMBA_THREADING_LAYER`` still
+overrides. For a long threaded run, ``OMP_WAIT_POLICY=active`` (set before the process starts)
+keeps the team spinning between regions (measured 1.83x instead of 1.68x on 2 threads).
 """
 
 from __future__ import annotations
 
+import os
+
 import numba
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
 
 JIT_FLAGS: dict = {"cache": True, "fastmath": False, "error_model": "numpy"}
 

@@ -55,6 +55,7 @@ RESERVED_ATTRS = frozenset(
         "step",
         "time",
         "nbr_capacity",
+        "strips",
     }
 )
 
@@ -363,6 +364,7 @@ def save_snapshot(sim: Simulation, path: PathLike, attrs: Mapping[str, Any] | No
         f.attrs["step"] = st.step
         f.attrs["time"] = sim.time
         f.attrs["nbr_capacity"] = int(st.nbr_j.shape[0])
+        f.attrs["strips"] = sim.strips  # fixes the force summation order, hence the bits
         for key, value in attrs.items():
             f.attrs[key] = _attr_value(value)
         g = f.create_group("system")
@@ -418,7 +420,9 @@ def _read(path: Path, verify: bool) -> tuple[Simulation, dict[str, Any]]:
         if digest != attrs["content_sha256"]:
             raise SnapshotError(path, "content checksum mismatch: the file is corrupt")
     capacity = max(int(attrs.get("nbr_capacity", 0)), st_arrays["nbr_j"].shape[0])
-    return _build_simulation(path, system, st_arrays, st_scalars, capacity, stats), attrs
+    sim = _build_simulation(path, system, st_arrays, st_scalars, capacity, stats)
+    sim.strips = int(attrs.get("strips", 1))
+    return sim, attrs
 
 
 def _build_simulation(
@@ -543,9 +547,11 @@ def copy_simulation(sim: Simulation) -> Simulation:
     )
     arrays, scalars = _state_payload(sim.state)
     stats = dataclasses.asdict(sim.stats())
-    return _build_simulation(
+    copy = _build_simulation(
         Path("<copy>"), system, dict(arrays), scalars, int(sim.state.nbr_j.shape[0]), stats
     )
+    copy.strips = sim.strips
+    return copy
 
 
 # ------------------------------------------------------------------------------ trajectories

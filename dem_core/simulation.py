@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from . import integrator as _k
@@ -109,7 +110,9 @@ class StepStats:
 class Simulation:
     """A system and its state, advanced by :meth:`run`."""
 
-    def __init__(self, system: System, x, y, vx=None, vy=None, omega=None, *, state=None):
+    def __init__(
+        self, system: System, x, y, vx=None, vy=None, omega=None, *, state=None, strips: int = 1
+    ):
         self.system = system
         self.state = state if state is not None else init_state(system, x, y, vx, vy, omega)
         self._validate()
@@ -122,7 +125,9 @@ class Simulation:
         self._fy = np.zeros(n)
         self._tz = np.zeros(n)
         self._visc = np.zeros((5, n))
+        self._strips = 1
         self._alloc_buffers(self.state.nbr_j.shape[0])
+        self.strips = strips
         self._box = np.array(system.box if system.box is not None else (0.0, 0.0, 0.0, 0.0))
         self._near_wall = np.zeros(n, dtype=np.int64)
         self._n_near = np.zeros(1, dtype=np.int64)
@@ -161,6 +166,30 @@ class Simulation:
         self._nbr_xi_b = np.zeros(cap)
         self._pair_i = np.zeros(cap, dtype=np.int64)
         self._pair_j = np.zeros(cap, dtype=np.int64)
+        # strip kernel: crossing-pair maps and the partners' ghost shares
+        self._pair_slot = np.zeros(cap, dtype=np.int64)
+        self._in_start = np.zeros(n + 1, dtype=np.int64)
+        self._in_m = np.zeros(cap, dtype=np.int64)
+        self._ghost = np.zeros((cap, _k.GHOST_SIZE))
+
+    @property
+    def strips(self) -> int:
+        """Index strips of the kernel: 1 is the serial kernel; more run on Numba's threads.
+
+        Trajectories depend on the number of strips (it fixes the order in which forces are
+        summed), never on the number of threads: a run with ``strips = 8`` is bitwise the same on
+        1 or 2 threads (``numba.set_num_threads``) and differs from ``strips = 1`` at round-off.
+        """
+        return self._strips
+
+    @strips.setter
+    def strips(self, value: int) -> None:
+        if not (isinstance(value, (int, np.integer)) and 1 <= value <= self.system.n):
+            raise ValueError(f"strips = {value!r}: must be an integer in [1, n_bodies]")
+        self._strips = int(value)
+        self._part = np.zeros((self._strips, _k.PART_SIZE))
+        self._strip_err_i = np.zeros((self._strips, 4), dtype=np.int64)
+        self._strip_err_f = np.zeros((self._strips, 2))
 
     def _update_wall_candidates(self) -> None:
         """Bodies that may touch a wall before the next rebuild (the kernel refreshes it too)."""
@@ -238,7 +267,7 @@ class Simulation:
         s, st, b, c = self.system, self.state, self.system.bodies, self.system.contacts
         remaining = int(n_steps)
         while remaining > 0:
-            code, done = _k.advance(
+            args = (
                 st.x, st.y, st.vx, st.vy, st.omega, st.held, st.x_ref, st.y_ref, st.wall_xi,
                 st.counters,
                 st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b, self._nbr_xi_b,
@@ -252,8 +281,16 @@ class Simulation:
                 st.ext_fx, st.ext_fy, s.intruder, st.drive[0], st.drive[1], st.drive[2],
                 int(st.drive[3]),
                 st.ledger, self._stats, self._err_i, self._err_f, self._fx, self._fy, self._tz,
-                self._visc, remaining,
+                self._visc,
             )  # fmt: skip
+            if self._strips == 1:
+                code, done = _k.advance(*args, remaining)
+            else:
+                code, done = _k.advance_strips(
+                    *args, self._strips, numba.get_num_threads() > 1, self._pair_slot,
+                    self._in_start, self._in_m, self._ghost, self._part, self._strip_err_i,
+                    self._strip_err_f, remaining,
+                )  # fmt: skip
             remaining -= done
             if code == _k.OK:
                 break
