@@ -16,9 +16,10 @@ What is measured (particle-steps per second = bodies x steps / wall time, compil
    (default 20,000): the serial kernel on one thread (``ours_1t``, ``Simulation.strips = 1``), the
    strip kernel (``strips = 8``) on one thread (``ours_strips_1t``: the cost of the decomposition)
    and on all threads (``ours_all``, ``numba.config.NUMBA_NUM_THREADS``); the last two must end in
-   the same state bit for bit (``all_threads_same_state``). ``OMP_WAIT_POLICY=active`` is set for
-   this process unless already set. All of our physics is on: basal friction, the energy ledger,
-   the overlap/NaN guards.
+   the same state bit for bit (``all_threads_same_state``). The threading layer and
+   ``OMP_WAIT_POLICY`` are recorded (default: unset; ``active`` would keep the OpenMP team spinning
+   after our runs and steal a core from the peers). All of our physics is on: basal friction,
+   the energy ledger, the overlap/NaN guards.
    With ``--repeat R`` each variant (ours and the peers') is timed R times from the same start and
    the best is reported (all runs are in the JSON): the machine may be shared.
 3. JIT start-up: ``import dem_core`` + a first tiny run in a subprocess with a fresh, empty
@@ -85,10 +86,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
-
-# The threaded kernel launches two parallel regions per step: keep the OpenMP team spinning
-# between them (DESIGN §4 all-threads figure; see dem_core/_jit.py). Must precede numba's import.
-os.environ.setdefault("OMP_WAIT_POLICY", "active")
 
 import numba  # noqa: E402
 import numpy as np  # noqa: E402

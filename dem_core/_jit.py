@@ -9,8 +9,8 @@ Threads: the strip kernel (``Simulation.strips > 1``) and the batched env launch
 parallel regions per time step, so the cost of waking the thread team matters. GNU OpenMP does it
 in a few microseconds; TBB took ~650 us per region on the project's 2-core VMs (slower than the
 step itself). OpenMP is therefore preferred when available; ``NUMBA_THREADING_LAYER`` still
-overrides. For a long threaded run, ``OMP_WAIT_POLICY=active`` (set before the process starts)
-keeps the team spinning between regions (measured 1.83x instead of 1.68x on 2 threads).
+overrides. GNU OpenMP's default wait policy spins briefly before sleeping, which covers the
+microseconds between regions; ``OMP_WAIT_POLICY=active`` (spin forever) measured no better.
 """
 
 from __future__ import annotations
