@@ -23,6 +23,14 @@ A sliding body whose friction impulse would reverse its velocity is held instead
 for dt far above the paper's). A held body keeps its spin: the rule acts on translation only, as
 in the paper; with ``spin_torque`` on, the same static/dynamic rule acts on the spin with the
 Coulomb torque of a uniformly loaded flat disk, (2/3) mu N r, and rim speed |omega| r.
+
+Threads (:func:`advance_strips`, ``Simulation.strips > 1``): the bodies are split into contiguous
+index strips, which are spatial bands because packings are sorted in space. Each step has a forces
+phase and an update phase, each a loop over strips run on Numba's threads. A strip writes only to
+its own bodies: a pair whose partner lies in another strip ("crossing") adds its force to the row
+body and parks the partner's share in a ghost slot, which the partner's strip adds in the update
+phase in a fixed order. No sum depends on the thread count, so a run is bitwise the same on 1 or 2
+threads; it differs from the serial kernel only by the order of the force sums (round-off).
 """
 
 from __future__ import annotations
@@ -71,6 +79,298 @@ def _history_energy(xi, E_c, g_ratio, h_m):
     return 0.5 * k_t0 * xi * xi
 
 
+# fmt: off
+@njit
+def advance(
+    # state (modified in place)
+    x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
+    # neighbour list (modified in place) and its rebuild buffers
+    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j,
+    # bodies
+    radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
+    # pair tables [kind_i, kind_j] and wall tables [kind]
+    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+    # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
+    has_walls, box, near_wall, n_near,
+    # parameters
+    dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
+    # forcing: constant external forces per body, and the oscillating drive on one body
+    ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
+    # outputs
+    ledger, stats, err_i, err_f, fx, fy, tz, visc,
+    n_steps,
+):
+    # fmt: on
+    """Advance by ``n_steps``; returns ``(code, steps_done)``.
+
+    ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step that
+    failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP, ``err_i`` holds
+    (step, i, j or wall) and ``err_f`` (value, bound) for the diagnostic. ``visc`` is (5, n)
+    scratch: the normal-damping force (x, y) and tangential-damping force and torque (x, y, z).
+    """
+    n = x.shape[0]
+    half_skin_sq = 0.25 * skin * skin
+    for s in range(n_steps):
+        step = counters[0]
+        # ---------------------------------------------------------------- neighbour list
+        if counters[1] != 0:
+            n_pairs = build_half_list(
+                x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
+            )
+            if n_pairs < 0:
+                err_i[0] = -n_pairs
+                return NEED_CAPACITY, s
+            carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b)
+            start[:] = start_b
+            nbr_j[:n_pairs] = nbr_j_b[:n_pairs]
+            nbr_xi[:n_pairs] = nbr_xi_b[:n_pairs]
+            if has_walls:
+                n_near[0] = build_wall_candidates(x, y, radius, box, skin, near_wall)
+            x_ref[:] = x
+            y_ref[:] = y
+            counters[1] = 0
+            stats[N_REBUILDS] += 1
+        fx[:] = 0.0
+        fy[:] = 0.0
+        tz[:] = 0.0
+        visc[:, :] = 0.0
+        n_contacts = 0
+        n_sliding = 0
+        # ---------------------------------------------------------------- pair contacts
+        for i in range(n):
+            for k in range(start[i], start[i + 1]):
+                j = nbr_j[k]
+                dx = x[i] - x[j]
+                dy = y[i] - y[j]
+                r_sum = radius[i] + radius[j]
+                d2 = dx * dx + dy * dy
+                ki = kind[i]
+                kj = kind[j]
+                if d2 >= r_sum * r_sum:
+                    if nbr_xi[k] != 0.0:
+                        ledger[COULOMB_SLIP] += _history_energy(
+                            nbr_xi[k], pair_Ec[ki, kj], pair_g[ki, kj], min(height[i], height[j])
+                        )
+                        nbr_xi[k] = 0.0
+                    continue
+                h_m = min(height[i], height[j])
+                d = math.sqrt(d2)
+                delta = r_sum - d
+                bound = max_overlap_ratio * min(radius[i], radius[j])
+                if delta > bound:
+                    err_i[0] = step
+                    err_i[1] = i
+                    err_i[2] = j
+                    err_f[0] = delta
+                    err_f[1] = bound
+                    return PAIR_OVERLAP, s
+                inv_d = 1.0 / d
+                nx = dx * inv_d
+                ny = dy * inv_d
+                tx = -ny
+                ty = nx
+                dvx = vx[i] - vx[j]
+                dvy = vy[i] - vy[j]
+                c_i = radius[i] - 0.5 * delta
+                c_j = radius[j] - 0.5 * delta
+                v_n = dvx * nx + dvy * ny
+                u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+                r_c = radius[i] * radius[j] / r_sum
+                if fixed[j]:
+                    m_eff = mass[i]
+                elif fixed[i]:
+                    m_eff = mass[j]
+                else:
+                    m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+                F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
+                    delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
+                    pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
+                )
+                nbr_xi[k] = xi_new
+                f_x = F_n * nx + F_t * tx
+                f_y = F_n * ny + F_t * ty
+                fx[i] += f_x
+                fy[i] += f_y
+                fx[j] -= f_x
+                fy[j] -= f_y
+                tz[i] -= c_i * F_t
+                tz[j] -= c_j * F_t
+                visc[0, i] += Fd_n * nx
+                visc[1, i] += Fd_n * ny
+                visc[0, j] -= Fd_n * nx
+                visc[1, j] -= Fd_n * ny
+                visc[2, i] += Fd_t * tx
+                visc[3, i] += Fd_t * ty
+                visc[2, j] -= Fd_t * tx
+                visc[3, j] -= Fd_t * ty
+                visc[4, i] -= c_i * Fd_t
+                visc[4, j] -= c_j * Fd_t
+                ledger[COULOMB_SLIP] += d_s
+                n_contacts += 1
+                if sliding:
+                    n_sliding += 1
+        # ---------------------------------------------------------------- lateral walls
+        if has_walls:
+            for q in range(n_near[0]):
+                i = near_wall[q]
+                ki = kind[i]
+                for wall in range(4):
+                    if wall == 0:
+                        gap = x[i] - box[0]
+                    elif wall == 1:
+                        gap = box[1] - x[i]
+                    elif wall == 2:
+                        gap = y[i] - box[2]
+                    else:
+                        gap = box[3] - y[i]
+                    delta = radius[i] - gap
+                    if delta <= 0.0:
+                        if wall_xi[i, wall] != 0.0:
+                            ledger[COULOMB_SLIP] += _history_energy(
+                                wall_xi[i, wall], wall_Ec[ki], wall_g[ki], height[i]
+                            )
+                            wall_xi[i, wall] = 0.0
+                        continue
+                    bound = max_overlap_ratio * radius[i]
+                    if delta > bound:
+                        err_i[0] = step
+                        err_i[1] = i
+                        err_i[2] = wall
+                        err_f[0] = delta
+                        err_f[1] = bound
+                        return WALL_OVERLAP, s
+                    nx = WALL_NX[wall]
+                    ny = WALL_NY[wall]
+                    tx = -ny
+                    ty = nx
+                    c_i = radius[i] - 0.5 * delta
+                    v_n = vx[i] * nx + vy[i] * ny
+                    u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
+                    F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
+                        delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
+                        wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
+                    )
+                    wall_xi[i, wall] = xi_new
+                    fx[i] += F_n * nx + F_t * tx
+                    fy[i] += F_n * ny + F_t * ty
+                    tz[i] -= c_i * F_t
+                    visc[0, i] += Fd_n * nx
+                    visc[1, i] += Fd_n * ny
+                    visc[2, i] += Fd_t * tx
+                    visc[3, i] += Fd_t * ty
+                    visc[4, i] -= c_i * Fd_t
+                    ledger[COULOMB_SLIP] += d_s
+                    n_contacts += 1
+                    if sliding:
+                        n_sliding += 1
+        # ---------------------------------------------------------------- drive
+        drive_x = 0.0
+        drive_y = 0.0
+        if driven >= 0 and F0 != 0.0:
+            theta = phase_ref + omega * ((step - step_ref) * dt)
+            drive_x = abs(F0 * math.cos(theta))
+            drive_y = F0 * math.sin(theta)
+        # ---------------------------------------------------------------- basal friction + update
+        n_held = 0
+        for i in range(n):
+            if fixed[i]:
+                vx[i] = 0.0
+                vy[i] = 0.0
+                w[i] = 0.0
+                continue
+            ex = ext_fx[i]
+            ey = ext_fy[i]
+            if i == driven:
+                ex += drive_x
+                ey += drive_y
+            Fx = fx[i] + ex
+            Fy = fy[i] + ey
+            m = mass[i]
+            normal_load = m * gravity
+            speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
+            fbx = 0.0
+            fby = 0.0
+            is_held = False
+            if speed > speed_threshold:
+                fbx = -mu_d[i] * normal_load * vx[i] / speed
+                fby = -mu_d[i] * normal_load * vy[i] / speed
+            else:
+                F_mag = math.sqrt(Fx * Fx + Fy * Fy)
+                if F_mag <= mu_s[i] * normal_load:
+                    is_held = True
+                else:
+                    fbx = -mu_d[i] * normal_load * Fx / F_mag
+                    fby = -mu_d[i] * normal_load * Fy / F_mag
+            if not is_held:
+                vnx = vx[i] + (Fx + fbx) * dt / m
+                vny = vy[i] + (Fy + fby) * dt / m
+                if (
+                    speed > speed_threshold
+                    and vnx * vx[i] + vny * vy[i] < 0.0
+                    and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
+                ):
+                    is_held = True  # friction would reverse the motion: it stops instead
+            if is_held:
+                ledger[BASAL] += 0.5 * m * speed * speed
+                vx[i] = 0.0
+                vy[i] = 0.0
+                n_held += 1
+            else:
+                vbx = 0.5 * (vx[i] + vnx)
+                vby = 0.5 * (vy[i] + vny)
+                ledger[DRIVE_WORK] += (ex * vbx + ey * vby) * dt
+                ledger[BASAL] -= (fbx * vbx + fby * vby) * dt
+                ledger[NORMAL_DAMPING] -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
+                ledger[TANGENTIAL_DAMPING] -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
+                vx[i] = vnx
+                vy[i] = vny
+                x[i] += vnx * dt
+                y[i] += vny * dt
+            # spin
+            T = tz[i]
+            tb = 0.0
+            spin_held = False
+            if spin_torque:
+                lever = (2.0 / 3.0) * radius[i] * normal_load
+                if abs(w[i]) * radius[i] > speed_threshold:
+                    tb = -mu_d[i] * lever if w[i] > 0.0 else mu_d[i] * lever
+                elif abs(T) <= mu_s[i] * lever:
+                    spin_held = True
+                else:
+                    tb = -mu_d[i] * lever if T > 0.0 else mu_d[i] * lever
+            if spin_held:
+                ledger[BASAL] += 0.5 * inertia[i] * w[i] * w[i]
+                w[i] = 0.0
+            else:
+                wn = w[i] + (T + tb) * dt / inertia[i]
+                wb = 0.5 * (w[i] + wn)
+                ledger[BASAL] -= tb * wb * dt
+                ledger[TANGENTIAL_DAMPING] -= visc[4, i] * wb * dt
+                w[i] = wn
+            held[i] = is_held
+            if not (
+                math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
+                and math.isfinite(vy[i]) and math.isfinite(w[i])
+            ):
+                err_i[0] = step
+                err_i[1] = i
+                err_i[2] = -1
+                err_f[0] = np.nan
+                err_f[1] = np.nan
+                return NONFINITE, s
+            ddx = x[i] - x_ref[i]
+            ddy = y[i] - y_ref[i]
+            if ddx * ddx + ddy * ddy > half_skin_sq:
+                counters[1] = 1
+        counters[0] = step + 1
+        stats[N_CONTACTS] = n_contacts
+        stats[N_SLIDING] = n_sliding
+        stats[N_HELD] = n_held
+    return OK, n_steps
+
+
+
+# ------------------------------------------------------------------ the strip kernel (threads)
 # Per-strip partial sums (one row per strip, padded to 128 bytes so strips do not share a cache
 # line): the ledger slots, then the contact, sliding and held counts and the rebuild flag.
 P_CONTACTS = 5
@@ -543,7 +843,9 @@ def advance_strips(
     Numba's threads when ``parallel`` is true. Strip s only writes to its own bodies (a crossing
     pair parks its partner's share in ``ghost``, added in the update phase in a fixed order), so
     the result depends on ``n_strips`` but not on ``parallel`` or the number of threads: it is
-    bitwise the same for 1, 2 or more threads. With one strip it is the serial kernel.
+    bitwise the same for 1, 2 or more threads. With one strip it sums in :func:`advance`'s order
+    (same trajectory); :func:`advance` stays separate code because this structure runs ~12% slower
+    on one thread (measured on the paper system; tests/test_strips.py checks that they agree).
     """
     n = x.shape[0]
     half_skin_sq = 0.25 * skin * skin
@@ -650,52 +952,6 @@ def advance_strips(
         stats[N_SLIDING] = int(n_sliding)
         stats[N_HELD] = int(n_held)
     return OK, n_steps
-
-
-# fmt: off
-@njit
-def advance(
-    # state (modified in place)
-    x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
-    # neighbour list (modified in place) and its rebuild buffers
-    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j,
-    # bodies
-    radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
-    # pair tables [kind_i, kind_j] and wall tables [kind]
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-    # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
-    has_walls, box, near_wall, n_near,
-    # parameters
-    dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
-    # forcing: constant external forces per body, and the oscillating drive on one body
-    ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
-    # outputs
-    ledger, stats, err_i, err_f, fx, fy, tz, visc,
-    n_steps,
-):
-    # fmt: on
-    """Advance by ``n_steps`` on one thread (one strip); returns ``(code, steps_done)``.
-
-    ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step that
-    failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP, ``err_i`` holds
-    (step, i, j or wall) and ``err_f`` (value, bound) for the diagnostic. ``visc`` is (5, n)
-    scratch: the normal-damping force (x, y) and tangential-damping force and torque (x, y, z).
-    """
-    n = x.shape[0]
-    return advance_strips(
-        x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
-        start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j,
-        radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
-        pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-        has_walls, box, near_wall, n_near,
-        dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
-        ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
-        ledger, stats, err_i, err_f, fx, fy, tz, visc,
-        1, False, np.empty(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64),
-        np.empty(0, dtype=np.int64), np.empty((0, GHOST_SIZE)), np.zeros((1, PART_SIZE)),
-        np.zeros((1, 4), dtype=np.int64), np.zeros((1, 2)),
-        n_steps,
-    )  # fmt: skip
 
 
 # `advance` inlines code from contact.py and neighbors.py: flush its on-disk cache when they change.
