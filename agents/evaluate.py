@@ -12,7 +12,8 @@ packing numbers never seen in training (built and cached on first use).
 On every seed the model is replayed deterministically (observations normalised with the saved
 statistics), then each sinusoid F = |F0 cos wt| i + F0 sin wt j of the omega grid, run in the env's
 ``"frequency"`` mode at constant omega, which integrates the phase exactly (the paper's Eq. 3,
-not a piecewise-constant approximation). Episodes have the training config's length unless
+not a piecewise-constant approximation), and the constant push F = F0 i (omega = 0, ``"angle"``
+mode), the simplest schedule of all. Episodes have the training config's length unless
 ``--max-episode-steps`` is given.
 
 Written (atomically) to ``--out`` (default ``MODEL_DIR/eval``): ``episodes.csv`` (one row per
@@ -162,6 +163,14 @@ def ppo_actor(model, vecnorm):
     return act
 
 
+def constant_actor(env):
+    """The constant push F = F0 i (omega = 0), in the env's ``"angle"`` mode."""
+    from .policies import ConstantAnglePolicy
+
+    policy = ConstantAnglePolicy(env.unwrapped.task.F0, angle=0.0)
+    return lambda obs, info: policy.act(env, info)
+
+
 def sinusoid_actor(env, omega: float):
     from .policies import SinusoidPolicy
 
@@ -216,6 +225,12 @@ def verdict(summary: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             ppo["progress_per_energy"] > best["progress_per_energy"]
             and ppo["mean_velocity"] >= best["mean_velocity"]
         )
+    push = next((r for r in summary if r["policy"] == "constant"), None)
+    if push is not None and ppo is not None:
+        out["ppo_better_than_constant"] = bool(
+            ppo["progress_per_energy"] > push["progress_per_energy"]
+            and ppo["mean_velocity"] >= push["mean_velocity"]
+        )
     return out
 
 
@@ -235,7 +250,8 @@ def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
     )
     lines = [head, "|" + "---|" * 9]
     for r in summary:
-        mark = " **(best sinusoid)**" if r["omega"] == best["best_sinusoid_omega"] else ""
+        is_best = r["policy"] == "sinusoid" and r["omega"] == best["best_sinusoid_omega"]
+        mark = " **(best sinusoid)**" if is_best else ""
         omega = "-" if r["policy"] == "ppo" else _fmt(r["omega"]) + mark
         lines.append(
             f"| {r['policy']} | {omega} | {r['n']} | "
@@ -258,6 +274,11 @@ def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
         lines.append(
             "PPO beats it (higher progress per energy at no lower mean velocity): "
             + ("**yes**" if best["ppo_better"] else "**no**")
+        )
+    if "ppo_better_than_constant" in best:
+        lines.append(
+            "PPO beats the constant push F = F0 i (omega = 0) by the same criterion: "
+            + ("**yes**" if best["ppo_better_than_constant"] else "**no**")
         )
     return "\n".join(lines) + "\n"
 
@@ -321,8 +342,12 @@ def evaluate(
     out: str | os.PathLike[str] | None = None,
     save_episodes: bool = False,
     gif: bool = False,
+    constant_push: bool = True,
 ) -> dict[str, Any]:
-    """Replay the model and the sinusoids on held-out seeds; write and return the tables."""
+    """Replay the model, the sinusoids and (``constant_push``) F = F0 i on held-out seeds.
+
+    Writes and returns the tables; the verdict compares PPO with the best sinusoid.
+    """
     model, cfg, vecnorm = load_model(model_path)
     env_kwargs = dict(cfg.get("env_kwargs") or {})
     if seeds is None:
@@ -347,6 +372,7 @@ def evaluate(
     render = {"render_mode": "rgb_array", "width": 256, "height": 192} if gif else {}
     ppo_env = make_eval_env(env_kwargs, seeds, **over, **render)
     sin_env = make_eval_env(env_kwargs, seeds, **over, action_mode="frequency")
+    push_env = make_eval_env(env_kwargs, seeds, **over, action_mode="angle")
     rows: list[dict[str, Any]] = []
     act = ppo_actor(model, vecnorm)
     for i, s in enumerate(seeds):
@@ -367,8 +393,13 @@ def evaluate(
         for s in seeds:
             summary, _ = run_episode(sin_env, sinusoid_actor(sin_env, omega), s)
             rows.append(_row("sinusoid", float(omega), s, summary))
+    if constant_push:
+        for s in seeds:
+            summary, _ = run_episode(push_env, constant_actor(push_env), s)
+            rows.append(_row("constant", 0.0, s, summary))
     ppo_env.close()
     sin_env.close()
+    push_env.close()
 
     summary = summarise(rows)
     meta = {"seeds": seeds, "max_episode_steps": steps, "model": str(model_path)}

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import yaml
@@ -67,7 +68,7 @@ def test_reload_and_evaluate(trained: Path, tmp_path: Path) -> None:
     res = evaluate(trained, out=tmp_path / "a", **kw)
     rows = res["summary"]
     assert [(r["policy"], r["omega"]) for r in rows] == [
-        ("ppo", None), ("sinusoid", 30.0), ("sinusoid", 300.0)
+        ("ppo", None), ("sinusoid", 30.0), ("sinusoid", 300.0), ("constant", 0.0)
     ]  # fmt: skip
     for r in rows:
         assert r["n"] == 2
@@ -75,6 +76,7 @@ def test_reload_and_evaluate(trained: Path, tmp_path: Path) -> None:
         assert r["reached"] + r["jammed"] + r["truncated"] == 2
     assert res["best_sinusoid_omega"] in (30.0, 300.0)
     assert isinstance(res["ppo_better"], bool)
+    assert isinstance(res["ppo_better_than_constant"], bool)
     for name in ("episodes.csv", "summary.csv", "summary.md"):
         assert (tmp_path / "a" / name).is_file()
     md = (tmp_path / "a" / "summary.md").read_text()
@@ -94,4 +96,19 @@ def test_evaluate_cli(trained: Path, tmp_path: Path, capsys) -> None:
     assert cli.main(argv) == 0
     assert "Best sinusoid" in capsys.readouterr().out
     assert (tmp_path / "ppo_seed2.h5").is_file()
+    with h5py.File(tmp_path / "ppo_seed2.h5") as f:  # the episode and the agent's actions
+        assert f["agent"]["action"].shape[0] == f["agent"]["reward"].shape[0] >= 1
+
+
+def test_evaluate_renders_a_gif(trained: Path, tmp_path: Path) -> None:
+    res = evaluate(trained, seeds=[2], omegas=[100.0], max_episode_steps=3, out=tmp_path,
+                   gif=True, constant_push=False)  # fmt: skip
+    gif = tmp_path / "ppo_seed2.gif"
+    assert gif.is_file()
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames >= 3  # one frame per control interval at least
+        assert im.size[0] >= 64 and im.size[1] >= 48
+    assert [r["policy"] for r in res["summary"]] == ["ppo", "sinusoid"]
     assert cli.main(["evaluate", str(tmp_path / "missing")]) == 2
