@@ -5,6 +5,7 @@
     undulate run --preset small --phi 0.807 --omega 125 --F0 0.8 --time-cap 0.3 --out run.h5
     undulate omega0 [--preset paper] [--overlap 0]
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.train / agents.evaluate)
+    undulate reproduce [--only NAME ...]          (the reproduction report; agents.reproduce)
 
 ``sweep`` is resumable: rerun the same command after a crash and only the missing runs are
 computed. ``--scheduler`` sends the runs to a Dask distributed scheduler instead of local processes.
@@ -145,15 +146,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--overlap", type=float, default=0.0, help="grain-grain overlap (m)")
     s.set_defaults(func=_omega0)
 
-    for name in ("train", "evaluate"):
-        s = sub.add_parser(name, help=f"PPO {name} (agents.{name})", add_help=False)
+    for name in ("train", "evaluate", "reproduce"):
+        s = sub.add_parser(name, help=f"see agents.{name}", add_help=False)
         s.set_defaults(func=None, module=f"agents.{name}")
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in ("train", "evaluate"):
+    if argv and argv[0] in ("train", "evaluate", "reproduce"):
         return _delegate(f"agents.{argv[0]}", argv[1:])
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
