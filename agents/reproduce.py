@@ -30,7 +30,9 @@ from .sweep import load_sweep, run_sweep, write_text_atomic
 
 REPRO_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "repro"
 #: Sweeps in the order they run (cheap anchors first).
-SWEEPS = ("paper_high", "paper_jam", "paper_low", "paper_transit", "small_grid")
+SWEEPS = (
+    "paper_high", "paper_jam", "paper_low", "paper_dense", "paper_transit", "small_grid",
+)
 
 # The paper's statements (DESIGN §3) as numbers for the comparison figure.
 PAPER_LOW_PHI = {"omega": (1.0, 10.0, 1000.0), "mean_velocity": (3.0e-4, 3.0e-4, 1.5e-4)}
