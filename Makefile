@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench clean
+.PHONY: demo test test-slow lint bench reproduce clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,9 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
+
+reproduce: $(STAMP)   # docs/reproduction.md's sweeps, figures and summary (~1.5 h on 2 cores; resumable)
+	$(PY) -m agents.cli reproduce
 
 clean:
 	rm -rf $(VENV) demo_output .pytest_cache

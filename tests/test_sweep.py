@@ -211,3 +211,24 @@ def test_temp_files_of_dead_writers_are_removed(tmp_path: Path) -> None:
     live.write_bytes(b"x")
     assert clean_temp_files(tmp_path) == [stale]
     assert live.exists() and not stale.exists()
+
+
+# ------------------------------------------------------------------------------ reproduction
+def test_reproduce_collects_plots_and_compares(tmp_path: Path, cache: str) -> None:
+    from agents.reproduce import SWEEPS, read_summary, reproduce
+
+    for name in SWEEPS:  # every sweep of the report is a valid sweep file
+        load_sweep(ROOT / "configs" / "sweeps" / "repro" / f"{name}.yaml")
+    # A tiny stand-in for the reduced-domain grid, then the report's collection and figures.
+    runs = tmp_path / "runs"
+    run_sweep(sweep_from_dict(tiny()), runs / "small_grid", workers=0, cache_dir=cache,
+              progress=False, echo=lambda s: None)  # fmt: skip
+    rows = reproduce(runs, tmp_path / "docs", only=["small_grid"], plots_only=True)
+    assert len(rows) == 2 and {r["sweep"] for r in rows} == {"small_grid"}
+    assert all(r["preset"] == "small" and str(r["reduced_domain"]) == "True" for r in rows)
+    back = read_summary(tmp_path / "docs" / "reproduction_summary.csv")
+    assert [r["omega"] for r in back] == [50.0, 125.0]
+    assert "reduced domain" in back[0]["label"]
+    figures = tmp_path / "docs" / "figures" / "reproduction"
+    assert (figures / "mean_velocity_vs_paper.png").stat().st_size > 10_000
+    assert (figures / "small_grid" / "displacement.png").is_file()
