@@ -79,6 +79,225 @@ def _history_energy(xi, E_c, g_ratio, h_m):
     return 0.5 * k_t0 * xi * xi
 
 
+# Per-strip partial sums (one row per strip, padded to 128 bytes so strips do not share a cache
+# line): the ledger slots, then the contact, sliding and held counts and the rebuild flag.
+P_CONTACTS = 5
+P_SLIDING = 6
+P_HELD = 7
+P_REBUILD = 8
+PART_SIZE = 16
+
+# Ghost share of a crossing pair's partner: fx, fy, tz, then the five viscous terms (see `visc`).
+GHOST_SIZE = 8
+
+
+# fmt: off
+@njit
+def _wall_contacts(
+    q0, q1, near_wall, x, y, vx, vy, w, wall_xi,
+    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu, box, dt,
+    max_overlap_ratio, step, fx, fy, tz, visc, err_i, err_f,
+):
+    # fmt: on
+    """Contacts of the wall candidates near_wall[q0:q1] with the four lateral walls (both kernels).
+
+    Returns ``(code, slip, n_contacts, n_sliding)``: OK or WALL_OVERLAP (then ``err_i`` =
+    (step, i, wall), ``err_f`` = (overlap, bound)), the Coulomb-slip energy and the counts.
+    """
+    slip = 0.0
+    n_contacts = 0
+    n_sliding = 0
+    for q in range(q0, q1):
+        i = near_wall[q]
+        ki = kind[i]
+        for wall in range(4):
+            if wall == 0:
+                gap = x[i] - box[0]
+            elif wall == 1:
+                gap = box[1] - x[i]
+            elif wall == 2:
+                gap = y[i] - box[2]
+            else:
+                gap = box[3] - y[i]
+            delta = radius[i] - gap
+            if delta <= 0.0:
+                if wall_xi[i, wall] != 0.0:
+                    slip += _history_energy(wall_xi[i, wall], wall_Ec[ki], wall_g[ki], height[i])
+                    wall_xi[i, wall] = 0.0
+                continue
+            bound = max_overlap_ratio * radius[i]
+            if delta > bound:
+                err_i[0] = step
+                err_i[1] = i
+                err_i[2] = wall
+                err_f[0] = delta
+                err_f[1] = bound
+                return WALL_OVERLAP, slip, n_contacts, n_sliding
+            nx = WALL_NX[wall]
+            ny = WALL_NY[wall]
+            tx = -ny
+            ty = nx
+            c_i = radius[i] - 0.5 * delta
+            v_n = vx[i] * nx + vy[i] * ny
+            u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
+            F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
+                delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
+                wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
+            )  # fmt: skip
+            wall_xi[i, wall] = xi_new
+            fx[i] += F_n * nx + F_t * tx
+            fy[i] += F_n * ny + F_t * ty
+            tz[i] -= c_i * F_t
+            visc[0, i] += Fd_n * nx
+            visc[1, i] += Fd_n * ny
+            visc[2, i] += Fd_t * tx
+            visc[3, i] += Fd_t * ty
+            visc[4, i] -= c_i * Fd_t
+            slip += d_s
+            n_contacts += 1
+            if sliding:
+                n_sliding += 1
+    return OK, slip, n_contacts, n_sliding
+
+
+# fmt: off
+@njit
+def _update_bodies(
+    b0, b1, crossing, in_start, in_m, ghost,
+    x, y, vx, vy, w, held, x_ref, y_ref,
+    radius, mass, inertia, mu_s, mu_d, fixed,
+    gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+    ext_fx, ext_fy, driven, drive_x, drive_y, step,
+    fx, fy, tz, visc, sums, err_i, err_f,
+):
+    # fmt: on
+    """Basal friction and the symplectic-Euler update of bodies b0 <= i < b1 (both kernels).
+
+    With ``crossing``, first adds the partners' shares of crossing pairs (strip kernel). Writes
+    the step's ledger terms, the held count and the rebuild flag into ``sums`` (``P_*`` slots);
+    returns OK or NONFINITE (then ``err_i`` = (step, i, -1), ``err_f`` = nan).
+    """
+    drive_work = 0.0
+    basal = 0.0
+    normal_damping = 0.0
+    tangential_damping = 0.0
+    n_held = 0
+    rebuild = False
+    code = OK
+    for i in range(b0, b1):
+        if crossing:  # partners' shares of crossing pairs, in a fixed order
+            for q in range(in_start[i], in_start[i + 1]):
+                m = in_m[q]
+                fx[i] += ghost[m, 0]
+                fy[i] += ghost[m, 1]
+                tz[i] += ghost[m, 2]
+                visc[0, i] += ghost[m, 3]
+                visc[1, i] += ghost[m, 4]
+                visc[2, i] += ghost[m, 5]
+                visc[3, i] += ghost[m, 6]
+                visc[4, i] += ghost[m, 7]
+        if fixed[i]:
+            vx[i] = 0.0
+            vy[i] = 0.0
+            w[i] = 0.0
+            continue
+        ex = ext_fx[i]
+        ey = ext_fy[i]
+        if i == driven:
+            ex += drive_x
+            ey += drive_y
+        Fx = fx[i] + ex
+        Fy = fy[i] + ey
+        m_i = mass[i]
+        normal_load = m_i * gravity
+        speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
+        fbx = 0.0
+        fby = 0.0
+        vnx = vx[i]
+        vny = vy[i]
+        is_held = False
+        if speed > speed_threshold:
+            fbx = -mu_d[i] * normal_load * vx[i] / speed
+            fby = -mu_d[i] * normal_load * vy[i] / speed
+        else:
+            F_mag = math.sqrt(Fx * Fx + Fy * Fy)
+            if F_mag <= mu_s[i] * normal_load:
+                is_held = True
+            else:
+                fbx = -mu_d[i] * normal_load * Fx / F_mag
+                fby = -mu_d[i] * normal_load * Fy / F_mag
+        if not is_held:
+            vnx = vx[i] + (Fx + fbx) * dt / m_i
+            vny = vy[i] + (Fy + fby) * dt / m_i
+            if (
+                speed > speed_threshold
+                and vnx * vx[i] + vny * vy[i] < 0.0
+                and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
+            ):
+                is_held = True  # friction would reverse the motion: it stops instead
+        if is_held:
+            basal += 0.5 * m_i * speed * speed
+            vx[i] = 0.0
+            vy[i] = 0.0
+            n_held += 1
+        else:
+            vbx = 0.5 * (vx[i] + vnx)
+            vby = 0.5 * (vy[i] + vny)
+            drive_work += (ex * vbx + ey * vby) * dt
+            basal -= (fbx * vbx + fby * vby) * dt
+            normal_damping -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
+            tangential_damping -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
+            vx[i] = vnx
+            vy[i] = vny
+            x[i] += vnx * dt
+            y[i] += vny * dt
+        # spin
+        T = tz[i]
+        tb = 0.0
+        spin_held = False
+        if spin_torque:
+            lever = (2.0 / 3.0) * radius[i] * normal_load
+            if abs(w[i]) * radius[i] > speed_threshold:
+                tb = -mu_d[i] * lever if w[i] > 0.0 else mu_d[i] * lever
+            elif abs(T) <= mu_s[i] * lever:
+                spin_held = True
+            else:
+                tb = -mu_d[i] * lever if T > 0.0 else mu_d[i] * lever
+        if spin_held:
+            basal += 0.5 * inertia[i] * w[i] * w[i]
+            w[i] = 0.0
+        else:
+            wn = w[i] + (T + tb) * dt / inertia[i]
+            wb = 0.5 * (w[i] + wn)
+            basal -= tb * wb * dt
+            tangential_damping -= visc[4, i] * wb * dt
+            w[i] = wn
+        held[i] = is_held
+        if not (
+            math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
+            and math.isfinite(vy[i]) and math.isfinite(w[i])
+        ):  # fmt: skip
+            code = NONFINITE
+            err_i[0] = step
+            err_i[1] = i
+            err_i[2] = -1
+            err_f[0] = np.nan
+            err_f[1] = np.nan
+            break
+        ddx = x[i] - x_ref[i]
+        ddy = y[i] - y_ref[i]
+        if ddx * ddx + ddy * ddy > half_skin_sq:
+            rebuild = True
+    sums[DRIVE_WORK] = drive_work
+    sums[BASAL] = basal
+    sums[NORMAL_DAMPING] = normal_damping
+    sums[TANGENTIAL_DAMPING] = tangential_damping
+    sums[P_HELD] = n_held
+    sums[P_REBUILD] = 1.0 if rebuild else 0.0
+    return code
+
+
+
 # fmt: off
 @njit
 def advance(
@@ -110,6 +329,10 @@ def advance(
     """
     n = x.shape[0]
     half_skin_sq = 0.25 * skin * skin
+    sums = np.zeros(PART_SIZE)
+    in_start = np.zeros(1, dtype=np.int64)  # no crossing pairs in one strip: unused
+    in_m = np.zeros(0, dtype=np.int64)
+    ghost = np.zeros((0, GHOST_SIZE))
     for s in range(n_steps):
         step = counters[0]
         # ---------------------------------------------------------------- neighbour list
@@ -211,58 +434,16 @@ def advance(
                     n_sliding += 1
         # ---------------------------------------------------------------- lateral walls
         if has_walls:
-            for q in range(n_near[0]):
-                i = near_wall[q]
-                ki = kind[i]
-                for wall in range(4):
-                    if wall == 0:
-                        gap = x[i] - box[0]
-                    elif wall == 1:
-                        gap = box[1] - x[i]
-                    elif wall == 2:
-                        gap = y[i] - box[2]
-                    else:
-                        gap = box[3] - y[i]
-                    delta = radius[i] - gap
-                    if delta <= 0.0:
-                        if wall_xi[i, wall] != 0.0:
-                            ledger[COULOMB_SLIP] += _history_energy(
-                                wall_xi[i, wall], wall_Ec[ki], wall_g[ki], height[i]
-                            )
-                            wall_xi[i, wall] = 0.0
-                        continue
-                    bound = max_overlap_ratio * radius[i]
-                    if delta > bound:
-                        err_i[0] = step
-                        err_i[1] = i
-                        err_i[2] = wall
-                        err_f[0] = delta
-                        err_f[1] = bound
-                        return WALL_OVERLAP, s
-                    nx = WALL_NX[wall]
-                    ny = WALL_NY[wall]
-                    tx = -ny
-                    ty = nx
-                    c_i = radius[i] - 0.5 * delta
-                    v_n = vx[i] * nx + vy[i] * ny
-                    u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
-                    F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
-                        delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
-                        wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
-                    )
-                    wall_xi[i, wall] = xi_new
-                    fx[i] += F_n * nx + F_t * tx
-                    fy[i] += F_n * ny + F_t * ty
-                    tz[i] -= c_i * F_t
-                    visc[0, i] += Fd_n * nx
-                    visc[1, i] += Fd_n * ny
-                    visc[2, i] += Fd_t * tx
-                    visc[3, i] += Fd_t * ty
-                    visc[4, i] -= c_i * Fd_t
-                    ledger[COULOMB_SLIP] += d_s
-                    n_contacts += 1
-                    if sliding:
-                        n_sliding += 1
+            code, w_slip, w_contacts, w_sliding = _wall_contacts(
+                0, n_near[0], near_wall, x, y, vx, vy, w, wall_xi,
+                radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu, box, dt,
+                max_overlap_ratio, step, fx, fy, tz, visc, err_i, err_f,
+            )  # fmt: skip
+            ledger[COULOMB_SLIP] += w_slip
+            n_contacts += w_contacts
+            n_sliding += w_sliding
+            if code != OK:
+                return code, s
         # ---------------------------------------------------------------- drive
         drive_x = 0.0
         drive_y = 0.0
@@ -271,97 +452,21 @@ def advance(
             drive_x = abs(F0 * math.cos(theta))
             drive_y = F0 * math.sin(theta)
         # ---------------------------------------------------------------- basal friction + update
-        n_held = 0
-        for i in range(n):
-            if fixed[i]:
-                vx[i] = 0.0
-                vy[i] = 0.0
-                w[i] = 0.0
-                continue
-            ex = ext_fx[i]
-            ey = ext_fy[i]
-            if i == driven:
-                ex += drive_x
-                ey += drive_y
-            Fx = fx[i] + ex
-            Fy = fy[i] + ey
-            m = mass[i]
-            normal_load = m * gravity
-            speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
-            fbx = 0.0
-            fby = 0.0
-            is_held = False
-            if speed > speed_threshold:
-                fbx = -mu_d[i] * normal_load * vx[i] / speed
-                fby = -mu_d[i] * normal_load * vy[i] / speed
-            else:
-                F_mag = math.sqrt(Fx * Fx + Fy * Fy)
-                if F_mag <= mu_s[i] * normal_load:
-                    is_held = True
-                else:
-                    fbx = -mu_d[i] * normal_load * Fx / F_mag
-                    fby = -mu_d[i] * normal_load * Fy / F_mag
-            if not is_held:
-                vnx = vx[i] + (Fx + fbx) * dt / m
-                vny = vy[i] + (Fy + fby) * dt / m
-                if (
-                    speed > speed_threshold
-                    and vnx * vx[i] + vny * vy[i] < 0.0
-                    and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
-                ):
-                    is_held = True  # friction would reverse the motion: it stops instead
-            if is_held:
-                ledger[BASAL] += 0.5 * m * speed * speed
-                vx[i] = 0.0
-                vy[i] = 0.0
-                n_held += 1
-            else:
-                vbx = 0.5 * (vx[i] + vnx)
-                vby = 0.5 * (vy[i] + vny)
-                ledger[DRIVE_WORK] += (ex * vbx + ey * vby) * dt
-                ledger[BASAL] -= (fbx * vbx + fby * vby) * dt
-                ledger[NORMAL_DAMPING] -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
-                ledger[TANGENTIAL_DAMPING] -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
-                vx[i] = vnx
-                vy[i] = vny
-                x[i] += vnx * dt
-                y[i] += vny * dt
-            # spin
-            T = tz[i]
-            tb = 0.0
-            spin_held = False
-            if spin_torque:
-                lever = (2.0 / 3.0) * radius[i] * normal_load
-                if abs(w[i]) * radius[i] > speed_threshold:
-                    tb = -mu_d[i] * lever if w[i] > 0.0 else mu_d[i] * lever
-                elif abs(T) <= mu_s[i] * lever:
-                    spin_held = True
-                else:
-                    tb = -mu_d[i] * lever if T > 0.0 else mu_d[i] * lever
-            if spin_held:
-                ledger[BASAL] += 0.5 * inertia[i] * w[i] * w[i]
-                w[i] = 0.0
-            else:
-                wn = w[i] + (T + tb) * dt / inertia[i]
-                wb = 0.5 * (w[i] + wn)
-                ledger[BASAL] -= tb * wb * dt
-                ledger[TANGENTIAL_DAMPING] -= visc[4, i] * wb * dt
-                w[i] = wn
-            held[i] = is_held
-            if not (
-                math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
-                and math.isfinite(vy[i]) and math.isfinite(w[i])
-            ):
-                err_i[0] = step
-                err_i[1] = i
-                err_i[2] = -1
-                err_f[0] = np.nan
-                err_f[1] = np.nan
-                return NONFINITE, s
-            ddx = x[i] - x_ref[i]
-            ddy = y[i] - y_ref[i]
-            if ddx * ddx + ddy * ddy > half_skin_sq:
-                counters[1] = 1
+        code = _update_bodies(
+            0, n, False, in_start, in_m, ghost,
+            x, y, vx, vy, w, held, x_ref, y_ref,
+            radius, mass, inertia, mu_s, mu_d, fixed,
+            gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+            ext_fx, ext_fy, driven, drive_x, drive_y, step,
+            fx, fy, tz, visc, sums, err_i, err_f,
+        )  # fmt: skip
+        if code != OK:
+            return code, s
+        for slot in range(COULOMB_SLIP):  # the update's ledger slots
+            ledger[slot] += sums[slot]
+        n_held = int(sums[P_HELD])
+        if sums[P_REBUILD] != 0.0:
+            counters[1] = 1
         counters[0] = step + 1
         stats[N_CONTACTS] = n_contacts
         stats[N_SLIDING] = n_sliding
@@ -371,18 +476,6 @@ def advance(
 
 
 # ------------------------------------------------------------------ the strip kernel (threads)
-# Per-strip partial sums (one row per strip, padded to 128 bytes so strips do not share a cache
-# line): the ledger slots, then the contact, sliding and held counts and the rebuild flag.
-P_CONTACTS = 5
-P_SLIDING = 6
-P_HELD = 7
-P_REBUILD = 8
-PART_SIZE = 16
-
-# Ghost share of a crossing pair's partner: fx, fy, tz, then the five viscous terms (see `visc`).
-GHOST_SIZE = 8
-
-
 @njit
 def strip_bounds(n, n_strips):
     """Strip s holds the bodies bounds[s] <= i < bounds[s + 1] (contiguous, equal counts)."""
@@ -564,61 +657,14 @@ def _strip_forces(
             break
     # ---------------------------------------------------------------- lateral walls
     if has_walls and code == OK:
-        for q in range(near_bounds[s], near_bounds[s + 1]):
-            i = near_wall[q]
-            ki = kind[i]
-            for wall in range(4):
-                if wall == 0:
-                    gap = x[i] - box[0]
-                elif wall == 1:
-                    gap = box[1] - x[i]
-                elif wall == 2:
-                    gap = y[i] - box[2]
-                else:
-                    gap = box[3] - y[i]
-                delta = radius[i] - gap
-                if delta <= 0.0:
-                    if wall_xi[i, wall] != 0.0:
-                        slip += _history_energy(
-                            wall_xi[i, wall], wall_Ec[ki], wall_g[ki], height[i]
-                        )
-                        wall_xi[i, wall] = 0.0
-                    continue
-                bound = max_overlap_ratio * radius[i]
-                if delta > bound:
-                    code = WALL_OVERLAP
-                    strip_err_i[s, 1] = step
-                    strip_err_i[s, 2] = i
-                    strip_err_i[s, 3] = wall
-                    strip_err_f[s, 0] = delta
-                    strip_err_f[s, 1] = bound
-                    break
-                nx = WALL_NX[wall]
-                ny = WALL_NY[wall]
-                tx = -ny
-                ty = nx
-                c_i = radius[i] - 0.5 * delta
-                v_n = vx[i] * nx + vy[i] * ny
-                u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
-                F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
-                    delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
-                    wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
-                )  # fmt: skip
-                wall_xi[i, wall] = xi_new
-                fx[i] += F_n * nx + F_t * tx
-                fy[i] += F_n * ny + F_t * ty
-                tz[i] -= c_i * F_t
-                visc[0, i] += Fd_n * nx
-                visc[1, i] += Fd_n * ny
-                visc[2, i] += Fd_t * tx
-                visc[3, i] += Fd_t * ty
-                visc[4, i] -= c_i * Fd_t
-                slip += d_s
-                n_contacts += 1
-                if sliding:
-                    n_sliding += 1
-            if code != OK:
-                break
+        code, w_slip, w_contacts, w_sliding = _wall_contacts(
+            near_bounds[s], near_bounds[s + 1], near_wall, x, y, vx, vy, w, wall_xi,
+            radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu, box, dt,
+            max_overlap_ratio, step, fx, fy, tz, visc, strip_err_i[s, 1:], strip_err_f[s],
+        )  # fmt: skip
+        slip += w_slip
+        n_contacts += w_contacts
+        n_sliding += w_sliding
     part[s, COULOMB_SLIP] = slip
     part[s, P_CONTACTS] = n_contacts
     part[s, P_SLIDING] = n_sliding
@@ -636,125 +682,15 @@ def _strip_update(
     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
 ):
     # fmt: on
-    """Ghost shares, basal friction and the symplectic-Euler update of strip ``s``'s bodies."""
-    drive_work = 0.0
-    basal = 0.0
-    normal_damping = 0.0
-    tangential_damping = 0.0
-    n_held = 0
-    rebuild = False
-    code = OK
-    for i in range(bounds[s], bounds[s + 1]):
-        if crossing:  # partners' shares of crossing pairs, in a fixed order
-            for q in range(in_start[i], in_start[i + 1]):
-                m = in_m[q]
-                fx[i] += ghost[m, 0]
-                fy[i] += ghost[m, 1]
-                tz[i] += ghost[m, 2]
-                visc[0, i] += ghost[m, 3]
-                visc[1, i] += ghost[m, 4]
-                visc[2, i] += ghost[m, 5]
-                visc[3, i] += ghost[m, 6]
-                visc[4, i] += ghost[m, 7]
-        if fixed[i]:
-            vx[i] = 0.0
-            vy[i] = 0.0
-            w[i] = 0.0
-            continue
-        ex = ext_fx[i]
-        ey = ext_fy[i]
-        if i == driven:
-            ex += drive_x
-            ey += drive_y
-        Fx = fx[i] + ex
-        Fy = fy[i] + ey
-        m_i = mass[i]
-        normal_load = m_i * gravity
-        speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
-        fbx = 0.0
-        fby = 0.0
-        vnx = vx[i]
-        vny = vy[i]
-        is_held = False
-        if speed > speed_threshold:
-            fbx = -mu_d[i] * normal_load * vx[i] / speed
-            fby = -mu_d[i] * normal_load * vy[i] / speed
-        else:
-            F_mag = math.sqrt(Fx * Fx + Fy * Fy)
-            if F_mag <= mu_s[i] * normal_load:
-                is_held = True
-            else:
-                fbx = -mu_d[i] * normal_load * Fx / F_mag
-                fby = -mu_d[i] * normal_load * Fy / F_mag
-        if not is_held:
-            vnx = vx[i] + (Fx + fbx) * dt / m_i
-            vny = vy[i] + (Fy + fby) * dt / m_i
-            if (
-                speed > speed_threshold
-                and vnx * vx[i] + vny * vy[i] < 0.0
-                and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
-            ):
-                is_held = True  # friction would reverse the motion: it stops instead
-        if is_held:
-            basal += 0.5 * m_i * speed * speed
-            vx[i] = 0.0
-            vy[i] = 0.0
-            n_held += 1
-        else:
-            vbx = 0.5 * (vx[i] + vnx)
-            vby = 0.5 * (vy[i] + vny)
-            drive_work += (ex * vbx + ey * vby) * dt
-            basal -= (fbx * vbx + fby * vby) * dt
-            normal_damping -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
-            tangential_damping -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
-            vx[i] = vnx
-            vy[i] = vny
-            x[i] += vnx * dt
-            y[i] += vny * dt
-        # spin
-        T = tz[i]
-        tb = 0.0
-        spin_held = False
-        if spin_torque:
-            lever = (2.0 / 3.0) * radius[i] * normal_load
-            if abs(w[i]) * radius[i] > speed_threshold:
-                tb = -mu_d[i] * lever if w[i] > 0.0 else mu_d[i] * lever
-            elif abs(T) <= mu_s[i] * lever:
-                spin_held = True
-            else:
-                tb = -mu_d[i] * lever if T > 0.0 else mu_d[i] * lever
-        if spin_held:
-            basal += 0.5 * inertia[i] * w[i] * w[i]
-            w[i] = 0.0
-        else:
-            wn = w[i] + (T + tb) * dt / inertia[i]
-            wb = 0.5 * (w[i] + wn)
-            basal -= tb * wb * dt
-            tangential_damping -= visc[4, i] * wb * dt
-            w[i] = wn
-        held[i] = is_held
-        if not (
-            math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
-            and math.isfinite(vy[i]) and math.isfinite(w[i])
-        ):  # fmt: skip
-            code = NONFINITE
-            strip_err_i[s, 1] = step
-            strip_err_i[s, 2] = i
-            strip_err_i[s, 3] = -1
-            strip_err_f[s, 0] = np.nan
-            strip_err_f[s, 1] = np.nan
-            break
-        ddx = x[i] - x_ref[i]
-        ddy = y[i] - y_ref[i]
-        if ddx * ddx + ddy * ddy > half_skin_sq:
-            rebuild = True
-    part[s, DRIVE_WORK] = drive_work
-    part[s, BASAL] = basal
-    part[s, NORMAL_DAMPING] = normal_damping
-    part[s, TANGENTIAL_DAMPING] = tangential_damping
-    part[s, P_HELD] = n_held
-    part[s, P_REBUILD] = 1.0 if rebuild else 0.0
-    strip_err_i[s, 0] = code
+    """Ghost shares, basal friction and the update of strip ``s``'s bodies."""
+    strip_err_i[s, 0] = _update_bodies(
+        bounds[s], bounds[s + 1], crossing, in_start, in_m, ghost,
+        x, y, vx, vy, w, held, x_ref, y_ref,
+        radius, mass, inertia, mu_s, mu_d, fixed,
+        gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+        ext_fx, ext_fy, driven, drive_x, drive_y, step,
+        fx, fy, tz, visc, part[s], strip_err_i[s, 1:], strip_err_f[s],
+    )  # fmt: skip
 
 
 # fmt: off
@@ -844,8 +780,9 @@ def advance_strips(
     pair parks its partner's share in ``ghost``, added in the update phase in a fixed order), so
     the result depends on ``n_strips`` but not on ``parallel`` or the number of threads: it is
     bitwise the same for 1, 2 or more threads. With one strip it sums in :func:`advance`'s order
-    (same trajectory); :func:`advance` stays separate code because this structure runs ~12% slower
-    on one thread (measured on the paper system; tests/test_strips.py checks that they agree).
+    (same trajectory). Both kernels share :func:`_wall_contacts` and :func:`_update_bodies`; only
+    the pair loop is written twice, because :func:`advance`'s inline loop is 12-20% faster on one
+    thread than :func:`_strip_forces` (paper system; tests/test_strips.py checks that they agree).
     """
     n = x.shape[0]
     half_skin_sq = 0.25 * skin * skin
