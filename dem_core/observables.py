@@ -104,6 +104,20 @@ def current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi
     return start_b, nbr_j_b, nbr_xi_b
 
 
+@njit
+def _write_row(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, px, py):
+    """Row m of the contact table: bodies, force on i (t = z x n), F_n, F_t, overlap, point."""
+    ci[m] = i
+    cj[m] = j
+    out[0, m] = F_n * nx - F_t * ny
+    out[1, m] = F_n * ny + F_t * nx
+    out[2, m] = F_n
+    out[3, m] = F_t
+    out[4, m] = delta
+    out[5, m] = px
+    out[6, m] = py
+
+
 # fmt: off
 @njit
 def contacts_kernel(
@@ -157,15 +171,8 @@ def contacts_kernel(
                 delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
                 pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
             )
-            ci[m] = i
-            cj[m] = j
-            out[0, m] = F_n * nx + F_t * tx
-            out[1, m] = F_n * ny + F_t * ty
-            out[2, m] = F_n
-            out[3, m] = F_t
-            out[4, m] = delta
-            out[5, m] = x[i] - c_i * nx
-            out[6, m] = y[i] - c_i * ny
+            _write_row(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, x[i] - c_i * nx,
+                       y[i] - c_i * ny)  # fmt: skip
             m += 1
     if has_walls:
         for i in range(n):
@@ -193,15 +200,8 @@ def contacts_kernel(
                     delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
                     wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
                 )
-                ci[m] = i
-                cj[m] = -(wall + 1)
-                out[0, m] = F_n * nx + F_t * tx
-                out[1, m] = F_n * ny + F_t * ty
-                out[2, m] = F_n
-                out[3, m] = F_t
-                out[4, m] = delta
-                out[5, m] = x[i] - c_i * nx
-                out[6, m] = y[i] - c_i * ny
+                _write_row(ci, cj, out, m, i, -(wall + 1), F_n, F_t, nx, ny, delta,
+                           x[i] - c_i * nx, y[i] - c_i * ny)  # fmt: skip
                 m += 1
     return ci[:m].copy(), cj[:m].copy(), out[:, :m].copy()
 
