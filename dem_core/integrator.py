@@ -43,7 +43,7 @@ import numpy as np
 from ._jit import njit
 from .contact import contact_force, herman_f
 from .jit_cache import guard
-from .neighbors import build_half_list, build_wall_candidates, carry_history
+from .neighbors import rebuild_list
 
 # Return codes of `advance`.
 OK = 0
@@ -337,20 +337,13 @@ def advance(
         step = counters[0]
         # ---------------------------------------------------------------- neighbour list
         if counters[1] != 0:
-            n_pairs = build_half_list(
-                x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
-            )
+            n_pairs = rebuild_list(
+                x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi, start_b,
+                nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref, y_ref,
+            )  # fmt: skip
             if n_pairs < 0:
                 err_i[0] = -n_pairs
                 return NEED_CAPACITY, s
-            carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b)
-            start[:] = start_b
-            nbr_j[:n_pairs] = nbr_j_b[:n_pairs]
-            nbr_xi[:n_pairs] = nbr_xi_b[:n_pairs]
-            if has_walls:
-                n_near[0] = build_wall_candidates(x, y, radius, box, skin, near_wall)
-            x_ref[:] = x
-            y_ref[:] = y
             counters[1] = 0
             stats[N_REBUILDS] += 1
         fx[:] = 0.0
@@ -797,23 +790,16 @@ def advance_strips(
         step = counters[0]
         # ---------------------------------------------------------------- neighbour list
         if counters[1] != 0:
-            n_pairs = build_half_list(
-                x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
-            )
+            n_pairs = rebuild_list(
+                x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi, start_b,
+                nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref, y_ref,
+            )  # fmt: skip
             if n_pairs < 0:
                 err_i[0] = -n_pairs
                 return NEED_CAPACITY, s_step
-            carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b)
-            start[:] = start_b
-            nbr_j[:n_pairs] = nbr_j_b[:n_pairs]
-            nbr_xi[:n_pairs] = nbr_xi_b[:n_pairs]
-            if has_walls:
-                n_near[0] = build_wall_candidates(x, y, radius, box, skin, near_wall)
             _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
             if crossing:
                 classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m)
-            x_ref[:] = x
-            y_ref[:] = y
             counters[1] = 0
             stats[N_REBUILDS] += 1
         # ---------------------------------------------------------------- (1) forces

@@ -142,6 +142,30 @@ def build_wall_candidates(x, y, radius, box, skin, out):
     return count
 
 
+@njit
+def rebuild_list(
+    x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi,
+    start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref, y_ref,
+):  # fmt: skip
+    """Rebuild the half list in place (springs carried over), the wall candidates and the
+    reference positions; returns the number of pairs, or -(needed) if capacity is short (then
+    nothing is changed)."""
+    n_pairs = build_half_list(
+        x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
+    )
+    if n_pairs < 0:
+        return n_pairs
+    carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b)
+    start[:] = start_b
+    nbr_j[:n_pairs] = nbr_j_b[:n_pairs]
+    nbr_xi[:n_pairs] = nbr_xi_b[:n_pairs]
+    if has_walls:
+        n_near[0] = build_wall_candidates(x, y, radius, box, skin, near_wall)
+    x_ref[:] = x
+    y_ref[:] = y
+    return n_pairs
+
+
 def classify_large(radius: np.ndarray) -> tuple[np.ndarray, float]:
     """Bodies with r > 2 x the median radius are "large"; returns the mask and r_small_max."""
     median = float(np.median(radius))

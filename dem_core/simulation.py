@@ -358,25 +358,19 @@ class Simulation:
         )  # fmt: skip
 
     def _build_list_only(self) -> None:
-        from .neighbors import build_half_list, carry_history
+        from .neighbors import rebuild_list
 
-        st = self.state
+        st, sy = self.state, self.system
         while True:
-            n_pairs = build_half_list(
-                st.x, st.y, self.system.bodies.radius, self._is_large, self.system.skin,
-                self._r_small_max, self._start_b, self._nbr_j_b, self._pair_i, self._pair_j,
+            n_pairs = rebuild_list(
+                st.x, st.y, sy.bodies.radius, self._is_large, sy.skin, self._r_small_max,
+                st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b, self._nbr_xi_b,
+                self._pair_i, self._pair_j, sy.box is not None, self._box, self._near_wall,
+                self._n_near, st.x_ref, st.y_ref,
             )  # fmt: skip
             if n_pairs >= 0:
                 break
             self._grow_list(-n_pairs)
-        carry_history(st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b,
-                      self._nbr_xi_b)  # fmt: skip
-        st.nbr_start[:] = self._start_b
-        st.nbr_j[:n_pairs] = self._nbr_j_b[:n_pairs]
-        st.nbr_xi[:n_pairs] = self._nbr_xi_b[:n_pairs]
-        self._update_wall_candidates()
-        st.x_ref[:] = st.x
-        st.y_ref[:] = st.y
         st.counters[1] = 0
 
     def mechanical_energy(self) -> float:
