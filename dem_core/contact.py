@@ -121,6 +121,58 @@ def normal_elastic_energy(delta: float, r_c: float, h_m: float, E_c: float) -> f
 
 
 @njit
+def contact_scales(r_c: float, h_m: float, m_eff: float, E_c: float, g_ratio: float, beta: float):
+    """The factors of :func:`scaled_contact_force` that do not change while two bodies touch.
+
+    Returns ``(x_scale, k_scale, kt_ratio, damp_n, damp_t)``: x = x_scale delta, k_n = k_scale f(x),
+    k_t = kt_ratio k_n, gamma_n = damp_n sqrt(k_n), gamma_t = damp_t sqrt(k_n). The kernels compute
+    them once per listed pair at each neighbour-list rebuild, which takes three divisions and a
+    square root off the per-contact dependency chain.
+    """
+    x_scale = r_c / (2.0 * h_m * h_m)
+    k_scale = math.pi * E_c * h_m
+    damp_n = -beta * math.sqrt(5.0 * m_eff)
+    damp_t = 2.0 * damp_n * math.sqrt(g_ratio)
+    return x_scale, k_scale, 6.0 * g_ratio, damp_n, damp_t
+
+
+@njit
+def scaled_contact_force(
+    delta: float,
+    v_n: float,
+    u_t: float,
+    xi: float,
+    x_scale: float,
+    k_scale: float,
+    kt_ratio: float,
+    damp_n: float,
+    damp_t: float,
+    mu: float,
+    dt: float,
+):
+    """:func:`contact_force` with the pair's constant factors from :func:`contact_scales`."""
+    k_n = k_scale * herman_f(x_scale * delta)
+    k_t = kt_ratio * k_n
+    sqrt_k_n = math.sqrt(k_n)
+
+    Fd_n = -(damp_n * sqrt_k_n) * v_n
+    F_n = k_n * delta + Fd_n
+
+    xi_trial = xi + u_t * dt
+    cap = mu * abs(F_n)
+    spring = -k_t * xi_trial
+    if abs(spring) > cap:
+        # Coulomb slip: the force sits on the cone and the spring is truncated to match it; the
+        # slider dissipates cap * |slip| (no viscous term while sliding).
+        F_t = -cap if xi_trial > 0.0 else cap
+        xi_new = -F_t / k_t
+        d_slip = cap * abs(xi_trial - xi_new)
+        return F_n, F_t, xi_new, Fd_n, 0.0, d_slip, True
+    Fd_t = -(damp_t * sqrt_k_n) * u_t
+    return F_n, spring + Fd_t, xi_trial, Fd_n, Fd_t, 0.0, False
+
+
+@njit
 def contact_force(
     delta: float,
     v_n: float,
@@ -146,26 +198,10 @@ def contact_force(
     (positive = repulsive; no clipping, so it can turn slightly attractive as the pair separates),
     the tangential force on i along t, the new spring elongation, the viscous parts of F_n and F_t
     (their work is booked by the integrator with mid-step velocities, which makes it exact), and
-    the energy dissipated by Coulomb slip this step (>= 0).
+    the energy dissipated by Coulomb slip this step (>= 0). Computed as
+    :func:`scaled_contact_force` of :func:`contact_scales`, the kernels' own path.
     """
-    k_n = normal_stiffness(delta, r_c, h_m, E_c)
-    k_t = 6.0 * g_ratio * k_n
-    damping_scale = -beta * math.sqrt(5.0 * k_n * m_eff)
-    gamma_n = damping_scale
-    gamma_t = 2.0 * damping_scale * math.sqrt(g_ratio)
-
-    Fd_n = -gamma_n * v_n
-    F_n = k_n * delta + Fd_n
-
-    xi_trial = xi + u_t * dt
-    cap = mu * abs(F_n)
-    spring = -k_t * xi_trial
-    if abs(spring) > cap:
-        # Coulomb slip: the force sits on the cone and the spring is truncated to match it; the
-        # slider dissipates cap * |slip| (no viscous term while sliding).
-        F_t = -cap if xi_trial > 0.0 else cap
-        xi_new = -F_t / k_t
-        d_slip = cap * abs(xi_trial - xi_new)
-        return F_n, F_t, xi_new, Fd_n, 0.0, d_slip, True
-    Fd_t = -gamma_t * u_t
-    return F_n, spring + Fd_t, xi_trial, Fd_n, Fd_t, 0.0, False
+    x_scale, k_scale, kt_ratio, damp_n, damp_t = contact_scales(r_c, h_m, m_eff, E_c, g_ratio, beta)
+    return scaled_contact_force(
+        delta, v_n, u_t, xi, x_scale, k_scale, kt_ratio, damp_n, damp_t, mu, dt
+    )

@@ -41,7 +41,7 @@ import numba
 import numpy as np
 
 from ._jit import njit
-from .contact import contact_force, herman_f
+from .contact import contact_force, contact_scales, herman_f, scaled_contact_force
 from .jit_cache import guard
 from .neighbors import rebuild_list
 
@@ -73,10 +73,64 @@ WALL_NY = np.array([0.0, 0.0, 1.0, -1.0])
 
 
 @njit
-def _history_energy(xi, E_c, g_ratio, h_m):
-    """Spring energy dropped when a contact opens: 1/2 k_t(0) xi^2."""
-    k_t0 = 6.0 * g_ratio * math.pi * E_c * h_m * herman_f(0.0)
-    return 0.5 * k_t0 * xi * xi
+def _history_energy(xi, kt_ratio, k_scale):
+    """Spring energy dropped when a contact opens: 1/2 k_t(0) xi^2 (factors of contact_scales)."""
+    return 0.5 * kt_ratio * k_scale * herman_f(0.0) * xi * xi
+
+
+# Per listed pair, the factors of its contact law that stay fixed while the two bodies touch
+# (``pair_const[k, PC_*]``), computed at every list rebuild by :func:`pair_constants`.
+PC_R_SUM = 0  # r_i + r_j
+PC_BOUND = 1  # overlap bound, max_overlap_ratio x min(r_i, r_j)
+PC_X_SCALE = 2  # contact_scales(...)
+PC_K_SCALE = 3
+PC_KT_RATIO = 4
+PC_DAMP_N = 5
+PC_DAMP_T = 6
+PC_MU = 7
+PAIR_CONST_SIZE = 8  # one 64-byte cache line per pair
+
+
+@njit
+def pair_scales(i, j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta):
+    """contact_scales of bodies i and j: r_c, h_m and the reduced mass (a fixed body's partner
+    keeps its own mass) with the moduli and damping of their kinds."""
+    ki = kind[i]
+    kj = kind[j]
+    r_c = radius[i] * radius[j] / (radius[i] + radius[j])
+    h_m = min(height[i], height[j])
+    if fixed[j]:
+        m_eff = mass[i]
+    elif fixed[i]:
+        m_eff = mass[j]
+    else:
+        m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+    return contact_scales(r_c, h_m, m_eff, pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj])
+
+
+# fmt: off
+@njit
+def pair_constants(
+    start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
+    max_overlap_ratio, pair_const,
+):
+    # fmt: on
+    """Fill ``pair_const`` (PC_* columns) for every pair of the list ``start`` / ``nbr_j``."""
+    n = start.shape[0] - 1
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            j = nbr_j[k]
+            x_scale, k_scale, kt_ratio, damp_n, damp_t = pair_scales(
+                i, j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta
+            )
+            pair_const[k, PC_R_SUM] = radius[i] + radius[j]
+            pair_const[k, PC_BOUND] = max_overlap_ratio * min(radius[i], radius[j])
+            pair_const[k, PC_X_SCALE] = x_scale
+            pair_const[k, PC_K_SCALE] = k_scale
+            pair_const[k, PC_KT_RATIO] = kt_ratio
+            pair_const[k, PC_DAMP_N] = damp_n
+            pair_const[k, PC_DAMP_T] = damp_t
+            pair_const[k, PC_MU] = pair_mu[kind[i], kind[j]]
 
 
 # Per-strip partial sums (one row per strip, padded to 128 bytes so strips do not share a cache
@@ -122,7 +176,9 @@ def _wall_contacts(
             delta = radius[i] - gap
             if delta <= 0.0:
                 if wall_xi[i, wall] != 0.0:
-                    slip += _history_energy(wall_xi[i, wall], wall_Ec[ki], wall_g[ki], height[i])
+                    slip += _history_energy(
+                        wall_xi[i, wall], 6.0 * wall_g[ki], math.pi * wall_Ec[ki] * height[i]
+                    )
                     wall_xi[i, wall] = 0.0
                 continue
             bound = max_overlap_ratio * radius[i]
@@ -304,7 +360,7 @@ def advance(
     # state (modified in place)
     x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
     # neighbour list (modified in place) and its rebuild buffers
-    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j,
+    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
     # bodies
     radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
     # pair tables [kind_i, kind_j] and wall tables [kind]
@@ -333,6 +389,11 @@ def advance(
     in_start = np.zeros(1, dtype=np.int64)  # no crossing pairs in one strip: unused
     in_m = np.zeros(0, dtype=np.int64)
     ghost = np.zeros((0, GHOST_SIZE))
+    # The list may have been (re)built outside this kernel: its pairs' constants afresh.
+    pair_constants(
+        start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
+        max_overlap_ratio, pair_const,
+    )  # fmt: skip
     for s in range(n_steps):
         step = counters[0]
         # ---------------------------------------------------------------- neighbour list
@@ -344,6 +405,10 @@ def advance(
             if n_pairs < 0:
                 err_i[0] = -n_pairs
                 return NEED_CAPACITY, s
+            pair_constants(
+                start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta,
+                pair_mu, max_overlap_ratio, pair_const,
+            )  # fmt: skip
             counters[1] = 0
             stats[N_REBUILDS] += 1
         fx[:] = 0.0
@@ -358,27 +423,23 @@ def advance(
                 j = nbr_j[k]
                 dx = x[i] - x[j]
                 dy = y[i] - y[j]
-                r_sum = radius[i] + radius[j]
                 d2 = dx * dx + dy * dy
-                ki = kind[i]
-                kj = kind[j]
+                r_sum = pair_const[k, PC_R_SUM]
                 if d2 >= r_sum * r_sum:
                     if nbr_xi[k] != 0.0:
                         ledger[COULOMB_SLIP] += _history_energy(
-                            nbr_xi[k], pair_Ec[ki, kj], pair_g[ki, kj], min(height[i], height[j])
+                            nbr_xi[k], pair_const[k, PC_KT_RATIO], pair_const[k, PC_K_SCALE]
                         )
                         nbr_xi[k] = 0.0
                     continue
-                h_m = min(height[i], height[j])
                 d = math.sqrt(d2)
                 delta = r_sum - d
-                bound = max_overlap_ratio * min(radius[i], radius[j])
-                if delta > bound:
+                if delta > pair_const[k, PC_BOUND]:
                     err_i[0] = step
                     err_i[1] = i
                     err_i[2] = j
                     err_f[0] = delta
-                    err_f[1] = bound
+                    err_f[1] = pair_const[k, PC_BOUND]
                     return PAIR_OVERLAP, s
                 inv_d = 1.0 / d
                 nx = dx * inv_d
@@ -391,17 +452,11 @@ def advance(
                 c_j = radius[j] - 0.5 * delta
                 v_n = dvx * nx + dvy * ny
                 u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
-                r_c = radius[i] * radius[j] / r_sum
-                if fixed[j]:
-                    m_eff = mass[i]
-                elif fixed[i]:
-                    m_eff = mass[j]
-                else:
-                    m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-                F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
-                    delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
-                    pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
-                )
+                F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = scaled_contact_force(
+                    delta, v_n, u_t, nbr_xi[k], pair_const[k, PC_X_SCALE],
+                    pair_const[k, PC_K_SCALE], pair_const[k, PC_KT_RATIO],
+                    pair_const[k, PC_DAMP_N], pair_const[k, PC_DAMP_T], pair_const[k, PC_MU], dt,
+                )  # fmt: skip
                 nbr_xi[k] = xi_new
                 f_x = F_n * nx + F_t * tx
                 f_y = F_n * ny + F_t * ty
@@ -528,7 +583,7 @@ def _near_wall_bounds(near_wall, n_near, bounds, near_bounds):
 @njit
 def _strip_forces(
     s, bounds, near_bounds, crossing, pair_slot, ghost,
-    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi,
+    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
     radius, height, mass, kind, fixed,
     pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
     has_walls, box, near_wall, dt, max_overlap_ratio, step,
@@ -562,14 +617,12 @@ def _strip_forces(
             j = nbr_j[k]
             dx = x[i] - x[j]
             dy = y[i] - y[j]
-            r_sum = radius[i] + radius[j]
             d2 = dx * dx + dy * dy
-            ki = kind[i]
-            kj = kind[j]
+            r_sum = pair_const[k, PC_R_SUM]
             if d2 >= r_sum * r_sum:
                 if nbr_xi[k] != 0.0:
                     slip += _history_energy(
-                        nbr_xi[k], pair_Ec[ki, kj], pair_g[ki, kj], min(height[i], height[j])
+                        nbr_xi[k], pair_const[k, PC_KT_RATIO], pair_const[k, PC_K_SCALE]
                     )
                     nbr_xi[k] = 0.0
                 if crossing:
@@ -578,17 +631,15 @@ def _strip_forces(
                         for c in range(GHOST_SIZE):
                             ghost[m, c] = 0.0
                 continue
-            h_m = min(height[i], height[j])
             d = math.sqrt(d2)
             delta = r_sum - d
-            bound = max_overlap_ratio * min(radius[i], radius[j])
-            if delta > bound:
+            if delta > pair_const[k, PC_BOUND]:
                 code = PAIR_OVERLAP
                 strip_err_i[s, 1] = step
                 strip_err_i[s, 2] = i
                 strip_err_i[s, 3] = j
                 strip_err_f[s, 0] = delta
-                strip_err_f[s, 1] = bound
+                strip_err_f[s, 1] = pair_const[k, PC_BOUND]
                 break
             inv_d = 1.0 / d
             nx = dx * inv_d
@@ -601,16 +652,10 @@ def _strip_forces(
             c_j = radius[j] - 0.5 * delta
             v_n = dvx * nx + dvy * ny
             u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
-            r_c = radius[i] * radius[j] / r_sum
-            if fixed[j]:
-                m_eff = mass[i]
-            elif fixed[i]:
-                m_eff = mass[j]
-            else:
-                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-            F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
-                delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
-                pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
+            F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = scaled_contact_force(
+                delta, v_n, u_t, nbr_xi[k], pair_const[k, PC_X_SCALE],
+                pair_const[k, PC_K_SCALE], pair_const[k, PC_KT_RATIO],
+                pair_const[k, PC_DAMP_N], pair_const[k, PC_DAMP_T], pair_const[k, PC_MU], dt,
             )  # fmt: skip
             nbr_xi[k] = xi_new
             f_x = F_n * nx + F_t * tx
@@ -690,7 +735,7 @@ def _strip_update(
 @njit(parallel=True)
 def _forces_parallel(
     n_strips, bounds, near_bounds, crossing, pair_slot, ghost,
-    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi,
+    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
     radius, height, mass, kind, fixed,
     pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
     has_walls, box, near_wall, dt, max_overlap_ratio, step,
@@ -700,7 +745,7 @@ def _forces_parallel(
     for s in numba.prange(n_strips):
         _strip_forces(
             s, bounds, near_bounds, crossing, pair_slot, ghost,
-            x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi,
+            x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
             radius, height, mass, kind, fixed,
             pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
             has_walls, box, near_wall, dt, max_overlap_ratio, step,
@@ -747,7 +792,7 @@ def advance_strips(
     # state (modified in place)
     x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
     # neighbour list (modified in place) and its rebuild buffers
-    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j,
+    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
     # bodies
     radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
     # pair tables [kind_i, kind_j] and wall tables [kind]
@@ -782,7 +827,11 @@ def advance_strips(
     crossing = n_strips > 1
     bounds = strip_bounds(n, n_strips)
     near_bounds = np.zeros(n_strips + 1, dtype=np.int64)
-    # The list may have been (re)built outside this kernel: classify it afresh.
+    # The list may have been (re)built outside this kernel: its constants and classes afresh.
+    pair_constants(
+        start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
+        max_overlap_ratio, pair_const,
+    )  # fmt: skip
     if crossing:
         classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m)
     _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
@@ -797,6 +846,10 @@ def advance_strips(
             if n_pairs < 0:
                 err_i[0] = -n_pairs
                 return NEED_CAPACITY, s_step
+            pair_constants(
+                start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta,
+                pair_mu, max_overlap_ratio, pair_const,
+            )  # fmt: skip
             _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
             if crossing:
                 classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m)
@@ -806,7 +859,7 @@ def advance_strips(
         if parallel:
             _forces_parallel(
                 n_strips, bounds, near_bounds, crossing, pair_slot, ghost,
-                x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi,
+                x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
                 radius, height, mass, kind, fixed,
                 pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
                 has_walls, box, near_wall, dt, max_overlap_ratio, step,
@@ -816,7 +869,7 @@ def advance_strips(
             for s in range(n_strips):
                 _strip_forces(
                     s, bounds, near_bounds, crossing, pair_slot, ghost,
-                    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi,
+                    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
                     radius, height, mass, kind, fixed,
                     pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
                     has_walls, box, near_wall, dt, max_overlap_ratio, step,

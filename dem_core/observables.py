@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import njit
-from .contact import contact_force
-from .integrator import WALL_NX, WALL_NY
+from .contact import contact_force, scaled_contact_force
+from .integrator import WALL_NX, WALL_NY, pair_scales
 from .jit_cache import guard
 from .neighbors import build_half_list, carry_history
 from .simulation import Simulation
@@ -144,9 +144,6 @@ def contacts_kernel(
             d2 = dx * dx + dy * dy
             if d2 >= r_sum * r_sum:
                 continue
-            ki = kind[i]
-            kj = kind[j]
-            h_m = min(height[i], height[j])
             d = math.sqrt(d2)
             delta = r_sum - d
             inv_d = 1.0 / d  # as advance computes it, bit for bit
@@ -160,17 +157,13 @@ def contacts_kernel(
             c_j = radius[j] - 0.5 * delta
             v_n = dvx * nx + dvy * ny
             u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
-            r_c = radius[i] * radius[j] / r_sum
-            if fixed[j]:
-                m_eff = mass[i]
-            elif fixed[i]:
-                m_eff = mass[j]
-            else:
-                m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-            F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = contact_force(
-                delta, v_n, u_t, nbr_xi[k], r_c, h_m, m_eff,
-                pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj], pair_mu[ki, kj], dt,
+            x_scale, k_scale, kt_ratio, damp_n, damp_t = pair_scales(
+                i, j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta
             )
+            F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = scaled_contact_force(
+                delta, v_n, u_t, nbr_xi[k], x_scale, k_scale, kt_ratio, damp_n, damp_t,
+                pair_mu[kind[i], kind[j]], dt,
+            )  # fmt: skip
             _write_row(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, x[i] - c_i * nx,
                        y[i] - c_i * ny)  # fmt: skip
             m += 1

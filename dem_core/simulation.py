@@ -166,6 +166,7 @@ class Simulation:
         self._nbr_xi_b = np.zeros(cap)
         self._pair_i = np.zeros(cap, dtype=np.int64)
         self._pair_j = np.zeros(cap, dtype=np.int64)
+        self._pair_const = np.zeros((cap, _k.PAIR_CONST_SIZE))  # refilled by the kernels
         # strip kernel: crossing-pair maps and the partners' ghost shares
         self._pair_slot = np.zeros(cap, dtype=np.int64)
         self._in_start = np.zeros(n + 1, dtype=np.int64)
@@ -271,7 +272,7 @@ class Simulation:
                 st.x, st.y, st.vx, st.vy, st.omega, st.held, st.x_ref, st.y_ref, st.wall_xi,
                 st.counters,
                 st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b, self._nbr_xi_b,
-                self._pair_i, self._pair_j,
+                self._pair_i, self._pair_j, self._pair_const,
                 b.radius, b.height, b.mass, b.inertia, b.kind, b.basal_static, b.basal_dynamic,
                 b.fixed, self._is_large, self._r_small_max,
                 c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
