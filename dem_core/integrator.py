@@ -24,13 +24,14 @@ for dt far above the paper's). A held body keeps its spin: the rule acts on tran
 in the paper; with ``spin_torque`` on, the same static/dynamic rule acts on the spin with the
 Coulomb torque of a uniformly loaded flat disk, (2/3) mu N r, and rim speed |omega| r.
 
-Threads (:func:`advance_strips`, ``Simulation.strips > 1``): the bodies are split into contiguous
-index strips, which are spatial bands because packings are sorted in space. Each step has a forces
-phase and an update phase, each a loop over strips run on Numba's threads. A strip writes only to
-its own bodies: a pair whose partner lies in another strip ("crossing") adds its force to the row
-body and parks the partner's share in a ghost slot, which the partner's strip adds in the update
-phase in a fixed order. No sum depends on the thread count, so a run is bitwise the same on 1 or 2
-threads; it differs from the serial kernel only by the order of the force sums (round-off).
+One kernel, serial or threaded (``Simulation.strips``): the bodies are split into contiguous index
+strips, which are spatial bands because packings are sorted in space; one strip is the serial
+run. Each step has a forces phase and an update phase, each a loop over strips, run on Numba's
+threads when there are several strips and threads. A strip writes only to its own bodies: a pair
+whose partner lies in another strip ("crossing") adds its force to the row body and parks the
+partner's share in a share slot, which the partner's strip adds in the update phase in a fixed
+order. No sum depends on the thread count, so a run is bitwise the same on 1 or 2 threads; the
+strip count changes the order of the crossing pairs' sums (round-off).
 """
 
 from __future__ import annotations
@@ -141,8 +142,68 @@ P_HELD = 7
 P_REBUILD = 8
 PART_SIZE = 16
 
-# Ghost share of a crossing pair's partner: fx, fy, tz, then the five viscous terms (see `visc`).
-GHOST_SIZE = 8
+# A crossing pair's share for its partner (``share[m]``): fx, fy, tz, then the five viscous terms.
+SHARE_SIZE = 8
+
+# Hot loops index with unsigned integers: Numba then skips the negative-index (wraparound) fix-up
+# it adds to every access with a signed index, which LLVM cannot drop when a loop starts at a
+# value loaded from memory (~12% of the step on the paper system).
+ONE = np.uint64(1)
+
+
+@njit
+def classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body):
+    """Give each crossing pair (partner in another strip) a share slot, and list the slots by
+    partner: ``in_m[q]`` / ``in_body[q]`` for ``in_start[j] <= q < in_start[j + 1]`` are the slots
+    whose partner is j, in list order. ``pair_slot[k]`` is -1 for a pair inside one strip.
+    Returns the number of crossing pairs."""
+    n = start.shape[0] - 1
+    strip = np.empty(n, dtype=np.int64)
+    for s in range(bounds.shape[0] - 1):
+        strip[bounds[s] : bounds[s + 1]] = s
+    n_cross = 0
+    in_start[:] = 0
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            j = nbr_j[k]
+            if strip[j] == strip[i]:
+                pair_slot[k] = -1
+            else:
+                pair_slot[k] = n_cross
+                n_cross += 1
+                in_start[j + 1] += 1
+    for i in range(n):
+        in_start[i + 1] += in_start[i]
+    fill = in_start[:-1].copy()
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            m = pair_slot[k]
+            if m >= 0:
+                j = nbr_j[k]
+                in_m[fill[j]] = m
+                in_body[fill[j]] = j
+                fill[j] += 1
+    return n_cross
+
+
+@njit
+def strip_bounds(n, n_strips):
+    """Strip s holds the bodies bounds[s] <= i < bounds[s + 1] (contiguous, equal counts)."""
+    bounds = np.empty(n_strips + 1, dtype=np.int64)
+    for s in range(n_strips + 1):
+        bounds[s] = (s * n) // n_strips
+    return bounds
+
+
+@njit
+def _near_wall_bounds(near_wall, n_near, bounds, near_bounds):
+    """near_wall[near_bounds[s]:near_bounds[s + 1]] are the wall candidates of strip s."""
+    q = 0
+    for s in range(bounds.shape[0] - 1):
+        while q < n_near and near_wall[q] < bounds[s]:
+            q += 1
+        near_bounds[s] = q
+    near_bounds[bounds.shape[0] - 1] = n_near
 
 
 # fmt: off
@@ -153,7 +214,7 @@ def _wall_contacts(
     max_overlap_ratio, step, fx, fy, tz, visc, err_i, err_f,
 ):
     # fmt: on
-    """Contacts of the wall candidates near_wall[q0:q1] with the four lateral walls (both kernels).
+    """Contacts of the wall candidates near_wall[q0:q1] with the four lateral walls.
 
     Returns ``(code, slip, n_contacts, n_sliding)``: OK or WALL_OVERLAP (then ``err_i`` =
     (step, i, wall), ``err_f`` = (overlap, bound)), the Coulomb-slip energy and the counts.
@@ -219,7 +280,7 @@ def _wall_contacts(
 # fmt: off
 @njit
 def _update_bodies(
-    b0, b1, crossing, in_start, in_m, ghost,
+    b0, b1, in_start, in_m, in_body, share,
     x, y, vx, vy, w, held, x_ref, y_ref,
     radius, mass, inertia, mu_s, mu_d, fixed,
     gravity, speed_threshold, spin_torque, dt, half_skin_sq,
@@ -227,11 +288,11 @@ def _update_bodies(
     fx, fy, tz, visc, sums, err_i, err_f,
 ):
     # fmt: on
-    """Basal friction and the symplectic-Euler update of bodies b0 <= i < b1 (both kernels).
+    """Partner shares, basal friction and the symplectic-Euler update of bodies b0 <= i < b1.
 
-    With ``crossing``, first adds the partners' shares of crossing pairs (strip kernel). Writes
-    the step's ledger terms, the held count and the rebuild flag into ``sums`` (``P_*`` slots);
-    returns OK or NONFINITE (then ``err_i`` = (step, i, -1), ``err_f`` = nan).
+    First adds to these bodies the shares that crossing pairs parked for them (in list order).
+    Writes the step's ledger terms, the held count and the rebuild flag into ``sums`` (``P_*``
+    slots); returns OK or NONFINITE (then ``err_i`` = (step, i, -1), ``err_f`` = nan).
     """
     drive_work = 0.0
     basal = 0.0
@@ -240,18 +301,18 @@ def _update_bodies(
     n_held = 0
     rebuild = False
     code = OK
-    for i in range(b0, b1):
-        if crossing:  # partners' shares of crossing pairs, in a fixed order
-            for q in range(in_start[i], in_start[i + 1]):
-                m = in_m[q]
-                fx[i] += ghost[m, 0]
-                fy[i] += ghost[m, 1]
-                tz[i] += ghost[m, 2]
-                visc[0, i] += ghost[m, 3]
-                visc[1, i] += ghost[m, 4]
-                visc[2, i] += ghost[m, 5]
-                visc[3, i] += ghost[m, 6]
-                visc[4, i] += ghost[m, 7]
+    for q in range(np.uint64(in_start[b0]), np.uint64(in_start[b1])):  # crossing pairs' shares
+        i = np.uint64(in_body[q])
+        m = np.uint64(in_m[q])
+        fx[i] += share[m, 0]
+        fy[i] += share[m, 1]
+        tz[i] += share[m, 2]
+        visc[0, i] += share[m, 3]
+        visc[1, i] += share[m, 4]
+        visc[2, i] += share[m, 5]
+        visc[3, i] += share[m, 6]
+        visc[4, i] += share[m, 7]
+    for i in range(np.uint64(b0), np.uint64(b1)):
         if fixed[i]:
             vx[i] = 0.0
             vy[i] = 0.0
@@ -259,7 +320,7 @@ def _update_bodies(
             continue
         ex = ext_fx[i]
         ey = ext_fy[i]
-        if i == driven:
+        if driven >= 0 and i == np.uint64(driven):
             ex += drive_x
             ey += drive_y
         Fx = fx[i] + ex
@@ -273,18 +334,21 @@ def _update_bodies(
         vny = vy[i]
         is_held = False
         if speed > speed_threshold:
-            fbx = -mu_d[i] * normal_load * vx[i] / speed
-            fby = -mu_d[i] * normal_load * vy[i] / speed
+            along = -mu_d[i] * normal_load / speed  # one division per body: the update is hot
+            fbx = along * vx[i]
+            fby = along * vy[i]
         else:
             F_mag = math.sqrt(Fx * Fx + Fy * Fy)
             if F_mag <= mu_s[i] * normal_load:
                 is_held = True
             else:
-                fbx = -mu_d[i] * normal_load * Fx / F_mag
-                fby = -mu_d[i] * normal_load * Fy / F_mag
+                along = -mu_d[i] * normal_load / F_mag
+                fbx = along * Fx
+                fby = along * Fy
         if not is_held:
-            vnx = vx[i] + (Fx + fbx) * dt / m_i
-            vny = vy[i] + (Fy + fby) * dt / m_i
+            dt_over_m = dt / m_i
+            vnx = vx[i] + (Fx + fbx) * dt_over_m
+            vny = vy[i] + (Fy + fby) * dt_over_m
             if (
                 speed > speed_threshold
                 and vnx * vx[i] + vny * vy[i] < 0.0
@@ -356,248 +420,25 @@ def _update_bodies(
 
 # fmt: off
 @njit
-def advance(
-    # state (modified in place)
-    x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
-    # neighbour list (modified in place) and its rebuild buffers
-    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
-    # bodies
-    radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
-    # pair tables [kind_i, kind_j] and wall tables [kind]
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-    # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
-    has_walls, box, near_wall, n_near,
-    # parameters
-    dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
-    # forcing: constant external forces per body, and the oscillating drive on one body
-    ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
-    # outputs
-    ledger, stats, err_i, err_f, fx, fy, tz, visc,
-    n_steps,
-):
-    # fmt: on
-    """Advance by ``n_steps``; returns ``(code, steps_done)``.
-
-    ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step that
-    failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP, ``err_i`` holds
-    (step, i, j or wall) and ``err_f`` (value, bound) for the diagnostic. ``visc`` is (5, n)
-    scratch: the normal-damping force (x, y) and tangential-damping force and torque (x, y, z).
-    """
-    n = x.shape[0]
-    half_skin_sq = 0.25 * skin * skin
-    sums = np.zeros(PART_SIZE)
-    in_start = np.zeros(1, dtype=np.int64)  # no crossing pairs in one strip: unused
-    in_m = np.zeros(0, dtype=np.int64)
-    ghost = np.zeros((0, GHOST_SIZE))
-    # The list may have been (re)built outside this kernel: its pairs' constants afresh.
-    pair_constants(
-        start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
-        max_overlap_ratio, pair_const,
-    )  # fmt: skip
-    for s in range(n_steps):
-        step = counters[0]
-        # ---------------------------------------------------------------- neighbour list
-        if counters[1] != 0:
-            n_pairs = rebuild_list(
-                x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi, start_b,
-                nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref, y_ref,
-            )  # fmt: skip
-            if n_pairs < 0:
-                err_i[0] = -n_pairs
-                return NEED_CAPACITY, s
-            pair_constants(
-                start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta,
-                pair_mu, max_overlap_ratio, pair_const,
-            )  # fmt: skip
-            counters[1] = 0
-            stats[N_REBUILDS] += 1
-        fx[:] = 0.0
-        fy[:] = 0.0
-        tz[:] = 0.0
-        visc[:, :] = 0.0
-        n_contacts = 0
-        n_sliding = 0
-        # ---------------------------------------------------------------- pair contacts
-        for i in range(n):
-            for k in range(start[i], start[i + 1]):
-                j = nbr_j[k]
-                dx = x[i] - x[j]
-                dy = y[i] - y[j]
-                d2 = dx * dx + dy * dy
-                r_sum = pair_const[k, PC_R_SUM]
-                if d2 >= r_sum * r_sum:
-                    if nbr_xi[k] != 0.0:
-                        ledger[COULOMB_SLIP] += _history_energy(
-                            nbr_xi[k], pair_const[k, PC_KT_RATIO], pair_const[k, PC_K_SCALE]
-                        )
-                        nbr_xi[k] = 0.0
-                    continue
-                d = math.sqrt(d2)
-                delta = r_sum - d
-                if delta > pair_const[k, PC_BOUND]:
-                    err_i[0] = step
-                    err_i[1] = i
-                    err_i[2] = j
-                    err_f[0] = delta
-                    err_f[1] = pair_const[k, PC_BOUND]
-                    return PAIR_OVERLAP, s
-                inv_d = 1.0 / d
-                nx = dx * inv_d
-                ny = dy * inv_d
-                tx = -ny
-                ty = nx
-                dvx = vx[i] - vx[j]
-                dvy = vy[i] - vy[j]
-                c_i = radius[i] - 0.5 * delta
-                c_j = radius[j] - 0.5 * delta
-                v_n = dvx * nx + dvy * ny
-                u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
-                F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = scaled_contact_force(
-                    delta, v_n, u_t, nbr_xi[k], pair_const[k, PC_X_SCALE],
-                    pair_const[k, PC_K_SCALE], pair_const[k, PC_KT_RATIO],
-                    pair_const[k, PC_DAMP_N], pair_const[k, PC_DAMP_T], pair_const[k, PC_MU], dt,
-                )  # fmt: skip
-                nbr_xi[k] = xi_new
-                f_x = F_n * nx + F_t * tx
-                f_y = F_n * ny + F_t * ty
-                fx[i] += f_x
-                fy[i] += f_y
-                fx[j] -= f_x
-                fy[j] -= f_y
-                tz[i] -= c_i * F_t
-                tz[j] -= c_j * F_t
-                visc[0, i] += Fd_n * nx
-                visc[1, i] += Fd_n * ny
-                visc[0, j] -= Fd_n * nx
-                visc[1, j] -= Fd_n * ny
-                visc[2, i] += Fd_t * tx
-                visc[3, i] += Fd_t * ty
-                visc[2, j] -= Fd_t * tx
-                visc[3, j] -= Fd_t * ty
-                visc[4, i] -= c_i * Fd_t
-                visc[4, j] -= c_j * Fd_t
-                ledger[COULOMB_SLIP] += d_s
-                n_contacts += 1
-                if sliding:
-                    n_sliding += 1
-        # ---------------------------------------------------------------- lateral walls
-        if has_walls:
-            code, w_slip, w_contacts, w_sliding = _wall_contacts(
-                0, n_near[0], near_wall, x, y, vx, vy, w, wall_xi,
-                radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu, box, dt,
-                max_overlap_ratio, step, fx, fy, tz, visc, err_i, err_f,
-            )  # fmt: skip
-            ledger[COULOMB_SLIP] += w_slip
-            n_contacts += w_contacts
-            n_sliding += w_sliding
-            if code != OK:
-                return code, s
-        # ---------------------------------------------------------------- drive
-        drive_x = 0.0
-        drive_y = 0.0
-        if driven >= 0 and F0 != 0.0:
-            theta = phase_ref + omega * ((step - step_ref) * dt)
-            drive_x = abs(F0 * math.cos(theta))
-            drive_y = F0 * math.sin(theta)
-        # ---------------------------------------------------------------- basal friction + update
-        code = _update_bodies(
-            0, n, False, in_start, in_m, ghost,
-            x, y, vx, vy, w, held, x_ref, y_ref,
-            radius, mass, inertia, mu_s, mu_d, fixed,
-            gravity, speed_threshold, spin_torque, dt, half_skin_sq,
-            ext_fx, ext_fy, driven, drive_x, drive_y, step,
-            fx, fy, tz, visc, sums, err_i, err_f,
-        )  # fmt: skip
-        if code != OK:
-            return code, s
-        for slot in range(COULOMB_SLIP):  # the update's ledger slots
-            ledger[slot] += sums[slot]
-        n_held = int(sums[P_HELD])
-        if sums[P_REBUILD] != 0.0:
-            counters[1] = 1
-        counters[0] = step + 1
-        stats[N_CONTACTS] = n_contacts
-        stats[N_SLIDING] = n_sliding
-        stats[N_HELD] = n_held
-    return OK, n_steps
-
-
-
-# ------------------------------------------------------------------ the strip kernel (threads)
-@njit
-def strip_bounds(n, n_strips):
-    """Strip s holds the bodies bounds[s] <= i < bounds[s + 1] (contiguous, equal counts)."""
-    bounds = np.empty(n_strips + 1, dtype=np.int64)
-    for s in range(n_strips + 1):
-        bounds[s] = (s * n) // n_strips
-    return bounds
-
-
-@njit
-def classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m):
-    """Give each crossing pair (partner in another strip) a ghost slot; CSR of slots by partner.
-
-    ``pair_slot[k]`` is -1 for a pair inside one strip. ``in_m[in_start[j]:in_start[j + 1]]`` are
-    the slots whose partner is j, in list order. Returns the number of crossing pairs.
-    """
-    n = start.shape[0] - 1
-    strip = np.empty(n, dtype=np.int64)
-    for s in range(bounds.shape[0] - 1):
-        strip[bounds[s] : bounds[s + 1]] = s
-    n_cross = 0
-    in_start[:] = 0
-    for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            j = nbr_j[k]
-            if strip[j] == strip[i]:
-                pair_slot[k] = -1
-            else:
-                pair_slot[k] = n_cross
-                n_cross += 1
-                in_start[j + 1] += 1
-    for i in range(n):
-        in_start[i + 1] += in_start[i]
-    fill = in_start[:-1].copy()
-    for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            m = pair_slot[k]
-            if m >= 0:
-                j = nbr_j[k]
-                in_m[fill[j]] = m
-                fill[j] += 1
-    return n_cross
-
-
-@njit
-def _near_wall_bounds(near_wall, n_near, bounds, near_bounds):
-    """near_wall[near_bounds[s]:near_bounds[s + 1]] are the wall candidates of strip s."""
-    q = 0
-    for s in range(bounds.shape[0] - 1):
-        while q < n_near and near_wall[q] < bounds[s]:
-            q += 1
-        near_bounds[s] = q
-    near_bounds[bounds.shape[0] - 1] = n_near
-
-
-# fmt: off
-@njit
 def _strip_forces(
-    s, bounds, near_bounds, crossing, pair_slot, ghost,
+    s, bounds, near_bounds, pair_slot, share,
     x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-    radius, height, mass, kind, fixed,
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
     has_walls, box, near_wall, dt, max_overlap_ratio, step,
     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
 ):
     # fmt: on
     """Contact forces of strip ``s``: the pairs listed under its rows, then its wall contacts.
 
-    A pair inside the strip adds its force to both bodies. A crossing pair (``crossing`` and
-    ``pair_slot[k] >= 0``) adds it to the row body and parks the partner's share in its ghost slot,
-    so that no strip writes to another strip's bodies. Sets ``strip_err_i[s, 0]`` on an overlap.
+    A pair k = (i, j) adds its force to the row body i and its opposite to j. If j lies in another
+    strip, j's share is parked in ``share[pair_slot[k]]`` instead (zeros when the pair does not
+    touch), so a strip writes only to its own bodies. Sets ``strip_err_i[s, 0]`` on an overlap.
+    The row body's values are read into locals once per row (``x_i``, ...); its sums stay in the
+    arrays, which measured faster than register accumulators (register pressure).
     """
-    b0 = bounds[s]
-    b1 = bounds[s + 1]
+    b0 = np.uint64(bounds[s])
+    b1 = np.uint64(bounds[s + 1])
+    span = b1 - b0  # j lies in this strip iff j - b0 < span (unsigned: j < b0 wraps around)
     for i in range(b0, b1):
         fx[i] = 0.0
         fy[i] = 0.0
@@ -611,12 +452,17 @@ def _strip_forces(
     n_contacts = 0
     n_sliding = 0
     code = OK
-    # ---------------------------------------------------------------- pair contacts
     for i in range(b0, b1):
-        for k in range(start[i], start[i + 1]):
-            j = nbr_j[k]
-            dx = x[i] - x[j]
-            dy = y[i] - y[j]
+        x_i = x[i]
+        y_i = y[i]
+        vx_i = vx[i]
+        vy_i = vy[i]
+        w_i = w[i]
+        r_i = radius[i]
+        for k in range(np.uint64(start[i]), np.uint64(start[i + ONE])):
+            j = np.uint64(nbr_j[k])
+            dx = x_i - x[j]
+            dy = y_i - y[j]
             d2 = dx * dx + dy * dy
             r_sum = pair_const[k, PC_R_SUM]
             if d2 >= r_sum * r_sum:
@@ -625,11 +471,10 @@ def _strip_forces(
                         nbr_xi[k], pair_const[k, PC_KT_RATIO], pair_const[k, PC_K_SCALE]
                     )
                     nbr_xi[k] = 0.0
-                if crossing:
+                if j - b0 >= span:  # no stale share for a crossing pair out of contact
                     m = pair_slot[k]
-                    if m >= 0:  # no stale share for a crossing pair out of contact
-                        for c in range(GHOST_SIZE):
-                            ghost[m, c] = 0.0
+                    for c in range(SHARE_SIZE):
+                        share[m, c] = 0.0
                 continue
             d = math.sqrt(d2)
             delta = r_sum - d
@@ -646,12 +491,12 @@ def _strip_forces(
             ny = dy * inv_d
             tx = -ny
             ty = nx
-            dvx = vx[i] - vx[j]
-            dvy = vy[i] - vy[j]
-            c_i = radius[i] - 0.5 * delta
+            dvx = vx_i - vx[j]
+            dvy = vy_i - vy[j]
+            c_i = r_i - 0.5 * delta
             c_j = radius[j] - 0.5 * delta
             v_n = dvx * nx + dvy * ny
-            u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+            u_t = dvx * tx + dvy * ty - (c_i * w_i + c_j * w[j])
             F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = scaled_contact_force(
                 delta, v_n, u_t, nbr_xi[k], pair_const[k, PC_X_SCALE],
                 pair_const[k, PC_K_SCALE], pair_const[k, PC_KT_RATIO],
@@ -668,8 +513,7 @@ def _strip_forces(
             visc[2, i] += Fd_t * tx
             visc[3, i] += Fd_t * ty
             visc[4, i] -= c_i * Fd_t
-            m = pair_slot[k] if crossing else -1
-            if m < 0:
+            if j - b0 < span:
                 fx[j] -= f_x
                 fy[j] -= f_y
                 tz[j] -= c_j * F_t
@@ -679,14 +523,15 @@ def _strip_forces(
                 visc[3, j] -= Fd_t * ty
                 visc[4, j] -= c_j * Fd_t
             else:
-                ghost[m, 0] = -f_x
-                ghost[m, 1] = -f_y
-                ghost[m, 2] = -c_j * F_t
-                ghost[m, 3] = -Fd_n * nx
-                ghost[m, 4] = -Fd_n * ny
-                ghost[m, 5] = -Fd_t * tx
-                ghost[m, 6] = -Fd_t * ty
-                ghost[m, 7] = -c_j * Fd_t
+                m = pair_slot[k]
+                share[m, 0] = -f_x
+                share[m, 1] = -f_y
+                share[m, 2] = -c_j * F_t
+                share[m, 3] = -Fd_n * nx
+                share[m, 4] = -Fd_n * ny
+                share[m, 5] = -Fd_t * tx
+                share[m, 6] = -Fd_t * ty
+                share[m, 7] = -c_j * Fd_t
             slip += d_s
             n_contacts += 1
             if sliding:
@@ -712,7 +557,7 @@ def _strip_forces(
 # fmt: off
 @njit
 def _strip_update(
-    s, bounds, crossing, in_start, in_m, ghost,
+    s, bounds, in_start, in_m, in_body, share,
     x, y, vx, vy, w, held, x_ref, y_ref,
     radius, mass, inertia, mu_s, mu_d, fixed,
     gravity, speed_threshold, spin_torque, dt, half_skin_sq,
@@ -720,9 +565,9 @@ def _strip_update(
     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
 ):
     # fmt: on
-    """Ghost shares, basal friction and the update of strip ``s``'s bodies."""
+    """Partner shares, basal friction and the update of strip ``s``'s bodies."""
     strip_err_i[s, 0] = _update_bodies(
-        bounds[s], bounds[s + 1], crossing, in_start, in_m, ghost,
+        bounds[s], bounds[s + 1], in_start, in_m, in_body, share,
         x, y, vx, vy, w, held, x_ref, y_ref,
         radius, mass, inertia, mu_s, mu_d, fixed,
         gravity, speed_threshold, spin_torque, dt, half_skin_sq,
@@ -734,20 +579,18 @@ def _strip_update(
 # fmt: off
 @njit(parallel=True)
 def _forces_parallel(
-    n_strips, bounds, near_bounds, crossing, pair_slot, ghost,
+    n_strips, bounds, near_bounds, pair_slot, share,
     x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-    radius, height, mass, kind, fixed,
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
     has_walls, box, near_wall, dt, max_overlap_ratio, step,
     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
 ):
     # The parallel loop only calls a compiled function: parfor analysis of a large body is slow.
     for s in numba.prange(n_strips):
         _strip_forces(
-            s, bounds, near_bounds, crossing, pair_slot, ghost,
+            s, bounds, near_bounds, pair_slot, share,
             x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-            radius, height, mass, kind, fixed,
-            pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+            radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
             has_walls, box, near_wall, dt, max_overlap_ratio, step,
             fx, fy, tz, visc, part, strip_err_i, strip_err_f,
         )
@@ -755,7 +598,7 @@ def _forces_parallel(
 
 @njit(parallel=True)
 def _update_parallel(
-    n_strips, bounds, crossing, in_start, in_m, ghost,
+    n_strips, bounds, in_start, in_m, in_body, share,
     x, y, vx, vy, w, held, x_ref, y_ref,
     radius, mass, inertia, mu_s, mu_d, fixed,
     gravity, speed_threshold, spin_torque, dt, half_skin_sq,
@@ -764,7 +607,7 @@ def _update_parallel(
 ):
     for s in numba.prange(n_strips):
         _strip_update(
-            s, bounds, crossing, in_start, in_m, ghost,
+            s, bounds, in_start, in_m, in_body, share,
             x, y, vx, vy, w, held, x_ref, y_ref,
             radius, mass, inertia, mu_s, mu_d, fixed,
             gravity, speed_threshold, spin_torque, dt, half_skin_sq,
@@ -787,11 +630,12 @@ def _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f):
     return OK
 
 
+# fmt: off
 @njit
-def advance_strips(
+def advance(
     # state (modified in place)
     x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
-    # neighbour list (modified in place) and its rebuild buffers
+    # neighbour list (modified in place), its rebuild buffers and per-pair contact constants
     start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
     # bodies
     radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
@@ -805,35 +649,36 @@ def advance_strips(
     ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
     # outputs and scratch
     ledger, stats, err_i, err_f, fx, fy, tz, visc,
-    # strips: count, crossing-pair maps and ghost shares (capacity rows), per-strip sums
-    n_strips, parallel, pair_slot, in_start, in_m, ghost, part, strip_err_i, strip_err_f,
+    # strips: count, threads or not, crossing-pair slots, the slots by partner, the partners'
+    # shares, per-strip sums and errors
+    n_strips, parallel, pair_slot, in_start, in_m, in_body, share,
+    part, strip_err_i, strip_err_f,
     n_steps,
 ):
     # fmt: on
-    """Advance by ``n_steps`` with the bodies split into ``n_strips`` index ranges.
+    """Advance by ``n_steps``; returns ``(code, steps_done)``.
 
-    Returns ``(code, steps_done)``; see :func:`advance` for the state, the codes and ``err_*``.
-    Each step has two phases, forces then update, each a loop over the strips that runs on
-    Numba's threads when ``parallel`` is true. Strip s only writes to its own bodies (a crossing
-    pair parks its partner's share in ``ghost``, added in the update phase in a fixed order), so
-    the result depends on ``n_strips`` but not on ``parallel`` or the number of threads: it is
-    bitwise the same for 1, 2 or more threads. With one strip it sums in :func:`advance`'s order
-    (same trajectory). Both kernels share :func:`_wall_contacts` and :func:`_update_bodies`; only
-    the pair loop is written twice, because :func:`advance`'s inline loop is 12-20% faster on one
-    thread than :func:`_strip_forces` (paper system; tests/test_strips.py checks that they agree).
+    ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step that
+    failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP, ``err_i`` holds
+    (step, i, j or wall) and ``err_f`` (value, bound) for the diagnostic. ``visc`` is (5, n)
+    scratch: the normal-damping force (x, y) and tangential-damping force and torque (x, y, z).
+
+    Each step has two phases, forces (:func:`_strip_forces`) then update (:func:`_update_bodies`),
+    each a loop over ``n_strips`` index ranges of the bodies, run on Numba's threads when
+    ``parallel`` is true. The result depends on ``n_strips`` (the order of the crossing pairs'
+    sums) but not on ``parallel`` or the number of threads: it is bitwise the same on 1, 2 or more
+    threads.
     """
     n = x.shape[0]
     half_skin_sq = 0.25 * skin * skin
-    crossing = n_strips > 1
     bounds = strip_bounds(n, n_strips)
     near_bounds = np.zeros(n_strips + 1, dtype=np.int64)
-    # The list may have been (re)built outside this kernel: its constants and classes afresh.
+    # The list may have been (re)built outside this kernel: its derived tables afresh.
     pair_constants(
         start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
         max_overlap_ratio, pair_const,
     )  # fmt: skip
-    if crossing:
-        classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m)
+    classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
     _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
     for s_step in range(n_steps):
         step = counters[0]
@@ -850,28 +695,25 @@ def advance_strips(
                 start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta,
                 pair_mu, max_overlap_ratio, pair_const,
             )  # fmt: skip
+            classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
             _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
-            if crossing:
-                classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m)
             counters[1] = 0
             stats[N_REBUILDS] += 1
         # ---------------------------------------------------------------- (1) forces
         if parallel:
             _forces_parallel(
-                n_strips, bounds, near_bounds, crossing, pair_slot, ghost,
+                n_strips, bounds, near_bounds, pair_slot, share,
                 x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-                radius, height, mass, kind, fixed,
-                pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+                radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
                 has_walls, box, near_wall, dt, max_overlap_ratio, step,
                 fx, fy, tz, visc, part, strip_err_i, strip_err_f,
             )  # fmt: skip
-        else:  # the same strips in the same order: bitwise the same result, no thread launches
+        else:  # the same strips in the same order, no thread launches
             for s in range(n_strips):
                 _strip_forces(
-                    s, bounds, near_bounds, crossing, pair_slot, ghost,
+                    s, bounds, near_bounds, pair_slot, share,
                     x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-                    radius, height, mass, kind, fixed,
-                    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+                    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
                     has_walls, box, near_wall, dt, max_overlap_ratio, step,
                     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
                 )  # fmt: skip
@@ -896,7 +738,7 @@ def advance_strips(
         # ---------------------------------------------------------------- (2) basal + update
         if parallel:
             _update_parallel(
-                n_strips, bounds, crossing, in_start, in_m, ghost,
+                n_strips, bounds, in_start, in_m, in_body, share,
                 x, y, vx, vy, w, held, x_ref, y_ref,
                 radius, mass, inertia, mu_s, mu_d, fixed,
                 gravity, speed_threshold, spin_torque, dt, half_skin_sq,
@@ -906,7 +748,7 @@ def advance_strips(
         else:
             for s in range(n_strips):
                 _strip_update(
-                    s, bounds, crossing, in_start, in_m, ghost,
+                    s, bounds, in_start, in_m, in_body, share,
                     x, y, vx, vy, w, held, x_ref, y_ref,
                     radius, mass, inertia, mu_s, mu_d, fixed,
                     gravity, speed_threshold, spin_torque, dt, half_skin_sq,
@@ -931,4 +773,4 @@ def advance_strips(
 
 
 # `advance` inlines code from contact.py and neighbors.py: flush its on-disk cache when they change.
-guard([advance, advance_strips, _forces_parallel, _update_parallel])
+guard([advance, _forces_parallel, _update_parallel])

@@ -167,19 +167,21 @@ class Simulation:
         self._pair_i = np.zeros(cap, dtype=np.int64)
         self._pair_j = np.zeros(cap, dtype=np.int64)
         self._pair_const = np.zeros((cap, _k.PAIR_CONST_SIZE))  # refilled by the kernels
-        # strip kernel: crossing-pair maps and the partners' ghost shares
+        # strips: crossing-pair slots, their CSR by partner, the partners' shares (kernel scratch)
         self._pair_slot = np.zeros(cap, dtype=np.int64)
         self._in_start = np.zeros(n + 1, dtype=np.int64)
         self._in_m = np.zeros(cap, dtype=np.int64)
-        self._ghost = np.zeros((cap, _k.GHOST_SIZE))
+        self._in_body = np.zeros(cap, dtype=np.int64)
+        self._share = np.zeros((cap, _k.SHARE_SIZE))
 
     @property
     def strips(self) -> int:
-        """Index strips of the kernel: 1 is the serial kernel; more run on Numba's threads.
+        """Index strips the kernel splits the bodies into: with more than one strip and more than
+        one Numba thread (``numba.set_num_threads``), the strips run on the threads.
 
-        Trajectories depend on the number of strips (it fixes the order in which forces are
-        summed), never on the number of threads: a run with ``strips = 8`` is bitwise the same on
-        1 or 2 threads (``numba.set_num_threads``) and differs from ``strips = 1`` at round-off.
+        The trajectory is bitwise the same for any number of strips and threads (the force sums
+        run in an order fixed by the neighbour list); the energy ledger's per-strip partial sums
+        differ at round-off.
         """
         return self._strips
 
@@ -284,14 +286,11 @@ class Simulation:
                 st.ledger, self._stats, self._err_i, self._err_f, self._fx, self._fy, self._tz,
                 self._visc,
             )  # fmt: skip
-            if self._strips == 1:
-                code, done = _k.advance(*args, remaining)
-            else:
-                code, done = _k.advance_strips(
-                    *args, self._strips, numba.get_num_threads() > 1, self._pair_slot,
-                    self._in_start, self._in_m, self._ghost, self._part, self._strip_err_i,
-                    self._strip_err_f, remaining,
-                )  # fmt: skip
+            code, done = _k.advance(
+                *args, self._strips, self._strips > 1 and numba.get_num_threads() > 1,
+                self._pair_slot, self._in_start, self._in_m, self._in_body, self._share,
+                self._part, self._strip_err_i, self._strip_err_f, remaining,
+            )  # fmt: skip
             remaining -= done
             if code == _k.OK:
                 break

@@ -1,9 +1,9 @@
-"""The strip kernel (``Simulation.strips > 1``): threads change nothing, physics is the same.
+"""Strips (``Simulation.strips > 1``): threads change nothing, physics is the same.
 
-The bodies are split into index strips (spatial bands, packings are sorted); each strip writes only
-to its own bodies and parks crossing pairs' partner shares in ghost slots. So a run must be
-bitwise the same on 1 and 2 threads, agree with the serial kernel to round-off, close the same
-energy balance, and report blow-ups with the same diagnostics.
+The one kernel splits the bodies into index strips (spatial bands, packings are sorted); each
+strip writes only to its own bodies and parks crossing pairs' partner shares in share slots. So a
+run must be bitwise the same on 1 and 2 threads, agree with one strip (the serial run) to
+round-off, close the same energy balance, and report blow-ups with the same diagnostics.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def test_threads_do_not_change_a_single_bit(packing, strips):
         assert np.array_equal(a, b)
 
 
-def test_strips_agree_with_the_serial_kernel_to_round_off(packing):
+def test_strips_agree_with_one_strip_to_round_off(packing):
     serial = _run(packing, 1, 1, 300)
     strips = _run(packing, 8, 2, 300)
     scale = np.abs(serial.state.vx).max()

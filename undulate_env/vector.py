@@ -61,6 +61,15 @@ _SCRATCH = {
     "_pair_i": (lambda n, c: (c,), np.int64),
     "_pair_j": (lambda n, c: (c,), np.int64),
     "_pair_const": (lambda n, c: (c, _k.PAIR_CONST_SIZE), np.float64),
+    # one strip per env: no crossing pairs, so no partner slots or shares
+    "_pair_slot": (lambda n, c: (c,), np.int64),
+    "_in_start": (lambda n, c: (n + 1,), np.int64),
+    "_in_m": (lambda n, c: (0,), np.int64),
+    "_in_body": (lambda n, c: (0,), np.int64),
+    "_share": (lambda n, c: (0, _k.SHARE_SIZE), np.float64),
+    "_part": (lambda n, c: (1, _k.PART_SIZE), np.float64),
+    "_strip_err_i": (lambda n, c: (1, 4), np.int64),
+    "_strip_err_f": (lambda n, c: (1, 2), np.float64),
     "_fx": (lambda n, c: (n,), np.float64),
     "_fy": (lambda n, c: (n,), np.float64),
     "_tz": (lambda n, c: (n,), np.float64),
@@ -85,6 +94,7 @@ def advance_batch(
     dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
     ext_fx, ext_fy, driven, drive,
     ledger, stats, err_i, err_f, fx, fy, tz, visc,
+    pair_slot, in_start, in_m, in_body, share, part, strip_err_i, strip_err_f,
     n_steps,
 ):
     # fmt: on
@@ -110,6 +120,8 @@ def advance_batch(
             ext_fx[e], ext_fy[e], driven, drive[e, 0], drive[e, 1], drive[e, 2],
             np.int64(drive[e, 3]),
             ledger[e], stats[e], err_i[e], err_f[e], fx[e], fy[e], tz[e], visc[e],
+            1, False, pair_slot[e], in_start[e], in_m[e], in_body[e], share[e], part[e],
+            strip_err_i[e], strip_err_f[e],
             n_steps,
         )
         codes[e] = code
@@ -385,6 +397,8 @@ class GranularIntruderVectorEnv(VectorEnv):
             st["ext_fx"], st["ext_fy"], s.intruder, st["drive"],
             st["ledger"], sc["_stats"], sc["_err_i"], sc["_err_f"], sc["_fx"], sc["_fy"],
             sc["_tz"], sc["_visc"],
+            sc["_pair_slot"], sc["_in_start"], sc["_in_m"], sc["_in_body"], sc["_share"],
+            sc["_part"], sc["_strip_err_i"], sc["_strip_err_f"],
             self.task.frame_skip,
         )  # fmt: skip
         for e in np.flatnonzero(self._codes != _k.OK):
