@@ -93,20 +93,18 @@ PAIR_CONST_SIZE = 8  # one 64-byte cache line per pair
 
 
 @njit
-def pair_scales(i, j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta):
-    """contact_scales of bodies i and j: r_c, h_m and the reduced mass (a fixed body's partner
-    keeps its own mass) with the moduli and damping of their kinds."""
-    ki = kind[i]
-    kj = kind[j]
-    r_c = radius[i] * radius[j] / (radius[i] + radius[j])
-    h_m = min(height[i], height[j])
-    if fixed[j]:
-        m_eff = mass[i]
-    elif fixed[i]:
-        m_eff = mass[j]
+def pair_scales(r_i, r_j, h_i, h_j, m_i, m_j, fixed_i, fixed_j, E_c, g_ratio, beta):
+    """contact_scales of two disks: r_c, h_m and the reduced mass (a fixed body's partner keeps
+    its own mass). Scalars only: a Numba call with array arguments is costly in a pair loop."""
+    r_c = r_i * r_j / (r_i + r_j)
+    h_m = min(h_i, h_j)
+    if fixed_j:
+        m_eff = m_i
+    elif fixed_i:
+        m_eff = m_j
     else:
-        m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-    return contact_scales(r_c, h_m, m_eff, pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj])
+        m_eff = m_i * m_j / (m_i + m_j)
+    return contact_scales(r_c, h_m, m_eff, E_c, g_ratio, beta)
 
 
 # fmt: off
@@ -119,11 +117,14 @@ def pair_constants(
     """Fill ``pair_const`` (PC_* columns) for every pair of the list ``start`` / ``nbr_j``."""
     n = start.shape[0] - 1
     for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            j = nbr_j[k]
+        for k in range(np.uint64(start[i]), np.uint64(start[i + 1])):
+            j = np.uint64(nbr_j[k])
+            ki = kind[i]
+            kj = kind[j]
             x_scale, k_scale, kt_ratio, damp_n, damp_t = pair_scales(
-                i, j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta
-            )
+                radius[i], radius[j], height[i], height[j], mass[i], mass[j], fixed[i], fixed[j],
+                pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj],
+            )  # fmt: skip
             pair_const[k, PC_R_SUM] = radius[i] + radius[j]
             pair_const[k, PC_BOUND] = max_overlap_ratio * min(radius[i], radius[j])
             pair_const[k, PC_X_SCALE] = x_scale
@@ -131,7 +132,7 @@ def pair_constants(
             pair_const[k, PC_KT_RATIO] = kt_ratio
             pair_const[k, PC_DAMP_N] = damp_n
             pair_const[k, PC_DAMP_T] = damp_t
-            pair_const[k, PC_MU] = pair_mu[kind[i], kind[j]]
+            pair_const[k, PC_MU] = pair_mu[ki, kj]
 
 
 # Per-strip partial sums (one row per strip, padded to 128 bytes so strips do not share a cache

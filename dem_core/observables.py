@@ -157,12 +157,15 @@ def contacts_kernel(
             c_j = radius[j] - 0.5 * delta
             v_n = dvx * nx + dvy * ny
             u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+            ki = kind[i]
+            kj = kind[j]
             x_scale, k_scale, kt_ratio, damp_n, damp_t = pair_scales(
-                i, j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta
-            )
+                radius[i], radius[j], height[i], height[j], mass[i], mass[j], fixed[i], fixed[j],
+                pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj],
+            )  # fmt: skip
             F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = scaled_contact_force(
                 delta, v_n, u_t, nbr_xi[k], x_scale, k_scale, kt_ratio, damp_n, damp_t,
-                pair_mu[kind[i], kind[j]], dt,
+                pair_mu[ki, kj], dt,
             )  # fmt: skip
             _write_row(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, x[i] - c_i * nx,
                        y[i] - c_i * ny)  # fmt: skip
