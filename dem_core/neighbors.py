@@ -42,38 +42,51 @@ def build_half_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, pai
     if xmin <= xmax:
         nx = int((xmax - xmin) / cell) + 1
         ny = int((ymax - ymin) / cell) + 1
-        head = np.full(nx * ny, -1, dtype=np.int64)
-        link = np.full(n, -1, dtype=np.int64)
-        cx = np.empty(n, dtype=np.int64)
-        cy = np.empty(n, dtype=np.int64)
-        # Insert in reverse so each cell's chain lists bodies in increasing index order.
-        for i in range(n - 1, -1, -1):
-            if is_large[i]:
-                continue
-            ix = int((x[i] - xmin) / cell)
-            iy = int((y[i] - ymin) / cell)
-            cx[i] = ix
-            cy[i] = iy
-            c = ix + nx * iy
-            link[i] = head[c]
-            head[c] = i
+        # Bodies sorted by cell (counting sort, increasing index within a cell): each cell's
+        # members are a contiguous run of `order`, read without the dependent loads of a chain.
+        cell_of = np.empty(n, dtype=np.int64)
+        cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
         for i in range(n):
             if is_large[i]:
                 continue
-            for jy in range(max(cy[i] - 1, 0), min(cy[i] + 2, ny)):
-                for jx in range(max(cx[i] - 1, 0), min(cx[i] + 2, nx)):
-                    j = head[jx + nx * jy]
-                    while j >= 0:
-                        if j > i:
+            c = int((x[i] - xmin) / cell) + nx * int((y[i] - ymin) / cell)
+            cell_of[i] = c
+            cell_start[c + 1] += 1
+        for c in range(nx * ny):
+            cell_start[c + 1] += cell_start[c]
+        order = np.empty(cell_start[nx * ny], dtype=np.int64)
+        fill = cell_start[:-1].copy()
+        for i in range(n):
+            if not is_large[i]:
+                order[fill[cell_of[i]]] = i
+                fill[cell_of[i]] += 1
+        # Half stencil: each pair is met once, from the earlier cell in (y, x) order, or within a
+        # cell from the member that comes first; it is stored as (min, max) index.
+        for c in range(nx * ny):
+            cx = c % nx
+            cy = c // nx
+            for p in range(cell_start[c], cell_start[c + 1]):
+                i = order[p]
+                for dcy in range(0, 2):
+                    jy = cy + dcy
+                    if jy >= ny:
+                        continue
+                    for dcx in range(-1, 2):
+                        jx = cx + dcx
+                        if jx < 0 or jx >= nx or (dcy == 0 and dcx < 0):
+                            continue
+                        c2 = jx + nx * jy
+                        q0 = p + 1 if c2 == c else cell_start[c2]
+                        for q in range(q0, cell_start[c2 + 1]):
+                            j = order[q]
                             dx = x[i] - x[j]
                             dy = y[i] - y[j]
                             reach = radius[i] + radius[j] + skin
                             if dx * dx + dy * dy < reach * reach:
                                 if n_pairs < cap:
-                                    pair_i[n_pairs] = i
-                                    pair_j[n_pairs] = j
+                                    pair_i[n_pairs] = min(i, j)
+                                    pair_j[n_pairs] = max(i, j)
                                 n_pairs += 1
-                        j = link[j]
     for big in range(n):
         if not is_large[big]:
             continue
