@@ -13,8 +13,8 @@ What is measured (particle-steps per second = bodies x steps / wall time, compil
 2. Ours: the intruder driven by the paper's force, F0 = 0.8 N, omega = 100 rad/s, phase 0 at the
    start; ``--warmup`` steps (default 20,000: they also compile), then three copies of the
    warmed-up, driven, contacting state (``copy.deepcopy``) are each advanced ``--steps`` steps
-   (default 20,000): the serial kernel on one thread (``ours_1t``, ``Simulation.strips = 1``), the
-   strip kernel (``strips = 8``) on one thread (``ours_strips_1t``: the cost of the decomposition)
+   (default 20,000): one strip on one thread (``ours_1t``, ``Simulation.strips = 1``: the serial
+   run), eight strips on one thread (``ours_strips_1t``: the cost of the decomposition)
    and on all threads (``ours_all``, ``numba.config.NUMBA_NUM_THREADS``); the last two must end in
    the same state bit for bit (``all_threads_same_state``). The threading layer and
    ``OMP_WAIT_POLICY`` are recorded (default: unset; ``active`` would keep the OpenMP team spinning
@@ -93,7 +93,7 @@ import numpy as np  # noqa: E402
 from benchmarks import peers  # noqa: E402
 
 F0, OMEGA = 0.8, 100.0  # the paper's forcing (Eq. 3)
-PARALLEL_STRIPS = 8  # index strips of the threaded kernel (Simulation.strips)
+PARALLEL_STRIPS = 8  # index strips of the threaded runs (Simulation.strips)
 
 JIT_PROBE = textwrap.dedent(
     """
