@@ -81,3 +81,20 @@ def test_history_follows_the_pair_across_a_rebuild(packing):
             assert new_xi[k] == expected
             kept += expected != 0.0
     assert 0 < kept < n_new  # some pairs survive, some are new
+
+
+def test_rebuild_puts_touching_pairs_first_in_each_row(packing):
+    from dem_core.io import copy_simulation
+
+    sim = copy_simulation(packing)
+    before = _pairs_brute_force(sim.state.x, sim.state.y, sim.system.bodies.radius, sim.system.skin)
+    sim._build_list_only()
+    st, r = sim.state, sim.system.bodies.radius
+    rows = np.repeat(np.arange(r.size), np.diff(st.nbr_start))
+    j = st.nbr_j[: st.n_pairs]
+    touching = (st.x[rows] - st.x[j]) ** 2 + (st.y[rows] - st.y[j]) ** 2 < (r[rows] + r[j]) ** 2
+    assert touching.any() and not touching.all()
+    for i in range(r.size):
+        flags = touching[st.nbr_start[i] : st.nbr_start[i + 1]]
+        assert np.all(np.diff(flags.astype(int)) <= 0), f"row {i}: {flags}"
+    assert set(zip(rows.tolist(), j.tolist(), strict=True)) == before
