@@ -29,9 +29,21 @@ import numpy as np
 
 from ._jit import njit
 from .contact import contact_force, scaled_contact_force
-from .integrator import WALL_NX, WALL_NY, pair_scales
+from .integrator import (
+    PAIR_CONST_SIZE,
+    PC_DAMP_N,
+    PC_DAMP_T,
+    PC_K_SCALE,
+    PC_KT_RATIO,
+    PC_MU,
+    PC_R_SUM,
+    PC_X_SCALE,
+    WALL_NX,
+    WALL_NY,
+    pair_constants,
+)
 from .jit_cache import guard
-from .neighbors import build_half_list, carry_history
+from .neighbors import build_half_list, carry_history, touching_first
 from .simulation import Simulation
 from .system import GRAIN
 
@@ -99,9 +111,12 @@ def current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi
         if n_pairs >= 0:
             break
         cap = max(-n_pairs + (-n_pairs) // 4 + 16, int(math.ceil(1.5 * cap)))
-    nbr_xi_b = np.zeros(cap)
-    carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b)
-    return start_b, nbr_j_b, nbr_xi_b
+    xi_b = np.zeros(cap)
+    carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, xi_b)
+    nbr_j_out = np.zeros(cap, dtype=np.int64)
+    nbr_xi_out = np.zeros(cap)
+    touching_first(x, y, radius, start_b, nbr_j_b, xi_b, nbr_j_out, nbr_xi_out)  # as rebuild_list
+    return start_b, nbr_j_out, nbr_xi_out
 
 
 @njit
@@ -134,13 +149,18 @@ def contacts_kernel(
     ci = np.empty(cap, dtype=np.int64)
     cj = np.empty(cap, dtype=np.int64)
     out = np.empty((7, cap))
+    pc = np.empty((start[n], PAIR_CONST_SIZE))  # the kernel's per-pair constants (bound unused)
+    pair_constants(
+        start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu, 1.0,
+        pc,
+    )  # fmt: skip
     m = 0
     for i in range(n):
         for k in range(start[i], start[i + 1]):
             j = nbr_j[k]
             dx = x[i] - x[j]
             dy = y[i] - y[j]
-            r_sum = radius[i] + radius[j]
+            r_sum = pc[k, PC_R_SUM]
             d2 = dx * dx + dy * dy
             if d2 >= r_sum * r_sum:
                 continue
@@ -157,15 +177,9 @@ def contacts_kernel(
             c_j = radius[j] - 0.5 * delta
             v_n = dvx * nx + dvy * ny
             u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
-            ki = kind[i]
-            kj = kind[j]
-            x_scale, k_scale, kt_ratio, damp_n, damp_t = pair_scales(
-                radius[i], radius[j], height[i], height[j], mass[i], mass[j], fixed[i], fixed[j],
-                pair_Ec[ki, kj], pair_g[ki, kj], pair_beta[ki, kj],
-            )  # fmt: skip
             F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = scaled_contact_force(
-                delta, v_n, u_t, nbr_xi[k], x_scale, k_scale, kt_ratio, damp_n, damp_t,
-                pair_mu[ki, kj], dt,
+                delta, v_n, u_t, nbr_xi[k], pc[k, PC_X_SCALE], pc[k, PC_K_SCALE],
+                pc[k, PC_KT_RATIO], pc[k, PC_DAMP_N], pc[k, PC_DAMP_T], pc[k, PC_MU], dt,
             )  # fmt: skip
             _write_row(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, x[i] - c_i * nx,
                        y[i] - c_i * ny)  # fmt: skip
