@@ -5,11 +5,11 @@ process starts in about a second instead of recompiling. ``fastmath`` stays off:
 relies on NaN/inf checks that fast-math would be allowed to remove, and bitwise determinism is a
 tested property.
 
-Threads: the strip kernel (``Simulation.strips > 1``) and the batched env launch two short
-parallel regions per time step, so the cost of waking the thread team matters. GNU OpenMP does it
-in a few microseconds; TBB took ~650 us per region on the project's 2-core VMs (slower than the
-step itself). OpenMP is therefore preferred when available; ``NUMBA_THREADING_LAYER`` still
-overrides. GNU OpenMP's default wait policy spins briefly before sleeping, which covers the
+Threads: a run with ``Simulation.strips > 1`` launches two short parallel regions per time step
+(the batched env one per env step), so the cost of waking the thread team matters. GNU OpenMP
+does it in a few microseconds; TBB took ~650 us per region on the project's 2-core VMs (slower
+than the step itself). OpenMP is therefore preferred when available; ``NUMBA_THREADING_LAYER``
+still overrides. GNU OpenMP's default wait policy spins briefly before sleeping, which covers the
 microseconds between regions; ``OMP_WAIT_POLICY=active`` (spin forever) measured no better.
 """
 

@@ -2,8 +2,8 @@
 
 All N systems share the preset and packing fraction, hence the body count n; their arrays are
 stacked into 2D arrays (row e = env e), and :func:`advance_batch` loops ``numba.prange(N)`` over
-the rows, calling the serial kernel :func:`dem_core.integrator.advance` on each row's views, so the
-envs spread over all cores without process overhead. Each env also gets a light
+the rows, calling :func:`dem_core.integrator.advance` with one strip (serial) on each row's views,
+so the envs spread over all cores without process overhead. Each env also gets a light
 :class:`~dem_core.simulation.Simulation` whose arrays *are* those row views; the observation,
 reward and episode logic are then the single env's
 (:class:`~undulate_env.granular_intruder.EpisodeLogic`), which is why the vector env reproduces N
