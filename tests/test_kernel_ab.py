@@ -1,0 +1,32 @@
+"""benchmarks/kernel_ab.py runs two variants from one snapshot and prints a line per variant."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from dem_core.io import save_snapshot
+from dem_core.packing import PackingProtocol, prepare_packing
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_kernel_ab_times_each_variant(tmp_path):
+    sim = prepare_packing(
+        "small", 0.8, seed=1, protocol=PackingProtocol(growth_stages=10, steps_per_stage=100,
+                                                       relax_steps=500)
+    )  # fmt: skip
+    sim.set_drive(F0=0.8, omega=100.0, phase=0.0)
+    sim.run(200)
+    snap = tmp_path / "warm.h5"
+    save_snapshot(sim, snap)
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "kernel_ab.py"), "--snapshot", str(snap),
+         "--steps", "50", "--rounds", "2", "dem_core:1:1", "dem_core:4:2"],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-2000:]
+    lines = [ln for ln in out.stdout.splitlines() if "ns per particle-step" in ln]
+    assert [ln.split()[0] for ln in lines] == ["dem_core:1:1", "dem_core:4:2"]
+    assert all(float(ln.split()[1]) > 0.0 for ln in lines)
