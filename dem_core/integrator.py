@@ -631,147 +631,164 @@ def _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f):
     return OK
 
 
-# fmt: off
-@njit
-def advance(
-    # state (modified in place)
-    x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
-    # neighbour list (modified in place), its rebuild buffers and per-pair contact constants
-    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
-    # bodies
-    radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
-    # pair tables [kind_i, kind_j] and wall tables [kind]
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-    # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
-    has_walls, box, near_wall, n_near,
-    # parameters
-    dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
-    # forcing: constant external forces per body, and the oscillating drive on one body
-    ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
-    # outputs and scratch
-    ledger, stats, err_i, err_f, fx, fy, tz, visc,
-    # strips: count, threads or not, crossing-pair slots, the slots by partner, the partners'
-    # shares, per-strip sums and errors
-    n_strips, parallel, pair_slot, in_start, in_m, in_body, share,
-    part, strip_err_i, strip_err_f,
-    n_steps,
-):
-    # fmt: on
-    """Advance by ``n_steps``; returns ``(code, steps_done)``.
+def _make_advance(threaded: bool):
+    """The kernel, built serial (``threaded`` False) or with its two phases on Numba's threads.
 
-    ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step that
-    failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP, ``err_i`` holds
-    (step, i, j or wall) and ``err_f`` (value, bound) for the diagnostic. ``visc`` is (5, n)
-    scratch: the normal-damping force (x, y) and tangential-damping force and torque (x, y, z).
-
-    Each step has two phases, forces (:func:`_strip_forces`) then update (:func:`_update_bodies`),
-    each a loop over ``n_strips`` index ranges of the bodies, run on Numba's threads when
-    ``parallel`` is true. The result depends on ``n_strips`` (the order of the crossing pairs'
-    sums) but not on ``parallel`` or the number of threads: it is bitwise the same on 1, 2 or more
-    threads.
+    ``threaded`` is a constant of each build, so Numba prunes the other branch before typing: the
+    serial build never compiles the parallel-region functions (~4 s of a cold start). Both builds
+    run the same per-strip functions; caching keys a closure on its cell contents.
     """
-    n = x.shape[0]
-    half_skin_sq = 0.25 * skin * skin
-    bounds = strip_bounds(n, n_strips)
-    near_bounds = np.zeros(n_strips + 1, dtype=np.int64)
-    # The list may have been (re)built outside this kernel: its derived tables afresh.
-    pair_constants(
-        start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
-        max_overlap_ratio, pair_const,
-    )  # fmt: skip
-    classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
-    _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
-    for s_step in range(n_steps):
-        step = counters[0]
-        # ---------------------------------------------------------------- neighbour list
-        if counters[1] != 0:
-            n_pairs = rebuild_list(
-                x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi, start_b,
-                nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref, y_ref,
-            )  # fmt: skip
-            if n_pairs < 0:
-                err_i[0] = -n_pairs
-                return NEED_CAPACITY, s_step
-            pair_constants(
-                start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta,
-                pair_mu, max_overlap_ratio, pair_const,
-            )  # fmt: skip
-            classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
-            _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
-            counters[1] = 0
-            stats[N_REBUILDS] += 1
-        # ---------------------------------------------------------------- (1) forces
-        if parallel:
-            _forces_parallel(
-                n_strips, bounds, near_bounds, pair_slot, share,
-                x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-                radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
-                has_walls, box, near_wall, dt, max_overlap_ratio, step,
-                fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-            )  # fmt: skip
-        else:  # the same strips in the same order, no thread launches
-            for s in range(n_strips):
-                _strip_forces(
-                    s, bounds, near_bounds, pair_slot, share,
+
+    # fmt: off
+    def advance(
+        # state (modified in place)
+        x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
+        # neighbour list (modified in place), its rebuild buffers and per-pair contact constants
+        start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
+        # bodies
+        radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
+        # pair tables [kind_i, kind_j] and wall tables [kind]
+        pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
+        # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
+        has_walls, box, near_wall, n_near,
+        # parameters
+        dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
+        # forcing: constant external forces per body, and the oscillating drive on one body
+        ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
+        # outputs and scratch
+        ledger, stats, err_i, err_f, fx, fy, tz, visc,
+        # strips: count, crossing-pair slots, the slots by partner, the partners' shares,
+        # per-strip sums and errors
+        n_strips, pair_slot, in_start, in_m, in_body, share,
+        part, strip_err_i, strip_err_f,
+        n_steps,
+    ):
+        # fmt: on
+        """Advance by ``n_steps``; returns ``(code, steps_done)``.
+
+        ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step
+        that failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP,
+        ``err_i`` holds (step, i, j or wall) and ``err_f`` (value, bound) for the diagnostic.
+        ``visc`` is (5, n) scratch: the normal-damping force (x, y) and tangential-damping force and
+        torque (x, y, z).
+
+        Each step has two phases, forces (:func:`_strip_forces`) then update
+        (:func:`_update_bodies`), each a loop over ``n_strips`` index ranges of the bodies: in order
+        in :func:`advance`, on Numba's threads in :func:`advance_threaded`. The result depends on
+        ``n_strips`` (the order of the crossing pairs' sums) but not on the build or the number of
+        threads: it is bitwise the same on 1, 2 or more threads.
+        """
+        n = x.shape[0]
+        half_skin_sq = 0.25 * skin * skin
+        bounds = strip_bounds(n, n_strips)
+        near_bounds = np.zeros(n_strips + 1, dtype=np.int64)
+        # The list may have been (re)built outside this kernel: its derived tables afresh.
+        pair_constants(
+            start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
+            max_overlap_ratio, pair_const,
+        )  # fmt: skip
+        classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
+        _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
+        for s_step in range(n_steps):
+            step = counters[0]
+            # ---------------------------------------------------------------- neighbour list
+            if counters[1] != 0:
+                n_pairs = rebuild_list(
+                    x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi, start_b,
+                    nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref,
+                    y_ref,
+                )  # fmt: skip
+                if n_pairs < 0:
+                    err_i[0] = -n_pairs
+                    return NEED_CAPACITY, s_step
+                pair_constants(
+                    start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta,
+                    pair_mu, max_overlap_ratio, pair_const,
+                )  # fmt: skip
+                classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
+                _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
+                counters[1] = 0
+                stats[N_REBUILDS] += 1
+            # ---------------------------------------------------------------- (1) forces
+            if threaded:  # a constant of the build, pruned before typing
+                _forces_parallel(
+                    n_strips, bounds, near_bounds, pair_slot, share,
                     x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
                     radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
                     has_walls, box, near_wall, dt, max_overlap_ratio, step,
                     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
                 )  # fmt: skip
-        code = _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f)
-        if code != OK:
-            return code, s_step
-        slip = 0.0
-        n_contacts = 0.0
-        n_sliding = 0.0
-        for s in range(n_strips):
-            slip += part[s, COULOMB_SLIP]
-            n_contacts += part[s, P_CONTACTS]
-            n_sliding += part[s, P_SLIDING]
-        ledger[COULOMB_SLIP] += slip
-        # ---------------------------------------------------------------- drive
-        drive_x = 0.0
-        drive_y = 0.0
-        if driven >= 0 and F0 != 0.0:
-            theta = phase_ref + omega * ((step - step_ref) * dt)
-            drive_x = abs(F0 * math.cos(theta))
-            drive_y = F0 * math.sin(theta)
-        # ---------------------------------------------------------------- (2) basal + update
-        if parallel:
-            _update_parallel(
-                n_strips, bounds, in_start, in_m, in_body, share,
-                x, y, vx, vy, w, held, x_ref, y_ref,
-                radius, mass, inertia, mu_s, mu_d, fixed,
-                gravity, speed_threshold, spin_torque, dt, half_skin_sq,
-                ext_fx, ext_fy, driven, drive_x, drive_y, step,
-                fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-            )  # fmt: skip
-        else:
+            else:  # the same strips in order, no thread launches
+                for s in range(n_strips):
+                    _strip_forces(
+                        s, bounds, near_bounds, pair_slot, share,
+                        x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
+                        radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
+                        has_walls, box, near_wall, dt, max_overlap_ratio, step,
+                        fx, fy, tz, visc, part, strip_err_i, strip_err_f,
+                    )  # fmt: skip
+            code = _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f)
+            if code != OK:
+                return code, s_step
+            slip = 0.0
+            n_contacts = 0.0
+            n_sliding = 0.0
             for s in range(n_strips):
-                _strip_update(
-                    s, bounds, in_start, in_m, in_body, share,
+                slip += part[s, COULOMB_SLIP]
+                n_contacts += part[s, P_CONTACTS]
+                n_sliding += part[s, P_SLIDING]
+            ledger[COULOMB_SLIP] += slip
+            # ---------------------------------------------------------------- drive
+            drive_x = 0.0
+            drive_y = 0.0
+            if driven >= 0 and F0 != 0.0:
+                theta = phase_ref + omega * ((step - step_ref) * dt)
+                drive_x = abs(F0 * math.cos(theta))
+                drive_y = F0 * math.sin(theta)
+            # ---------------------------------------------------------------- (2) basal + update
+            if threaded:  # a constant of the build, pruned before typing
+                _update_parallel(
+                    n_strips, bounds, in_start, in_m, in_body, share,
                     x, y, vx, vy, w, held, x_ref, y_ref,
                     radius, mass, inertia, mu_s, mu_d, fixed,
                     gravity, speed_threshold, spin_torque, dt, half_skin_sq,
                     ext_fx, ext_fy, driven, drive_x, drive_y, step,
                     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
                 )  # fmt: skip
-        code = _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f)
-        if code != OK:
-            return code, s_step
-        n_held = 0.0
-        for s in range(n_strips):
-            for slot in range(COULOMB_SLIP):  # the update phase's ledger slots
-                ledger[slot] += part[s, slot]
-            n_held += part[s, P_HELD]
-            if part[s, P_REBUILD] != 0.0:
-                counters[1] = 1
-        counters[0] = step + 1
-        stats[N_CONTACTS] = int(n_contacts)
-        stats[N_SLIDING] = int(n_sliding)
-        stats[N_HELD] = int(n_held)
-    return OK, n_steps
+            else:
+                for s in range(n_strips):
+                    _strip_update(
+                        s, bounds, in_start, in_m, in_body, share,
+                        x, y, vx, vy, w, held, x_ref, y_ref,
+                        radius, mass, inertia, mu_s, mu_d, fixed,
+                        gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+                        ext_fx, ext_fy, driven, drive_x, drive_y, step,
+                        fx, fy, tz, visc, part, strip_err_i, strip_err_f,
+                    )  # fmt: skip
+            code = _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f)
+            if code != OK:
+                return code, s_step
+            n_held = 0.0
+            for s in range(n_strips):
+                for slot in range(COULOMB_SLIP):  # the update phase's ledger slots
+                    ledger[slot] += part[s, slot]
+                n_held += part[s, P_HELD]
+                if part[s, P_REBUILD] != 0.0:
+                    counters[1] = 1
+            counters[0] = step + 1
+            stats[N_CONTACTS] = int(n_contacts)
+            stats[N_SLIDING] = int(n_sliding)
+            stats[N_HELD] = int(n_held)
+        return OK, n_steps
+
+    # Its own name per build: Numba's cache files and `guard`'s stamps are named after it.
+    advance.__name__ = advance.__qualname__ = "advance_threaded" if threaded else "advance"
+    return njit(advance)
+
+
+advance = _make_advance(threaded=False)
+advance_threaded = _make_advance(threaded=True)
 
 
 # `advance` inlines code from contact.py and neighbors.py: flush its on-disk cache when they change.
-guard([advance, _forces_parallel, _update_parallel])
+guard([advance, advance_threaded, _forces_parallel, _update_parallel])

@@ -286,10 +286,10 @@ class Simulation:
                 st.ledger, self._stats, self._err_i, self._err_f, self._fx, self._fy, self._tz,
                 self._visc,
             )  # fmt: skip
-            code, done = _k.advance(
-                *args, self._strips, self._strips > 1 and numba.get_num_threads() > 1,
-                self._pair_slot, self._in_start, self._in_m, self._in_body, self._share,
-                self._part, self._strip_err_i, self._strip_err_f, remaining,
+            threaded = self._strips > 1 and numba.get_num_threads() > 1
+            code, done = (_k.advance_threaded if threaded else _k.advance)(
+                *args, self._strips, self._pair_slot, self._in_start, self._in_m, self._in_body,
+                self._share, self._part, self._strip_err_i, self._strip_err_f, remaining,
             )  # fmt: skip
             remaining -= done
             if code == _k.OK:

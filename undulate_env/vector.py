@@ -120,7 +120,7 @@ def advance_batch(
             ext_fx[e], ext_fy[e], driven, drive[e, 0], drive[e, 1], drive[e, 2],
             np.int64(drive[e, 3]),
             ledger[e], stats[e], err_i[e], err_f[e], fx[e], fy[e], tz[e], visc[e],
-            1, False, pair_slot[e], in_start[e], in_m[e], in_body[e], share[e], part[e],
+            1, pair_slot[e], in_start[e], in_m[e], in_body[e], share[e], part[e],
             strip_err_i[e], strip_err_f[e],
             n_steps,
         )
