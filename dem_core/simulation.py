@@ -179,8 +179,8 @@ class Simulation:
         """Index strips the kernel splits the bodies into: with more than one strip and more than
         one Numba thread (``numba.set_num_threads``), the strips run on the threads.
 
-        The trajectory is bitwise the same for any number of strips and threads (the force sums
-        run in an order fixed by the neighbour list); the energy ledger's per-strip partial sums
+        A run with a given strip count is bitwise the same on any number of threads; the strip
+        count changes the order of the crossing pairs' force sums, so runs with different counts
         differ at round-off.
         """
         return self._strips
