@@ -121,6 +121,12 @@ def normal_elastic_energy(delta: float, r_c: float, h_m: float, E_c: float) -> f
 
 
 @njit
+def spring_scales(h_m: float, E_c: float, g_ratio: float):
+    """``(k_scale, kt_ratio)`` = (pi E_c h_m, 6 G/E): k_n = k_scale f(x), k_t = kt_ratio k_n."""
+    return math.pi * E_c * h_m, 6.0 * g_ratio
+
+
+@njit
 def contact_scales(r_c: float, h_m: float, m_eff: float, E_c: float, g_ratio: float, beta: float):
     """The factors of :func:`scaled_contact_force` that do not change while two bodies touch.
 
@@ -130,10 +136,10 @@ def contact_scales(r_c: float, h_m: float, m_eff: float, E_c: float, g_ratio: fl
     square root off the per-contact dependency chain.
     """
     x_scale = r_c / (2.0 * h_m * h_m)
-    k_scale = math.pi * E_c * h_m
+    k_scale, kt_ratio = spring_scales(h_m, E_c, g_ratio)
     damp_n = -beta * math.sqrt(5.0 * m_eff)
     damp_t = 2.0 * damp_n * math.sqrt(g_ratio)
-    return x_scale, k_scale, 6.0 * g_ratio, damp_n, damp_t
+    return x_scale, k_scale, kt_ratio, damp_n, damp_t
 
 
 @njit

@@ -42,7 +42,7 @@ import numba
 import numpy as np
 
 from ._jit import njit
-from .contact import contact_force, contact_scales, herman_f, scaled_contact_force
+from .contact import contact_force, contact_scales, herman_f, scaled_contact_force, spring_scales
 from .jit_cache import guard
 from .neighbors import rebuild_list
 
@@ -238,9 +238,8 @@ def _wall_contacts(
             delta = radius[i] - gap
             if delta <= 0.0:
                 if wall_xi[i, wall] != 0.0:
-                    slip += _history_energy(
-                        wall_xi[i, wall], 6.0 * wall_g[ki], math.pi * wall_Ec[ki] * height[i]
-                    )
+                    k_scale, kt_ratio = spring_scales(height[i], wall_Ec[ki], wall_g[ki])
+                    slip += _history_energy(wall_xi[i, wall], kt_ratio, k_scale)
                     wall_xi[i, wall] = 0.0
                 continue
             bound = max_overlap_ratio * radius[i]
