@@ -213,5 +213,7 @@ def initial_capacity(n: int) -> int:
     return max(64, 6 * n)
 
 
+@njit
 def grow(capacity: int, needed: int) -> int:
+    """The next list capacity when ``needed`` pairs did not fit (Python and kernels)."""
     return max(needed + needed // 4 + 16, int(math.ceil(1.5 * capacity)))

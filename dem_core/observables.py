@@ -43,7 +43,7 @@ from .integrator import (
     pair_constants,
 )
 from .jit_cache import guard
-from .neighbors import build_half_list, carry_history, touching_first
+from .neighbors import grow, rebuild_list
 from .simulation import Simulation
 from .system import GRAIN
 
@@ -98,25 +98,26 @@ def current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi
     """
     if stale == 0:
         return start, nbr_j, nbr_xi
+    # The kernel's own rebuild (springs carried, touching pairs first) on copies of the list; the
+    # wall candidates and reference positions it also refreshes go to scratch.
     n = x.shape[0]
     cap = max(nbr_j.shape[0], 64)
     while True:
-        start_b = np.zeros(n + 1, dtype=np.int64)
-        nbr_j_b = np.zeros(cap, dtype=np.int64)
-        pair_i = np.zeros(cap, dtype=np.int64)
-        pair_j = np.zeros(cap, dtype=np.int64)
-        n_pairs = build_half_list(
-            x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
-        )
+        start_c = start.copy()
+        nbr_j_c = np.zeros(cap, dtype=np.int64)
+        nbr_j_c[: nbr_j.shape[0]] = nbr_j
+        nbr_xi_c = np.zeros(cap)
+        nbr_xi_c[: nbr_xi.shape[0]] = nbr_xi
+        n_pairs = rebuild_list(
+            x, y, radius, is_large, skin, r_small_max, start_c, nbr_j_c, nbr_xi_c,
+            np.zeros(n + 1, dtype=np.int64), np.zeros(cap, dtype=np.int64), np.zeros(cap),
+            np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
+            False, np.zeros(4), np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64),
+            np.empty(n), np.empty(n),
+        )  # fmt: skip
         if n_pairs >= 0:
-            break
-        cap = max(-n_pairs + (-n_pairs) // 4 + 16, int(math.ceil(1.5 * cap)))
-    xi_b = np.zeros(cap)
-    carry_history(start, nbr_j, nbr_xi, start_b, nbr_j_b, xi_b)
-    nbr_j_out = np.zeros(cap, dtype=np.int64)
-    nbr_xi_out = np.zeros(cap)
-    touching_first(x, y, radius, start_b, nbr_j_b, xi_b, nbr_j_out, nbr_xi_out)  # as rebuild_list
-    return start_b, nbr_j_out, nbr_xi_out
+            return start_c, nbr_j_c, nbr_xi_c
+        cap = grow(cap, -n_pairs)
 
 
 @njit
