@@ -157,13 +157,17 @@ def classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body):
     """Give each crossing pair (partner in another strip) a share slot, and list the slots by
     partner: ``in_m[q]`` / ``in_body[q]`` for ``in_start[j] <= q < in_start[j + 1]`` are the slots
     whose partner is j, in list order. ``pair_slot[k]`` is -1 for a pair inside one strip.
-    Returns the number of crossing pairs."""
+    Returns the number of crossing pairs. With one strip there is none: only ``in_start`` is
+    cleared (the kernel reads ``pair_slot`` only for crossing pairs), so serial runs skip the work.
+    """
     n = start.shape[0] - 1
+    in_start[:] = 0
+    if bounds.shape[0] == 2:
+        return 0
     strip = np.empty(n, dtype=np.int64)
     for s in range(bounds.shape[0] - 1):
         strip[bounds[s] : bounds[s + 1]] = s
     n_cross = 0
-    in_start[:] = 0
     for i in range(n):
         for k in range(start[i], start[i + 1]):
             j = nbr_j[k]
