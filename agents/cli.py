@@ -18,6 +18,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from dem_core.config import BASAL_RULES
+
 
 def _sweep(args: argparse.Namespace) -> int:
     from .sweep import SweepError, load_sweep, run_sweep
@@ -62,6 +64,8 @@ def _run(args: argparse.Namespace) -> int:
             preset=args.preset, policy=args.policy, time_cap=args.time_cap,
             jam_window=args.jam_window, jam_min_progress=args.jam_min_progress,
             packing_protocol=json.loads(args.packing_protocol), cache_dir=args.cache_dir,
+            basal_rule=args.basal_rule, packing_basal_rule=args.packing_basal_rule,
+            initial_speed=args.initial_speed,
         )  # fmt: skip
         spec.config()
         spec.protocol()
@@ -138,6 +142,19 @@ def build_parser() -> argparse.ArgumentParser:
         default="{}",
         help="JSON of PackingProtocol fields, e.g. '{\"relax_steps\": 2000}'",
     )
+    s.add_argument(
+        "--basal-rule", default="coulomb", choices=BASAL_RULES,
+        help="basal friction rule (docs/model.md): coulomb (default, dt-independent), stop (the "
+        "paper's sentence as written), stop_end_of_step",
+    )  # fmt: skip
+    s.add_argument(
+        "--packing-basal-rule", default=None, choices=BASAL_RULES,
+        help="rule the packing is prepared under (default: the run's)",
+    )  # fmt: skip
+    s.add_argument(
+        "--initial-speed", type=float, default=0.0,
+        help="the intruder's initial velocity along +x, m/s (default 0: released from rest)",
+    )  # fmt: skip
     s.add_argument("--out", default=None, help="HDF5 file (default: <run_id>.h5)")
     s.set_defaults(func=_run)
 

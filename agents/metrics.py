@@ -75,18 +75,28 @@ def power_series(fx, fy, vx, vy) -> np.ndarray:
     return _arr(fx) * _arr(vx) + _arr(fy) * _arr(vy)
 
 
-def basal_force(fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold):
-    """Basal friction on a body under in-plane load (fx, fy) at velocity (vx, vy) (DESIGN §2.2).
+def basal_force(
+    fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule: str = "coulomb"
+):
+    """Basal friction on a body under in-plane load (fx, fy) at velocity (vx, vy).
 
-    Returns (bx, by, held): sliding (|v| > v') gives -mu_d N v/|v|; a slow body under a load of at
-    most mu_s N is held (the friction cancels the load: b = -F); otherwise it breaks loose against
-    -mu_d N F/|F|. Vectorised over samples.
+    docs/model.md, "Basal friction". Returns (bx, by, held). Under ``coulomb``: sliding
+    (|v| > v') gives -mu_d N v/|v|; a slow body under a load of at most mu_s N is held (the
+    friction cancels the load: b = -F); otherwise it breaks loose against -mu_d N F/|F|. Under
+    ``stop`` / ``stop_end_of_step`` (the paper's sentence): -mu_d N v/|v| above v', and below
+    it -mu_s N v/|v| (none at v = 0) with the body stopped (``held``). Vectorised over samples.
     """
     fx, fy, vx, vy = _arr(fx), _arr(fy), _arr(vx), _arr(vy)
     normal = mass * gravity
     v = np.hypot(vx, vy)
-    f = np.hypot(fx, fy)
     sliding = v > speed_threshold
+    if basal_rule != "coulomb":
+        mu = np.where(sliding, mu_d, mu_s)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            bx = np.where(v > 0.0, -mu * normal * vx / v, 0.0)
+            by = np.where(v > 0.0, -mu * normal * vy / v, 0.0)
+        return bx, by, ~sliding
+    f = np.hypot(fx, fy)
     held = ~sliding & (f <= mu_s * normal)
     with np.errstate(invalid="ignore", divide="ignore"):
         bx = np.where(sliding, -mu_d * normal * vx / v, -mu_d * normal * fx / f)
@@ -96,11 +106,16 @@ def basal_force(fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold):
     return bx, by, held
 
 
-def resultant_force(fhx, fhy, fcx, fcy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold):
-    """F_res = F_h + F_c + F_b on the intruder (zero while basal friction holds it)."""
+def resultant_force(
+    fhx, fhy, fcx, fcy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold,
+    basal_rule: str = "coulomb",
+):  # fmt: skip
+    """F_res = F_h + F_c + F_b on the intruder (zero while ``coulomb`` basal friction holds it)."""
     fx = _arr(fhx) + _arr(fcx)
     fy = _arr(fhy) + _arr(fcy)
-    bx, by, _ = basal_force(fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold)
+    bx, by, _ = basal_force(
+        fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule
+    )
     return fx + bx, fy + by
 
 

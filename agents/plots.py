@@ -62,23 +62,35 @@ def _m(run, key) -> float:
     return float(run["metrics"].get(key, float("nan")))
 
 
+def _rule(run) -> str:
+    """The run's basal rule (files made before the field existed are all ``coulomb``)."""
+    return str(run["attrs"].get("basal_rule", "coulomb"))
+
+
 def honesty_label(runs: Sequence[dict[str, Any]]) -> str:
-    """'<preset>: reduced domain / paper domain; time cap T s (k of n runs capped)'."""
+    """'<preset>: reduced domain / paper domain; time cap T s (k of n runs capped); basal rule'."""
     presets = sorted({str(_a(r, "preset")) for r in runs})
+    rules = "/".join(sorted({_rule(r) for r in runs}))
     reduced = any(bool(_a(r, "reduced_domain")) for r in runs)
     caps = sorted({float(_a(r, "time_cap")) for r in runs})
     capped = sum(bool(_a(r, "time_capped")) for r in runs)
     dom = "REDUCED DOMAIN, not the paper's box" if reduced else "paper domain"
     cap = "/".join(f"{c:g}" for c in caps)
-    return f"{', '.join(presets)}: {dom}; time cap {cap} s ({capped} of {len(runs)} runs capped)"
+    return (
+        f"{', '.join(presets)}: {dom}; time cap {cap} s ({capped} of {len(runs)} runs capped); "
+        f"basal rule {rules}"
+    )
 
 
 def _groups(runs, keep=lambda r: True):
-    """{(phi, F0, policy): runs sorted by omega}."""
+    """{(phi, F0, policy, basal rule): runs sorted by omega}."""
     out: dict[tuple, list] = {}
     for r in runs:
         if keep(r):
-            key = (float(_a(r, "packing_fraction")), float(_a(r, "F0")), str(_a(r, "policy")))
+            key = (
+                float(_a(r, "packing_fraction")), float(_a(r, "F0")), str(_a(r, "policy")),
+                _rule(r),
+            )  # fmt: skip
             out.setdefault(key, []).append(r)
     return {k: sorted(v, key=lambda r: float(_a(r, "omega"))) for k, v in sorted(out.items())}
 
@@ -90,8 +102,9 @@ def _vs_omega(ax, groups, value, *, log_y=True, colors=None) -> None:
         w = np.array([float(_a(r, "omega")) for r in rs])
         y = np.array([value(r) for r in rs], dtype=float)
         ok = np.isfinite(y) & (w > 0) & ((y > 0) if log_y else True)
-        phi, F0, policy = key
+        phi, F0, policy, rule = key
         lab = f"phi={phi:g}, F0={F0:g} N" + ("" if policy == "sinusoid" else f", {policy}")
+        lab += "" if rule == "coulomb" else f", {rule}"
         (line,) = ax.plot(w[ok], y[ok], "-", color=color, lw=1, label=lab)
         for r, wi, yi, oki in zip(rs, w, y, ok, strict=True):
             if not oki:
@@ -169,7 +182,7 @@ def _nearest(runs, **target):
 def _run_label(r) -> str:
     return (
         f"phi={float(_a(r, 'packing_fraction')):g}, w={float(_a(r, 'omega')):g} rad/s, "
-        f"F0={float(_a(r, 'F0')):g} N ({_a(r, 'outcome')})"
+        f"F0={float(_a(r, 'F0')):g} N, {_rule(r)} ({_a(r, 'outcome')})"
     )
 
 

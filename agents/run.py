@@ -22,6 +22,7 @@ Table III counts) and ``time_capped`` (ended by the cap, not by x_f or a jam) as
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import datetime as _dt
 import functools
@@ -43,7 +44,7 @@ import numpy as np
 from dem_core import __version__ as dem_version
 from dem_core import observables as obs
 from dem_core.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
-from dem_core.config import SimulationConfig, config_to_dict, load_config
+from dem_core.config import SimulationConfig, check_basal_rule, config_to_dict, load_config
 from dem_core.io import to_json, write_atomic
 from dem_core.packing import PackingProtocol
 from dem_core.simulation import SimulationError
@@ -58,6 +59,14 @@ RUN_FORMAT_VERSION = 1
 SECTOR_RADIUS = 2.5
 Z_RADIUS = 2.0
 N_SECTORS = 16
+
+#: RunSpec fields added after run files were first written, with the value all those runs had.
+_LATER_FIELDS: dict[str, Any] = {
+    "basal_rule": "coulomb",
+    "packing_basal_rule": None,
+    "packing_time_step": None,
+    "initial_speed": 0.0,
+}
 
 _INTRUDER_SERIES = ("time", "x", "y", "vx", "vy", "fhx", "fhy", "fcx", "fcy", "frx", "fry")
 _CONTACT_SERIES = ("time", "x", "y", "grain_contacts", "local_packing_fraction", "Z")
@@ -88,6 +97,13 @@ class RunSpec:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     packing_protocol: Mapping[str, Any] = field(default_factory=dict)
     cache_dir: str | None = None
+    #: basal rule of the run (``coulomb``, ``stop``, ``stop_end_of_step``; docs/model.md), and
+    #: the rule and time step the packing is prepared under (None: the run's), so that one packing
+    #: can be run under either rule or at dt/2; the intruder's initial velocity along +x (m/s)
+    basal_rule: str = "coulomb"
+    packing_basal_rule: str | None = None
+    packing_time_step: float | None = None
+    initial_speed: float = 0.0
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -101,11 +117,25 @@ class RunSpec:
             raise ValueError(f"time_cap = {self.time_cap!r}: must be a finite time > 0 (s)")
         if not (self.jam_window > 0 and self.jam_min_progress >= 0):
             raise ValueError("jam_window must be > 0 and jam_min_progress >= 0")
+        check_basal_rule(self.basal_rule, "basal_rule")
+        if self.packing_basal_rule is not None:
+            check_basal_rule(self.packing_basal_rule, "packing_basal_rule")
+        if self.packing_time_step is not None and not (
+            math.isfinite(self.packing_time_step) and self.packing_time_step > 0
+        ):
+            raise ValueError(f"packing_time_step = {self.packing_time_step!r}: must be > 0 (s)")
+        if not math.isfinite(self.initial_speed):
+            raise ValueError(f"initial_speed = {self.initial_speed!r}: must be finite (m/s)")
 
     def identity(self) -> dict[str, Any]:
         """The fields that determine the result (JSON-able), in canonical form."""
         d = dataclasses.asdict(self)
         d.pop("cache_dir")
+        # Fields added later are keyed only off their defaults, so the files of every earlier run
+        # (all made under these defaults) keep their keys and a rerun still finds them.
+        for name, default in _LATER_FIELDS.items():
+            if d[name] == default:
+                d.pop(name)
         d["overrides"] = json.loads(to_json(dict(self.overrides)))
         d["packing_protocol"] = json.loads(to_json(dict(self.packing_protocol)))
         for k in ("packing_fraction", "omega", "F0", "time_cap", "jam_window", "jam_min_progress"):
@@ -128,9 +158,10 @@ class RunSpec:
     def run_id(self) -> str:
         """Deterministic readable id: preset, phi, F0, omega, policy, seed, a hash of the rest."""
         preset = re.sub(r"[^A-Za-z0-9.-]+", "_", Path(self.preset).stem)
+        rule = "" if self.basal_rule == "coulomb" else f"_{self.basal_rule}"
         return (
             f"{preset}_phi{self.packing_fraction:g}_F{self.F0:g}_w{self.omega:g}_"
-            f"{self.policy}_s{self.seed}_{self.key[:8]}"
+            f"{self.policy}{rule}_s{self.seed}_{self.key[:8]}"
         )
 
     @property
@@ -138,7 +169,21 @@ class RunSpec:
         return f"{self.run_id}.h5"
 
     def config(self) -> SimulationConfig:
-        return load_config(self.preset, dict(self.overrides) or None)
+        """The run's configuration: the preset, its overrides and the basal rule."""
+        overrides = copy.deepcopy(dict(self.overrides))
+        basal = {**overrides.get("basal_friction", {}), "rule": self.basal_rule}
+        overrides["basal_friction"] = basal
+        return load_config(self.preset, overrides)
+
+    def packing_config(self) -> SimulationConfig:
+        """The configuration the packing is prepared (and cached) under."""
+        cfg = self.config()
+        if self.packing_basal_rule is not None:
+            basal = dataclasses.replace(cfg.basal_friction, rule=self.packing_basal_rule)
+            cfg = dataclasses.replace(cfg, basal_friction=basal)
+        if self.packing_time_step is not None:
+            cfg = dataclasses.replace(cfg, time_step=float(self.packing_time_step))
+        return cfg
 
     def protocol(self) -> PackingProtocol:
         return dataclasses.replace(DEFAULT_PROTOCOL, **dict(self.packing_protocol))
@@ -176,11 +221,15 @@ def is_reduced_domain(cfg: SimulationConfig, packing_fraction: float) -> bool:
     return ours is None or theirs is None or dict(ours.counts) != dict(theirs.counts)
 
 
-def label(reduced_domain: bool, time_capped: bool, time_cap: float) -> str:
+def label(
+    reduced_domain: bool, time_capped: bool, time_cap: float, basal_rule: str = "coulomb"
+) -> str:
     """Human-readable honesty label of a run."""
     parts = ["reduced domain (not the paper's box)" if reduced_domain else "paper domain"]
     if time_capped:
         parts.append(f"time-capped at {time_cap:g} s (did not finish)")
+    dt_note = "" if basal_rule == "coulomb" else " (dt-dependent)"
+    parts.append(f"basal rule {basal_rule}{dt_note}")
     return ", ".join(parts)
 
 
@@ -193,11 +242,18 @@ def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] 
     """
     spec = spec if isinstance(spec, RunSpec) else RunSpec.from_dict(spec)
     cfg = spec.config()
+    packing_cfg = spec.packing_config()
     phi = spec.packing_fraction
     t_wall0 = time.perf_counter()
-    sim = cached_packing(cfg, phi, spec.seed, spec.protocol(), spec.cache_dir)
+    sim = cached_packing(packing_cfg, phi, spec.seed, spec.protocol(), spec.cache_dir)
     packing_wall = time.perf_counter() - t_wall0
     system = sim.system
+    # the packing may have been prepared under another rule or time step (it is at rest, at step 0)
+    system.basal_rule = spec.basal_rule
+    system.dt = cfg.time_step
+    if spec.initial_speed != 0.0:
+        sim.state.vx[system.intruder] = spec.initial_speed
+        sim.reset_ledger()  # the balance counts from the launched state
     dt = system.dt
     i = system.intruder
     b = system.bodies
@@ -205,7 +261,7 @@ def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] 
     target_x = float(cfg.intruder.target_x)
     basal = (
         float(b.mass[i]), system.gravity, float(b.basal_static[i]), float(b.basal_dynamic[i]),
-        system.speed_threshold,
+        system.speed_threshold, system.basal_rule,
     )  # fmt: skip
 
     policy = make_policy(spec.policy, spec.omega, spec.F0)
@@ -323,6 +379,10 @@ def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] 
         "F0": float(spec.F0),
         "seed": int(spec.seed),
         "policy": spec.policy,
+        "basal_rule": spec.basal_rule,
+        "packing_basal_rule": spec.packing_basal_rule or spec.basal_rule,
+        "packing_time_step": float(spec.packing_time_step or cfg.time_step),
+        "initial_speed": float(spec.initial_speed),
         "switch_time": _or_nan(getattr(policy, "switch_time", None)),
         "outcome": outcome,
         "error": error,
@@ -330,7 +390,7 @@ def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] 
         "time_cap": float(spec.time_cap),
         "time_capped": bool(capped),
         "paper_configuration": bool(not reduced and not capped and outcome != M.ERROR),
-        "label": label(reduced, capped, spec.time_cap),
+        "label": label(reduced, capped, spec.time_cap, spec.basal_rule),
         "box": [cfg.box.length_x, cfg.box.length_y],
         "n_bodies": int(system.n),
         "dt": float(dt),
@@ -346,7 +406,9 @@ def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] 
         "jam_min_progress": spec.jam_min_progress,
         "sector_radius": SECTOR_RADIUS * d_int,
         "z_radius": Z_RADIUS * d_int,
-        "packing_cache_file": cache_path(cfg, phi, spec.seed, spec.protocol(), spec.cache_dir).name,
+        "packing_cache_file": cache_path(
+            packing_cfg, phi, spec.seed, spec.protocol(), spec.cache_dir
+        ).name,
         "packing_wall_time_s": packing_wall,
         "wall_time_s": run_wall,
         "particle_steps_per_s": system.n * steps / run_wall if run_wall > 0 else float("nan"),
@@ -427,7 +489,8 @@ def _write(f: h5py.File, attrs, met, energy, series, contacts, counts, edges, fi
 
 # ------------------------------------------------------------------------------ reading
 SUMMARY_COLUMNS = (
-    "run_id", "preset", "packing_fraction", "omega", "F0", "seed", "policy", "outcome",
+    "run_id", "preset", "packing_fraction", "omega", "F0", "seed", "policy", "basal_rule",
+    "packing_basal_rule", "initial_speed", "outcome",
     "reduced_domain", "time_cap", "time_capped", "delta_s", "delta_s_path", "delta_x", "delta_t",
     "mean_velocity", "W_applied", "W_res", "W_diss", "drag_x", "mean_grain_contacts",
     "mean_local_packing_fraction", "mean_Z", "energy_balance_error", "n_bodies", "steps",

@@ -42,6 +42,7 @@ from typing import Any
 import yaml
 
 from dem_core.cache import cache_path, cached_packing
+from dem_core.config import BASAL_RULES
 from dem_core.minimum_model import natural_frequency
 
 from .policies import POLICIES
@@ -49,9 +50,10 @@ from .run import SUMMARY_COLUMNS, RunSpec, code_version, execute, validate_run_f
 
 _TMP_RE = re.compile(r"^\..+\.tmp-(\d+)-[0-9a-f]+$")
 
-_AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies")
+_AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies", "basal_rules")
 _SCALARS = (
     "time_cap", "sample_every", "contact_every", "control_steps", "histogram_bins",
+    "packing_basal_rule", "packing_time_step", "initial_speed",
 )  # fmt: skip
 _KEYS = ("name", "preset", *_AXES, *_SCALARS, "jam", "overrides", "packing_protocol", "workers")
 
@@ -71,11 +73,16 @@ class Sweep:
     F0: tuple[float, ...]
     seeds: tuple[int, ...] = (0,)
     policies: tuple[str, ...] = ("sinusoid",)
+    #: basal rules (docs/model.md): an axis, so one sweep can put the rules side by side
+    basal_rules: tuple[str, ...] = ("coulomb",)
     time_cap: float = 0.3
     sample_every: int = 125
     contact_every: int = 375
     control_steps: int = 625
     histogram_bins: int = 50
+    packing_basal_rule: str | None = None  # None: each packing prepared under its run's rule
+    packing_time_step: float | None = None  # None: each packing prepared at its run's dt
+    initial_speed: float = 0.0  # the intruder's initial velocity along +x, m/s
     jam_window: float = 1.0
     jam_min_progress: float = 1.0e-4
     overrides: Mapping[str, Any] = field(default_factory=dict)
@@ -83,11 +90,12 @@ class Sweep:
     workers: int = 2
 
     def specs(self, cache_dir: str | None = None) -> list[RunSpec]:
-        """The grid as run specs, in a deterministic order (phi, F0, policy, omega, seed)."""
+        """The grid as run specs, in a deterministic order (rule, phi, F0, policy, omega, seed)."""
         out: dict[str, RunSpec] = {}
-        for phi, F0, policy, omega, seed in itertools.product(
-            self.packing_fractions, self.F0, self.policies, self.omegas, self.seeds
-        ):
+        for rule, phi, F0, policy, omega, seed in itertools.product(
+            self.basal_rules, self.packing_fractions, self.F0, self.policies, self.omegas,
+            self.seeds,
+        ):  # fmt: skip
             spec = RunSpec(
                 packing_fraction=phi, omega=omega, F0=F0,
                 seed=seed, preset=self.preset, policy=policy, time_cap=self.time_cap,
@@ -95,7 +103,8 @@ class Sweep:
                 control_steps=self.control_steps, jam_window=self.jam_window,
                 jam_min_progress=self.jam_min_progress, histogram_bins=self.histogram_bins,
                 overrides=dict(self.overrides), packing_protocol=dict(self.packing_protocol),
-                cache_dir=cache_dir,
+                cache_dir=cache_dir, basal_rule=rule, packing_basal_rule=self.packing_basal_rule,
+                packing_time_step=self.packing_time_step, initial_speed=self.initial_speed,
             )  # fmt: skip
             out.setdefault(spec.run_id, spec)  # constant-angle runs ignore omega: one each
         return list(out.values())
@@ -131,6 +140,12 @@ def _number(v: Any) -> float:
     return x
 
 
+def _basal_rule(v: Any) -> str:
+    if v not in BASAL_RULES:
+        raise ValueError(f"{v!r} must be one of {', '.join(BASAL_RULES)}")
+    return str(v)
+
+
 def _policy(v: Any) -> str:
     if v not in POLICIES:
         raise ValueError(f"{v!r} must be one of {', '.join(POLICIES)}")
@@ -158,9 +173,17 @@ def sweep_from_dict(raw: Mapping[str, Any], name: str = "sweep") -> Sweep:
         kw["seeds"] = _list(raw, "seeds", int)
     if "policies" in raw:
         kw["policies"] = _list(raw, "policies", _policy)
+    if "basal_rules" in raw:
+        kw["basal_rules"] = _list(raw, "basal_rules", _basal_rule)
     for key in _SCALARS:
-        if key in raw:
-            kw[key] = (float if key == "time_cap" else int)(raw[key])
+        if key not in raw:
+            continue
+        if key == "packing_basal_rule":
+            kw[key] = None if raw[key] is None else _list(raw, key, _basal_rule)[0]
+        elif key == "packing_time_step":
+            kw[key] = None if raw[key] is None else _list(raw, key, _number)[0]
+        else:
+            kw[key] = (float if key in ("time_cap", "initial_speed") else int)(raw[key])
     jam = raw.get("jam") or {}
     if not isinstance(jam, Mapping) or set(jam) - {"window", "min_progress"}:
         raise SweepError(f"jam: got {jam!r}; accepted keys: window (s), min_progress (m)")
@@ -263,7 +286,7 @@ class InlineExecutor(cf.Executor):
 
 def _prepare(spec: dict[str, Any]) -> str:
     s = RunSpec.from_dict(spec)
-    cached_packing(s.config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir)
+    cached_packing(s.packing_config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir)
     return f"phi={s.packing_fraction:g} seed={s.seed}"
 
 
@@ -398,7 +421,9 @@ def _prepare_packings(ex: cf.Executor, todo: Sequence[RunSpec], echo) -> None:
     """Build the missing packings first, one task each, so that no two runs build the same one."""
     need: dict[str, RunSpec] = {}
     for s in todo:
-        path = cache_path(s.config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir)
+        path = cache_path(
+            s.packing_config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir
+        )
         if not path.exists():
             need.setdefault(str(path), s)
     if not need:
@@ -416,14 +441,15 @@ def velocity_peaks(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
         v = r.get("mean_velocity")
         if r.get("outcome") == "error" or not isinstance(v, (int, float)) or not math.isfinite(v):
             continue
-        key = (r["packing_fraction"], r["F0"], r["policy"])
+        key = (r["packing_fraction"], r["F0"], r["policy"], r.get("basal_rule") or "coulomb")
         groups.setdefault(key, {}).setdefault(float(r["omega"]), []).append(float(v))
     out = []
-    for (phi, F0, policy), by_omega in sorted(groups.items()):
+    for (phi, F0, policy, rule), by_omega in sorted(groups.items()):
         means = {w: sum(vs) / len(vs) for w, vs in by_omega.items()}
         w_best = max(means, key=means.get)
         out.append(
-            {"packing_fraction": phi, "F0": F0, "policy": policy, "omega_peak": w_best,
+            {"packing_fraction": phi, "F0": F0, "policy": policy, "basal_rule": rule,
+             "omega_peak": w_best,
              "mean_velocity_peak": means[w_best], "n_omegas": len(means)}
         )  # fmt: skip
     return out

@@ -6,7 +6,7 @@ intruder. Numba kernels over structure-of-arrays state; no Gymnasium or torch he
 """
 
 from .builders import disk_against_wall, disk_on_plate, two_disks
-from .config import ConfigError, SimulationConfig, load_config
+from .config import BASAL_RULES, ConfigError, SimulationConfig, load_config
 from .energy import EnergyReport
 from .simulation import Simulation, SimulationError, State, init_state
 from .system import GRAIN, INTRUDER, Bodies, ContactTable, Material, System, system_from_config
@@ -15,6 +15,7 @@ __all__ = [
     "GRAIN",
     "INTRUDER",
     "Bodies",
+    "BASAL_RULES",
     "ConfigError",
     "ContactTable",
     "EnergyReport",

@@ -25,6 +25,23 @@ class ConfigError(ValueError):
     """Invalid configuration: the message names the field (dotted path) and the accepted range."""
 
 
+#: The basal-friction rules (``basal_friction.rule``; docs/model.md, "Basal friction"):
+#: ``coulomb`` holds a slow body only while its load is at most mu_s N (independent of dt);
+#: ``stop`` is the paper's sentence as written (every body slower than v' is stopped, whatever its
+#: load; the stop zeroes the half-step velocity, as a LIGGGHTS fix in ``post_force``);
+#: ``stop_end_of_step`` zeroes the full-step velocity instead (a fix in ``end_of_step``).
+BASAL_RULES = ("coulomb", "stop", "stop_end_of_step")
+
+
+def check_basal_rule(value: Any, field: str = "basal_friction.rule") -> str:
+    """``value`` if it names a basal rule, else a :class:`ConfigError` naming ``field``."""
+    if not isinstance(value, str) or value not in BASAL_RULES:
+        raise ConfigError(
+            f"{field}: got {value!r}; must be one of {', '.join(repr(r) for r in BASAL_RULES)}"
+        )
+    return value
+
+
 @dataclass(frozen=True)
 class MaterialConfig:
     """Elastic solid (paper Table I)."""
@@ -86,6 +103,7 @@ class BasalFrictionConfig:
     speed_threshold: float  # v' in m/s, > 0
     gravity: float  # m/s^2, >= 0
     spin_torque: bool = False  # optional basal Coulomb torque (2/3) mu_d N r; off in the paper
+    rule: str = "coulomb"  # one of BASAL_RULES: "coulomb", "stop", "stop_end_of_step"
 
 
 @dataclass(frozen=True)
@@ -350,17 +368,19 @@ def _basal_coefficients(value: Any, path: str) -> BasalCoefficients:
 
 def _basal_friction(value: Any, path: str) -> BasalFrictionConfig:
     m = _check_keys(
-        value, path, ("grain", "intruder", "speed_threshold", "gravity"), ("spin_torque",)
+        value, path, ("grain", "intruder", "speed_threshold", "gravity"), ("spin_torque", "rule")
     )
     spin = m.get("spin_torque", False)
     if not isinstance(spin, bool):
         raise _fail(_join(path, "spin_torque"), spin, "must be a boolean (true or false)")
+    rule = check_basal_rule(m.get("rule", "coulomb"), _join(path, "rule"))
     return BasalFrictionConfig(
         grain=_basal_coefficients(m["grain"], _join(path, "grain")),
         intruder=_basal_coefficients(m["intruder"], _join(path, "intruder")),
         speed_threshold=_positive(m["speed_threshold"], _join(path, "speed_threshold")),
         gravity=_non_negative(m["gravity"], _join(path, "gravity")),
         spin_torque=spin,
+        rule=rule,
     )
 
 
@@ -668,6 +688,7 @@ def config_to_dict(cfg: SimulationConfig) -> dict[str, Any]:
             "speed_threshold": cfg.basal_friction.speed_threshold,
             "gravity": cfg.basal_friction.gravity,
             "spin_torque": cfg.basal_friction.spin_torque,
+            "rule": cfg.basal_friction.rule,
         },
         "drive": {"F0": cfg.drive.F0, "omega": cfg.drive.omega},
         "time_step": cfg.time_step,

@@ -15,14 +15,39 @@ Herman's k_n, hence gamma, is finite at first touch). Coulomb slip is booked per
 cap |d xi|. The balance then closes up to the elastic energy error of the symplectic scheme: a
 bounded oscillation of order dt F.v / 2 (its modified energy is conserved), with no drift.
 
-Basal friction (DESIGN §2.2), after all in-plane forces F are known, with N = m g:
+Basal friction, after all in-plane forces F are known, with N = m g, by ``basal_rule``:
+
+``coulomb`` (BASAL_COULOMB, the default; independent of dt):
   |v| > v'            -> F += -mu_d N v/|v|                      (sliding)
   |v| <= v', |F| <= mu_s N -> held: v = 0, no motion this step   (static friction cancels F)
   otherwise           -> F += -mu_d N F/|F|                      (breaking loose)
 A sliding body whose friction impulse would reverse its velocity is held instead (only possible
-for dt far above the paper's). A held body keeps its spin: the rule acts on translation only, as
-in the paper; with ``spin_torque`` on, the same static/dynamic rule acts on the spin with the
-Coulomb torque of a uniformly loaded flat disk, (2/3) mu N r, and rim speed |omega| r.
+for dt far above the paper's).
+
+``stop`` (BASAL_STOP, the paper's sentence as written: for v <= v' "a static friction force
+-mu_s m g u/|u| is applied and the particle is stopped (by imposing v_i = 0)"). No force test:
+  |v| > v'            -> F += -mu_d N v/|v|, usual update
+  |v| <= v'           -> KE booked as basal dissipation, v := 0, F += -mu_s N u/|u| (u: the
+                         velocity before the stop; no force if u = 0), then the usual update
+so a loaded slow body moves by one step's acceleration and is stopped again: it creeps at
+|F + F_b| dt/m while that stays <= v'. Our stored velocity is the half-step velocity of
+LIGGGHTS's velocity Verlet (both move the bodies by x += dt v), so this is a fix that zeroes v in
+``post_force``, between the force computation and ``final_integrate``.
+
+``stop_end_of_step`` (BASAL_STOP_END): the same force, the stop applied to the full-step velocity,
+as a fix acting in ``end_of_step`` would: v_full = v + dt/2 F/m; if |v_full| <= v', its KE is
+booked and v_full := 0; then v = v_full + dt/2 F/m. The creep is |F + F_b| dt/(2m), half that of
+``stop``; both leave the creep when a step's kick |F| dt/m exceeds about v'.
+
+On a stopped step the body moves by dt v_new from a standing start, so every force's work is
+booked with that displacement, and what the stop destroys, sum F . dx - (KE_new - KE_old) >= 0,
+is basal dissipation: in a steady creep all the work done on the body is dissipated, as under a
+viscous drag m/dt. The balance then closes as well as under ``coulomb``.
+
+A held or stopped body keeps its spin: the rules act on translation only, as in the paper; with
+``spin_torque`` on, a static/dynamic Coulomb rule (the ``coulomb`` one, under every
+``basal_rule``) acts on the spin with the Coulomb torque of a uniformly loaded flat disk,
+(2/3) mu N r, and rim speed |omega| r.
 
 One kernel, serial or threaded (``Simulation.strips``): the bodies are split into contiguous index
 strips, which are spatial bands because packings are sorted in space; one strip is the serial
@@ -42,6 +67,7 @@ import numba
 import numpy as np
 
 from ._jit import njit
+from .config import BASAL_RULES
 from .contact import contact_force, contact_scales, herman_f, scaled_contact_force, spring_scales
 from .jit_cache import guard
 from .neighbors import rebuild_list
@@ -67,6 +93,12 @@ N_SLIDING = 1
 N_REBUILDS = 2
 N_HELD = 3
 STATS_SIZE = 4
+
+# Basal rules: the kernel's `basal_rule` argument is the index of the name in `BASAL_RULES`.
+BASAL_COULOMB = 0
+BASAL_STOP = 1
+BASAL_STOP_END = 2
+assert BASAL_RULES == ("coulomb", "stop", "stop_end_of_step")
 
 # Wall order: x_lo (normal +x), x_hi (-x), y_lo (+y), y_hi (-y).
 WALL_NX = np.array([1.0, -1.0, 0.0, 0.0])
@@ -287,7 +319,7 @@ def _update_bodies(
     b0, b1, in_start, in_m, in_body, share,
     x, y, vx, vy, w, held, x_ref, y_ref,
     radius, mass, inertia, mu_s, mu_d, fixed,
-    gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
     ext_fx, ext_fy, driven, drive_x, drive_y, step,
     fx, fy, tz, visc, sums, err_i, err_f,
 ):
@@ -336,37 +368,87 @@ def _update_bodies(
         fby = 0.0
         vnx = vx[i]
         vny = vy[i]
+        vbx = 0.0  # the velocity each force's work is booked with (exact KE identity)
+        vby = 0.0
         is_held = False
-        if speed > speed_threshold:
-            along = -mu_d[i] * normal_load / speed  # one division per body: the update is hot
-            fbx = along * vx[i]
-            fby = along * vy[i]
-        else:
-            F_mag = math.sqrt(Fx * Fx + Fy * Fy)
-            if F_mag <= mu_s[i] * normal_load:
-                is_held = True
+        if basal_rule == BASAL_COULOMB:
+            if speed > speed_threshold:
+                along = -mu_d[i] * normal_load / speed  # one division per body: the update is hot
+                fbx = along * vx[i]
+                fby = along * vy[i]
             else:
-                along = -mu_d[i] * normal_load / F_mag
-                fbx = along * Fx
-                fby = along * Fy
-        if not is_held:
-            dt_over_m = dt / m_i
-            vnx = vx[i] + (Fx + fbx) * dt_over_m
-            vny = vy[i] + (Fy + fby) * dt_over_m
-            if (
-                speed > speed_threshold
-                and vnx * vx[i] + vny * vy[i] < 0.0
-                and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
-            ):
-                is_held = True  # friction would reverse the motion: it stops instead
-        if is_held:
-            basal += 0.5 * m_i * speed * speed
-            vx[i] = 0.0
-            vy[i] = 0.0
-            n_held += 1
+                F_mag = math.sqrt(Fx * Fx + Fy * Fy)
+                if F_mag <= mu_s[i] * normal_load:
+                    is_held = True
+                else:
+                    along = -mu_d[i] * normal_load / F_mag
+                    fbx = along * Fx
+                    fby = along * Fy
+            if not is_held:
+                dt_over_m = dt / m_i
+                vnx = vx[i] + (Fx + fbx) * dt_over_m
+                vny = vy[i] + (Fy + fby) * dt_over_m
+                if (
+                    speed > speed_threshold
+                    and vnx * vx[i] + vny * vy[i] < 0.0
+                    and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
+                ):
+                    is_held = True  # friction would reverse the motion: it stops instead
+                vbx = 0.5 * (vx[i] + vnx)
+                vby = 0.5 * (vy[i] + vny)
+            if is_held:
+                basal += 0.5 * m_i * speed * speed
+                vx[i] = 0.0
+                vy[i] = 0.0
+                n_held += 1
         else:
-            vbx = 0.5 * (vx[i] + vnx)
-            vby = 0.5 * (vy[i] + vny)
+            # The paper's rule as written: the force along -u (dynamic above v', static below),
+            # and a stop with no force test. The stop's kinetic energy is basal dissipation.
+            if speed > speed_threshold:
+                along = -mu_d[i] * normal_load / speed
+                fbx = along * vx[i]
+                fby = along * vy[i]
+            elif speed > 0.0:
+                along = -mu_s[i] * normal_load / speed
+                fbx = along * vx[i]
+                fby = along * vy[i]
+            half_kick = 0.5 * dt / m_i
+            kx = (Fx + fbx) * half_kick
+            ky = (Fy + fby) * half_kick
+            if basal_rule == BASAL_STOP:  # post_force: the half-step velocity is zeroed
+                is_held = speed <= speed_threshold
+                if is_held:
+                    vnx = 2.0 * kx
+                    vny = 2.0 * ky
+                else:
+                    vnx = vx[i] + 2.0 * kx
+                    vny = vy[i] + 2.0 * ky
+            else:  # end_of_step: the full-step velocity is zeroed
+                hx = vx[i] + kx
+                hy = vy[i] + ky
+                is_held = hx * hx + hy * hy <= speed_threshold * speed_threshold
+                if is_held:
+                    vnx = kx
+                    vny = ky
+                else:
+                    vnx = hx + kx
+                    vny = hy + ky
+            if is_held:
+                # A stopped body moves by dt vn from a standing start: each force's work is
+                # booked with that displacement (as F . dx), and what the stop destroys,
+                # sum F . dx - (KE after - KE before), is basal dissipation (>= 0). With the
+                # mean velocity instead, the creep's displacement would carry half the work.
+                vbx = vnx
+                vby = vny
+                basal += ((Fx + fbx) * vnx + (Fy + fby) * vny) * dt - 0.5 * m_i * (
+                    vnx * vnx + vny * vny - speed * speed
+                )
+            else:
+                vbx = 0.5 * (vx[i] + vnx)
+                vby = 0.5 * (vy[i] + vny)
+            if is_held:
+                n_held += 1
+        if not (is_held and basal_rule == BASAL_COULOMB):
             drive_work += (ex * vbx + ey * vby) * dt
             basal -= (fbx * vbx + fby * vby) * dt
             normal_damping -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
@@ -564,7 +646,7 @@ def _strip_update(
     s, bounds, in_start, in_m, in_body, share,
     x, y, vx, vy, w, held, x_ref, y_ref,
     radius, mass, inertia, mu_s, mu_d, fixed,
-    gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
     ext_fx, ext_fy, driven, drive_x, drive_y, step,
     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
 ):
@@ -574,7 +656,7 @@ def _strip_update(
         bounds[s], bounds[s + 1], in_start, in_m, in_body, share,
         x, y, vx, vy, w, held, x_ref, y_ref,
         radius, mass, inertia, mu_s, mu_d, fixed,
-        gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+        gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
         ext_fx, ext_fy, driven, drive_x, drive_y, step,
         fx, fy, tz, visc, part[s], strip_err_i[s, 1:], strip_err_f[s],
     )  # fmt: skip
@@ -605,7 +687,7 @@ def _update_parallel(
     n_strips, bounds, in_start, in_m, in_body, share,
     x, y, vx, vy, w, held, x_ref, y_ref,
     radius, mass, inertia, mu_s, mu_d, fixed,
-    gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
     ext_fx, ext_fy, driven, drive_x, drive_y, step,
     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
 ):
@@ -614,7 +696,7 @@ def _update_parallel(
             s, bounds, in_start, in_m, in_body, share,
             x, y, vx, vy, w, held, x_ref, y_ref,
             radius, mass, inertia, mu_s, mu_d, fixed,
-            gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+            gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
             ext_fx, ext_fy, driven, drive_x, drive_y, step,
             fx, fy, tz, visc, part, strip_err_i, strip_err_f,
         )
@@ -655,7 +737,7 @@ def _make_advance(threaded: bool):
         # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
         has_walls, box, near_wall, n_near,
         # parameters
-        dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
+        dt, gravity, speed_threshold, basal_rule, spin_torque, max_overlap_ratio, skin,
         # forcing: constant external forces per body, and the oscillating drive on one body
         ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
         # outputs and scratch
@@ -754,7 +836,7 @@ def _make_advance(threaded: bool):
                     n_strips, bounds, in_start, in_m, in_body, share,
                     x, y, vx, vy, w, held, x_ref, y_ref,
                     radius, mass, inertia, mu_s, mu_d, fixed,
-                    gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+                    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
                     ext_fx, ext_fy, driven, drive_x, drive_y, step,
                     fx, fy, tz, visc, part, strip_err_i, strip_err_f,
                 )  # fmt: skip
@@ -764,7 +846,7 @@ def _make_advance(threaded: bool):
                         s, bounds, in_start, in_m, in_body, share,
                         x, y, vx, vy, w, held, x_ref, y_ref,
                         radius, mass, inertia, mu_s, mu_d, fixed,
-                        gravity, speed_threshold, spin_torque, dt, half_skin_sq,
+                        gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
                         ext_fx, ext_fy, driven, drive_x, drive_y, step,
                         fx, fy, tz, visc, part, strip_err_i, strip_err_f,
                     )  # fmt: skip

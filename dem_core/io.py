@@ -65,6 +65,7 @@ _SYSTEM_SCALARS = (
     "gravity",
     "speed_threshold",
     "spin_torque",
+    "basal_rule",
     "max_overlap_ratio",
     "skin",
     "intruder",
@@ -212,6 +213,7 @@ def _system_payload(system: System) -> tuple[dict[str, np.ndarray], dict[str, An
         "gravity": float(system.gravity),
         "speed_threshold": float(system.speed_threshold),
         "spin_torque": bool(system.spin_torque),
+        "basal_rule": str(system.basal_rule),
         "max_overlap_ratio": float(system.max_overlap_ratio),
         "skin": float(system.skin),
         "intruder": int(system.intruder),
@@ -238,14 +240,22 @@ def _write_scalars(group: h5py.Group, scalars: Mapping[str, Any], types: Mapping
             group.attrs[name] = np.uint8(value)
         elif kind is int:
             group.attrs[name] = np.int64(value)
+        elif kind is str:
+            group.attrs[name] = str(value)
         else:
             group.attrs[name] = np.float64(value)
+
+
+#: Scalars added after files were first written, with the value every older file was made under.
+_SCALAR_DEFAULTS: dict[str, Any] = {"basal_rule": "coulomb"}
 
 
 def _read_scalars(group: h5py.Group, names: dict[str, type]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, kind in names.items():
-        if kind is object:
+        if name in _SCALAR_DEFAULTS and name not in group.attrs:
+            out[name] = _SCALAR_DEFAULTS[name]
+        elif kind is object:
             out[name] = json.loads(_decode(group.attrs[f"{name}_json"]))
         else:
             out[name] = kind(_decode(group.attrs[name]))
@@ -257,6 +267,7 @@ _SYSTEM_SCALAR_TYPES: dict[str, type] = {
     "gravity": float,
     "speed_threshold": float,
     "spin_torque": bool,
+    "basal_rule": str,
     "max_overlap_ratio": float,
     "skin": float,
     "intruder": int,
@@ -297,6 +308,7 @@ def _read_system(group: h5py.Group) -> tuple[System, dict[str, np.ndarray], dict
         gravity=scalars["gravity"],
         speed_threshold=scalars["speed_threshold"],
         spin_torque=scalars["spin_torque"],
+        basal_rule=scalars["basal_rule"],
         max_overlap_ratio=scalars["max_overlap_ratio"],
         skin=scalars["skin"],
         intruder=scalars["intruder"],

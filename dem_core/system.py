@@ -146,6 +146,7 @@ class System:
     gravity: float = 9.81
     speed_threshold: float = 5.0e-4
     spin_torque: bool = False
+    basal_rule: str = "coulomb"  # a name in config.BASAL_RULES
     max_overlap_ratio: float = 0.4
     skin: float = 5.0e-4
     intruder: int = -1  # index of the driven body, -1 if none
@@ -226,6 +227,7 @@ def system_from_config(
         gravity=bf.gravity,
         speed_threshold=bf.speed_threshold,
         spin_torque=bf.spin_torque,
+        basal_rule=bf.rule,
         max_overlap_ratio=cfg.numerics.max_overlap_ratio,
         skin=cfg.numerics.neighbor_skin,
         intruder=intruder,

@@ -9,6 +9,7 @@ the batched vector env (:mod:`undulate_env.vector`), which steps many systems in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from gymnasium.utils import EzPickle
 from dem_core import integrator as _k
 from dem_core._jit import njit
 from dem_core.cache import cache_path, cached_packing, resolve_packing_fraction
-from dem_core.config import SimulationConfig, load_config
+from dem_core.config import SimulationConfig, check_basal_rule, load_config
 from dem_core.io import copy_simulation
 from dem_core.jit_cache import guard
 from dem_core.observables import circle_box_area, neighbourhood_kernel
@@ -173,6 +174,7 @@ def resolve_spec(
     exclude_current_positions_from_observation: bool = True,
     cache_dir: str | None = None,
     target_x: float | None = None,
+    basal_rule: str | None = None,
 ) -> TaskSpec:
     """Validate the env's keyword arguments (see the env docstring) into a :class:`TaskSpec`."""
     if isinstance(preset, SimulationConfig):
@@ -181,6 +183,11 @@ def resolve_spec(
             raise ValueError("config_overrides: only with a preset name, path or mapping")
     else:
         cfg = load_config(preset, config_overrides)
+    if basal_rule is not None:  # packings are then prepared (and cached) under this rule too
+        rule = check_basal_rule(basal_rule, "basal_rule")
+        cfg = dataclasses.replace(
+            cfg, basal_friction=dataclasses.replace(cfg.basal_friction, rule=rule)
+        )
     if cfg.box is None or cfg.intruder is None:
         raise ValueError("preset: needs a box and an intruder")
     phi = resolve_packing_fraction(cfg, packing_fraction)
@@ -548,6 +555,7 @@ class EpisodeLogic:
             ),
             "n_clipped_actions": int(self.n_clipped),
             "elapsed_steps": int(self.elapsed_steps),
+            "basal_rule": self.spec.config.basal_friction.rule,
         }
 
 
@@ -698,6 +706,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `render_force_chains` | **bool** | `False` | draw grain-grain contact forces as lines |
     | `cache_dir` | **str** | `None` | packing cache (default `$UNDULATE_CACHE_DIR` or `~/.cache/undulate/packings`) |
     | `target_x` | **float** | preset's x_f | m, the finish line (does not change the packings; e.g. for a curriculum) |
+    | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"` (docs/model.md) |
 
     ## Vector env
     `gym.make_vec("GranularIntruder-v0", num_envs=N)` gives `undulate_env.vector.
@@ -741,6 +750,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         render_force_chains: bool = False,
         cache_dir: str | None = None,
         target_x: float | None = None,
+        basal_rule: str | None = None,
     ):
         kwargs = dict(
             preset=preset, config_overrides=config_overrides, packing_fraction=packing_fraction,
@@ -754,7 +764,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
             jam_distance=jam_distance, truncate_on_jam=truncate_on_jam,
             max_episode_steps=max_episode_steps,
             exclude_current_positions_from_observation=exclude_current_positions_from_observation,
-            cache_dir=cache_dir, target_x=target_x,
+            cache_dir=cache_dir, target_x=target_x, basal_rule=basal_rule,
         )  # fmt: skip
         EzPickle.__init__(
             self, **kwargs, render_mode=render_mode, width=width, height=height,

@@ -36,6 +36,7 @@ from gymnasium.vector.utils import batch_space
 
 from dem_core import integrator as _k
 from dem_core._jit import njit
+from dem_core.config import BASAL_RULES
 from dem_core.jit_cache import guard
 from dem_core.neighbors import build_wall_candidates
 from dem_core.simulation import Simulation, SimulationError, State
@@ -91,7 +92,7 @@ def advance_batch(
     radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
     pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
     has_walls, box, near_wall, n_near,
-    dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
+    dt, gravity, speed_threshold, basal_rule, spin_torque, max_overlap_ratio, skin,
     ext_fx, ext_fy, driven, drive,
     ledger, stats, err_i, err_f, fx, fy, tz, visc,
     pair_slot, in_start, in_m, in_body, share, part, strip_err_i, strip_err_f,
@@ -116,7 +117,7 @@ def advance_batch(
             is_large[e], r_small_max[e],
             pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
             has_walls, box, near_wall[e], n_near[e],
-            dt, gravity, speed_threshold, spin_torque, max_overlap_ratio, skin,
+            dt, gravity, speed_threshold, basal_rule, spin_torque, max_overlap_ratio, skin,
             ext_fx[e], ext_fy[e], driven, drive[e, 0], drive[e, 1], drive[e, 2],
             np.int64(drive[e, 3]),
             ledger[e], stats[e], err_i[e], err_f[e], fx[e], fy[e], tz[e], visc[e],
@@ -393,7 +394,8 @@ class GranularIntruderVectorEnv(VectorEnv):
             c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
             c.wall_mu,
             True, box, sc["_near_wall"], sc["_n_near"],
-            s.dt, s.gravity, s.speed_threshold, s.spin_torque, s.max_overlap_ratio, s.skin,
+            s.dt, s.gravity, s.speed_threshold, BASAL_RULES.index(s.basal_rule), s.spin_torque,
+            s.max_overlap_ratio, s.skin,
             st["ext_fx"], st["ext_fy"], s.intruder, st["drive"],
             st["ledger"], sc["_stats"], sc["_err_i"], sc["_err_f"], sc["_fx"], sc["_fy"],
             sc["_tz"], sc["_visc"],
