@@ -6,6 +6,7 @@
     undulate omega0 [--preset paper] [--overlap 0]
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.train / agents.evaluate)
     undulate reproduce [--only NAME ...]          (the reproduction report; agents.reproduce)
+    undulate basal-study [--only NAME ...]        (the basal-rule study; agents.basal_study)
 
 ``sweep`` is resumable: rerun the same command after a crash and only the missing runs are
 computed. ``--scheduler`` sends the runs to a Dask distributed scheduler instead of local processes.
@@ -105,6 +106,13 @@ def _delegate(module: str, argv: Sequence[str]) -> int:
     return int(mod.main(list(argv)) or 0)
 
 
+#: Subcommands with their own parser, in their own module.
+_DELEGATED = {
+    "train": "agents.train", "evaluate": "agents.evaluate", "reproduce": "agents.reproduce",
+    "basal-study": "agents.basal_study",
+}  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="undulate", description="Sweeps, plots and runs of the undulatory-intruder DEM."
@@ -163,16 +171,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--overlap", type=float, default=0.0, help="grain-grain overlap (m)")
     s.set_defaults(func=_omega0)
 
-    for name in ("train", "evaluate", "reproduce"):
-        s = sub.add_parser(name, help=f"see agents.{name}", add_help=False)
-        s.set_defaults(func=None, module=f"agents.{name}")
+    for name, module in _DELEGATED.items():
+        s = sub.add_parser(name, help=f"see {module}", add_help=False)
+        s.set_defaults(func=None, module=module)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in ("train", "evaluate", "reproduce"):
-        return _delegate(f"agents.{argv[0]}", argv[1:])
+    if argv and argv[0] in _DELEGATED:
+        return _delegate(_DELEGATED[argv[0]], argv[1:])
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
 

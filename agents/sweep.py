@@ -466,7 +466,8 @@ def _cell(row: Mapping[str, Any], key: str, spec: str) -> str:
 
 _TABLE = (
     ("phi", "packing_fraction", "g"), ("F0", "F0", "g"), ("omega", "omega", "g"),
-    ("policy", "policy", ""), ("seed", "seed", "d"), ("outcome", "outcome", ""),
+    ("policy", "policy", ""), ("rule", "basal_rule", ""), ("seed", "seed", "d"),
+    ("outcome", "outcome", ""),
     ("dS_mm", "delta_s", ".3g"), ("dt_s", "delta_t", ".3g"), ("<V>_m/s", "mean_velocity", ".3g"),
     ("<W_app>", "W_applied", ".3g"), ("<W_res>", "W_res", ".3g"), ("<W_diss>", "W_diss", ".3g"),
     ("<Fdx>_N", "drag_x", ".3g"), ("contacts", "mean_grain_contacts", ".4g"),
@@ -502,7 +503,8 @@ def format_summary(
     )
     for p in peaks:
         buf.write(
-            f"  phi = {p['packing_fraction']:g}, F0 = {p['F0']:g} N, {p['policy']}: <V> peaks at "
+            f"  phi = {p['packing_fraction']:g}, F0 = {p['F0']:g} N, {p['policy']}, "
+            f"{p['basal_rule']} rule: <V> peaks at "
             f"omega = {p['omega_peak']:g} rad/s (<V> = {p['mean_velocity_peak']:.3g} m/s, "
             f"{p['n_omegas']} omegas; omega_peak / omega_0 = {p['omega_peak'] / omega_0:.2f})\n"
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import signal
 import subprocess
@@ -232,3 +233,29 @@ def test_reproduce_collects_plots_and_compares(tmp_path: Path, cache: str) -> No
     figures = tmp_path / "docs" / "figures" / "reproduction"
     assert (figures / "mean_velocity_vs_paper.png").stat().st_size > 10_000
     assert (figures / "small_grid" / "displacement.png").is_file()
+
+
+def test_basal_study_collects_both_rules_and_draws(tmp_path: Path, cache: str) -> None:
+    from agents.basal_study import BASAL_DIR, SWEEPS, basal_study
+
+    for name in SWEEPS:  # every sweep of the study is a valid sweep file in the paper's box
+        sweep = load_sweep(BASAL_DIR / f"{name}.yaml")
+        assert sweep.preset == "paper"
+    runs = tmp_path / "runs"
+    for name, rule in (("grid_stop", "stop"), ("grid_coulomb", "coulomb")):
+        run_sweep(sweep_from_dict(tiny(basal_rules=[rule], packing_basal_rule="coulomb")),
+                  runs / name, workers=0, cache_dir=cache, progress=False,
+                  echo=lambda s: None)  # fmt: skip
+    docs = tmp_path / "docs"
+    rows = basal_study(runs, docs, plots_only=True, packing_preset="small",
+                       packing_protocol=PackingProtocol(**FAST), cache_dir=cache)  # fmt: skip
+    assert sorted((r["basal_rule"], r["omega"]) for r in rows) == [
+        ("coulomb", 50.0), ("coulomb", 125.0), ("stop", 50.0), ("stop", 125.0)
+    ]
+    assert all(r["dt"] == 3.2e-6 for r in rows)
+    with open(docs / "basal_packings.csv", encoding="utf-8") as f:
+        table = list(csv.DictReader(f))
+    assert {t["basal_rule"] for t in table} == {"coulomb", "stop"}
+    assert all(float(t["median_ratio"]) >= 0.0 for t in table)
+    for name in ("v_vs_omega", "v_vs_phi", "v_vs_dt", "v_vs_F0", "trajectories", "packings"):
+        assert (docs / "figures" / "basal" / f"{name}.png").stat().st_size > 5_000
