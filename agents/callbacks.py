@@ -5,7 +5,8 @@ net progress, dissipated energy, progress per energy, mean velocity, transit tim
 :class:`PhysicsLoggerCallback` collects them from ``self.locals["infos"]`` at every step and, at the
 end of each rollout, records their means under ``physics/`` with SB3's logger (so they land in
 TensorBoard, ``progress.csv`` and stdout next to SB3's own metrics), plus the outcome rates
-``physics/rate_reached``, ``rate_jammed`` and ``rate_truncated``. With ``csv_path`` every episode is
+``physics/rate_reached_target``, ``rate_jammed`` and ``rate_time_cap`` (the outcomes of
+:mod:`dem_core.jam`). With ``csv_path`` every episode is
 also appended as a row of a CSV file (the learning curves of the README are drawn from it).
 """
 
@@ -19,7 +20,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-OUTCOMES = ("reached", "jammed", "truncated")
+from dem_core.jam import EPISODE_OUTCOMES as OUTCOMES
+
 #: episode_summary key -> logged name (under ``physics/``).
 LOGGED = {
     "net_progress": "progress_m",

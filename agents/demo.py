@@ -7,26 +7,26 @@ time; it is not the paper's configuration. It prints the intruder's progress and
 from __future__ import annotations
 
 import argparse
-import os
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 
-from dem_core import __version__, load_config
+from dem_core import code_version, load_config
+from dem_core.files import write_hdf5_atomic
 from dem_core.packing import paper_system
 
 
 def write_atomic_h5(path: Path, datasets: dict[str, np.ndarray], attrs: dict) -> None:
-    """Write an HDF5 file under a temporary name, then rename: never a half-written file."""
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with h5py.File(tmp, "w") as f:
+    """Write the demo's HDF5 file atomically (:mod:`dem_core.files`): never a half-written file."""
+
+    def fill(f) -> None:
         for name, data in datasets.items():
             f.create_dataset(name, data=data, compression="gzip")
         for key, value in attrs.items():
             f.attrs[key] = value
-    os.replace(tmp, path)
+
+    write_hdf5_atomic(path, fill)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> None:
         "omega": omega,
         "dt": sim.system.dt,
         "seed": args.seed,
-        "code_version": __version__,
+        "code_version": code_version(),
         **{f"energy_{k}": v for k, v in e.as_dict().items()},
     }
     write_atomic_h5(

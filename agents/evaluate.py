@@ -20,9 +20,9 @@ Written (atomically) to ``--out`` (default ``MODEL_DIR/eval``): ``episodes.csv``
 policy and seed), ``summary.csv`` and ``summary.md`` (mean over seeds per policy: mean velocity,
 progress per dissipated energy, transit time, outcomes), naming the best sinusoid (highest progress
 per dissipated energy) and whether PPO beats it: a higher progress per energy at no lower mean
-velocity. ``--save-episodes`` writes each PPO episode as HDF5 (:class:`dem_core.io.TrajectoryWriter`
-plus the per-step actions and rewards); ``--gif`` renders the first PPO episode to a GIF
-(matplotlib + pillow; skipped if unavailable).
+velocity. ``--save-episodes`` writes each PPO episode as HDF5
+(:class:`dem_core.trajectory.TrajectoryWriter` plus the per-step actions and rewards); ``--gif``
+renders the first PPO episode to a GIF (matplotlib + pillow; skipped if unavailable).
 """
 
 from __future__ import annotations
@@ -41,6 +41,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from dem_core.files import write_text_atomic
+from dem_core.jam import EPISODE_OUTCOMES, JAMMED, REACHED, TIME_CAP
+
 from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE
 
 DEFAULT_OMEGAS = (10.0, 30.0, 100.0, 300.0, 1000.0)
@@ -51,7 +54,7 @@ EPISODE_FIELDS = (
 SUMMARY_FIELDS = (
     "policy", "omega", "n", "mean_velocity", "mean_velocity_std", "progress_per_energy",
     "progress_per_energy_std", "transit_time", "net_progress", "total_dissipated_energy",
-    "reached", "jammed", "truncated",
+    *EPISODE_OUTCOMES,  # episode counts per outcome (dem_core.jam)
 )  # fmt: skip
 
 
@@ -109,12 +112,12 @@ def run_episode(
 
     Returns the episode summary and per-step series (action, reward, x, time, dissipated energy).
     With ``trajectory`` the intruder and ledger are recorded every control interval and the full
-    state every 10 (:class:`dem_core.io.TrajectoryWriter`); ``frames`` (a list) collects
+    state every 10 (:class:`dem_core.trajectory.TrajectoryWriter`); ``frames`` (a list) collects
     rgb_array renders.
     """
     from contextlib import nullcontext
 
-    from dem_core.io import TrajectoryWriter
+    from dem_core.trajectory import TrajectoryWriter
 
     obs, info = env.reset(seed=int(seed))
     sim = env.unwrapped.sim
@@ -209,7 +212,7 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             "transit_time": col("transit_time").mean(),
             "net_progress": col("net_progress").mean(),
             "total_dissipated_energy": col("total_dissipated_energy").mean(),
-            **{o: sum(r["outcome"] == o for r in rs) for o in ("reached", "jammed", "truncated")},
+            **{o: sum(r["outcome"] == o for r in rs) for o in EPISODE_OUTCOMES},
         })  # fmt: skip
     return out
 
@@ -246,7 +249,7 @@ def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
     best = verdict(summary)
     head = (
         "| policy | omega (rad/s) | n | mean velocity (mm/s) | progress per energy F0 dx/W | "
-        "transit time (s) | net progress (mm) | W_diss (mJ) | reached / jammed / truncated |"
+        "transit time (s) | net progress (mm) | W_diss (mJ) | reached / jammed / time cap |"
     )
     lines = [head, "|" + "---|" * 9]
     for r in summary:
@@ -259,7 +262,7 @@ def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
             f"{r['progress_per_energy']:.3g} ± {r['progress_per_energy_std']:.2g} | "
             f"{r['transit_time']:.3g} | {1e3 * r['net_progress']:.3g} | "
             f"{1e3 * r['total_dissipated_energy']:.3g} | "
-            f"{r['reached']} / {r['jammed']} / {r['truncated']} |"
+            f"{r[REACHED]} / {r[JAMMED]} / {r[TIME_CAP]} |"
         )
     lines.append("")
     lines.append(
@@ -281,19 +284,6 @@ def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
             + ("**yes**" if best["ppo_better_than_constant"] else "**no**")
         )
     return "\n".join(lines) + "\n"
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "w", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _csv_text(rows: Sequence[Mapping[str, Any]], fields: Sequence[str]) -> str:
@@ -404,9 +394,9 @@ def evaluate(
     summary = summarise(rows)
     meta = {"seeds": seeds, "max_episode_steps": steps, "model": str(model_path)}
     md = markdown_table(summary, meta)
-    _write_text_atomic(out / "episodes.csv", _csv_text(rows, EPISODE_FIELDS))
-    _write_text_atomic(out / "summary.csv", _csv_text(summary, SUMMARY_FIELDS))
-    _write_text_atomic(out / "summary.md", md)
+    write_text_atomic(out / "episodes.csv", _csv_text(rows, EPISODE_FIELDS))
+    write_text_atomic(out / "summary.csv", _csv_text(summary, SUMMARY_FIELDS))
+    write_text_atomic(out / "summary.md", md)
     return {"rows": rows, "summary": summary, "markdown": md, "out": out, **verdict(summary)}
 
 

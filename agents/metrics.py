@@ -21,17 +21,11 @@ Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-#: How a run ended.
-REACHED = "reached_target"
-JAMMED = "jammed"
-TIME_CAP = "time_cap"
-ERROR = "error"
-OUTCOMES = (REACHED, JAMMED, TIME_CAP, ERROR)
-
+# How a run ends and when it is jammed: one definition for runs, sweeps and the env.
+from dem_core.jam import ERROR, JAMMED, OUTCOMES, REACHED, TIME_CAP, JamDetector, reached_target
 
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy < 2 has only trapz
 
@@ -124,41 +118,6 @@ def speed_histogram(v, bins: int = 50, vmax: float | None = None) -> tuple[np.nd
         top = 1.0
     counts, edges = np.histogram(v, bins=bins, range=(0.0, top))
     return counts.astype(np.int64), edges
-
-
-@dataclass
-class JamDetector:
-    """Declares a jam when x has not advanced by ``min_progress`` during ``window`` seconds.
-
-    Progress is counted toward ``direction`` (+1: increasing x). The anchor moves to (t, x) each
-    time x passes anchor + min_progress; the run is jammed once t - t_anchor >= window.
-    """
-
-    window: float
-    min_progress: float
-    direction: float = 1.0
-    t_anchor: float = field(default=0.0, init=False)
-    x_anchor: float = field(default=0.0, init=False)
-    jammed_at: float | None = field(default=None, init=False)
-
-    def reset(self, t: float, x: float) -> None:
-        self.t_anchor, self.x_anchor, self.jammed_at = float(t), float(x), None
-
-    def update(self, t: float, x: float) -> bool:
-        """Feed one sample; True once jammed (and from then on)."""
-        if self.jammed_at is not None:
-            return True
-        if self.direction * (x - self.x_anchor) >= self.min_progress:
-            self.t_anchor, self.x_anchor = float(t), float(x)
-        elif t - self.t_anchor >= self.window:
-            self.jammed_at = float(t)
-            return True
-        return False
-
-
-def reached_target(x0: float, x: float, target_x: float) -> bool:
-    """Whether x has reached x_f, coming from x0."""
-    return x >= target_x if target_x >= x0 else x <= target_x
 
 
 def stop_index(

@@ -13,24 +13,22 @@ simulation, sampling
   Z within 2 d_int (:mod:`dem_core.observables`);
 
 and calling the policy every ``control_steps`` steps. The run stops at the first intruder sample at
-which x_f is reached, the run is declared jammed (:class:`agents.metrics.JamDetector`; the
+which x_f is reached, the run is declared jammed (:class:`dem_core.jam.JamDetector`; the
 after-jam policy switches to the sinusoid at its first jam instead) or the physical time cap is
-hit. The result is written with :func:`dem_core.io.write_atomic` (never half-written), with every
-parameter, the code version and the honest labels ``reduced_domain`` (not the paper's box and
-Table III counts) and ``time_capped`` (ended by the cap, not by x_f or a jam) as attributes.
+hit. The result is written with :func:`dem_core.files.write_hdf5_atomic` (never half-written),
+with every parameter, the code version and the honest labels ``reduced_domain`` (not the paper's
+box and Table III counts) and ``time_capped`` (ended by the cap, not by x_f or a jam) as
+attributes.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
-import functools
-import hashlib
 import json
 import math
 import os
 import re
-import subprocess
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -40,13 +38,14 @@ from typing import Any
 import h5py
 import numpy as np
 
-from dem_core import __version__ as dem_version
 from dem_core import observables as obs
 from dem_core.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
 from dem_core.config import SimulationConfig, config_to_dict, load_config
-from dem_core.io import to_json, write_atomic
+from dem_core.files import write_hdf5_atomic
+from dem_core.hashing import content_hash, json_hash, to_json
 from dem_core.packing import PackingProtocol
 from dem_core.simulation import SimulationError
+from dem_core.version import code_version
 
 from . import metrics as M
 from .policies import CONSTANT, POLICIES, make_policy
@@ -122,7 +121,7 @@ class RunSpec:
     @property
     def key(self) -> str:
         """SHA-256 (hex) of the canonical JSON of :meth:`identity`."""
-        return hashlib.sha256(to_json(self.identity()).encode()).hexdigest()
+        return json_hash(self.identity())
 
     @property
     def run_id(self) -> str:
@@ -145,24 +144,6 @@ class RunSpec:
 
 
 # ------------------------------------------------------------------------------ labels
-@functools.lru_cache(maxsize=1)
-def code_version() -> str:
-    """``dem_core`` version plus the git commit (and ``.dirty``) when run from a checkout."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        sha = subprocess.run(
-            ["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True,
-            text=True, timeout=5, check=True,
-        ).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-            capture_output=True, text=True, timeout=5, check=True,
-        ).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.SubprocessError):
-        return dem_version
-    return f"{dem_version}+g{sha}{'.dirty' if dirty else ''}"
-
-
 def is_reduced_domain(cfg: SimulationConfig, packing_fraction: float) -> bool:
     """True unless box, intruder start/target and grain counts are the paper's (Table III)."""
     paper = load_config("paper")
@@ -357,11 +338,11 @@ def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] 
         "radius": b.radius.copy(),
         "kind": b.kind.copy(),
     }
-    attrs["content_sha256"] = _content_hash(series, contacts, final)
+    attrs["content_sha256"] = content_hash(series, contacts, final)
     if out_path is not None:
         out_path = Path(out_path)
         out_path.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(
+        write_hdf5_atomic(
             out_path,
             lambda f: _write(f, attrs, met, energy, series, contacts, counts, edges, final),
         )
@@ -379,16 +360,6 @@ def _contact_arrays(cont: dict[str, list]) -> dict[str, np.ndarray]:
     sectors = cont["sectors"]
     out["sectors"] = np.asarray(sectors, dtype=np.float64) if sectors else np.zeros((0, N_SECTORS))
     return out
-
-
-def _content_hash(*groups: Mapping[str, np.ndarray]) -> str:
-    h = hashlib.sha256()
-    for g, arrays in enumerate(groups):
-        for name in sorted(arrays):
-            a = np.ascontiguousarray(arrays[name])
-            h.update(f"{g}|{name}|{a.dtype.str}|{a.shape}|".encode())
-            h.update(a.tobytes())
-    return h.hexdigest()
 
 
 def _attr(value: Any) -> Any:
@@ -465,7 +436,7 @@ def validate_run_file(path: str | os.PathLike[str], spec: RunSpec | None = None)
                 {k: f[f"{name}/{k}"][()] for k in f[name]}
                 for name in ("series/intruder", "series/contacts", "final")
             ]
-            if _content_hash(*groups) != a.get("content_sha256"):
+            if content_hash(*groups) != a.get("content_sha256"):
                 return None
             met = {k: _plain(v) for k, v in f["metrics"].attrs.items()}
     except (OSError, KeyError, ValueError, RuntimeError):

@@ -30,7 +30,6 @@ import itertools
 import math
 import multiprocessing
 import os
-import re
 import sys
 import threading
 import time
@@ -42,12 +41,11 @@ from typing import Any
 import yaml
 
 from dem_core.cache import cache_path, cached_packing
+from dem_core.files import clean_temp_files, write_text_atomic
 from dem_core.minimum_model import natural_frequency
 
 from .policies import POLICIES
 from .run import SUMMARY_COLUMNS, RunSpec, code_version, execute, validate_run_file
-
-_TMP_RE = re.compile(r"^\..+\.tmp-(\d+)-[0-9a-f]+$")
 
 _AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies")
 _SCALARS = (
@@ -200,43 +198,6 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
 
 
 # ------------------------------------------------------------------------------ files
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write a text file under a temporary name, then rename it into place."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{os.urandom(4).hex()}")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def clean_temp_files(out_dir: Path) -> list[Path]:
-    """Remove temporary files left by writers that died (their pid is gone); return them."""
-    removed = []
-    for p in out_dir.iterdir():
-        m = _TMP_RE.match(p.name)
-        if m and not _pid_alive(int(m.group(1))):
-            with contextlib.suppress(FileNotFoundError):
-                p.unlink()
-                removed.append(p)
-    return removed
-
-
 # ------------------------------------------------------------------------------ executors
 def _watch_parent(parent: int) -> None:
     while True:

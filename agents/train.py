@@ -35,6 +35,8 @@ from typing import Any
 
 import yaml
 
+from dem_core.jam import EPISODE_OUTCOMES, REACHED
+
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.yaml"
@@ -247,9 +249,9 @@ def plot_learning_curves(
     prog = run_dir / "tb" / "progress.csv"
     if prog.exists():
         with open(prog) as f:
-            rows = [r for r in csv.DictReader(f) if r.get("physics/rate_reached")]
+            rows = [r for r in csv.DictReader(f) if r.get(f"physics/rate_{REACHED}")]
         ts = [float(r["time/total_timesteps"]) for r in rows]
-        for o in ("reached", "jammed", "truncated"):
+        for o in EPISODE_OUTCOMES:
             ax.plot(ts, [float(r[f"physics/rate_{o}"]) for r in rows], label=o)
         ax.legend(fontsize=8)
     ax.set_ylabel("outcome rate per rollout")

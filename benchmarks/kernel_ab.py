@@ -37,7 +37,7 @@ import dem_core  # noqa: E402  (before any set_num_threads: it selects the OpenM
 
 def warm_snapshot(path: Path, warmup: int) -> None:
     from dem_core.cache import cached_packing
-    from dem_core.io import save_snapshot
+    from dem_core.snapshot import save_snapshot
 
     sim = cached_packing(dem_core.load_config("paper"), 0.807, 0)
     sim.set_drive(F0=0.8, omega=100.0, phase=0.0)

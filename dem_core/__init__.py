@@ -10,6 +10,7 @@ from .config import ConfigError, SimulationConfig, load_config
 from .energy import EnergyReport
 from .simulation import Simulation, SimulationError, State, init_state
 from .system import GRAIN, INTRUDER, Bodies, ContactTable, Material, System, system_from_config
+from .version import __version__, code_version
 
 __all__ = [
     "GRAIN",
@@ -26,10 +27,10 @@ __all__ = [
     "System",
     "disk_against_wall",
     "disk_on_plate",
+    "__version__",
+    "code_version",
     "init_state",
     "load_config",
     "system_from_config",
     "two_disks",
 ]
-
-__version__ = "0.1.0"

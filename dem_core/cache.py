@@ -12,7 +12,7 @@ the preparation makes old entries miss (their key no longer matches), and they a
 A cache entry is trusted only if it opens, passes the snapshot's own content checksum, carries the
 expected key, and its position/velocity/radius checksum matches. Anything else (truncated, corrupt,
 stale, edited) is logged, deleted and rebuilt; a bad entry is never used. Writes are atomic
-(:func:`dem_core.io.write_atomic`), so concurrent builders of the same entry at worst both build it.
+(:mod:`dem_core.files`), so concurrent builders of the same entry at worst both build it.
 """
 
 from __future__ import annotations
@@ -37,9 +37,11 @@ from .config import (
     config_to_dict,
     load_config,
 )
-from .io import SnapshotError, copy_simulation, read_snapshot, save_snapshot, to_json
+from .hashing import json_hash, to_json
+from .hdf5 import SnapshotError
 from .packing import PackingProtocol, prepare_packing
 from .simulation import Simulation
+from .snapshot import read_snapshot, save_snapshot
 from .system import GRAIN
 
 #: Version of the packing preparation; part of every cache key (bump to invalidate the cache).
@@ -47,7 +49,7 @@ PACKING_ALGORITHM_VERSION = 3
 
 #: Modules whose code determines a prepared packing bit for bit.
 PHYSICS_SOURCES = (
-    "_jit.py", "contact.py", "integrator.py", "neighbors.py", "packing.py", "simulation.py",
+    "jit.py", "contact.py", "integrator.py", "neighbors.py", "packing.py", "simulation.py",
     "system.py",
 )  # fmt: skip
 
@@ -144,7 +146,7 @@ def packing_key(
     """SHA-256 (hex) of the canonical JSON of :func:`key_payload`."""
     cfg = _config(config)
     payload = key_payload(cfg, resolve_packing_fraction(cfg, packing_fraction), seed, protocol)
-    return hashlib.sha256(to_json(payload).encode()).hexdigest()
+    return json_hash(payload)
 
 
 def _safe(name: str) -> str:
@@ -311,7 +313,7 @@ def packing_quality(
         "n_outside_box": n_outside,
     }
     if settle_steps > 0:
-        probe = copy_simulation(sim)
+        probe = sim.copy()
         probe.run(int(settle_steps))
         e_t, e_r = probe.kinetic_energy()
         out["settle_steps"] = int(settle_steps)

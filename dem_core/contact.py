@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ._jit import njit
+from .jit import njit
 
 # Coefficients of Herman's rational fit f(x) = (A x^2 + B x + C) / (x^2 + D x + E).
 HERMAN_A = 0.9117

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
 from .contact import normal_elastic_energy, normal_stiffness
+from .jit import njit
 from .jit_cache import guard
 
 

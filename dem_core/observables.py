@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
 from .contact import contact_force, scaled_contact_force
 from .integrator import (
     PAIR_CONST_SIZE,
@@ -42,6 +41,7 @@ from .integrator import (
     WALL_NY,
     pair_constants,
 )
+from .jit import njit
 from .jit_cache import guard
 from .neighbors import grow, rebuild_list
 from .simulation import Simulation

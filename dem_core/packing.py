@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
 from .config import ConfigError, SimulationConfig, load_config
 from .contact import damping_beta
+from .jit import njit
 from .simulation import Simulation
 from .system import GRAIN, INTRUDER, system_from_config
 

@@ -12,6 +12,7 @@ splitting a run into several ``run`` calls gives the same trajectory bit for bit
 
 from __future__ import annotations
 
+import copy as _copy
 import math
 from dataclasses import dataclass
 
@@ -398,6 +399,33 @@ class Simulation:
         """Start the energy bookkeeping afresh from the current state."""
         self.state.ledger[:] = 0.0
         self.state.initial_mechanical = self.mechanical_energy()
+
+    # ------------------------------------------------------------------ last step
+    def last_contact_forces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(fx, fy, torque) on each body from its contacts (grains and walls) in the last step.
+
+        Copies of the kernel's force buffers: drive, external forces and basal friction are not
+        included. Zero before the first step.
+        """
+        return self._fx.copy(), self._fy.copy(), self._tz.copy()
+
+    def build_neighbour_list(self) -> None:
+        """Rebuild the neighbour list from the current positions now (no step is taken).
+
+        The kernel rebuilds it on its own whenever a body has moved half the skin; this is for
+        inspecting the list (its pair order, its springs) at a given state.
+        """
+        self._build_list_only()
+
+    # ------------------------------------------------------------------ copies
+    def copy(self) -> Simulation:
+        """An independent copy: the same System and State bits, sharing no array with ``self``.
+
+        Continuing the copy reproduces continuing the original bit for bit. A deep copy keeps
+        every attribute (workspace and last-step counters included) and any aliasing between
+        them, so it stays exact whatever buffers the simulator holds.
+        """
+        return _copy.deepcopy(self)
 
     # ------------------------------------------------------------------ observables
     @property

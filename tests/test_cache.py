@@ -27,8 +27,6 @@ from dem_core.io import snapshot_attrs
 from dem_core.packing import PackingProtocol
 from dem_core.simulation import Simulation, State
 
-FAST = PackingProtocol(growth_stages=20, steps_per_stage=200, relax_steps=2000)
-
 
 @pytest.fixture
 def builds(monkeypatch) -> list[tuple]:
@@ -54,16 +52,16 @@ def assert_same(a: Simulation, b: Simulation) -> None:
     assert np.array_equal(a.system.bodies.fixed, b.system.bodies.fixed)
 
 
-def test_second_request_is_a_hit(tmp_path: Path, builds: list) -> None:
+def test_second_request_is_a_hit(quick_protocol, tmp_path: Path, builds: list) -> None:
     t0 = time.perf_counter()
-    first = cached_packing("small", 0.807, seed=4, protocol=FAST, cache_dir=tmp_path)
+    first = cached_packing("small", 0.807, seed=4, protocol=quick_protocol, cache_dir=tmp_path)
     build_time = time.perf_counter() - t0
-    path = cache_path("small", 0.807, 4, FAST, tmp_path)
+    path = cache_path("small", 0.807, 4, quick_protocol, tmp_path)
     assert path.is_file() and builds == [(0.807, 4)]
-    key = packing_key("small", 0.807, 4, FAST)
+    key = packing_key("small", 0.807, 4, quick_protocol)
     assert path.name == f"small-phi0.807-seed4-{key[:16]}.h5"
     t0 = time.perf_counter()
-    second = cached_packing("small", 0.807, seed=4, protocol=FAST, cache_dir=tmp_path)
+    second = cached_packing("small", 0.807, seed=4, protocol=quick_protocol, cache_dir=tmp_path)
     hit_time = time.perf_counter() - t0
     assert builds == [(0.807, 4)]  # no rebuild
     assert hit_time < 0.5 and hit_time < build_time / 3, (hit_time, build_time)
@@ -81,30 +79,33 @@ def test_second_request_is_a_hit(tmp_path: Path, builds: list) -> None:
     assert_same(first, second)
 
 
-def test_other_seed_or_phi_is_a_miss(tmp_path: Path, builds: list) -> None:
-    cached_packing("small", 0.807, seed=1, protocol=FAST, cache_dir=tmp_path)
-    cached_packing("small", 0.807, seed=2, protocol=FAST, cache_dir=tmp_path)
-    cached_packing("small", 0.81, seed=1, protocol=FAST, cache_dir=tmp_path)
-    cached_packing("small", 0.807, seed=1, protocol=FAST, cache_dir=tmp_path)
+def test_other_seed_or_phi_is_a_miss(quick_protocol, tmp_path: Path, builds: list) -> None:
+    cached_packing("small", 0.807, seed=1, protocol=quick_protocol, cache_dir=tmp_path)
+    cached_packing("small", 0.807, seed=2, protocol=quick_protocol, cache_dir=tmp_path)
+    cached_packing("small", 0.81, seed=1, protocol=quick_protocol, cache_dir=tmp_path)
+    cached_packing("small", 0.807, seed=1, protocol=quick_protocol, cache_dir=tmp_path)
     assert builds == [(0.807, 1), (0.807, 2), (0.81, 1)]
     assert len(list(tmp_path.glob("*.h5"))) == 3
 
 
-def test_key_covers_what_determines_the_packing() -> None:
+def test_key_covers_what_determines_the_packing(quick_protocol) -> None:
     cfg = load_config("small")
-    base = packing_key(cfg, 0.807, 0, FAST)
-    assert base == packing_key("small", 0.807, 0, FAST)  # deterministic, name or object
+    base = packing_key(cfg, 0.807, 0, quick_protocol)
+    assert base == packing_key("small", 0.807, 0, quick_protocol)  # deterministic, name or object
     changed = {
-        "seed": packing_key(cfg, 0.807, 1, FAST),
-        "phi": packing_key(cfg, 0.81, 0, FAST),
-        "protocol": packing_key(cfg, 0.807, 0, dataclasses.replace(FAST, relax_steps=3000)),
+        "seed": packing_key(cfg, 0.807, 1, quick_protocol),
+        "phi": packing_key(cfg, 0.81, 0, quick_protocol),
+        "protocol": packing_key(
+            cfg, 0.807, 0, dataclasses.replace(quick_protocol, relax_steps=3000)
+        ),
         "friction": packing_key(
-            load_config("small", {"contacts": {"grain_grain": {"friction": 1.0}}}), 0.807, 0, FAST
+            load_config("small", {"contacts": {"grain_grain": {"friction": 1.0}}}), 0.807, 0,
+            quick_protocol,
         ),
         "counts": packing_key(
-            load_config("small", {"packings": {"0.807": {"small": 300}}}), 0.807, 0, FAST
+            load_config("small", {"packings": {"0.807": {"small": 300}}}), 0.807, 0, quick_protocol
         ),
-        "dt": packing_key(load_config("small", {"time_step": 3.0e-6}), 0.807, 0, FAST),
+        "dt": packing_key(load_config("small", {"time_step": 3.0e-6}), 0.807, 0, quick_protocol),
     }
     assert len(set(changed.values()) | {base}) == len(changed) + 1, changed
     # What the preparation does not use does not invalidate the cache.
@@ -114,13 +115,13 @@ def test_key_covers_what_determines_the_packing() -> None:
         load_config("small", {"packings": {"0.76": {"small": 281}}}),
     )
     for other in same:
-        assert packing_key(other, 0.807, 0, FAST) == base
+        assert packing_key(other, 0.807, 0, quick_protocol) == base
 
 
-def test_default_cache_dir(monkeypatch, tmp_path: Path) -> None:
+def test_default_cache_dir(quick_protocol, monkeypatch, tmp_path: Path) -> None:
     monkeypatch.setenv("UNDULATE_CACHE_DIR", str(tmp_path / "c"))
     assert default_cache_dir() == tmp_path / "c"
-    assert cache_path("small", 0.807, 0, FAST).parent == tmp_path / "c"
+    assert cache_path("small", 0.807, 0, quick_protocol).parent == tmp_path / "c"
     monkeypatch.delenv("UNDULATE_CACHE_DIR")
     assert default_cache_dir() == Path.home() / ".cache" / "undulate" / "packings"
 
@@ -157,17 +158,19 @@ def _garbage(path: Path) -> None:
     [_overwrite_x, _truncate, _stale_key, _bad_checksum, _garbage],
     ids=lambda f: f.__name__,
 )
-def test_bad_entry_is_detected_and_rebuilt(tmp_path: Path, builds: list, caplog, damage) -> None:
-    good = cached_packing("small", 0.807, seed=6, protocol=FAST, cache_dir=tmp_path)
-    path = cache_path("small", 0.807, 6, FAST, tmp_path)
+def test_bad_entry_is_detected_and_rebuilt(
+    quick_protocol, tmp_path: Path, builds: list, caplog, damage
+) -> None:
+    good = cached_packing("small", 0.807, seed=6, protocol=quick_protocol, cache_dir=tmp_path)
+    path = cache_path("small", 0.807, 6, quick_protocol, tmp_path)
     damage(path)
     with caplog.at_level(logging.WARNING, logger="dem_core.cache"):
-        again = cached_packing("small", 0.807, seed=6, protocol=FAST, cache_dir=tmp_path)
+        again = cached_packing("small", 0.807, seed=6, protocol=quick_protocol, cache_dir=tmp_path)
     assert len(builds) == 2  # rebuilt, not used
     assert any("bad entry" in r.getMessage() for r in caplog.records)
     assert_same(good, again)
     # The rebuilt entry is valid and is now a hit.
-    hit = cached_packing("small", 0.807, seed=6, protocol=FAST, cache_dir=tmp_path)
+    hit = cached_packing("small", 0.807, seed=6, protocol=quick_protocol, cache_dir=tmp_path)
     assert len(builds) == 2
     assert_same(good, hit)
 

@@ -17,14 +17,12 @@ from dem_core.cache import cached_packing
 from dem_core.packing import PackingProtocol
 
 ROOT = Path(__file__).resolve().parent.parent
-FAST = {"growth_stages": 20, "steps_per_stage": 200, "relax_steps": 2000}
-
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory) -> str:
+def cache(quick_protocol_overrides, tmp_path_factory) -> str:
     d = tmp_path_factory.mktemp("packings")
     for phi in (0.76, 0.807):
-        cached_packing("small", phi, 0, PackingProtocol(**FAST), cache_dir=d)
+        cached_packing("small", phi, 0, PackingProtocol(**quick_protocol_overrides), cache_dir=d)
     return str(d)
 
 
@@ -40,11 +38,12 @@ def test_omega0(capsys) -> None:
     assert "omega_0 = sqrt(k_eff / m_int) = 143.82 rad/s" in capsys.readouterr().out
 
 
-def test_sweep_then_plot(tmp_path: Path, cache: str, capsys) -> None:
+def test_sweep_then_plot(quick_protocol_overrides, tmp_path: Path, cache: str, capsys) -> None:
     cfg = tmp_path / "s.yaml"
     cfg.write_text(yaml.safe_dump({
         "name": "smoke", "preset": "small", "packing_fractions": [0.76, 0.807],
-        "omegas": [20, 125], "F0": 0.8, "time_cap": 0.01, "packing_protocol": FAST,
+        "omegas": [20, 125], "F0": 0.8, "time_cap": 0.01,
+        "packing_protocol": quick_protocol_overrides,
     }))  # fmt: skip
     out = tmp_path / "out"
     args = ["sweep", str(cfg), "--out", str(out), "--workers", "0", "--cache-dir", cache]
@@ -65,11 +64,11 @@ def test_sweep_then_plot(tmp_path: Path, cache: str, capsys) -> None:
     assert all((out / "figures" / f).stat().st_size > 10_000 for f in figs)
 
 
-def test_single_run(tmp_path: Path, cache: str, capsys) -> None:
+def test_single_run(quick_protocol_overrides, tmp_path: Path, cache: str, capsys) -> None:
     path = tmp_path / "one.h5"
     argv = ["run", "--phi", "0.807", "--omega", "100", "--time-cap", "0.005", "--policy",
             "constant", "--cache-dir", cache, "--out", str(path),
-            "--packing-protocol", json.dumps(FAST)]  # fmt: skip
+            "--packing-protocol", json.dumps(quick_protocol_overrides)]  # fmt: skip
     assert main(["run", "--phi", "0.5", "--out", str(path)]) == 2  # not a packings key
     assert "packing_fraction" in capsys.readouterr().err
     assert main(argv) == 0

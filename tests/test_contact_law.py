@@ -350,11 +350,12 @@ def test_newton_third_law_in_the_force_loop():
     b, st = sim.system.bodies, sim.state
     v0x, v0y = st.vx.copy(), st.vy.copy()
     sim.run(1)
+    last = sim.last_contact_forces()
     assert sim.stats().contacts >= 25  # the cluster really is in contact
     # Sum of all contact forces vanishes to round-off (each pair adds +f to i and -f to j).
-    scale = np.abs(sim._fx).sum() + np.abs(sim._fy).sum()
-    assert abs(sim._fx.sum()) <= 1e-13 * scale
-    assert abs(sim._fy.sum()) <= 1e-13 * scale
+    scale = np.abs(last[0]).sum() + np.abs(last[1]).sum()
+    assert abs(last[0].sum()) <= 1e-13 * scale
+    assert abs(last[1].sum()) <= 1e-13 * scale
     # And so the total momentum change over the step: sum m dv = dt sum F = 0.
     dpx, dpy = b.mass * (st.vx - v0x), b.mass * (st.vy - v0y)
     dscale = np.abs(dpx).sum() + np.abs(dpy).sum()
@@ -372,8 +373,9 @@ def test_pair_forces_are_exactly_opposite():
     )
     sim.state.omega[:] = (50.0, -5.0)
     sim.run(1)
-    assert sim._fx[0] == -sim._fx[1] and sim._fy[0] == -sim._fy[1]
-    assert sim._fx[0] != 0.0 and sim._fy[0] != 0.0
+    last = sim.last_contact_forces()
+    assert last[0][0] == -last[0][1] and last[1][0] == -last[1][1]
+    assert last[0][0] != 0.0 and last[1][0] != 0.0
 
 
 def _angular_momentum(sim: dc.Simulation) -> tuple[float, float]:
@@ -397,9 +399,10 @@ def test_torques_balance_the_moment_of_the_pair_forces():
         st = sim.state
         x, y = st.x.copy(), st.y.copy()  # forces are evaluated at the pre-step positions
         sim.run(1)
-        orbital = x * sim._fy - y * sim._fx
-        scale = np.abs(orbital).sum() + np.abs(sim._tz).sum()
-        assert abs(orbital.sum() + sim._tz.sum()) <= 1e-12 * scale
+        last = sim.last_contact_forces()
+        orbital = x * last[1] - y * last[0]
+        scale = np.abs(orbital).sum() + np.abs(last[2]).sum()
+        assert abs(orbital.sum() + last[2].sum()) <= 1e-12 * scale
         slid = max(slid, sim.stats().sliding_contacts)
     assert slid > 0  # the Coulomb branch was exercised
 

@@ -11,15 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dem_core.packing import PackingProtocol, prepare_packing
-
-FAST = PackingProtocol(growth_stages=30, steps_per_stage=300, relax_steps=5_000)
-
 
 @pytest.fixture(scope="module")
-def dense_small():
+def dense_small(make_packing):
     # ~500 disks in the small box at phi = 0.807: a jammed, contact-rich packing.
-    return prepare_packing("small", 0.807, seed=3, protocol=FAST)
+    return make_packing(0.807, 3, "settled")
 
 
 def test_prepared_packing_is_dense_and_at_rest(dense_small):
@@ -31,8 +27,8 @@ def test_prepared_packing_is_dense_and_at_rest(dense_small):
 
 
 @pytest.mark.parametrize("omega", [20.0, 125.0])
-def test_drive_work_balances_energy_change_plus_dissipation(dense_small, omega):
-    sim = prepare_packing("small", 0.807, seed=3, protocol=FAST)
+def test_drive_work_balances_energy_change_plus_dissipation(make_packing, dense_small, omega):
+    sim = make_packing(0.807, 3, "settled")
     sim.set_drive(F0=1.5, omega=omega, phase=0.0)
     sim.reset_ledger()
     sim.run(15_000)  # 48 ms of physical time, several drive periods at 125 rad/s
@@ -51,9 +47,9 @@ def test_drive_work_balances_energy_change_plus_dissipation(dense_small, omega):
     assert abs(e.relative_balance_error) < 1e-3, e.as_dict()
 
 
-def test_balance_breaks_if_a_channel_is_dropped(dense_small):
+def test_balance_breaks_if_a_channel_is_dropped(make_packing, dense_small):
     """The check is sensitive: dropping one dissipation channel violates it by far more than 1%."""
-    sim = prepare_packing("small", 0.807, seed=3, protocol=FAST)
+    sim = make_packing(0.807, 3, "settled")
     sim.set_drive(F0=1.5, omega=125.0, phase=0.0)
     sim.reset_ledger()
     sim.run(15_000)

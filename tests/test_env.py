@@ -15,7 +15,6 @@ import pytest
 
 import undulate_env
 from dem_core.cache import cached_packing
-from dem_core.io import copy_simulation
 from undulate_env.granular_intruder import GranularIntruderEnv
 
 KW = {"n_packings": 2}  # two cached packings keep first runs short
@@ -111,7 +110,7 @@ def test_frequency_mode_reproduces_the_papers_sinusoid() -> None:
         _, _, _, _, info = env.step(_a(a))
     omega = info["drive_omega"]
     assert omega == pytest.approx(100.0, rel=1e-6)
-    direct = copy_simulation(cached_packing("small", None, 1))
+    direct = cached_packing("small", None, 1).copy()
     direct.set_drive(F0=0.8, omega=omega, phase=0.0)
     direct.run(3 * 625)
     for name in ("x", "y", "vx", "vy", "omega", "ledger"):
@@ -190,7 +189,7 @@ def test_episode_ends_and_summary() -> None:
         _, _, terminated, truncated, info = env.step(_a(0.0))
     assert truncated and not terminated
     s = info["episode_summary"]
-    assert s["outcome"] in ("truncated", "jammed") and s["elapsed_steps"] == 3
+    assert s["outcome"] in ("time_cap", "jammed") and s["elapsed_steps"] == 3
     assert s["transit_time"] == pytest.approx(3 * env.dt)
     assert env.episode_summary() == s
     assert info["is_success"] is False
@@ -211,7 +210,7 @@ def test_episode_ends_and_summary() -> None:
         if terminated:
             break
     assert terminated and info["is_success"]
-    assert info["episode_summary"]["outcome"] == "reached"
+    assert info["episode_summary"]["outcome"] == "reached_target"
     assert info["episode_summary"]["net_progress"] >= 1e-5 - 1e-9
 
 

@@ -13,31 +13,28 @@ import pytest
 import dem_core
 from dem_core.builders import two_disks
 from dem_core.config import load_config
+from dem_core.files import write_hdf5_atomic as write_atomic
 from dem_core.io import (
     LEDGER_COLUMNS,
     SNAPSHOT_FORMAT,
     SNAPSHOT_VERSION,
     SnapshotError,
     TrajectoryWriter,
-    copy_simulation,
     load_snapshot,
     read_snapshot,
     read_trajectory,
     save_snapshot,
-    write_atomic,
 )
-from dem_core.packing import PackingProtocol, prepare_packing
 from dem_core.simulation import Simulation, State
 from dem_core.system import Bodies, ContactTable, System
 
-FAST = PackingProtocol(growth_stages=20, steps_per_stage=200, relax_steps=2000)
 COMPARED = ("x", "y", "vx", "vy", "omega", "ledger")
 
 
 @pytest.fixture(scope="module")
-def driven() -> Simulation:
+def driven(make_packing) -> Simulation:
     """A small dense packing (494 bodies, phi = 0.807) with the drive on, at step 0."""
-    sim = prepare_packing("small", 0.807, seed=11, protocol=FAST)
+    sim = make_packing(0.807, 11, "quick")
     sim.set_drive(F0=1.5, omega=125.0, phase=0.0)
     return sim
 
@@ -75,9 +72,9 @@ def temp_files(directory: Path) -> list[Path]:
 
 # ------------------------------------------------------------------------------ restart
 def test_restart_is_bitwise(driven: Simulation, tmp_path: Path) -> None:
-    a = copy_simulation(driven)
+    a = driven.copy()
     a.run(3000)
-    b = copy_simulation(driven)
+    b = driven.copy()
     b.run(1500)
     path = tmp_path / "restart.h5"
     save_snapshot(b, path)
@@ -98,9 +95,9 @@ def test_restart_is_bitwise(driven: Simulation, tmp_path: Path) -> None:
 
 def test_restart_with_a_pending_rebuild(driven: Simulation, tmp_path: Path) -> None:
     """Saved just after a step that flagged a rebuild: the flag (counters[1]) must survive."""
-    a = copy_simulation(driven)
+    a = driven.copy()
     a.run(3000)
-    b = copy_simulation(driven)
+    b = driven.copy()
     b.run(1500)
     while b.state.counters[1] == 0:
         b.run(1)
@@ -118,7 +115,7 @@ def test_restart_with_a_pending_rebuild(driven: Simulation, tmp_path: Path) -> N
 
 # ------------------------------------------------------------------------------ round trip
 def test_snapshot_round_trip_of_every_field(driven: Simulation, tmp_path: Path) -> None:
-    sim = copy_simulation(driven)
+    sim = driven.copy()
     sim.run(700)
     sim.set_external_force(5, 1e-3, -2e-3)
     sim.state.initial_mechanical = 1.2345e-3  # not what the constructor would compute
@@ -132,7 +129,7 @@ def test_snapshot_round_trip_of_every_field(driven: Simulation, tmp_path: Path) 
     assert loaded.state.initial_mechanical == 1.2345e-3
     assert loaded.energy().as_dict() == sim.energy().as_dict()
     assert attrs["format"] == SNAPSHOT_FORMAT and attrs["format_version"] == SNAPSHOT_VERSION
-    assert attrs["code_version"] == dem_core.__version__ and "created" in attrs
+    assert attrs["code_version"] == dem_core.code_version() and "created" in attrs
     assert (attrs["run"], attrs["phi"], attrs["extra"]) == ("abc", 0.807, '{"k":1}')
     assert attrs["step"] == 700 and attrs["n_bodies"] == sim.system.n
 
@@ -195,12 +192,12 @@ def test_snapshot_write_failure_keeps_the_old_snapshot(
     path = tmp_path / "snap.h5"
     save_snapshot(driven, path)
     before = path.read_bytes()
-    import dem_core.io as io_mod
+    import dem_core.snapshot as snapshot_mod
 
     def boom(group, arrays):
         raise OSError("no space left on device")
 
-    monkeypatch.setattr(io_mod, "_write_arrays", boom)
+    monkeypatch.setattr(snapshot_mod, "write_arrays", boom)
     with pytest.raises(OSError, match="no space"):
         save_snapshot(driven, path)
     assert path.read_bytes() == before and temp_files(tmp_path) == []
@@ -272,7 +269,7 @@ def test_wrong_format_and_missing_parts(saved: Path, tmp_path: Path) -> None:
 # ------------------------------------------------------------------------------ trajectories
 def test_trajectory_samples_and_frames(driven: Simulation, tmp_path: Path) -> None:
     cfg = load_config("small")
-    sim = copy_simulation(driven)
+    sim = driven.copy()
     path = tmp_path / "traj.h5"
     with TrajectoryWriter(
         path, sim, intruder_every=100, frames_every=500, attrs={"policy": "sinusoid"}, config=cfg
@@ -284,7 +281,7 @@ def test_trajectory_samples_and_frames(driven: Simulation, tmp_path: Path) -> No
     assert sim.state.step == 2000
 
     # Reference: the same run without a writer, sampled by hand.
-    ref = copy_simulation(driven)
+    ref = driven.copy()
     expected: dict[str, list] = {k: [] for k in ("step", "x", "vx", "omega", "fy", "ledger")}
     frames: list[np.ndarray] = []
     steps = [*range(0, 1201, 100), 1280, *range(1300, 2001, 100)]
@@ -313,7 +310,7 @@ def test_trajectory_samples_and_frames(driven: Simulation, tmp_path: Path) -> No
     assert np.array_equal(t["frame_y"], np.asarray(frames))
     assert np.array_equal(t["radius"], sim.system.bodies.radius)
     a = t["attrs"]
-    assert a["policy"] == "sinusoid" and a["code_version"] == dem_core.__version__
+    assert a["policy"] == "sinusoid" and a["code_version"] == dem_core.code_version()
     assert load_config(a["config"]) == cfg  # the config travels as JSON and loads back
     assert a["intruder_every"] == 100 and a["frames_every"] == 500 and a["final_step"] == 2000
     with h5py.File(path) as f:
@@ -325,7 +322,7 @@ def test_trajectory_samples_and_frames(driven: Simulation, tmp_path: Path) -> No
 
 def test_trajectory_exception_keeps_the_previous_file(driven: Simulation, tmp_path: Path) -> None:
     path = tmp_path / "traj.h5"
-    sim = copy_simulation(driven)
+    sim = driven.copy()
     with TrajectoryWriter(path, sim, intruder_every=50) as tw:
         tw.run(sim, 100)
     before = path.read_bytes()
@@ -340,7 +337,7 @@ def test_trajectory_exception_keeps_the_previous_file(driven: Simulation, tmp_pa
 
 
 def test_trajectory_without_energies_or_initial_sample(driven: Simulation, tmp_path: Path) -> None:
-    sim = copy_simulation(driven)
+    sim = driven.copy()
     sim.run(10)
     path = tmp_path / "t.h5"
     with TrajectoryWriter(path, sim, intruder_every=7, energies=False, record_initial=False) as tw:

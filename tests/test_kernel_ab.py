@@ -6,8 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dem_core.io import save_snapshot
 from dem_core.packing import PackingProtocol, prepare_packing
+from dem_core.snapshot import save_snapshot
 
 ROOT = Path(__file__).resolve().parent.parent
 

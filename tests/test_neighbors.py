@@ -6,14 +6,11 @@ import numpy as np
 import pytest
 
 from dem_core.neighbors import build_half_list, carry_history, classify_large
-from dem_core.packing import PackingProtocol, prepare_packing
-
-FAST = PackingProtocol(growth_stages=30, steps_per_stage=300, relax_steps=5_000)
 
 
 @pytest.fixture(scope="module")
-def packing():
-    sim = prepare_packing("small", 0.807, seed=5, protocol=FAST)
+def packing(make_packing):
+    sim = make_packing(0.807, 5, "settled")
     sim.set_drive(F0=1.5, omega=125.0, phase=0.0)
     sim.run(300)
     return sim
@@ -84,11 +81,9 @@ def test_history_follows_the_pair_across_a_rebuild(packing):
 
 
 def test_rebuild_puts_touching_pairs_first_in_each_row(packing):
-    from dem_core.io import copy_simulation
-
-    sim = copy_simulation(packing)
+    sim = packing.copy()
     before = _pairs_brute_force(sim.state.x, sim.state.y, sim.system.bodies.radius, sim.system.skin)
-    sim._build_list_only()
+    sim.build_neighbour_list()
     st, r = sim.state, sim.system.bodies.radius
     rows = np.repeat(np.arange(r.size), np.diff(st.nbr_start))
     j = st.nbr_j[: st.n_pairs]

@@ -11,7 +11,6 @@ from scipy.spatial import cKDTree
 
 from dem_core.builders import disk_against_wall
 from dem_core.cache import cached_packing
-from dem_core.io import copy_simulation
 from dem_core.observables import (
     WALL_X_HI,
     body_forces,
@@ -33,7 +32,7 @@ D_INT = 0.016
 @pytest.fixture(scope="module")
 def driven() -> Simulation:
     """The small preset's packing 0 after 0.01 s of the paper's forcing (contacts with history)."""
-    sim = copy_simulation(cached_packing("small", 0.80, 0))
+    sim = cached_packing("small", 0.80, 0).copy()
     sim.set_drive(F0=0.8, omega=100.0, phase=0.0)
     sim.run(3125)
     return sim
@@ -47,24 +46,25 @@ def _snapshot(sim: Simulation) -> dict[str, np.ndarray]:
 
 
 def _assert_sums_match(sim: Simulation) -> None:
-    probe = copy_simulation(sim)
+    probe = sim.copy()
     forces = contact_forces(probe)
     sim.run(1)
     fx, fy = body_forces(forces, sim.system.n)
-    scale = np.abs(sim._fx).max()
-    np.testing.assert_allclose(fx, sim._fx, rtol=0, atol=1e-12 * scale)
-    np.testing.assert_allclose(fy, sim._fy, rtol=0, atol=1e-12 * scale)
+    last = sim.last_contact_forces()
+    scale = np.abs(last[0]).max()
+    np.testing.assert_allclose(fx, last[0], rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(fy, last[1], rtol=0, atol=1e-12 * scale)
 
 
 def test_force_sums_equal_advance(driven: Simulation) -> None:
-    sim = copy_simulation(driven)
+    sim = driven.copy()
     assert sim.state.counters[1] == 0
     _assert_sums_match(sim)
 
 
 def test_force_sums_equal_advance_on_a_stale_list(driven: Simulation) -> None:
     """When advance would rebuild the list first, contact_forces rebuilds a private copy."""
-    sim = copy_simulation(driven)
+    sim = driven.copy()
     for _ in range(20_000):
         if sim.state.counters[1]:
             break
@@ -78,7 +78,7 @@ def test_force_sums_equal_advance_on_a_stale_list(driven: Simulation) -> None:
 
 
 def test_contact_forces_leave_the_state_alone(driven: Simulation) -> None:
-    sim = copy_simulation(driven)
+    sim = driven.copy()
     before = _snapshot(sim)
     f = contact_forces(sim)
     assert len(f) > sim.system.n  # a dense packing

@@ -13,15 +13,12 @@ import numpy as np
 import pytest
 
 from dem_core import SimulationError
-from dem_core.io import copy_simulation, load_snapshot, save_snapshot
-from dem_core.packing import PackingProtocol, prepare_packing
-
-FAST = PackingProtocol(growth_stages=30, steps_per_stage=300, relax_steps=5_000)
+from dem_core.snapshot import load_snapshot, save_snapshot
 
 
 @pytest.fixture(scope="module")
-def packing():
-    sim = prepare_packing("small", 0.807, seed=3, protocol=FAST)
+def packing(make_packing):
+    sim = make_packing(0.807, 3, "settled")
     sim.set_drive(F0=1.5, omega=125.0, phase=0.0)
     sim.run(500)  # driven, contacting, moving
     return sim
@@ -33,7 +30,7 @@ def _state(sim):
 
 
 def _run(base, strips: int, threads: int, steps: int):
-    sim = copy_simulation(base)
+    sim = base.copy()
     sim.strips = strips
     old = numba.get_num_threads()
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
@@ -65,8 +62,8 @@ def test_strips_agree_with_one_strip_to_round_off(packing):
     np.testing.assert_allclose(strips.state.ledger, serial.state.ledger, rtol=1e-9, atol=1e-18)
 
 
-def test_energy_balance_closes_with_strips():
-    sim = prepare_packing("small", 0.807, seed=3, protocol=FAST)
+def test_energy_balance_closes_with_strips(make_packing):
+    sim = make_packing(0.807, 3, "settled")
     sim.strips = 8
     sim.set_drive(F0=1.5, omega=125.0, phase=0.0)
     sim.reset_ledger()
@@ -77,7 +74,7 @@ def test_energy_balance_closes_with_strips():
 
 
 def test_overlap_is_reported_by_the_strip_kernel(packing):
-    sim = copy_simulation(packing)
+    sim = packing.copy()
     sim.strips = 4
     sim.state.vx[:] = 0.0
     sim.state.vy[:] = 0.0
@@ -93,9 +90,9 @@ def test_overlap_is_reported_by_the_strip_kernel(packing):
 
 
 def test_strips_survive_snapshot_and_copy(packing, tmp_path):
-    sim = copy_simulation(packing)
+    sim = packing.copy()
     sim.strips = 8
-    assert copy_simulation(sim).strips == 8
+    assert sim.copy().strips == 8
     save_snapshot(sim, tmp_path / "s.h5")
     back = load_snapshot(tmp_path / "s.h5")
     assert back.strips == 8
@@ -107,6 +104,6 @@ def test_strips_survive_snapshot_and_copy(packing, tmp_path):
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, 10**9])
 def test_bad_strip_count_is_rejected(packing, bad):
-    sim = copy_simulation(packing)
+    sim = packing.copy()
     with pytest.raises(ValueError, match="strips"):
         sim.strips = bad

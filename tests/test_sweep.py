@@ -18,14 +18,18 @@ from agents import metrics as M
 from agents.run import RunSpec, execute, load_run, validate_run_file
 from agents.sweep import SweepError, clean_temp_files, load_sweep, run_sweep, sweep_from_dict
 from dem_core.cache import cached_packing
+from dem_core.files import hostname
 from dem_core.packing import PackingProtocol
 
 ROOT = Path(__file__).resolve().parent.parent
-FAST = {"growth_stages": 20, "steps_per_stage": 200, "relax_steps": 2000}
+
+@pytest.fixture(scope="session")
+def tiny(quick_protocol_overrides):
+    """``tiny(**changes)``: a sweep of tiny runs on the small preset (the quick packing, 10 ms)."""
+    return lambda **kw: _tiny(quick_protocol_overrides, **kw)
 
 
-def tiny(**kw) -> dict:
-    """A sweep of tiny runs on the small preset (a fast packing, 10 ms of physical time)."""
+def _tiny(protocol: dict, **kw) -> dict:
     raw = {
         "name": "tiny",
         "preset": "small",
@@ -34,7 +38,7 @@ def tiny(**kw) -> dict:
         "F0": [0.8],
         "seeds": [0],
         "time_cap": 0.01,
-        "packing_protocol": FAST,
+        "packing_protocol": protocol,
         "workers": 1,
     }
     raw.update(kw)
@@ -42,9 +46,9 @@ def tiny(**kw) -> dict:
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory) -> str:
+def cache(quick_protocol_overrides, tmp_path_factory) -> str:
     d = tmp_path_factory.mktemp("packings")
-    cached_packing("small", 0.807, 0, PackingProtocol(**FAST), cache_dir=d)
+    cached_packing("small", 0.807, 0, PackingProtocol(**quick_protocol_overrides), cache_dir=d)
     return str(d)
 
 
@@ -54,7 +58,7 @@ def snapshot(d: Path) -> dict[str, tuple[int, int, int]]:
 
 
 # ------------------------------------------------------------------------------ grid
-def test_grid_is_deterministic_and_complete() -> None:
+def test_grid_is_deterministic_and_complete(tiny) -> None:
     s = sweep_from_dict(tiny(packing_fractions=[0.76, 0.807], F0=[0.8, 1.5], seeds=[0, 1]))
     ids = [spec.run_id for spec in s.specs()]
     assert len(ids) == len(set(ids)) == 2 * 2 * 2 * 2
@@ -73,7 +77,7 @@ def test_grid_is_deterministic_and_complete() -> None:
     assert sorted(paper.F0) == [0.8, 1.5] and paper.preset == "paper"
 
 
-def test_bad_sweep_files_are_rejected() -> None:
+def test_bad_sweep_files_are_rejected(tiny) -> None:
     with pytest.raises(SweepError, match="unknown key"):
         sweep_from_dict(tiny(omgeas=[1]))
     with pytest.raises(SweepError, match="packing_fractions"):
@@ -87,9 +91,11 @@ def test_bad_sweep_files_are_rejected() -> None:
 
 
 # ------------------------------------------------------------------------------ one run
-def test_run_file_is_complete_labelled_and_consistent(tmp_path: Path, cache: str) -> None:
+def test_run_file_is_complete_labelled_and_consistent(
+    quick_protocol_overrides, tmp_path: Path, cache: str
+) -> None:
     spec = RunSpec(packing_fraction=0.807, omega=125.0, F0=0.8, time_cap=0.01,
-                   packing_protocol=FAST, cache_dir=cache)  # fmt: skip
+                   packing_protocol=quick_protocol_overrides, cache_dir=cache)  # fmt: skip
     path = tmp_path / spec.filename
     row = execute(spec, path)
     assert validate_run_file(path, spec) == row
@@ -122,12 +128,14 @@ def test_run_file_is_complete_labelled_and_consistent(tmp_path: Path, cache: str
     assert validate_run_file(path, spec) is None
 
 
-def test_after_jam_run_switches_then_stops(tmp_path: Path, cache: str) -> None:
+def test_after_jam_run_switches_then_stops(
+    quick_protocol_overrides, tmp_path: Path, cache: str
+) -> None:
     # A 1 mm progress requirement over 5 ms: the constant force "jams" at once, the sinusoid
     # starts, and the second jam ends the run.
     spec = RunSpec(packing_fraction=0.807, omega=200.0, F0=0.8, policy="after_jam",
                    time_cap=0.05, jam_window=0.005, jam_min_progress=1e-3,
-                   packing_protocol=FAST, cache_dir=cache)  # fmt: skip
+                   packing_protocol=quick_protocol_overrides, cache_dir=cache)  # fmt: skip
     execute(spec, tmp_path / spec.filename)
     run = load_run(tmp_path / spec.filename)
     a, s = run["attrs"], run["intruder"]
@@ -142,7 +150,7 @@ def test_after_jam_run_switches_then_stops(tmp_path: Path, cache: str) -> None:
 
 
 # ------------------------------------------------------------------------------ Dask
-def test_dask_local_cluster_runs_two_tiny_runs(tmp_path: Path, cache: str) -> None:
+def test_dask_local_cluster_runs_two_tiny_runs(tiny, tmp_path: Path, cache: str) -> None:
     distributed = pytest.importorskip("distributed")
     sweep = sweep_from_dict(tiny())
     with distributed.LocalCluster(
@@ -160,7 +168,7 @@ def test_dask_local_cluster_runs_two_tiny_runs(tmp_path: Path, cache: str) -> No
 
 
 # ------------------------------------------------------------------------------ resume
-def test_kill_then_resume_loses_and_recomputes_nothing(tmp_path: Path, cache: str) -> None:
+def test_kill_then_resume_loses_and_recomputes_nothing(tiny, tmp_path: Path, cache: str) -> None:
     cfg = tmp_path / "sweep.yaml"
     cfg.write_text(yaml.safe_dump(tiny(omegas=[10, 50, 125, 250], time_cap=0.05)))
     out = tmp_path / "out"
@@ -205,16 +213,19 @@ def test_kill_then_resume_loses_and_recomputes_nothing(tmp_path: Path, cache: st
 def test_temp_files_of_dead_writers_are_removed(tmp_path: Path) -> None:
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()  # fmt: skip
-    stale = tmp_path / f".a.h5.tmp-{dead}-0123abcd"
-    live = tmp_path / f".b.h5.tmp-{os.getpid()}-0123abcd"
-    stale.write_bytes(b"x")
-    live.write_bytes(b"x")
+    host = hostname()
+    stale = tmp_path / f".a.h5.tmp-{host}-{dead}-0123abcd"
+    live = tmp_path / f".b.h5.tmp-{host}-{os.getpid()}-0123abcd"
+    # The same dead pid on another machine sharing the folder: not ours to judge, kept.
+    remote = tmp_path / f".c.h5.tmp-other-node-7-{dead}-0123abcd"
+    for p in (stale, live, remote):
+        p.write_bytes(b"x")
     assert clean_temp_files(tmp_path) == [stale]
-    assert live.exists() and not stale.exists()
+    assert live.exists() and remote.exists() and not stale.exists()
 
 
 # ------------------------------------------------------------------------------ reproduction
-def test_reproduce_collects_plots_and_compares(tmp_path: Path, cache: str) -> None:
+def test_reproduce_collects_plots_and_compares(tiny, tmp_path: Path, cache: str) -> None:
     from agents.reproduce import SWEEPS, read_summary, reproduce
 
     for name in SWEEPS:  # every sweep of the report is a valid sweep file

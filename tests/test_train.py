@@ -46,8 +46,8 @@ def test_train_writes_outputs(trained: Path) -> None:
     with open(trained / "tb" / "progress.csv") as f:
         header = next(csv.reader(f))
     for key in ("physics/progress_per_energy", "physics/mean_velocity_m_s",
-                "physics/dissipated_energy_J", "physics/rate_reached", "physics/rate_jammed",
-                "physics/rate_truncated", "rollout/ep_rew_mean"):  # fmt: skip
+                "physics/dissipated_energy_J", "physics/rate_reached_target", "physics/rate_jammed",
+                "physics/rate_time_cap", "rollout/ep_rew_mean"):  # fmt: skip
         assert key in header
     with open(trained / "episodes.csv") as f:
         episodes = list(csv.DictReader(f))
@@ -73,7 +73,7 @@ def test_reload_and_evaluate(trained: Path, tmp_path: Path) -> None:
     for r in rows:
         assert r["n"] == 2
         assert np.isfinite(r["mean_velocity"]) and np.isfinite(r["progress_per_energy"])
-        assert r["reached"] + r["jammed"] + r["truncated"] == 2
+        assert r["reached_target"] + r["jammed"] + r["time_cap"] == 2
     assert res["best_sinusoid_omega"] in (30.0, 300.0)
     assert isinstance(res["ppo_better"], bool)
     assert isinstance(res["ppo_better_than_constant"], bool)

@@ -104,7 +104,7 @@ def test_sb3_adapter() -> None:
     assert dones.all()
     for i in range(2):
         assert infos[i]["TimeLimit.truncated"] is True
-        assert infos[i]["episode_summary"]["outcome"] in ("truncated", "jammed")
+        assert infos[i]["episode_summary"]["outcome"] in ("time_cap", "jammed")
         assert infos[i]["terminal_observation"].shape == (16,)
         assert not np.array_equal(infos[i]["terminal_observation"], obs[i])
     assert venv.get_attr("render_mode") == [None, None]

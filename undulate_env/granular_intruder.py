@@ -20,10 +20,10 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
 from dem_core import integrator as _k
-from dem_core._jit import njit
 from dem_core.cache import cache_path, cached_packing, resolve_packing_fraction
 from dem_core.config import SimulationConfig, load_config
-from dem_core.io import copy_simulation
+from dem_core.jam import JAMMED, REACHED, TIME_CAP, JamDetector
+from dem_core.jit import njit
 from dem_core.jit_cache import guard
 from dem_core.observables import circle_box_area, neighbourhood_kernel
 from dem_core.simulation import Simulation
@@ -404,8 +404,9 @@ class EpisodeLogic:
         self.path_length = 0.0
         self.reached_time: float | None = None
         self.t0 = sim.time
-        self._history = np.full(spec.jam_steps + 1, np.nan)
-        self._history[0] = self.x0
+        # Time in control steps, so the window is exactly jam_steps long (dem_core.jam).
+        self._jam = JamDetector(spec.jam_steps, spec.jam_distance * spec.intruder_diameter)
+        self._jam.reset(0, self.x0)
         self.jammed = False
         self._clipped = False
         self._before: tuple[float, float, np.ndarray] | None = None
@@ -450,12 +451,7 @@ class EpisodeLogic:
         r_en = -spec.energy_cost_weight * w_diss / (F0 * d_int)
         reward = r_ppe + r_fwd + r_en
 
-        h = self._history
-        h[self.elapsed_steps % h.shape[0]] = x
-        jammed = False
-        if self.elapsed_steps >= spec.jam_steps:
-            x_then = h[(self.elapsed_steps - spec.jam_steps) % h.shape[0]]
-            jammed = bool(x - x_then < spec.jam_distance * d_int)
+        jammed = self._jam.update(self.elapsed_steps, x)
         self.jammed = jammed
         terminated = bool(x >= spec.target_x)
         if terminated and self.reached_time is None:
@@ -488,7 +484,7 @@ class EpisodeLogic:
             jammed=jammed,
         )
         if terminated or truncated:
-            outcome = "reached" if terminated else ("jammed" if jammed else "truncated")
+            outcome = REACHED if terminated else (JAMMED if jammed else TIME_CAP)
             info["episode_summary"] = self.summary(sim, outcome)
             info["is_success"] = bool(terminated)
         return obs, float(reward), terminated, truncated, info
@@ -523,10 +519,10 @@ class EpisodeLogic:
         }
 
     def outcome_now(self, sim: Simulation) -> str:
-        """"reached", "jammed" (by the detector, now) or "truncated"."""
+        """REACHED, JAMMED (by the detector, now) or TIME_CAP (:mod:`dem_core.jam`)."""
         if self.reached_time is not None:
-            return "reached"
-        return "jammed" if self.jammed else "truncated"
+            return REACHED
+        return JAMMED if self.jammed else TIME_CAP
 
     def summary(self, sim: Simulation, outcome: str) -> dict[str, Any]:
         """Episode-level metrics (DESIGN §2.6): transit time, progress, energy, outcome."""
@@ -654,10 +650,11 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     summary into the last step's `info`. (`gym.make(..., max_episode_steps=N)` changes only the
     `TimeLimit` wrapper, which the env cannot see: for a summary at another length, construct
     `GranularIntruderEnv(max_episode_steps=N)`, or call `env.unwrapped.episode_summary()`.)
-    The intruder is *jammed* when it has advanced less than `jam_distance` x d_int over the last
-    `jam_window` seconds (`info["jammed"]`); with `truncate_on_jam=True` that ends the episode.
-    On the last step `info["episode_summary"]` holds `outcome` ("reached", "jammed" or
-    "truncated"), `transit_time` (s, until x_f or the end), `net_progress` (m), `path_length` (m),
+    The intruder is *jammed* while it has gained less than `jam_distance` x d_int of new ground
+    over the last `jam_window` seconds (`info["jammed"]`, `dem_core.jam.JamDetector`, the detector
+    the sweep runs use); with `truncate_on_jam=True` that ends the episode.
+    On the last step `info["episode_summary"]` holds `outcome` ("reached_target", "jammed" or
+    "time_cap", the names of `dem_core.jam`), `transit_time` (s, until x_f or the end), `net_progress` (m), `path_length` (m),
     `mean_velocity` (m/s), `total_dissipated_energy` (J), `total_drive_work` (J),
     `progress_per_energy` (F0 x net progress / (total dissipation + W_floor)), and
     `info["is_success"]` (reached) for SB3's callbacks.
@@ -798,7 +795,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         k = choose_packing(self.task, self.np_random, seed, options)
-        self.sim = copy_simulation(packing_template(self.task, k))
+        self.sim = packing_template(self.task, k).copy()
         perturb(self.sim, self.task, self.np_random)
         self._episode.max_episode_steps = self._limit()
         info = self._episode.begin(self.sim, k)
@@ -841,7 +838,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         return None
 
     def episode_summary(self) -> dict[str, Any]:
-        """The running episode's summary so far (outcome "reached", "jammed" or "truncated")."""
+        """The running episode's summary so far (outcome "reached_target", "jammed" or "time_cap")."""
         if self.sim is None:
             raise RuntimeError("GranularIntruderEnv: call reset() first")
         return self._episode.summary(self.sim, self._episode.outcome_now(self.sim))

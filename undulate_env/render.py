@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from dem_core._jit import njit
+from dem_core.jit import njit
 from dem_core.jit_cache import guard
 from dem_core.observables import contact_forces
 from dem_core.simulation import Simulation

@@ -35,7 +35,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from dem_core import integrator as _k
-from dem_core._jit import njit
+from dem_core.jit import njit
 from dem_core.jit_cache import guard
 from dem_core.neighbors import build_wall_candidates
 from dem_core.simulation import Simulation, SimulationError, State

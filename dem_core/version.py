@@ -1,0 +1,45 @@
+"""The code version every output records: one function, one answer.
+
+:func:`code_version` is ``__version__`` (the package version) plus, when the package runs from a
+git checkout, the commit and a ``.dirty`` flag for uncommitted changes to tracked files:
+``0.1.0+g1a2b3c4d5e6f.dirty``. Snapshots, trajectories, run files, sweep summaries and the demo all
+write this string, so two outputs with the same string were made by the same code.
+"""
+
+from __future__ import annotations
+
+import functools
+import subprocess
+from pathlib import Path
+
+__version__ = "0.1.0"
+
+# The checkout that holds this package: dem_core/ sits at the top level of the repository.
+_ROOT = Path(__file__).resolve().parent.parent
+
+
+def _git(*args: str) -> str:
+    return subprocess.run(
+        ["git", *args], cwd=_ROOT, capture_output=True, text=True, timeout=5, check=True
+    ).stdout.strip()
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    """``__version__``, plus ``+g<commit>`` (and ``.dirty``) when run from a git checkout.
+
+    The git part is added only when the repository's top level is the folder that holds
+    ``dem_core``: an installed copy inside some other repository (a virtualenv in a project
+    folder) must not report that repository's commit. Computed once per process.
+    """
+    try:
+        if Path(_git("rev-parse", "--show-toplevel")).resolve() != _ROOT:
+            return __version__
+        sha = _git("rev-parse", "--short=12", "HEAD")
+        dirty = _git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return __version__
+    return f"{__version__}+g{sha}{'.dirty' if dirty else ''}"
+
+
+__all__ = ["__version__", "code_version"]

@@ -1,0 +1,152 @@
+"""The shared helpers of dem_core: atomic writes, code version, content hashes, jam detection,
+and Simulation.copy()."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dem_core
+from dem_core.builders import two_disks
+from dem_core.files import (
+    atomic_path,
+    clean_temp_files,
+    hostname,
+    parse_temp_name,
+    temp_path,
+    write_text_atomic,
+)
+from dem_core.hashing import content_hash, json_hash, to_json
+from dem_core.jam import JAMMED, LEGACY_OUTCOMES, OUTCOMES, REACHED, TIME_CAP, JamDetector
+
+
+# ------------------------------------------------------------------------------ atomic writes
+def test_temp_names_say_whose_file_it_is(tmp_path: Path) -> None:
+    tmp = temp_path(tmp_path / "run-a.h5")
+    assert tmp.parent == tmp_path  # same folder: the rename stays on one filesystem
+    parsed = parse_temp_name(tmp.name)
+    assert parsed is not None
+    assert (parsed.target, parsed.host, parsed.pid) == ("run-a.h5", hostname(), os.getpid())
+    # Host names with dashes and dots still split: the pid and token are the last two fields.
+    p = parse_temp_name(".x.h5.tmp-node-3.cluster-12345-00ff00ff")
+    assert p is not None and (p.target, p.host, p.pid) == ("x.h5", "node-3.cluster", 12345)
+    assert parse_temp_name("x.h5") is None and parse_temp_name(".x.h5.tmp-123-abcd") is None
+
+
+def test_text_write_is_atomic_and_cleans_up_on_failure(tmp_path: Path) -> None:
+    path = tmp_path / "summary.txt"
+    write_text_atomic(path, "old\r\n")
+    assert path.read_bytes() == b"old\r\n"  # newlines as given
+    with pytest.raises(RuntimeError, match="full"), atomic_path(path) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("disk full")
+    assert path.read_bytes() == b"old\r\n" and sorted(tmp_path.iterdir()) == [path]
+
+
+def test_stale_temp_files_of_this_host_only_are_removed(tmp_path: Path) -> None:
+    dead = int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                              capture_output=True, text=True).stdout)  # fmt: skip
+    ours = tmp_path / f".a.tmp-{hostname()}-{dead}-0123abcd"
+    theirs = tmp_path / f".a.tmp-elsewhere-{dead}-0123abcd"
+    mine_alive = temp_path(tmp_path / "a")
+    for p in (ours, theirs, mine_alive):
+        p.write_bytes(b"")
+    assert clean_temp_files(tmp_path) == [ours]
+    assert theirs.exists() and mine_alive.exists()
+
+
+# ------------------------------------------------------------------------------ version
+def test_one_code_version_everywhere() -> None:
+    from agents import run
+
+    v = dem_core.code_version()
+    assert v.startswith(dem_core.__version__)
+    assert run.code_version() == v  # run files, sweeps and snapshots write the same string
+
+
+# ------------------------------------------------------------------------------ hashes
+A = {"x": np.arange(5, dtype=np.float64), "k": np.array([[1, 2], [3, 4]], dtype=np.int64)}
+B = {"t": np.linspace(0.0, 1.0, 3)}
+
+
+def test_content_hashes_keep_the_digests_files_already_store() -> None:
+    # Computed with the two former implementations (dem_core.io and agents.run): snapshots
+    # and run files written before the merge must still verify.
+    snapshot_style = content_hash(A, scalars={"dt": 3.2e-6, "names": ["a"]})
+    assert snapshot_style == "06fcb084a9377d61adca2c2c143f4dc3cd625ed25447b950ab1973ad1f2be5c2"
+    run_style = content_hash(A, B, {})
+    assert run_style == "b96ed45901c08b657b8505a6939e9a278c0dcd78befee9d1514bbd9c469a1511"
+
+
+def test_content_hash_sees_every_byte_and_the_layout() -> None:
+    base = content_hash(A, B)
+    changed = {**A, "x": A["x"].copy()}
+    changed["x"][3] = np.nextafter(changed["x"][3], 10.0)
+    assert content_hash(changed, B) != base
+    assert content_hash({**A, "k": A["k"].reshape(4)}, B) != base  # same bytes, other shape
+    assert content_hash(B, A) != base  # group order matters
+    assert json_hash({"b": 1, "a": 0.1}) == json_hash({"a": 0.1, "b": 1})
+    assert to_json({"a": np.float64(0.1)}) == '{"a":0.1}'
+
+
+# ------------------------------------------------------------------------------ jam detection
+def test_outcome_names_are_the_run_files_names() -> None:
+    assert (REACHED, JAMMED, TIME_CAP) == ("reached_target", "jammed", "time_cap")
+    assert set(LEGACY_OUTCOMES.values()) <= set(OUTCOMES)
+
+
+def test_jam_is_declared_a_window_after_the_last_new_ground() -> None:
+    det = JamDetector(window=3, min_progress=1.0)
+    det.reset(0, 0.0)
+    xs = [0.5, 1.2, 1.5, 1.9, 2.1, 2.1]  # new ground at t = 2 (x = 1.2); nothing after 2.2
+    states = [det.update(t, x) for t, x in enumerate(xs, start=1)]
+    assert states == [False, False, False, False, True, True] and det.jammed_at == 5
+    assert not det.update(7, 2.3)  # new ground clears the jam
+    assert det.jammed_at == 5  # the first jam since the reset is remembered
+
+
+def test_rattling_without_advancing_is_a_jam() -> None:
+    # Swings of 3 x min_progress around x = 0: a sliding difference x(t) - x(t - window) sees
+    # "progress" at every forward swing; the anchor sees no new ground.
+    det = JamDetector(window=4, min_progress=1.0)
+    det.reset(0, 0.0)
+    x = [1.5 * (-1) ** k for k in range(1, 13)]  # -1.5, +1.5, -1.5, ...
+    jammed = [det.update(t, xi) for t, xi in enumerate(x, start=1)]
+    assert jammed[1] is False  # the first swing to +1.5 is new ground
+    assert all(jammed[5:])  # nothing beyond +1.5 after that: jammed one window later
+
+
+def test_jam_progress_counts_toward_the_target_direction() -> None:
+    det = JamDetector(window=2.0, min_progress=0.1, direction=-1.0)
+    det.reset(0.0, 0.0)
+    assert not det.update(1.0, -0.2) and not det.update(2.5, -0.35)
+    assert det.update(4.5, 0.5)  # moving away from a target at negative x is no progress
+
+
+def test_jam_detector_rejects_a_meaningless_window() -> None:
+    with pytest.raises(ValueError, match="window"):
+        JamDetector(window=0.0, min_progress=1.0)
+
+
+# ------------------------------------------------------------------------------ copies
+def test_simulation_copy_is_exact_and_independent() -> None:
+    sim = two_disks("small", separation=0.0039, velocity_1=(0.05, 0.0), velocity_2=(-0.05, 0.0))
+    sim.run(50)
+    twin = sim.copy()
+    ids = {id(v) for v in vars(sim).values() if isinstance(v, np.ndarray)}
+    ids |= {id(getattr(sim.state, k)) for k in vars(sim.state)}
+    shared = [k for k, v in {**vars(twin), **vars(twin.state)}.items() if id(v) in ids]
+    assert shared == []
+    assert twin.system.bodies.radius is not sim.system.bodies.radius
+    sim.run(200)
+    twin.run(200)
+    for name in ("x", "y", "vx", "vy", "omega", "ledger", "nbr_xi"):
+        assert np.array_equal(getattr(sim.state, name), getattr(twin.state, name)), name
+    assert sim.stats() == twin.stats()
+    twin.state.x[0] += 1e-3
+    assert sim.state.x[0] != twin.state.x[0]
