@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default=None, help="HDF5 file (default: <run_id>.h5)")
     s.set_defaults(func=_run)
 
-    s = sub.add_parser("omega0", help="the minimum model's natural frequency (DESIGN §2.7)")
+    s = sub.add_parser("omega0", help="the minimum model's natural frequency (docs/model.md §12)")
     s.add_argument("--preset", default="paper")
     s.add_argument("--overlap", type=float, default=0.0, help="grain-grain overlap (m)")
     s.set_defaults(func=_omega0)

@@ -1,4 +1,4 @@
-"""Per-run metrics of the paper (DESIGN §2.6), as pure numpy functions on sampled series.
+"""Per-run metrics of the paper (docs/model.md §11), pure numpy functions on sampled series.
 
 Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled at the same times):
 
@@ -11,9 +11,9 @@ Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled a
 * |V| = sqrt(vx^2 + vy^2), the instantaneous speed series, and its histogram.
 * Powers (paper Sec. IV C): W_applied = F_h . u, W_res = F_res . u, W_diss = W_res - W_applied,
   where F_res = F_h + F_c + F_b is the resultant force on the intruder: drive F_h, contact force
-  F_c (grains and lateral walls), and basal friction F_b by the rule of DESIGN §2.2 evaluated at the
-  sample (held intruder: F_res = 0). So W_diss = (F_c + F_b) . u, the power of the resisting
-  forces, negative when they dissipate. Averages <.> are trapezoidal time averages.
+  F_c (grains and lateral walls), and basal friction F_b by the rule of docs/model.md §4.1
+  evaluated at the sample (held intruder: F_res = 0). So W_diss = (F_c + F_b) . u, the power of
+  the resisting forces, negative when they dissipate. Averages <.> are trapezoidal time averages.
 * <F_drag,x> = time average of F_c,x, the longitudinal contact force on the intruder (grains and
   walls, basal friction excluded), negative when it resists forward motion.
 """
@@ -70,7 +70,7 @@ def power_series(fx, fy, vx, vy) -> np.ndarray:
 
 
 def basal_force(fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold):
-    """Basal friction on a body under in-plane load (fx, fy) at velocity (vx, vy) (DESIGN §2.2).
+    """Basal friction on a body under in-plane load (fx, fy) at velocity (vx, vy) (model.md §4.1).
 
     Returns (bx, by, held): sliding (|v| > v') gives -mu_d N v/|v|; a slow body under a load of at
     most mu_s N is held (the friction cancels the load: b = -F); otherwise it breaks loose against

@@ -1,4 +1,4 @@
-"""Baseline forcing policies (DESIGN §6): the paper's sinusoid, a constant angle, and after-jam.
+"""Baseline forcing policies (docs/model.md §13): the paper's sinusoid, a constant angle, after-jam.
 
 A policy drives a :class:`dem_core.Simulation` through ``set_drive`` only, so the same object works
 on the core directly (:mod:`agents.run` calls :meth:`Policy.reset` once, :meth:`Policy.control`

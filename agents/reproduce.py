@@ -34,7 +34,7 @@ SWEEPS = (
     "paper_high", "paper_jam", "paper_low", "paper_dense", "paper_transit", "small_grid",
 )
 
-# The paper's statements (DESIGN §3) as numbers for the comparison figure.
+# The paper's findings (its Sec. IV and conclusions) as numbers for the comparison figure.
 PAPER_LOW_PHI = {"omega": (1.0, 10.0, 1000.0), "mean_velocity": (3.0e-4, 3.0e-4, 1.5e-4)}
 PAPER_HIGH_LOW_OMEGA = (1.0e-3, 1.0e-2)  # <V> at omega <= 1-10 rad/s, phi > 0.806
 PAPER_PEAK_OMEGA = 100.0  # "peak at omega ~ 10^2 rad/s", up to 3 orders above the low-omega <V>

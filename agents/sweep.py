@@ -1,4 +1,4 @@
-"""The sweep runner (DESIGN §6): packing fraction x omega x F0 x seeds (x policies), from YAML.
+"""The sweep runner (docs/model.md §13): phi x omega x F0 x seeds (x policies), from YAML.
 
     sweep = load_sweep("configs/sweeps/quick.yaml")
     result = run_sweep(sweep, "demo_output/quick")                 # local processes
@@ -432,7 +432,7 @@ def format_summary(
     for c in cells:
         buf.write("  ".join(s.rjust(w) for s, w in zip(c, widths, strict=True)) + "\n")
     buf.write(
-        f"minimum model (DESIGN §2.7): omega_0 = sqrt(k_eff / m_int) = {omega_0:.1f} rad/s "
+        f"minimum model (docs/model.md §12): omega_0 = sqrt(k_eff / m_int) = {omega_0:.1f} rad/s "
         f"(small-overlap Herman k_contact, N_fc = 2, L_fc = 50 d_g)\n"
     )
     for p in peaks:

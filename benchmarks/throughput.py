@@ -1,4 +1,4 @@
-"""Throughput of the DEM core, and of the peer engines on the same packing (DESIGN §4).
+"""Throughput of the DEM core, and of the peer engines on the same packing (README, performance).
 
     python benchmarks/throughput.py                      # the paper's system, peers if installed
     python benchmarks/throughput.py --preset small       # quick run on the reduced domain

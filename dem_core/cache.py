@@ -1,4 +1,4 @@
-"""Prepared packings as cached HDF5 artefacts (DESIGN §2.5).
+"""Prepared packings as cached HDF5 artefacts (docs/model.md §10).
 
 Preparing a packing costs seconds (small preset) to minutes (paper system), and every episode,
 sweep run and test starts from one, so :func:`cached_packing` keeps each packing as a snapshot

@@ -1,4 +1,4 @@
-"""Herman's disk contact law with Hertz-Mindlin-style damping and tangential history (DESIGN §2.1).
+"""Herman's disk law, Hertz-Mindlin-style damping and tangential history (docs/model.md §2).
 
 Two disks of radii r_i, r_j and heights h_i, h_j overlap by delta = r_i + r_j - |x_i - x_j|.
 Herman's model for parallel cylinders of finite height gives a *secant* normal stiffness

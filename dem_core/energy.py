@@ -1,4 +1,4 @@
-"""Kinetic and elastic energy of a state, and the energy ledger (DESIGN §2.4)."""
+"""Kinetic and elastic energy of a state, and the energy ledger (docs/model.md §7)."""
 
 from __future__ import annotations
 

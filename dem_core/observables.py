@@ -1,5 +1,5 @@
-"""Near-intruder observables (DESIGN §2.6): contact forces, local packing fraction, coordination
-number, grain-grain contacts and contact-force sectors.
+"""Near-intruder observables (docs/model.md §11): contact forces, local packing fraction,
+coordination number, grain-grain contacts and contact-force sectors.
 
 Everything is computed from the current state without changing it. The contact forces are the
 ones :func:`dem_core.integrator.advance` applies on the *next* step (it evaluates forces from the
@@ -61,7 +61,7 @@ class ContactForces:
     ``i`` < ``j`` for a pair; for a wall contact ``j`` is -1..-4 (x_lo, x_hi, y_lo, y_hi).
     ``fx``, ``fy``: the force on ``i`` (N; on ``j`` it is the opposite). ``fn``: its normal
     component along the unit vector from ``j`` to ``i`` (positive = repulsive; it can be
-    slightly negative as a damped contact opens, DESIGN §2.1), ``ft`` the tangential one,
+    slightly negative as a damped contact opens, docs/model.md §2.3), ``ft`` the tangential one,
     ``overlap`` the overlap delta (m), ``px``, ``py`` the contact point (m), on the line of
     centres at r - delta/2 from each centre.
     """

@@ -1,4 +1,4 @@
-"""Packing preparation (DESIGN §2.5): a relaxed bidisperse monolayer with the intruder at its start.
+"""Packing preparation (docs/model.md §10): a relaxed bidisperse monolayer, intruder at its start.
 
 The paper places grains at random in a region larger than the box and compresses them until the box
 is filled. We do the equivalent in the box's own frame: grains are placed at random (random

@@ -1,4 +1,4 @@
-"""Basal (plate) friction, DESIGN §2.2: sliding, stopping, static hold, breaking loose, spin.
+"""Basal (plate) friction, docs/model.md §4: sliding, stopping, static hold, breaking loose, spin.
 
 Single disks on the plate (no walls, no neighbours), N = m g with g = 9.81. The references are
 the Coulomb-friction kinematics, and where the time discretisation matters, the exact sum of the
@@ -148,7 +148,7 @@ def test_breaking_loose_accelerates_at_F_minus_dynamic_friction(kind, mu_d, exce
 
 def test_held_disk_keeps_its_spin():
     """spin_torque off (the paper): the plate exerts no torque, a disk held at rest keeps spinning
-    (documented choice, DESIGN §2.2): omega bitwise unchanged, translation frozen."""
+    (documented choice, docs/model.md §4): omega bitwise unchanged, translation frozen."""
     cfg = dc.load_config("paper")
     assert cfg.basal_friction.spin_torque is False
     sim = dc.disk_on_plate(cfg)

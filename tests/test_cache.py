@@ -1,4 +1,4 @@
-"""The packing cache (dem_core.cache) and the quality of prepared packings (DESIGN §2.5)."""
+"""The packing cache (dem_core.cache) and the quality of prepared packings (model.md §10)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Herman's disk contact law, damping, Coulomb cap, and the conservation laws of the pair forces.
 
-Reference values come from DESIGN §2.1 (sanity figures) and from formulas re-derived here, never
-from the code under test compared with itself: the stiffness is checked against the DESIGN figures,
+Reference values come from docs/model.md §2.2 (sanity figures) and formulas re-derived here, never
+from the code under test compared with itself: the stiffness is checked against those figures,
 the closed-form elastic energy against numerical quadrature of k_n(s) s, the forces against the
 formulas written out by hand, and the kernel's force loop against momentum and angular momentum
 conservation of a free cluster.
@@ -42,7 +42,7 @@ def approx(expected, rel=1e-12, abs=0.0):
 
 
 def f_ref(x: float) -> float:
-    """Herman's fit written out from DESIGN §2.1 (independent of dem_core.contact)."""
+    """Herman's fit written out from docs/model.md §2 (independent of dem_core.contact)."""
     return (0.9117 * x * x + 0.2722 * x + 0.003324) / (x * x + 1.524 * x + 0.03159)
 
 
@@ -56,7 +56,7 @@ def k_n_ref(delta: float, r_c: float, h_m: float, E_c: float) -> float:
 
 
 def test_herman_f_at_zero():
-    # f(0) = 0.003324 / 0.03159 = 0.1052232; DESIGN quotes 0.105223.
+    # f(0) = 0.003324 / 0.03159 = 0.1052232; docs/model.md §2.2 quotes 0.105223.
     assert herman_f(0.0) == approx(0.105223, abs=1e-6)
 
 
@@ -69,7 +69,7 @@ def test_effective_moduli_of_polyurethane_pair():
 
 
 def test_grain_grain_stiffness_at_first_touch():
-    # k_n(0) = pi E_c h_m f(0) does not depend on r_c: 2919.56 N/m; DESIGN quotes 2920. The
+    # k_n(0) = pi E_c h_m f(0) does not depend on r_c: 2919.56 N/m; model.md §2.2 quotes 2920. The
     # 0.5 N/m window is the rounding of the quoted figure.
     for r_c in (R_SMALL / 2.0, R_SMALL * R_LARGE / (R_SMALL + R_LARGE), R_LARGE / 2.0):
         assert normal_stiffness(0.0, r_c, H_G, E_C) == approx(2920.0, abs=0.5)
@@ -79,7 +79,7 @@ def test_grain_grain_stiffness_at_first_touch():
 
 def test_small_large_pair_stiffness_at_53_7_um():
     r_c = R_SMALL * R_LARGE / (R_SMALL + R_LARGE)
-    # DESIGN's figure, quoted to 1 N/m.
+    # model.md's figure (§2.2), quoted to 1 N/m.
     assert normal_stiffness(53.7e-6, r_c, H_G, E_C) == approx(3176.0, abs=1.0)
     assert normal_stiffness(53.7e-6, r_c, H_G, E_C) == approx(
         k_n_ref(53.7e-6, r_c, H_G, E_C), rel=1e-14
@@ -235,7 +235,7 @@ def test_normal_force_spring_plus_dashpot():
 
 
 def test_normal_force_turns_attractive_when_separating():
-    """No clipping (DESIGN §2.1): near delta = 0 on the way out the dashpot dominates, F_n < 0."""
+    """No clipping (docs/model.md §2.3): near delta = 0 on the way out the dashpot wins, F_n < 0."""
     delta, v_n = 1e-8, +0.04
     k_n, _, gamma_n, _ = _gammas(delta)
     F_n = contact_force(delta, v_n, 0.0, 0.0, R_C, H_G, M_EFF, E_C, G_RATIO, BETA, MU, DT)[0]
@@ -388,10 +388,11 @@ def test_torques_balance_the_moment_of_the_pair_forces():
     """Per step: sum_i (x_i f_y,i - y_i f_x,i) + sum_i tau_i = 0.
 
     For one pair the orbital moment of (+f on i, -f on j) is d F_t with d = |x_i - x_j|, and the
-    spin torques are -(c_i + c_j) F_t. With DESIGN's lever arms c = r - delta/2, c_i + c_j =
-    r_i + r_j - delta = d exactly, so the torques balance for every pair. (With c = r they would
-    leave delta F_t per contact, ~ delta/d ~ 1e-2 of the orbital moment: 1e8 times the tolerance
-    below.) This checks the contact loop directly, step by step, while contacts stick and slide.
+    spin torques are -(c_i + c_j) F_t. With the lever arms c = r - delta/2 (model.md §2.4),
+    c_i + c_j = r_i + r_j - delta = d exactly, so the torques balance for every pair. (With c = r
+    they would leave delta F_t per contact, ~ delta/d ~ 1e-2 of the orbital moment: 1e8 times the
+    tolerance below.) This checks the contact loop directly, step by step, while contacts stick
+    and slide.
     """
     sim = _free_cluster_sim()
     slid = 0

@@ -1,4 +1,4 @@
-"""Energy bookkeeping on a driven dense packing (DESIGN §2.4).
+"""Energy bookkeeping on a driven dense packing (docs/model.md §7).
 
 The ledger books the drive work and every dissipation channel independently of the kinetic and
 elastic energies, which are recomputed from the state (Herman's normal potential in closed form,

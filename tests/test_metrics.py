@@ -247,7 +247,7 @@ def test_env_action_mapping() -> None:
 # ------------------------------------------------------------------------------ minimum model
 def test_minimum_model_omega_0() -> None:
     m = natural_frequency("paper")
-    assert m.k_contact == pytest.approx(2920.0, rel=1e-3)  # DESIGN §2.1: k_n(delta -> 0)
+    assert m.k_contact == pytest.approx(2920.0, rel=1e-3)  # docs/model.md §2.2: k_n(0)
     assert m.k_eff == pytest.approx(2 * m.k_contact / 50)
     assert m.m_int == pytest.approx(7800 * math.pi * 0.008**2 * 0.0036)
     assert m.omega_0 == pytest.approx(143.8, abs=0.1)

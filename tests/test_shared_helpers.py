@@ -138,8 +138,8 @@ def test_simulation_copy_is_exact_and_independent() -> None:
     sim = two_disks("small", separation=0.0039, velocity_1=(0.05, 0.0), velocity_2=(-0.05, 0.0))
     sim.run(50)
     twin = sim.copy()
-    ids = {id(v) for v in vars(sim).values() if isinstance(v, np.ndarray)}
-    ids |= {id(getattr(sim.state, k)) for k in vars(sim.state)}
+    mine = {**vars(sim), **vars(sim.state)}
+    ids = {id(v) for v in mine.values() if isinstance(v, np.ndarray)}  # floats are immutable
     shared = [k for k, v in {**vars(twin), **vars(twin.state)}.items() if id(v) in ids]
     assert shared == []
     assert twin.system.bodies.radius is not sim.system.bodies.radius

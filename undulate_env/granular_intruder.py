@@ -525,7 +525,7 @@ class EpisodeLogic:
         return JAMMED if self.jammed else TIME_CAP
 
     def summary(self, sim: Simulation, outcome: str) -> dict[str, Any]:
-        """Episode-level metrics (DESIGN §2.6): transit time, progress, energy, outcome."""
+        """Episode-level metrics (docs/model.md §11): transit time, progress, energy, outcome."""
         x, y = sim.intruder_position
         total = sim.state.ledger - self.ledger0
         w_diss = float(total[_DISSIPATION].sum())
