@@ -25,8 +25,12 @@ def packing(make_packing):
 
 
 def _state(sim):
+    # Only the live part of the neighbour list: past nbr_start[-1] the arrays are spare capacity,
+    # zero in a restored snapshot but left over from earlier lists in a running simulation.
     st = sim.state
-    return [st.x, st.y, st.vx, st.vy, st.omega, st.held, st.nbr_xi, st.wall_xi, st.ledger]
+    live = st.n_pairs
+    return [st.x, st.y, st.vx, st.vy, st.omega, st.held, st.nbr_start, st.nbr_j[:live],
+            st.nbr_xi[:live], st.wall_xi, st.ledger]  # fmt: skip
 
 
 def _run(base, strips: int, threads: int, steps: int):
