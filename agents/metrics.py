@@ -1,4 +1,4 @@
-"""Per-run metrics of the paper (DESIGN §2.6), as pure numpy functions on sampled series.
+"""Per-run metrics of the paper (docs/model.md §11), pure numpy functions on sampled series.
 
 Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled at the same times):
 
@@ -11,9 +11,9 @@ Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled a
 * |V| = sqrt(vx^2 + vy^2), the instantaneous speed series, and its histogram.
 * Powers (paper Sec. IV C): W_applied = F_h . u, W_res = F_res . u, W_diss = W_res - W_applied,
   where F_res = F_h + F_c + F_b is the resultant force on the intruder: drive F_h, contact force
-  F_c (grains and lateral walls), and basal friction F_b by the rule of DESIGN §2.2 evaluated at the
-  sample (held intruder: F_res = 0). So W_diss = (F_c + F_b) . u, the power of the resisting
-  forces, negative when they dissipate. Averages <.> are trapezoidal time averages.
+  F_c (grains and lateral walls), and basal friction F_b by the rule of docs/model.md §4.1
+  evaluated at the sample (held intruder: F_res = 0). So W_diss = (F_c + F_b) . u, the power of
+  the resisting forces, negative when they dissipate. Averages <.> are trapezoidal time averages.
 * <F_drag,x> = time average of F_c,x, the longitudinal contact force on the intruder (grains and
   walls, basal friction excluded), negative when it resists forward motion.
 """
@@ -21,17 +21,11 @@ Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-#: How a run ended.
-REACHED = "reached_target"
-JAMMED = "jammed"
-TIME_CAP = "time_cap"
-ERROR = "error"
-OUTCOMES = (REACHED, JAMMED, TIME_CAP, ERROR)
-
+# How a run ends and when it is jammed: one definition for runs, sweeps and the env.
+from dem_core.jam import ERROR, JAMMED, OUTCOMES, REACHED, TIME_CAP, JamDetector, reached_target
 
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy < 2 has only trapz
 
@@ -139,41 +133,6 @@ def speed_histogram(v, bins: int = 50, vmax: float | None = None) -> tuple[np.nd
         top = 1.0
     counts, edges = np.histogram(v, bins=bins, range=(0.0, top))
     return counts.astype(np.int64), edges
-
-
-@dataclass
-class JamDetector:
-    """Declares a jam when x has not advanced by ``min_progress`` during ``window`` seconds.
-
-    Progress is counted toward ``direction`` (+1: increasing x). The anchor moves to (t, x) each
-    time x passes anchor + min_progress; the run is jammed once t - t_anchor >= window.
-    """
-
-    window: float
-    min_progress: float
-    direction: float = 1.0
-    t_anchor: float = field(default=0.0, init=False)
-    x_anchor: float = field(default=0.0, init=False)
-    jammed_at: float | None = field(default=None, init=False)
-
-    def reset(self, t: float, x: float) -> None:
-        self.t_anchor, self.x_anchor, self.jammed_at = float(t), float(x), None
-
-    def update(self, t: float, x: float) -> bool:
-        """Feed one sample; True once jammed (and from then on)."""
-        if self.jammed_at is not None:
-            return True
-        if self.direction * (x - self.x_anchor) >= self.min_progress:
-            self.t_anchor, self.x_anchor = float(t), float(x)
-        elif t - self.t_anchor >= self.window:
-            self.jammed_at = float(t)
-            return True
-        return False
-
-
-def reached_target(x0: float, x: float, target_x: float) -> bool:
-    """Whether x has reached x_f, coming from x0."""
-    return x >= target_x if target_x >= x0 else x <= target_x
 
 
 def stop_index(

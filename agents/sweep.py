@@ -1,4 +1,4 @@
-"""The sweep runner (DESIGN §6): packing fraction x omega x F0 x seeds (x policies), from YAML.
+"""The sweep runner (docs/model.md §13): phi x omega x F0 x seeds (x policies), from YAML.
 
     sweep = load_sweep("configs/sweeps/quick.yaml")
     result = run_sweep(sweep, "demo_output/quick")                 # local processes
@@ -30,7 +30,6 @@ import itertools
 import math
 import multiprocessing
 import os
-import re
 import sys
 import threading
 import time
@@ -43,12 +42,11 @@ import yaml
 
 from dem_core.cache import cache_path, cached_packing
 from dem_core.config import BASAL_RULES
+from dem_core.files import clean_temp_files, write_text_atomic
 from dem_core.minimum_model import natural_frequency
 
 from .policies import POLICIES
 from .run import SUMMARY_COLUMNS, RunSpec, code_version, execute, validate_run_file
-
-_TMP_RE = re.compile(r"^\..+\.tmp-(\d+)-[0-9a-f]+$")
 
 _AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies", "basal_rules")
 _SCALARS = (
@@ -223,43 +221,6 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
 
 
 # ------------------------------------------------------------------------------ files
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write a text file under a temporary name, then rename it into place."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{os.urandom(4).hex()}")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def clean_temp_files(out_dir: Path) -> list[Path]:
-    """Remove temporary files left by writers that died (their pid is gone); return them."""
-    removed = []
-    for p in out_dir.iterdir():
-        m = _TMP_RE.match(p.name)
-        if m and not _pid_alive(int(m.group(1))):
-            with contextlib.suppress(FileNotFoundError):
-                p.unlink()
-                removed.append(p)
-    return removed
-
-
 # ------------------------------------------------------------------------------ executors
 def _watch_parent(parent: int) -> None:
     while True:
@@ -498,7 +459,7 @@ def format_summary(
     for c in cells:
         buf.write("  ".join(s.rjust(w) for s, w in zip(c, widths, strict=True)) + "\n")
     buf.write(
-        f"minimum model (DESIGN §2.7): omega_0 = sqrt(k_eff / m_int) = {omega_0:.1f} rad/s "
+        f"minimum model (docs/model.md §12): omega_0 = sqrt(k_eff / m_int) = {omega_0:.1f} rad/s "
         f"(small-overlap Herman k_contact, N_fc = 2, L_fc = 50 d_g)\n"
     )
     for p in peaks:

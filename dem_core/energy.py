@@ -1,4 +1,4 @@
-"""Kinetic and elastic energy of a state, and the energy ledger (DESIGN §2.4)."""
+"""Kinetic and elastic energy of a state, and the energy ledger (docs/model.md §7)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
 from .contact import normal_elastic_energy, normal_stiffness
+from .jit import njit
 from .jit_cache import guard
 
 

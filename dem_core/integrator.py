@@ -15,7 +15,8 @@ Herman's k_n, hence gamma, is finite at first touch). Coulomb slip is booked per
 cap |d xi|. The balance then closes up to the elastic energy error of the symplectic scheme: a
 bounded oscillation of order dt F.v / 2 (its modified energy is conserved), with no drift.
 
-Basal friction, after all in-plane forces F are known, with N = m g, by ``basal_rule``:
+Basal friction (docs/model.md §4), after all in-plane forces F are known, with N = m g, by
+``basal_rule``:
 
 ``coulomb`` (BASAL_COULOMB, the default; independent of dt):
   |v| > v'            -> F += -mu_d N v/|v|                      (sliding)
@@ -66,9 +67,9 @@ import math
 import numba
 import numpy as np
 
-from ._jit import njit
 from .config import BASAL_RULES
 from .contact import contact_force, contact_scales, herman_f, scaled_contact_force, spring_scales
+from .jit import njit
 from .jit_cache import guard
 from .neighbors import rebuild_list
 

@@ -1,4 +1,4 @@
-"""Packing preparation (DESIGN §2.5): a relaxed bidisperse monolayer with the intruder at its start.
+"""Packing preparation (docs/model.md §10): a relaxed bidisperse monolayer, intruder at its start.
 
 The paper places grains at random in a region larger than the box and compresses them until the box
 is filled. We do the equivalent in the box's own frame: grains are placed at random (random
@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
 from .config import ConfigError, SimulationConfig, load_config
 from .contact import damping_beta
+from .jit import njit
 from .simulation import Simulation
 from .system import GRAIN, INTRUDER, system_from_config
 

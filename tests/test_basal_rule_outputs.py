@@ -13,9 +13,6 @@ from agents.run import RunSpec, execute, load_run
 from agents.sweep import SweepError, sweep_from_dict
 from dem_core.cache import cache_path, cached_packing, packing_key
 from dem_core.io import load_snapshot, save_snapshot
-from dem_core.packing import PackingProtocol
-
-FAST = {"growth_stages": 20, "steps_per_stage": 200, "relax_steps": 2000}
 
 
 def test_snapshot_round_trip_keeps_the_rule(tmp_path: Path) -> None:
@@ -44,8 +41,8 @@ def test_old_snapshots_without_the_field_read_as_coulomb(tmp_path: Path) -> None
     assert back.system.basal_rule == "coulomb"
 
 
-def test_cache_key_and_file_differ_by_rule(tmp_path: Path) -> None:
-    protocol = PackingProtocol(**FAST)
+def test_cache_key_and_file_differ_by_rule(tmp_path: Path, quick_protocol) -> None:
+    protocol = quick_protocol
     keys = {
         rule: packing_key(
             dc.load_config("small", overrides={"basal_friction": {"rule": rule}}), 0.807, 0,
@@ -65,9 +62,11 @@ def cache(tmp_path_factory) -> str:
     return str(tmp_path_factory.mktemp("packings"))
 
 
-def test_run_file_says_which_rule_made_it(tmp_path: Path, cache: str) -> None:
+def test_run_file_says_which_rule_made_it(
+    tmp_path: Path, cache: str, quick_protocol_overrides
+) -> None:
     base = dict(packing_fraction=0.807, omega=125.0, F0=0.8, time_cap=0.004,
-                packing_protocol=FAST, cache_dir=cache)  # fmt: skip
+                packing_protocol=quick_protocol_overrides, cache_dir=cache)  # fmt: skip
     coulomb = RunSpec(**base)
     stop = RunSpec(**base, basal_rule="stop", packing_basal_rule="coulomb")
     # a default-rule spec keeps the key it had before the field existed: old files still match

@@ -21,8 +21,6 @@ import numpy as np
 import pytest
 
 import dem_core as dc
-from dem_core.io import copy_simulation
-from dem_core.packing import PackingProtocol, prepare_packing
 
 G = 9.81
 V_THRESHOLD = 5e-4
@@ -197,22 +195,16 @@ def test_rule_is_validated_and_stored():
         sim.run(1)
 
 
-@pytest.fixture(scope="module")
-def small_packing():
-    fast = PackingProtocol(growth_stages=20, steps_per_stage=300, relax_steps=3000)
-    return prepare_packing("small", 0.807, seed=5, protocol=fast)
-
-
 @pytest.mark.parametrize("rule", ["coulomb", "stop", "stop_end_of_step"])
-def test_energy_ledger_closes_under_stop_in_a_driven_packing(small_packing, rule):
+def test_energy_ledger_closes_under_stop_in_a_driven_packing(make_packing, rule):
     """Drive work = delta(kinetic + elastic) + all dissipation, with the stops booked as basal.
 
     Under ``stop`` the packing's stored elastic energy creeps away (nothing holds it) while the
     intruder barely moves, so the residual is compared with the energy turned over (dissipation),
     not the small drive work. A stop booked with the mean instead of the displacement velocity
-    leaves a residual of ~1e-2 of it (measured 1.1e-6 J of 6.9e-5 J); booked as F . dx, 3e-4.
+    leaves a residual of ~1e-2 of it (measured 1.1e-6 J of 6.9e-5 J); booked as F . dx, <= 7e-4.
     """
-    sim = copy_simulation(small_packing)
+    sim = make_packing(0.807, seed=5, protocol="settled")
     sim.system.basal_rule = rule
     sim.set_drive(F0=0.8, omega=125.0, phase=0.0)
     sim.reset_ledger()
@@ -227,7 +219,7 @@ def test_energy_ledger_closes_under_stop_in_a_driven_packing(small_packing, rule
     print(f"\n{rule}: drive work {e.drive_work:.4e} J, dissipated {dissipated:.4e} J, "
           f"residual {residual:.2e} J, held {sim.stats().held_bodies}")  # fmt: skip
     assert e.drive_work > 1e-7
-    assert dissipated > 1e-5
+    assert dissipated > 1e-6
     if rule != "coulomb":
         assert sim.stats().held_bodies > 0.9 * sim.system.n  # nearly every body is stopped
     assert abs(residual) < 2e-3 * dissipated

@@ -1,4 +1,4 @@
-"""The one place for Numba compilation flags (PySDM style).
+"""The one place for Numba compilation flags: every kernel is compiled through :func:`njit`.
 
 Kernels are compiled ahead of their first call and cached on disk (``cache=True``) so that a second
 process starts in about a second instead of recompiling. ``fastmath`` stays off: the runtime guard
