@@ -410,29 +410,37 @@ def evaluate(
     return {"rows": rows, "summary": summary, "markdown": md, "out": out, **verdict(summary)}
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="undulate evaluate", description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    from .cli_args import OneLineParser, integer, number
+
+    p = OneLineParser(prog="undulate evaluate", description=__doc__.splitlines()[0])
     p.add_argument("model", help="training directory or model zip")
     p.add_argument(
         "--seeds",
-        type=int,
+        type=integer(0),
         nargs="+",
         default=None,
         help="evaluation seeds = packing numbers (default: n_packings, +1, ...)",
     )
-    p.add_argument("--n-seeds", type=int, default=4, help="number of held-out seeds (default 4)")
+    p.add_argument("--n-seeds", type=integer(1), default=4,
+                   help="number of held-out seeds (default 4)")  # fmt: skip
     p.add_argument(
         "--omegas",
-        type=float,
+        type=number(0, unit="rad/s"),
         nargs="+",
         default=list(DEFAULT_OMEGAS),
         help="sinusoid omega grid, rad/s",
     )
-    p.add_argument("--max-episode-steps", type=int, default=None)
+    p.add_argument("--max-episode-steps", type=integer(1), default=None,
+                   help="episode length in control intervals (default: the training's)")
     p.add_argument("--out", default=None, help="output directory (default: MODEL_DIR/eval)")
     p.add_argument("--save-episodes", action="store_true", help="PPO episodes as HDF5")
     p.add_argument("--gif", action="store_true", help="render the first PPO episode to a GIF")
-    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))  # fmt: skip
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))  # fmt: skip
     try:
         res = evaluate(
             args.model, seeds=args.seeds, n_seeds=args.n_seeds, omegas=args.omegas,

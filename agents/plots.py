@@ -1,6 +1,13 @@
 """The paper's figures from a sweep directory of run files (matplotlib, Agg backend).
 
-:func:`plot_sweep` reads every valid ``*.h5`` run of a directory and writes, into ``figures/``:
+:func:`plot_sweep` draws exactly one sweep: the runs that the directory's ``sweep.yaml`` names
+(other ``*.h5`` files in the folder, e.g. of an earlier sweep with other settings, are ignored),
+so that the figures and ``summary.csv`` describe the same set of runs. Runs that are missing or
+that blew up (outcome ``error``) are left out and counted in every title. Against omega, the
+seeds of one (phi, F0, policy, omega) are averaged: the line joins the seed means, the error bars
+are the standard deviation over the seeds, and each seed is drawn as its own outcome marker.
+The per-run figures (velocity, trajectories, contacts) draw single runs, each labelled with its
+seed. Into ``figures/`` it writes:
 
 * ``displacement.png``: Delta S, Delta t and <V> vs omega, low (phi < 0.806) and high
   (phi >= 0.806) packing-fraction panels (paper Fig. 3), omega_0 of the minimum model marked;
@@ -21,14 +28,16 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from dem_core.minimum_model import natural_frequency
 
-from .run import load_run, validate_run_file
+from .run import is_failed, load_run, validate_run_file
 
 #: The paper's split between "low" and "high" packing fractions.
 PHI_SPLIT = 0.806
@@ -45,13 +54,60 @@ def _plt():
     return plt
 
 
+class PlotError(ValueError):
+    """Nothing (valid) to plot in a directory: the message says why."""
+
+
+@dataclass
+class SweepRuns:
+    """The runs of one sweep directory: usable ``runs``, and the ``missing`` and ``failed``
+    (run id, reason) of the runs its ``sweep.yaml`` names."""
+
+    runs: list[dict[str, Any]]
+    expected: int
+    missing: list[str]
+    failed: list[tuple[str, str]]
+
+    def note(self) -> str:
+        parts = [f"{len(self.runs)} of {self.expected} runs of sweep.yaml"]
+        if self.failed:
+            parts.append(f"{len(self.failed)} failed (left out)")
+        if self.missing:
+            parts.append(f"{len(self.missing)} missing")
+        return ", ".join(parts)
+
+
+def load_sweep_runs(directory: str | os.PathLike[str]) -> SweepRuns:
+    """The runs named by ``directory/sweep.yaml`` (valid files with the matching run key)."""
+    from .sweep import SWEEP_FILE, SweepError, sweep_from_dict
+
+    directory = Path(directory)
+    path = directory / SWEEP_FILE
+    if not path.exists():
+        raise PlotError(
+            f"{directory}: no {SWEEP_FILE}; `undulate plot` draws the runs of one sweep "
+            "(a folder written by `undulate sweep`)"
+        )
+    try:
+        sweep = sweep_from_dict(yaml.safe_load(path.read_text(encoding="utf-8")))
+    except (OSError, yaml.YAMLError, SweepError) as exc:
+        raise PlotError(f"{path}: {exc}") from None
+    runs, missing, failed = [], [], []
+    specs = sweep.specs()
+    for spec in specs:
+        row = validate_run_file(directory / spec.filename, spec)
+        if row is None:
+            missing.append(spec.run_id)
+        elif is_failed(row):
+            failed.append((spec.run_id, str(row.get("error", ""))))
+        else:
+            runs.append(load_run(directory / spec.filename))
+    return SweepRuns(runs, len(specs), missing, failed)
+
+
 def load_runs(directory: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """Every valid finished run file of ``directory`` (invalid or partial files are skipped)."""
-    runs = []
-    for p in sorted(Path(directory).glob("*.h5")):
-        if validate_run_file(p) is not None:
-            runs.append(load_run(p))
-    return runs
+    """The usable runs of the sweep in ``directory`` (see :func:`load_sweep_runs`)."""
+    return load_sweep_runs(directory).runs
 
 
 def _a(run, key):
@@ -70,11 +126,23 @@ def honesty_label(runs: Sequence[dict[str, Any]]) -> str:
     capped = sum(bool(_a(r, "time_capped")) for r in runs)
     dom = "REDUCED DOMAIN, not the paper's box" if reduced else "paper domain"
     cap = "/".join(f"{c:g}" for c in caps)
-    return f"{', '.join(presets)}: {dom}; time cap {cap} s ({capped} of {len(runs)} runs capped)"
+    seeds = sorted({int(_a(r, "seed")) for r in runs})
+    label = f"{', '.join(presets)}: {dom}; time cap {cap} s ({capped} of {len(runs)} runs capped)"
+    label += f"; seeds {', '.join(map(str, seeds))}" if len(seeds) > 1 else ""
+    note = getattr(runs, "note", "")
+    return label + (f"; {note}" if note else "")
+
+
+class _Runs(list):
+    """The runs of a plot, with a ``note`` of what was left out (missing / failed runs)."""
+
+    def __init__(self, runs: Sequence[dict[str, Any]], note: str = "") -> None:
+        super().__init__(runs)
+        self.note = note
 
 
 def _groups(runs, keep=lambda r: True):
-    """{(phi, F0, policy): runs sorted by omega}."""
+    """{(phi, F0, policy): runs sorted by omega} (all seeds of an omega together)."""
     out: dict[tuple, list] = {}
     for r in runs:
         if keep(r):
@@ -83,28 +151,59 @@ def _groups(runs, keep=lambda r: True):
     return {k: sorted(v, key=lambda r: float(_a(r, "omega"))) for k, v in sorted(out.items())}
 
 
-def _vs_omega(ax, groups, value, *, log_y=True, colors=None) -> None:
-    """One line per group of ``value(run)`` vs omega, markers by outcome."""
+def seed_stats(rs, value, *, log_y: bool = True) -> list[tuple[float, float, float, int]]:
+    """(omega, mean, std, n_seeds) of ``value(run)`` over the seeds at each omega, in order.
+
+    Values that cannot be drawn (non-finite; non-positive on a log axis) are left out of the mean;
+    an omega with none left is skipped. ``std`` is the population standard deviation (0 for one).
+    """
+    by_omega: dict[float, list[float]] = {}
+    for r in rs:
+        y = float(value(r))
+        w = float(_a(r, "omega"))
+        if math.isfinite(y) and w > 0 and (y > 0 or not log_y):
+            by_omega.setdefault(w, []).append(y)
+    return [
+        (w, float(np.mean(ys)), float(np.std(ys)), len(ys)) for w, ys in sorted(by_omega.items())
+    ]
+
+
+def _vs_omega(ax, groups, value, *, log_y=True, colors=None) -> bool:
+    """One line per group of the seed mean of ``value(run)`` vs omega, the seeds' standard
+    deviation as error bars, each seed's outcome as a marker. False if nothing could be drawn."""
+    drawn = False
     for n, (key, rs) in enumerate(groups.items()):
         color = colors[n % len(colors)] if colors else None
-        w = np.array([float(_a(r, "omega")) for r in rs])
-        y = np.array([value(r) for r in rs], dtype=float)
-        ok = np.isfinite(y) & (w > 0) & ((y > 0) if log_y else True)
+        stats = seed_stats(rs, value, log_y=log_y)
+        if not stats:
+            continue
+        drawn = True
+        w, mean, std, counts = (np.array(c) for c in zip(*stats, strict=True))
         phi, F0, policy = key
         lab = f"phi={phi:g}, F0={F0:g} N" + ("" if policy == "sinusoid" else f", {policy}")
-        (line,) = ax.plot(w[ok], y[ok], "-", color=color, lw=1, label=lab)
-        for r, wi, yi, oki in zip(rs, w, y, ok, strict=True):
-            if not oki:
+        lo, hi = int(counts.min()), int(counts.max())
+        if hi > 1:
+            lab += f" (mean of {lo}-{hi} seeds)" if lo != hi else f" (mean of {hi} seeds)"
+        (line,) = ax.plot(w, mean, "-", color=color, lw=1, label=lab)
+        if counts.max() > 1:
+            # on a log axis the lower bar is clipped at a tenth of the mean (never <= 0)
+            lower = np.minimum(std, 0.9 * mean) if log_y else std
+            ax.errorbar(w, mean, yerr=[lower, std], fmt="none", ecolor=line.get_color(),
+                        elinewidth=0.8, capsize=2)  # fmt: skip
+        for r in rs:
+            yi, wi = float(value(r)), float(_a(r, "omega"))
+            if not (math.isfinite(yi) and wi > 0 and (yi > 0 or not log_y)):
                 continue
             marker, filled = _MARKERS.get(str(_a(r, "outcome")), ("s", False))
             ax.plot(
-                wi, yi, marker, color=line.get_color(), ms=5,
+                wi, yi, marker, color=line.get_color(), ms=4, alpha=0.7,
                 mfc=line.get_color() if filled else "none",
             )  # fmt: skip
     ax.set_xscale("log")
-    if log_y:
+    if log_y and drawn:
         ax.set_yscale("log")
     ax.set_xlabel(r"$\omega$ (rad/s)")
+    return drawn
 
 
 def _split(runs):
@@ -136,11 +235,13 @@ def _panels(runs, rows, path: Path, title: str, omega_0: float | None) -> Path:
             if not groups:
                 _empty(ax, what)
                 continue
-            _vs_omega(ax, groups, value, log_y=log_y)
+            if not _vs_omega(ax, groups, value, log_y=log_y):
+                _empty(ax, f"{what} and a drawable value")
             ax.set_ylabel(ylabel)
             if r_i == 0:
                 ax.set_title(what)
-                ax.legend(fontsize=7)
+                if ax.get_legend_handles_labels()[0]:
+                    ax.legend(fontsize=7)
             if omega_0 is not None and "V" in ylabel:
                 ax.axvline(omega_0, color="0.5", ls="--", lw=1)
                 ax.text(omega_0, 0.95, r" $\omega_0$", transform=ax.get_xaxis_transform(),
@@ -169,7 +270,7 @@ def _nearest(runs, **target):
 def _run_label(r) -> str:
     return (
         f"phi={float(_a(r, 'packing_fraction')):g}, w={float(_a(r, 'omega')):g} rad/s, "
-        f"F0={float(_a(r, 'F0')):g} N ({_a(r, 'outcome')})"
+        f"F0={float(_a(r, 'F0')):g} N, seed {int(_a(r, 'seed'))} ({_a(r, 'outcome')})"
     )
 
 
@@ -223,14 +324,14 @@ def plot_trajectories(runs, path: Path) -> Path:
         zoom = axes[2 * (k // cols) + 1][k % cols]
         same = sorted(
             (r for r in runs if float(_a(r, "packing_fraction")) == phi),
-            key=lambda r: (float(_a(r, "F0")), float(_a(r, "omega"))),
+            key=lambda r: (float(_a(r, "F0")), float(_a(r, "omega")), int(_a(r, "seed"))),
         )
         for ax in (full, zoom):
             for r in same:
                 s = r["intruder"]
                 w, F0 = float(_a(r, "omega")), float(_a(r, "F0"))
                 ax.plot(s["x"], s["y"], "-" if F0 <= 1.0 else "--", color=color(w), lw=0.8,
-                        label=f"w={w:g}, F0={F0:g}")  # fmt: skip
+                        label=f"w={w:g}, F0={F0:g}, s{int(_a(r, 'seed'))}")  # fmt: skip
             ax.set_aspect("equal", adjustable="datalim")
             ax.set_xlabel("x (m)")
             ax.set_ylabel("y (m)")
@@ -305,11 +406,22 @@ def plot_contacts(runs, path: Path) -> Path:
 def plot_sweep(
     directory: str | os.PathLike[str], figures: str | os.PathLike[str] | None = None
 ) -> list[Path]:
-    """Draw every figure from the runs in ``directory``; return the files written."""
-    runs = load_runs(directory)
+    """Draw every figure of the sweep in ``directory``; return the files written.
+
+    Raises :class:`PlotError` when the folder holds no sweep, or none of its runs can be drawn
+    (all missing or failed: the reasons are in the message).
+    """
+    loaded = load_sweep_runs(directory)
+    runs = loaded.runs
     if not runs:
-        print(f"undulate plot: no valid run files in {directory}")
-        return []
+        reasons = "; ".join(f"{rid}: {why}" for rid, why in loaded.failed[:3])
+        more = f" (and {len(loaded.failed) - 3} more)" if len(loaded.failed) > 3 else ""
+        raise PlotError(
+            f"{directory}: nothing to plot: {loaded.note()}"
+            + (f"; failures: {reasons}{more}" if reasons else "")
+        )
+    # the titles say what was left out (honesty_label reads the list's note)
+    runs = _Runs(runs, loaded.note() if loaded.failed or loaded.missing else "")
     out = Path(figures) if figures is not None else Path(directory) / "figures"
     out.mkdir(parents=True, exist_ok=True)
     try:
@@ -360,4 +472,14 @@ def json_config(run: dict[str, Any]) -> dict[str, Any]:
     return json.loads(run["attrs"]["config_json"])
 
 
-__all__ = ["PHI_SPLIT", "honesty_label", "json_config", "load_runs", "plot_sweep"]
+__all__ = [
+    "PHI_SPLIT",
+    "PlotError",
+    "SweepRuns",
+    "honesty_label",
+    "json_config",
+    "load_runs",
+    "load_sweep_runs",
+    "plot_sweep",
+    "seed_stats",
+]

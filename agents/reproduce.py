@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Any
 
 from dem_core.minimum_model import natural_frequency
 
-from .plots import plot_sweep
+from .plots import PlotError, plot_sweep
 from .run import SUMMARY_COLUMNS
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
@@ -122,8 +123,11 @@ def reproduce(
                            "wall_s": round(time.perf_counter() - t0, 1)})  # fmt: skip
             print(f"reproduce: {name}: {result.computed} computed, {result.skipped} kept, "
                   f"{time.perf_counter() - t0:.0f} s")  # fmt: skip
-        for p in plot_sweep(runs / name, figures / name):
-            print(f"wrote {p}")
+        try:
+            for p in plot_sweep(runs / name, figures / name):
+                print(f"wrote {p}")
+        except PlotError as exc:  # e.g. every run of this sweep failed: say so, go on
+            print(f"reproduce: {name}: no figures: {exc}", file=sys.stderr)
     rows: list[dict[str, Any]] = []
     for name in SWEEPS:
         path = runs / name / "summary.csv"
@@ -147,14 +151,20 @@ def reproduce(
     return rows
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="undulate reproduce", description=__doc__.split("\n")[0])
+def build_parser() -> argparse.ArgumentParser:
+    from .cli_args import OneLineParser, integer
+
+    p = OneLineParser(prog="undulate reproduce", description=__doc__.split("\n")[0])
     p.add_argument("--runs", default="runs/repro", help="run directory (HDF5, resumable)")
     p.add_argument("--docs", default="docs", help="where the figures and the CSV go")
     p.add_argument("--only", nargs="+", choices=SWEEPS, help="a subset of the sweeps")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes")
+    p.add_argument("--workers", type=integer(0), default=None, help="local worker processes")
     p.add_argument("--plots-only", action="store_true", help="redraw from existing runs")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     reproduce(args.runs, args.docs, args.only, args.workers, args.plots_only)
     return 0
 

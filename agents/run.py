@@ -32,7 +32,7 @@ import os
 import re
 import subprocess
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -92,6 +92,20 @@ class RunSpec:
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise ValueError(f"policy = {self.policy!r}: must be one of {', '.join(POLICIES)}")
+        # Checked here, before any packing is built, so that a bad value fails in milliseconds
+        # with its name instead of deep inside a run (or, worse, runs and means nothing).
+        for name, unit in (("F0", "N"), ("omega", "rad/s")):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v >= 0
+            ):
+                raise ValueError(f"{name} = {v!r}: must be a finite number >= 0 ({unit})")
+        if not (isinstance(self.packing_fraction, (int, float)) and 0 < self.packing_fraction < 1):
+            raise ValueError(f"packing_fraction = {self.packing_fraction!r}: must be in (0, 1)")
+        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
+            raise ValueError(f"seed = {self.seed!r}: must be an integer >= 0")
+        if int(self.histogram_bins) < 1:
+            raise ValueError(f"histogram_bins = {self.histogram_bins!r}: must be >= 1")
         if self.policy == CONSTANT:
             object.__setattr__(self, "omega", 0.0)  # a constant force has no frequency
         for name in ("sample_every", "contact_every", "control_steps"):
@@ -99,8 +113,12 @@ class RunSpec:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: must be >= 1")
         if not (self.time_cap > 0 and math.isfinite(self.time_cap)):
             raise ValueError(f"time_cap = {self.time_cap!r}: must be a finite time > 0 (s)")
-        if not (self.jam_window > 0 and self.jam_min_progress >= 0):
-            raise ValueError("jam_window must be > 0 and jam_min_progress >= 0")
+        if not (math.isfinite(self.jam_window) and self.jam_window > 0):
+            raise ValueError(f"jam_window = {self.jam_window!r}: must be a finite time > 0 (s)")
+        if not (math.isfinite(self.jam_min_progress) and self.jam_min_progress >= 0):
+            raise ValueError(
+                f"jam_min_progress = {self.jam_min_progress!r}: must be a finite distance >= 0 (m)"
+            )
 
     def identity(self) -> dict[str, Any]:
         """The fields that determine the result (JSON-able), in canonical form."""
@@ -185,17 +203,30 @@ def label(reduced_domain: bool, time_capped: bool, time_cap: float) -> str:
 
 
 # ------------------------------------------------------------------------------ the run
-def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] | None) -> dict:
+#: ``progress(stage, done, total)``: stage "packing" (steps of the preparation, only when the
+#: packing is not cached) or "run" (physical time, s, of the run against its time cap).
+Progress = Callable[[str, float, float], None]
+
+
+def execute(
+    spec: RunSpec | Mapping[str, Any],
+    out_path: str | os.PathLike[str] | None,
+    *,
+    progress: Progress | None = None,
+) -> dict:
     """Run ``spec``; write its HDF5 file to ``out_path`` (None: don't write). Returns the summary.
 
     A :class:`dem_core.SimulationError` (blow-up) ends the run with outcome ``error``; the file is
-    still written (so a sweep does not retry it forever) with the message in ``error``.
+    still written with the message in its ``error`` attribute and summary column, so that the
+    reason is kept. Callers must treat such a run as failed: ``undulate run`` exits non-zero, a
+    sweep counts it as failed and recomputes it on its next pass.
     """
     spec = spec if isinstance(spec, RunSpec) else RunSpec.from_dict(spec)
     cfg = spec.config()
     phi = spec.packing_fraction
     t_wall0 = time.perf_counter()
-    sim = cached_packing(cfg, phi, spec.seed, spec.protocol(), spec.cache_dir)
+    prep = None if progress is None else functools.partial(progress, "packing")
+    sim = cached_packing(cfg, phi, spec.seed, spec.protocol(), spec.cache_dir, progress=prep)
     packing_wall = time.perf_counter() - t_wall0
     system = sim.system
     dt = system.dt
@@ -264,6 +295,8 @@ def execute(spec: RunSpec | Mapping[str, Any], out_path: str | os.PathLike[str] 
             )
             sim.run(nxt - k)
             k = nxt
+            if progress is not None:
+                progress("run", k * dt, cap_steps * dt)
             if k % spec.control_steps == 0:
                 policy.control(sim)
             if k % spec.contact_every == 0:
@@ -431,8 +464,13 @@ SUMMARY_COLUMNS = (
     "reduced_domain", "time_cap", "time_capped", "delta_s", "delta_s_path", "delta_x", "delta_t",
     "mean_velocity", "W_applied", "W_res", "W_diss", "drag_x", "mean_grain_contacts",
     "mean_local_packing_fraction", "mean_Z", "energy_balance_error", "n_bodies", "steps",
-    "wall_time_s", "particle_steps_per_s", "code_version", "file",
+    "wall_time_s", "particle_steps_per_s", "code_version", "error", "file",
 )  # fmt: skip
+
+
+def is_failed(row: Mapping[str, Any]) -> bool:
+    """Whether a summary row is a run that blew up (outcome ``error``; the reason in ``error``)."""
+    return row.get("outcome") == M.ERROR
 
 
 def summary_row(attrs: Mapping[str, Any], met: Mapping[str, Any], path) -> dict[str, Any]:
@@ -499,6 +537,7 @@ __all__ = [
     "RunSpec",
     "code_version",
     "execute",
+    "is_failed",
     "is_reduced_domain",
     "label",
     "load_run",

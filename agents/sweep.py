@@ -42,12 +42,27 @@ from typing import Any
 import yaml
 
 from dem_core.cache import cache_path, cached_packing
+from dem_core.io import _temp_path
 from dem_core.minimum_model import natural_frequency
 
 from .policies import POLICIES
-from .run import SUMMARY_COLUMNS, RunSpec, code_version, execute, validate_run_file
+from .run import (
+    SUMMARY_COLUMNS,
+    RunSpec,
+    code_version,
+    execute,
+    is_failed,
+    validate_run_file,
+)
 
-_TMP_RE = re.compile(r"^\..+\.tmp-(\d+)-[0-9a-f]+$")
+# Temporary names of dem_core.io._temp_path: ``.<name>.tmp-<host>-<pid>-<hex>``; the legacy
+# form without the host is still recognised, and judged by age only (its host is unknown).
+_TMP_RE = re.compile(r"^\..+\.tmp-(?P<host>[A-Za-z0-9._]+)-(?P<pid>\d+)-[0-9a-f]+$")
+_LEGACY_TMP_RE = re.compile(r"^\..+\.tmp-(?P<pid>\d+)-[0-9a-f]+$")
+
+#: A temporary file of another host (or of unknown host) is removed only once this old (s): a
+#: writer holds its temporary file for the seconds of the final write, never for a day.
+STALE_TEMP_AGE_S = 24 * 3600.0
 
 _AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies")
 _SCALARS = (
@@ -202,7 +217,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
 # ------------------------------------------------------------------------------ files
 def write_text_atomic(path: Path, text: str) -> None:
     """Write a text file under a temporary name, then rename it into place."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{os.urandom(4).hex()}")
+    tmp = _temp_path(Path(path))
     try:
         with open(tmp, "w", encoding="utf-8", newline="") as f:
             f.write(text)
@@ -225,12 +240,33 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def clean_temp_files(out_dir: Path) -> list[Path]:
-    """Remove temporary files left by writers that died (their pid is gone); return them."""
+def _this_host() -> str:
+    return _temp_path(Path("x")).name.split(".tmp-", 1)[1].rsplit("-", 2)[0]
+
+
+def clean_temp_files(out_dir: Path, max_age_s: float = STALE_TEMP_AGE_S) -> list[Path]:
+    """Remove temporary files left by writers that died; return them.
+
+    A file of this host is stale when its writer's pid is gone. The pid of another host says
+    nothing here (Dask workers elsewhere may write to the same shared folder, and their pids may
+    be free or taken on this machine), so such files, and legacy names without a host, are removed
+    only once older than ``max_age_s``.
+    """
     removed = []
+    host = _this_host()
+    now = time.time()
     for p in out_dir.iterdir():
         m = _TMP_RE.match(p.name)
-        if m and not _pid_alive(int(m.group(1))):
+        if m and m["host"] == host:
+            stale = not _pid_alive(int(m["pid"]))
+        elif m or _LEGACY_TMP_RE.match(p.name):
+            try:
+                stale = now - p.stat().st_mtime > max_age_s
+            except FileNotFoundError:
+                continue
+        else:
+            continue
+        if stale:
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
                 removed.append(p)
@@ -268,11 +304,20 @@ def _prepare(spec: dict[str, Any]) -> str:
 
 
 @contextlib.contextmanager
-def _executor(workers: int, scheduler: str | None):
+def _executor(workers: int, scheduler: str | None, connect_timeout: float = 30.0):
     if scheduler:
         from dask.distributed import Client
 
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=connect_timeout)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            # OSError: nobody listens there (after connect_timeout); ValueError/TypeError: not an
+            # address at all. One line, before any run starts.
+            raise SweepError(
+                f"--scheduler {scheduler}: cannot reach a Dask scheduler within "
+                f"{connect_timeout:g} s ({type(exc).__name__}: {exc}); expected e.g. "
+                "tcp://HOST:8786 of a running `dask scheduler`"
+            ) from None
         try:
             yield client.get_executor(pure=False)
         finally:
@@ -313,44 +358,37 @@ def run_sweep(
     cache_dir: str | None = None,
     progress: bool = True,
     echo: Callable[[str], None] = print,
+    overwrite: bool = False,
+    connect_timeout: float = 30.0,
 ) -> SweepResult:
-    """Run (or resume) ``sweep`` into ``out_dir``; return the rows and the printed summary."""
+    """Run (or resume) ``sweep`` into ``out_dir``; return the rows and the printed summary.
+
+    ``out_dir`` holds one sweep: if its ``sweep.yaml`` describes other settings, this raises
+    :class:`SweepError` before anything runs, unless ``overwrite`` (then ``sweep.yaml`` is
+    replaced; files of runs it no longer names stay but are not read by the summary or
+    ``undulate plot``). A run that blew up (outcome ``error``) is counted in ``failed`` with its
+    reason, and recomputed by the next pass; its file is kept beside as ``<name>.h5.failed``.
+    """
     t0 = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    for p in clean_temp_files(out):
-        echo(f"removed stale temporary file {p.name}")
     specs = sweep.specs(cache_dir)
-    write_text_atomic(out / "sweep.yaml", yaml.safe_dump(sweep.as_dict(), sort_keys=False))
-
-    done: dict[str, dict[str, Any]] = {}
-    todo: list[RunSpec] = []
-    for spec in specs:
-        path = out / spec.filename
-        row = validate_run_file(path, spec) if path.exists() else None
-        if row is not None:
-            done[spec.run_id] = row
-            continue
-        if path.exists():
-            bad = path.with_name(path.name + ".invalid")
-            os.replace(path, bad)
-            echo(f"{path.name}: not a valid finished run; moved to {bad.name}, recomputing")
-        todo.append(spec)
-    skipped = len(done)
-    other = sorted({str(r["code_version"]) for r in done.values()} - {code_version()})
-    if other:
-        echo(
-            f"note: finished runs made by other code versions ({', '.join(other)}) are kept, "
-            f"not recomputed (this is {code_version()}); use a new --out to recompute them"
-        )
-    echo(
-        f"sweep {sweep.name!r}: {len(specs)} runs, {skipped} already finished, "
-        f"{len(todo)} to run -> {out}"
-    )
-    failed: list[tuple[str, str]] = []
+    check_sweep_dir(sweep, out, overwrite)
     n_workers = sweep.workers if workers is None else workers
+    failed: list[tuple[str, str]] = []
     with contextlib.ExitStack() as stack:
-        ex = executor or stack.enter_context(_executor(n_workers, scheduler))
+        # the executor first: an unreachable scheduler fails before any file is touched
+        ex = executor or stack.enter_context(_executor(n_workers, scheduler, connect_timeout))
+        out.mkdir(parents=True, exist_ok=True)
+        for p in clean_temp_files(out):
+            echo(f"removed stale temporary file {p.name}")
+        write_text_atomic(out / SWEEP_FILE, _sweep_yaml(sweep))
+        done, todo = _scan(specs, out, echo)
+        skipped = len(done)
+        _note_versions(done, echo)
+        echo(
+            f"sweep {sweep.name!r}: {len(specs)} runs, {skipped} already finished, "
+            f"{len(todo)} to run -> {out}"
+        )
         if todo:
             _prepare_packings(ex, todo, echo)
         futures = {ex.submit(execute, s.to_dict(), str(out / s.filename)): s for s in todo}
@@ -359,10 +397,15 @@ def run_sweep(
             for fut in cf.as_completed(futures):
                 spec = futures[fut]
                 try:
-                    done[spec.run_id] = fut.result()
+                    row = fut.result()
                 except Exception as exc:  # a crashed run: report it, keep the others going
                     failed.append((spec.run_id, f"{type(exc).__name__}: {exc}"))
                     echo(f"run {spec.run_id} failed: {type(exc).__name__}: {exc}")
+                else:
+                    done[spec.run_id] = row
+                    if is_failed(row):  # it blew up: a failure, with its reason, not a result
+                        failed.append((spec.run_id, str(row.get("error") or "outcome error")))
+                        echo(f"run {spec.run_id} failed: {row.get('error')}")
                 if bar is not None:
                     bar.update(1)
         except BaseException:
@@ -386,6 +429,71 @@ def run_sweep(
     )  # fmt: skip
 
 
+SWEEP_FILE = "sweep.yaml"
+
+
+def _sweep_yaml(sweep: Sweep) -> str:
+    return yaml.safe_dump(sweep.as_dict(), sort_keys=False)
+
+
+def _settings(d: Mapping[str, Any]) -> dict[str, Any]:
+    """What makes two sweeps the same: everything but the worker count (it changes no result)."""
+    return {k: v for k, v in d.items() if k != "workers"}
+
+
+def check_sweep_dir(sweep: Sweep, out: Path, overwrite: bool = False) -> None:
+    """Raise :class:`SweepError` if ``out`` already holds a sweep with other settings."""
+    path = out / SWEEP_FILE
+    if overwrite or not path.exists():
+        return
+    try:
+        old = sweep_from_dict(yaml.safe_load(path.read_text(encoding="utf-8")))
+    except (OSError, yaml.YAMLError, SweepError) as exc:
+        raise SweepError(
+            f"{path}: unreadable ({exc}); pass --overwrite to replace it, or use a new --out"
+        ) from None
+    a, b = _settings(old.as_dict()), _settings(sweep.as_dict())
+    if a != b:
+        diff = ", ".join(f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in b if a.get(k) != b.get(k))
+        raise SweepError(
+            f"{out} holds another sweep ({diff}); use a new --out, or pass --overwrite to "
+            "replace its sweep.yaml (its other runs are then kept but not summarised or plotted)"
+        )
+
+
+def _scan(specs: Sequence[RunSpec], out: Path, echo) -> tuple[dict[str, dict], list[RunSpec]]:
+    """(finished rows by run id, specs to run): valid successful files are kept; invalid ones are
+    moved to ``.invalid`` and failed ones (outcome error) to ``.failed``, both recomputed."""
+    done: dict[str, dict[str, Any]] = {}
+    todo: list[RunSpec] = []
+    for spec in specs:
+        path = out / spec.filename
+        row = validate_run_file(path, spec) if path.exists() else None
+        if row is not None and not is_failed(row):
+            done[spec.run_id] = row
+            continue
+        if row is not None:
+            bad = path.with_name(path.name + ".failed")
+            os.replace(path, bad)
+            echo(f"{path.name}: failed last time ({row.get('error')}); kept as {bad.name}, "
+                 "retrying")  # fmt: skip
+        elif path.exists():
+            bad = path.with_name(path.name + ".invalid")
+            os.replace(path, bad)
+            echo(f"{path.name}: not a valid finished run; moved to {bad.name}, recomputing")
+        todo.append(spec)
+    return done, todo
+
+
+def _note_versions(done: Mapping[str, Mapping[str, Any]], echo) -> None:
+    other = sorted({str(r["code_version"]) for r in done.values()} - {code_version()})
+    if other:
+        echo(
+            f"note: finished runs made by other code versions ({', '.join(other)}) are kept, "
+            f"not recomputed (this is {code_version()}); use a new --out to recompute them"
+        )
+
+
 def _bar(total: int, initial: int, progress: bool):
     if not progress:
         return None
@@ -404,8 +512,14 @@ def _prepare_packings(ex: cf.Executor, todo: Sequence[RunSpec], echo) -> None:
     if not need:
         return
     echo(f"preparing {len(need)} packing(s) (cached for later runs)")
-    for fut in cf.as_completed([ex.submit(_prepare, s.to_dict()) for s in need.values()]):
-        fut.result()
+    futures = {ex.submit(_prepare, s.to_dict()): s for s in need.values()}
+    for n, fut in enumerate(cf.as_completed(futures), 1):
+        s = futures[fut]
+        try:
+            echo(f"  packing {n}/{len(need)} ready: {fut.result()}")
+        except Exception as exc:  # its runs will fail with the same error and be counted failed
+            echo(f"  packing phi={s.packing_fraction:g} seed={s.seed} failed: "
+                 f"{type(exc).__name__}: {exc}")  # fmt: skip
 
 
 # ------------------------------------------------------------------------------ summary
@@ -496,10 +610,12 @@ def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
 
 
 __all__ = [
+    "SWEEP_FILE",
     "InlineExecutor",
     "Sweep",
     "SweepError",
     "SweepResult",
+    "check_sweep_dir",
     "clean_temp_files",
     "format_summary",
     "load_sweep",

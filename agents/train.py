@@ -84,7 +84,76 @@ def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[
         cfg["normalize"] = {"norm_obs": True, "norm_reward": True}
     elif not isinstance(cfg["normalize"], dict):
         raise ConfigError("normalize: must be a bool or a mapping of VecNormalize kwargs")
+    _check_env_kwargs(cfg["env_kwargs"])
+    _check_hyperparameters(cfg["hyperparameters"])
     return cfg
+
+
+#: env_kwargs the vector env takes besides the task's (render options, its list capacity).
+_VECTOR_ONLY = ("capacity_factor", "render_mode", "width", "height", "render_force_chains")
+
+
+def _check_env_kwargs(env_kwargs: Mapping[str, Any]) -> None:
+    """Validate env_kwargs as the env will (names and ranges), before any env is built, so that a
+    typo fails in a second with its name instead of after the SB3 and torch set-up."""
+    import inspect
+
+    from undulate_env.granular_intruder import resolve_spec
+
+    accepted = set(inspect.signature(resolve_spec).parameters)
+    unknown = sorted(set(env_kwargs) - accepted - set(_VECTOR_ONLY))
+    if unknown:
+        raise ConfigError(
+            f"env_kwargs.{unknown[0]}: unknown key; accepted: {', '.join(sorted(accepted))}"
+        )
+    try:
+        resolve_spec(**{k: v for k, v in env_kwargs.items() if k in accepted})
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"env_kwargs.{exc}") from None
+
+
+def _check_hyperparameters(hyper: Mapping[str, Any]) -> None:
+    import inspect
+
+    from stable_baselines3 import PPO
+
+    params = set(inspect.signature(PPO.__init__).parameters) - {"self", "policy", "env"}
+    unknown = sorted(set(hyper) - params)
+    if unknown:
+        raise ConfigError(
+            f"hyperparameters.{unknown[0]}: not a PPO argument; accepted: "
+            f"{', '.join(sorted(params))}"
+        )
+
+
+#: What ``train`` writes into its directory (``eval/`` is agents.evaluate's, of this model).
+OUTPUTS = (MODEL_FILE, VECNORM_FILE, CONFIG_FILE, "checkpoints", "tb", "episodes.csv",
+           "train_info.json", "learning_curves.png", "eval")  # fmt: skip
+
+
+def check_out_dir(out: str | os.PathLike[str], overwrite: bool = False) -> None:
+    """Refuse (ConfigError) a training directory that already holds a training's outputs; with
+    ``overwrite``, delete those outputs (only them), so that no old file, e.g. an ``eval/`` of
+    the previous model, is left beside the new model."""
+    import shutil
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    present = [name for name in OUTPUTS if (out / name).exists()]
+    if not present:
+        return
+    if not overwrite:
+        raise ConfigError(
+            f"--out {out}: holds a training already ({', '.join(present)}); use a new --out, or "
+            "pass --overwrite to delete those outputs and train again"
+        )
+    for name in present:
+        path = out / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
 
 def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -117,8 +186,12 @@ def train(
     *,
     verbose: int = 1,
     progress_bar: bool = False,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Train PPO as configured into ``out``; returns ``train_info`` (also in train_info.json)."""
+    """Train PPO as configured into ``out``; returns ``train_info`` (also in train_info.json).
+
+    Raises :class:`ConfigError` if ``out`` holds a previous training, unless ``overwrite``.
+    """
     import stable_baselines3
     import torch
     from stable_baselines3 import PPO
@@ -129,6 +202,7 @@ def train(
     from .callbacks import PhysicsLoggerCallback
 
     torch.set_num_threads(1)  # the DEM (Numba) has the cores
+    check_out_dir(out, overwrite)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = dict(cfg)
@@ -270,24 +344,34 @@ def _set(cfg: dict[str, Any], assignment: str) -> None:
         raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE")
     node = cfg
     parts = key.split(".")
-    for p in parts[:-1]:
+    for n, p in enumerate(parts[:-1]):
         node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"--set {assignment!r}: {'.'.join(parts[: n + 1])} is not a mapping")
     node[parts[-1]] = yaml.safe_load(value)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="undulate train", description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    from .cli_args import OneLineParser, integer
+
+    p = OneLineParser(prog="undulate train", description=__doc__.splitlines()[0])
     p.add_argument("config", help="RL Zoo style YAML, e.g. configs/ppo/small_angle.yaml")
     p.add_argument("--out", default=None, help="output directory (default: runs/ppo/<config>)")
-    p.add_argument("--n-timesteps", type=int, default=None, help="override n_timesteps")
-    p.add_argument("--seed", type=int, default=None, help="override seed")
+    p.add_argument("--n-timesteps", type=integer(1), default=None, help="override n_timesteps")
+    p.add_argument("--seed", type=integer(0), default=None, help="override seed")
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a config entry, e.g. env_kwargs.max_episode_steps=100",
     )  # fmt: skip
-    p.add_argument("--progress-bar", action="store_true")
+    p.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (rich)")
     p.add_argument("--quiet", action="store_true", help="no SB3 stdout table")
-    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+    p.add_argument("--overwrite", action="store_true",
+                   help="train into an --out that holds a training (its outputs are deleted)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     try:
         with open(args.config) as f:
             raw = yaml.safe_load(f) or {}
@@ -298,11 +382,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.seed is not None:
             raw["seed"] = args.seed
         cfg = load_train_config(raw)
+        out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
+        if not args.overwrite:
+            check_out_dir(out)  # before the env and torch set-up, not after
     except (OSError, ConfigError, yaml.YAMLError) as exc:
         print(f"undulate train: {exc}", file=sys.stderr)
         return 2
-    out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
-    info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar)
+    info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar,
+                 overwrite=args.overwrite)  # fmt: skip
     print(
         f"trained {info['timesteps']} steps ({info['episodes']} episodes) in "
         f"{info['wall_time_s']:.1f} s ({info['steps_per_s']:.1f} steps/s); model in {out}"

@@ -24,11 +24,11 @@ import math
 import os
 import re
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .config import (
     PACKING_KEY_TOLERANCE,
@@ -191,8 +191,11 @@ def cached_packing(
     seed: int,
     protocol: PackingProtocol = DEFAULT_PROTOCOL,
     cache_dir: str | os.PathLike[str] | None = None,
+    progress: Callable[[float, float], None] | None = None,
 ) -> Simulation:
     """The packing :func:`~dem_core.packing.prepare_packing` would give, from the cache if valid.
+
+    ``progress(done, total)`` is called during a preparation (steps; see ``prepare_packing``).
 
     A valid entry is loaded (milliseconds); a missing one is built and saved; an invalid one
     (unreadable, corrupt, stale key, checksum mismatch) is logged as a warning, deleted, rebuilt
@@ -217,7 +220,7 @@ def cached_packing(
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()
-    sim = prepare_packing(cfg, phi, seed, protocol)
+    sim = prepare_packing(cfg, phi, seed, protocol, progress=progress)
     wall = time.perf_counter() - t0
     path.parent.mkdir(parents=True, exist_ok=True)
     attrs = {
@@ -273,6 +276,10 @@ def packing_quality(
 
     # Pair overlaps: every pair closer than the two largest radii together is a candidate.
     top = np.sort(r)[-2:] if r.size > 1 else r
+    # Imported here: scipy is a runtime dependency, but only this check needs it, and importing
+    # it costs ~0.3 s that every env/CLI start would otherwise pay.
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(np.column_stack([x, y]))
     pairs = tree.query_pairs(float(top.sum()), output_type="ndarray")
     max_pair = 0.0

@@ -612,7 +612,8 @@ def load_config(
     path to a YAML file, or a plain mapping. ``overrides`` is a nested mapping merged into the raw
     mapping before validation, e.g. ``{"time_step": 1e-6, "basal_friction": {"gravity": 0.0}}``;
     its keys are validated like the file's. Any problem raises :class:`ConfigError` naming the
-    dotted field path, the offending value and the accepted range or type.
+    dotted field path, the offending value and the accepted range or type; that includes a
+    ``time_step`` too long to resolve the contacts (:func:`dem_core.timestep.check_time_step`).
     """
     raw = _read_source(source)
     raw = _mapping(raw, "")
@@ -620,7 +621,12 @@ def load_config(
         if not isinstance(overrides, Mapping):
             raise _fail("overrides", overrides, "must be a mapping")
         raw = _merge(raw, overrides)
-    return _validate(raw)
+    cfg = _validate(raw)
+    # dt against the contact and Rayleigh times (dem_core.timestep; imported here: it imports us)
+    from .timestep import check_time_step
+
+    check_time_step(cfg)
+    return cfg
 
 
 def config_to_dict(cfg: SimulationConfig) -> dict[str, Any]:

@@ -24,7 +24,9 @@ import datetime as _dt
 import hashlib
 import json
 import os
+import re
 import secrets
+import socket
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -86,8 +88,11 @@ class SnapshotError(Exception):
 
 # ------------------------------------------------------------------------------ atomic writes
 def _temp_path(path: Path) -> Path:
-    """A unique hidden name next to ``path`` (same filesystem, so the final rename is atomic)."""
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
+    """A unique hidden name next to ``path`` (same filesystem, so the final rename is atomic):
+    ``.<name>.tmp-<host>-<pid>-<hex>``. The host is in the name because a pid means nothing on
+    another machine: a cleaner on shared storage may only judge its own host's files by pid."""
+    host = re.sub(r"[^A-Za-z0-9.]+", "_", socket.gethostname()) or "host"
+    return path.with_name(f".{path.name}.tmp-{host}-{os.getpid()}-{secrets.token_hex(4)}")
 
 
 def _fsync_path(path: Path, directory: bool = False) -> None:

@@ -11,6 +11,8 @@ position while the grains grow. Everything is deterministic from ``seed``.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,11 +126,14 @@ def prepare_packing(
     packing_fraction: float | None = None,
     seed: int = 0,
     protocol: PackingProtocol = PackingProtocol(),
+    progress: Callable[[float, float], None] | None = None,
 ) -> Simulation:
     """A relaxed packing at rest with the intruder (body 0) at its start position, drive off.
 
     Returns a :class:`Simulation` with the config's full physics. Raises ``ConfigError`` if the
     packing fraction is not in the config's table, ``RuntimeError`` if placement fails.
+    ``progress(done, total)`` is called after each growth stage and relaxation chunk, in steps;
+    ``total`` is the most the preparation can take (relaxation stops early once at rest).
     """
     cfg = config if isinstance(config, SimulationConfig) else load_config(config)
     key = _packing_key(cfg, packing_fraction)
@@ -163,10 +168,14 @@ def prepare_packing(
     growth = _growth_contacts(real_contacts, protocol.growth_restitution)
     system.contacts = growth
     sim = Simulation(system, np.concatenate([[x0], gx]), np.concatenate([[y0], gy]))
-    for s in np.linspace(s0, 1.0, protocol.growth_stages + 1)[1:]:
+    growth_steps = protocol.growth_stages * protocol.steps_per_stage
+    total_steps = float(growth_steps + protocol.relax_steps)
+    for n_stage, s in enumerate(np.linspace(s0, 1.0, protocol.growth_stages + 1)[1:], 1):
         system.bodies.radius[1:] = grains * s
         sim.radii_changed()
         sim.run(protocol.steps_per_stage)
+        if progress is not None:
+            progress(float(n_stage * protocol.steps_per_stage), total_steps)
     system.bodies.radius[:] = radius
     system.contacts = real_contacts
     sim.radii_changed()
@@ -183,8 +192,12 @@ def prepare_packing(
         sim.run(protocol.relax_chunk)
         done += protocol.relax_chunk
         e_trans = sim.kinetic_energy()[0]
+        if progress is not None:
+            progress(float(growth_steps + min(done, protocol.relax_steps)), total_steps)
         if e_trans < target:
             break
+    if progress is not None:
+        progress(total_steps, total_steps)
     st = sim.state
     st.vx[:] = 0.0
     st.vy[:] = 0.0
@@ -217,10 +230,21 @@ def _growth_contacts(table, restitution: float):
 
 
 def paper_system(
-    config="paper", packing_fraction: float | None = None, seed: int = 0
+    config="paper",
+    packing_fraction: float | None = None,
+    seed: int = 0,
+    *,
+    cache_dir: str | os.PathLike[str] | None = None,
 ) -> Simulation:
-    """The paper's system (or another preset's), prepared, with the config's drive switched on."""
+    """The paper's system (or another preset's), prepared, with the config's drive switched on.
+
+    The packing comes from the packing cache (:func:`dem_core.cache.cached_packing`, default
+    protocol; ``cache_dir`` or ``$UNDULATE_CACHE_DIR``): the first call prepares it (~15 s for the
+    paper's box), later ones load it in milliseconds, bit for bit the same.
+    """
+    from .cache import cached_packing  # cache imports this module
+
     cfg = config if isinstance(config, SimulationConfig) else load_config(config)
-    sim = prepare_packing(cfg, packing_fraction, seed)
+    sim = cached_packing(cfg, packing_fraction, seed, cache_dir=cache_dir)
     sim.set_drive(F0=cfg.drive.F0, omega=cfg.drive.omega, phase=0.0)
     return sim

@@ -242,6 +242,10 @@ class Simulation:
         for name, value in (("F0", F0), ("omega", omega), ("phase", phase)):
             if value is not None and not math.isfinite(value):
                 raise ValueError(f"set_drive: {name} = {value!r} must be finite")
+        # A negative amplitude is the same force as a phase shift of pi; every other entry point
+        # (configs, sweeps, the CLI, the env) rejects it, so it is refused here too.
+        if F0 is not None and F0 < 0:
+            raise ValueError(f"set_drive: F0 = {F0!r} must be >= 0 (N)")
         if F0 is not None:
             d[0] = F0
         if omega is not None:

@@ -6,12 +6,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from dem_core.io import save_snapshot
 from dem_core.packing import PackingProtocol, prepare_packing
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow  # ~15 s: compiles the kernel in a fresh process for a benchmark tool
 def test_kernel_ab_times_each_variant(tmp_path):
     sim = prepare_packing(
         "small", 0.8, seed=1, protocol=PackingProtocol(growth_stages=10, steps_per_stage=100,

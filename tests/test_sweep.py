@@ -203,10 +203,14 @@ def test_kill_then_resume_loses_and_recomputes_nothing(tmp_path: Path, cache: st
 
 
 def test_temp_files_of_dead_writers_are_removed(tmp_path: Path) -> None:
+    from dem_core.io import _temp_path
+
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()  # fmt: skip
-    stale = tmp_path / f".a.h5.tmp-{dead}-0123abcd"
-    live = tmp_path / f".b.h5.tmp-{os.getpid()}-0123abcd"
+    mine = _temp_path(tmp_path / "a.h5").name  # .a.h5.tmp-<host>-<pid>-<hex>
+    host = mine.split(".tmp-", 1)[1].rsplit("-", 2)[0]
+    stale = tmp_path / f".a.h5.tmp-{host}-{dead}-0123abcd"
+    live = tmp_path / f".b.h5.tmp-{host}-{os.getpid()}-0123abcd"
     stale.write_bytes(b"x")
     live.write_bytes(b"x")
     assert clean_temp_files(tmp_path) == [stale]

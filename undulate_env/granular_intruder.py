@@ -649,11 +649,10 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     ### Truncation
     The registered episode length is 500 control intervals (1 s of physical time by default), by
-    `TimeLimit`. The env also truncates at the limit it knows, `max_episode_steps` if given (direct
-    construction, the vector env), else the registered one, so that it can put the episode
-    summary into the last step's `info`. (`gym.make(..., max_episode_steps=N)` changes only the
-    `TimeLimit` wrapper, which the env cannot see: for a summary at another length, construct
-    `GranularIntruderEnv(max_episode_steps=N)`, or call `env.unwrapped.episode_summary()`.)
+    `TimeLimit`; `gym.make(..., max_episode_steps=N)` sets it to N, and the registered
+    `undulate_env.wrappers.EpisodeSummary` wrapper puts the episode summary into the `info` of
+    the step at which `TimeLimit` truncates. Constructed directly, the env truncates itself at
+    `max_episode_steps` if given (the vector env passes its limit this way), else never.
     The intruder is *jammed* when it has advanced less than `jam_distance` x d_int over the last
     `jam_window` seconds (`info["jammed"]`); with `truncate_on_jam=True` that ends the episode.
     On the last step `info["episode_summary"]` holds `outcome` ("reached", "jammed" or
@@ -691,7 +690,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |
     | `jam_distance` | **float** | `0.1` | in d_int, least progress over the window |
     | `truncate_on_jam` | **bool** | `False` | end the episode when jammed |
-    | `max_episode_steps` | **int** | `None` | limit used for the summary (default: the spec's, 500 when made) |
+    | `max_episode_steps` | **int** | `None` | the env truncates itself here (direct construction; under `gym.make` `TimeLimit` does) |
     | `exclude_current_positions_from_observation` | **bool** | `True` | omit x progress from the observation |
     | `render_mode` | **str** | `None` | `"rgb_array"` or `"human"` |
     | `width`, `height` | **int** | `512` | frame size (pixels) |
@@ -782,16 +781,14 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         return self.task.control_interval
 
     def _limit(self) -> int | None:
-        """The episode length the env knows of: ``max_episode_steps``, else the registered one."""
-        if self.task.max_episode_steps is not None:
-            return self.task.max_episode_steps
-        spec = getattr(self, "spec", None)
-        if spec is None:
-            return None
-        if spec.max_episode_steps is not None:
-            return spec.max_episode_steps
-        registered = gym.registry.get(spec.id)
-        return None if registered is None else registered.max_episode_steps
+        """The episode length the env truncates at itself: ``max_episode_steps`` if given.
+
+        Under ``gym.make`` the limit is ``TimeLimit``'s (the registered 500, or the caller's
+        ``max_episode_steps``) and the registered :class:`undulate_env.wrappers.EpisodeSummary`
+        adds the summary when it truncates; the env must not also cut at the registered length,
+        which would end an episode that the caller asked to be longer.
+        """
+        return self.task.max_episode_steps
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
