@@ -246,7 +246,7 @@ def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
     best = verdict(summary)
     head = (
         "| policy | omega (rad/s) | n | mean velocity (mm/s) | progress per energy F0 dx/W | "
-        "transit time (s) | net progress (mm) | W_diss (mJ) | reached / jammed / truncated |"
+        "transit time (s) | net progress (mm) | E_diss (mJ) | reached / jammed / truncated |"
     )
     lines = [head, "|" + "---|" * 9]
     for r in summary:

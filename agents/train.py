@@ -301,7 +301,7 @@ def plot_learning_curves(
     fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
     panels = [
         ("episode_return", "episode return", 1.0, None),
-        ("progress_per_energy", "progress per energy F0 dx / W_diss", 1.0, "progress_per_energy"),
+        ("progress_per_energy", "progress per energy F0 dx / E_diss", 1.0, "progress_per_energy"),
         ("mean_velocity", "mean velocity (mm/s)", 1e3, "mean_velocity"),
     ]
     for ax, (key, label, scale, base_key) in zip(axes.flat, panels, strict=False):

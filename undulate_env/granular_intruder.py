@@ -98,7 +98,7 @@ class TaskSpec:
 
     @property
     def energy_floor(self) -> float:
-        """W_floor = dissipation_floor x F0 x d_int, J (added to W_diss in the reward)."""
+        """E_floor = dissipation_floor x F0 x d_int, J (added to E_diss in the reward)."""
         return self.dissipation_floor * self.F0 * self.intruder_diameter
 
     @property
@@ -614,26 +614,26 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     ## Rewards
     Over one control interval (`frame_skip` DEM steps), with dx the intruder's displacement along
-    x and W_diss the energy dissipated by the whole system (basal friction, normal and tangential
+    x and E_diss the energy dissipated by the whole system (basal friction, normal and tangential
     damping, Coulomb slip: the core's ledger), the reward is the sum of three terms, each in `info`:
 
-    - *reward_progress_per_energy* = w_ppe F0 dx / (max(W_diss, 0) + W_floor): forward
-      progress per dissipated energy, made dimensionless by F0. W_floor =
+    - *reward_progress_per_energy* = w_ppe F0 dx / (max(E_diss, 0) + E_floor): forward
+      progress per dissipated energy, made dimensionless by F0. E_floor =
       `dissipation_floor` x F0 x d_int (default 1e-3 x 0.8 N x 16 mm = 1.28e-5 J) keeps it
       finite when nothing dissipates; it is 0 when nothing moves.
     - *reward_forward* = w_forward dx / d_int.
-    - *reward_energy* = -w_energy W_diss / (F0 d_int).
+    - *reward_energy* = -w_energy E_diss / (F0 d_int).
 
     `reward_mode="progress_per_energy"` (default) sets (w_ppe, w_forward, w_energy) = (1, 0, 0);
     `reward_mode="lagrangian"` sets (0, 1, 0.1), i.e. progress minus weighted energy,
-    (F0 dx - 0.1 W_diss) / (F0 d_int). (Measured on the small preset at φ = 0.80 under the
-    paper's sinusoid, ω = 100 rad/s: W_diss is about 1.8e-4 J per 2 ms interval, about
-    14 W_floor, and F0 dx / W_diss about 0.57, so weight 1 would make standing still pay.)
+    (F0 dx - 0.1 E_diss) / (F0 d_int). (Measured on the small preset at φ = 0.80 under the
+    paper's sinusoid, ω = 100 rad/s: E_diss is about 1.8e-4 J per 2 ms interval, about
+    14 E_floor, and F0 dx / E_diss about 0.57, so weight 1 would make standing still pay.)
     Any weight given explicitly (`progress_per_energy_weight`,
     `forward_reward_weight`, `energy_cost_weight`) overrides the mode's default.
     `info` also holds the energies of the interval (J): `drive_work`, `dissipated_energy`
-    (= W_diss), `dissipated_basal`, `dissipated_normal_damping`,
-    `dissipated_tangential_damping`, `dissipated_coulomb_slip`, `dissipation_floor` (W_floor),
+    (= E_diss), `dissipated_basal`, `dissipated_normal_damping`,
+    `dissipated_tangential_damping`, `dissipated_coulomb_slip`, `dissipation_floor` (E_floor),
     and `kinetic_energy` (J, now).
 
     ## Starting State
@@ -658,7 +658,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     On the last step `info["episode_summary"]` holds `outcome` ("reached", "jammed" or
     "truncated"), `transit_time` (s, until x_f or the end), `net_progress` (m), `path_length` (m),
     `mean_velocity` (m/s), `total_dissipated_energy` (J), `total_drive_work` (J),
-    `progress_per_energy` (F0 x net progress / (total dissipation + W_floor)), and
+    `progress_per_energy` (F0 x net progress / (total dissipation + E_floor)), and
     `info["is_success"]` (reached) for SB3's callbacks.
 
     ## Arguments
@@ -682,7 +682,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `progress_per_energy_weight` | **float** | mode default | w_ppe |
     | `forward_reward_weight` | **float** | mode default | w_forward |
     | `energy_cost_weight` | **float** | mode default | w_energy |
-    | `dissipation_floor` | **float** | `1e-3` | W_floor in units of F0 d_int |
+    | `dissipation_floor` | **float** | `1e-3` | E_floor in units of F0 d_int |
     | `velocity_scale` | **float** | `0.1` | m/s, velocity normalisation of the observation |
     | `packing_fraction_scale` | **float** | `0.02` | normalisation of φ_loc - φ |
     | `n_packings` | **int** | `8` | number of cached packings (seeds 0..n-1) |

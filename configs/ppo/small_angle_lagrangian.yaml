@@ -1,5 +1,5 @@
 # PPO on the small preset, "angle" mode, LAGRANGIAN reward: forward progress minus a weighted
-# dissipated energy, r = dx / d_int - w_E W_diss / (F0 d_int). The progress-per-energy reward of
+# dissipated energy, r = dx / d_int - w_E E_diss / (F0 d_int). The progress-per-energy reward of
 # small_angle.yaml learned efficient but slow schedules (3.6 vs 4.5 mm/s for the best sinusoid);
 # this reward pays for speed directly and charges energy at half the rate of the drive's own
 # work (w_E = 0.5), so it should keep progress per energy while not losing velocity.

@@ -1,6 +1,6 @@
 # PPO on the small preset, "angle" mode, LAGRANGIAN reward with a light energy cost (w_E = 0.1):
-# r = dx / d_int - 0.1 W_diss / (F0 d_int). With w_E = 0.5 (small_angle_lagrangian.yaml) the
-# reward is positive only where F0 dx / W_diss > 0.5, above every sinusoid's progress per energy,
+# r = dx / d_int - 0.1 E_diss / (F0 d_int). With w_E = 0.5 (small_angle_lagrangian.yaml) the
+# reward is positive only where F0 dx / E_diss > 0.5, above every sinusoid's progress per energy,
 # and PPO learned the constant push (slow, efficient); 0.1 pays for speed at any schedule whose
 # progress per energy exceeds 0.1 (all sinusoids here).
 # Packings 0..7 for training; `undulate evaluate` uses packings 8, 9, ... (held out).
