@@ -14,6 +14,10 @@ Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled a
   F_c (grains and lateral walls), and basal friction F_b by the rule of DESIGN §2.2 evaluated at the
   sample (held intruder: F_res = 0). So W_diss = (F_c + F_b) . u, the power of the resisting
   forces, negative when they dissipate. Averages <.> are trapezoidal time averages.
+* Names: ``W_applied``, ``W_res``, ``W_diss`` are these powers (W) wherever they appear (run
+  files, summaries, figures). The energy the whole system dissipates (J, positive, from the core's
+  ledger; the env's ``dissipated_energy``) is written E_diss, never W_diss (README, "Names and
+  units").
 * <F_drag,x> = time average of F_c,x, the longitudinal contact force on the intruder (grains and
   walls, basal friction excluded), negative when it resists forward motion.
 """

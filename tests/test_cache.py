@@ -36,9 +36,9 @@ def builds(monkeypatch) -> list[tuple]:
     calls: list[tuple] = []
     real = cache.prepare_packing
 
-    def counting(cfg, phi, seed, protocol):
+    def counting(cfg, phi, seed, protocol, **kw):
         calls.append((phi, seed))
-        return real(cfg, phi, seed, protocol)
+        return real(cfg, phi, seed, protocol, **kw)
 
     monkeypatch.setattr(cache, "prepare_packing", counting)
     return calls

@@ -309,8 +309,12 @@ def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
     assert truncated and not terminated
     assert info["episode_summary"]["elapsed_steps"] == 3
     assert info["episode_summary"]["outcome"] in ("truncated", "jammed")
-    assert env.unwrapped._limit() is None  # the env no longer cuts at the registered 500 itself
     env.close()
+    # a limit above the registered 500 is the caller's too (the env must not cut at 500)
+    long = gym.make("GranularIntruder-v0", max_episode_steps=700)
+    long.reset(seed=0)
+    assert long.unwrapped._episode.max_episode_steps == 700
+    long.close()
 
 
 # ------------------------------------------------------------------------------ help, version

@@ -10,7 +10,7 @@ SB3 VecEnv adapter, on the :mod:`dem_core` DEM engine.
 
 from __future__ import annotations
 
-from gymnasium.envs.registration import WrapperSpec, register, registry
+from gymnasium.envs.registration import register, registry
 
 from .granular_intruder import DEFAULT_MAX_EPISODE_STEPS, GranularIntruderEnv
 
@@ -22,10 +22,6 @@ if ENV_ID not in registry:
         entry_point="undulate_env.granular_intruder:GranularIntruderEnv",
         vector_entry_point="undulate_env.vector:GranularIntruderVectorEnv",
         max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
-        # outside gym.make's TimeLimit: the episode summary at whatever limit the caller gave
-        additional_wrappers=(
-            WrapperSpec("EpisodeSummary", "undulate_env.wrappers:EpisodeSummary", {}),
-        ),
     )
 
 __all__ = ["DEFAULT_MAX_EPISODE_STEPS", "ENV_ID", "GranularIntruderEnv"]

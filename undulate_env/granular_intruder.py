@@ -10,6 +10,7 @@ the batched vector env (:mod:`undulate_env.vector`), which steps many systems in
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -649,10 +650,10 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     ### Truncation
     The registered episode length is 500 control intervals (1 s of physical time by default), by
-    `TimeLimit`; `gym.make(..., max_episode_steps=N)` sets it to N, and the registered
-    `undulate_env.wrappers.EpisodeSummary` wrapper puts the episode summary into the `info` of
-    the step at which `TimeLimit` truncates. Constructed directly, the env truncates itself at
-    `max_episode_steps` if given (the vector env passes its limit this way), else never.
+    `TimeLimit`; `gym.make(..., max_episode_steps=N)` sets it to N. The env truncates itself at
+    the same step, with the episode summary in that step's `info`: at `max_episode_steps` if
+    given (direct construction, the vector env), else at the limit of the `TimeLimit` wrapping
+    it (read at each reset), else never.
     The intruder is *jammed* when it has advanced less than `jam_distance` x d_int over the last
     `jam_window` seconds (`info["jammed"]`); with `truncate_on_jam=True` that ends the episode.
     On the last step `info["episode_summary"]` holds `outcome` ("reached", "jammed" or
@@ -690,7 +691,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |
     | `jam_distance` | **float** | `0.1` | in d_int, least progress over the window |
     | `truncate_on_jam` | **bool** | `False` | end the episode when jammed |
-    | `max_episode_steps` | **int** | `None` | the env truncates itself here (direct construction; under `gym.make` `TimeLimit` does) |
+    | `max_episode_steps` | **int** | `None` | the env truncates itself here (default: its `TimeLimit`'s, 500 when made) |
     | `exclude_current_positions_from_observation` | **bool** | `True` | omit x progress from the observation |
     | `render_mode` | **str** | `None` | `"rgb_array"` or `"human"` |
     | `width`, `height` | **int** | `512` | frame size (pixels) |
@@ -781,14 +782,28 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         return self.task.control_interval
 
     def _limit(self) -> int | None:
-        """The episode length the env truncates at itself: ``max_episode_steps`` if given.
+        """The episode length: ``max_episode_steps`` if given, else that of the ``TimeLimit``
+        wrapping this env (``gym.make``'s: the registered 500, or the caller's
+        ``max_episode_steps=N``), else none.
 
-        Under ``gym.make`` the limit is ``TimeLimit``'s (the registered 500, or the caller's
-        ``max_episode_steps``) and the registered :class:`undulate_env.wrappers.EpisodeSummary`
-        adds the summary when it truncates; the env must not also cut at the registered length,
-        which would end an episode that the caller asked to be longer.
+        The env truncates at this limit itself, in step with ``TimeLimit``, so that it can put the
+        episode summary into the last step's ``info``. ``gym.make`` gives the env a spec without
+        the limit and applies it by a wrapper the env cannot otherwise see, so the limit is read
+        from the ``TimeLimit`` whose ``reset`` is calling this env's (:meth:`reset` runs this).
         """
-        return self.task.max_episode_steps
+        if self.task.max_episode_steps is not None:
+            return self.task.max_episode_steps
+        from gymnasium.wrappers import TimeLimit
+
+        frame = sys._getframe(1)
+        for _ in range(64):  # the reset chain through the wrappers: a few frames
+            if frame is None:
+                break
+            obj = frame.f_locals.get("self")
+            if isinstance(obj, TimeLimit) and obj.unwrapped is self:
+                return int(obj._max_episode_steps)
+            frame = frame.f_back
+        return None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
