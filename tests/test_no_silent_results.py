@@ -23,8 +23,6 @@ import pytest
 import yaml
 
 from agents.cli import build_parser, main
-from agents.cli_args import undocumented_options
-from agents.plots import load_sweep_runs, seed_stats
 from agents.sweep import clean_temp_files, load_sweep, run_sweep
 from dem_core.cache import cached_packing
 from dem_core.config import ConfigError, load_config
@@ -236,6 +234,8 @@ def test_train_refuses_an_existing_training(tmp_path, capsys) -> None:
 
 # ------------------------------------------------------------------------------ one sweep
 def test_plot_draws_exactly_one_sweep_with_seed_spread(tmp_path, cache, capsys) -> None:
+    from agents.plots import load_sweep_runs, seed_stats
+
     out = tmp_path / "out"
     cfg = _sweep_file(tmp_path, seeds=[0, 1])
     args = ["sweep", str(cfg), "--out", str(out), "--workers", "0", "--cache-dir", cache,
@@ -320,6 +320,7 @@ def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
 # ------------------------------------------------------------------------------ help, version
 def test_version_and_help_on_every_option(capsys) -> None:
     from agents import evaluate, reproduce, train
+    from agents.cli_args import undocumented_options
 
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
