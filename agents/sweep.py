@@ -46,7 +46,14 @@ from dem_core.files import clean_temp_files, write_text_atomic
 from dem_core.minimum_model import natural_frequency
 
 from .policies import POLICIES
-from .run import SUMMARY_COLUMNS, RunSpec, code_version, execute, validate_run_file
+from .run import (
+    SUMMARY_COLUMNS,
+    RunSpec,
+    code_version,
+    execute,
+    is_failed,
+    validate_run_file,
+)
 
 _AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies", "basal_rules")
 _SCALARS = (
@@ -252,11 +259,20 @@ def _prepare(spec: dict[str, Any]) -> str:
 
 
 @contextlib.contextmanager
-def _executor(workers: int, scheduler: str | None):
+def _executor(workers: int, scheduler: str | None, connect_timeout: float = 30.0):
     if scheduler:
         from dask.distributed import Client
 
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=connect_timeout)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            # OSError: nobody listens there (after connect_timeout); ValueError/TypeError: not an
+            # address at all. One line, before any run starts.
+            raise SweepError(
+                f"--scheduler {scheduler}: cannot reach a Dask scheduler within "
+                f"{connect_timeout:g} s ({type(exc).__name__}: {exc}); expected e.g. "
+                "tcp://HOST:8786 of a running `dask scheduler`"
+            ) from None
         try:
             yield client.get_executor(pure=False)
         finally:
@@ -297,44 +313,37 @@ def run_sweep(
     cache_dir: str | None = None,
     progress: bool = True,
     echo: Callable[[str], None] = print,
+    overwrite: bool = False,
+    connect_timeout: float = 30.0,
 ) -> SweepResult:
-    """Run (or resume) ``sweep`` into ``out_dir``; return the rows and the printed summary."""
+    """Run (or resume) ``sweep`` into ``out_dir``; return the rows and the printed summary.
+
+    ``out_dir`` holds one sweep: if its ``sweep.yaml`` describes other settings, this raises
+    :class:`SweepError` before anything runs, unless ``overwrite`` (then ``sweep.yaml`` is
+    replaced; files of runs it no longer names stay but are not read by the summary or
+    ``undulate plot``). A run that blew up (outcome ``error``) is counted in ``failed`` with its
+    reason, and recomputed by the next pass; its file is kept beside as ``<name>.h5.failed``.
+    """
     t0 = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    for p in clean_temp_files(out):
-        echo(f"removed stale temporary file {p.name}")
     specs = sweep.specs(cache_dir)
-    write_text_atomic(out / "sweep.yaml", yaml.safe_dump(sweep.as_dict(), sort_keys=False))
-
-    done: dict[str, dict[str, Any]] = {}
-    todo: list[RunSpec] = []
-    for spec in specs:
-        path = out / spec.filename
-        row = validate_run_file(path, spec) if path.exists() else None
-        if row is not None:
-            done[spec.run_id] = row
-            continue
-        if path.exists():
-            bad = path.with_name(path.name + ".invalid")
-            os.replace(path, bad)
-            echo(f"{path.name}: not a valid finished run; moved to {bad.name}, recomputing")
-        todo.append(spec)
-    skipped = len(done)
-    other = sorted({str(r["code_version"]) for r in done.values()} - {code_version()})
-    if other:
-        echo(
-            f"note: finished runs made by other code versions ({', '.join(other)}) are kept, "
-            f"not recomputed (this is {code_version()}); use a new --out to recompute them"
-        )
-    echo(
-        f"sweep {sweep.name!r}: {len(specs)} runs, {skipped} already finished, "
-        f"{len(todo)} to run -> {out}"
-    )
-    failed: list[tuple[str, str]] = []
+    check_sweep_dir(sweep, out, overwrite)
     n_workers = sweep.workers if workers is None else workers
+    failed: list[tuple[str, str]] = []
     with contextlib.ExitStack() as stack:
-        ex = executor or stack.enter_context(_executor(n_workers, scheduler))
+        # the executor first: an unreachable scheduler fails before any file is touched
+        ex = executor or stack.enter_context(_executor(n_workers, scheduler, connect_timeout))
+        out.mkdir(parents=True, exist_ok=True)
+        for p in clean_temp_files(out):
+            echo(f"removed stale temporary file {p.name}")
+        write_text_atomic(out / SWEEP_FILE, _sweep_yaml(sweep))
+        done, todo = _scan(specs, out, echo)
+        skipped = len(done)
+        _note_versions(done, echo)
+        echo(
+            f"sweep {sweep.name!r}: {len(specs)} runs, {skipped} already finished, "
+            f"{len(todo)} to run -> {out}"
+        )
         if todo:
             _prepare_packings(ex, todo, echo)
         futures = {ex.submit(execute, s.to_dict(), str(out / s.filename)): s for s in todo}
@@ -343,10 +352,15 @@ def run_sweep(
             for fut in cf.as_completed(futures):
                 spec = futures[fut]
                 try:
-                    done[spec.run_id] = fut.result()
+                    row = fut.result()
                 except Exception as exc:  # a crashed run: report it, keep the others going
                     failed.append((spec.run_id, f"{type(exc).__name__}: {exc}"))
                     echo(f"run {spec.run_id} failed: {type(exc).__name__}: {exc}")
+                else:
+                    done[spec.run_id] = row
+                    if is_failed(row):  # it blew up: a failure, with its reason, not a result
+                        failed.append((spec.run_id, str(row.get("error") or "outcome error")))
+                        echo(f"run {spec.run_id} failed: {row.get('error')}")
                 if bar is not None:
                     bar.update(1)
         except BaseException:
@@ -370,6 +384,71 @@ def run_sweep(
     )  # fmt: skip
 
 
+SWEEP_FILE = "sweep.yaml"
+
+
+def _sweep_yaml(sweep: Sweep) -> str:
+    return yaml.safe_dump(sweep.as_dict(), sort_keys=False)
+
+
+def _settings(d: Mapping[str, Any]) -> dict[str, Any]:
+    """What makes two sweeps the same: everything but the worker count (it changes no result)."""
+    return {k: v for k, v in d.items() if k != "workers"}
+
+
+def check_sweep_dir(sweep: Sweep, out: Path, overwrite: bool = False) -> None:
+    """Raise :class:`SweepError` if ``out`` already holds a sweep with other settings."""
+    path = out / SWEEP_FILE
+    if overwrite or not path.exists():
+        return
+    try:
+        old = sweep_from_dict(yaml.safe_load(path.read_text(encoding="utf-8")))
+    except (OSError, yaml.YAMLError, SweepError) as exc:
+        raise SweepError(
+            f"{path}: unreadable ({exc}); pass --overwrite to replace it, or use a new --out"
+        ) from None
+    a, b = _settings(old.as_dict()), _settings(sweep.as_dict())
+    if a != b:
+        diff = ", ".join(f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in b if a.get(k) != b.get(k))
+        raise SweepError(
+            f"{out} holds another sweep ({diff}); use a new --out, or pass --overwrite to "
+            "replace its sweep.yaml (its other runs are then kept but not summarised or plotted)"
+        )
+
+
+def _scan(specs: Sequence[RunSpec], out: Path, echo) -> tuple[dict[str, dict], list[RunSpec]]:
+    """(finished rows by run id, specs to run): valid successful files are kept; invalid ones are
+    moved to ``.invalid`` and failed ones (outcome error) to ``.failed``, both recomputed."""
+    done: dict[str, dict[str, Any]] = {}
+    todo: list[RunSpec] = []
+    for spec in specs:
+        path = out / spec.filename
+        row = validate_run_file(path, spec) if path.exists() else None
+        if row is not None and not is_failed(row):
+            done[spec.run_id] = row
+            continue
+        if row is not None:
+            bad = path.with_name(path.name + ".failed")
+            os.replace(path, bad)
+            echo(f"{path.name}: failed last time ({row.get('error')}); kept as {bad.name}, "
+                 "retrying")  # fmt: skip
+        elif path.exists():
+            bad = path.with_name(path.name + ".invalid")
+            os.replace(path, bad)
+            echo(f"{path.name}: not a valid finished run; moved to {bad.name}, recomputing")
+        todo.append(spec)
+    return done, todo
+
+
+def _note_versions(done: Mapping[str, Mapping[str, Any]], echo) -> None:
+    other = sorted({str(r["code_version"]) for r in done.values()} - {code_version()})
+    if other:
+        echo(
+            f"note: finished runs made by other code versions ({', '.join(other)}) are kept, "
+            f"not recomputed (this is {code_version()}); use a new --out to recompute them"
+        )
+
+
 def _bar(total: int, initial: int, progress: bool):
     if not progress:
         return None
@@ -390,8 +469,14 @@ def _prepare_packings(ex: cf.Executor, todo: Sequence[RunSpec], echo) -> None:
     if not need:
         return
     echo(f"preparing {len(need)} packing(s) (cached for later runs)")
-    for fut in cf.as_completed([ex.submit(_prepare, s.to_dict()) for s in need.values()]):
-        fut.result()
+    futures = {ex.submit(_prepare, s.to_dict()): s for s in need.values()}
+    for n, fut in enumerate(cf.as_completed(futures), 1):
+        s = futures[fut]
+        try:
+            echo(f"  packing {n}/{len(need)} ready: {fut.result()}")
+        except Exception as exc:  # its runs will fail with the same error and be counted failed
+            echo(f"  packing phi={s.packing_fraction:g} seed={s.seed} failed: "
+                 f"{type(exc).__name__}: {exc}")  # fmt: skip
 
 
 # ------------------------------------------------------------------------------ summary
@@ -485,10 +570,12 @@ def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
 
 
 __all__ = [
+    "SWEEP_FILE",
     "InlineExecutor",
     "Sweep",
     "SweepError",
     "SweepResult",
+    "check_sweep_dir",
     "clean_temp_files",
     "format_summary",
     "load_sweep",

@@ -19,6 +19,7 @@ import os
 import re
 import secrets
 import socket
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,20 +154,39 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def is_stale_temp(path: PathLike) -> bool:
-    """Whether ``path`` is a temporary file of a dead process on this host.
+#: A temporary file of another host, or an old-style name without a host, counts as stale only
+#: once this old (s): a writer holds its temporary file for the seconds of a final write, never
+#: for a day, while its pid cannot be checked from here.
+STALE_TEMP_AGE_S = 24 * 3600.0
 
-    Files of other hosts are never stale here: their process cannot be checked from this machine.
+# Temporary names from before the host was part of them: ``.<name>.tmp-<pid>-<8 hex>``.
+_LEGACY_TEMP_RE = re.compile(r"^\..+\.tmp-\d+-[0-9a-f]{8}$")
+
+
+def is_stale_temp(path: PathLike, max_age_s: float = STALE_TEMP_AGE_S) -> bool:
+    """Whether ``path`` is a temporary file whose writer is gone.
+
+    On this host: its pid is dead. Another host's file (Dask workers elsewhere may write to the
+    same shared folder; their pids mean nothing here), or a legacy name without a host: only once
+    older than ``max_age_s``.
     """
-    parsed = parse_temp_name(Path(path).name)
-    return parsed is not None and parsed.host == hostname() and not _pid_alive(parsed.pid)
+    path = Path(path)
+    parsed = parse_temp_name(path.name)
+    if parsed is not None and parsed.host == hostname():
+        return not _pid_alive(parsed.pid)
+    if parsed is None and not _LEGACY_TEMP_RE.match(path.name):
+        return False
+    try:
+        return time.time() - path.stat().st_mtime > max_age_s
+    except FileNotFoundError:
+        return False
 
 
-def clean_temp_files(directory: PathLike) -> list[Path]:
+def clean_temp_files(directory: PathLike, max_age_s: float = STALE_TEMP_AGE_S) -> list[Path]:
     """Delete the stale temporary files (:func:`is_stale_temp`) in ``directory``; return them."""
     removed = []
-    for p in Path(directory).iterdir():
-        if is_stale_temp(p):
+    for p in sorted(Path(directory).iterdir()):
+        if is_stale_temp(p, max_age_s):
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
                 removed.append(p)
@@ -174,6 +194,7 @@ def clean_temp_files(directory: PathLike) -> list[Path]:
 
 
 __all__ = [
+    "STALE_TEMP_AGE_S",
     "TempName",
     "atomic_path",
     "clean_temp_files",

@@ -212,6 +212,7 @@ def test_kill_then_resume_loses_and_recomputes_nothing(tiny, tmp_path: Path, cac
 
 
 def test_temp_files_of_dead_writers_are_removed(tmp_path: Path) -> None:
+
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()  # fmt: skip
     host = hostname()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -99,7 +100,7 @@ class TaskSpec:
 
     @property
     def energy_floor(self) -> float:
-        """W_floor = dissipation_floor x F0 x d_int, J (added to W_diss in the reward)."""
+        """E_floor = dissipation_floor x F0 x d_int, J (added to E_diss in the reward)."""
         return self.dissipation_floor * self.F0 * self.intruder_diameter
 
     @property
@@ -618,26 +619,26 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     ## Rewards
     Over one control interval (`frame_skip` DEM steps), with dx the intruder's displacement along
-    x and W_diss the energy dissipated by the whole system (basal friction, normal and tangential
+    x and E_diss the energy dissipated by the whole system (basal friction, normal and tangential
     damping, Coulomb slip: the core's ledger), the reward is the sum of three terms, each in `info`:
 
-    - *reward_progress_per_energy* = w_ppe F0 dx / (max(W_diss, 0) + W_floor): forward
-      progress per dissipated energy, made dimensionless by F0. W_floor =
+    - *reward_progress_per_energy* = w_ppe F0 dx / (max(E_diss, 0) + E_floor): forward
+      progress per dissipated energy, made dimensionless by F0. E_floor =
       `dissipation_floor` x F0 x d_int (default 1e-3 x 0.8 N x 16 mm = 1.28e-5 J) keeps it
       finite when nothing dissipates; it is 0 when nothing moves.
     - *reward_forward* = w_forward dx / d_int.
-    - *reward_energy* = -w_energy W_diss / (F0 d_int).
+    - *reward_energy* = -w_energy E_diss / (F0 d_int).
 
     `reward_mode="progress_per_energy"` (default) sets (w_ppe, w_forward, w_energy) = (1, 0, 0);
     `reward_mode="lagrangian"` sets (0, 1, 0.1), i.e. progress minus weighted energy,
-    (F0 dx - 0.1 W_diss) / (F0 d_int). (Measured on the small preset at φ = 0.80 under the
-    paper's sinusoid, ω = 100 rad/s: W_diss is about 1.8e-4 J per 2 ms interval, about
-    14 W_floor, and F0 dx / W_diss about 0.57, so weight 1 would make standing still pay.)
+    (F0 dx - 0.1 E_diss) / (F0 d_int). (Measured on the small preset at φ = 0.80 under the
+    paper's sinusoid, ω = 100 rad/s: E_diss is about 1.8e-4 J per 2 ms interval, about
+    14 E_floor, and F0 dx / E_diss about 0.57, so weight 1 would make standing still pay.)
     Any weight given explicitly (`progress_per_energy_weight`,
     `forward_reward_weight`, `energy_cost_weight`) overrides the mode's default.
     `info` also holds the energies of the interval (J): `drive_work`, `dissipated_energy`
-    (= W_diss), `dissipated_basal`, `dissipated_normal_damping`,
-    `dissipated_tangential_damping`, `dissipated_coulomb_slip`, `dissipation_floor` (W_floor),
+    (= E_diss), `dissipated_basal`, `dissipated_normal_damping`,
+    `dissipated_tangential_damping`, `dissipated_coulomb_slip`, `dissipation_floor` (E_floor),
     and `kinetic_energy` (J, now).
 
     ## Starting State
@@ -653,18 +654,17 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     ### Truncation
     The registered episode length is 500 control intervals (1 s of physical time by default), by
-    `TimeLimit`. The env also truncates at the limit it knows, `max_episode_steps` if given (direct
-    construction, the vector env), else the registered one, so that it can put the episode
-    summary into the last step's `info`. (`gym.make(..., max_episode_steps=N)` changes only the
-    `TimeLimit` wrapper, which the env cannot see: for a summary at another length, construct
-    `GranularIntruderEnv(max_episode_steps=N)`, or call `env.unwrapped.episode_summary()`.)
+    `TimeLimit`; `gym.make(..., max_episode_steps=N)` sets it to N. The env truncates itself at
+    the same step, with the episode summary in that step's `info`: at `max_episode_steps` if
+    given (direct construction, the vector env), else at the limit of the `TimeLimit` wrapping
+    it (read at each reset), else never.
     The intruder is *jammed* while it has gained less than `jam_distance` x d_int of new ground
     over the last `jam_window` seconds (`info["jammed"]`, `dem_core.jam.JamDetector`, the detector
     the sweep runs use); with `truncate_on_jam=True` that ends the episode.
     On the last step `info["episode_summary"]` holds `outcome` ("reached_target", "jammed" or
     "time_cap", the names of `dem_core.jam`), `transit_time` (s, until x_f or the end), `net_progress` (m), `path_length` (m),
     `mean_velocity` (m/s), `total_dissipated_energy` (J), `total_drive_work` (J),
-    `progress_per_energy` (F0 x net progress / (total dissipation + W_floor)), and
+    `progress_per_energy` (F0 x net progress / (total dissipation + E_floor)), and
     `info["is_success"]` (reached) for SB3's callbacks.
 
     ## Arguments
@@ -688,7 +688,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `progress_per_energy_weight` | **float** | mode default | w_ppe |
     | `forward_reward_weight` | **float** | mode default | w_forward |
     | `energy_cost_weight` | **float** | mode default | w_energy |
-    | `dissipation_floor` | **float** | `1e-3` | W_floor in units of F0 d_int |
+    | `dissipation_floor` | **float** | `1e-3` | E_floor in units of F0 d_int |
     | `velocity_scale` | **float** | `0.1` | m/s, velocity normalisation of the observation |
     | `packing_fraction_scale` | **float** | `0.02` | normalisation of φ_loc - φ |
     | `n_packings` | **int** | `8` | number of cached packings (seeds 0..n-1) |
@@ -696,7 +696,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |
     | `jam_distance` | **float** | `0.1` | in d_int, least progress over the window |
     | `truncate_on_jam` | **bool** | `False` | end the episode when jammed |
-    | `max_episode_steps` | **int** | `None` | limit used for the summary (default: the spec's, 500 when made) |
+    | `max_episode_steps` | **int** | `None` | the env truncates itself here (default: its `TimeLimit`'s, 500 when made) |
     | `exclude_current_positions_from_observation` | **bool** | `True` | omit x progress from the observation |
     | `render_mode` | **str** | `None` | `"rgb_array"` or `"human"` |
     | `width`, `height` | **int** | `512` | frame size (pixels) |
@@ -789,16 +789,28 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         return self.task.control_interval
 
     def _limit(self) -> int | None:
-        """The episode length the env knows of: ``max_episode_steps``, else the registered one."""
+        """The episode length: ``max_episode_steps`` if given, else that of the ``TimeLimit``
+        wrapping this env (``gym.make``'s: the registered 500, or the caller's
+        ``max_episode_steps=N``), else none.
+
+        The env truncates at this limit itself, in step with ``TimeLimit``, so that it can put the
+        episode summary into the last step's ``info``. ``gym.make`` gives the env a spec without
+        the limit and applies it by a wrapper the env cannot otherwise see, so the limit is read
+        from the ``TimeLimit`` whose ``reset`` is calling this env's (:meth:`reset` runs this).
+        """
         if self.task.max_episode_steps is not None:
             return self.task.max_episode_steps
-        spec = getattr(self, "spec", None)
-        if spec is None:
-            return None
-        if spec.max_episode_steps is not None:
-            return spec.max_episode_steps
-        registered = gym.registry.get(spec.id)
-        return None if registered is None else registered.max_episode_steps
+        from gymnasium.wrappers import TimeLimit
+
+        frame = sys._getframe(1)
+        for _ in range(64):  # the reset chain through the wrappers: a few frames
+            if frame is None:
+                break
+            obj = frame.f_locals.get("self")
+            if isinstance(obj, TimeLimit) and obj.unwrapped is self:
+                return int(obj._max_episode_steps)
+            frame = frame.f_back
+        return None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
