@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import re
+import resource
 import shutil
 import subprocess
 import time
@@ -157,7 +158,36 @@ def _drive_commands(sim) -> list[str]:
     ]
 
 
-def _run_commands(steps: int, warmup: int, dump_every: int | None, engine: str) -> list[str]:
+PHASES = ("both", "warmup", "timed")
+RESTART_FILE = "warm.restart"  # written by the "warmup" input, read by the "timed" one
+
+
+def input_name(engine: str, phase: str) -> str:
+    """``in.<engine>`` for the one-file input, ``in.<engine>.warmup`` / ``.timed`` for the pair."""
+    if phase not in PHASES:
+        raise ValueError(f"phase must be one of {PHASES}, got {phase!r}")
+    return f"in.{engine}" if phase == "both" else f"in.{engine}.{phase}"
+
+
+def _contact_count_commands() -> list[str]:
+    # contacts per body at the end, measured outside the timed run
+    return [
+        "compute contacts all contact/atom",
+        "compute contacts_sum all reduce sum c_contacts",
+        "thermo_style custom step atoms c_contacts_sum",
+        "thermo_modify norm no",
+        "run 0",
+        "variable cpb equal c_contacts_sum/atoms",
+        'print "PEER_CONTACTS_PER_BODY ${cpb}"',
+    ]
+
+
+def _run_commands(
+    steps: int, warmup: int, dump_every: int | None, engine: str, phase: str = "both"
+) -> list[str]:
+    """The run section. ``both``: warm-up, timed run, contact count (one engine process per
+    measurement). ``warmup``: the warm-up, then ``write_restart`` (once per engine).
+    ``timed``: the timed run from that restart (one process per round), no warm-up to repeat."""
     out = [
         "thermo_style custom step atoms ke",
         "thermo_modify norm no",
@@ -170,21 +200,13 @@ def _run_commands(steps: int, warmup: int, dump_every: int | None, engine: str) 
             "id type mass radius x y vx vy fx fy omegaz tqz",
             f"dump_modify forces sort id format {'line ' if engine == 'lammps' else ''}{fmt}",
         ]
-    out += [
-        'print "PEER_PHASE warmup"',
-        f"run {warmup}",
-        'print "PEER_PHASE timed"',
-        f"run {steps}",
-        # contacts per body at the end, measured outside the timed run
-        "compute contacts all contact/atom",
-        "compute contacts_sum all reduce sum c_contacts",
-        "thermo_style custom step atoms c_contacts_sum",
-        "thermo_modify norm no",
-        "run 0",
-        "variable cpb equal c_contacts_sum/atoms",
-        'print "PEER_CONTACTS_PER_BODY ${cpb}"',
-    ]
-    return out
+    if phase in ("both", "warmup"):
+        out += ['print "PEER_PHASE warmup"', f"run {warmup}"]
+    if phase == "warmup":
+        out.append(f"write_restart {RESTART_FILE}")
+    if phase in ("both", "timed"):
+        out += ['print "PEER_PHASE timed"', f"run {steps}"]
+    return out + _contact_count_commands()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -243,27 +265,42 @@ def write_lammps_input(
     neighbor: str = "bin",
     dump_every: int | None = None,
     config=None,
+    phase: str = "both",
 ) -> Path:
     """Write ``data.lammps`` and ``in.lammps`` into ``directory``; returns the input's path.
 
     Everything comes from ``sim`` (its contact tables); ``config`` is accepted for symmetry with
-    :func:`write_liggghts_input` and unused.
+    :func:`write_liggghts_input` and unused. ``phase`` (see :func:`_run_commands`): ``"warmup"``
+    writes ``in.lammps.warmup`` (read_data, warm-up, write_restart), ``"timed"`` writes
+    ``in.lammps.timed`` (read_restart, the same settings, the timed run) and no data file.
     """
     _check_exportable(sim)
+    name = input_name("lammps", phase)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     s = sim.system
     k = _n_kinds(sim)
-    write_data_file(sim, directory / "data.lammps", lammps_density(sim), k, "undulate -> LAMMPS")
     x_lo, x_hi, y_lo, y_hi = s.box
-    lines = [
-        "# written by benchmarks/peers.py from an undulate (dem_core) packing",
-        "units si",
-        "dimension 2",
-        "atom_style sphere",
-        "boundary f f p",
-        "comm_modify vel yes",
-        "read_data data.lammps",
+    lines = ["# written by benchmarks/peers.py from an undulate (dem_core) packing"]
+    if phase == "timed":
+        # The restart holds units, dimension, atom style, boundary, the atoms, the time step
+        # counter and the contact histories (pair and wall/gran); fixes, neighbour settings and
+        # communication options are not stored, so they are given again below, with the same
+        # fix IDs so that the walls' per-atom history is picked up again.
+        lines += [f"read_restart {RESTART_FILE}", "comm_modify vel yes"]
+    else:
+        write_data_file(
+            sim, directory / "data.lammps", lammps_density(sim), k, "undulate -> LAMMPS"
+        )
+        lines += [
+            "units si",
+            "dimension 2",
+            "atom_style sphere",
+            "boundary f f p",
+            "comm_modify vel yes",
+            "read_data data.lammps",
+        ]
+    lines += [
         f"neighbor {_g(s.skin)} {neighbor}",
         "neigh_modify delay 0 every 1 check yes",
         "pair_style granular",
@@ -289,8 +326,8 @@ def write_lammps_input(
         f"timestep {_g(s.dt)}",
     ]
     lines += _drive_commands(sim)
-    lines += _run_commands(steps, warmup, dump_every, "lammps")
-    path = directory / "in.lammps"
+    lines += _run_commands(steps, warmup, dump_every, "lammps", phase)
+    path = directory / name
     path.write_text("\n".join(lines) + "\n")
     return path
 
@@ -365,13 +402,16 @@ def write_liggghts_input(
     *,
     config=None,
     dump_every: int | None = None,
+    phase: str = "both",
 ) -> Path:
     """Write ``data.liggghts`` and ``in.liggghts`` into ``directory``; returns the input's path.
 
     ``config`` (a SimulationConfig, preset name or path) supplies the materials; by default the
-    preset named in ``sim.system.metadata['config']``.
+    preset named in ``sim.system.metadata['config']``. ``phase`` as in
+    :func:`write_lammps_input` (``in.liggghts.warmup`` / ``in.liggghts.timed``).
     """
     _check_exportable(sim)
+    name = input_name("liggghts", phase)
     cfg = _config_of(sim, config)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -382,9 +422,11 @@ def write_liggghts_input(
     E, nu = liggghts_materials(cfg)
     _check_liggghts_mixing(sim, E, nu)
     n_types = k + WALL_TYPE_LIGGGHTS_OFFSET
-    write_data_file(
-        sim, directory / "data.liggghts", liggghts_density(sim), n_types, "undulate -> LIGGGHTS"
-    )
+    if phase != "timed":
+        write_data_file(
+            sim, directory / "data.liggghts", liggghts_density(sim), n_types,
+            "undulate -> LIGGGHTS",
+        )  # fmt: skip
     e_pair = np.vectorize(restitution_from_beta)(c.pair_beta)
     e_wall = np.vectorize(restitution_from_beta)(c.wall_beta)
     rest = _type_pair_matrix(sim, e_pair, e_wall)
@@ -395,17 +437,31 @@ def write_liggghts_input(
     def fmt(values):
         return " ".join(_g(v) for v in values)
 
-    lines = [
-        "# written by benchmarks/peers.py from an undulate (dem_core) packing",
-        "units si",
-        "dimension 2",
-        "atom_style granular",
-        "boundary f f p",
-        "newton off",
-        "communicate single vel yes",
-        "soft_particles yes",
-        "hard_particles yes",
-        "read_data data.liggghts",
+    lines = ["# written by benchmarks/peers.py from an undulate (dem_core) packing"]
+    if phase == "timed":
+        # As for LAMMPS: the restart holds the atoms, the step counter and the per-atom contact
+        # histories; the materials (fix property/global), pair style, walls and integrator are
+        # given again with the same IDs.
+        lines += [
+            "soft_particles yes",
+            "hard_particles yes",
+            f"read_restart {RESTART_FILE}",
+            "newton off",  # not restored from the restart; its pair gran insists on it
+            "communicate single vel yes",
+        ]
+    else:
+        lines += [
+            "units si",
+            "dimension 2",
+            "atom_style granular",
+            "boundary f f p",
+            "newton off",
+            "communicate single vel yes",
+            "soft_particles yes",
+            "hard_particles yes",
+            "read_data data.liggghts",
+        ]
+    lines += [
         f"neighbor {_g(s.skin)} bin",
         "neigh_modify delay 0 every 1 check yes",
         f"fix m1 all property/global youngsModulus peratomtype {fmt(E)}",
@@ -423,8 +479,8 @@ def write_liggghts_input(
         "fix plane all enforce2d",
     ]
     lines += _drive_commands(sim)
-    lines += _run_commands(steps, warmup, dump_every, "liggghts")
-    path = directory / "in.liggghts"
+    lines += _run_commands(steps, warmup, dump_every, "liggghts", phase)
+    path = directory / name
     path.write_text("\n".join(lines) + "\n")
     return path
 
@@ -451,7 +507,10 @@ class PeerRun:
     contacts_per_body: float | None = None
     neighbor_builds: int | None = None  # during the timed run
     cpu_use_percent: float | None = None  # LAMMPS's own "% CPU use" of the timed run
-    wall_s: float | None = None
+    wall_s: float | None = None  # the whole engine process (start-up included)
+    # user + system CPU time of the engine process and everything it waited for (mpirun's
+    # ranks), from getrusage(RUSAGE_CHILDREN) around it: the whole process, start-up included
+    cpu_s: float | None = None
     output_tail: str = field(default="", repr=False)
 
 
@@ -500,7 +559,9 @@ def engine_command(
     exe = find_executable(engine)
     if exe is None:
         return None
-    cmd = [exe, "-in", input_name, "-log", f"log.{engine}.{procs}p"]
+    # in.lammps -> log.lammps.1p, in.lammps.timed -> log.lammps.timed.1p: one log per input
+    log_name = "log." + input_name.removeprefix("in.") + f".{procs}p"
+    cmd = [exe, "-in", input_name, "-log", log_name]
     if procs == 1:
         return cmd
     mpirun = find_mpirun()
@@ -524,17 +585,22 @@ def run_engine(
     steps: int | None = None,
     timeout: float = 3600.0,
     mpirun_args: tuple[str, ...] = (),
+    phase: str = "both",
 ) -> PeerRun:
     """Run an input written by the writers above, in its directory; never raises on failure.
 
-    ``procs`` > 1 runs ``mpirun --allow-run-as-root -np procs [mpirun_args] exe ...``.
+    ``procs`` > 1 runs ``mpirun --allow-run-as-root -np procs [mpirun_args] exe ...``. ``phase``
+    is the writer's: which "Loop time" record is the measured run (``both``: the second, after
+    the warm-up; ``warmup``: the warm-up's; ``timed``: the first).
     """
+    measured = 1 if phase == "both" else 0
     input_path = Path(input_path)
     cmd = engine_command(engine, input_path.name, procs, tuple(mpirun_args))
     if cmd is None:
         why = "mpirun not found" if procs > 1 and find_executable(engine) else "not installed"
         return PeerRun(engine, procs, "", False, error=f"{EXECUTABLES[engine]}: {why}")
     command = " ".join(cmd)
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(
@@ -548,6 +614,8 @@ def run_engine(
     except OSError as exc:
         return PeerRun(engine, procs, command, False, error=f"could not start: {exc}")
     wall = time.perf_counter() - t0
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_s = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
     text = proc.stdout + "\n" + proc.stderr
     tail = text[-3000:]
     loops, cpb = parse_output(text)
@@ -555,11 +623,11 @@ def run_engine(
     if proc.returncode != 0 or errors:
         msg = errors[0].strip() if errors else f"exit status {proc.returncode}"
         return PeerRun(engine, procs, command, False, error=msg, wall_s=wall, output_tail=tail)
-    # The records are: warm-up, timed run, the 0-step contact count.
-    if len(loops) < 2:
+    # The records are: [warm-up,] timed run, the 0-step contact count.
+    if len(loops) < measured + 1:
         return PeerRun(engine, procs, command, False, error="no 'Loop time' of the timed run",
-                       wall_s=wall, output_tail=tail)  # fmt: skip
-    loop, p, n_steps, atoms = loops[1]
+                       wall_s=wall, cpu_s=cpu_s, output_tail=tail)  # fmt: skip
+    loop, p, n_steps, atoms = loops[measured]
     if steps is not None and n_steps != steps:
         return PeerRun(engine, procs, command, False,
                        error=f"timed run reports {n_steps} steps, expected {steps}",
@@ -570,8 +638,9 @@ def run_engine(
     return PeerRun(
         engine, procs, command, True, loop_time_s=loop, steps=n_steps, atoms=atoms,
         particle_steps_per_s=rate, contacts_per_body=cpb,
-        neighbor_builds=int(builds[1]) if len(builds) > 1 else None,
-        cpu_use_percent=float(cpu[1]) if len(cpu) > 1 else None, wall_s=wall, output_tail=tail,
+        neighbor_builds=int(builds[measured]) if len(builds) > measured else None,
+        cpu_use_percent=float(cpu[measured]) if len(cpu) > measured else None, wall_s=wall,
+        cpu_s=cpu_s, output_tail=tail,
     )  # fmt: skip
 
 

@@ -1,37 +1,73 @@
-"""Throughput of the DEM core, and of the peer engines on the same packing (DESIGN §4).
+"""Throughput of the DEM core and of the peer engines on the same packing, in interleaved rounds.
 
-    python benchmarks/throughput.py                      # the paper's system, peers if installed
-    python benchmarks/throughput.py --preset small       # quick run on the reduced domain
-    python benchmarks/throughput.py --no-peers --steps 5000 --warmup 5000
+The reported run (the defaults: paper preset, 7 rounds of 10,000 timed steps; about 7-9 minutes on
+a quiet 2-core machine, well under 15), on an otherwise idle machine:
+
+    nice -n 0 python benchmarks/throughput.py
+
+Other uses:
+
+    python benchmarks/throughput.py --preset small --steps 500 --warmup 500 --rounds 2  # smoke
+    python benchmarks/throughput.py --no-peers               # ours only (same rounds)
     python benchmarks/throughput.py --peers-only --keep-inputs peer_inputs/
 
-What is measured (particle-steps per second = bodies x steps / wall time, compile excluded):
+The peers are the Debian packages (Debian 12: LAMMPS 29 Sep 2021, LIGGGHTS-PUBLIC 3.8.0; they bring
+Open MPI's ``mpirun`` for the 2-process runs):
+
+    sudo apt-get update && sudo apt-get install -y lammps liggghts    # gives lmp, liggghts, mpirun
+
+Without them the peers' figures are null (with the reason) and ours are still measured.
+
+Protocol (why: a shared machine's speed drifts over minutes, and timing each engine in its own
+block of minutes put that drift on the ratios; see issue 14):
 
 1. The packing: ``prepare_packing(preset, packing_fraction, seed)`` (timed: ``preparation_s``), and
    ``dem_core.cache.cached_packing`` if that module exists (``preparation_cached_s``: a cache hit).
-   Paper preset: phi = 0.807, 8416 bodies (5131 small + 3284 large grains + the intruder).
-2. Ours: the intruder driven by the paper's force, F0 = 0.8 N, omega = 100 rad/s, phase 0 at the
-   start; ``--warmup`` steps (default 20,000: they also compile), then three copies of the
-   warmed-up, driven, contacting state (``copy.deepcopy``) are each advanced ``--steps`` steps
-   (default 20,000): one strip on one thread (``ours_1t``, ``Simulation.strips = 1``: the serial
-   run), eight strips on one thread (``ours_strips_1t``: the cost of the decomposition)
-   and on all threads (``ours_all``, ``numba.config.NUMBA_NUM_THREADS``); the last two must end in
-   the same state bit for bit (``all_threads_same_state``). The threading layer and
-   ``OMP_WAIT_POLICY`` are recorded (default: unset; ``active`` would keep the OpenMP team spinning
-   after our runs and steal a core from the peers). All of our physics is on: basal friction,
-   the energy ledger, the overlap/NaN guards.
-   With ``--repeat R`` each variant (ours and the peers') is timed R times from the same start and
-   the best is reported (all runs are in the JSON): the machine may be shared.
-3. JIT start-up: ``import dem_core`` + a first tiny run in a subprocess with a fresh, empty
+   Paper preset: phi = 0.807, 8416 bodies (5131 small + 3284 large grains + the intruder). The
+   intruder is driven by the paper's force, F0 = 0.8 N, omega = 100 rad/s, phase 0 at the start.
+2. Warm-up, once per engine, outside every timed window: ours runs ``--warmup`` steps (default
+   20,000; they also compile) and exercises each thread setting once on a throwaway copy. Each
+   peer (if installed) runs the same ``--warmup`` steps from the same start (the prepared packing
+   at rest, drive on from step 0) in one process and writes a restart file (``write_restart``):
+   its atoms, step counter (so the drive's phase goes on) and contact histories. This is paid once,
+   not once per round (``--peer-warmup each`` instead re-runs the warm-up in every round's engine
+   process, as the benchmark did before rounds; the warm-up is then still outside the timed
+   window but the benchmark takes ~2x longer).
+3. ``--rounds`` rounds (default 7, at least 5 for reported figures). Each round times every variant
+   once, in this order, rotated by one place per round so that no variant always comes first:
+   ours on 1 thread with 1 strip (``ours_1t``, the serial run), LAMMPS on 1 process
+   (``lammps_1t``), LIGGGHTS on 1 process (``liggghts_1t``), ours with 8 strips on 1 thread
+   (``ours_strips_1t``: the cost of the decomposition), ours with 8 strips on all threads
+   (``ours_all``, ``numba.config.NUMBA_NUM_THREADS``), LAMMPS and LIGGGHTS on 2 processes
+   (``*_2p``, ``mpirun --allow-run-as-root -np 2``). Every window advances ``--steps`` steps
+   (default 10,000) from the same warmed-up state: ours from a ``copy.deepcopy`` of it (the copy
+   is outside the window), the peers from the restart file in a fresh engine process, timed by
+   the engine's own "Loop time" of the timed run, which leaves out reading the restart, the
+   first neighbour build and MPI start-up. So every round does the same work and the rounds
+   differ only by the machine's noise.
+4. Per round, the ratios of variants timed minutes apart at most: ``ratio_<peer>_1t`` = ours_1t /
+   <peer>_1t, ``ratio_<peer>_2p`` = ours_all / <peer>_2p, ``speedup_all_threads`` = ours_all /
+   ours_1t, ``ratio_strips_1t`` = ours_strips_1t / ours_1t. Reported: the median over the rounds
+   (the key itself, as before rounds: ``ratio_lammps_1t`` etc. and each rate ``ours_1t`` etc.),
+   ``<key>_range`` [min, max], and ``<key>_rounds`` (every round, null where a run failed).
+5. Beside each window's wall time: its CPU time (ours: ``time.process_time`` over the window, all
+   threads of this process; the peers: ``getrusage(RUSAGE_CHILDREN)`` around the engine process,
+   MPI ranks included, which covers the whole process, start-up included, so its ``cpu_use`` is
+   CPU / process wall time), the 1-minute load average before the window, and from ``/proc/stat``
+   (where the OS has it) diffed across the window (the whole engine process for the peers): the
+   share of steal time (a hypervisor running someone else on our CPUs) and how many CPUs were
+   busy (user + nice + system + irq; ~1 for a 1-thread window on a quiet machine, more means
+   something else ran).
+6. JIT start-up: ``import dem_core`` + a first tiny run in a subprocess with a fresh, empty
    ``NUMBA_CACHE_DIR`` (``jit_cold_s``), then the same command again with that cache now warm
-   (``jit_cached_s``).
-4. Peers (each if installed: Debian packages ``lammps`` -> ``lmp``, ``liggghts``; 2 processes
-   with ``mpirun --allow-run-as-root -np 2``): an equivalent input written by
-   ``benchmarks/peers.py`` from the same prepared packing at rest, the same warm-up and timed step
-   counts from the same start (drive on from step 0), timed by the engine's own "Loop time" of
-   the timed run. They run in a temporary directory (``--keep-inputs DIR`` keeps a copy).
+   (``jit_cached_s``); before the rounds, outside them.
 
-The last line printed is one JSON object; a Markdown table for the README comes before it.
+A Markdown table for the README (medians and [min, max], with the commit, ``nproc`` and CPU model)
+is printed before the last line, which is one JSON object. All of our physics is on in our runs:
+basal friction, the energy ledger, the overlap/NaN guards. ``OMP_WAIT_POLICY`` is recorded
+(default: unset; ``active`` would keep the OpenMP team spinning after our runs and steal a core
+from the peers), and so is the threading layer. The runs with 8 strips on 1 thread and on all
+threads must end in the same state bit for bit (``all_threads_same_state``).
 
 Same in our model and in the peers' inputs:
 - the bodies (positions, radii, masses: the data-file densities are converted so that each
@@ -70,17 +106,20 @@ from __future__ import annotations
 
 import argparse
 import copy
+import datetime as _dt
 import json
 import math
 import os
 import platform
 import shlex
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
 import textwrap
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -94,6 +133,23 @@ from benchmarks import peers  # noqa: E402
 
 F0, OMEGA = 0.8, 100.0  # the paper's forcing (Eq. 3)
 PARALLEL_STRIPS = 8  # index strips of the threaded runs (Simulation.strips)
+DEFAULT_ROUNDS = 7
+DEFAULT_STEPS = 10_000
+DEFAULT_WARMUP = 20_000
+
+OURS = ("ours_1t", "ours_strips_1t", "ours_all")
+PEER_KEYS = tuple(f"{e}_{s}" for e in peers.ENGINES for s in ("1t", "2p"))
+# One round, in this order (rotated by one place per round): each peer variant sits next to the
+# variant of ours it is compared with, so a ratio's two terms are timed close together.
+ROUND_ORDER = ("ours_1t", "lammps_1t", "liggghts_1t", "ours_strips_1t", "ours_all", "lammps_2p",
+               "liggghts_2p")  # fmt: skip
+# Ratios computed within each round: name -> (numerator, denominator).
+RATIOS = {
+    **{f"ratio_{e}_1t": ("ours_1t", f"{e}_1t") for e in peers.ENGINES},
+    **{f"ratio_{e}_2p": ("ours_all", f"{e}_2p") for e in peers.ENGINES},
+    "speedup_all_threads": ("ours_all", "ours_1t"),
+    "ratio_strips_1t": ("ours_strips_1t", "ours_1t"),
+}
 
 JIT_PROBE = textwrap.dedent(
     """
@@ -140,6 +196,86 @@ def load_average() -> float | None:
         return round(os.getloadavg()[0], 2)
     except OSError:
         return None
+
+
+# ---------------------------------------------------------------------------- machine conditions
+
+
+def cpu_model() -> str | None:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or None
+
+
+def usable_cpus() -> int:
+    """What ``nproc`` prints: the CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def proc_stat() -> tuple[int, ...] | None:
+    """The aggregate ``cpu`` line of /proc/stat (ticks since boot), or None where there is none.
+
+    Fields: user nice system idle iowait irq softirq steal [guest guest_nice]; guest time is
+    already counted in user, so only the first eight add up to the total.
+    """
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+    except OSError:
+        return None
+    if not fields or fields[0] != "cpu" or len(fields) < 5:
+        return None
+    return tuple(int(v) for v in fields[1:])
+
+
+def cpu_window(before: tuple[int, ...] | None, after: tuple[int, ...] | None,
+               n_cpus: int) -> dict[str, float | None]:  # fmt: skip
+    """Steal share and busy CPUs over a window, from two :func:`proc_stat` readings."""
+    out: dict[str, float | None] = {"steal_frac": None, "busy_cpus": None}
+    if before is None or after is None:
+        return out
+    d = [b - a for a, b in zip(before[:8], after[:8], strict=False)]
+    total = sum(d)
+    if total <= 0:  # a window shorter than one tick
+        return out
+    idle = d[3] + (d[4] if len(d) > 4 else 0)
+    steal = d[7] if len(d) > 7 else 0
+    if len(d) > 7:
+        out["steal_frac"] = steal / total
+    # busy = user + nice + system + irq + softirq: what this machine's CPUs ran, anyone's work
+    out["busy_cpus"] = (total - idle - steal) / total * n_cpus
+    return out
+
+
+@dataclass
+class Window:
+    """One timed window of one variant in one round."""
+
+    rate: float | None = None  # particle-steps/s
+    wall_s: float | None = None  # the timed window (peers: their own "Loop time")
+    cpu_s: float | None = None  # ours: over the window; peers: the whole engine process
+    process_wall_s: float | None = None  # peers: the whole engine process
+    load_avg: float | None = None  # 1-minute load average just before
+    steal_frac: float | None = None
+    busy_cpus: float | None = None
+    extra: dict = field(default_factory=dict)
+    error: str | None = None
+
+    @property
+    def cpu_use(self) -> float | None:
+        """CPU time per second of wall time: ~1 for one busy thread, ~2 for two."""
+        wall = self.process_wall_s if self.process_wall_s is not None else self.wall_s
+        if self.cpu_s is None or not wall:
+            return None
+        return self.cpu_s / wall
 
 
 # ------------------------------------------------------------------------------------ preparation
@@ -196,64 +332,87 @@ def pair_contacts(sim) -> int:
     return int(np.count_nonzero(d2 < (r[i] + r[j]) ** 2))
 
 
-def time_ours(sim, steps: int, warmup: int, repeat: int = 1) -> dict:
-    n = sim.system.n
-    all_threads = int(numba.config.NUMBA_NUM_THREADS)
-    t0 = time.perf_counter()
-    sim.run(warmup)
-    warm_s = time.perf_counter() - t0
-    log(f"ours: warm-up {warmup} steps (compile included) in {warm_s:.1f} s")
-    # Exercise each thread setting once on a throwaway copy, so that nothing the kernel might
-    # compile or allocate per thread count lands in the timed runs.
-    strips_all = PARALLEL_STRIPS if all_threads > 1 else 1
-    variants = (("1t", 1, 1), ("strips_1t", 1, strips_all), ("all", all_threads, strips_all))
-    primer = copy.deepcopy(sim)
-    for _, threads, strips in variants:
-        numba.set_num_threads(threads)
-        primer.strips = strips
-        primer.run(min(200, max(steps, 1)))
-    del primer
-    out: dict = {"threads_all": all_threads, "strips_all": strips_all, "warmup_s": warm_s,
-                 "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
-                 "threading_layer": None}  # fmt: skip
-    finals = {}
-    for label, threads, strips in variants:
-        rates, loads = [], []
-        for _ in range(repeat):
-            run = copy.deepcopy(sim)  # every timed run starts from the same warmed-up state
-            run.strips = strips
+class Ours:
+    """Our three variants, each window from a copy of one warmed-up state."""
+
+    def __init__(self, sim, steps: int, warmup: int, n_cpus: int):
+        self.steps, self.n_cpus = steps, n_cpus
+        self.all_threads = int(numba.config.NUMBA_NUM_THREADS)
+        self.strips_all = PARALLEL_STRIPS if self.all_threads > 1 else 1
+        self.setting = {"ours_1t": (1, 1), "ours_strips_1t": (1, self.strips_all),
+                        "ours_all": (self.all_threads, self.strips_all)}  # fmt: skip
+        t0 = time.perf_counter()
+        sim.run(warmup)
+        self.warmup_s = time.perf_counter() - t0
+        log(f"ours: warm-up {warmup} steps (compile included) in {self.warmup_s:.1f} s")
+        self.sim = sim
+        # Exercise each thread setting once on a throwaway copy, so that nothing the kernel might
+        # compile or allocate per thread count lands in a timed window.
+        primer = copy.deepcopy(sim)
+        for threads, strips in self.setting.values():
             numba.set_num_threads(threads)
-            rebuilds0 = run.stats().neighbour_rebuilds
-            loads.append(load_average())
-            t0 = time.perf_counter()
-            run.run(steps)
-            wall = time.perf_counter() - t0
-            rates.append(n * steps / wall)
-            stats = run.stats()
-            rebuilds = stats.neighbour_rebuilds - rebuilds0
-            log(
-                f"ours, {threads} thread(s), {strips} strip(s): {steps} steps in {wall:.2f} s = "
-                f"{rates[-1]:.4g} "
-                f"particle-steps/s ({1e9 / rates[-1]:.0f} ns), {stats.contacts} contacts, "
-                f"{stats.held_bodies} held, {rebuilds} neighbour rebuilds (load {loads[-1]})"
+            primer.strips = strips
+            primer.run(min(200, max(steps, 1)))
+        del primer
+        numba.set_num_threads(self.all_threads)
+        self.finals: dict = {}
+
+    def info(self) -> dict:
+        layer = numba.threading_layer() if self.all_threads > 1 else None
+        return {
+            "threads_all": self.all_threads,
+            "strips_all": self.strips_all,
+            "warmup_s": self.warmup_s,
+            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+            "threading_layer": layer,
+        }
+
+    def measure(self, key: str) -> Window:
+        threads, strips = self.setting[key]
+        run = copy.deepcopy(self.sim)  # every window starts from the same warmed-up state
+        run.strips = strips
+        numba.set_num_threads(threads)
+        rebuilds0 = run.stats().neighbour_rebuilds
+        w = Window(load_avg=load_average())
+        stat0 = proc_stat()
+        cpu0 = time.process_time()  # this process, all threads: the OpenMP team included
+        t0 = time.perf_counter()
+        run.run(self.steps)
+        w.wall_s = time.perf_counter() - t0
+        w.cpu_s = time.process_time() - cpu0
+        w.__dict__.update(cpu_window(stat0, proc_stat(), self.n_cpus))
+        numba.set_num_threads(self.all_threads)
+        w.rate = self.sim.system.n * self.steps / w.wall_s
+        stats = run.stats()
+        w.extra["neighbour_rebuilds"] = stats.neighbour_rebuilds - rebuilds0
+        w.extra["contacts"] = stats.contacts
+        self.finals[key] = run
+        log(f"  {key:15s} {threads} thread(s), {strips} strip(s): {w.rate:.4g} particle-steps/s "
+            f"({1e9 / w.rate:.0f} ns), CPU {w.cpu_use:.2f}, {stats.contacts} contacts, "
+            f"{w.extra['neighbour_rebuilds']} rebuilds{_conditions(w)}")  # fmt: skip
+        return w
+
+    def summary(self) -> dict:
+        n = self.sim.system.n
+        a, b = self.finals.get("ours_strips_1t"), self.finals.get("ours_all")
+        ref = a if a is not None else next(iter(self.finals.values()), None)
+        out: dict = {}
+        if ref is not None:
+            out["contacts_per_body"] = 2.0 * ref.stats().contacts / n
+            out["contacts_per_body_pairs"] = 2.0 * pair_contacts(ref) / n
+            out["held_fraction"] = ref.stats().held_bodies / n
+            out["intruder_x_after"] = ref.intruder_position[0]
+        if a is not None and b is not None:
+            out["all_threads_same_state"] = bool(
+                np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.vx, b.state.vx)
             )
-        out[f"ours_{label}"] = max(rates)
-        out[f"ours_{label}_runs"] = rates
-        out[f"load_avg_before_ours_{label}"] = loads
-        out["ours_neighbour_rebuilds_timed"] = rebuilds
-        finals[label] = run
-    numba.set_num_threads(all_threads)
-    if all_threads > 1:
-        out["threading_layer"] = numba.threading_layer()
-    a, b = finals["strips_1t"], finals["all"]
-    out["contacts_per_body"] = 2.0 * a.stats().contacts / n
-    out["contacts_per_body_pairs"] = 2.0 * pair_contacts(a) / n
-    out["held_fraction"] = a.stats().held_bodies / n
-    out["all_threads_same_state"] = bool(
-        np.array_equal(a.state.x, b.state.x) and np.array_equal(a.state.vx, b.state.vx)
-    )
-    out["intruder_x_after"] = a.intruder_position[0]
-    return out
+        return out
+
+
+def _conditions(w: Window) -> str:
+    steal = "n/a" if w.steal_frac is None else f"{100 * w.steal_frac:.1f}%"
+    busy = "n/a" if w.busy_cpus is None else f"{w.busy_cpus:.2f}"
+    return f" (load {w.load_avg}, busy CPUs {busy}, steal {steal})"
 
 
 # -------------------------------------------------------------------------------------------- JIT
@@ -290,158 +449,297 @@ def jit_startup() -> dict:
 # ------------------------------------------------------------------------------------------ peers
 
 
-def run_peers(
-    sim, cfg, steps: int, warmup: int, keep: str | None, repeat: int = 1, mpirun_args=()
-) -> dict:
-    out: dict = {"peer_errors": {}, "peer_commands": {}, "versions": {}}
-    work = Path(tempfile.mkdtemp(prefix="undulate-peers-"))
-    try:
-        out["versions"]["mpirun"] = peers.mpirun_version()
+class Peers:
+    """LAMMPS and LIGGGHTS, warmed up once each; one fresh engine process per timed window."""
+
+    def __init__(self, start, cfg, steps: int, warmup: int, work: Path, n_cpus: int,
+                 mpirun_args: tuple[str, ...] = (), warmup_mode: str = "restart"):  # fmt: skip
+        self.steps, self.warmup, self.n_cpus = steps, warmup, n_cpus
+        self.mpirun_args, self.mode = mpirun_args, warmup_mode
+        self.inputs: dict[str, Path] = {}  # engine -> the input each window runs
+        self.errors: dict[str, str] = {}  # variant key -> why it has no figure
+        self.commands: dict[str, str] = {}
+        self.versions: dict[str, str | None] = {"mpirun": peers.mpirun_version()}
+        self.warmups: dict[str, dict] = {}
         for engine in peers.ENGINES:
-            version = peers.engine_version(engine)
-            out["versions"][engine] = version
-            for procs in (1, 2):
-                key = f"{engine}_1t" if procs == 1 else f"{engine}_{procs}p"
-                out[key] = None
-                out[f"{key}_contacts_per_body"] = None
-                if peers.find_executable(engine) is None:
-                    out["peer_errors"][key] = f"{peers.EXECUTABLES[engine]} not installed"
-                    log(f"{engine}, {procs} process(es): skipped ({out['peer_errors'][key]})")
+            self.versions[engine] = peers.engine_version(engine)
+            keys = (f"{engine}_1t", f"{engine}_2p")
+            if peers.find_executable(engine) is None:
+                for key in keys:
+                    self.errors[key] = f"{peers.EXECUTABLES[engine]} not installed"
+                log(f"{engine}: skipped ({self.errors[keys[0]]})")
+                continue
+            if peers.find_mpirun() is None:
+                self.errors[keys[1]] = "mpirun not found"
+            d = work / engine
+            try:
+                if warmup_mode == "each":
+                    self.inputs[engine] = peers.WRITERS[engine](sim=start, directory=d,
+                        steps=steps, warmup=warmup, config=cfg)  # fmt: skip
                     continue
-                d = work / f"{engine}_{procs}p"
-                try:
-                    path = peers.WRITERS[engine](sim, d, steps, warmup, config=cfg)
-                except Exception as exc:  # noqa: BLE001 - report, go on with the others
-                    out["peer_errors"][key] = f"input writer failed: {type(exc).__name__}: {exc}"
-                    log(f"{engine}: {out['peer_errors'][key]}")
-                    continue
-                runs = []
-                for _ in range(repeat):
-                    load = load_average()
-                    res = peers.run_engine(
-                        engine, path, procs=procs, steps=steps, timeout=3600,
-                        mpirun_args=mpirun_args,
-                    )  # fmt: skip
-                    out["peer_commands"][key] = f"cd {d.name} && {res.command}"
-                    out.setdefault(f"load_avg_before_{key}", []).append(load)
-                    if not res.ok:
-                        out["peer_errors"][key] = res.error
-                        log(f"{engine}, {procs} process(es): FAILED: {res.error}\n"
-                            f"{res.output_tail[-1500:]}")  # fmt: skip
-                        break
-                    runs.append(res)
-                    log(
-                        f"{version}, {procs} process(es): {res.steps} steps x {res.atoms} atoms "
-                        f"in {res.loop_time_s:.2f} s = {res.particle_steps_per_s:.4g} "
-                        f"particle-steps/s, {res.contacts_per_body} contacts per body, "
-                        f"{res.neighbor_builds} neighbour builds"
-                        + (f", {res.cpu_use_percent}% CPU use" if res.cpu_use_percent else "")
-                        + f" (load {load})"
-                    )
-                if not runs or key in out["peer_errors"]:
-                    continue
-                best = max(runs, key=lambda r: r.particle_steps_per_s)
-                out[key] = best.particle_steps_per_s
-                out[f"{key}_runs"] = [r.particle_steps_per_s for r in runs]
-                out[f"{key}_contacts_per_body"] = best.contacts_per_body
-                out[f"{key}_loop_time_s"] = best.loop_time_s
-                out[f"{key}_neighbour_builds_timed"] = best.neighbor_builds
-                out[f"{key}_cpu_use_percent"] = best.cpu_use_percent
-    finally:
-        if keep:
-            dest = Path(keep)
-            dest.mkdir(parents=True, exist_ok=True)
-            shutil.copytree(work, dest, dirs_exist_ok=True)
-            log(f"peer inputs and logs kept in {dest}")
-        shutil.rmtree(work, ignore_errors=True)
+                path = peers.WRITERS[engine](sim=start, directory=d, steps=steps, warmup=warmup,
+                                             config=cfg, phase="warmup")  # fmt: skip
+                timed = peers.WRITERS[engine](sim=start, directory=d, steps=steps, warmup=warmup,
+                                              config=cfg, phase="timed")  # fmt: skip
+            except Exception as exc:  # noqa: BLE001 - report, go on with the other engine
+                for key in keys:
+                    self.errors[key] = f"input writer failed: {type(exc).__name__}: {exc}"
+                log(f"{engine}: {self.errors[keys[0]]}")
+                continue
+            # The warm-up: once, one process, outside every timed window.
+            res = peers.run_engine(engine, path, procs=1, steps=warmup, timeout=3600,
+                                   phase="warmup")  # fmt: skip
+            if not res.ok or not (d / peers.RESTART_FILE).exists():
+                why = res.error or f"no {peers.RESTART_FILE} written"
+                for key in keys:
+                    self.errors[key] = f"warm-up failed: {why}"
+                log(f"{engine} warm-up FAILED: {why}\n{res.output_tail[-1500:]}")
+                continue
+            self.warmups[engine] = {
+                "warmup_s": res.wall_s,
+                "warmup_rate": res.particle_steps_per_s,
+                "contacts_per_body_after_warmup": res.contacts_per_body,
+            }
+            log(f"{self.versions[engine]}: warm-up {warmup} steps in {res.wall_s:.1f} s (process), "
+                f"{res.contacts_per_body} contacts per body after it; restart written")  # fmt: skip
+            self.inputs[engine] = timed
+
+    def keys(self) -> list[str]:
+        return [k for k in PEER_KEYS if k not in self.errors]
+
+    def measure(self, key: str) -> Window:
+        engine, suffix = key.split("_")
+        procs = 1 if suffix == "1t" else 2
+        path = self.inputs[engine]
+        w = Window(load_avg=load_average())
+        stat0 = proc_stat()
+        res = peers.run_engine(
+            engine, path, procs=procs, steps=self.steps, timeout=3600,
+            mpirun_args=self.mpirun_args if procs > 1 else (),
+            phase="both" if self.mode == "each" else "timed",
+        )  # fmt: skip
+        # /proc/stat can only be read around the whole engine process, start-up included
+        w.__dict__.update(cpu_window(stat0, proc_stat(), self.n_cpus))
+        self.commands[key] = f"cd {path.parent.name} && {res.command}"
+        w.process_wall_s, w.cpu_s = res.wall_s, res.cpu_s
+        if not res.ok:
+            w.error = res.error
+            log(f"  {key:15s} FAILED: {res.error}\n{res.output_tail[-1500:]}")
+            return w
+        w.rate, w.wall_s = res.particle_steps_per_s, res.loop_time_s
+        w.extra = {"contacts_per_body": res.contacts_per_body,
+                   "neighbour_builds": res.neighbor_builds,
+                   "engine_cpu_use_percent": res.cpu_use_percent}  # fmt: skip
+        cpu = "" if w.cpu_use is None else f", CPU {w.cpu_use:.2f} (process)"
+        log(f"  {key:15s} {procs} process(es): {w.rate:.4g} particle-steps/s "
+            f"({1e9 / w.rate:.0f} ns; loop {res.loop_time_s:.2f} s of {res.wall_s:.2f} s){cpu}, "
+            f"{res.contacts_per_body} contacts per body, {res.neighbor_builds} neighbour builds"
+            f"{_conditions(w)}")  # fmt: skip
+        return w
+
+
+# -------------------------------------------------------------------------------- the aggregation
+
+
+def median_range(values) -> tuple[float | None, list[float] | None]:
+    """Median and [min, max] of the non-null values; (None, None) when there are none."""
+    vals = [float(v) for v in values if v is not None and math.isfinite(v)]
+    if not vals:
+        return None, None
+    return statistics.median(vals), [min(vals), max(vals)]
+
+
+def round_ratios(rates: dict[str, list[float | None]], n_rounds: int) -> dict[str, list]:
+    """Each ratio of :data:`RATIOS`, round by round: both terms from the same round."""
+    out = {}
+    for name, (num, den) in RATIOS.items():
+        a, b = rates.get(num) or [None] * n_rounds, rates.get(den) or [None] * n_rounds
+        out[name] = [x / y if x is not None and y else None for x, y in zip(a, b, strict=True)]
     return out
 
 
+def aggregate(windows: dict[str, list[Window | None]], n_rounds: int) -> dict:
+    """The JSON fields of the rounds: per variant and per ratio the median (the plain key),
+    ``_range`` [min, max] and ``_rounds``; per variant the wall and CPU time, load and steal of
+    every round. Variants or rounds that did not run are None."""
+    out: dict = {}
+    rates: dict[str, list[float | None]] = {}
+    for key in OURS + PEER_KEYS:
+        ws = windows.get(key) or [None] * n_rounds
+        rates[key] = [w.rate if w is not None else None for w in ws]
+        out[key], out[f"{key}_range"] = median_range(rates[key])
+        out[f"{key}_rounds"] = rates[key]
+        out[f"{key}_runs"] = rates[key]  # the name before rounds (then: the repeats)
+
+        def col(attr: str, ws=ws) -> list:
+            return [getattr(w, attr) if w is not None else None for w in ws]
+
+        out[f"{key}_wall_s_rounds"] = col("wall_s")
+        out[f"{key}_cpu_s_rounds"] = col("cpu_s")
+        out[f"{key}_cpu_use_rounds"] = col("cpu_use")
+        out[f"{key}_cpu_use"] = median_range(col("cpu_use"))[0]
+        out[f"load_avg_before_{key}"] = col("load_avg")
+        out[f"{key}_steal_frac_rounds"] = col("steal_frac")
+        out[f"{key}_busy_cpus_rounds"] = col("busy_cpus")
+        if key in PEER_KEYS:
+            out[f"{key}_process_wall_s_rounds"] = col("process_wall_s")
+            out[f"{key}_loop_time_s"] = median_range(col("wall_s"))[0]
+            extras = [w.extra if w is not None else {} for w in ws]
+            cpbs = [e.get("contacts_per_body") for e in extras]
+            out[f"{key}_contacts_per_body"] = median_range(cpbs)[0]
+            builds = [e.get("neighbour_builds") for e in extras]
+            out[f"{key}_neighbour_builds_timed"] = median_range(builds)[0]
+            own = [e.get("engine_cpu_use_percent") for e in extras]
+            out[f"{key}_cpu_use_percent"] = median_range(own)[0]
+    for name, values in round_ratios(rates, n_rounds).items():
+        out[name], out[f"{name}_range"] = median_range(values)
+        out[f"{name}_rounds"] = values
+    steal = [w.steal_frac for ws in windows.values() for w in ws if w is not None]
+    busy = {k: median_range([w.busy_cpus for w in ws if w is not None])[0]
+            for k, ws in windows.items()}  # fmt: skip
+    out["steal_frac_range"] = median_range(steal)[1]
+    out["busy_cpus_median"] = busy
+    return out
+
+
+def run_rounds(variants: dict, n_rounds: int) -> tuple[dict[str, list[Window | None]], list]:
+    """``variants``: key -> a callable timing one window. Returns the windows and round times."""
+    order = [k for k in ROUND_ORDER if k in variants]
+    windows: dict[str, list[Window | None]] = {k: [None] * n_rounds for k in order}
+    durations = []
+    t_start = time.perf_counter()
+    for r in range(n_rounds):
+        t0 = time.perf_counter()
+        this = order[r % len(order) :] + order[: r % len(order)] if order else []
+        log(f"round {r + 1}/{n_rounds}: {', '.join(this)}")
+        for key in this:
+            try:
+                windows[key][r] = variants[key](key)
+            except Exception as exc:  # noqa: BLE001 - one failed window must not lose the rest
+                windows[key][r] = Window(error=f"{type(exc).__name__}: {exc}")
+                log(f"  {key}: FAILED: {windows[key][r].error}")
+        durations.append(time.perf_counter() - t0)
+        if r == 0 and n_rounds > 1:
+            eta = durations[0] * (n_rounds - 1)
+            log(f"round 1 took {durations[0]:.0f} s; the other {n_rounds - 1} will take about "
+                f"{eta / 60:.1f} min")  # fmt: skip
+    log(f"rounds: {time.perf_counter() - t_start:.0f} s in all")
+    return windows, durations
+
+
 # ----------------------------------------------------------------------------------------- report
-
-
-def _ratio(a, b):
-    return a / b if a is not None and b else None
 
 
 def _fmt(v, spec=".3g"):
     return "n/a" if v is None else format(v, spec)
 
 
+def _spread(r: dict, key: str, spec: str = ".3g") -> str:
+    med, rng = r.get(key), r.get(f"{key}_range")
+    if med is None:
+        return "n/a"
+    if not rng or len([v for v in (r.get(f"{key}_rounds") or []) if v is not None]) < 2:
+        return format(med, spec)
+    return f"{format(med, spec)} [{format(rng[0], spec)}, {format(rng[1], spec)}]"
+
+
 def markdown_table(r: dict) -> str:
+    n_ok = len([v for v in (r.get("ours_1t_rounds") or []) if v is not None])
+    steal = r.get("steal_frac_range")
     head = (
         f"{r['n_bodies']} bodies ({r['preset']}, phi = {r['packing_fraction']}), dt = 3.2e-6 s, "
-        f"{r['warmup']} warm-up + {r['steps']} timed steps, driven F0 = {F0} N, "
-        f"omega = {OMEGA:g} rad/s"
+        f"driven F0 = {F0} N, omega = {OMEGA:g} rad/s; {r['warmup']} warm-up steps once per "
+        f"engine, then {r['rounds']} interleaved rounds of {r['steps']} timed steps per variant; "
+        f"median [min, max] over the rounds, each ratio computed within a round.\n"
+        f"Commit {r.get('dem_core_revision')}, {r.get('date')}, {r.get('nproc')} CPUs (nproc) "
+        f"of {r.get('cpu_model')}, load average {_fmt(r.get('load_avg_start'), '.2f')} at the "
+        f"start, steal "
+        + ("n/a" if not steal else f"{100 * steal[0]:.1f}-{100 * steal[1]:.1f}%")
+        + f" during the windows ({n_ok} rounds of ours ran)."
     )
     rows = [
-        "| engine | parallelism | particle-steps/s | ns per particle-step | contacts per body "
-        "| ours / peer |",
-        "|---|---|---|---|---|---|",
+        "| engine | parallelism | particle-steps/s | ns per particle-step | CPU use | busy CPUs "
+        "| contacts per body | ours / peer |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    busy = r.get("busy_cpus_median") or {}
 
-    def row(name, par, rate, cpb, ratio):
+    def row(name, par, key, cpb, ratio):
+        rate = r.get(key)
         ns = None if not rate else 1e9 / rate
-        rows.append(f"| {name} | {par} | {_fmt(rate)} | {_fmt(ns, '.0f')} | {cpb} | {ratio} |")
+        rows.append(f"| {name} | {par} | {_spread(r, key)} | {_fmt(ns, '.0f')} "
+                    f"| {_fmt(r.get(f'{key}_cpu_use'), '.2f')} | {_fmt(busy.get(key), '.2f')} "
+                    f"| {cpb} | {ratio} |")  # fmt: skip
 
     cpb_ours = (
         "n/a"
         if r.get("contacts_per_body") is None
         else f"{r['contacts_per_body']:.2f} ({r['contacts_per_body_pairs']:.2f} disk-disk)"
     )
-    row("undulate dem_core (all physics)", "1 thread", r.get("ours_1t"), cpb_ours, "")
+    ours = "undulate dem_core (all physics)"
     strips = r.get("strips_all")
-    row("undulate dem_core (all physics)", f"1 thread, {strips} strips", r.get("ours_strips_1t"),
-        cpb_ours, "")  # fmt: skip
-    row("undulate dem_core (all physics)", f"{r.get('threads_all')} threads, {strips} strips",
-        r.get("ours_all"), cpb_ours, "")  # fmt: skip
+    row(ours, "1 thread", "ours_1t", cpb_ours, "")
+    row(ours, f"1 thread, {strips} strips", "ours_strips_1t", cpb_ours,
+        f"{_spread(r, 'ratio_strips_1t', '.2f')} of 1 thread")  # fmt: skip
+    row(ours, f"{r.get('threads_all')} threads, {strips} strips", "ours_all", cpb_ours,
+        f"{_spread(r, 'speedup_all_threads', '.2f')} x 1 thread")  # fmt: skip
     names = {"lammps": "LAMMPS", "liggghts": "LIGGGHTS"}
     for engine in peers.ENGINES:
         version = (r.get("versions") or {}).get(engine) or f"{names[engine]} (not installed)"
-        for key, par, ours in ((f"{engine}_1t", "1 process", "ours_1t"),
-                               (f"{engine}_2p", "2 processes", "ours_all")):  # fmt: skip
+        for suffix, par in (("1t", "1 process"), ("2p", "2 processes")):
+            key = f"{engine}_{suffix}"
             cpb = r.get(f"{key}_contacts_per_body")
-            row(
-                f"{version}, 2D Hertz, no basal friction",
-                par,
-                r.get(key),
+            row(f"{version}, 2D Hertz, no basal friction", par, key,
                 "n/a" if cpb is None else f"{cpb:.2f} (disk-disk)",
-                _fmt(_ratio(r.get(ours), r.get(key)), ".2f"),
-            )
-    return head + "\n\n" + "\n".join(rows)
+                _spread(r, f"ratio_{engine}_{suffix}", ".2f"))  # fmt: skip
+    foot = ("CPU use: CPU time per wall second of the window (ours) or of the whole engine process "
+            "(peers); busy CPUs: the machine's, from /proc/stat over the same span.")  # fmt: skip
+    return head + "\n\n" + "\n".join(rows) + "\n\n" + foot
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(
-        description="Throughput of dem_core and of the peer engines on the same packing.",
+        description="Throughput of dem_core and of the peer engines on the same packing, "
+        "in interleaved rounds.",
         epilog="See the module docstring for the protocol and what differs from the peers.",
     )
     p.add_argument("--preset", default="paper", help="configuration preset (default: paper)")
     p.add_argument("--packing-fraction", type=float, default=None,
                    help="a key of the preset's packings table (default: the preset's)")  # fmt: skip
-    p.add_argument("--steps", type=int, default=20_000, help="timed steps (default 20000)")
-    p.add_argument("--warmup", type=int, default=20_000, help="warm-up steps (default 20000)")
+    p.add_argument("--steps", type=int, default=DEFAULT_STEPS,
+                   help=f"timed steps per window (default {DEFAULT_STEPS})")  # fmt: skip
+    p.add_argument("--warmup", type=int, default=DEFAULT_WARMUP,
+                   help=f"warm-up steps, once per engine (default {DEFAULT_WARMUP})")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--repeat", type=int, default=1,
-                   help="timed runs per variant, best reported (default 1)")  # fmt: skip
+    p.add_argument("--rounds", "--repeat", dest="rounds", type=int, default=DEFAULT_ROUNDS,
+                   help=f"interleaved rounds (default {DEFAULT_ROUNDS}; reported figures: >= 5). "
+                   "--repeat is its old name")  # fmt: skip
+    p.add_argument("--peer-warmup", choices=("restart", "each"), default="restart",
+                   help="restart: warm each peer up once, time every round from its restart "
+                   "file (default); each: warm up again in each round's process")  # fmt: skip
     g = p.add_mutually_exclusive_group()
     g.add_argument("--no-peers", action="store_true", help="do not run LAMMPS / LIGGGHTS")
     g.add_argument("--peers-only", action="store_true", help="skip our timing and JIT probes")
+    p.add_argument("--no-jit-probe", action="store_true", help="skip the JIT start-up probes")
     p.add_argument("--mpirun-args", default="", metavar="ARGS",
                    help="extra mpirun arguments for the 2-process peer runs, e.g. "
                    "'--mca mpi_yield_when_idle 1' on a shared machine")  # fmt: skip
     p.add_argument("--keep-inputs", metavar="DIR", default=None,
-                   help="copy the peers' inputs, data files and logs into DIR")  # fmt: skip
+                   help="copy the peers' inputs, data, restarts and logs into DIR")  # fmt: skip
     args = p.parse_args(argv)
-    if args.steps <= 0 or args.warmup < 0 or args.repeat < 1:
-        p.error("--steps must be > 0, --warmup >= 0 and --repeat >= 1")
+    if args.steps <= 0 or args.warmup < 0 or args.rounds < 1:
+        p.error("--steps must be > 0, --warmup >= 0 and --rounds >= 1")
+    if args.rounds < 5:
+        log(f"note: {args.rounds} round(s); reported figures need at least 5")
 
     from dem_core import load_config
 
+    t_begin = time.perf_counter()
     cfg = load_config(args.preset)
     revision = dem_core_revision()  # at the start: other people may be editing dem_core
-    log(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, numba {numba.__version__} "
-        f"(NUMBA_NUM_THREADS = {numba.config.NUMBA_NUM_THREADS}, "
+    n_cpus = usable_cpus()
+    log(f"machine: {platform.machine()}, {cpu_model()}, {n_cpus} CPUs (nproc), "
+        f"numba {numba.__version__} (NUMBA_NUM_THREADS = {numba.config.NUMBA_NUM_THREADS}, "
         f"threading layer {numba.config.THREADING_LAYER}), load {load_average()}")  # fmt: skip
     sim, prep, cached = prepare(cfg, args.packing_fraction, args.seed)
     sim.set_drive(F0=F0, omega=OMEGA, phase=0.0)
@@ -455,45 +753,70 @@ def main(argv=None) -> None:
         "seed": args.seed,
         "steps": args.steps,
         "warmup": args.warmup,
-        "repeat": args.repeat,
+        "rounds": args.rounds,
+        "repeat": args.rounds,  # the name before rounds
+        "round_order": list(ROUND_ORDER),
+        "peer_warmup": None if args.no_peers else args.peer_warmup,
         "dt": sim.system.dt,
         "F0": F0,
         "omega": OMEGA,
         "contacts_per_body": None,
         "contacts_per_body_pairs": None,
-        "ours_1t": None,
-        "ours_strips_1t": None,
-        "ours_all": None,
         "threads_all": int(numba.config.NUMBA_NUM_THREADS),
+        "strips_all": None,
         "preparation_s": prep,
         **cached,
         "jit_cold_s": None,
         "jit_cached_s": None,
+        "load_avg_start": load_average(),
     }
+    variants: dict = {}
+    ours = None
     if not args.peers_only:
-        result.update(time_ours(sim, args.steps, args.warmup, args.repeat))
-        result.update(jit_startup())
-    if not args.no_peers:
-        mpirun_args = tuple(shlex.split(args.mpirun_args))
-        result["mpirun_args"] = list(mpirun_args)
-        result.update(
-            run_peers(start, cfg, args.steps, args.warmup, args.keep_inputs, args.repeat,
-                      mpirun_args)
-        )  # fmt: skip
-    else:
-        for engine in peers.ENGINES:
-            for suffix in ("1t", "2p"):
-                result[f"{engine}_{suffix}"] = None
+        ours = Ours(sim, args.steps, args.warmup, n_cpus)
+        result.update(ours.info())
+        variants.update({k: ours.measure for k in OURS})
+        if not args.no_jit_probe:
+            result.update(jit_startup())
+    work = Path(tempfile.mkdtemp(prefix="undulate-peers-"))
+    try:
+        if not args.no_peers:
+            mpirun_args = tuple(shlex.split(args.mpirun_args))
+            result["mpirun_args"] = list(mpirun_args)
+            pe = Peers(start, cfg, args.steps, args.warmup, work, n_cpus, mpirun_args,
+                       args.peer_warmup)  # fmt: skip
+            variants.update({k: pe.measure for k in pe.keys()})
+            result["versions"] = pe.versions
+            result["peer_warmups"] = pe.warmups
+        windows, durations = run_rounds(variants, args.rounds)
+        if not args.no_peers:
+            result["peer_errors"] = dict(pe.errors)
+            for key, ws in windows.items():
+                failed = [w.error for w in ws if w is not None and w.error]
+                if key in PEER_KEYS and failed:
+                    result["peer_errors"][key] = f"{len(failed)} round(s) failed: {failed[0]}"
+            result["peer_commands"] = pe.commands
+    finally:
+        if args.keep_inputs and not args.no_peers:
+            dest = Path(args.keep_inputs)
+            dest.mkdir(parents=True, exist_ok=True)
+            shutil.copytree(work, dest, dirs_exist_ok=True)
+            log(f"peer inputs, restarts and logs kept in {dest}")
+        shutil.rmtree(work, ignore_errors=True)
+    if args.no_peers:
         result["peer_errors"] = {"all": "--no-peers"}
         result["versions"] = {engine: peers.engine_version(engine) for engine in peers.ENGINES}
-    for engine in peers.ENGINES:
-        result[f"ratio_{engine}_1t"] = _ratio(result.get("ours_1t"), result.get(f"{engine}_1t"))
-        result[f"ratio_{engine}_2p"] = _ratio(result.get("ours_all"), result.get(f"{engine}_2p"))
-    if result.get("ours_1t") and result.get("ours_all"):
-        result["speedup_all_threads"] = result["ours_all"] / result["ours_1t"]
+    result.update(aggregate(windows, args.rounds))
+    if ours is not None:
+        result.update(ours.summary())
+    result["round_s"] = durations
+    result["benchmark_wall_s"] = time.perf_counter() - t_begin
     result["dem_core_revision"] = revision
+    result["date"] = _dt.date.today().isoformat()
     result["cpu"] = platform.machine()
+    result["cpu_model"] = cpu_model()
     result["cpu_count"] = os.cpu_count()
+    result["nproc"] = n_cpus
     result["load_avg_end"] = load_average()
     result["command"] = "python benchmarks/throughput.py " + " ".join(
         sys.argv[1:] if argv is None else argv

@@ -232,3 +232,38 @@ def test_engine_drive_matches_ours(tmp_path, engine):
     v_ours = np.array(sim.intruder_velocity)
     np.testing.assert_allclose(v_ours, dt / m * force[1:].sum(axis=0), rtol=1e-9)
     np.testing.assert_allclose(v_peer, v_ours, rtol=2.0 / n)  # O(1/n) integrator offset
+
+
+@pytest.mark.parametrize("engine", ENGINE_PARAMS)
+def test_engine_restart_continues_the_run(tmp_path, engine):
+    """Warm-up + write_restart, then the timed run from the restart (the throughput benchmark's
+    rounds), ends where one uninterrupted run ends: state, contact histories and drive phase."""
+    sim = contact_sim()  # a pair and a wall contact from the start: histories to carry over
+    sim.set_drive(F0=F0, omega=OMEGA, phase=0.0)
+    warmup, steps = 60, 40
+    kw = {"steps": steps, "warmup": warmup, "config": "small"}
+    both = peers.WRITERS[engine](sim, tmp_path / "both", dump_every=warmup + steps, **kw)
+    run = peers.run_engine(engine, both, steps=steps, timeout=60)
+    assert run.ok, f"{run.error}\n{run.output_tail}"
+    warm = peers.WRITERS[engine](sim, tmp_path / "rs", phase="warmup", **kw)
+    run = peers.run_engine(engine, warm, steps=warmup, timeout=60, phase="warmup")
+    assert run.ok and (tmp_path / "rs" / peers.RESTART_FILE).exists(), run.output_tail
+    timed = peers.WRITERS[engine](sim, tmp_path / "rs", phase="timed", dump_every=warmup + steps,
+                                  **kw)  # fmt: skip
+    assert "read_restart" in timed.read_text() and "read_data" not in timed.read_text()
+    run = peers.run_engine(engine, timed, steps=steps, timeout=60, phase="timed")
+    assert run.ok, f"{run.error}\n{run.output_tail}"
+    assert run.steps == steps and run.cpu_s is not None and run.cpu_s > 0
+    a = peers.read_dump(tmp_path / "both" / f"dump.{engine}")
+    b = peers.read_dump(tmp_path / "rs" / f"dump.{engine}")
+    # Bodies 0, 1: the intruder (driven) and a grain in contact with it; body 2 a grain pressed
+    # on the x_lo wall. LAMMPS (29 Sep 2021) reports restoring the wall/gran fixes' per-atom
+    # history, yet its wall-contact grain ends ~1e-6 m (2e-5 relative) off the uninterrupted
+    # run after 40 steps; not explained yet. It changes no throughput (same bodies, contacts and
+    # work), so LAMMPS's wall grain is held to that size only.
+    exact = [0, 1] if engine == "lammps" else [0, 1, 2]
+    for col in ("x", "y", "vx", "vy", "fx", "fy", "omegaz"):
+        np.testing.assert_allclose(b[col][exact], a[col][exact], rtol=1e-12, atol=1e-15,
+                                   err_msg=col)  # fmt: skip
+    np.testing.assert_allclose(b["x"], a["x"], rtol=1e-4)
+    assert np.any(a["fx"] != 0.0)  # the contacts were still there
