@@ -29,7 +29,9 @@ block of minutes put that drift on the ratios; see issue 14):
    20,000; they also compile) and exercises each thread setting once on a throwaway copy. Each
    peer (if installed) runs the same ``--warmup`` steps from the same start (the prepared packing
    at rest, drive on from step 0) in one process and writes a restart file (``write_restart``):
-   its atoms, step counter (so the drive's phase goes on) and contact histories. This is paid once,
+   its atoms, step counter (so the drive's phase goes on) and contact histories (a run from it
+   ends bit for bit where an uninterrupted run ends, except LAMMPS's wall contacts, ~2e-5
+   relative after 40 steps, unexplained: tests/test_benchmark_inputs.py). This is paid once,
    not once per round (``--peer-warmup each`` instead re-runs the warm-up in every round's engine
    process, as the benchmark did before rounds; the warm-up is then still outside the timed
    window but the benchmark takes ~2x longer).
