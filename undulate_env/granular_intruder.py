@@ -650,7 +650,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     ## Episode End
     ### Termination
-    When the intruder reaches x >= x_f (`info["episode_summary"]["outcome"] == "reached"`).
+    When the intruder reaches x >= x_f (`info["episode_summary"]["outcome"] == "reached_target"`).
 
     ### Truncation
     The registered episode length is 500 control intervals (1 s of physical time by default), by
