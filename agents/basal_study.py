@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+import dem_core as dc
 from dem_core import observables as obs
 from dem_core.cache import cached_packing
 from dem_core.config import BASAL_RULES, load_config
@@ -60,6 +61,26 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     _plt().close(fig)
     return path
+
+
+def intruder_creep(F0: float, dt: float | None = None, preset: str = "paper") -> dict[str, float]:
+    """The lone intruder under ``stop`` (docs/model.md §4.2), from the preset's own constants.
+
+    ``creep_x``: the x-average of its creep under the paper's drive of magnitude F0,
+    (2/pi) (F0 - mu_s m g) dt / m; ``F_leave``: the force above which it leaves the creep from
+    rest, m v'/dt.
+    """
+    cfg = load_config(preset)
+    dt = cfg.time_step if dt is None else dt
+    sim = dc.disk_on_plate(cfg, kind=dc.INTRUDER)
+    b, g, v_prime = sim.system.bodies, sim.system.gravity, sim.system.speed_threshold
+    m, mu_s = float(b.mass[0]), float(b.basal_static[0])
+    return {
+        "mass": m,
+        "creep": (F0 - mu_s * m * g) * dt / m,
+        "creep_x": (2.0 / math.pi) * (F0 - mu_s * m * g) * dt / m,
+        "F_leave": m * v_prime / dt,
+    }
 
 
 def _legend(ax, **kw) -> None:
@@ -231,8 +252,8 @@ def plot_v_vs_dt(rows, path: Path) -> Path:
             ax.plot([p[0] for p in pts], [max(p[1], 1e-7) for p in pts], style, color=color,
                     label=rule)
     dts = np.array([1.6e-6, 3.2e-6])
-    m_int, F0 = 5.646e-3, 0.8
-    ax.plot(dts, (2 / np.pi) * F0 * dts / m_int, "k:", lw=1, label="(2/pi) F0 dt / m_int")
+    pred = [intruder_creep(0.8, dt)["creep_x"] for dt in dts]
+    ax.plot(dts, pred, "k:", lw=1, label="lone intruder: (2/pi) (F0 - mu_s m g) dt / m")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("dt (s)")
@@ -250,7 +271,7 @@ def plot_v_vs_F0(rows, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(5.5, 4))
     ax.plot([r["F0"] for r in rs], [max(_v(r), 1e-7) for r in rs], "s-", color="C3",
             label="stop, phi 0.76, omega 125")  # fmt: skip
-    F_star = 5.646e-3 * 5e-4 / 3.2e-6
+    F_star = intruder_creep(0.8)["F_leave"]
     ax.axvline(F_star, color="k", ls="--", lw=0.8, label=f"free space m v'/dt = {F_star:.3f} N")
     ax.set_yscale("log")
     ax.set_xlabel("F0 (N)")
