@@ -35,7 +35,7 @@ BASAL_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "bas
 #: Sweeps in the order they run (the cheap, most telling ones first; the 10 s creep last).
 SWEEPS = (
     "dt_full", "grid_stop", "threshold", "launched", "prep_coulomb", "dt_half", "grid_coulomb",
-    "long",
+    "long", "seeds",
 )  # fmt: skip
 STYLE = {"coulomb": ("C0", "o-"), "stop": ("C3", "s--"), "stop_end_of_step": ("C2", "^:")}
 
@@ -125,6 +125,7 @@ def unbalanced_forces(
         "median_ratio": float(np.median(g)), "p90_ratio": float(np.quantile(g, 0.9)),
         "max_ratio": float(g.max()), "fraction_above_hold": float(np.mean(g > 1.0)),
         "intruder_ratio": float(ratio[sim.system.intruder]),
+        "intruder_force_N": float(np.hypot(fx, fy)[sim.system.intruder]),
         "median_creep_speed": float(np.median(kick)),
         "elastic_energy": float(sum(sim.elastic_energy())),
         "relaxed": bool(sim.system.metadata.get("relaxed", False)),
