@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import h5py
 import numpy as np
 
 import dem_core as dc
@@ -282,6 +283,14 @@ def plot_v_vs_F0(rows, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _run_dt(path: Path) -> float:
+    """A run file's time step, from its attributes alone (the series are not read)."""
+    if not path.is_file():
+        return float("nan")
+    with h5py.File(path, "r") as f:
+        return float(f.attrs["dt"])
+
+
 def _series(rows, runs: Path, keep) -> list[tuple[dict, dict]]:
     out = []
     for r in rows:
@@ -374,7 +383,7 @@ def basal_study(
     w.writeheader()
     for r in rows:
         path = runs / r["sweep"] / str(r["file"])
-        r["dt"] = float(load_run(path)["attrs"]["dt"]) if path.is_file() else float("nan")
+        r["dt"] = _run_dt(path)
     w.writerows(rows)
     write_text_atomic(docs / "basal_study_summary.csv", buf.getvalue())
     phis = sorted({r["packing_fraction"] for r in rows} or {0.76, 0.807})

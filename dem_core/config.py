@@ -42,6 +42,11 @@ def check_basal_rule(value: Any, field: str = "basal_friction.rule") -> str:
     return value
 
 
+def basal_rule_index(value: Any, field: str = "basal_friction.rule") -> int:
+    """The kernel's integer for a basal rule name (its index in :data:`BASAL_RULES`), validated."""
+    return BASAL_RULES.index(check_basal_rule(value, field))
+
+
 @dataclass(frozen=True)
 class MaterialConfig:
     """Elastic solid (paper Table I)."""

@@ -20,15 +20,10 @@ import numba
 import numpy as np
 
 from . import integrator as _k
-from .config import BASAL_RULES, check_basal_rule
+from .config import basal_rule_index, check_basal_rule
 from .energy import EnergyReport, elastic_energy, kinetic_energy
 from .neighbors import build_wall_candidates, classify_large, grow, initial_capacity
 from .system import System
-
-
-def _basal_rule_code(rule: str) -> int:
-    """The kernel's integer for a basal rule name (validated: the error names the field)."""
-    return BASAL_RULES.index(check_basal_rule(rule, "system.basal_rule"))
 
 
 class SimulationError(RuntimeError):
@@ -281,6 +276,7 @@ class Simulation:
             raise ValueError(f"n_steps = {n_steps}: must be >= 0")
         s, st, b, c = self.system, self.state, self.system.bodies, self.system.contacts
         remaining = int(n_steps)
+        rule = basal_rule_index(s.basal_rule, "system.basal_rule")  # may change between runs
         while remaining > 0:
             args = (
                 st.x, st.y, st.vx, st.vy, st.omega, st.held, st.x_ref, st.y_ref, st.wall_xi,
@@ -292,8 +288,8 @@ class Simulation:
                 c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
                 c.wall_mu,
                 s.box is not None, self._box, self._near_wall, self._n_near,
-                s.dt, s.gravity, s.speed_threshold, _basal_rule_code(s.basal_rule), s.spin_torque,
-                s.max_overlap_ratio, s.skin,
+                s.dt, s.gravity, s.speed_threshold, rule, s.spin_torque, s.max_overlap_ratio,
+                s.skin,
                 st.ext_fx, st.ext_fy, s.intruder, st.drive[0], st.drive[1], st.drive[2],
                 int(st.drive[3]),
                 st.ledger, self._stats, self._err_i, self._err_f, self._fx, self._fy, self._tz,

@@ -34,10 +34,7 @@ def test_old_snapshots_without_the_field_read_as_coulomb(tmp_path: Path) -> None
         for group in f.values():
             if isinstance(group, h5py.Group) and "basal_rule" in group.attrs:
                 del group.attrs["basal_rule"]
-    try:
-        back = load_snapshot(tmp_path / "s.h5")
-    except Exception as exc:  # a checksum over the attributes may reject the edit: also fine
-        pytest.skip(f"snapshot integrity check rejects edited attributes: {exc}")
+    back = load_snapshot(tmp_path / "s.h5")
     assert back.system.basal_rule == "coulomb"
 
 

@@ -35,7 +35,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from dem_core import integrator as _k
-from dem_core.config import BASAL_RULES
+from dem_core.config import basal_rule_index
 from dem_core.jit import njit
 from dem_core.jit_cache import guard
 from dem_core.neighbors import build_wall_candidates
@@ -383,6 +383,7 @@ class GranularIntruderVectorEnv(VectorEnv):
         s, c, st, b, sc = self._system0, self._system0.contacts, self._state, self._bodies, \
             self._scratch  # fmt: skip
         box = np.array(s.box, dtype=np.float64)
+        rule = basal_rule_index(s.basal_rule, "system.basal_rule")
         advance_batch(
             active, self._codes, self._done,
             st["x"], st["y"], st["vx"], st["vy"], st["omega"], st["held"], st["x_ref"],
@@ -394,8 +395,7 @@ class GranularIntruderVectorEnv(VectorEnv):
             c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
             c.wall_mu,
             True, box, sc["_near_wall"], sc["_n_near"],
-            s.dt, s.gravity, s.speed_threshold, BASAL_RULES.index(s.basal_rule), s.spin_torque,
-            s.max_overlap_ratio, s.skin,
+            s.dt, s.gravity, s.speed_threshold, rule, s.spin_torque, s.max_overlap_ratio, s.skin,
             st["ext_fx"], st["ext_fy"], s.intruder, st["drive"],
             st["ledger"], sc["_stats"], sc["_err_i"], sc["_err_f"], sc["_fx"], sc["_fy"],
             sc["_tz"], sc["_visc"],
