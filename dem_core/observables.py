@@ -386,14 +386,13 @@ guard(
 def _list_args(sim: Simulation) -> tuple:
     st = sim.state
     return (
-        st.x, st.y, sim.system.bodies.radius, sim._is_large, sim.system.skin, sim._r_small_max,
+        st.x, st.y, sim.system.bodies.radius, sim.is_large, sim.system.skin, sim.r_small_max,
         st.nbr_start, st.nbr_j, st.nbr_xi, int(st.counters[1]),
     )  # fmt: skip
 
 
 def _box(sim: Simulation) -> tuple[bool, np.ndarray]:
-    box = sim.system.box
-    return box is not None, np.array(box if box is not None else (0.0, 0.0, 0.0, 0.0))
+    return sim.system.box is not None, sim.box_array
 
 
 def contact_forces(sim: Simulation) -> ContactForces:

@@ -20,8 +20,18 @@ import numba
 import numpy as np
 
 from . import integrator as _k
-from .config import basal_rule_index, check_basal_rule
+from .config import check_basal_rule
 from .energy import EnergyReport, elastic_energy, kinetic_energy
+from .integrator import (
+    BodyArrays,
+    Parameters,
+    StateArrays,
+    Workspace,
+    allocate_workspace,
+    box_array,
+    resize_workspace,
+    run_steps,
+)
 from .neighbors import build_wall_candidates, classify_large, grow, initial_capacity
 from .system import System
 
@@ -113,26 +123,36 @@ class Simulation:
     """A system and its state, advanced by :meth:`run`."""
 
     def __init__(
-        self, system: System, x, y, vx=None, vy=None, omega=None, *, state=None, strips: int = 1
+        self,
+        system: System,
+        x,
+        y,
+        vx=None,
+        vy=None,
+        omega=None,
+        *,
+        state=None,
+        strips: int = 1,
+        workspace: Workspace | None = None,
     ):
+        """``workspace``: the kernel's workspace to use (:func:`~dem_core.integrator.
+        allocate_workspace` for ``system.n`` bodies and the state's list capacity), e.g. a row of
+        a batch's stacked one; by default the simulation allocates its own. Its derived tables
+        (large bodies, wall candidates) are filled here."""
         self.system = system
         self.state = state if state is not None else init_state(system, x, y, vx, vy, omega)
         self._validate()
-        self._is_large, self._r_small_max = classify_large(system.bodies.radius)
-        self._stats = np.zeros(_k.STATS_SIZE, dtype=np.int64)
-        self._err_i = np.zeros(4, dtype=np.int64)
-        self._err_f = np.zeros(2)
-        n = system.n
-        self._fx = np.zeros(n)
-        self._fy = np.zeros(n)
-        self._tz = np.zeros(n)
-        self._visc = np.zeros((5, n))
-        self._strips = 1
-        self._alloc_buffers(self.state.nbr_j.shape[0])
+        n, cap = system.n, self.state.nbr_j.shape[0]
+        if workspace is None:
+            workspace = allocate_workspace(n, cap, 1)
+        elif workspace.fx.shape != (n,) or workspace.capacity != cap:
+            raise ValueError(
+                f"workspace: sized for {workspace.fx.shape[0]} bodies and {workspace.capacity} "
+                f"pairs, the system has {n} bodies and a list capacity of {cap}"
+            )
+        self._work = workspace
+        self._classify_bodies()
         self.strips = strips
-        self._box = np.array(system.box if system.box is not None else (0.0, 0.0, 0.0, 0.0))
-        self._near_wall = np.zeros(n, dtype=np.int64)
-        self._n_near = np.zeros(1, dtype=np.int64)
         self._update_wall_candidates()
         if state is None:
             self.state.initial_mechanical = self.mechanical_energy()
@@ -162,20 +182,35 @@ class Simulation:
                     f"max_overlap_ratio = {s.max_overlap_ratio} of its radius)"
                 )
 
-    def _alloc_buffers(self, cap: int) -> None:
-        n = self.system.n
-        self._start_b = np.zeros(n + 1, dtype=np.int64)
-        self._nbr_j_b = np.zeros(cap, dtype=np.int64)
-        self._nbr_xi_b = np.zeros(cap)
-        self._pair_i = np.zeros(cap, dtype=np.int64)
-        self._pair_j = np.zeros(cap, dtype=np.int64)
-        self._pair_const = np.zeros((cap, _k.PAIR_CONST_SIZE))  # refilled by the kernels
-        # strips: crossing-pair slots, their CSR by partner, the partners' shares (kernel scratch)
-        self._pair_slot = np.zeros(cap, dtype=np.int64)
-        self._in_start = np.zeros(n + 1, dtype=np.int64)
-        self._in_m = np.zeros(cap, dtype=np.int64)
-        self._in_body = np.zeros(cap, dtype=np.int64)
-        self._share = np.zeros((cap, _k.SHARE_SIZE))
+    def _classify_bodies(self) -> None:
+        is_large, r_small_max = classify_large(self.system.bodies.radius)
+        self._work.is_large[...] = is_large
+        self._work.r_small_max[0] = r_small_max
+
+    @property
+    def workspace(self) -> Workspace:
+        """The kernel's workspace (:class:`~dem_core.integrator.Workspace`): derived tables,
+        scratch and the last step's outputs. Replaced when the list grows or ``strips`` changes."""
+        return self._work
+
+    @property
+    def is_large(self) -> np.ndarray:
+        """Bodies the neighbour list treats as large (r > 2 x the median radius)."""
+        return self._work.is_large
+
+    @property
+    def r_small_max(self) -> float:
+        """The largest radius among the bodies that are not large."""
+        return float(self._work.r_small_max[0])
+
+    @property
+    def box_array(self) -> np.ndarray:
+        """The box as a float64 array (x_lo, x_hi, y_lo, y_hi); zeros without walls."""
+        return box_array(self.system.box)
+
+    def parameters(self) -> Parameters:
+        """The system's constants as the kernel reads them (the basal rule name validated)."""
+        return Parameters.of(self.system)
 
     @property
     def strips(self) -> int:
@@ -186,24 +221,24 @@ class Simulation:
         count changes the order of the crossing pairs' force sums, so runs with different counts
         differ at round-off.
         """
-        return self._strips
+        return self._work.strips
 
     @strips.setter
     def strips(self, value: int) -> None:
         if not (isinstance(value, (int, np.integer)) and 1 <= value <= self.system.n):
             raise ValueError(f"strips = {value!r}: must be an integer in [1, n_bodies]")
-        self._strips = int(value)
-        self._part = np.zeros((self._strips, _k.PART_SIZE))
-        self._strip_err_i = np.zeros((self._strips, 4), dtype=np.int64)
-        self._strip_err_f = np.zeros((self._strips, 2))
+        if int(value) != self._work.strips:
+            self._work = resize_workspace(self._work, self.system.n, strips=int(value))
 
     def _update_wall_candidates(self) -> None:
         """Bodies that may touch a wall before the next rebuild (the kernel refreshes it too)."""
         if self.system.box is not None:
             st = self.state
-            self._n_near[0] = build_wall_candidates(
-                st.x, st.y, self.system.bodies.radius, self._box, self.system.skin, self._near_wall
-            )
+            w = self._work
+            w.n_near[0] = build_wall_candidates(
+                st.x, st.y, self.system.bodies.radius, self.box_array, self.system.skin,
+                w.near_wall,
+            )  # fmt: skip
 
     def _grow_list(self, needed: int) -> None:
         st = self.state
@@ -213,11 +248,11 @@ class Simulation:
             new = np.zeros(cap, dtype=old.dtype)
             new[: old.shape[0]] = old
             setattr(st, name, new)
-        self._alloc_buffers(cap)
+        self._work = resize_workspace(self._work, self.system.n, capacity=cap)
 
     def radii_changed(self) -> None:
         """Call after editing ``system.bodies.radius`` in place (e.g. to grow a packing)."""
-        self._is_large, self._r_small_max = classify_large(self.system.bodies.radius)
+        self._classify_bodies()
         self.state.counters[1] = 1
 
     # ------------------------------------------------------------------ forcing
@@ -274,44 +309,29 @@ class Simulation:
         """Advance by ``n_steps`` steps. Raises :class:`SimulationError` on NaN or overlap."""
         if n_steps < 0:
             raise ValueError(f"n_steps = {n_steps}: must be >= 0")
-        s, st, b, c = self.system, self.state, self.system.bodies, self.system.contacts
         remaining = int(n_steps)
-        rule = basal_rule_index(s.basal_rule, "system.basal_rule")  # may change between runs
+        params = self.parameters()  # the basal rule may change between runs
+        bodies = BodyArrays.of(self.system.bodies)
         while remaining > 0:
-            args = (
-                st.x, st.y, st.vx, st.vy, st.omega, st.held, st.x_ref, st.y_ref, st.wall_xi,
-                st.counters,
-                st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b, self._nbr_xi_b,
-                self._pair_i, self._pair_j, self._pair_const,
-                b.radius, b.height, b.mass, b.inertia, b.kind, b.basal_static, b.basal_dynamic,
-                b.fixed, self._is_large, self._r_small_max,
-                c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
-                c.wall_mu,
-                s.box is not None, self._box, self._near_wall, self._n_near,
-                s.dt, s.gravity, s.speed_threshold, rule, s.spin_torque, s.max_overlap_ratio,
-                s.skin,
-                st.ext_fx, st.ext_fy, s.intruder, st.drive[0], st.drive[1], st.drive[2],
-                int(st.drive[3]),
-                st.ledger, self._stats, self._err_i, self._err_f, self._fx, self._fy, self._tz,
-                self._visc,
-            )  # fmt: skip
-            threaded = self._strips > 1 and numba.get_num_threads() > 1
-            code, done = (_k.advance_threaded if threaded else _k.advance)(
-                *args, self._strips, self._pair_slot, self._in_start, self._in_m, self._in_body,
-                self._share, self._part, self._strip_err_i, self._strip_err_f, remaining,
+            threaded = self.strips > 1 and numba.get_num_threads() > 1
+            code, done = run_steps(
+                StateArrays.of(self.state), bodies, params, self._work, remaining,
+                threaded=threaded,
             )  # fmt: skip
             remaining -= done
             if code == _k.OK:
                 break
             if code == _k.NEED_CAPACITY:
-                self._grow_list(int(self._err_i[0]))
+                self._grow_list(int(self._work.err_i[0]))
                 continue
-            self._raise(code)
+            self.raise_error(code)
         return self.stats()
 
-    def _raise(self, code: int) -> None:
-        step, i, j = (int(v) for v in self._err_i[:3])
-        value, bound = (float(v) for v in self._err_f)
+    def raise_error(self, code: int) -> None:
+        """Raise the :class:`SimulationError` of a kernel return code (NONFINITE, PAIR_OVERLAP,
+        WALL_OVERLAP), from the error slots of the workspace."""
+        step, i, j = (int(v) for v in self._work.err_i[:3])
+        value, bound = (float(v) for v in self._work.err_f)
         st = self.state
         if code == _k.NONFINITE:
             raise SimulationError(
@@ -340,7 +360,7 @@ class Simulation:
 
     def stats(self) -> StepStats:
         """Contact, sliding and hold counts of the last step; rebuilds since this object exists."""
-        s = self._stats
+        s = self._work.stats
         return StepStats(
             contacts=int(s[_k.N_CONTACTS]),
             sliding_contacts=int(s[_k.N_SLIDING]),
@@ -362,7 +382,7 @@ class Simulation:
             self._build_list_only()
         return elastic_energy(
             st.x, st.y, b.radius, b.height, b.kind, st.nbr_start, st.nbr_j, st.nbr_xi,
-            c.pair_Ec, c.pair_g, self.system.box is not None, self._box, st.wall_xi,
+            c.pair_Ec, c.pair_g, self.system.box is not None, self.box_array, st.wall_xi,
             c.wall_Ec, c.wall_g,
         )  # fmt: skip
 
@@ -370,12 +390,14 @@ class Simulation:
         from .neighbors import rebuild_list
 
         st, sy = self.state, self.system
+        box = self.box_array
         while True:
+            w = self._work
             n_pairs = rebuild_list(
-                st.x, st.y, sy.bodies.radius, self._is_large, sy.skin, self._r_small_max,
-                st.nbr_start, st.nbr_j, st.nbr_xi, self._start_b, self._nbr_j_b, self._nbr_xi_b,
-                self._pair_i, self._pair_j, sy.box is not None, self._box, self._near_wall,
-                self._n_near, st.x_ref, st.y_ref,
+                st.x, st.y, sy.bodies.radius, w.is_large, sy.skin, self.r_small_max,
+                st.nbr_start, st.nbr_j, st.nbr_xi, w.start_b, w.nbr_j_b, w.nbr_xi_b,
+                w.pair_i, w.pair_j, sy.box is not None, box, w.near_wall, w.n_near,
+                st.x_ref, st.y_ref,
             )  # fmt: skip
             if n_pairs >= 0:
                 break
@@ -415,7 +437,8 @@ class Simulation:
         Copies of the kernel's force buffers: drive, external forces and basal friction are not
         included. Zero before the first step.
         """
-        return self._fx.copy(), self._fy.copy(), self._tz.copy()
+        w = self._work
+        return w.fx.copy(), w.fy.copy(), w.tz.copy()
 
     def build_neighbour_list(self) -> None:
         """Rebuild the neighbour list from the current positions now (no step is taken).

@@ -205,7 +205,7 @@ def _build_simulation(
 
 def _restore_stats(sim: Simulation, stats: Mapping[str, int]) -> None:
     """Best effort: put back the last-step counters so ``sim.stats()`` reads as before saving."""
-    buf = getattr(sim, "_stats", None)
+    buf = sim.workspace.stats
     slots = {
         "contacts": "N_CONTACTS",
         "sliding_contacts": "N_SLIDING",

@@ -364,10 +364,10 @@ def observe(sim: Simulation, spec: TaskSpec) -> tuple[np.ndarray, float, float, 
         extra = 0.0
     obs, phi, z, nc = observation_kernel(
         st.x, st.y, st.vx, st.vy, st.omega, b.radius, b.height, b.mass, b.kind, b.fixed,
-        sim._is_large, sim._r_small_max, s.skin, int(st.counters[1]),
+        sim.is_large, sim.r_small_max, s.skin, int(st.counters[1]),
         st.nbr_start, st.nbr_j, st.nbr_xi, st.wall_xi,
         c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta, c.wall_mu,
-        sim._box, s.dt, s.intruder, not spec.exclude_current_positions_from_observation,
+        sim.box_array, s.dt, s.intruder, not spec.exclude_current_positions_from_observation,
         spec.x_start, spec.target_x, spec.half_width_y, spec.velocity_scale, phase, extra,
         spec.action_mode != "angle", spec.packing_fraction, spec.packing_fraction_scale,
         spec.intruder_diameter, spec.F0, N_SECTORS,

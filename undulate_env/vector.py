@@ -1,9 +1,10 @@
 """Batched GranularIntruder-v0: N independent systems stepped by one parallel Numba call.
 
-All N systems share the preset and packing fraction, hence the body count n; their arrays are
-stacked into 2D arrays (row e = env e), and :func:`advance_batch` loops ``numba.prange(N)`` over
-the rows, calling :func:`dem_core.integrator.advance` with one strip (serial) on each row's views,
-so the envs spread over all cores without process overhead. Each env also gets a light
+All N systems share the preset and packing fraction, hence the body count n; the kernel's input
+bundles (:mod:`dem_core.integrator`: state, bodies, workspace) are stacked with a leading env axis
+(row e = env e), and :func:`dem_core.integrator.advance_batch` loops ``numba.prange(N)`` over the
+rows, running the serial kernel with one strip on each, so the envs spread over all cores without
+process overhead. Each env also gets a light
 :class:`~dem_core.simulation.Simulation` whose arrays *are* those row views; the observation,
 reward and episode logic are then the single env's
 (:class:`~undulate_env.granular_intruder.EpisodeLogic`), which is why the vector env reproduces N
@@ -28,16 +29,20 @@ import dataclasses
 from typing import Any
 
 import gymnasium as gym
-import numba
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from dem_core import integrator as _k
-from dem_core.config import basal_rule_index
-from dem_core.jit import njit
-from dem_core.jit_cache import guard
+from dem_core.integrator import (
+    NEED_CAPACITY,
+    OK,
+    BodyArrays,
+    Parameters,
+    StateArrays,
+    advance_batch,
+    allocate_workspace,
+)
 from dem_core.neighbors import build_wall_candidates
 from dem_core.simulation import Simulation, SimulationError, State
 from dem_core.system import Bodies
@@ -51,85 +56,20 @@ from .granular_intruder import (
     validate_action,
 )
 
-_STATE_FIELDS = tuple(f.name for f in dataclasses.fields(State) if f.name != "initial_mechanical")
-_BODY_FIELDS = tuple(f.name for f in dataclasses.fields(Bodies))
 _LIST_FIELDS = ("nbr_j", "nbr_xi")
-_SCRATCH = {
-    # Simulation attribute: (per-env shape given n and capacity, dtype)
-    "_start_b": (lambda n, c: (n + 1,), np.int64),
-    "_nbr_j_b": (lambda n, c: (c,), np.int64),
-    "_nbr_xi_b": (lambda n, c: (c,), np.float64),
-    "_pair_i": (lambda n, c: (c,), np.int64),
-    "_pair_j": (lambda n, c: (c,), np.int64),
-    "_pair_const": (lambda n, c: (c, _k.PAIR_CONST_SIZE), np.float64),
-    # one strip per env: no crossing pairs, so no partner slots or shares
-    "_pair_slot": (lambda n, c: (c,), np.int64),
-    "_in_start": (lambda n, c: (n + 1,), np.int64),
-    "_in_m": (lambda n, c: (0,), np.int64),
-    "_in_body": (lambda n, c: (0,), np.int64),
-    "_share": (lambda n, c: (0, _k.SHARE_SIZE), np.float64),
-    "_part": (lambda n, c: (1, _k.PART_SIZE), np.float64),
-    "_strip_err_i": (lambda n, c: (1, 4), np.int64),
-    "_strip_err_f": (lambda n, c: (1, 2), np.float64),
-    "_fx": (lambda n, c: (n,), np.float64),
-    "_fy": (lambda n, c: (n,), np.float64),
-    "_tz": (lambda n, c: (n,), np.float64),
-    "_visc": (lambda n, c: (5, n), np.float64),
-    "_stats": (lambda n, c: (_k.STATS_SIZE,), np.int64),
-    "_err_i": (lambda n, c: (4,), np.int64),
-    "_err_f": (lambda n, c: (2,), np.float64),
-    "_near_wall": (lambda n, c: (n,), np.int64),
-    "_n_near": (lambda n, c: (1,), np.int64),
-}
+#: Workspace arrays a packing carries over (the rest is scratch the kernel refills each call).
+_CARRIED = ("is_large", "r_small_max", "stats")
 
 
-# fmt: off
-@njit(parallel=True)
-def advance_batch(
-    active, codes, done,
-    x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
-    start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
-    radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-    has_walls, box, near_wall, n_near,
-    dt, gravity, speed_threshold, basal_rule, spin_torque, max_overlap_ratio, skin,
-    ext_fx, ext_fy, driven, drive,
-    ledger, stats, err_i, err_f, fx, fy, tz, visc,
-    pair_slot, in_start, in_m, in_body, share, part, strip_err_i, strip_err_f,
-    n_steps,
-):
-    # fmt: on
-    """Advance every active env (row) by ``n_steps`` with :func:`dem_core.integrator.advance`.
-
-    ``codes[e]``, ``done[e]``: the return code and steps done of env e (OK, n_steps if inactive).
-    """
-    n_envs = x.shape[0]
-    for e in numba.prange(n_envs):
-        if not active[e]:
-            codes[e] = _k.OK
-            done[e] = n_steps
-            continue
-        code, d = _k.advance(
-            x[e], y[e], vx[e], vy[e], w[e], held[e], x_ref[e], y_ref[e], wall_xi[e], counters[e],
-            start[e], nbr_j[e], nbr_xi[e], start_b[e], nbr_j_b[e], nbr_xi_b[e], pair_i[e],
-            pair_j[e], pair_const[e],
-            radius[e], height[e], mass[e], inertia[e], kind[e], mu_s[e], mu_d[e], fixed[e],
-            is_large[e], r_small_max[e],
-            pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-            has_walls, box, near_wall[e], n_near[e],
-            dt, gravity, speed_threshold, basal_rule, spin_torque, max_overlap_ratio, skin,
-            ext_fx[e], ext_fy[e], driven, drive[e, 0], drive[e, 1], drive[e, 2],
-            np.int64(drive[e, 3]),
-            ledger[e], stats[e], err_i[e], err_f[e], fx[e], fy[e], tz[e], visc[e],
-            1, pair_slot[e], in_start[e], in_m[e], in_body[e], share[e], part[e],
-            strip_err_i[e], strip_err_f[e],
-            n_steps,
-        )
-        codes[e] = code
-        done[e] = d
-
-
-guard([advance_batch])  # recompile when dem_core (the integrator it calls) changes
+def _stacked(bundle, source, n_envs: int, capacity: int = 0):
+    """A bundle of zeroed arrays shaped and typed like ``source``'s fields, with a leading env
+    axis; the neighbour-list arrays get ``capacity`` rows."""
+    arrays = []
+    for name in bundle._fields:
+        ref = getattr(source, name)
+        shape = (capacity,) if name in _LIST_FIELDS else ref.shape
+        arrays.append(np.zeros((n_envs, *shape), dtype=ref.dtype))
+    return bundle(*arrays)
 
 
 def _autoreset_mode(value: Any) -> AutoresetMode:
@@ -198,21 +138,11 @@ class GranularIntruderVectorEnv(VectorEnv):
         self.n_bodies = n
         self.capacity = int(capacity_factor) * n
         N = self.num_envs
-        self._state = {}
-        for name in _STATE_FIELDS:
-            ref = getattr(template.state, name)
-            shape = (self.capacity,) if name in _LIST_FIELDS else ref.shape
-            self._state[name] = np.zeros((N, *shape), dtype=ref.dtype)
-        self._bodies = {
-            name: np.zeros((N, n), dtype=getattr(template.system.bodies, name).dtype)
-            for name in _BODY_FIELDS
-        }
-        self._scratch = {
-            name: np.zeros((N, *shape(n, self.capacity)), dtype=dtype)
-            for name, (shape, dtype) in _SCRATCH.items()
-        }
-        self._is_large = np.zeros((N, n), dtype=np.bool_)
-        self._r_small_max = np.zeros(N)
+        # The kernel's bundles with a leading env axis (row e = env e); one strip per env.
+        self._state = _stacked(StateArrays, template.state, N, self.capacity)
+        self._bodies = _stacked(BodyArrays, template.system.bodies, N)
+        self._work = allocate_workspace(n, self.capacity, 1, n_envs=N)
+        self._params = Parameters.of(self._system0)
         self._codes = np.zeros(N, dtype=np.int64)
         self._done = np.zeros(N, dtype=np.int64)
         self.sims: list[Simulation] = [self._make_view(e, template) for e in range(N)]
@@ -222,6 +152,12 @@ class GranularIntruderVectorEnv(VectorEnv):
         self._needs_reset = np.ones(N, dtype=np.bool_)  # autoreset (next step) or not started
         self._started = False
 
+    @property
+    def state(self) -> StateArrays:
+        """The envs' state arrays, stacked (row e = env e; :class:`dem_core.integrator.
+        StateArrays`). ``sims[e].state`` holds views of row e."""
+        return self._state
+
     # -------------------------------------------------------------- views
     def _load(self, e: int, template: Simulation) -> None:
         """Copy a packing into row e, bit for bit."""
@@ -230,58 +166,48 @@ class GranularIntruderVectorEnv(VectorEnv):
             raise ValueError(f"packing with {template.system.n} bodies, expected {self.n_bodies}")
         if template.system.intruder != self._system0.intruder:
             raise ValueError("all packings must have the intruder at the same index")
-        n_pairs = int(st.nbr_start[-1])
+        n_pairs = st.n_pairs
         if n_pairs > self.capacity:
             raise SimulationError(
                 f"env {e}: the packing lists {n_pairs} pairs, above the capacity "
                 f"{self.capacity} (raise capacity_factor)", step=st.step, bodies=(), value=n_pairs,
             )  # fmt: skip
-        for name in _STATE_FIELDS:
-            dst = self._state[name][e]
+        for name, dst in self._state._asdict().items():
             src = getattr(st, name)
             if name in _LIST_FIELDS:
-                dst[:n_pairs] = src[:n_pairs]
-                dst[n_pairs:] = 0
+                dst[e, :n_pairs] = src[:n_pairs]
+                dst[e, n_pairs:] = 0
             else:
-                dst[...] = src
-        for name in _BODY_FIELDS:
-            self._bodies[name][e] = getattr(template.system.bodies, name)
-        self._is_large[e] = template._is_large
-        self._r_small_max[e] = template._r_small_max
-        self._scratch["_stats"][e] = template._stats
+                dst[e] = src
+        for name, dst in self._bodies._asdict().items():
+            dst[e] = getattr(template.system.bodies, name)
+        work = self._work
+        for name in _CARRIED:
+            getattr(work, name)[e] = getattr(template.workspace, name)
         # the bodies that may touch a wall, as Simulation.__init__ computes them for a copy
-        box = np.array(self._system0.box, dtype=np.float64)
-        self._scratch["_n_near"][e, 0] = build_wall_candidates(
-            self._state["x"][e], self._state["y"][e], self._bodies["radius"][e], box,
-            self._system0.skin, self._scratch["_near_wall"][e],
+        work.n_near[e, 0] = build_wall_candidates(
+            self._state.x[e], self._state.y[e], self._bodies.radius[e], self._params.box,
+            self._system0.skin, work.near_wall[e],
         )  # fmt: skip
-        sim = getattr(self, "sims", None)
-        if sim is not None:
+        if getattr(self, "sims", None) is not None:
             view = self.sims[e]
             view.state.initial_mechanical = st.initial_mechanical
-            view._r_small_max = float(template._r_small_max)
             view.system.metadata = dict(template.system.metadata)
 
     def _make_view(self, e: int, template: Simulation) -> Simulation:
+        """A Simulation whose state, bodies and workspace are row e's views (never ``run`` it:
+        a list that grows would detach it from the batch)."""
         self._load(e, template)
         state = State(
-            **{name: self._state[name][e] for name in _STATE_FIELDS},
+            **{name: a[e] for name, a in self._state._asdict().items()},
             initial_mechanical=template.state.initial_mechanical,
         )
         system = dataclasses.replace(
             template.system,
-            bodies=Bodies(**{name: self._bodies[name][e] for name in _BODY_FIELDS}),
+            bodies=Bodies(**{name: a[e] for name, a in self._bodies._asdict().items()}),
             metadata=dict(template.system.metadata),
         )
-        sim = Simulation(system, state.x, state.y, state=state)
-        # Point the simulation's scratch at the batch rows (a hook: these attributes are private to
-        # Simulation; never call sim.run() on a view, which could regrow and detach them).
-        for name in _SCRATCH:
-            setattr(sim, name, self._scratch[name][e])
-        sim._is_large = self._is_large[e]
-        sim._r_small_max = float(self._r_small_max[e])
-        sim._box = np.array(self._system0.box, dtype=np.float64)
-        return sim
+        return Simulation(system, state.x, state.y, state=state, workspace=self._work.row(e))
 
     # -------------------------------------------------------------- reset
     def _reset_env(
@@ -380,39 +306,21 @@ class GranularIntruderVectorEnv(VectorEnv):
         return self._obs.copy(), rewards, terminated, truncated, infos
 
     def _advance(self, active: np.ndarray) -> None:
-        s, c, st, b, sc = self._system0, self._system0.contacts, self._state, self._bodies, \
-            self._scratch  # fmt: skip
-        box = np.array(s.box, dtype=np.float64)
-        rule = basal_rule_index(s.basal_rule, "system.basal_rule")
         advance_batch(
-            active, self._codes, self._done,
-            st["x"], st["y"], st["vx"], st["vy"], st["omega"], st["held"], st["x_ref"],
-            st["y_ref"], st["wall_xi"], st["counters"],
-            st["nbr_start"], st["nbr_j"], st["nbr_xi"], sc["_start_b"], sc["_nbr_j_b"],
-            sc["_nbr_xi_b"], sc["_pair_i"], sc["_pair_j"], sc["_pair_const"],
-            b["radius"], b["height"], b["mass"], b["inertia"], b["kind"], b["basal_static"],
-            b["basal_dynamic"], b["fixed"], self._is_large, self._r_small_max,
-            c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
-            c.wall_mu,
-            True, box, sc["_near_wall"], sc["_n_near"],
-            s.dt, s.gravity, s.speed_threshold, rule, s.spin_torque, s.max_overlap_ratio, s.skin,
-            st["ext_fx"], st["ext_fy"], s.intruder, st["drive"],
-            st["ledger"], sc["_stats"], sc["_err_i"], sc["_err_f"], sc["_fx"], sc["_fy"],
-            sc["_tz"], sc["_visc"],
-            sc["_pair_slot"], sc["_in_start"], sc["_in_m"], sc["_in_body"], sc["_share"],
-            sc["_part"], sc["_strip_err_i"], sc["_strip_err_f"],
+            active, self._codes, self._done, self._state, self._bodies, self._params, self._work,
             self.task.frame_skip,
         )  # fmt: skip
-        for e in np.flatnonzero(self._codes != _k.OK):
+        for e in np.flatnonzero(self._codes != OK):
             code = int(self._codes[e])
-            if code == _k.NEED_CAPACITY:
+            needed = int(self._work.err_i[e, 0])
+            if code == NEED_CAPACITY:
                 raise SimulationError(
-                    f"env {e}: the neighbour list needs {int(sc['_err_i'][e, 0])} pairs, above "
-                    f"the capacity {self.capacity} (raise capacity_factor); reset the vector env",
-                    step=int(st["counters"][e, 0]), bodies=(), value=float(sc["_err_i"][e, 0]),
+                    f"env {e}: the neighbour list needs {needed} pairs, above the capacity "
+                    f"{self.capacity} (raise capacity_factor); reset the vector env",
+                    step=int(self._state.counters[e, 0]), bodies=(), value=float(needed),
                 )  # fmt: skip
             try:
-                self.sims[e]._raise(code)
+                self.sims[e].raise_error(code)
             except SimulationError as exc:
                 err = SimulationError(
                     f"env {e}: {exc}; reset the vector env", step=exc.step, bodies=exc.bodies,
@@ -440,4 +348,4 @@ class GranularIntruderVectorEnv(VectorEnv):
         )  # fmt: skip
 
 
-__all__ = ["GranularIntruderVectorEnv", "advance_batch"]
+__all__ = ["GranularIntruderVectorEnv"]
