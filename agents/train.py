@@ -98,18 +98,16 @@ _VECTOR_ONLY = ("capacity_factor", "render_mode", "width", "height", "render_for
 def _check_env_kwargs(env_kwargs: Mapping[str, Any]) -> None:
     """Validate env_kwargs as the env will (names and ranges), before any env is built, so that a
     typo fails in a second with its name instead of after the SB3 and torch set-up."""
-    import inspect
+    from undulate_env.task import TaskSpec
 
-    from undulate_env.granular_intruder import resolve_spec
-
-    accepted = set(inspect.signature(resolve_spec).parameters)
+    accepted = set(TaskSpec.argument_names())
     unknown = sorted(set(env_kwargs) - accepted - set(_VECTOR_ONLY))
     if unknown:
         raise ConfigError(
             f"env_kwargs.{unknown[0]}: unknown key; accepted: {', '.join(sorted(accepted))}"
         )
     try:
-        resolve_spec(**{k: v for k, v in env_kwargs.items() if k in accepted})
+        TaskSpec(**{k: v for k, v in env_kwargs.items() if k in accepted})
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"env_kwargs.{exc}") from None
 

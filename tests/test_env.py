@@ -92,10 +92,10 @@ def test_reward_modes_and_finite_floor() -> None:
     assert (env.task.progress_per_energy_weight, env.task.forward_reward_weight) == (1.0, 0.0)
     env.reset(seed=0)
     env.unwrapped.sim.set_drive(F0=0.0)  # nothing pushes: (almost) nothing moves or dissipates
-    env.unwrapped._episode.apply_action(env.sim, 0.0)
+    env.unwrapped.episode.apply_action(env.sim, 0.0)
     env.sim.set_drive(F0=0.0)
     env.sim.run(env.task.frame_skip)
-    _, reward, _, _, info = env.unwrapped._episode.finish(env.sim)
+    _, reward, _, _, info = env.unwrapped.episode.finish(env.sim)
     assert math.isfinite(reward) and abs(reward) < 1.0
     with pytest.raises(ValueError, match="reward_mode"):
         GranularIntruderEnv(reward_mode="speed", **KW)
@@ -123,7 +123,7 @@ def test_frequency_changes_keep_the_phase_continuous() -> None:
     env.reset(seed=0)
     _, _, _, _, info = env.step(_a(0.5))
     phase = info["drive_phase"]
-    env.unwrapped._episode.apply_action(env.sim, -0.9)
+    env.unwrapped.episode.apply_action(env.sim, -0.9)
     assert env.sim.drive_phase() == pytest.approx(phase, rel=1e-12)  # no jump
     assert env.sim.state.drive[1] == pytest.approx(1000.0 ** (0.05))
 
@@ -182,7 +182,7 @@ def test_bad_actions() -> None:
 def test_episode_ends_and_summary() -> None:
     made = gym.make("GranularIntruder-v0", **KW)
     made.reset(seed=0)
-    assert made.unwrapped._episode.max_episode_steps == 500  # the registered limit
+    assert made.unwrapped.episode.max_episode_steps == 500  # the registered limit
     env = GranularIntruderEnv(max_episode_steps=3, **KW)
     env.reset(seed=0)
     for _ in range(3):
@@ -247,3 +247,24 @@ def test_bad_arguments() -> None:
         GranularIntruderEnv(packing_fraction=0.5)
     with pytest.raises(RuntimeError, match="reset"):
         GranularIntruderEnv(**KW).step(_a(0.0))
+
+
+def test_task_keywords_are_spelled_out_once() -> None:
+    """TaskSpec's fields are the env's task keywords: the constructor's signature, the vector
+    env and the trainer take them from there, and the docstring's table documents each one."""
+    import inspect
+    import re
+
+    from undulate_env.task import TaskSpec
+
+    names = TaskSpec.argument_names()
+    params = list(inspect.signature(GranularIntruderEnv.__init__).parameters)
+    assert params[1 : 1 + len(names)] == list(names)
+    documented = set(re.findall(r"^\s*\| `(\w+)`", GranularIntruderEnv.__doc__, flags=re.M))
+    documented |= {"omega_max", "height"}  # rows listing two keywords: `omega_min`, `omega_max`
+    assert set(names) <= documented
+    spec = TaskSpec(**KW)
+    assert spec.F0 == 0.8 and spec.target_x == spec.config.intruder.target_x
+    assert TaskSpec(**{n: getattr(spec, n) for n in names}) == spec  # resolving is idempotent
+    with pytest.raises(TypeError):
+        GranularIntruderEnv(n_packing=2)

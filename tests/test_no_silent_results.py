@@ -315,7 +315,7 @@ def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
     # a limit above the registered 500 is the caller's too (the env must not cut at 500)
     long = gym.make("GranularIntruder-v0", max_episode_steps=700)
     long.reset(seed=0)
-    assert long.unwrapped._episode.max_episode_steps == 700
+    assert long.unwrapped.episode.max_episode_steps == 700
     long.close()
 
 

@@ -53,7 +53,7 @@ def test_same_trajectories_as_single_envs_with_autoreset() -> None:
             assert (rew[i], term[i], trunc[i]) == (r, te, tr)
             pending[i] = te or tr
         np.testing.assert_array_equal(
-            np.stack([e.sim.state.x for e in singles]), venv.unwrapped._state["x"]
+            np.stack([e.sim.state.x for e in singles]), venv.unwrapped.state.x
         )
     assert resets == 3  # every env was autoreset once (after its step 2), unseeded
 

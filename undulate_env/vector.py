@@ -7,7 +7,7 @@ rows, running the serial kernel with one strip on each, so the envs spread over 
 process overhead. Each env also gets a light
 :class:`~dem_core.simulation.Simulation` whose arrays *are* those row views; the observation,
 reward and episode logic are then the single env's
-(:class:`~undulate_env.granular_intruder.EpisodeLogic`), which is why the vector env reproduces N
+(:class:`~undulate_env.episode.EpisodeLogic`), which is why the vector env reproduces N
 single envs with the same seeds bit for bit.
 
 Neighbour lists get one generous, equal capacity per env (``capacity_factor`` x n pairs, 12 x n by
@@ -47,14 +47,9 @@ from dem_core.neighbors import build_wall_candidates
 from dem_core.simulation import Simulation, SimulationError, State
 from dem_core.system import Bodies
 
-from .granular_intruder import (
-    EpisodeLogic,
-    choose_packing,
-    packing_template,
-    perturb,
-    resolve_spec,
-    validate_action,
-)
+from .episode import EpisodeLogic, validate_action
+from .packings import choose_packing, packing_template, perturb
+from .task import TaskSpec
 
 _LIST_FIELDS = ("nbr_j", "nbr_xi")
 #: Workspace arrays a packing carries over (the rest is scratch the kernel refills each call).
@@ -120,7 +115,7 @@ class GranularIntruderVectorEnv(VectorEnv):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
         self.num_envs = int(num_envs)
-        self.task = resolve_spec(**env_kwargs)
+        self.task = TaskSpec(**env_kwargs)
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.render_mode = render_mode

@@ -1,0 +1,207 @@
+"""Episode bookkeeping of GranularIntruder-v0, shared by the single and the vector env: actions
+onto the drive, the reward from the core's energy ledger, termination, truncation, the jam
+detector, ``info`` and the episode summary."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from dem_core.integrator import (
+    BASAL,
+    COULOMB_SLIP,
+    DRIVE_WORK,
+    NORMAL_DAMPING,
+    TANGENTIAL_DAMPING,
+)
+from dem_core.jam import JAMMED, REACHED, TIME_CAP, JamDetector
+from dem_core.simulation import Simulation
+
+from .observation import observe
+from .task import TaskSpec
+
+_DISSIPATION = slice(BASAL, COULOMB_SLIP + 1)
+
+
+def validate_action(action: Any, name: str = "action") -> float:
+    """The single action value; ValueError naming it if it is NaN/inf or of the wrong shape."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.size != 1:
+        raise ValueError(f"{name}: expected shape (1,), got {a.shape}")
+    value = float(a.reshape(-1)[0])
+    if not math.isfinite(value):
+        raise ValueError(f"{name} = {a.tolist()!r}: must be finite (got {value!r})")
+    return value
+
+
+class EpisodeLogic:
+    """Per-episode bookkeeping of one system: drive from actions, reward, termination, info."""
+
+    def __init__(self, spec: TaskSpec, max_episode_steps: int | None = None):
+        self.spec = spec
+        self.max_episode_steps = max_episode_steps
+        self.packing_seed = -1
+        self.elapsed_steps = 0
+
+    # -------------------------------------------------------------- reset
+    def begin(self, sim: Simulation, packing_seed: int) -> dict[str, Any]:
+        """Start an episode on ``sim`` (a fresh copy of a packing): drive on at phase 0 (force
+        along +x), ledger and position recorded as the episode's origin."""
+        spec = self.spec
+        omega = 0.0 if spec.action_mode == "angle" else spec.omega
+        sim.set_drive(F0=spec.F0, omega=omega, phase=0.0)
+        self.packing_seed = int(packing_seed)
+        self.elapsed_steps = 0
+        self.n_clipped = 0
+        self.x0, self.y0 = sim.intruder_position
+        self.ledger0 = sim.state.ledger.copy()
+        self.path_length = 0.0
+        self.reached_time: float | None = None
+        self.t0 = sim.time
+        # Time in control steps, so the window is exactly jam_steps long (dem_core.jam).
+        self._jam = JamDetector(spec.jam_steps, spec.jam_distance * spec.intruder_diameter)
+        self._jam.reset(0, self.x0)
+        self.jammed = False
+        self._clipped = False
+        self._before: tuple[float, float, np.ndarray] | None = None
+        return self._state_info(sim)
+
+    # -------------------------------------------------------------- step
+    def apply_action(self, sim: Simulation, value: float) -> None:
+        """Clip a validated action to [-1, 1] and set the drive; remember the pre-step state."""
+        spec = self.spec
+        a = min(max(value, -1.0), 1.0)
+        self._clipped = a != value
+        self.n_clipped += int(self._clipped)
+        if spec.action_mode == "angle":
+            sim.set_drive(F0=spec.F0, omega=0.0, phase=0.5 * math.pi * a)
+        elif spec.action_mode == "frequency":
+            omega = spec.omega_min * (spec.omega_max / spec.omega_min) ** (0.5 * (a + 1.0))
+            if omega != sim.state.drive[1]:
+                sim.set_drive(omega=omega)  # the phase carries on: the force does not jump
+        else:
+            amplitude = spec.F0 * 0.5 * (a + 1.0)
+            if amplitude != sim.state.drive[0]:
+                sim.set_drive(F0=amplitude)
+        x, y = sim.intruder_position
+        self._before = (x, y, sim.state.ledger.copy())
+
+    def finish(self, sim: Simulation) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """After ``frame_skip`` steps: observation, reward, terminated, truncated, info."""
+        spec = self.spec
+        if self._before is None:
+            raise RuntimeError("finish() called without apply_action()")
+        x_b, y_b, ledger_b = self._before
+        self._before = None
+        self.elapsed_steps += 1
+        x, y = sim.intruder_position
+        dx, dy = x - x_b, y - y_b
+        self.path_length += math.hypot(dx, dy)
+        d_ledger = sim.state.ledger - ledger_b
+        w_diss = float(d_ledger[_DISSIPATION].sum())
+        d_int, F0 = spec.intruder_diameter, spec.F0
+        r_ppe = spec.progress_per_energy_weight * F0 * dx / (max(w_diss, 0.0) + spec.energy_floor)
+        r_fwd = spec.forward_reward_weight * dx / d_int
+        r_en = -spec.energy_cost_weight * w_diss / (F0 * d_int)
+        reward = r_ppe + r_fwd + r_en
+
+        jammed = self._jam.update(self.elapsed_steps, x)
+        self.jammed = jammed
+        terminated = bool(x >= spec.target_x)
+        if terminated and self.reached_time is None:
+            self.reached_time = sim.time - self.t0
+        truncated = False
+        if not terminated:
+            if jammed and spec.truncate_on_jam:
+                truncated = True
+            if self.max_episode_steps is not None and self.elapsed_steps >= self.max_episode_steps:
+                truncated = True
+
+        obs, info = self.observe(sim)
+        dt_env = spec.control_interval
+        info.update(
+            x_velocity=dx / dt_env,
+            y_velocity=dy / dt_env,
+            progress=dx / d_int,
+            reward_progress_per_energy=r_ppe,
+            reward_forward=r_fwd,
+            reward_energy=r_en,
+            drive_work=float(d_ledger[DRIVE_WORK]),
+            dissipated_energy=w_diss,
+            dissipated_basal=float(d_ledger[BASAL]),
+            dissipated_normal_damping=float(d_ledger[NORMAL_DAMPING]),
+            dissipated_tangential_damping=float(d_ledger[TANGENTIAL_DAMPING]),
+            dissipated_coulomb_slip=float(d_ledger[COULOMB_SLIP]),
+            dissipation_floor=spec.energy_floor,
+            action_clipped=bool(self._clipped),
+            n_clipped_actions=int(self.n_clipped),
+            jammed=jammed,
+        )
+        if terminated or truncated:
+            outcome = REACHED if terminated else (JAMMED if jammed else TIME_CAP)
+            info["episode_summary"] = self.summary(sim, outcome)
+            info["is_success"] = bool(terminated)
+        return obs, float(reward), terminated, truncated, info
+
+    # -------------------------------------------------------------- info
+    def observe(self, sim: Simulation) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, phi, z, nc = observe(sim, self.spec)
+        info = self._state_info(sim)
+        info.update(local_packing_fraction=phi, coordination_number=z, grain_contacts=nc)
+        return obs, info
+
+    def _state_info(self, sim: Simulation) -> dict[str, Any]:
+        x, y = sim.intruder_position
+        vx, vy = sim.intruder_velocity
+        fx, fy = sim.drive_force()
+        e_t, e_r = sim.kinetic_energy()
+        return {
+            "x_position": x,
+            "y_position": y,
+            "distance_from_start": math.hypot(x - self.x0, y - self.y0),
+            "intruder_vx": vx,
+            "intruder_vy": vy,
+            "time": sim.time - self.t0,
+            "drive_phase": sim.drive_phase(),
+            "drive_omega": float(sim.state.drive[1]),
+            "drive_amplitude": float(sim.state.drive[0]),
+            "drive_fx": float(fx),
+            "drive_fy": float(fy),
+            "kinetic_energy": float(e_t + e_r),
+            "packing_seed": self.packing_seed,
+            "elapsed_steps": self.elapsed_steps,
+        }
+
+    def outcome_now(self, sim: Simulation) -> str:
+        """REACHED, JAMMED (by the detector, now) or TIME_CAP (:mod:`dem_core.jam`)."""
+        if self.reached_time is not None:
+            return REACHED
+        return JAMMED if self.jammed else TIME_CAP
+
+    def summary(self, sim: Simulation, outcome: str) -> dict[str, Any]:
+        """Episode-level metrics (docs/model.md §11): transit time, progress, energy, outcome."""
+        x, y = sim.intruder_position
+        total = sim.state.ledger - self.ledger0
+        w_diss = float(total[_DISSIPATION].sum())
+        t = self.reached_time if self.reached_time is not None else sim.time - self.t0
+        net = x - self.x0
+        return {
+            "outcome": outcome,
+            "transit_time": float(t),
+            "net_progress": float(net),
+            "path_length": float(self.path_length),
+            "mean_velocity": float(net / t) if t > 0 else 0.0,
+            "total_dissipated_energy": w_diss,
+            "total_drive_work": float(total[DRIVE_WORK]),
+            "progress_per_energy": float(
+                self.spec.F0 * net / (max(w_diss, 0.0) + self.spec.energy_floor)
+            ),
+            "n_clipped_actions": int(self.n_clipped),
+            "elapsed_steps": int(self.elapsed_steps),
+            "basal_rule": self.spec.config.basal_friction.rule,
+        }
+
+
+__all__ = ["EpisodeLogic", "validate_action"]
