@@ -49,8 +49,8 @@ PACKING_ALGORITHM_VERSION = 3
 
 #: Modules whose code determines a prepared packing bit for bit.
 PHYSICS_SOURCES = (
-    "jit.py", "contact.py", "integrator.py", "neighbors.py", "packing.py", "simulation.py",
-    "system.py",
+    "jit.py", "contact.py", "integrator.py", "kernel.py", "neighbors.py", "packing.py",
+    "simulation.py", "system.py",
 )  # fmt: skip
 
 

@@ -22,7 +22,7 @@ import numpy as np
 from . import integrator as _k
 from .config import check_basal_rule
 from .energy import EnergyReport, elastic_energy, kinetic_energy
-from .integrator import (
+from .kernel import (
     BodyArrays,
     Parameters,
     StateArrays,
@@ -135,7 +135,7 @@ class Simulation:
         strips: int = 1,
         workspace: Workspace | None = None,
     ):
-        """``workspace``: the kernel's workspace to use (:func:`~dem_core.integrator.
+        """``workspace``: the kernel's workspace to use (:func:`~dem_core.kernel.
         allocate_workspace` for ``system.n`` bodies and the state's list capacity), e.g. a row of
         a batch's stacked one; by default the simulation allocates its own. Its derived tables
         (large bodies, wall candidates) are filled here."""
@@ -189,7 +189,7 @@ class Simulation:
 
     @property
     def workspace(self) -> Workspace:
-        """The kernel's workspace (:class:`~dem_core.integrator.Workspace`): derived tables,
+        """The kernel's workspace (:class:`~dem_core.kernel.Workspace`): derived tables,
         scratch and the last step's outputs. Replaced when the list grows or ``strips`` changes."""
         return self._work
 

@@ -1,12 +1,12 @@
-"""The kernel's public interface (dem_core.integrator): input bundles, the workspace allocator, the
+"""The kernel's public interface (dem_core.kernel): input bundles, the workspace allocator, the
 single and the batched step entry points."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from dem_core.integrator import (
-    OK,
+from dem_core.integrator import OK
+from dem_core.kernel import (
     BodyArrays,
     Parameters,
     StateArrays,

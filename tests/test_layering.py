@@ -116,7 +116,7 @@ def test_the_check_catches(code: str) -> None:
 
 def test_the_check_allows_public_and_own_names() -> None:
     code = (
-        "from dem_core.integrator import advance_batch, Workspace\n"
+        "from dem_core.kernel import advance_batch, Workspace\n"
         "class A:\n    def f(self):\n        return self._x, Workspace._fields, w._replace()\n"
     )
     assert violations(Path("undulate_env/example.py"), code) == []

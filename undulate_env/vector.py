@@ -1,8 +1,8 @@
 """Batched GranularIntruder-v0: N independent systems stepped by one parallel Numba call.
 
 All N systems share the preset and packing fraction, hence the body count n; the kernel's input
-bundles (:mod:`dem_core.integrator`: state, bodies, workspace) are stacked with a leading env axis
-(row e = env e), and :func:`dem_core.integrator.advance_batch` loops ``numba.prange(N)`` over the
+bundles (:mod:`dem_core.kernel`: state, bodies, workspace) are stacked with a leading env axis
+(row e = env e), and :func:`dem_core.kernel.advance_batch` loops ``numba.prange(N)`` over the
 rows, running the serial kernel with one strip on each, so the envs spread over all cores without
 process overhead. Each env also gets a light
 :class:`~dem_core.simulation.Simulation` whose arrays *are* those row views; the observation,
@@ -34,9 +34,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from dem_core.integrator import (
-    NEED_CAPACITY,
-    OK,
+from dem_core.integrator import NEED_CAPACITY, OK
+from dem_core.kernel import (
     BodyArrays,
     Parameters,
     StateArrays,
@@ -149,7 +148,7 @@ class GranularIntruderVectorEnv(VectorEnv):
 
     @property
     def state(self) -> StateArrays:
-        """The envs' state arrays, stacked (row e = env e; :class:`dem_core.integrator.
+        """The envs' state arrays, stacked (row e = env e; :class:`dem_core.kernel.
         StateArrays`). ``sims[e].state`` holds views of row e."""
         return self._state
 
