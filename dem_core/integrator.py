@@ -725,32 +725,9 @@ def _make_advance(threaded: bool):
     run the same per-strip functions; caching keys a closure on its cell contents.
     """
 
-    # fmt: off
-    def advance(
-        # state (modified in place)
-        x, y, vx, vy, w, held, x_ref, y_ref, wall_xi, counters,
-        # neighbour list (modified in place), its rebuild buffers and per-pair contact constants
-        start, nbr_j, nbr_xi, start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, pair_const,
-        # bodies
-        radius, height, mass, inertia, kind, mu_s, mu_d, fixed, is_large, r_small_max,
-        # pair tables [kind_i, kind_j] and wall tables [kind]
-        pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu,
-        # box: has_walls, (x_lo, x_hi, y_lo, y_hi), bodies near a wall (first n_near[0] entries)
-        has_walls, box, near_wall, n_near,
-        # parameters
-        dt, gravity, speed_threshold, basal_rule, spin_torque, max_overlap_ratio, skin,
-        # forcing: constant external forces per body, and the oscillating drive on one body
-        ext_fx, ext_fy, driven, F0, omega, phase_ref, step_ref,
-        # outputs and scratch
-        ledger, stats, err_i, err_f, fx, fy, tz, visc,
-        # strips: count, crossing-pair slots, the slots by partner, the partners' shares,
-        # per-strip sums and errors
-        n_strips, pair_slot, in_start, in_m, in_body, share,
-        part, strip_err_i, strip_err_f,
-        n_steps,
-    ):
-        # fmt: on
-        """Advance by ``n_steps``; returns ``(code, steps_done)``.
+    def advance(state, bodies, params, work, n_steps):
+        """Advance by ``n_steps``; returns ``(code, steps_done)``. The four inputs are the bundles
+        of :mod:`dem_core.kernel` (StateArrays, BodyArrays, Parameters, Workspace).
 
         ``counters`` = [step, rebuild_needed]. On NEED_CAPACITY the state is untouched for the step
         that failed; ``err_i[0]`` holds the number of pairs needed. On NONFINITE / *_OVERLAP,
@@ -764,6 +741,33 @@ def _make_advance(threaded: bool):
         ``n_strips`` (the order of the crossing pairs' sums) but not on the build or the number of
         threads: it is bitwise the same on 1, 2 or more threads.
         """
+        # The bundles' arrays under the names the step loop below uses.
+        x, y, vx, vy, w, held = state.x, state.y, state.vx, state.vy, state.omega, state.held
+        x_ref, y_ref, wall_xi, counters = state.x_ref, state.y_ref, state.wall_xi, state.counters
+        start, nbr_j, nbr_xi, ledger = state.nbr_start, state.nbr_j, state.nbr_xi, state.ledger
+        ext_fx, ext_fy = state.ext_fx, state.ext_fy
+        F0, omega, phase_ref = state.drive[0], state.drive[1], state.drive[2]
+        step_ref = np.int64(state.drive[3])
+        radius, height, mass, inertia = bodies.radius, bodies.height, bodies.mass, bodies.inertia
+        kind, mu_s, mu_d = bodies.kind, bodies.basal_static, bodies.basal_dynamic
+        fixed = bodies.fixed
+        pair_Ec, pair_g, pair_beta = params.pair_Ec, params.pair_g, params.pair_beta
+        wall_Ec, wall_g, wall_beta = params.wall_Ec, params.wall_g, params.wall_beta
+        pair_mu, wall_mu = params.pair_mu, params.wall_mu
+        has_walls, box, dt, gravity = params.has_walls, params.box, params.dt, params.gravity
+        speed_threshold, basal_rule = params.speed_threshold, params.basal_rule
+        spin_torque, max_overlap_ratio = params.spin_torque, params.max_overlap_ratio
+        skin, driven = params.skin, params.driven
+        start_b, nbr_j_b, nbr_xi_b = work.start_b, work.nbr_j_b, work.nbr_xi_b
+        pair_i, pair_j, pair_const = work.pair_i, work.pair_j, work.pair_const
+        is_large, r_small_max = work.is_large, work.r_small_max[0]
+        near_wall, n_near = work.near_wall, work.n_near
+        stats, err_i, err_f = work.stats, work.err_i, work.err_f
+        fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
+        pair_slot, in_start, in_m, in_body = work.pair_slot, work.in_start, work.in_m, work.in_body
+        share, part = work.share, work.part
+        strip_err_i, strip_err_f = work.strip_err_i, work.strip_err_f
+        n_strips = part.shape[0]
         n = x.shape[0]
         half_skin_sq = 0.25 * skin * skin
         bounds = strip_bounds(n, n_strips)
