@@ -21,6 +21,7 @@ import argparse
 import copy
 import importlib
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -54,6 +55,7 @@ def main() -> None:
     p.add_argument("--warmup", type=int, default=20_000)
     p.add_argument("--steps", type=int, default=4_000)
     p.add_argument("--rounds", type=int, default=4)
+    p.add_argument("--base", help="a variant to report per-round speed ratios against")
     args = p.parse_args()
 
     snapshot = Path(args.snapshot)
@@ -74,23 +76,38 @@ def main() -> None:
             bases[name] = importlib.import_module(name + ".io").load_snapshot(snapshot)
         specs.append((v, name, int(strips), int(threads)))
 
-    def run(name: str, strips: int, threads: int) -> float:
+    def run(name: str, strips: int, threads: int) -> tuple[float, float]:
+        """Wall and CPU ns per particle-step of one window."""
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
         sim = copy.deepcopy(bases[name])
         sim.strips = strips
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         sim.run(args.steps)
-        return 1e9 * (time.perf_counter() - t0) / (sim.system.n * args.steps)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        scale = 1e9 / (sim.system.n * args.steps)
+        return wall * scale, cpu * scale
 
     for _, name, strips, threads in specs:  # compile and warm every variant first
         run(name, strips, threads)
-    rounds: dict[str, list[float]] = {v: [] for v, *_ in specs}
-    for _ in range(args.rounds):
-        for v, name, strips, threads in specs:
+    rounds: dict[str, list[tuple[float, float]]] = {v: [] for v, *_ in specs}
+    for r in range(args.rounds):
+        order = specs[r % len(specs) :] + specs[: r % len(specs)]  # rotate who runs first
+        for v, name, strips, threads in order:
             rounds[v].append(run(name, strips, threads))
     for v, times in rounds.items():
-        runs = [round(t, 1) for t in times]
-        print(f"{v:32s} {min(times):6.1f} ns per particle-step   rounds {runs}")
+        for label, col in (("wall", 0), ("cpu", 1)):
+            ts = [t[col] for t in times]
+            line = (
+                f"{v:24s} {label:4s} best {min(ts):6.1f}  median {statistics.median(ts):6.1f} "
+                f"ns per particle-step   rounds {[round(t, 1) for t in ts]}"
+            )
+            if args.base and v != args.base:
+                ratios = [b[col] / t[col] for b, t in zip(rounds[args.base], times)]
+                line += (
+                    f"   {args.base}/this {statistics.median(ratios):.3f} "
+                    f"[{min(ratios):.3f}, {max(ratios):.3f}]"
+                )
+            print(line)
     shutil.rmtree(scratch, ignore_errors=True)
 
 
