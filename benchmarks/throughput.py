@@ -38,8 +38,8 @@ block of minutes put that drift on the ratios; see issue 14):
 3. ``--rounds`` rounds (default 7, at least 5 for reported figures). Each round times every variant
    once, in this order, rotated by one place per round so that no variant always comes first:
    ours on 1 thread with 1 strip (``ours_1t``, the serial run), LAMMPS on 1 process
-   (``lammps_1t``), LIGGGHTS on 1 process (``liggghts_1t``), ours with 8 strips on 1 thread
-   (``ours_strips_1t``: the cost of the decomposition), ours with 8 strips on all threads
+   (``lammps_1t``), LIGGGHTS on 1 process (``liggghts_1t``), ours with one strip per thread on 1
+   thread (``ours_strips_1t``: the cost of the decomposition), the same on all threads
    (``ours_all``, ``numba.config.NUMBA_NUM_THREADS``), LAMMPS and LIGGGHTS on 2 processes
    (``*_2p``, ``mpirun --allow-run-as-root -np 2``). Every window advances ``--steps`` steps
    (default 10,000) from the same warmed-up state: ours from a ``copy.deepcopy`` of it (the copy
@@ -68,7 +68,7 @@ A Markdown table for the README (medians and [min, max], with the commit, ``npro
 is printed before the last line, which is one JSON object. All of our physics is on in our runs:
 basal friction, the energy ledger, the overlap/NaN guards. ``OMP_WAIT_POLICY`` is recorded
 (default: unset; ``active`` would keep the OpenMP team spinning after our runs and steal a core
-from the peers), and so is the threading layer. The runs with 8 strips on 1 thread and on all
+from the peers), and so is the threading layer. The runs with the strips on 1 thread and on all
 threads must end in the same state bit for bit (``all_threads_same_state``).
 
 Same in our model and in the peers' inputs:
@@ -134,7 +134,10 @@ import numpy as np  # noqa: E402
 from benchmarks import peers  # noqa: E402
 
 F0, OMEGA = 0.8, 100.0  # the paper's forcing (Eq. 3)
-PARALLEL_STRIPS = 8  # index strips of the threaded runs (Simulation.strips)
+# Index strips of the threaded runs (Simulation.strips): one per thread. On the paper system and
+# 2 threads, 2 strips gave 1.89x over one thread, 4 strips 1.87x, 8 strips 1.80x (kernel_ab.py,
+# 7 rounds, medians): fewer strips, fewer crossing pairs whose share is parked for the partner.
+STRIPS_PER_THREAD = 1
 DEFAULT_ROUNDS = 7
 DEFAULT_STEPS = 10_000
 DEFAULT_WARMUP = 20_000
@@ -340,7 +343,7 @@ class Ours:
     def __init__(self, sim, steps: int, warmup: int, n_cpus: int):
         self.steps, self.n_cpus = steps, n_cpus
         self.all_threads = int(numba.config.NUMBA_NUM_THREADS)
-        self.strips_all = PARALLEL_STRIPS if self.all_threads > 1 else 1
+        self.strips_all = STRIPS_PER_THREAD * self.all_threads if self.all_threads > 1 else 1
         self.setting = {"ours_1t": (1, 1), "ours_strips_1t": (1, self.strips_all),
                         "ours_all": (self.all_threads, self.strips_all)}  # fmt: skip
         t0 = time.perf_counter()
