@@ -7,10 +7,11 @@ with one line on stderr naming the option and the accepted range (exit code 2), 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Callable
 from typing import NoReturn
+
+from dem_core.validation import parse_number
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -33,26 +34,12 @@ def number(
     unit: str = "",
 ) -> Callable[[str], float]:
     """An argparse ``type``: a finite float in [lo, hi] (``lo_open``: lo excluded)."""
-    parts = []
-    if lo is not None:
-        parts.append(f"{'>' if lo_open else '>='} {lo:g}")
-    if hi is not None:
-        parts.append(f"<= {hi:g}")
-    need = "a finite number" + (" " + " and ".join(parts) if parts else "")
-    need += f" ({unit})" if unit else ""
+    unit_text = f" ({unit})" if unit else ""
 
     def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"got {text!r}; must be {need}") from None
-        ok = math.isfinite(value)
-        if ok and lo is not None:
-            ok = value > lo if lo_open else value >= lo
-        if ok and hi is not None:
-            ok = value <= hi
-        if not ok:
-            raise argparse.ArgumentTypeError(f"got {text!r}; must be {need}")
+        value, problem = parse_number(text, lo, hi, lo_open=lo_open)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(f"got {text!r}; {problem}{unit_text}")
         return value
 
     parse.__name__ = "number"  # argparse names the type in some messages

@@ -20,6 +20,8 @@ from typing import Any
 
 import yaml
 
+from .validation import parse_number
+
 
 class ConfigError(ValueError):
     """Invalid configuration: the message names the field (dotted path) and the accepted range."""
@@ -232,29 +234,9 @@ def _float(
     hi_open: bool = False,
 ) -> float:
     """Convert to a finite float (ints and numeric strings accepted) and check a range."""
-    if lo is not None and hi is not None:
-        requirement = f"must be in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-    elif lo is not None:
-        requirement = f"must be {'>' if lo_open else '>='} {lo:g}"
-    elif hi is not None:
-        requirement = f"must be {'<' if hi_open else '<='} {hi:g}"
-    else:
-        requirement = "must be a finite number"
-    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise _fail(path, value, f"expected a number (float); {requirement}")
-    if isinstance(value, str):
-        try:
-            number = float(value.strip())
-        except ValueError:
-            raise _fail(path, value, f"expected a number (float); {requirement}") from None
-    else:
-        number = float(value)
-    if not math.isfinite(number):
-        raise _fail(path, value, f"must be finite; {requirement}")
-    if lo is not None and (number <= lo if lo_open else number < lo):
-        raise _fail(path, value, requirement)
-    if hi is not None and (number >= hi if hi_open else number > hi):
-        raise _fail(path, value, requirement)
+    number, problem = parse_number(value, lo, hi, lo_open=lo_open, hi_open=hi_open)
+    if problem is not None:
+        raise _fail(path, value, problem)
     return number
 
 

@@ -20,6 +20,7 @@ from gymnasium import spaces
 
 from dem_core.cache import resolve_packing_fraction
 from dem_core.config import SimulationConfig, check_basal_rule, load_config
+from dem_core.validation import parse_number
 
 ACTION_MODES = ("angle", "frequency", "amplitude")
 REWARD_MODES = ("progress_per_energy", "lagrangian")
@@ -32,17 +33,13 @@ N_SECTORS = 8
 
 
 def _finite(name: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r}: must be a number") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} = {value!r}: must be finite")
-    if positive and v <= 0.0:
-        raise ValueError(f"{name} = {value!r}: must be > 0")
-    if non_negative and v < 0.0:
-        raise ValueError(f"{name} = {value!r}: must be >= 0")
-    return v
+    """``value`` as a finite float (> 0 with ``positive``, >= 0 with ``non_negative``), else a
+    ValueError naming the keyword and the accepted range (:func:`dem_core.validation`)."""
+    lo = 0.0 if (positive or non_negative) else None
+    number, problem = parse_number(value, lo, lo_open=positive)
+    if problem is not None:
+        raise ValueError(f"{name} = {value!r}: {problem}")
+    return number
 
 
 @dataclass(frozen=True)
