@@ -102,7 +102,7 @@ def main() -> None:
                 f"ns per particle-step   rounds {[round(t, 1) for t in ts]}"
             )
             if args.base and v != args.base:
-                ratios = [b[col] / t[col] for b, t in zip(rounds[args.base], times)]
+                ratios = [b[col] / t[col] for b, t in zip(rounds[args.base], times, strict=True)]
                 line += (
                     f"   {args.base}/this {statistics.median(ratios):.3f} "
                     f"[{min(ratios):.3f}, {max(ratios):.3f}]"
