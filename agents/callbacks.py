@@ -94,3 +94,104 @@ class PhysicsLoggerCallback(BaseCallback):
 
 
 __all__ = ["LOGGED", "OUTCOMES", "PhysicsLoggerCallback"]
+
+
+class InitialCheckpointCallback(BaseCallback):
+    """Save the untrained model (and VecNormalize) as ``{prefix}_0_steps`` before the first step,
+    named as SB3's :class:`CheckpointCallback` names its checkpoints, so that the initial policy
+    of a run is evaluated like any other checkpoint."""
+
+    def __init__(self, save_path: str | os.PathLike[str], name_prefix: str = "ppo"):
+        super().__init__(0)
+        self.save_path = Path(save_path)
+        self.name_prefix = name_prefix
+
+    def _on_training_start(self) -> None:
+        self.save_path.mkdir(parents=True, exist_ok=True)
+        t = int(self.num_timesteps)
+        self.model.save(self.save_path / f"{self.name_prefix}_{t}_steps.zip")
+        norm = self.model.get_vec_normalize_env()
+        if norm is not None:
+            norm.save(str(self.save_path / f"{self.name_prefix}_vecnormalize_{t}_steps.pkl"))
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class TimingCallback(BaseCallback):
+    """Wall time in rollouts (env stepping plus the policy's forward passes and SB3's buffer)
+    and in the PPO updates between them; ``env_timer`` (a :class:`TimedVecEnv`) gives the env's
+    own share of the rollouts."""
+
+    def __init__(self, env_timer: Any = None):
+        super().__init__(0)
+        self.env_timer = env_timer
+        self.rollout_s = 0.0
+        self.update_s = 0.0
+        self._t_rollout: float | None = None
+        self._t_update: float | None = None
+
+    def _on_rollout_start(self) -> None:
+        import time
+
+        now = time.perf_counter()
+        if self._t_update is not None:
+            self.update_s += now - self._t_update
+            self._t_update = None
+        self._t_rollout = now
+
+    def _on_rollout_end(self) -> None:
+        import time
+
+        now = time.perf_counter()
+        if self._t_rollout is not None:
+            self.rollout_s += now - self._t_rollout
+            self._t_rollout = None
+        self._t_update = now
+
+    def _on_training_end(self) -> None:
+        import time
+
+        if self._t_update is not None:
+            self.update_s += time.perf_counter() - self._t_update
+            self._t_update = None
+
+    def _on_step(self) -> bool:
+        return True
+
+    def summary(self) -> dict[str, float]:
+        env_s = float(self.env_timer.step_s) if self.env_timer is not None else float("nan")
+        return {
+            "rollout_s": self.rollout_s,
+            "update_s": self.update_s,
+            "env_step_s": env_s,
+            "env_steps_timed": int(getattr(self.env_timer, "n_steps", 0)),
+        }
+
+
+def timed_vec_env(venv):
+    """``venv`` wrapped so that the wall time of its ``step_wait`` calls is summed (``step_s``)."""
+    import time
+
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class TimedVecEnv(VecEnvWrapper):
+        def __init__(self, venv):
+            super().__init__(venv)
+            self.step_s = 0.0
+            self.n_steps = 0
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            t0 = time.perf_counter()
+            out = self.venv.step_wait()
+            self.step_s += time.perf_counter() - t0
+            self.n_steps += self.num_envs
+            return out
+
+    return TimedVecEnv(venv)
+
+
+__all__ += ["InitialCheckpointCallback", "TimingCallback", "timed_vec_env"]

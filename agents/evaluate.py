@@ -155,9 +155,21 @@ def run_episode(
     return summary, {k: np.asarray(v) for k, v in series.items()}
 
 
-def ppo_actor(model, vecnorm):
+def ppo_actor(model, vecnorm, n_stack: int = 1):
+    """The deterministic policy on one env's observations; with ``n_stack`` > 1 the last
+    ``n_stack`` observations are stacked as SB3's VecFrameStack does (zeros before the first
+    observation of an episode, newest last), for a model trained with ``frame_stack``."""
+    n_stack = int(n_stack)
+    stack: list[np.ndarray] = []
+
     def act(obs, info):
-        o = np.asarray(obs, dtype=np.float32)[None]
+        o = np.asarray(obs, dtype=np.float32)
+        if n_stack > 1:
+            if int(info.get("elapsed_steps", 0)) == 0 or not stack:
+                stack[:] = [np.zeros_like(o)] * n_stack
+            stack[:] = [*stack[1:], o]
+            o = np.concatenate(stack)
+        o = o[None]
         if vecnorm is not None:
             o = vecnorm.normalize_obs(o)
         action, _ = model.predict(o, deterministic=True)
@@ -364,7 +376,7 @@ def evaluate(
     sin_env = make_eval_env(env_kwargs, seeds, **over, action_mode="frequency")
     push_env = make_eval_env(env_kwargs, seeds, **over, action_mode="angle")
     rows: list[dict[str, Any]] = []
-    act = ppo_actor(model, vecnorm)
+    act = ppo_actor(model, vecnorm, int(cfg.get("frame_stack", 1) or 1))
     for i, s in enumerate(seeds):
         traj = out / f"ppo_seed{s}.h5" if save_episodes else None
         frames = [] if (gif and i == 0) else None

@@ -48,6 +48,7 @@ DEFAULTS: dict[str, Any] = {
     "policy": "MlpPolicy",
     "normalize": {"norm_obs": True, "norm_reward": True},
     "checkpoint_freq": 0,
+    "frame_stack": 1,
     "hyperparameters": {},
     "policy_kwargs": {},
     "env_kwargs": {},
@@ -73,7 +74,7 @@ def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[
     cfg = {**DEFAULTS, **raw}
     if cfg["env_id"] != "GranularIntruder-v0":
         raise ConfigError(f"env_id = {cfg['env_id']!r}: only GranularIntruder-v0 is supported")
-    for key in ("n_envs", "n_timesteps"):
+    for key in ("n_envs", "n_timesteps", "frame_stack"):
         if int(cfg[key]) != cfg[key] or int(cfg[key]) < 1:
             raise ConfigError(f"{key} = {cfg[key]!r}: must be an integer >= 1")
     for key in ("hyperparameters", "policy_kwargs", "env_kwargs"):
@@ -172,14 +173,26 @@ def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None):
-    """The SB3 vector env of the config (batched GranularIntruder-v0, VecMonitor)."""
-    from stable_baselines3.common.vec_env import VecMonitor
+def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = False):
+    """The SB3 vector env of the config (batched GranularIntruder-v0, VecMonitor, and
+    VecFrameStack when ``frame_stack`` > 1: the policy then sees the last ``frame_stack``
+    observations, hence its own recent force directions). With ``timed`` the raw env is wrapped
+    by :func:`agents.callbacks.timed_vec_env` (returned second)."""
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
 
     from undulate_env.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs=int(n_envs or cfg["n_envs"]), **cfg["env_kwargs"])
-    return VecMonitor(venv)
+    timer = None
+    if timed:
+        from .callbacks import timed_vec_env
+
+        venv = timer = timed_vec_env(venv)
+    venv = VecMonitor(venv)
+    stack = int(cfg.get("frame_stack", 1) or 1)
+    if stack > 1:
+        venv = VecFrameStack(venv, n_stack=stack)
+    return (venv, timer) if timed else venv
 
 
 def train(
@@ -201,7 +214,7 @@ def train(
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from .callbacks import PhysicsLoggerCallback
+    from .callbacks import InitialCheckpointCallback, PhysicsLoggerCallback, TimingCallback
 
     torch.set_num_threads(1)  # the DEM (Numba) has the cores
     check_out_dir(out, overwrite)
@@ -211,7 +224,7 @@ def train(
     with open(out / CONFIG_FILE, "w") as f:
         yaml.safe_dump(cfg, f, sort_keys=False)
 
-    venv = make_venv(cfg)
+    venv, timer = make_venv(cfg, timed=True)
     if cfg["normalize"]:
         norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
         venv = VecNormalize(venv, **norm)
@@ -224,9 +237,11 @@ def train(
     formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
     model.set_logger(configure(str(out / "tb"), formats))
     physics = PhysicsLoggerCallback(out / "episodes.csv")
-    callbacks = [physics]
+    timing = TimingCallback(timer)
+    callbacks = [physics, timing]
     freq = int(cfg.get("checkpoint_freq") or 0)
     if freq > 0:
+        callbacks.append(InitialCheckpointCallback(out / "checkpoints", name_prefix="ppo"))
         callbacks.append(
             CheckpointCallback(
                 save_freq=max(freq // int(cfg["n_envs"]), 1),
@@ -253,12 +268,21 @@ def train(
         "train_packings": list(range(int(cfg["env_kwargs"].get("n_packings", 8)))),
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
+        "torch_threads": int(torch.get_num_threads()),
+        "numba_threads": _numba_threads(),
+        **timing.summary(),
     }
     with open(out / "train_info.json", "w") as f:
         json.dump(info, f, indent=2)
     venv.close()
     plot_learning_curves(out)
     return info
+
+
+def _numba_threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
 
 
 def plot_learning_curves(
