@@ -105,9 +105,30 @@ def summary(rs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
               "mean_abs_sin_theta", "total_dissipated_energy"):  # fmt: skip
         s[k] = mean_ci([float(r[k]) for r in rs])
     s["power"] = mean_ci([power(r) for r in rs])
+    s["efficiency"] = ratio_of_means(rs)
     s["outcomes"] = {o: sum(r["outcome"] == o for r in rs)
                      for o in ("reached_target", "jammed", "time_cap")}  # fmt: skip
     return s
+
+
+def ratio_of_means(rs: Sequence[Mapping[str, Any]], n_boot: int = 2000,
+                   seed: int = 0) -> tuple[float, float, float]:  # fmt: skip
+    """F0 <v> / <P> = F0 <dx> / <E_diss> over the episodes (the efficiency of the pooled
+    episodes, the quantity the time-sharing frontier is made of), with a 95% percentile
+    bootstrap interval over episodes: (value, low, high)."""
+    if not rs:
+        return float("nan"), float("nan"), float("nan")
+    F0 = float(rs[0]["F0"])
+    v = np.array([float(r["mean_velocity"]) for r in rs])
+    p = np.array([power(r) for r in rs])
+    point = F0 * v.mean() / p.mean()
+    if len(rs) < 2:
+        return float(point), float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(rs), size=(n_boot, len(rs)))
+    boot = F0 * v[idx].mean(axis=1) / p[idx].mean(axis=1)
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return float(point), float(lo), float(hi)
 
 
 # ------------------------------------------------------------------------------ frontier
@@ -171,13 +192,14 @@ def excess_over_frontier(
     bv = [by_packing(b["rows"], "mean_velocity") for b in baselines]
     bp = [{int(r["packing"]): power(r) for r in b["rows"]} for b in baselines]
     pv = by_packing(policy_rows, "mean_velocity")
-    pe = by_packing(policy_rows, "progress_per_energy")
+    pp = {int(r["packing"]): power(r) for r in policy_rows}
 
     def stat(idx: Sequence[int]) -> float:
         hull = lower_hull([(np.mean([v[i] for i in idx]), np.mean([p[i] for i in idx]))
                            for v, p in zip(bv, bp, strict=True)])  # fmt: skip
         v = float(np.mean([pv[i] for i in idx]))
-        return float(np.mean([pe[i] for i in idx])) - frontier_ppe(hull, v, F0)
+        eff = F0 * v / float(np.mean([pp[i] for i in idx]))
+        return eff - frontier_ppe(hull, v, F0)
 
     point = stat(packs)
     rng = np.random.default_rng(seed)
@@ -187,12 +209,12 @@ def excess_over_frontier(
 
 
 def dominated_by(baselines, s: Mapping[str, Any]) -> list[str]:
-    """Baselines faster *and* more efficient than ``s`` (means)."""
+    """Baselines faster *and* more efficient (F0 <Δx> / <E>) than ``s``."""
     out = []
     for b in baselines:
         bs = summary(b["rows"])
         if (bs["mean_velocity"][0] > s["mean_velocity"][0]
-                and bs["progress_per_energy"][0] > s["progress_per_energy"][0]):  # fmt: skip
+                and bs["efficiency"][0] > s["efficiency"][0]):  # fmt: skip
             out.append(b["label"])
     return out
 
@@ -235,15 +257,20 @@ def _plt():
     return plt
 
 
-def _err(ax, s, color, marker, label, ms=6, alpha=1.0, zorder=3):
+def _err(ax, s, color, marker, label, ms=6, alpha=1.0, zorder=3, **kw):
     v, dv, _ = s["mean_velocity"]
-    e, de, _ = s["progress_per_energy"]
-    ax.errorbar(1e3 * v, e, xerr=None if math.isnan(dv) else 1e3 * dv,
-                yerr=None if math.isnan(de) else de, fmt=marker, color=color, ms=ms, capsize=2,
-                label=label, alpha=alpha, zorder=zorder, lw=0.8)  # fmt: skip
+    e, lo, hi = s["efficiency"]
+    yerr = None if math.isnan(lo) else [[e - lo], [hi - e]]
+    ax.errorbar(1e3 * v, e, xerr=None if math.isnan(dv) else 1e3 * dv, yerr=yerr, fmt=marker,
+                color=color, ms=ms, capsize=2, label=label, alpha=alpha, zorder=zorder,
+                lw=0.8, **kw)  # fmt: skip
 
 
-PPO_STYLE = {"ppo_angle": ("C3", "s"), "ppo_frequency": ("C2", "D"), "ppo_stop": ("C4", "^")}
+PPO_STYLE = {"ppo_angle": ("C3", "s"), "ppo_frequency": ("C2", "D"), "ppo_stop": ("C4", "^"),
+             "ppo_frequency_long": ("C1", "D")}
+#: Labels that continue another's seed (same seed and config, more steps): not a configuration
+#: of their own in the learning tables; drawn as a continuation of that seed's curve.
+CONTINUES = {"ppo_frequency_long": "ppo_frequency"}
 
 
 def pareto_figure(rows, rule: str, path: Path, labels: Sequence[str]) -> dict[str, Any]:
@@ -263,14 +290,14 @@ def pareto_figure(rows, rule: str, path: Path, labels: Sequence[str]) -> dict[st
                 label="time-sharing frontier of the baselines", zorder=1)  # fmt: skip
     sins = [(b, s) for b, s in zip(bases, sums, strict=True) if b["policy"] == "sinusoid"]
     ax.plot([1e3 * s["mean_velocity"][0] for _, s in sins],
-            [s["progress_per_energy"][0] for _, s in sins], ":", color="C0", lw=0.8)  # fmt: skip
+            [s["efficiency"][0] for _, s in sins], ":", color="C0", lw=0.8)  # fmt: skip
     for b, s in zip(bases, sums, strict=True):
         if b["policy"] == "constant":
             _err(ax, s, "k", "*", "constant push F = F0 i", ms=11)
         else:
             _err(ax, s, "C0", "o", None, ms=5)
             ax.annotate(f"{b['omega']:g}", (1e3 * s["mean_velocity"][0],
-                        s["progress_per_energy"][0]), textcoords="offset points", xytext=(4, 4),
+                        s["efficiency"][0]), textcoords="offset points", xytext=(4, 4),
                         fontsize=7, color="C0")  # fmt: skip
     ax.plot([], [], "o", color="C0", label="sinusoid (label: ω, rad/s)")
     for label in labels:
@@ -285,23 +312,23 @@ def pareto_figure(rows, rule: str, path: Path, labels: Sequence[str]) -> dict[st
                 if len(fin) < 2:
                     continue
                 s = summary(fin)
-                v, dv, _ = s["mean_velocity"]
-                e, de, _ = s["progress_per_energy"]
                 name = f"{label} final, {'deterministic' if det else 'stochastic'}"
-                ax.errorbar(1e3 * v, e, xerr=1e3 * dv, yerr=de, fmt=mk, color=color, ms=7,
-                            mfc=color if fill else "white", capsize=2, lw=0.8, zorder=4,
-                            label=name if k == 0 else None)  # fmt: skip
-            ini = select(rows, policy=label, train_seed=seed, checkpoint=d["initial"],
-                         deterministic=True)  # fmt: skip
-            if len(ini) >= 2:
+                _err(ax, s, color, mk, name if k == 0 else None, ms=7, zorder=4,
+                     mfc=color if fill else "white")
+            for det in (True, False):
+                ini = select(rows, policy=label, train_seed=seed, checkpoint=d["initial"],
+                             deterministic=det)  # fmt: skip
+                if len(ini) < 2 or label in CONTINUES:
+                    continue
                 s = summary(ini)
-                ax.plot(1e3 * s["mean_velocity"][0], s["progress_per_energy"][0], marker,
-                        color=color, alpha=0.3, ms=6,
-                        label=f"{label} untrained (deterministic)" if k == 0 else None)  # fmt: skip
+                kind = "deterministic" if det else "stochastic"
+                ax.plot(1e3 * s["mean_velocity"][0], s["efficiency"][0], marker,
+                        color=color, alpha=0.35, ms=6, mfc=color if det else "white",
+                        label=f"{label} untrained ({kind})" if k == 0 else None)  # fmt: skip
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("mean velocity (mm/s)")
-    ax.set_ylabel("progress per dissipated energy F0 Δx / E_diss")
+    ax.set_ylabel("progress per dissipated energy F0 <Δx> / <E_diss>")
     n = len(bases[0]["rows"])
     ax.set_title(f"Small preset (reduced 120 × 80 mm domain), basal rule {rule}, F0 = {F0:g} N: "
                  f"{n} held-out packings, 0.5 s episodes; 95% CIs", fontsize=9)  # fmt: skip
@@ -332,12 +359,16 @@ def learning_figure(rows, run_dirs: Mapping[tuple[str, int], Path], path: Path,
         ax, ax2 = axes[0, j], axes[1, j]
         runs = ppo_runs(rows, label)
         rule = next(iter(runs.values()))["rule"] if runs else "coulomb"
-        for b in baseline_groups(rows, rule):
-            if b["policy"] == "constant" or b["omega"] in (100.0, 300.0):
+        groups = baseline_groups(rows, rule)
+        sins = [b for b in groups if b["policy"] == "sinusoid"]
+        best = max(sins, key=lambda b: summary(b["rows"])["episode_return"][0]) if sins else None
+        for b in groups:
+            if b["policy"] == "constant" or b is best or b["omega"] == OMEGA_0:
                 s = summary(b["rows"])
                 ax.axhline(s["episode_return"][0], ls="--", lw=0.8,
                            color="k" if b["policy"] == "constant" else "0.5")  # fmt: skip
-                ax.annotate(b["label"], (0, s["episode_return"][0]), fontsize=7,
+                name = b["label"] + (" (best sinusoid return)" if b is best else "")
+                ax.annotate(name, (0, s["episode_return"][0]), fontsize=7,
                             xytext=(2, 2), textcoords="offset points")  # fmt: skip
         for k, (seed, d) in enumerate(sorted(runs.items())):
             c = f"C{k}"
@@ -351,6 +382,37 @@ def learning_figure(rows, run_dirs: Mapping[tuple[str, int], Path], path: Path,
                     cs.append(0 if math.isnan(h) else h)
             ax.errorbar(ts, ms, yerr=cs, fmt="o-", color=c, capsize=3, ms=4,
                         label=f"seed {seed}, deterministic")  # fmt: skip
+            for cont in [c2 for c2, parent in CONTINUES.items() if parent == label]:
+                dc = ppo_runs(rows, cont).get(seed)
+                if dc is None:
+                    continue
+                pts = [(ts[-1], ms[-1], 0.0)] if ts else []
+                for t in dc["checkpoints"]:
+                    rs = select(rows, policy=cont, train_seed=seed, checkpoint=t,
+                                deterministic=True)  # fmt: skip
+                    if rs:
+                        m, h, _ = mean_ci([r["episode_return"] for r in rs])
+                        pts.append((t, m, 0 if math.isnan(h) else h))
+                if len(pts) > 1:
+                    tt, mm, hh = zip(*pts, strict=True)
+                    ax.errorbar(tt, mm, yerr=hh, fmt="o--", color=c, capsize=3, ms=4, mfc="white",
+                                label=f"seed {seed}, same run continued ({cont})")  # fmt: skip
+                    for t in dc["checkpoints"]:
+                        rs = select(rows, policy=cont, train_seed=seed, checkpoint=t,
+                                    deterministic=False)  # fmt: skip
+                        if rs:
+                            m, h, _ = mean_ci([r["episode_return"] for r in rs])
+                            ax.errorbar([t], [m], yerr=[0 if math.isnan(h) else h], fmt="o",
+                                        mfc="white", color=c, capsize=3, ms=6)  # fmt: skip
+                longrun = run_dirs.get((cont, seed))
+                eps = _read_csv(longrun / "episodes.csv") if longrun is not None else []
+                if eps:
+                    t = np.array([float(e["timesteps"]) for e in eps])
+                    r = np.array([float(e["episode_return"]) for e in eps])
+                    w = min(16, len(r))
+                    sm = np.convolve(r, np.ones(w) / w, mode="valid")
+                    ax2.plot(t[w - 1:], sm, "--", color=c, lw=0.8,
+                             label=f"seed {seed}, {cont} (49k steps)")  # fmt: skip
             for t in d["checkpoints"]:
                 rs = select(rows, policy=label, train_seed=seed, checkpoint=t, deterministic=False)
                 if rs:
@@ -378,7 +440,7 @@ def learning_figure(rows, run_dirs: Mapping[tuple[str, int], Path], path: Path,
         ax.set_title(f"{label}: held-out return ({rule})", fontsize=9)
         ax.set_xlabel("env steps")
         ax.set_ylabel("episode return (lagrangian reward)")
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=5, ncol=2, loc="lower right", framealpha=0.6)
         ax2.set_title("training episodes (stochastic policy, 8 training packings)", fontsize=9)
         ax2.set_xlabel("env steps")
         ax2.set_ylabel("episode return")
@@ -402,7 +464,8 @@ def power_spectrum(sig: np.ndarray, dt: float = 0.002) -> tuple[np.ndarray, np.n
     s = np.array([r[:n] - np.nanmean(r[:n]) for r in sig])
     p = (np.abs(np.fft.rfft(s, axis=1)) ** 2).mean(axis=0)
     w = 2 * math.pi * np.fft.rfftfreq(n, dt)
-    return w[1:], p[1:] / p[1:].sum()
+    total = p[1:].sum()
+    return w[1:], p[1:] / total if total > 0 else p[1:]
 
 
 def learned_figure(rec: Path, path: Path, finals: Mapping[str, tuple[int, int]],
@@ -481,6 +544,13 @@ def learned_figure(rec: Path, path: Path, finals: Mapping[str, tuple[int, int]],
 
 
 # ------------------------------------------------------------------------------ tables
+def _fr(x: tuple[float, float, float]) -> str:
+    e, lo, hi = x
+    if math.isnan(lo):
+        return f"{e:.3g}"
+    return f"{e:.3g} [{lo:.3g}, {hi:.3g}]"
+
+
 def _f(x: tuple[float, float, int], scale: float = 1.0, digits: int = 3) -> str:
     m, h, _ = x
     if math.isnan(m):
@@ -491,16 +561,17 @@ def _f(x: tuple[float, float, int], scale: float = 1.0, digits: int = 3) -> str:
 
 
 def baseline_table(rows, rule: str) -> str:
-    lines = ["| policy | n | mean velocity (mm/s) | progress per energy | return | spectral peak "
-             "ω (rad/s) | reached / jammed / time cap |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| policy | n | mean velocity (mm/s) | progress per energy (mean of episodes) | "
+             "F0 <Δx> / <E> [95% CI] | return | spectral peak ω (rad/s) | "
+             "reached / jammed / time cap |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for b in baseline_groups(rows, rule):
         s = summary(b["rows"])
         o = s["outcomes"]
         lines.append(
             f"| {b['label']} | {s['mean_velocity'][2]} | {_f(s['mean_velocity'], 1e3)} | "
-            f"{_f(s['progress_per_energy'])} | {_f(s['episode_return'])} | "
-            f"{s['spectral_peak_omega'][0]:.0f} | "
+            f"{_f(s['progress_per_energy'])} | {_fr(s['efficiency'])} | "
+            f"{_f(s['episode_return'])} | {s['spectral_peak_omega'][0]:.0f} | "
             f"{o['reached_target']} / {o['jammed']} / {o['time_cap']} |"
         )
     return "\n".join(lines)
@@ -508,8 +579,10 @@ def baseline_table(rows, rule: str) -> str:
 
 def ppo_table(rows, label: str, bases, F0: float) -> tuple[str, list[dict[str, Any]]]:
     lines = ["| policy | train seed | checkpoint | mode | n | mean velocity (mm/s) | progress per "
-             "energy | return | excess over frontier [95% CI] | dominated by |",
-             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "energy (mean of episodes) | F0 <Δx> / <E> [95% CI] | return | excess over frontier "
+             "[95% CI] | dominated by | spectral peak ω, mean drive ω (rad/s) | "
+             "reached / jammed / time cap |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     recs = []
     for seed, d in sorted(ppo_runs(rows, label).items()):
         for t in (d["initial"], d["final"]):
@@ -525,15 +598,21 @@ def ppo_table(rows, label: str, bases, F0: float) -> tuple[str, list[dict[str, A
                 lines.append(
                     f"| {label} | {seed} | {t} | {'det' if det else 'stoch'} | "
                     f"{s['mean_velocity'][2]} | {_f(s['mean_velocity'], 1e3)} | "
-                    f"{_f(s['progress_per_energy'])} | {_f(s['episode_return'])} | "
+                    f"{_f(s['progress_per_energy'])} | {_fr(s['efficiency'])} | "
+                    f"{_f(s['episode_return'])} | "
                     f"{ex['excess']:+.3f} [{ex['lo']:+.3f}, {ex['hi']:+.3f}] | "
-                    f"{', '.join(dom) or 'none'} |"
+                    f"{', '.join(dom) or 'none'} | {s['spectral_peak_omega'][0]:.0f}, "
+                    f"{mean_ci([r['mean_drive_omega'] for r in rs])[0]:.0f} | "
+                    f"{s['outcomes']['reached_target']} / {s['outcomes']['jammed']} / "
+                    f"{s['outcomes']['time_cap']} |"
                 )
     return "\n".join(lines), recs
 
 
-def learning_table(rows, label: str) -> tuple[str, dict[str, Any]]:
-    """Final minus initial held-out return per seed (paired over packings) and over seeds."""
+def learning_table(rows, label: str, initial_label: str | None = None
+                   ) -> tuple[str, dict[str, Any]]:  # fmt: skip
+    """Final minus initial held-out return per seed (paired over packings) and over seeds
+    (``initial_label``: take the initial policy from that label's same seed)."""
     lines = ["| policy | train seed | mode | n | initial return | final return | final - initial "
              "(paired) | Δ mean velocity (mm/s) | Δ progress per energy |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -543,8 +622,13 @@ def learning_table(rows, label: str) -> tuple[str, dict[str, Any]]:
         for seed, d in sorted(ppo_runs(rows, label).items()):
             a = select(rows, policy=label, train_seed=seed, checkpoint=d["final"],
                        deterministic=det)  # fmt: skip
-            b = select(rows, policy=label, train_seed=seed, checkpoint=d["initial"],
-                       deterministic=det)  # fmt: skip
+            if initial_label is not None:
+                d0 = ppo_runs(rows, initial_label).get(seed)
+                b = [] if d0 is None else select(rows, policy=initial_label, train_seed=seed,
+                                                 checkpoint=d0["initial"], deterministic=det)
+            else:
+                b = select(rows, policy=label, train_seed=seed, checkpoint=d["initial"],
+                           deterministic=det)  # fmt: skip
             if not a or not b:
                 continue
             dr = paired_diff(a, b, "episode_return")
@@ -565,7 +649,77 @@ def learning_table(rows, label: str) -> tuple[str, dict[str, Any]]:
     return "\n".join(lines), out
 
 
-def report(csv_path: Path, runs_root: Path | None, rec: Path | None, docs: Path) -> dict[str, Any]:
+def merge_csvs(paths: Sequence[Path], out: Path) -> None:
+    """The rows of several study CSVs (baselines, one per run) as one CSV (atomic)."""
+    from .ppo_study import append_rows, read_rows
+
+    rows = [r for p in paths for r in read_rows(p)]
+    if out.exists():
+        out.unlink()
+    append_rows(out, rows)
+
+
+def pause_intervals(path: Path | None, day: str) -> list[tuple[float, float]]:
+    """(start, end) POSIX times of the lead's pauses (``paused HH:MM:SS`` / ``resumed ...``
+    lines of /work/flags/paused.log, on the UTC date ``day``, YYYY-MM-DD)."""
+    import datetime as dt
+
+    if path is None or not Path(path).exists():
+        return []
+    out, start = [], None
+    for line in Path(path).read_text().splitlines():
+        parts = line.split()
+        if len(parts) != 2:
+            continue
+        t = dt.datetime.fromisoformat(f"{day}T{parts[1]}+00:00").timestamp()
+        if parts[0] == "paused":
+            start = t
+        elif parts[0] == "resumed" and start is not None:
+            out.append((start, t))
+            start = None
+    if start is not None:
+        out.append((start, float("inf")))
+    return out
+
+
+def runs_table(run_dirs: Mapping[tuple[str, int], Path], paused_log: Path | None = None) -> str:
+    """Env steps, wall-clock (minus the lead's pauses), rates and where the time went."""
+    import datetime as dt
+
+    lines = ["| run | seed | env steps | episodes | wall (s) | paused (s) | wall - paused (s) | "
+             "env steps/s | env step_wait share | PPO update share | env-alone rate in run "
+             "(steps/s) |", "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for (label, seed), run in sorted(run_dirs.items()):
+        p = run / "train_info.json"
+        if not p.exists():
+            continue
+        info = json.loads(p.read_text())
+        end = p.stat().st_mtime
+        start = end - float(info["wall_time_s"])
+        day = dt.datetime.fromtimestamp(end, dt.timezone.utc).strftime("%Y-%m-%d")
+        paused = sum(max(0.0, min(end, b) - max(start, a))
+                     for a, b in pause_intervals(paused_log, day))  # fmt: skip
+        wall = float(info["wall_time_s"])
+        active = wall - paused
+        env_s, upd = float(info.get("env_step_s", "nan")), float(info.get("update_s", "nan"))
+        lines.append(
+            f"| {label} | {seed} | {info['timesteps']} | {info['episodes']} | {wall:.0f} | "
+            f"{paused:.0f} | {active:.0f} | {info['timesteps'] / active:.1f} | "
+            f"{env_s / wall:.1%} | {upd / wall:.1%} | "
+            f"{info.get('env_steps_timed', 0) / env_s:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def report(csv_path: Path | Sequence[Path], runs_root: Path | None, rec: Path | None,
+           docs: Path, paused_log: Path | None = None) -> dict[str, Any]:  # fmt: skip
+    """Figures (docs/figures/ppo_study/), tables (docs/ppo_study_tables.md) and the numbers
+    (docs/ppo_study_summary.json) from the rows of one CSV, or of several merged into
+    docs/ppo_study_episodes.csv."""
+    if not isinstance(csv_path, (str, os.PathLike)):
+        merged = docs / "ppo_study_episodes.csv"
+        merge_csvs([Path(p) for p in csv_path], merged)
+        csv_path = merged
     rows = load_rows(csv_path)
     labels = ppo_labels(rows)
     figs = docs / "figures" / "ppo_study"
@@ -590,17 +744,20 @@ def report(csv_path: Path, runs_root: Path | None, rec: Path | None, docs: Path)
             tab, recs = ppo_table(rows, lb, bases, pf["F0"])
             result["tables"][f"ppo_{lb}"] = tab
             result[f"records_{lb}"] = recs
+    if run_dirs:
+        result["tables"]["runs"] = runs_table(run_dirs, paused_log)
     if labels:
-        learning_figure(rows, run_dirs, figs / "learning_curves.png", labels)
+        main = [lb for lb in labels if lb not in CONTINUES]
+        learning_figure(rows, run_dirs, figs / "learning_curves.png", main)
         for lb in labels:
-            tab, out = learning_table(rows, lb)
+            tab, out = learning_table(rows, lb, CONTINUES.get(lb))
             result["tables"][f"learning_{lb}"] = tab
             result[f"learning_{lb}"] = out
     if rec is not None and labels:
         finals = {}
         for lb in labels:
             runs = ppo_runs(rows, lb)
-            if runs and lb != "ppo_stop":
+            if runs and lb != "ppo_stop" and lb not in CONTINUES:
                 seed = min(runs)
                 finals[lb] = (seed, runs[seed]["final"])
         result["learned"] = learned_figure(rec, figs / "learned.png", finals)
@@ -632,13 +789,17 @@ def report(csv_path: Path, runs_root: Path | None, rec: Path | None, docs: Path)
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.ppo_report")
-    p.add_argument("--csv", required=True)
+    p.add_argument("--csv", required=True, nargs="+",
+                   help="study CSV(s); several are merged into DOCS/ppo_study_episodes.csv")
     p.add_argument("--runs", default=None)
     p.add_argument("--rec", default=None)
     p.add_argument("--docs", default="docs")
+    p.add_argument("--paused-log", default=None, help="the lead's pause log, subtracted")
     a = p.parse_args(argv)
-    res = report(Path(a.csv), Path(a.runs) if a.runs else None, Path(a.rec) if a.rec else None,
-                 Path(a.docs))  # fmt: skip
+    csvs = [Path(c) for c in a.csv]
+    res = report(csvs[0] if len(csvs) == 1 else csvs, Path(a.runs) if a.runs else None,
+                 Path(a.rec) if a.rec else None, Path(a.docs),
+                 Path(a.paused_log) if a.paused_log else None)  # fmt: skip
     for k, v in res["tables"].items():
         print(f"## {k}\n{v}\n")
     return 0

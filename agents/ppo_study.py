@@ -338,6 +338,7 @@ def evaluate_run(
     stochastic: Sequence[int] = (),
     sub_packings: Sequence[int] | None = None,
     record_dir: str | os.PathLike[str] | None = None,
+    min_step: int = 0,
     verbose: bool = True,
 ) -> None:
     """Evaluate the checkpoints of a training run on held-out packings (deterministic policy).
@@ -345,7 +346,8 @@ def evaluate_run(
     ``checkpoints``: the timesteps to evaluate on all ``packings`` (default: every one);
     others get ``sub_packings`` if given (else skipped). ``stochastic``: timesteps also replayed
     with the stochastic policy (sampled actions, torch seed 0). The first and last checkpoints'
-    episodes are recorded (npz) into ``record_dir``.
+    episodes are recorded (npz) into ``record_dir``. Checkpoints before ``min_step`` are
+    skipped.
     """
     import time
 
@@ -363,6 +365,8 @@ def evaluate_run(
         raise FileNotFoundError(f"{run}/checkpoints: no checkpoints")
     first, last = cks[0][0], cks[-1][0]
     for t, zp, vn in cks:
+        if t < min_step:
+            continue
         full = checkpoints is None or t in checkpoints or t in (first, last)
         pk = packings if full else sub_packings
         if not pk:
@@ -386,6 +390,57 @@ def evaluate_run(
                       flush=True)  # fmt: skip
 
 
+def evaluate_transfer(
+    run_dirs: Sequence[str | os.PathLike[str]],
+    csv_path: str | os.PathLike[str],
+    *,
+    preset: str = "paper",
+    packing_fraction: float = 0.80,
+    packings: Sequence[int] = (0,),
+    omegas: Sequence[float] = (144.0, 500.0),
+    max_episode_steps: int = 250,
+    verbose: bool = True,
+) -> None:
+    """The final policies of ``run_dirs`` (deterministic and stochastic), the constant push and
+    the sinusoids ``omegas`` on another preset (default: the paper's 400 x 400 mm box, at the
+    small preset's phi = 0.80), to see whether what was learned on the reduced domain carries
+    over. Rows go to their own CSV (packing numbers are the other preset's)."""
+    import time
+
+    import yaml
+
+    over = {"preset": preset, "packing_fraction": float(packing_fraction),
+            "max_episode_steps": int(max_episode_steps)}  # fmt: skip
+    kw = {**baseline_env_kwargs(), **over}
+    jobs: list[tuple[dict[str, Any], dict[str, Any], Callable[[], Actor], int]] = []
+    base = {"train_seed": "", "checkpoint": "", "timesteps": "", "deterministic": True,
+            "basal_rule": "coulomb", "F0": 0.8}  # fmt: skip
+    jobs.append(({**base, "policy": f"constant@{preset}", "omega": 0.0},
+                 {**kw, "action_mode": "angle"}, lambda: constant_actor(0.0), 1))  # fmt: skip
+    for w in omegas:
+        jobs.append(({**base, "policy": f"sinusoid@{preset}", "omega": float(w)},
+                     {**kw, "action_mode": "frequency", "omega": float(w)},
+                     lambda w=w: constant_actor(omega_action(w)), 1))  # fmt: skip
+    for run in run_dirs:
+        run = Path(run)
+        cfg = yaml.safe_load((run / "config.yaml").read_text())
+        ekw = {**dict(cfg.get("env_kwargs") or {}), **over}
+        t, zp, vn = checkpoint_list(run)[-1]
+        label = f"ppo_{ekw.get('action_mode', 'angle')}@{preset}"
+        for det in (True, False):
+            fields = {"policy": label, "train_seed": int(cfg.get("seed", 0)), "checkpoint": t,
+                      "timesteps": t, "deterministic": det, "basal_rule": "coulomb", "F0": 0.8,
+                      "omega": ""}  # fmt: skip
+            jobs.append((fields, ekw, lambda zp=zp, vn=vn, det=det: ppo_actor(
+                *load_checkpoint(zp, vn), det), int(cfg.get("frame_stack", 1) or 1)))  # fmt: skip
+    for fields, ekw, factory, stack in jobs:
+        t0 = time.perf_counter()
+        ran = evaluate_group(csv_path, fields, ekw, factory, packings, frame_stack=stack)
+        if verbose and ran:
+            print(f"{fields['policy']} {fields.get('omega')} det={fields['deterministic']}: "
+                  f"{time.perf_counter() - t0:.1f} s", flush=True)  # fmt: skip
+
+
 # ------------------------------------------------------------------------------ CLI
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.ppo_study",
@@ -407,7 +462,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     c.add_argument("--n-sub", type=int, default=0, help="packings for the other checkpoints")
     c.add_argument("--stochastic", type=int, nargs="*", default=[])
     c.add_argument("--record-dir", default=None)
+    c.add_argument("--min-step", type=int, default=0, help="skip earlier checkpoints")
+    tr = sub.add_parser("transfer", help="final policies and baselines on another preset")
+    tr.add_argument("run_dirs", nargs="+")
+    tr.add_argument("--out", required=True)
+    tr.add_argument("--preset", default="paper")
+    tr.add_argument("--packing-fraction", type=float, default=0.80)
+    tr.add_argument("--packings", type=int, nargs="+", default=[0])
     args = p.parse_args(argv)
+    if args.cmd == "transfer":
+        evaluate_transfer(args.run_dirs, args.out, preset=args.preset,
+                          packing_fraction=args.packing_fraction, packings=args.packings)
+        return 0
     pk = HELD_OUT[: args.n_packings] if args.n_packings <= len(HELD_OUT) else tuple(
         range(N_TRAIN, N_TRAIN + args.n_packings))  # fmt: skip
     if args.cmd == "baselines":
@@ -417,7 +483,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         evaluate_run(
             args.run_dir, args.out, args.label, packings=pk, checkpoints=args.full,
             stochastic=args.stochastic, sub_packings=pk[: args.n_sub] if args.n_sub else None,
-            record_dir=args.record_dir,
+            record_dir=args.record_dir, min_step=args.min_step,
         )  # fmt: skip
     return 0
 

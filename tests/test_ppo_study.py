@@ -101,6 +101,13 @@ def test_train_saves_untrained_checkpoint_and_frame_stack(tmp_path: Path) -> Non
     assert {(r["checkpoint"], r["deterministic"]) for r in rows} == {
         ("0", "True"), ("64", "True"), ("64", "False")}
     assert (tmp_path / "rec" / "ppo_angle_seed0_64_stoch.npz").is_file()
+    # the same final policy and two baselines "on another preset" (here the same one, 3 steps)
+    st.evaluate_transfer([tmp_path / "run"], tmp_path / "transfer.csv", preset="small",
+                         packings=(3,), omegas=(100.0,), max_episode_steps=3, verbose=False)
+    tr = st.read_rows(tmp_path / "transfer.csv")
+    assert [r["policy"] for r in tr] == ["constant@small", "sinusoid@small", "ppo_angle@small",
+                                         "ppo_angle@small"]  # fmt: skip
+    assert {int(r["elapsed_steps"]) for r in tr} == {3}
     # the single-env actor of `undulate evaluate` stacks the same way
     from agents.evaluate import ppo_actor
 

@@ -17,7 +17,7 @@ hyperparameters:
   n_steps: 128            # x 8 envs = 1024 steps per update
   batch_size: 256
   n_epochs: 10
-  learning_rate: 3.0e-4
+  learning_rate: 1.0e-3     # 3e-4 gave approx_kl ~0.005 and clip_fraction 3-6% per update: too small a step for 24 updates
   gamma: 0.99             # horizon 1/(1-gamma) = 100 steps = 0.2 s = the jam window; truncation at 250 is bootstrapped
   gae_lambda: 0.95
   clip_range: 0.2
