@@ -111,7 +111,7 @@ def make_eval_venv(env_kwargs: Mapping[str, Any], packings: Sequence[int], frame
     kw["n_packings"] = max(int(kw.get("n_packings", N_TRAIN)), max(packings) + 1)
     venv = make_sb3_vec_env(num_envs=len(packings), **kw)
     # env i is reset with seed packings[i] (the env maps seed -> packing seed % n_packings)
-    venv._seeds = [int(p) for p in packings]
+    venv.seed_each([int(p) for p in packings])
     if frame_stack > 1:
         from stable_baselines3.common.vec_env import VecFrameStack
 

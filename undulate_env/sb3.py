@@ -71,6 +71,13 @@ class GranularIntruderSB3VecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
 
+    def seed_each(self, seeds: list[int | None]) -> None:
+        """Seeds for the next reset, one per env (SB3's ``seed(s)`` gives s, s + 1, ...): env i
+        is reset with ``seeds[i]``, e.g. a held-out packing each."""
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seeds: got {len(seeds)}, need one per env ({self.num_envs})")
+        self._seeds = [None if s is None else int(s) for s in seeds]
+
     # -------------------------------------------------------------- core API
     def _seed_arg(self) -> list[int | None] | None:
         seeds = list(self._seeds)
