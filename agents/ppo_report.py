@@ -27,19 +27,20 @@ from typing import Any
 
 import numpy as np
 
+from .ppo_study import read_rows
+
 OMEGA_0 = 144.0  # rad/s, the paper's resonance estimate for this system
 BASELINES = ("constant", "sinusoid")
 
 
 # ------------------------------------------------------------------------------ statistics
 def t95(n: int) -> float:
-    """Two-sided 95% Student t quantile for n - 1 degrees of freedom."""
+    """Two-sided 95% Student t quantile for n - 1 degrees of freedom (NaN below n = 2)."""
     if n < 2:
         return float("nan")
-    table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
-             9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131,
-             16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086}  # fmt: skip
-    return table.get(n - 1, 1.96 + 2.5 / (n - 1))
+    from scipy.stats import t  # a runtime dependency; imported here, the only user
+
+    return float(t.ppf(0.975, n - 1))
 
 
 def mean_ci(values: Sequence[float]) -> tuple[float, float, int]:
@@ -341,13 +342,6 @@ def pareto_figure(rows, rule: str, path: Path, labels: Sequence[str]) -> dict[st
     return {"hull": hull, "F0": F0}
 
 
-def _read_csv(path: Path) -> list[dict[str, str]]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def learning_figure(rows, run_dirs: Mapping[tuple[str, int], Path], path: Path,
                     labels: Sequence[str]) -> None:  # fmt: skip
     """Row 1: held-out return at the checkpoints (deterministic, mean and 95% CI over packings;
@@ -405,7 +399,7 @@ def learning_figure(rows, run_dirs: Mapping[tuple[str, int], Path], path: Path,
                             ax.errorbar([t], [m], yerr=[0 if math.isnan(h) else h], fmt="o",
                                         mfc="white", color=c, capsize=3, ms=6)  # fmt: skip
                 longrun = run_dirs.get((cont, seed))
-                eps = _read_csv(longrun / "episodes.csv") if longrun is not None else []
+                eps = read_rows(longrun / "episodes.csv") if longrun is not None else []
                 if eps:
                     t = np.array([float(e["timesteps"]) for e in eps])
                     r = np.array([float(e["episode_return"]) for e in eps])
@@ -422,7 +416,7 @@ def learning_figure(rows, run_dirs: Mapping[tuple[str, int], Path], path: Path,
                                 label=f"seed {seed}, stochastic" if t == d["initial"] else None)
             run = run_dirs.get((label, seed))
             if run is not None:
-                eps = _read_csv(run / "episodes.csv")
+                eps = read_rows(run / "episodes.csv")
                 if eps:
                     t = np.array([float(e["timesteps"]) for e in eps])
                     r = np.array([float(e["episode_return"]) for e in eps])
@@ -430,7 +424,7 @@ def learning_figure(rows, run_dirs: Mapping[tuple[str, int], Path], path: Path,
                     sm = np.convolve(r, np.ones(w) / w, mode="valid")
                     ax2.plot(t, r, ".", ms=2, alpha=0.25, color=c)
                     ax2.plot(t[w - 1:], sm, color=c, label=f"seed {seed}")
-                prog = _read_csv(run / "tb" / "progress.csv")
+                prog = read_rows(run / "tb" / "progress.csv")
                 pts = [(float(p["time/total_timesteps"]), float(p["train/std"])) for p in prog
                        if p.get("train/std")]  # fmt: skip
                 if pts:
@@ -651,7 +645,7 @@ def learning_table(rows, label: str, initial_label: str | None = None
 
 def merge_csvs(paths: Sequence[Path], out: Path) -> None:
     """The rows of several study CSVs (baselines, one per run) as one CSV (atomic)."""
-    from .ppo_study import append_rows, read_rows
+    from .ppo_study import append_rows
 
     rows = [r for p in paths for r in read_rows(p)]
     if out.exists():
