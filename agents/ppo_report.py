@@ -35,12 +35,13 @@ BASELINES = ("constant", "sinusoid")
 
 # ------------------------------------------------------------------------------ statistics
 def t95(n: int) -> float:
-    """Two-sided 95% Student t quantile for n - 1 degrees of freedom (NaN below n = 2)."""
+    """Two-sided 95% Student t quantile for n - 1 degrees of freedom."""
     if n < 2:
         return float("nan")
-    from scipy.stats import t  # a runtime dependency; imported here, the only user
-
-    return float(t.ppf(0.975, n - 1))
+    table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
+             9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131,
+             16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086}  # fmt: skip
+    return table.get(n - 1, 1.96 + 2.5 / (n - 1))
 
 
 def mean_ci(values: Sequence[float]) -> tuple[float, float, int]:
