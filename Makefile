@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(PY) -m agents.demo --out demo_output
-	$(PY) -m agents.cli sweep configs/sweeps/quick.yaml --out demo_output/quick
+	$(PY) -m agents.cli sweep quick --out demo_output/quick
 	$(PY) -m agents.cli plot demo_output/quick
 
 test: $(STAMP)

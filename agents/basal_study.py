@@ -27,12 +27,13 @@ import dem_core as dc
 from dem_core import observables as obs
 from dem_core.cache import cached_packing
 from dem_core.config import BASAL_RULES, load_config
+from dem_core.presets import bundled_root
 
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
 from .run import SUMMARY_COLUMNS, load_run
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
-BASAL_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "basal"
+BASAL_DIR = bundled_root() / "sweeps" / "basal"
 #: Sweeps in the order they run (the cheap, most telling ones first; the 10 s creep last).
 SWEEPS = (
     "dt_full", "grid_stop", "threshold", "launched", "prep_coulomb", "dt_half", "grid_coulomb",

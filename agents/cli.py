@@ -1,9 +1,10 @@
 """The ``undulate`` command line.
 
-    undulate sweep CONFIG.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--no-progress]
+    undulate sweep SWEEP --out DIR [--scheduler ADDRESS] [--workers N] [--no-progress]
     undulate plot DIR [--figures FIGDIR]
     undulate run --preset small --phi 0.807 --omega 125 --F0 0.8 --time-cap 0.3 --out run.h5
     undulate omega0 [--preset paper] [--overlap 0]
+    undulate presets                              (the bundled presets, sweeps and PPO configs)
     undulate --version
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.train / agents.evaluate)
     undulate reproduce [--only NAME ...]          (the reproduction report; agents.reproduce)
@@ -185,6 +186,16 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _presets(args: argparse.Namespace) -> int:
+    from dem_core.presets import KINDS, bundled_root, names
+
+    print(f"bundled configurations in {bundled_root()}")
+    for kind, use in zip(KINDS, ("load_config / --preset", "undulate sweep", "undulate train"),
+                         strict=True):  # fmt: skip
+        print(f"  {kind:<7} ({use}): {', '.join(names(kind))}")
+    return 0
+
+
 def _omega0(args: argparse.Namespace) -> int:
     from dem_core.minimum_model import natural_frequency
 
@@ -228,7 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     s = sub.add_parser("sweep", help="run or resume a YAML sweep; one HDF5 file per run")
-    s.add_argument("config", help="sweep YAML, e.g. configs/sweeps/quick.yaml")
+    s.add_argument("config", help="sweep YAML file, or a bundled sweep's name (quick, paper, "
+                   "repro/..., basal/...; the list: undulate presets)")
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--scheduler", default=None,
                    help="Dask scheduler address, e.g. tcp://host:8786 (default: local processes)")
@@ -277,8 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--basal-rule", default="coulomb", choices=BASAL_RULES,
-        help="basal friction rule (docs/model.md): coulomb (default, dt-independent), stop (the "
-        "paper's sentence as written), stop_end_of_step",
+        help="basal friction rule: coulomb (default, dt-independent), stop (the paper's sentence "
+        "as written), stop_end_of_step; described in `python -m pydoc dem_core.integrator`",
     )  # fmt: skip
     s.add_argument(
         "--packing-basal-rule", default=None, choices=BASAL_RULES,
@@ -293,11 +305,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     s.set_defaults(func=_run)
 
-    s = sub.add_parser("omega0", help="the minimum model's natural frequency (docs/model.md §12)")
+    s = sub.add_parser("omega0", help="the minimum model's natural frequency (paper Sec. IV D; "
+                       "`python -m pydoc dem_core.minimum_model`)")
     s.add_argument("--preset", default="paper", help="preset name or config YAML (default paper)")
     s.add_argument("--overlap", type=number(0, unit="m"), default=0.0,
                    help="grain-grain overlap at which k_contact is evaluated, m (default 0)")
     s.set_defaults(func=_omega0)
+
+    s = sub.add_parser("presets", help="list the bundled presets, sweeps and training configs")
+    s.set_defaults(func=_presets)
 
     for name, module in _DELEGATED.items():
         s = sub.add_parser(name, help=f"see undulate {name} --help", add_help=False)

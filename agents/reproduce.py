@@ -24,12 +24,13 @@ from pathlib import Path
 from typing import Any
 
 from dem_core.minimum_model import natural_frequency
+from dem_core.presets import bundled_root
 
 from .plots import PlotError, plot_sweep
 from .run import SUMMARY_COLUMNS
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
-REPRO_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "repro"
+REPRO_DIR = bundled_root() / "sweeps" / "repro"
 #: Sweeps in the order they run (cheap anchors first).
 SWEEPS = (
     "paper_high", "paper_jam", "paper_low", "paper_dense", "paper_transit", "small_grid",

@@ -44,6 +44,7 @@ from dem_core.cache import cache_path, cached_packing
 from dem_core.config import BASAL_RULES
 from dem_core.files import clean_temp_files, write_text_atomic
 from dem_core.minimum_model import natural_frequency
+from dem_core.presets import PresetError, resolve
 
 from .policies import POLICIES
 from .run import (
@@ -218,8 +219,11 @@ def sweep_from_dict(raw: Mapping[str, Any], name: str = "sweep") -> Sweep:
 
 
 def load_sweep(path: str | os.PathLike[str]) -> Sweep:
-    """Read and validate a sweep YAML file."""
-    path = Path(path)
+    """Read and validate a sweep: a YAML file, or a bundled sweep's name (``quick``, ``paper``)."""
+    try:
+        path = resolve(path, "sweep")
+    except PresetError as exc:
+        raise SweepError(str(exc)) from None
     try:
         raw = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as exc:

@@ -36,6 +36,7 @@ from typing import Any
 import yaml
 
 from dem_core.jam import EPISODE_OUTCOMES, REACHED
+from dem_core.presets import PresetError, names, resolve
 
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
@@ -379,7 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_args import OneLineParser, integer
 
     p = OneLineParser(prog="undulate train", description=__doc__.splitlines()[0])
-    p.add_argument("config", help="RL Zoo style YAML, e.g. configs/ppo/small_angle.yaml")
+    p.add_argument("config", help="RL Zoo style YAML file, or a bundled config's name: "
+                   + ", ".join(names("train")))
     p.add_argument("--out", default=None, help="output directory (default: runs/ppo/<config>)")
     p.add_argument("--n-timesteps", type=integer(1), default=None, help="override n_timesteps")
     p.add_argument("--seed", type=integer(0), default=None, help="override seed")
@@ -397,7 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     try:
-        with open(args.config) as f:
+        with open(resolve(args.config, "train")) as f:
             raw = yaml.safe_load(f) or {}
         for a in args.set:
             _set(raw, a)
@@ -409,7 +411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
         if not args.overwrite:
             check_out_dir(out)  # before the env and torch set-up, not after
-    except (OSError, ConfigError, yaml.YAMLError) as exc:
+    except (OSError, ConfigError, PresetError, yaml.YAMLError) as exc:
         print(f"undulate train: {exc}", file=sys.stderr)
         return 2
     info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar,

@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from .presets import PresetError, bundled_root, resolve
 from .validation import parse_number
 
 
@@ -156,8 +157,9 @@ class SimulationConfig:
 # Loading and validation
 # --------------------------------------------------------------------------------------------------
 
-#: Directory holding the YAML presets (``configs/`` at the repository root).
-CONFIGS_DIR: Path = Path(__file__).resolve().parent.parent / "configs"
+#: Directory holding the YAML presets: the installed ``undulate_configs`` package (the
+#: repository's ``configs/``), see :mod:`dem_core.presets`.
+CONFIGS_DIR: Path = bundled_root()
 
 #: The contact pairs a configuration must define, exactly.
 CONTACT_KEYS: tuple[str, ...] = ("grain_grain", "grain_intruder", "grain_wall", "intruder_wall")
@@ -568,17 +570,11 @@ def _merge(base: Any, overrides: Mapping[Any, Any], path: str = "") -> dict[Any,
 
 
 def preset_path(name: str) -> Path:
-    """Path of the preset ``configs/<name>.yaml``; ConfigError listing the presets if absent."""
-    path = CONFIGS_DIR / f"{name}.yaml"
-    if not path.is_file():
-        available = (
-            sorted(p.stem for p in CONFIGS_DIR.glob("*.yaml")) if CONFIGS_DIR.is_dir() else []
-        )
-        raise ConfigError(
-            f"preset: got {name!r}; no file {path}; available presets: "
-            f"{', '.join(available) or '(none)'}"
-        )
-    return path
+    """Path of the bundled preset ``name``; ConfigError listing the presets if absent."""
+    try:
+        return resolve(name, "preset")
+    except PresetError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def _is_preset_name(source: str) -> bool:
