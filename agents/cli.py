@@ -136,6 +136,70 @@ class _Bars:
             bar.close()
 
 
+#: What the run summary's columns mean (those of agents.metrics carry their unit there).
+_MEANINGS: dict[str, tuple[str, str]] = {
+    "run_id": ("", "run identifier (the file name without .h5)"),
+    "preset": ("", "preset or config file"), "packing_fraction": ("-", "packing fraction phi"),
+    "omega": ("rad/s", "drive angular frequency"), "F0": ("N", "drive amplitude"),
+    "seed": ("", "packing seed"), "policy": ("", "forcing policy"),
+    "basal_rule": ("", "basal friction rule"), "packing_basal_rule": ("", "rule of the packing"),
+    "initial_speed": ("m/s", "intruder's initial velocity along +x"),
+    "outcome": ("", "reached x_f, jammed, time_cap or error"),
+    "reduced_domain": ("", "not the paper's box (a reduced domain)"),
+    "time_cap": ("s", "physical time cap"), "time_capped": ("", "ended by the time cap"),
+    "delta_s": ("", "net displacement of the intruder"),
+    "delta_s_path": ("", "path length of the intruder"), "delta_x": ("", "displacement along x"),
+    "delta_t": ("", "duration of the run"), "mean_velocity": ("", "<V> = delta_s / delta_t"),
+    "W_applied": ("", "mean power of the drive on the intruder"),
+    "W_res": ("", "mean power of the resultant force on the intruder"),
+    "W_diss": ("", "W_res - W_applied (negative: dissipated)"),
+    "drag_x": ("", "time-averaged contact force along x"),
+    "mean_grain_contacts": ("", "grain-grain contacts within 2.5 d_int, mean"),
+    "mean_local_packing_fraction": ("", "packing fraction within 2.5 d_int, mean"),
+    "mean_Z": ("", "coordination number within 2 d_int, mean"),
+    "energy_balance_error": ("", "energy ledger error / drive work"),
+    "n_bodies": ("", "bodies (grains + intruder)"), "steps": ("", "DEM steps"),
+    "wall_time_s": ("s", "wall-clock time of the run (packing excluded)"),
+    "particle_steps_per_s": ("1/s", "throughput: bodies x steps / wall time"),
+    "code_version": ("", "code version"), "error": ("", "why the run failed"),
+    "file": ("", "HDF5 file"),
+}  # fmt: skip
+
+
+def _readable_unit(unit: str | None) -> str:
+    """H5MD's "m s-1" as "m/s"; "1" (dimensionless) as "-"."""
+    if unit is None:
+        return ""
+    if unit == "1":
+        return "-"
+    num = [u for u in unit.split() if not u.endswith("-1")]
+    den = [u[:-2] for u in unit.split() if u.endswith("-1")]
+    return " ".join(num) + ("/" + " ".join(den) if den else "")
+
+
+def summary_table(row: dict[str, Any]) -> str:
+    """The run summary as a table: name (the summary.csv column), value, unit, meaning."""
+    from .metrics import METRIC_UNITS
+
+    head = f"run {row.get('run_id', '')} -> {row.get('file') or '(not written)'}"
+    lines = [f"{head} (code {row.get('code_version', '?')})",
+             f"{'name':<28} {'value':>16}  {'unit':<6} meaning"]  # fmt: skip
+    for key, value in row.items():
+        if key in ("run_id", "file", "code_version") or (key == "error" and not value):
+            continue
+        unit, meaning = _MEANINGS.get(key, ("", ""))
+        if key in METRIC_UNITS:
+            unit = _readable_unit(METRIC_UNITS[key])
+        if isinstance(value, bool):
+            text = "yes" if value else "no"
+        elif isinstance(value, float):
+            text = f"{value:.6g}"
+        else:
+            text = str(value) if value != "" else "-"
+        lines.append(f"{key:<28} {text:>16}  {unit:<6} {meaning}".rstrip())
+    return "\n".join(lines)
+
+
 def _run(args: argparse.Namespace) -> int:
     import json
 
@@ -175,8 +239,7 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if bars is not None:
             bars.close()
-    for k, v in row.items():
-        print(f"{k:>28}: {v}")
+    print(summary_table(row))
     if row.get("outcome") == "error":
         # The run blew up: say why here (not only in the file) and fail, so that no script
         # takes it for a result.

@@ -198,7 +198,34 @@ def run_metrics(
     return out
 
 
+#: Unit (H5MD notation, "1": dimensionless) of every scalar a run file stores among its metrics;
+#: None for a count. A metric missing here is written without a unit and fails
+#: tests/test_h5md.py: add it here with the metric.
+METRIC_UNITS: dict[str, str | None] = {
+    "delta_s": "m",
+    "delta_s_path": "m",
+    "delta_x": "m",
+    "delta_t": "s",
+    "mean_velocity": "m s-1",
+    "mean_velocity_path": "m s-1",
+    "mean_speed": "m s-1",
+    "max_speed": "m s-1",
+    "drag_x": "N",
+    "drag_y": "N",
+    "n_samples": None,
+    "W_applied": "W",
+    "W_res": "W",
+    "W_diss": "W",
+    "W_applied_ledger": "W",
+    "energy_balance_error": "1",
+    "mean_grain_contacts": "1",
+    "mean_local_packing_fraction": "1",
+    "mean_Z": "1",
+}
+
+
 __all__ = [
+    "METRIC_UNITS",
     "ERROR",
     "JAMMED",
     "OUTCOMES",

@@ -40,6 +40,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from dem_core import h5md
 from dem_core import observables as obs
 from dem_core.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
 from dem_core.config import SimulationConfig, check_basal_rule, config_to_dict, load_config
@@ -53,7 +54,7 @@ from . import metrics as M
 from .policies import CONSTANT, POLICIES, make_policy
 
 RUN_FORMAT = "undulate-run"
-RUN_FORMAT_VERSION = 1
+RUN_FORMAT_VERSION = 2  # 2: H5MD 1.1 layout; 1 (no /h5md group) is still read
 
 #: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV D, Fig. 9).
 SECTOR_RADIUS = 2.5
@@ -409,6 +410,7 @@ def execute(
         "paper_configuration": bool(not reduced and not capped and outcome != M.ERROR),
         "label": label(reduced, capped, spec.time_cap, spec.basal_rule),
         "box": [cfg.box.length_x, cfg.box.length_y],
+        "_system_box": system.box,  # the walls, for the H5MD box (not a root attribute)
         "n_bodies": int(system.n),
         "dt": float(dt),
         "steps": int(steps),
@@ -466,32 +468,110 @@ def _attr(value: Any) -> Any:
     return value
 
 
+#: Units of the energy ledger's entries (J), "1" for the relative balance error.
+def _energy_unit(name: str) -> str:
+    return "1" if name.startswith("relative") else "J"
+
+
+#: near-intruder series: (H5MD element name, key of the in-memory series, unit)
+_NEAR_INTRUDER = (
+    ("grain_contacts", "grain_contacts", None),
+    ("local_packing_fraction", "local_packing_fraction", "1"),
+    ("coordination_number", "Z", "1"),
+    ("contact_force_sectors", "sectors", "N"),
+)
+#: intruder vector series: (H5MD element name, x key, y key, unit); ``force`` is the resultant
+_INTRUDER_VECTORS = (
+    ("position", "x", "y", "m"),
+    ("velocity", "vx", "vy", "m s-1"),
+    ("force", "frx", "fry", "N"),
+    ("drive_force", "fhx", "fhy", "N"),
+    ("contact_force", "fcx", "fcy", "N"),
+)
+_GZ = {"compression": "gzip", "shuffle": True}
+
+
 def _write(f: h5py.File, attrs, met, energy, series, contacts, counts, edges, final) -> None:
-    g = f.create_group("series/intruder")
-    for k, v in series.items():
-        g.create_dataset(k, data=v, compression="gzip", shuffle=True)
-    g.attrs["sample_every"] = attrs["sample_every"]
-    g = f.create_group("series/contacts")
-    for k, v in contacts.items():
-        g.create_dataset(k, data=v, compression="gzip", shuffle=True)
-    g.attrs["sector_radius"] = attrs["sector_radius"]
-    g.attrs["z_radius"] = attrs["z_radius"]
-    g.attrs["n_sectors"] = N_SECTORS
-    g = f.create_group("histogram")
-    g.create_dataset("counts", data=counts)
-    g.create_dataset("edges", data=edges)
-    g = f.create_group("final")
-    for k, v in final.items():
-        g.create_dataset(k, data=v, compression="gzip", shuffle=True)
-    m = f.create_group("metrics")
-    for k, v in met.items():
-        m.attrs[k] = v
-    e = f.create_group("energy")
-    for k, v in energy.items():
-        e.attrs[k] = v
+    """The run file, H5MD 1.1 (format version 2): the intruder's series as the particles group
+    ``intruder``, the final state of every body as ``all``, the near-intruder series, the speed
+    histogram, the metrics and the energy ledger under ``observables``, every physical quantity
+    with its unit; the run's parameters and labels as root attributes."""
+    h5md.write_header(f, attrs["code_version"])
+    box = attrs["_system_box"]
+    intruder = f.create_group("particles/intruder")
+    h5md.write_box(intruder, box)
+    step = time = None
+    for name, kx, ky, unit in _INTRUDER_VECTORS:
+        value = np.stack([series[kx], series[ky]], axis=-1)[:, None, :]  # (T, 1 body, 2)
+        g = h5md.write_series(intruder, name, value, unit, step=series["step"] if step is None
+                              else step, time=series["time"] if time is None else time, **_GZ)
+        step, time = g["step"], g["time"]
+    h5md.write_series(intruder, "basal_held", series["held"][:, None], None, step=step, time=time)
+    intruder.attrs["sample_every"] = attrs["sample_every"]
+
+    body = f.create_group("particles/all")
+    h5md.write_box(body, box)
+    value = np.stack([final["x"], final["y"]], axis=-1)[None]  # (1 frame, N, 2)
+    h5md.write_series(body, "position", value, "m", step=[attrs["steps"]],
+                      time=[attrs["physical_time"]], **_GZ)  # fmt: skip
+    h5md.write_fixed(body, "radius", final["radius"], "m", **_GZ)
+    h5md.write_fixed(body, "species", final["kind"], None, **_GZ)
+
+    near = f.create_group("observables/intruder")
+    g = h5md.write_series(near, "position", np.stack([contacts["x"], contacts["y"]], axis=-1),
+                          "m", step=contacts["step"], time=contacts["time"], **_GZ)  # fmt: skip
+    for name, key, unit in _NEAR_INTRUDER:
+        h5md.write_series(near, name, contacts[key], unit, step=g["step"], time=g["time"], **_GZ)
+    near.attrs["sector_radius"] = attrs["sector_radius"]
+    near.attrs["z_radius"] = attrs["z_radius"]
+    near.attrs["n_sectors"] = N_SECTORS
+    h5md.write_fixed(near, "speed_histogram_counts", counts, None)
+    h5md.write_fixed(near, "speed_histogram_edges", edges, "m s-1")
+    h5md.write_scalars(f.create_group("observables/metrics"), met, M.METRIC_UNITS)
+    h5md.write_scalars(f.create_group("observables/energy"), energy,
+                       {k: _energy_unit(k) for k in energy})  # fmt: skip
     for k, v in attrs.items():
-        f.attrs[k] = _attr(v)
+        if not k.startswith("_"):
+            f.attrs[k] = _attr(v)
     f.attrs["complete"] = True  # last: a file without it is not a finished run
+
+
+def _read_parts(f: h5py.File) -> dict[str, dict[str, Any]]:
+    """The in-memory groups of a run file of either format version: ``intruder``, ``contacts``
+    and ``final`` (the arrays its content hash covers), ``histogram``, ``metrics``, ``energy``."""
+    if not h5md.is_h5md(f):  # format version 1 (before H5MD)
+        out = {
+            key: {k: f[f"{name}/{k}"][()] for k in f[name]}
+            for key, name in (
+                ("intruder", "series/intruder"), ("contacts", "series/contacts"),
+                ("histogram", "histogram"), ("final", "final"),
+            )
+        }  # fmt: skip
+        for name in ("metrics", "energy"):
+            out[name] = {k: _plain(v) for k, v in f[name].attrs.items()}
+        return out
+    intr = f["particles/intruder"]
+    series: dict[str, Any] = {"time": intr["position/time"][()], "step": intr["position/step"][()]}
+    for name, kx, ky, _ in _INTRUDER_VECTORS:
+        v = intr[f"{name}/value"][()]
+        series[kx], series[ky] = v[:, 0, 0], v[:, 0, 1]
+    series["held"] = intr["basal_held/value"][()][:, 0]
+    near = f["observables/intruder"]
+    pos = near["position/value"][()]
+    contacts: dict[str, Any] = {"time": near["position/time"][()],
+                                "step": near["position/step"][()], "x": pos[:, 0], "y": pos[:, 1]}
+    for name, key, _ in _NEAR_INTRUDER:
+        contacts[key] = near[f"{name}/value"][()]
+    body = f["particles/all"]
+    p = body["position/value"][()][-1]
+    final = {"x": p[:, 0].copy(), "y": p[:, 1].copy(), "radius": body["radius"][()],
+             "kind": body["species"][()]}  # fmt: skip
+    hist = {"counts": near["speed_histogram_counts"][()],
+            "edges": near["speed_histogram_edges"][()]}  # fmt: skip
+    out = {"intruder": series, "contacts": contacts, "final": final, "histogram": hist}
+    for name in ("metrics", "energy"):
+        out[name] = {k: _plain(ds[()]) for k, ds in f[f"observables/{name}"].items()}
+    return out
 
 
 # ------------------------------------------------------------------------------ reading
@@ -536,30 +616,24 @@ def validate_run_file(path: str | os.PathLike[str], spec: RunSpec | None = None)
                 return None
             if spec is not None and a.get("run_key") != spec.key:
                 return None
-            groups = [
-                {k: f[f"{name}/{k}"][()] for k in f[name]}
-                for name in ("series/intruder", "series/contacts", "final")
-            ]
-            if content_hash(*groups) != a.get("content_sha256"):
+            parts = _read_parts(f)
+            if content_hash(*(parts[k] for k in _HASHED)) != a.get("content_sha256"):
                 return None
-            met = {k: _plain(v) for k, v in f["metrics"].attrs.items()}
-    except (OSError, KeyError, ValueError, RuntimeError):
+    except (OSError, KeyError, ValueError, RuntimeError, IndexError):
         return None
-    return summary_row(a, met, path)
+    return summary_row(a, parts["metrics"], path)
+
+
+#: the groups a run file's ``content_sha256`` covers, in order
+_HASHED = ("intruder", "contacts", "final")
 
 
 def load_run(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """A run file as nested dicts: ``attrs``, ``metrics``, ``energy``, ``intruder``, ``contacts``,
-    ``histogram``, ``final`` (arrays) and ``spec`` (decoded)."""
+    """A run file (either format version) as nested dicts: ``attrs``, ``metrics``, ``energy``,
+    ``intruder``, ``contacts``, ``histogram``, ``final`` (arrays) and ``spec`` (decoded)."""
     with h5py.File(path, "r") as f:
         out: dict[str, Any] = {"attrs": {k: _plain(v) for k, v in f.attrs.items()}}
-        for name in ("metrics", "energy"):
-            out[name] = {k: _plain(v) for k, v in f[name].attrs.items()}
-        for key, name in (
-            ("intruder", "series/intruder"), ("contacts", "series/contacts"),
-            ("histogram", "histogram"), ("final", "final"),
-        ):  # fmt: skip
-            out[key] = {k: f[f"{name}/{k}"][()] for k in f[name]}
+        out.update(_read_parts(f))
     out["spec"] = json.loads(out["attrs"]["spec_json"])
     out["path"] = str(path)
     return out

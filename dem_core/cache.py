@@ -39,6 +39,7 @@ from .config import (
 )
 from .hashing import json_hash, to_json
 from .hdf5 import SnapshotError
+from .notices import PreparationProgress
 from .packing import PackingProtocol, prepare_packing
 from .simulation import Simulation
 from .snapshot import read_snapshot, save_snapshot
@@ -222,8 +223,14 @@ def cached_packing(
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()
+    shown = None
+    if progress is None:  # say what the wait is for (seconds to a minute), once per packing
+        shown = PreparationProgress(f"{cfg.name} phi = {phi:g} seed {seed}", path)
+        progress = shown
     sim = prepare_packing(cfg, phi, seed, protocol, progress=progress)
     wall = time.perf_counter() - t0
+    if shown is not None:
+        shown.close()
     path.parent.mkdir(parents=True, exist_ok=True)
     attrs = {
         "packing_key": key,

@@ -116,9 +116,21 @@ def system_payload(system: System) -> tuple[dict[str, np.ndarray], dict[str, Any
     return arrays, scalars
 
 
+#: Units (H5MD notation, "1": dimensionless) of the System's float arrays; integer kinds and flags
+#: carry none.
+SYSTEM_UNITS: dict[str, str] = {
+    "bodies/radius": "m", "bodies/height": "m", "bodies/mass": "kg", "bodies/inertia": "kg m+2",
+    "bodies/basal_static": "1", "bodies/basal_dynamic": "1", "box": "m",
+    **{f"contacts/{w}_{c}": u for w in ("pair", "wall")
+       for c, u in (("Ec", "Pa"), ("g", "1"), ("beta", "1"), ("mu", "1"))},
+}  # fmt: skip
+
+
 def write_arrays(group: h5py.Group, arrays: Mapping[str, np.ndarray]) -> None:
     for name, a in arrays.items():
-        group.create_dataset(name, data=a)  # contiguous, uncompressed: exact and fast
+        ds = group.create_dataset(name, data=a)  # contiguous, uncompressed: exact and fast
+        if name in SYSTEM_UNITS:
+            ds.attrs["unit"] = SYSTEM_UNITS[name]
 
 
 def write_scalars(group: h5py.Group, scalars: Mapping[str, Any], types: Mapping[str, type]):
@@ -236,6 +248,7 @@ def check_format(f: h5py.File, name: str, version: int) -> None:
 __all__ = [
     "RESERVED_ATTRS",
     "SYSTEM_SCALAR_TYPES",
+    "SYSTEM_UNITS",
     "PathLike",
     "SnapshotError",
     "attr_value",

@@ -36,6 +36,7 @@ from .integrator import (
 )
 from .jit import njit
 from .jit_cache import guard
+from .notices import announce_compile
 
 
 def box_array(box) -> np.ndarray:
@@ -241,7 +242,9 @@ def run_steps(
     ``threaded`` runs the strips (``work.strips``) on Numba's threads; the result is the same
     either way. Returns ``(code, steps_done)``, see :func:`advance`.
     """
-    return (advance_threaded if threaded else advance)(state, bodies, params, work, n_steps)
+    kernel = advance_threaded if threaded else advance
+    announce_compile([kernel])  # the first call of a fresh install compiles for a minute
+    return kernel(state, bodies, params, work, n_steps)
 
 
 @njit

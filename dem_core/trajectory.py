@@ -1,5 +1,7 @@
 """Trajectories: a run's intruder time series and, optionally, full-particle frames, in one HDF5
-file with an H5MD-like layout (:class:`TrajectoryWriter` / :func:`read_trajectory`).
+file in the H5MD 1.1 layout (:class:`TrajectoryWriter` / :func:`read_trajectory`; see
+:mod:`dem_core.h5md`). Files of format version 1 (intruder series under ``/observables``) are
+still read.
 
 The file is built under a temporary name and renamed onto its final name only when the writer
 closes cleanly (:mod:`dem_core.files`), so a crash leaves the previous file, never half of one.
@@ -17,6 +19,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from . import h5md
 from . import integrator as _k
 from .files import commit, discard, temp_path
 from .hashing import to_json
@@ -25,7 +28,7 @@ from .simulation import Simulation
 from .version import code_version
 
 TRAJECTORY_FORMAT = "undulate-trajectory"
-TRAJECTORY_VERSION = 1
+TRAJECTORY_VERSION = 2  # 2: H5MD 1.1 (particles/intruder, units); 1 is still read
 
 LEDGER_COLUMNS: tuple[str, ...] = tuple(
     name
@@ -57,12 +60,14 @@ class TrajectoryWriter:
         with TrajectoryWriter("run.h5", sim, intruder_every=100, frames_every=10_000) as tw:
             tw.run(sim, 1_000_000)           # or: sim.run(k); tw.record(sim)
 
-    Intruder samples (``/observables/intruder/{position,velocity,omega,drive_force}``) and the
+    Intruder samples (the particles group ``/particles/intruder``, one body:
+    ``{position,velocity,omega,drive_force}``, values of shape (samples, 1, ...)) and the
     energy ledger (``/observables/energy/ledger``; with ``energies`` also the kinetic and elastic
     energies and the balance error) are taken at steps that are multiples of ``intruder_every``;
     full frames (``/particles/all/{position,velocity,omega}``) at multiples of ``frames_every``
     (0: no frames). Each H5MD element has ``value``, ``step`` and ``time`` (hard links to one shared
-    pair per series). ``drive_force`` at a sample is the force the next step applies, i.e.
+    pair per sampling) and every physical quantity a ``unit``; both particles groups have a
+    ``box``. ``drive_force`` at a sample is the force the next step applies, i.e.
     F(t) at t = step * dt. The initial state is recorded on entry (``record_initial``).
 
     Samples are buffered in memory and appended in blocks. On an exception inside the ``with``
@@ -176,11 +181,7 @@ class TrajectoryWriter:
         f = self._file
         sim = self.sim
         n = sim.system.n
-        h5md = f.create_group("h5md")
-        h5md.attrs["version"] = np.array([1, 1])
-        creator = h5md.create_group("creator")
-        creator.attrs["name"] = "undulate dem_core"
-        creator.attrs["version"] = code_version()
+        h5md.write_header(f, code_version())
         f.attrs["format"] = TRAJECTORY_FORMAT
         f.attrs["format_version"] = TRAJECTORY_VERSION
         f.attrs["code_version"] = code_version()
@@ -203,18 +204,23 @@ class TrajectoryWriter:
             params.attrs["config_json"] = to_json(_config_dict(self.config))
         write_system(params.create_group("system"), sim.system)
 
-        obs = f.create_group("observables")
-        intr = obs.create_group("intruder")
-        step = self._make(intr, "step", (), np.int64, 1024)
-        time = self._make(intr, "time", (), np.float64, 1024)
-        self._series: dict[str, h5py.Dataset] = {"step": step, "time": time}
+        # The intruder's samples: particles group `intruder` (1 body); its position element owns
+        # the sampling's step and time, the other elements hard-link them (H5MD allows this).
+        intr = f.create_group("particles/intruder")
+        h5md.write_box(intr, sim.system.box)
+        self._series: dict[str, h5py.Dataset] = {}
         for name, width in _SERIES.items():
             g = intr.create_group(name)
-            g["step"] = step  # hard links: one step/time pair per series (H5MD allows this)
-            g["time"] = time
-            tail = () if width is None else (width,)
-            self._series[name] = self._make(g, "value", tail, np.float64, 1024)
-        energy = obs.create_group("energy")
+            if not self._series:
+                step = self._make(g, "step", (), np.int64, 1024)
+                time = h5md.set_unit(self._make(g, "time", (), np.float64, 1024), "s")
+                self._series.update(step=step, time=time)
+            else:
+                g["step"], g["time"] = step, time
+            tail = (1,) if width is None else (1, width)
+            value = self._make(g, "value", tail, np.float64, 1024)
+            self._series[name] = h5md.set_unit(value, h5md.STATE_UNITS[name])
+        energy = f.create_group("observables/energy")
         groups = [("ledger", len(LEDGER_COLUMNS))]
         if self.energies:
             groups += [("mechanical", len(ENERGY_COLUMNS)), ("balance_error", None)]
@@ -223,33 +229,29 @@ class TrajectoryWriter:
             g["step"] = step
             g["time"] = time
             tail = () if width is None else (width,)
-            self._series[name] = self._make(g, "value", tail, np.float64, 1024)
+            value = self._make(g, "value", tail, np.float64, 1024)
+            self._series[name] = h5md.set_unit(value, "J")
         energy["ledger"].attrs["columns"] = to_json(list(LEDGER_COLUMNS))
         if self.energies:
             energy["mechanical"].attrs["columns"] = to_json(list(ENERGY_COLUMNS))
 
-        part = f.create_group("particles").create_group("all")
-        part.create_dataset("radius", data=sim.system.bodies.radius)
-        part.create_dataset("species", data=sim.system.bodies.kind)
-        box = part.create_group("box")
-        box.attrs["dimension"] = 2
-        box.attrs["boundary"] = np.array([b"none", b"none"])
-        if sim.system.box is not None:
-            x_lo, x_hi, y_lo, y_hi = sim.system.box
-            box.create_dataset("edges", data=np.array([x_hi - x_lo, y_hi - y_lo]))
-            box.create_dataset("offset", data=np.array([x_lo, y_lo]))
+        part = f.create_group("particles/all")
+        h5md.write_fixed(part, "radius", sim.system.bodies.radius, "m")
+        h5md.write_fixed(part, "species", sim.system.bodies.kind, None)
+        h5md.write_box(part, sim.system.box)
         self._frames: dict[str, h5py.Dataset] = {}
         if self.frames_every:
             chunk = max(1, min(64, (1 << 20) // (16 * n)))  # about 1 MiB per chunk
-            fstep = self._make(part, "frame_step", (), np.int64, 256)
-            ftime = self._make(part, "frame_time", (), np.float64, 256)
-            self._frames["step"] = fstep
-            self._frames["time"] = ftime
             for name, tail in (("position", (n, 2)), ("velocity", (n, 2)), ("omega", (n,))):
                 g = part.create_group(name)
-                g["step"] = fstep
-                g["time"] = ftime
-                self._frames[name] = self._make(g, "value", tail, np.float64, chunk)
+                if not self._frames:
+                    fstep = self._make(g, "step", (), np.int64, 256)
+                    ftime = h5md.set_unit(self._make(g, "time", (), np.float64, 256), "s")
+                    self._frames.update(step=fstep, time=ftime)
+                else:
+                    g["step"], g["time"] = fstep, ftime
+                value = self._make(g, "value", tail, np.float64, chunk)
+                self._frames[name] = h5md.set_unit(value, h5md.STATE_UNITS[name])
 
     # ---------------------------------------------------------------- recording
     def record(self, sim: Simulation | None = None, *, frame: bool | None = None) -> None:
@@ -299,10 +301,10 @@ class TrajectoryWriter:
         row = [
             step,
             step * sim.system.dt,
-            (st.x[i], st.y[i]),
-            (st.vx[i], st.vy[i]),
-            st.omega[i],
-            (fx, fy),
+            ((st.x[i], st.y[i]),),
+            ((st.vx[i], st.vy[i]),),
+            (st.omega[i],),
+            ((fx, fy),),
             st.ledger.copy(),
         ]
         if self.energies:
@@ -369,15 +371,19 @@ def read_trajectory(path: PathLike) -> dict[str, Any]:
             got = decode(f.attrs.get("format", "<none>"))
             if got != TRAJECTORY_FORMAT:
                 raise SnapshotError(path, f"format is {got!r}, expected {TRAJECTORY_FORMAT!r}")
-            intr = f["observables/intruder"]
-            out: dict[str, Any] = {
-                "step": intr["step"][()],
-                "time": intr["time"][()],
-            }
-            pos, vel = intr["position/value"][()], intr["velocity/value"][()]
-            force = intr["drive_force/value"][()]
+            if "particles/intruder" in f:  # format version 2 (H5MD 1.1): one body, (T, 1, ...)
+                intr = f["particles/intruder"]
+                cut = {k: intr[f"{k}/value"][()][:, 0] for k in _SERIES}
+                out: dict[str, Any] = {
+                    "step": intr["position/step"][()], "time": intr["position/time"][()]
+                }
+            else:  # format version 1: the series under observables/intruder
+                intr = f["observables/intruder"]
+                cut = {k: intr[f"{k}/value"][()] for k in _SERIES}
+                out = {"step": intr["step"][()], "time": intr["time"][()]}
+            pos, vel, force = cut["position"], cut["velocity"], cut["drive_force"]
             out.update(x=pos[:, 0], y=pos[:, 1], vx=vel[:, 0], vy=vel[:, 1])
-            out.update(omega=intr["omega/value"][()], fx=force[:, 0], fy=force[:, 1])
+            out.update(omega=cut["omega"], fx=force[:, 0], fy=force[:, 1])
             energy = f["observables/energy"]
             out["ledger"] = energy["ledger/value"][()]
             out["ledger_columns"] = tuple(json.loads(decode(energy["ledger"].attrs["columns"])))
@@ -389,7 +395,9 @@ def read_trajectory(path: PathLike) -> dict[str, Any]:
             out["kind"] = part["species"][()]
             if "position" in part:
                 p, v = part["position/value"][()], part["velocity/value"][()]
-                out.update(frame_step=part["frame_step"][()], frame_time=part["frame_time"][()])
+                frame = part["position"] if "frame_step" not in part else {
+                    "step": part["frame_step"], "time": part["frame_time"]}  # version 1
+                out.update(frame_step=frame["step"][()], frame_time=frame["time"][()])
                 out.update(frame_x=p[..., 0], frame_y=p[..., 1], frame_vx=v[..., 0])
                 out.update(frame_vy=v[..., 1], frame_omega=part["omega/value"][()])
             attrs = {k: decode(v) for k, v in f.attrs.items()}

@@ -315,7 +315,10 @@ def test_trajectory_samples_and_frames(driven: Simulation, tmp_path: Path) -> No
     assert a["intruder_every"] == 100 and a["frames_every"] == 500 and a["final_step"] == 2000
     with h5py.File(path) as f:
         assert f["particles/all/position/value"].shape == (5, sim.system.n, 2)
-        assert f["observables/intruder/position/step"] == f["observables/intruder/step"]
+        intruder = f["particles/intruder"]  # one sampling: the elements share step and time
+        assert intruder["velocity/step"] == intruder["position/step"]
+        assert f["observables/energy/ledger/time"] == intruder["position/time"]
+        assert intruder["position/value"].shape == (len(steps), 1, 2)
         assert f["particles/all/position/value"].compression == "gzip"
     assert temp_files(tmp_path) == []
 

@@ -125,7 +125,7 @@ def test_run_file_is_complete_labelled_and_consistent(
     assert run["histogram"]["counts"].sum() == s["time"].size
     # a damaged file no longer validates
     with h5py.File(path, "r+") as f:
-        f["series/intruder/x"][3] += 1e-3
+        f["particles/intruder/position/value"][3, 0, 0] += 1e-3  # x of the 4th sample
     assert validate_run_file(path, spec) is None
 
 

@@ -43,6 +43,7 @@ from dem_core.kernel import (
     allocate_workspace,
 )
 from dem_core.neighbors import build_wall_candidates
+from dem_core.notices import announce_compile
 from dem_core.simulation import Simulation, SimulationError, State
 from dem_core.system import Bodies
 
@@ -300,6 +301,7 @@ class GranularIntruderVectorEnv(VectorEnv):
         return self._obs.copy(), rewards, terminated, truncated, infos
 
     def _advance(self, active: np.ndarray) -> None:
+        announce_compile([advance_batch])  # a fresh install compiles it on the first step
         advance_batch(
             active, self._codes, self._done, self._state, self._bodies, self._params, self._work,
             self.task.frame_skip,
