@@ -37,8 +37,13 @@ BASAL_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "bas
 SWEEPS = (
     "dt_full", "grid_stop", "threshold", "launched", "prep_coulomb", "dt_half", "grid_coulomb",
     "long", "seeds",
+    # the Coulomb hold tested before the drive (coulomb_before_drive), 3 packings per point
+    "bd_contrast", "bd_omega", "bd_dt_half", "bd_force", "bd_contrast_more",
 )  # fmt: skip
-STYLE = {"coulomb": ("C0", "o-"), "stop": ("C3", "s--"), "stop_end_of_step": ("C2", "^:")}
+STYLE = {
+    "coulomb": ("C0", "o-"), "stop": ("C3", "s--"), "stop_end_of_step": ("C2", "^:"),
+    "coulomb_before_drive": ("C1", "D-"),
+}  # fmt: skip
 
 
 def _plt():

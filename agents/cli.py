@@ -278,7 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--basal-rule", default="coulomb", choices=BASAL_RULES,
         help="basal friction rule (docs/model.md): coulomb (default, dt-independent), stop (the "
-        "paper's sentence as written), stop_end_of_step",
+        "paper's sentence as written), stop_end_of_step, coulomb_before_drive (the hold tested "
+        "before the drive is added)",
     )  # fmt: skip
     s.add_argument(
         "--packing-basal-rule", default=None, choices=BASAL_RULES,

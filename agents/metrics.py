@@ -74,21 +74,27 @@ def power_series(fx, fy, vx, vy) -> np.ndarray:
 
 
 def basal_force(
-    fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule: str = "coulomb"
-):
+    fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule: str = "coulomb",
+    external_fx=0.0, external_fy=0.0,
+):  # fmt: skip
     """Basal friction on a body under in-plane load (fx, fy) at velocity (vx, vy).
 
     docs/model.md, "Basal friction". Returns (bx, by, held). Under ``coulomb``: sliding
     (|v| > v') gives -mu_d N v/|v|; a slow body under a load of at most mu_s N is held (the
-    friction cancels the load: b = -F); otherwise it breaks loose against -mu_d N F/|F|. Under
-    ``stop`` / ``stop_end_of_step`` (the paper's sentence): -mu_d N v/|v| above v', and below
+    friction cancels the load: b = -F); otherwise it breaks loose against -mu_d N F/|F|.
+    ``coulomb_before_drive`` is the same test on the load less its external part
+    (``external_fx``, ``external_fy``: the drive), which a held body keeps (b = -(F - F_e)).
+    Under ``stop`` / ``stop_end_of_step`` (the paper's sentence): -mu_d N v/|v| above v', and below
     it -mu_s N v/|v| (none at v = 0) with the body stopped (``held``). Vectorised over samples.
     """
     fx, fy, vx, vy = _arr(fx), _arr(fy), _arr(vx), _arr(vy)
+    if basal_rule == "coulomb_before_drive":
+        fx = fx - _arr(external_fx)
+        fy = fy - _arr(external_fy)
     normal = mass * gravity
     v = np.hypot(vx, vy)
     sliding = v > speed_threshold
-    if basal_rule != "coulomb":
+    if basal_rule not in ("coulomb", "coulomb_before_drive"):
         mu = np.where(sliding, mu_d, mu_s)
         with np.errstate(invalid="ignore", divide="ignore"):
             bx = np.where(v > 0.0, -mu * normal * vx / v, 0.0)
@@ -104,6 +110,27 @@ def basal_force(
     return bx, by, held
 
 
+def burst_statistics(t, speed, threshold: float) -> dict[str, float]:
+    """Bursts of a speed series: maximal runs of consecutive samples above ``threshold`` (v').
+
+    ``fast_sample_fraction``: the fraction of samples above it; ``n_bursts`` and
+    ``mean_burst_duration`` (s, a burst of k samples lasting k sample intervals) describe the
+    intermittent motion of the paper's Fig. 5. The first sample (the start) is not counted.
+    """
+    t, fast = _arr(t)[1:], _arr(speed)[1:] > threshold
+    if t.size == 0:
+        return {"fast_sample_fraction": float("nan"), "n_bursts": 0, "mean_burst_duration": 0.0}
+    edges = np.diff(np.concatenate([[0], fast.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    interval = float(np.median(np.diff(_arr(t)))) if t.size > 1 else 0.0
+    lengths = ends - starts
+    return {
+        "fast_sample_fraction": float(fast.mean()),
+        "n_bursts": int(starts.size),
+        "mean_burst_duration": float(lengths.mean() * interval) if starts.size else 0.0,
+    }
+
+
 def resultant_force(
     fhx, fhy, fcx, fcy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold,
     basal_rule: str = "coulomb",
@@ -112,7 +139,7 @@ def resultant_force(
     fx = _arr(fhx) + _arr(fcx)
     fy = _arr(fhy) + _arr(fcy)
     bx, by, _ = basal_force(
-        fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule
+        fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule, fhx, fhy
     )
     return fx + bx, fy + by
 
@@ -206,6 +233,7 @@ __all__ = [
     "TIME_CAP",
     "JamDetector",
     "basal_force",
+    "burst_statistics",
     "displacement",
     "drag",
     "mean_velocity",

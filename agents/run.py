@@ -97,7 +97,7 @@ class RunSpec:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     packing_protocol: Mapping[str, Any] = field(default_factory=dict)
     cache_dir: str | None = None
-    #: basal rule of the run (``coulomb``, ``stop``, ``stop_end_of_step``; docs/model.md), and
+    #: basal rule of the run (a name in ``dem_core.config.BASAL_RULES``; docs/model.md), and
     #: the rule and time step the packing is prepared under (None: the run's), so that one packing
     #: can be run under either rule or at dt/2; the intruder's initial velocity along +x (m/s)
     basal_rule: str = "coulomb"
@@ -296,7 +296,7 @@ def execute(
         vx, vy = sim.intruder_velocity
         fhx, fhy = sim.drive_force()
         fcx, fcy = obs.intruder_contact_force(sim)
-        bx, by, held = M.basal_force(fhx + fcx, fhy + fcy, vx, vy, *basal)
+        bx, by, held = M.basal_force(fhx + fcx, fhy + fcy, vx, vy, *basal, fhx, fhy)
         row = (sim.time - t0, x, y, vx, vy, fhx, fhy, fcx, fcy, fhx + fcx + bx, fhy + fcy + by)
         for k, v in zip(_INTRUDER_SERIES, row, strict=True):
             intr[k].append(float(v))
@@ -323,6 +323,7 @@ def execute(
     error = ""
     sample_intruder()
     sample_contacts()
+    sim.reset_driven_log()  # the kernel's per-step log of the intruder covers the run alone
     t_run0 = time.perf_counter()
     try:
         while True:
@@ -370,6 +371,14 @@ def execute(
     duration = met["delta_t"]
     met["W_applied_ledger"] = energy["drive_work"] / duration if duration > 0 else float("nan")
     met["energy_balance_error"] = energy["relative_balance_error"]
+    log = sim.driven_log()
+    met["first_breakout_time"] = (
+        (log.first_fast_step - step0) * dt if log.first_fast_step >= 0 else float("nan")
+    )
+    met["unheld_fraction"] = log.unheld_fraction
+    met["max_speed_per_step"] = log.max_speed
+    met.update(M.burst_statistics(series["time"], M.speed(series["vx"], series["vy"]),
+                                  system.speed_threshold))  # fmt: skip
     if contacts["time"].size:
         met["mean_grain_contacts"] = float(np.mean(contacts["grain_contacts"]))
         met["mean_local_packing_fraction"] = float(np.mean(contacts["local_packing_fraction"]))
@@ -499,7 +508,9 @@ SUMMARY_COLUMNS = (
     "run_id", "preset", "packing_fraction", "omega", "F0", "seed", "policy", "basal_rule",
     "packing_basal_rule", "initial_speed", "outcome",
     "reduced_domain", "time_cap", "time_capped", "delta_s", "delta_s_path", "delta_x", "delta_t",
-    "mean_velocity", "W_applied", "W_res", "W_diss", "drag_x", "mean_grain_contacts",
+    "mean_velocity", "mean_velocity_path", "first_breakout_time", "unheld_fraction",
+    "max_speed_per_step", "fast_sample_fraction", "n_bursts", "mean_burst_duration",
+    "W_applied", "W_res", "W_diss", "drag_x", "mean_grain_contacts",
     "mean_local_packing_fraction", "mean_Z", "energy_balance_error", "n_bodies", "steps",
     "wall_time_s", "particle_steps_per_s", "code_version", "error", "file",
 )  # fmt: skip

@@ -36,6 +36,7 @@ from .config import (
     SimulationConfig,
     config_to_dict,
     load_config,
+    preparation_rule,
 )
 from .hashing import json_hash, to_json
 from .hdf5 import SnapshotError
@@ -123,6 +124,11 @@ def key_payload(
     phi = resolve_packing_fraction(cfg, packing_fraction)
     full = config_to_dict(cfg)
     config = {name: full[name] for name in KEY_SECTIONS}
+    # rules that prepare the same packing bit for bit share it (no drive acts in a preparation)
+    config["basal_friction"] = {
+        **config["basal_friction"],
+        "rule": preparation_rule(cfg.basal_friction.rule),
+    }
     # The radii are concatenated in species order before the seeded shuffle, so the order of the
     # species matters although canonical JSON sorts mapping keys.
     config["species_order"] = list(cfg.grains.species)
@@ -219,6 +225,7 @@ def cached_packing(
         else:
             logger.debug("packing cache: hit %s", path)
             sim.system.metadata["config"] = cfg.name
+            sim.system.basal_rule = cfg.basal_friction.rule  # it may have been built under a twin
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()

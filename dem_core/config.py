@@ -31,8 +31,20 @@ class ConfigError(ValueError):
 #: ``coulomb`` holds a slow body only while its load is at most mu_s N (independent of dt);
 #: ``stop`` is the paper's sentence as written (every body slower than v' is stopped, whatever its
 #: load; the stop zeroes the half-step velocity, as a LIGGGHTS fix in ``post_force``);
-#: ``stop_end_of_step`` zeroes the full-step velocity instead (a fix in ``end_of_step``).
-BASAL_RULES = ("coulomb", "stop", "stop_end_of_step")
+#: ``stop_end_of_step`` zeroes the full-step velocity instead (a fix in ``end_of_step``);
+#: ``coulomb_before_drive`` is ``coulomb`` with the hold tested before the external forces (the
+#: drive) are added, as a LIGGGHTS basal fix ordered before ``fix addforce``: a held intruder then
+#: creeps at F0 dt / m.
+BASAL_RULES = ("coulomb", "stop", "stop_end_of_step", "coulomb_before_drive")
+
+
+def preparation_rule(rule: str) -> str:
+    """The rule a packing prepared under ``rule`` is, bit for bit, prepared under.
+
+    A preparation applies no external force, and without one ``coulomb_before_drive`` is
+    ``coulomb`` exactly; the packing cache shares their packings.
+    """
+    return "coulomb" if rule == "coulomb_before_drive" else rule
 
 
 def check_basal_rule(value: Any, field: str = "basal_friction.rule") -> str:
@@ -110,7 +122,7 @@ class BasalFrictionConfig:
     speed_threshold: float  # v' in m/s, > 0
     gravity: float  # m/s^2, >= 0
     spin_torque: bool = False  # optional basal Coulomb torque (2/3) mu_d N r; off in the paper
-    rule: str = "coulomb"  # one of BASAL_RULES: "coulomb", "stop", "stop_end_of_step"
+    rule: str = "coulomb"  # one of BASAL_RULES
 
 
 @dataclass(frozen=True)

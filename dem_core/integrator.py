@@ -25,6 +25,17 @@ Basal friction (docs/model.md §4), after all in-plane forces F are known, with 
 A sliding body whose friction impulse would reverse its velocity is held instead (only possible
 for dt far above the paper's).
 
+``coulomb_before_drive`` (BASAL_COULOMB_BEFORE_DRIVE): the same Coulomb hold, placed as a
+LIGGGHTS basal fix whose ``post_force`` runs *before* the drive's ``fix addforce``. The hold test
+sees only the contact and wall forces F_c; the external forces F_e (the drive, constant external
+forces) are added after it:
+  |v| > v'                 -> F += -mu_d N v/|v|                  (sliding, as ``coulomb``)
+  |v| <= v', |F_c| <= mu_s N -> held: v = 0, F_c cancelled; then v = dt F_e / m (a creep at
+                              |F_e| dt / m while that stays <= v')
+  otherwise                -> F += -mu_d N F_c/|F_c|               (breaking loose)
+A body with F_e = 0 (every grain) is treated exactly as under ``coulomb``, bit for bit. On a
+creeping step each force's work is booked with the step's displacement, as under ``stop`` below.
+
 ``stop`` (BASAL_STOP, the paper's sentence as written: for v <= v' "a static friction force
 -mu_s m g u/|u| is applied and the particle is stopped (by imposing v_i = 0)"). No force test:
   |v| > v'            -> F += -mu_d N v/|v|, usual update
@@ -99,7 +110,16 @@ STATS_SIZE = 4
 BASAL_COULOMB = 0
 BASAL_STOP = 1
 BASAL_STOP_END = 2
-assert BASAL_RULES == ("coulomb", "stop", "stop_end_of_step")
+BASAL_COULOMB_BEFORE_DRIVE = 3
+assert BASAL_RULES == ("coulomb", "stop", "stop_end_of_step", "coulomb_before_drive")
+
+# Driven-body log (``Workspace.driven_log``, float64, cumulative until reset): what a run of the
+# intruder needs at every step and 2 ms samples would miss (a breakout lasting a few steps).
+DL_STEPS = 0  # steps counted
+DL_HELD_STEPS = 1  # steps on which the driven body was held (or stopped) by basal friction
+DL_FIRST_FAST = 2  # 1 + the step index of the first step ending above v' (0: none yet)
+DL_MAX_SPEED = 3  # largest speed at the end of a step, m/s
+DRIVEN_LOG_SIZE = 4
 
 # Wall order: x_lo (normal +x), x_hi (-x), y_lo (+y), y_hi (-y).
 WALL_NX = np.array([1.0, -1.0, 0.0, 0.0])
@@ -372,19 +392,26 @@ def _update_bodies(
         vbx = 0.0  # the velocity each force's work is booked with (exact KE identity)
         vby = 0.0
         is_held = False
-        if basal_rule == BASAL_COULOMB:
+        creeping = False  # held, then moved from rest by the external force alone
+        if basal_rule == BASAL_COULOMB or basal_rule == BASAL_COULOMB_BEFORE_DRIVE:
+            # the load the hold test sees: every force, or (fix before the drive) no external one
+            Lx = Fx
+            Ly = Fy
+            if basal_rule == BASAL_COULOMB_BEFORE_DRIVE:
+                Lx = fx[i]
+                Ly = fy[i]
             if speed > speed_threshold:
                 along = -mu_d[i] * normal_load / speed  # one division per body: the update is hot
                 fbx = along * vx[i]
                 fby = along * vy[i]
             else:
-                F_mag = math.sqrt(Fx * Fx + Fy * Fy)
+                F_mag = math.sqrt(Lx * Lx + Ly * Ly)
                 if F_mag <= mu_s[i] * normal_load:
                     is_held = True
                 else:
                     along = -mu_d[i] * normal_load / F_mag
-                    fbx = along * Fx
-                    fby = along * Fy
+                    fbx = along * Lx
+                    fby = along * Ly
             if not is_held:
                 dt_over_m = dt / m_i
                 vnx = vx[i] + (Fx + fbx) * dt_over_m
@@ -392,16 +419,32 @@ def _update_bodies(
                 if (
                     speed > speed_threshold
                     and vnx * vx[i] + vny * vy[i] < 0.0
-                    and math.sqrt(Fx * Fx + Fy * Fy) <= mu_s[i] * normal_load
+                    and math.sqrt(Lx * Lx + Ly * Ly) <= mu_s[i] * normal_load
                 ):
                     is_held = True  # friction would reverse the motion: it stops instead
                 vbx = 0.5 * (vx[i] + vnx)
                 vby = 0.5 * (vy[i] + vny)
             if is_held:
-                basal += 0.5 * m_i * speed * speed
-                vx[i] = 0.0
-                vy[i] = 0.0
                 n_held += 1
+                if basal_rule == BASAL_COULOMB_BEFORE_DRIVE and (ex != 0.0 or ey != 0.0):
+                    # static friction cancels the load it saw; the external force, added after
+                    # the hold, moves the body from rest. Booked as under ``stop``: what the
+                    # hold destroys, sum F . dx - (KE after - KE before), is basal dissipation.
+                    creeping = True
+                    fbx = -Lx
+                    fby = -Ly
+                    dt_over_m = dt / m_i
+                    vnx = ex * dt_over_m
+                    vny = ey * dt_over_m
+                    vbx = vnx
+                    vby = vny
+                    basal += (ex * vnx + ey * vny) * dt - 0.5 * m_i * (
+                        vnx * vnx + vny * vny - speed * speed
+                    )
+                else:
+                    basal += 0.5 * m_i * speed * speed
+                    vx[i] = 0.0
+                    vy[i] = 0.0
         else:
             # The paper's rule as written: the force along -u (dynamic above v', static below),
             # and a stop with no force test. The stop's kinetic energy is basal dissipation.
@@ -449,7 +492,9 @@ def _update_bodies(
                 vby = 0.5 * (vy[i] + vny)
             if is_held:
                 n_held += 1
-        if not (is_held and basal_rule == BASAL_COULOMB):
+        if not is_held or creeping or not (
+            basal_rule == BASAL_COULOMB or basal_rule == BASAL_COULOMB_BEFORE_DRIVE
+        ):
             drive_work += (ex * vbx + ey * vby) * dt
             basal -= (fbx * vbx + fby * vby) * dt
             normal_damping -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
@@ -762,7 +807,7 @@ def _make_advance(threaded: bool):
         pair_i, pair_j, pair_const = work.pair_i, work.pair_j, work.pair_const
         is_large, r_small_max = work.is_large, work.r_small_max[0]
         near_wall, n_near = work.near_wall, work.n_near
-        stats, err_i, err_f = work.stats, work.err_i, work.err_f
+        stats, driven_log, err_i, err_f = work.stats, work.driven_log, work.err_i, work.err_f
         fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
         pair_slot, in_start, in_m, in_body = work.pair_slot, work.in_start, work.in_m, work.in_body
         share, part = work.share, work.part
@@ -869,6 +914,15 @@ def _make_advance(threaded: bool):
             stats[N_CONTACTS] = int(n_contacts)
             stats[N_SLIDING] = int(n_sliding)
             stats[N_HELD] = int(n_held)
+            if driven >= 0:
+                speed = math.sqrt(vx[driven] * vx[driven] + vy[driven] * vy[driven])
+                driven_log[DL_STEPS] += 1.0
+                if held[driven]:
+                    driven_log[DL_HELD_STEPS] += 1.0
+                if speed > speed_threshold and driven_log[DL_FIRST_FAST] == 0.0:
+                    driven_log[DL_FIRST_FAST] = step + 1.0
+                if speed > driven_log[DL_MAX_SPEED]:
+                    driven_log[DL_MAX_SPEED] = speed
         return OK, n_steps
 
     # Its own name per build: Numba's cache files and `guard`'s stamps are named after it.

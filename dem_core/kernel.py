@@ -26,6 +26,7 @@ import numpy as np
 
 from .config import basal_rule_index
 from .integrator import (
+    DRIVEN_LOG_SIZE,
     OK,
     PAIR_CONST_SIZE,
     PART_SIZE,
@@ -103,7 +104,7 @@ class Parameters(NamedTuple):
     dt: float
     gravity: float
     speed_threshold: float
-    basal_rule: int  # BASAL_COULOMB, BASAL_STOP, BASAL_STOP_END
+    basal_rule: int  # index in config.BASAL_RULES (integrator.BASAL_*)
     spin_torque: bool
     max_overlap_ratio: float
     skin: float
@@ -139,6 +140,7 @@ class Workspace(NamedTuple):
     n_near: np.ndarray  # (1,): near_wall[:n_near[0]] are the bodies that may touch a wall
     # outputs: last-step counters (STATS_*), error slots, contact forces of the last step
     stats: np.ndarray
+    driven_log: np.ndarray  # (DRIVEN_LOG_SIZE,) float64: the driven body's log (DL_*), cumulative
     err_i: np.ndarray
     err_f: np.ndarray
     fx: np.ndarray
@@ -183,6 +185,7 @@ _WORKSPACE_SHAPES = {
     "near_wall": (lambda n, c, s: (n,), np.int64),
     "n_near": (lambda n, c, s: (1,), np.int64),
     "stats": (lambda n, c, s: (STATS_SIZE,), np.int64),
+    "driven_log": (lambda n, c, s: (DRIVEN_LOG_SIZE,), np.float64),
     "err_i": (lambda n, c, s: (4,), np.int64),
     "err_f": (lambda n, c, s: (2,), np.float64),
     "fx": (lambda n, c, s: (n,), np.float64),
@@ -265,9 +268,10 @@ def _bodies_row(b, e):
 def _work_row(k, e):
     return Workspace(
         k.start_b[e], k.nbr_j_b[e], k.nbr_xi_b[e], k.pair_i[e], k.pair_j[e], k.pair_const[e],
-        k.is_large[e], k.r_small_max[e], k.near_wall[e], k.n_near[e], k.stats[e], k.err_i[e],
-        k.err_f[e], k.fx[e], k.fy[e], k.tz[e], k.visc[e], k.pair_slot[e], k.in_start[e],
-        k.in_m[e], k.in_body[e], k.share[e], k.part[e], k.strip_err_i[e], k.strip_err_f[e],
+        k.is_large[e], k.r_small_max[e], k.near_wall[e], k.n_near[e], k.stats[e],
+        k.driven_log[e], k.err_i[e], k.err_f[e], k.fx[e], k.fy[e], k.tz[e], k.visc[e],
+        k.pair_slot[e], k.in_start[e], k.in_m[e], k.in_body[e], k.share[e], k.part[e],
+        k.strip_err_i[e], k.strip_err_f[e],
     )  # fmt: skip
 
 

@@ -119,6 +119,27 @@ class StepStats:
     neighbour_rebuilds: int
 
 
+@dataclass(frozen=True)
+class DrivenLog:
+    """The driven body (the intruder) at every step since the log was last reset.
+
+    Kept by the kernel at each step, so that nothing between samples is missed: ``steps``
+    counted, ``held_steps`` on which basal friction held (or stopped) it, ``first_fast_step``
+    (the step index of the first step that ended above the speed threshold v', -1 if none) and
+    ``max_speed`` (m/s, the largest speed at the end of a step).
+    """
+
+    steps: int
+    held_steps: int
+    first_fast_step: int
+    max_speed: float
+
+    @property
+    def unheld_fraction(self) -> float:
+        """Fraction of the counted steps on which it was not held (nan before any step)."""
+        return 1.0 - self.held_steps / self.steps if self.steps else float("nan")
+
+
 class Simulation:
     """A system and its state, advanced by :meth:`run`."""
 
@@ -367,6 +388,20 @@ class Simulation:
             held_bodies=int(s[_k.N_HELD]),
             neighbour_rebuilds=int(s[_k.N_REBUILDS]),
         )
+
+    def driven_log(self) -> DrivenLog:
+        """The intruder's per-step log since :meth:`reset_driven_log` (or since creation)."""
+        d = self._work.driven_log
+        return DrivenLog(
+            steps=int(d[_k.DL_STEPS]),
+            held_steps=int(d[_k.DL_HELD_STEPS]),
+            first_fast_step=int(d[_k.DL_FIRST_FAST]) - 1,
+            max_speed=float(d[_k.DL_MAX_SPEED]),
+        )
+
+    def reset_driven_log(self) -> None:
+        """Start the intruder's per-step log (:meth:`driven_log`) afresh."""
+        self._work.driven_log[:] = 0.0
 
     # ------------------------------------------------------------------ energy
     def kinetic_energy(self) -> tuple[float, float]:

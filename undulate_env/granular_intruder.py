@@ -181,7 +181,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `render_force_chains` | **bool** | `False` | draw grain-grain contact forces as lines |
     | `cache_dir` | **str** | `None` | packing cache (default `$UNDULATE_CACHE_DIR` or `~/.cache/undulate/packings`) |
     | `target_x` | **float** | preset's x_f | m, the finish line (does not change the packings; e.g. for a curriculum) |
-    | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"` (docs/model.md) |
+    | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"`, `"coulomb_before_drive"` (the hold tested before the drive is added; docs/model.md) |
 
     ## Vector env
     `gym.make_vec("GranularIntruder-v0", num_envs=N)` gives `undulate_env.vector.

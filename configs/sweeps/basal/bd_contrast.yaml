@@ -1,0 +1,19 @@
+# Basal-rule study, the Coulomb hold tested before the drive (coulomb_before_drive): the paper's
+# central contrast in the PAPER'S BOX, F0 = 0.8 N, omega = 20 rad/s (the paper's Fig. 5), from
+# rest, at the Table III packing fractions on both sides of 0.806; 3 packings each.
+# TIME-CAPPED at 1 s of physical time (312,500 steps of 7925-8447 bodies).
+name: basal_bd_contrast
+preset: paper
+policies: [sinusoid]
+sample_every: 625             # 2 ms: the intruder series (bursts, the paper's Fig. 5)
+contact_every: 15625          # 50 ms: contacts, drag and Z (the observables cost ~a kernel step each)
+control_steps: 625
+workers: 1
+basal_rules: [coulomb_before_drive]
+packing_basal_rule: coulomb   # the same packings, bit for bit (no drive acts in a preparation)
+seeds: [0, 1, 2]
+packing_fractions: [0.76, 0.80, 0.806, 0.807, 0.81]
+F0: [0.8]
+omegas: [20]
+time_cap: 1.0
+jam: {window: 1.0, min_progress: 1.0e-5}

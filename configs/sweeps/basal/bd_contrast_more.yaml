@@ -1,0 +1,18 @@
+# Basal-rule study, coulomb_before_drive: the remaining Table III packing fractions of the contrast
+# (0.79, 0.805), PAPER'S BOX, F0 = 0.8 N, omega = 20 rad/s, from rest; 3 packings each.
+# TIME-CAPPED at 1 s of physical time.
+name: basal_bd_contrast_more
+preset: paper
+policies: [sinusoid]
+sample_every: 625             # 2 ms: the intruder series (bursts, the paper's Fig. 5)
+contact_every: 15625          # 50 ms: contacts, drag and Z (the observables cost ~a kernel step each)
+control_steps: 625
+workers: 1
+basal_rules: [coulomb_before_drive]
+packing_basal_rule: coulomb   # the same packings, bit for bit (no drive acts in a preparation)
+seeds: [0, 1, 2]
+packing_fractions: [0.79, 0.805]
+F0: [0.8]
+omegas: [20]
+time_cap: 1.0
+jam: {window: 1.0, min_progress: 1.0e-5}

@@ -1,0 +1,17 @@
+# Basal-rule study, coulomb_before_drive: the larger force, PAPER'S BOX, phi = 0.76 and 0.807,
+# F0 = 1.5 N, omega = 20 rad/s, from rest; 3 packings each. TIME-CAPPED at 1 s.
+name: basal_bd_force
+preset: paper
+policies: [sinusoid]
+sample_every: 625             # 2 ms: the intruder series (bursts, the paper's Fig. 5)
+contact_every: 15625          # 50 ms: contacts, drag and Z (the observables cost ~a kernel step each)
+control_steps: 625
+workers: 1
+basal_rules: [coulomb_before_drive]
+packing_basal_rule: coulomb   # the same packings, bit for bit (no drive acts in a preparation)
+seeds: [0, 1, 2]
+packing_fractions: [0.76, 0.807]
+F0: [1.5]
+omegas: [20]
+time_cap: 1.0
+jam: {window: 1.0, min_progress: 1.0e-5}
