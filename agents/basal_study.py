@@ -28,6 +28,7 @@ from dem_core import observables as obs
 from dem_core.cache import cached_packing
 from dem_core.config import BASAL_RULES, load_config
 
+from . import basal_before_drive as BD
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
 from .run import SUMMARY_COLUMNS, load_run
 from .sweep import load_sweep, run_sweep, write_text_atomic
@@ -36,9 +37,7 @@ BASAL_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "bas
 #: Sweeps in the order they run (the cheap, most telling ones first; the 10 s creep last).
 SWEEPS = (
     "dt_full", "grid_stop", "threshold", "launched", "prep_coulomb", "dt_half", "grid_coulomb",
-    "long", "seeds",
-    # the Coulomb hold tested before the drive (coulomb_before_drive), 3 packings per point
-    "bd_contrast", "bd_omega", "bd_dt_half", "bd_force", "bd_contrast_more",
+    "long", "seeds", *BD.SWEEPS,
 )  # fmt: skip
 STYLE = {
     "coulomb": ("C0", "o-"), "stop": ("C3", "s--"), "stop_end_of_step": ("C2", "^:"),
@@ -382,24 +381,43 @@ def basal_study(
         print(f"basal-study: {name}: {result.computed} computed, {result.skipped} kept, "
               f"{len(result.failed)} failed, {time.perf_counter() - t0:.0f} s")  # fmt: skip
     rows = _rows(runs)
+    if not rows:
+        raise SystemExit(f"basal-study: no finished runs under {runs}: nothing written")
     docs.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=["sweep", *SUMMARY_COLUMNS, "dt"], extrasaction="ignore")
-    w.writeheader()
     for r in rows:
-        path = runs / r["sweep"] / str(r["file"])
-        r["dt"] = _run_dt(path)
+        r["dt"] = _run_dt(runs / r["sweep"] / str(r["file"]))
+    # each part's tables and figures are written only from its own runs, never emptied
+    legacy = [r for r in rows if r["sweep"] not in BD.SWEEPS]
+    before_drive = [r for r in rows if r["sweep"] in BD.SWEEPS]
+    written = []
+    if legacy:
+        written += _legacy_outputs(legacy, runs, docs, figures, packing_preset, packing_protocol,
+                                   cache_dir)  # fmt: skip
+    if before_drive:
+        written += _before_drive_outputs(before_drive, runs, docs, figures)
+    for p in written:
+        print(f"wrote {p}")
+    return rows
+
+
+def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]], fields: Sequence[str]) -> Path:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(fields), extrasaction="ignore")
+    w.writeheader()
     w.writerows(rows)
-    write_text_atomic(docs / "basal_study_summary.csv", buf.getvalue())
+    write_text_atomic(path, buf.getvalue())
+    return path
+
+
+def _legacy_outputs(rows, runs, docs, figures, packing_preset, packing_protocol, cache_dir):
+    """The first three rules' tables and figures (the study's sweeps before bd_*)."""
+    columns = ["sweep", *SUMMARY_COLUMNS, "dt"]
+    written = [_write_csv(docs / "basal_study_summary.csv", rows, columns)]
     phis = sorted({r["packing_fraction"] for r in rows} or {0.76, 0.807})
     table = packing_table(phis, packing_preset, cache_dir, packing_protocol)
-    buf = io.StringIO()
-    keys = [k for k in table[0] if k != "ratios"]
-    w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
-    w.writeheader()
-    w.writerows(table)
-    write_text_atomic(docs / "basal_packings.csv", buf.getvalue())
-    written = [
+    written.append(_write_csv(docs / "basal_packings.csv", table,
+                              [k for k in table[0] if k != "ratios"]))  # fmt: skip
+    written += [
         plot_v_vs_omega(rows, figures / "v_vs_omega.png"),
         plot_v_vs_phi(rows, figures / "v_vs_phi.png"),
         plot_v_vs_dt(rows, figures / "v_vs_dt.png"),
@@ -409,10 +427,20 @@ def basal_study(
     ]
     if any(r["sweep"] == "long" for r in rows):
         written.append(plot_long(rows, runs, figures / "long_creep.png"))
-    for p in written:
-        print(f"wrote {p}")
-    print(f"wrote {docs / 'basal_study_summary.csv'} ({len(rows)} runs)")
-    return rows
+    return written
+
+
+def _before_drive_outputs(rows, runs, docs, figures):
+    """``coulomb_before_drive``: every run, the per-point statistics over packings, figures."""
+    points = BD.point_table(rows)
+    plt = _plt()
+    return [
+        _write_csv(docs / "basal_bd_runs.csv", rows, ["sweep", *SUMMARY_COLUMNS, "dt"]),
+        _write_csv(docs / "basal_bd_points.csv", points, list(points[0]) if points else ["none"]),
+        BD.plot_contrast(points, figures / "bd_contrast.png", plt, _save),
+        BD.plot_v_vs_omega(points, figures / "bd_v_vs_omega.png", plt, _save),
+        BD.plot_bursts(rows, runs, figures / "bd_bursts.png", plt, _save),
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import os
 import signal
 import subprocess
@@ -273,3 +274,44 @@ def test_basal_study_collects_both_rules_and_draws(
     assert all(float(t["median_ratio"]) >= 0.0 for t in table)
     for name in ("v_vs_omega", "v_vs_phi", "v_vs_dt", "v_vs_F0", "trajectories", "packings"):
         assert (docs / "figures" / "basal" / f"{name}.png").stat().st_size > 5_000
+
+
+def test_basal_study_before_drive_points_have_intervals_over_packings(
+    tmp_path: Path, cache: str, tiny
+) -> None:
+    """The coulomb_before_drive part: one row per point with its packings, CIs, figures; the
+    first rules' tables are not touched when only its runs exist."""
+    from agents.basal_study import basal_study
+
+    runs = tmp_path / "runs"
+    run_sweep(sweep_from_dict(tiny(basal_rules=["coulomb_before_drive"], seeds=[0, 1],
+                                   omegas=[20], packing_basal_rule="coulomb")),
+              runs / "bd_contrast", workers=0, cache_dir=cache, progress=False,
+              echo=lambda s: None)  # fmt: skip
+    docs = tmp_path / "docs"
+    basal_study(runs, docs, plots_only=True)
+    assert not (docs / "basal_study_summary.csv").exists()
+    with open(docs / "basal_bd_points.csv", encoding="utf-8") as f:
+        points = list(csv.DictReader(f))
+    assert len(points) == 1
+    p = points[0]
+    assert int(p["n_packings"]) == 2 and p["seeds"] == "0 1"
+    v, lo, hi = (float(p[k]) for k in ("mean_velocity", "mean_velocity_lo", "mean_velocity_hi"))
+    assert lo <= v <= hi
+    assert 0.0 <= float(p["breakout_fraction_lo"]) <= float(p["breakout_fraction"]) <= 1.0
+    for name in ("bd_contrast", "bd_v_vs_omega", "bd_bursts"):
+        assert (docs / "figures" / "basal" / f"{name}.png").stat().st_size > 5_000
+    with pytest.raises(SystemExit, match="no finished runs"):
+        basal_study(tmp_path / "empty", docs, plots_only=True)
+
+
+def test_wilson_and_t_intervals() -> None:
+    """Wilson's interval at k = 0 of n has the closed form [0, z^2 / (n + z^2)]; the t interval
+    of (1, 2, 3) is 2 +- t(0.975, 2) / sqrt(3) with t(0.975, 2) = 4.302653."""
+    from agents.basal_before_drive import mean_ci, wilson
+
+    z2 = 1.959963984540054**2
+    p, lo, hi = wilson(0, 3)
+    assert (p, lo) == (0.0, 0.0) and hi == pytest.approx(z2 / (3 + z2), rel=1e-12)
+    m, lo, hi = mean_ci([1.0, 2.0, 3.0])
+    assert m == 2.0 and hi - m == pytest.approx(4.302653 / math.sqrt(3), rel=1e-6)
