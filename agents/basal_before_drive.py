@@ -92,6 +92,38 @@ def point_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return table
 
 
+def _fmt(p: Mapping[str, Any], key: str, digits: int = 2) -> str:
+    m, lo, hi = p[key], p.get(f"{key}_lo", float("nan")), p.get(f"{key}_hi", float("nan"))
+    if not math.isfinite(m):
+        return "-"
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return f"{m:.{digits}g}"
+    return f"{m:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
+
+
+def markdown_table(points: Sequence[Mapping[str, Any]]) -> str:
+    """The per-point table of docs/reproduction.md: mean [95% CI] over packings."""
+    head = ("| phi | omega (rad/s) | F0 (N) | dt (s) | packings | outcomes "
+            "| broke out (Wilson 95%) | first breakout (s, median) | <V> (m/s) | path <V> (m/s) "
+            "| steps not held | samples above v' | max speed per step (m/s) | drag x (N) "
+            "| contacts | Z |")  # fmt: skip
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for p in points:
+        broke = (f"{p['breakout_fraction']:.2g} [{p['breakout_fraction_lo']:.2g}, "
+                 f"{p['breakout_fraction_hi']:.2g}]")  # fmt: skip
+        t_b = p["first_breakout_time_median"]
+        lines.append(
+            f"| {p['packing_fraction']:g} | {p['omega']:g} | {p['F0']:g} | {p['dt']:.2g} "
+            f"| {p['n_packings']} | {p['outcomes']} | {broke} "
+            f"| {'-' if not math.isfinite(t_b) else f'{t_b:.3g}'} "
+            f"| {_fmt(p, 'mean_velocity')} | {_fmt(p, 'mean_velocity_path')} "
+            f"| {_fmt(p, 'unheld_fraction')} | {_fmt(p, 'fast_sample_fraction')} "
+            f"| {_fmt(p, 'max_speed_per_step')} | {_fmt(p, 'drag_x')} "
+            f"| {_fmt(p, 'mean_grain_contacts', 3)} | {_fmt(p, 'mean_Z')} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 # ------------------------------------------------------------------------------ figures
 def _errorbar(ax, xs, pts, key, **kw) -> None:
     y = np.array([p[key] for p in pts])
@@ -195,5 +227,5 @@ def plot_bursts(rows, runs: Path, path: Path, plt, save) -> Path:
     return save(fig, path)
 
 
-__all__ = ["MEANS", "RULE", "SWEEPS", "mean_ci", "plot_bursts", "plot_contrast",
+__all__ = ["MEANS", "RULE", "SWEEPS", "markdown_table", "mean_ci", "plot_bursts", "plot_contrast",
            "plot_v_vs_omega", "point_table", "wilson"]  # fmt: skip

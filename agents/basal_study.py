@@ -409,6 +409,11 @@ def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]], fields: Sequence[s
     return path
 
 
+def _write_text(path: Path, text: str) -> Path:
+    write_text_atomic(path, text)
+    return path
+
+
 def _legacy_outputs(rows, runs, docs, figures, packing_preset, packing_protocol, cache_dir):
     """The first three rules' tables and figures (the study's sweeps before bd_*)."""
     columns = ["sweep", *SUMMARY_COLUMNS, "dt"]
@@ -437,6 +442,7 @@ def _before_drive_outputs(rows, runs, docs, figures):
     return [
         _write_csv(docs / "basal_bd_runs.csv", rows, ["sweep", *SUMMARY_COLUMNS, "dt"]),
         _write_csv(docs / "basal_bd_points.csv", points, list(points[0]) if points else ["none"]),
+        _write_text(docs / "basal_bd_points.md", BD.markdown_table(points)),
         BD.plot_contrast(points, figures / "bd_contrast.png", plt, _save),
         BD.plot_v_vs_omega(points, figures / "bd_v_vs_omega.png", plt, _save),
         BD.plot_bursts(rows, runs, figures / "bd_bursts.png", plt, _save),
