@@ -150,6 +150,13 @@ _MEANINGS: dict[str, tuple[str, str]] = {
     "delta_s": ("", "net displacement of the intruder"),
     "delta_s_path": ("", "path length of the intruder"), "delta_x": ("", "displacement along x"),
     "delta_t": ("", "duration of the run"), "mean_velocity": ("", "<V> = delta_s / delta_t"),
+    "mean_velocity_path": ("", "path length / delta_t"),
+    "first_breakout_time": ("", "time of the intruder's first step above v' (NaN: never)"),
+    "unheld_fraction": ("", "fraction of steps the intruder was not held"),
+    "max_speed_per_step": ("", "the intruder's largest speed at any step"),
+    "fast_sample_fraction": ("", "fraction of samples above v'"),
+    "n_bursts": ("", "runs of consecutive samples above v'"),
+    "mean_burst_duration": ("", "mean duration of a burst"),
     "W_applied": ("", "mean power of the drive on the intruder"),
     "W_res": ("", "mean power of the resultant force on the intruder"),
     "W_diss": ("", "W_res - W_applied (negative: dissipated)"),
@@ -353,7 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--basal-rule", default="coulomb", choices=BASAL_RULES,
         help="basal friction rule: coulomb (default, dt-independent), stop (the paper's sentence "
-        "as written), stop_end_of_step; described in `python -m pydoc dem_core.integrator`",
+        "as written), stop_end_of_step, coulomb_before_drive (the hold tested before the drive "
+        "is added); described in `python -m pydoc dem_core.integrator`",
     )  # fmt: skip
     s.add_argument(
         "--packing-basal-rule", default=None, choices=BASAL_RULES,
