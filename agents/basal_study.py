@@ -1,4 +1,4 @@
-"""``undulate basal-study``: the basal-rule study of docs/reproduction.md ("The basal rule").
+"""``undulate basal-study``: the basal-rule study of the reproduction report ("The basal rule").
 
     undulate basal-study [--runs runs/basal] [--docs docs] [--only grid_stop ...] [--plots-only]
 

@@ -1,4 +1,4 @@
-"""Tables and figures of the PPO study (issue 13) from the rows of :mod:`agents.ppo_study`.
+"""Tables and figures of the PPO study from the rows of :mod:`agents.ppo_study`.
 
     python -m agents.ppo_report --csv runs/ppo_study/eval.csv --runs runs/ppo_study \
         --rec runs/ppo_study/rec --docs docs
@@ -789,7 +789,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--runs", default=None)
     p.add_argument("--rec", default=None)
     p.add_argument("--docs", default="docs")
-    p.add_argument("--paused-log", default=None, help="the lead's pause log, subtracted")
+    p.add_argument("--paused-log", default=None,
+                   help="a log of the machine's pauses ('paused HH:MM:SS' / 'resumed HH:MM:SS' "
+                   "lines), subtracted from the wall-clock")
     a = p.parse_args(argv)
     csvs = [Path(c) for c in a.csv]
     res = report(csvs[0] if len(csvs) == 1 else csvs, Path(a.runs) if a.runs else None,

@@ -1,4 +1,4 @@
-"""The PPO study of issue 13: batched held-out evaluation of PPO checkpoints and baselines.
+"""The PPO study: batched held-out evaluation of PPO checkpoints and baselines.
 
 Every policy (a sinusoid of the omega grid, the constant push, a PPO checkpoint, deterministic
 or stochastic) is replayed on the same held-out packings, all of them at once: one batched

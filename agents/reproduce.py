@@ -1,4 +1,4 @@
-"""``undulate reproduce``: every sweep of the reproduction report (docs/reproduction.md).
+"""``undulate reproduce``: every sweep of the reproduction report, its figures and summary CSV.
 
     undulate reproduce [--runs runs/repro] [--docs docs] [--only paper_high small_grid ...]
                        [--workers N] [--plots-only]
