@@ -12,21 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_core import code_version, load_config
-from dem_core.files import write_hdf5_atomic
+from dem_core import load_config
 from dem_core.packing import paper_system
-
-
-def write_atomic_h5(path: Path, datasets: dict[str, np.ndarray], attrs: dict) -> None:
-    """Write the demo's HDF5 file atomically (:mod:`dem_core.files`): never a half-written file."""
-
-    def fill(f) -> None:
-        for name, data in datasets.items():
-            f.create_dataset(name, data=data, compression="gzip")
-        for key, value in attrs.items():
-            f.attrs[key] = value
-
-    write_hdf5_atomic(path, fill)
+from dem_core.trajectory import TrajectoryWriter, read_trajectory
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -56,22 +44,27 @@ def main(argv: list[str] | None = None) -> None:
 
     sample_every = 125  # 0.4 ms at dt = 3.2e-6 s
     n_samples = int(round(args.time / (sim.system.dt * sample_every)))
-    series = np.zeros((n_samples + 1, 5))
-    x0, _ = sim.intruder_position
-
-    def sample(k: int) -> None:
-        x, y = sim.intruder_position
-        vx, vy = sim.intruder_velocity
-        series[k] = (sim.time, x, y, vx, vy)
-
-    sample(0)
-    t0 = time.perf_counter()
-    for k in range(1, n_samples + 1):
-        sim.run(sample_every)
-        sample(k)
-    wall = time.perf_counter() - t0
-    e = sim.energy()
     steps = n_samples * sample_every
+    x0, _ = sim.intruder_position
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    attrs = {
+        "preset": cfg.name,
+        "reduced_domain": cfg.name != "paper",
+        "packing_fraction": phi,
+        "F0": F0,
+        "omega": omega,
+        "seed": args.seed,
+    }
+    t0 = time.perf_counter()
+    # an H5MD trajectory of the intruder (dem_core.trajectory), written atomically on exit
+    with TrajectoryWriter(out / "demo.h5", sim, intruder_every=sample_every, attrs=attrs,
+                          config=cfg, energies=False) as tw:  # fmt: skip
+        tw.run(sim, steps)
+    wall = time.perf_counter() - t0
+    t = read_trajectory(out / "demo.h5")
+    series = np.c_[t["time"], t["x"], t["y"], t["vx"], t["vy"]]
+    e = sim.energy()
     x1, y1 = sim.intruder_position
     print(
         f"simulated {sim.time:.3f} s ({steps} steps) in {wall:.1f} s: "
@@ -90,31 +83,6 @@ def main(argv: list[str] | None = None) -> None:
         f"balance error {100 * e.relative_balance_error:.4f} % of the drive work"
     )
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    attrs = {
-        "preset": cfg.name,
-        "reduced_domain": cfg.name != "paper",
-        "packing_fraction": phi,
-        "F0": F0,
-        "omega": omega,
-        "dt": sim.system.dt,
-        "seed": args.seed,
-        "code_version": code_version(),
-        **{f"energy_{k}": v for k, v in e.as_dict().items()},
-    }
-    write_atomic_h5(
-        out / "demo.h5",
-        {
-            "intruder/time": series[:, 0],
-            "intruder/position": series[:, 1:3],
-            "intruder/velocity": series[:, 3:5],
-            "final/x": sim.state.x,
-            "final/y": sim.state.y,
-            "final/radius": sim.system.bodies.radius,
-        },
-        attrs,
-    )
     _plot(out / "demo.png", series, sim, cfg)
     print(f"wrote {out / 'demo.h5'} and {out / 'demo.png'}")
 
