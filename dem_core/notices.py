@@ -7,7 +7,6 @@ disk), and both take long enough (tens of seconds) that silence reads as a hang.
 
 from __future__ import annotations
 
-import inspect
 import multiprocessing
 import os
 import sys
@@ -32,13 +31,15 @@ def notice(message: str) -> None:
 
 
 def is_cold(dispatcher) -> bool:
-    """Whether a ``cache=True`` Numba dispatcher has no usable on-disk cache yet (it will compile
-    at its next call): no index file, or one older than the function's source."""
+    """Whether a ``cache=True`` Numba dispatcher has nothing usable in its on-disk cache (it will
+    compile at its first call): Numba's own index of the cache is empty, or stale (another
+    source or Numba version), or missing. An index emptied by :func:`dem_core.jit_cache.guard`
+    after a code change counts as cold."""
     try:
-        index = Path(dispatcher._cache._cache_file._index_path)
-        source = Path(inspect.getfile(dispatcher.py_func))
-        return not index.exists() or index.stat().st_mtime < source.stat().st_mtime
-    except (AttributeError, OSError, TypeError):  # another Numba layout: say nothing
+        if dispatcher.signatures:  # already compiled in this process
+            return False
+        return not dispatcher._cache._cache_file._load_index()
+    except Exception:  # a Numba without this private layout: say nothing rather than fail
         return False
 
 
@@ -52,8 +53,8 @@ def announce_compile(dispatchers: Iterable) -> None:
     _checked.update(id(d) for d in new)
     if not _said and any(is_cold(d) for d in new):
         _said = True
-        notice("compiling the DEM kernels for this machine (first use; about a minute, "
-               "then cached on disk for later runs)")  # fmt: skip
+        notice("compiling the DEM kernels for this machine (first use: about 30 s of CPU, "
+               "a minute on a busy machine; cached on disk for later runs)")  # fmt: skip
 
 
 class PreparationProgress:
