@@ -32,6 +32,9 @@ THIRD_PARTY = {
     ("agents/cli_args.py", "_SubParsersAction"): "argparse",
     ("agents/cli_args.py", "_HelpAction"): "argparse",
     ("dem_core/jit_cache.py", "_cache"): "a Numba dispatcher's on-disk cache",
+    ("dem_core/notices.py", "_cache"): "a Numba dispatcher's on-disk cache (is it cold?)",
+    ("dem_core/notices.py", "_cache_file"): "its index file",
+    ("dem_core/notices.py", "_load_index"): "Numba's own reading of that index",
     ("tests/test_jit_cache.py", "_cache"): "a Numba dispatcher's on-disk cache",
 }
 #: The public API of named tuples (the kernel bundles) starts with an underscore.
