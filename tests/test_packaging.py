@@ -200,12 +200,18 @@ def test_lowest_dependency_versions_pass_the_tests_that_use_them(tmp_path) -> No
     constraints = tmp_path / "lower.txt"
     constraints.write_text("\n".join(pins) + "\n")
     wall = _pip(py, f"{ROOT}[dev]", "-c", str(constraints))
-    listed = subprocess.run([py, "-m", "pip", "list", "--format=freeze"], capture_output=True,
-                            text=True, check=True).stdout.lower()  # fmt: skip
+    freeze = subprocess.run([py, "-m", "pip", "list", "--format=freeze"], capture_output=True,
+                            text=True, check=True).stdout  # fmt: skip
+
+    def norm(name: str) -> str:  # PEP 503: stable_baselines3 is stable-baselines3
+        return re.sub(r"[-_.]+", "-", name).lower()
+
+    installed = {norm(n): v for n, v in (ln.split("==", 1) for ln in freeze.splitlines()
+                                         if "==" in ln)}  # fmt: skip
     for pin in pins:
-        name, version = pin.lower().split("==")
-        got = re.search(rf"^{re.escape(name)}==(\S+)$", listed, re.M)
-        assert got and got.group(1).startswith(version), f"{pin}: installed {got and got[1]}"
+        name, version = pin.split("==")
+        got = installed.get(norm(name), "")
+        assert got == version or got.startswith(version + "."), f"{pin}: installed {got!r}"
     # the kernels compiled by this Numba go to their own cache, not the checkout's __pycache__
     env = {**os.environ, "UNDULATE_CACHE_DIR": str(tmp_path / "cache"),
            "NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # fmt: skip
