@@ -42,10 +42,11 @@ import numpy as np
 
 from dem_core import observables as obs
 from dem_core.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
-from dem_core.config import SimulationConfig, check_basal_rule, config_to_dict, load_config
+from dem_core.config import BASAL_RULES, ConfigError, SimulationConfig, config_to_dict, load_config
 from dem_core.files import write_hdf5_atomic
 from dem_core.hashing import content_hash, json_hash, to_json
 from dem_core.packing import PackingProtocol
+from dem_core.schema import check_arguments
 from dem_core.simulation import SimulationError
 from dem_core.version import code_version
 
@@ -106,44 +107,13 @@ class RunSpec:
     initial_speed: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.policy not in POLICIES:
-            raise ValueError(f"policy = {self.policy!r}: must be one of {', '.join(POLICIES)}")
         # Checked here, before any packing is built, so that a bad value fails in milliseconds
         # with its name instead of deep inside a run (or, worse, runs and means nothing).
-        for name, unit in (("F0", "N"), ("omega", "rad/s")):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                math.isfinite(v) and v >= 0
-            ):
-                raise ValueError(f"{name} = {v!r}: must be a finite number >= 0 ({unit})")
-        if not (isinstance(self.packing_fraction, (int, float)) and 0 < self.packing_fraction < 1):
-            raise ValueError(f"packing_fraction = {self.packing_fraction!r}: must be in (0, 1)")
-        if isinstance(self.seed, bool) or int(self.seed) != self.seed or self.seed < 0:
-            raise ValueError(f"seed = {self.seed!r}: must be an integer >= 0")
-        if int(self.histogram_bins) < 1:
-            raise ValueError(f"histogram_bins = {self.histogram_bins!r}: must be >= 1")
+        for name, value in check_arguments(self, _RUN_RULES, ConfigError).items():
+            object.__setattr__(self, name, value)
         if self.policy == CONSTANT:
             object.__setattr__(self, "omega", 0.0)  # a constant force has no frequency
-        for name in ("sample_every", "contact_every", "control_steps"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} = {getattr(self, name)!r}: must be >= 1")
-        if not (self.time_cap > 0 and math.isfinite(self.time_cap)):
-            raise ValueError(f"time_cap = {self.time_cap!r}: must be a finite time > 0 (s)")
-        if not (math.isfinite(self.jam_window) and self.jam_window > 0):
-            raise ValueError(f"jam_window = {self.jam_window!r}: must be a finite time > 0 (s)")
-        if not (math.isfinite(self.jam_min_progress) and self.jam_min_progress >= 0):
-            raise ValueError(
-                f"jam_min_progress = {self.jam_min_progress!r}: must be a finite distance >= 0 (m)"
-            )
-        check_basal_rule(self.basal_rule, "basal_rule")
-        if self.packing_basal_rule is not None:
-            check_basal_rule(self.packing_basal_rule, "packing_basal_rule")
-        if self.packing_time_step is not None and not (
-            math.isfinite(self.packing_time_step) and self.packing_time_step > 0
-        ):
-            raise ValueError(f"packing_time_step = {self.packing_time_step!r}: must be > 0 (s)")
-        if not math.isfinite(self.initial_speed):
-            raise ValueError(f"initial_speed = {self.initial_speed!r}: must be finite (m/s)")
+        self.protocol()
 
     def identity(self) -> dict[str, Any]:
         """The fields that determine the result (JSON-able), in canonical form."""
@@ -200,11 +170,36 @@ class RunSpec:
             basal = dataclasses.replace(cfg.basal_friction, rule=self.packing_basal_rule)
             cfg = dataclasses.replace(cfg, basal_friction=basal)
         if self.packing_time_step is not None:
+            from dem_core.timestep import check_time_step
+
             cfg = dataclasses.replace(cfg, time_step=float(self.packing_time_step))
+            check_time_step(cfg, "packing_time_step")  # the same check as the run's time_step
         return cfg
 
     def protocol(self) -> PackingProtocol:
-        return dataclasses.replace(DEFAULT_PROTOCOL, **dict(self.packing_protocol))
+        return PackingProtocol.from_overrides(self.packing_protocol, DEFAULT_PROTOCOL)
+
+
+#: Ranges and choices of the RunSpec fields (their types are the annotations; dem_core.schema).
+_RUN_RULES: dict[str, dict[str, Any]] = {
+    "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
+    "omega": {"lo": 0.0},
+    "F0": {"lo": 0.0},
+    "seed": {"lo": 0},
+    "preset": {},
+    "policy": {"choices": POLICIES},
+    "time_cap": {"lo": 0.0, "lo_open": True},
+    "sample_every": {"lo": 1},
+    "contact_every": {"lo": 1},
+    "control_steps": {"lo": 1},
+    "jam_window": {"lo": 0.0, "lo_open": True},
+    "jam_min_progress": {"lo": 0.0},
+    "histogram_bins": {"lo": 1},
+    "cache_dir": {"path": True},
+    "basal_rule": {"choices": BASAL_RULES},
+    "packing_basal_rule": {"choices": BASAL_RULES},
+    "packing_time_step": {"lo": 0.0, "lo_open": True},
+}
 
 
 # ------------------------------------------------------------------------------ labels

@@ -25,6 +25,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import csv
+import functools
 import io
 import itertools
 import math
@@ -39,11 +40,21 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import BaseModel, create_model
 
 from dem_core.cache import cache_path, cached_packing
 from dem_core.config import BASAL_RULES
 from dem_core.files import clean_temp_files, write_text_atomic
 from dem_core.minimum_model import natural_frequency
+from dem_core.schema import (
+    STRICT,
+    AnyMapping,
+    Number,
+    Strict,
+    dataclass_fields,
+    field_type,
+    validate,
+)
 
 from .policies import POLICIES
 from .run import (
@@ -127,86 +138,61 @@ class Sweep:
         }
 
 
-def _list(raw: Mapping[str, Any], key: str, cast: Callable[[Any], Any]) -> tuple:
-    value = raw[key]
-    values = value if isinstance(value, (list, tuple)) else [value]
-    if not values:
-        raise SweepError(f"{key}: must not be empty")
-    try:
-        return tuple(cast(v) for v in values)
-    except (TypeError, ValueError) as exc:
-        raise SweepError(f"{key}: got {value!r}; {exc}") from None
+#: Ranges and choices of the sweep file's keys; their types are :class:`Sweep`'s annotations.
+_RULES: dict[str, dict[str, Any]] = {
+    "packing_fractions": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
+    "omegas": {"lo": 0.0},
+    "F0": {"lo": 0.0},
+    "seeds": {"lo": 0},
+    "policies": {"choices": POLICIES},
+    "basal_rules": {"choices": BASAL_RULES},
+    "time_cap": {"lo": 0.0, "lo_open": True},
+    "sample_every": {"lo": 1},
+    "contact_every": {"lo": 1},
+    "control_steps": {"lo": 1},
+    "histogram_bins": {"lo": 1},
+    "packing_basal_rule": {"choices": BASAL_RULES},
+    "packing_time_step": {"lo": 0.0, "lo_open": True},
+    "workers": {"lo": 0},
+}
+#: Keys a sweep file must give (the others have :class:`Sweep`'s defaults).
+_REQUIRED = ("preset", "packing_fractions", "omegas", "F0", "time_cap")
 
 
-def _number(v: Any) -> float:
-    x = float(v)
-    if not math.isfinite(x) or x < 0:
-        raise ValueError(f"{v!r} must be a finite number >= 0")
-    return x
+class Jam(Strict):
+    """The stop rule's window (s) and the progress that resets it (m)."""
+
+    window: Number(0.0, lo_open=True) = 1.0  # type: ignore[valid-type]
+    min_progress: Number(0.0) = 1.0e-4  # type: ignore[valid-type]
 
 
-def _basal_rule(v: Any) -> str:
-    if v not in BASAL_RULES:
-        raise ValueError(f"{v!r} must be one of {', '.join(BASAL_RULES)}")
-    return str(v)
-
-
-def _policy(v: Any) -> str:
-    if v not in POLICIES:
-        raise ValueError(f"{v!r} must be one of {', '.join(POLICIES)}")
-    return str(v)
+@functools.cache
+def sweep_file_model() -> type[BaseModel]:
+    """The schema of a sweep file: :class:`Sweep`'s fields (``jam`` as one mapping)."""
+    fields = dataclass_fields(Sweep, _RULES)
+    fields = {k: v for k, v in fields.items() if not k.startswith("jam_")}
+    fields["name"] = (field_type(str | None), None)
+    for key in _REQUIRED:
+        fields[key] = (fields[key][0], ...)
+    fields["packing_protocol"] = (AnyMapping, {})
+    fields["overrides"] = (AnyMapping, {})
+    fields["jam"] = (Jam, Jam())
+    return create_model("SweepFile", __config__=STRICT, **fields)
 
 
 def sweep_from_dict(raw: Mapping[str, Any], name: str = "sweep") -> Sweep:
-    """Validate a sweep mapping (see ``configs/sweeps/quick.yaml``)."""
-    if not isinstance(raw, Mapping):
-        raise SweepError(f"sweep: got {raw!r}; must be a mapping")
-    unknown = [k for k in raw if k not in _KEYS]
-    if unknown:
-        raise SweepError(f"{unknown[0]}: unknown key; accepted keys: {', '.join(_KEYS)}")
-    for key in ("preset", "packing_fractions", "omegas", "F0", "time_cap"):
-        if key not in raw:
-            raise SweepError(f"{key}: missing required key")
-    kw: dict[str, Any] = {
-        "name": str(raw.get("name", name)),
-        "preset": str(raw["preset"]),
-        "packing_fractions": _list(raw, "packing_fractions", float),
-        "omegas": _list(raw, "omegas", _number),
-        "F0": _list(raw, "F0", _number),
-    }
-    if "seeds" in raw:
-        kw["seeds"] = _list(raw, "seeds", int)
-    if "policies" in raw:
-        kw["policies"] = _list(raw, "policies", _policy)
-    if "basal_rules" in raw:
-        kw["basal_rules"] = _list(raw, "basal_rules", _basal_rule)
-    for key in _SCALARS:
-        if key not in raw:
-            continue
-        if key == "packing_basal_rule":
-            kw[key] = None if raw[key] is None else _list(raw, key, _basal_rule)[0]
-        elif key == "packing_time_step":
-            kw[key] = None if raw[key] is None else _list(raw, key, _number)[0]
-        else:
-            kw[key] = (float if key in ("time_cap", "initial_speed") else int)(raw[key])
-    jam = raw.get("jam") or {}
-    if not isinstance(jam, Mapping) or set(jam) - {"window", "min_progress"}:
-        raise SweepError(f"jam: got {jam!r}; accepted keys: window (s), min_progress (m)")
-    if "window" in jam:
-        kw["jam_window"] = float(jam["window"])
-    if "min_progress" in jam:
-        kw["jam_min_progress"] = float(jam["min_progress"])
-    for key in ("overrides", "packing_protocol"):
-        value = raw.get(key) or {}
-        if not isinstance(value, Mapping):
-            raise SweepError(f"{key}: got {value!r}; must be a mapping")
-        kw[key] = dict(value)
-    if "workers" in raw:
-        kw["workers"] = int(raw["workers"])
+    """Validate a sweep mapping (see ``configs/sweeps/quick.yaml``) against its schema."""
+    checked = validate(sweep_file_model(), raw, SweepError)
+    kw = {k: getattr(checked, k) for k in checked.model_fields_set if k != "jam"}
+    kw["name"] = checked.name or name
+    kw["jam_window"], kw["jam_min_progress"] = checked.jam.window, checked.jam.min_progress
     sweep = Sweep(**kw)
     try:
         specs = sweep.specs()
+        specs[0].protocol()  # the packing protocol's fields
         specs[0].config()  # the preset and its overrides load and validate
+        for spec in specs:
+            spec.packing_config()  # packing_time_step against the contacts, like time_step
         for phi in sweep.packing_fractions:
             if not any(abs(phi - k) < 1e-9 for k in specs[0].config().packings):
                 raise SweepError(f"packing_fractions: {phi} is not in the preset's packings table")

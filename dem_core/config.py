@@ -11,16 +11,30 @@ SI units. :func:`load_config` turns a YAML file (or a plain ``dict``) into a
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import yaml
+from pydantic import BeforeValidator
+from pydantic_core import core_schema
+from typing_extensions import TypedDict
 
-from .validation import parse_number
+from .schema import (
+    STRICT,
+    Choice,
+    Flag,
+    Integer,
+    Name,
+    Number,
+    _bad,
+    shown,
+    validate,
+)
 
 
 class ConfigError(ValueError):
@@ -37,11 +51,7 @@ BASAL_RULES = ("coulomb", "stop", "stop_end_of_step")
 
 def check_basal_rule(value: Any, field: str = "basal_friction.rule") -> str:
     """``value`` if it names a basal rule, else a :class:`ConfigError` naming ``field``."""
-    if not isinstance(value, str) or value not in BASAL_RULES:
-        raise ConfigError(
-            f"{field}: got {value!r}; must be one of {', '.join(repr(r) for r in BASAL_RULES)}"
-        )
-    return value
+    return validate(Choice(BASAL_RULES), value, ConfigError, field)
 
 
 def basal_rule_index(value: Any, field: str = "basal_friction.rule") -> int:
@@ -49,106 +59,161 @@ def basal_rule_index(value: Any, field: str = "basal_friction.rule") -> int:
     return BASAL_RULES.index(check_basal_rule(value, field))
 
 
+#: The contact pairs a configuration must define, exactly.
+CONTACT_KEYS: tuple[str, ...] = ("grain_grain", "grain_intruder", "grain_wall", "intruder_wall")
+
+# The field types below are the schema (dem_core.schema): load_config validates a YAML mapping
+# against these dataclasses directly, so a field's range is declared once, beside the field.
+Positive = Number(0.0, lo_open=True)
+NonNegative = Number(0.0)
+Finite = Number()
+Fraction = Number(0.0, 1.0, lo_open=True, hi_open=True)
+Count = Integer(0)
+PoissonRatio = Number(-1.0, 0.5, lo_open=True)
+Restitution = Number(0.0, 1.0, lo_open=True)
+Rule = Choice(BASAL_RULES)
+
+
+def _non_empty(what: str) -> BeforeValidator:
+    def check(value: Any) -> Any:
+        if isinstance(value, Mapping) and not value:
+            raise _bad(f"must define at least one {what}")
+        return value
+
+    return BeforeValidator(check)
+
+
+def _pair(value: Any) -> Any:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+        raise _bad("must be a list of 2 numbers [x, y]")
+    return tuple(value)
+
+
 @dataclass(frozen=True)
 class MaterialConfig:
     """Elastic solid (paper Table I)."""
 
-    youngs_modulus: float  # Pa, > 0
-    poisson_ratio: float  # in (-1, 0.5]
-    density: float  # kg/m^3, > 0
+    __pydantic_config__ = STRICT
+    youngs_modulus: Positive  # Pa
+    poisson_ratio: PoissonRatio
+    density: Positive  # kg/m^3
 
 
 @dataclass(frozen=True)
 class ContactCoefficients:
     """Coefficients of one pair of body kinds (paper Table II)."""
 
-    restitution: float  # in (0, 1]
-    friction: float  # sliding (Coulomb) coefficient, >= 0
+    __pydantic_config__ = STRICT
+    restitution: Restitution
+    friction: NonNegative  # sliding (Coulomb) coefficient
 
 
 @dataclass(frozen=True)
 class GrainSpecies:
-    diameter: float  # m, > 0
+    __pydantic_config__ = STRICT
+    diameter: Positive  # m
 
 
 @dataclass(frozen=True)
 class GrainsConfig:
-    material: str  # key into SimulationConfig.materials
-    height: float  # m, > 0
+    __pydantic_config__ = STRICT
+    material: Name  # key into SimulationConfig.materials
+    height: Positive  # m
     # e.g. {"small": GrainSpecies(0.004), "large": GrainSpecies(0.005)}
-    species: dict[str, GrainSpecies]
+    species: Annotated[dict[Name, GrainSpecies], _non_empty("species")]
 
 
 @dataclass(frozen=True)
 class IntruderConfig:
-    material: str
-    diameter: float  # m, > 0
-    height: float  # m, > 0
-    start: tuple[float, float]  # m, must lie inside the box (with its radius)
-    target_x: float  # m, x_f; must lie inside the box and differ from start[0]
+    __pydantic_config__ = STRICT
+    material: Name
+    diameter: Positive  # m
+    height: Positive  # m
+    start: Annotated[tuple[Finite, Finite], BeforeValidator(_pair)]  # m, inside the box
+    target_x: Finite  # m, x_f; must lie inside the box and differ from start[0]
 
 
 @dataclass(frozen=True)
 class BoxConfig:
     """Rectangular box centred at the origin with four lateral walls."""
 
-    length_x: float  # m, > 0
-    length_y: float  # m, > 0
-    wall_material: str
+    __pydantic_config__ = STRICT
+    length_x: Positive  # m
+    length_y: Positive  # m
+    wall_material: Name
 
 
 @dataclass(frozen=True)
 class BasalCoefficients:
-    static: float  # mu_s >= 0
-    dynamic: float  # mu_d >= 0, and <= static
+    __pydantic_config__ = STRICT
+    static: NonNegative  # mu_s
+    dynamic: NonNegative  # mu_d, <= static
 
 
 @dataclass(frozen=True)
 class BasalFrictionConfig:
+    __pydantic_config__ = STRICT
     grain: BasalCoefficients
     intruder: BasalCoefficients
-    speed_threshold: float  # v' in m/s, > 0
-    gravity: float  # m/s^2, >= 0
-    spin_torque: bool = False  # optional basal Coulomb torque (2/3) mu_d N r; off in the paper
-    rule: str = "coulomb"  # one of BASAL_RULES: "coulomb", "stop", "stop_end_of_step"
+    speed_threshold: Positive  # v' in m/s
+    gravity: NonNegative  # m/s^2
+    spin_torque: Flag = False  # optional basal Coulomb torque (2/3) mu_d N r; off in the paper
+    rule: Rule = "coulomb"  # one of BASAL_RULES
 
 
 @dataclass(frozen=True)
 class DriveConfig:
     """The paper's forcing F = |F0 cos(omega t)| i + F0 sin(omega t) j (Eq. 3)."""
 
-    F0: float  # N, >= 0
-    omega: float  # rad/s, >= 0
+    __pydantic_config__ = STRICT
+    F0: NonNegative  # N
+    omega: NonNegative  # rad/s
 
 
 @dataclass(frozen=True)
 class PackingCount:
-    """Grain counts for one packing fraction (paper Table III), keyed by species name."""
+    """Grain counts for one packing fraction (paper Table III), keyed by species name.
+
+    In a file it is the mapping of counts itself (``0.807: {small: 5131, large: 3284}``).
+    """
 
     counts: dict[str, int]
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
+        return core_schema.no_info_after_validator_function(
+            lambda counts: cls(counts=counts), handler.generate_schema(dict[Name, Count])
+        )
 
 
 @dataclass(frozen=True)
 class NumericsConfig:
-    neighbor_skin: float = 5.0e-4  # m, Verlet skin, > 0
-    # overlap guard: delta / min(r_i, r_j) above this raises; in (0, 1)
-    max_overlap_ratio: float = 0.4
+    __pydantic_config__ = STRICT
+    neighbor_skin: Positive = 5.0e-4  # m, Verlet skin
+    # overlap guard: delta / min(r_i, r_j) above this raises
+    max_overlap_ratio: Fraction = 0.4
+
+
+Contacts = TypedDict("Contacts", {key: ContactCoefficients for key in CONTACT_KEYS})
+Contacts.__pydantic_config__ = STRICT  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    name: str
-    materials: dict[str, MaterialConfig]
+    __pydantic_config__ = STRICT
+    name: Name
+    materials: Annotated[dict[Name, MaterialConfig], _non_empty("material")]
     intruder: IntruderConfig
     grains: GrainsConfig
     box: BoxConfig
     # keys: grain_grain, grain_intruder, grain_wall, intruder_wall
-    contacts: dict[str, ContactCoefficients]
+    contacts: Contacts
     basal_friction: BasalFrictionConfig
     drive: DriveConfig
-    time_step: float  # s, > 0
-    packings: dict[float, PackingCount]  # Table III: packing fraction -> counts
-    packing_fraction: float  # the default packing fraction; a key of `packings`
+    time_step: Positive  # s
+    # Table III: packing fraction -> counts
+    packings: Annotated[dict[Fraction, PackingCount], _non_empty("packing fraction")]
+    packing_fraction: Fraction  # the default packing fraction; a key of `packings`
     numerics: NumericsConfig = field(default_factory=NumericsConfig)
 
 
@@ -159,9 +224,6 @@ class SimulationConfig:
 #: Directory holding the YAML presets (``configs/`` at the repository root).
 CONFIGS_DIR: Path = Path(__file__).resolve().parent.parent / "configs"
 
-#: The contact pairs a configuration must define, exactly.
-CONTACT_KEYS: tuple[str, ...] = ("grain_grain", "grain_intruder", "grain_wall", "intruder_wall")
-
 #: Densest packing of equal disks in the plane, pi / (2 sqrt 3) ~= 0.9069.
 HEXAGONAL_CLOSE_PACKING: float = math.pi / (2.0 * math.sqrt(3.0))
 
@@ -171,247 +233,15 @@ PACKING_CONSISTENCY_TOLERANCE: float = 0.005
 #: Tolerance when matching a packing fraction against the keys of ``packings``.
 PACKING_KEY_TOLERANCE: float = 1e-9
 
-_ROOT_REQUIRED = (
-    "name",
-    "materials",
-    "intruder",
-    "grains",
-    "box",
-    "contacts",
-    "basal_friction",
-    "drive",
-    "time_step",
-    "packings",
-    "packing_fraction",
-)
-_ROOT_OPTIONAL = ("numerics",)
-
-
 def _fail(path: str, value: Any, requirement: str) -> ConfigError:
     """Build the standard error: ``<path>: got <value>; <requirement>``."""
-    return ConfigError(f"{path}: got {value!r}; {requirement}")
-
-
-def _join(path: str, key: object) -> str:
-    return f"{path}.{key}" if path else str(key)
+    return ConfigError(f"{path}: got {shown(value)}; {requirement}")
 
 
 def _mapping(value: Any, path: str) -> Mapping[Any, Any]:
     if not isinstance(value, Mapping):
         raise _fail(path or "<root>", value, "must be a mapping")
     return value
-
-
-def _check_keys(
-    value: Any, path: str, required: Sequence[str], optional: Sequence[str] = ()
-) -> Mapping[Any, Any]:
-    """Require a mapping holding all of ``required`` and nothing outside ``optional``."""
-    mapping = _mapping(value, path)
-    accepted = list(required) + list(optional)
-    where = path or "<root>"
-    unknown = [k for k in mapping if k not in accepted]
-    if unknown:
-        names = ", ".join(repr(k) for k in unknown)
-        raise ConfigError(
-            f"{_join(path, unknown[0])}: unknown key(s) {names} in {where}; "
-            f"accepted keys: {', '.join(accepted)}"
-        )
-    missing = [k for k in required if k not in mapping]
-    if missing:
-        raise ConfigError(
-            f"{_join(path, missing[0])}: missing required key(s) {', '.join(missing)} in {where}"
-        )
-    return mapping
-
-
-def _float(
-    value: Any,
-    path: str,
-    *,
-    lo: float | None = None,
-    hi: float | None = None,
-    lo_open: bool = False,
-    hi_open: bool = False,
-) -> float:
-    """Convert to a finite float (ints and numeric strings accepted) and check a range."""
-    number, problem = parse_number(value, lo, hi, lo_open=lo_open, hi_open=hi_open)
-    if problem is not None:
-        raise _fail(path, value, problem)
-    return number
-
-
-def _positive(value: Any, path: str) -> float:
-    return _float(value, path, lo=0.0, lo_open=True)
-
-
-def _non_negative(value: Any, path: str) -> float:
-    return _float(value, path, lo=0.0)
-
-
-def _name(value: Any, path: str) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise _fail(path, value, "must be a non-empty string")
-    return value
-
-
-def _count(value: Any, path: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise _fail(path, value, "must be a non-negative integer")
-    return int(value)
-
-
-def _material(value: Any, path: str) -> MaterialConfig:
-    m = _check_keys(value, path, ("youngs_modulus", "poisson_ratio", "density"))
-    return MaterialConfig(
-        youngs_modulus=_positive(m["youngs_modulus"], _join(path, "youngs_modulus")),
-        poisson_ratio=_float(
-            m["poisson_ratio"], _join(path, "poisson_ratio"), lo=-1.0, hi=0.5, lo_open=True
-        ),
-        density=_positive(m["density"], _join(path, "density")),
-    )
-
-
-def _materials(value: Any, path: str) -> dict[str, MaterialConfig]:
-    m = _mapping(value, path)
-    if not m:
-        raise _fail(path, dict(m), "must define at least one material")
-    out: dict[str, MaterialConfig] = {}
-    for key, spec in m.items():
-        name = _name(key, f"{path} key")
-        out[name] = _material(spec, _join(path, name))
-    return out
-
-
-def _contacts(value: Any, path: str) -> dict[str, ContactCoefficients]:
-    m = _check_keys(value, path, CONTACT_KEYS)
-    out: dict[str, ContactCoefficients] = {}
-    for key in CONTACT_KEYS:
-        sub = _join(path, key)
-        c = _check_keys(m[key], sub, ("restitution", "friction"))
-        out[key] = ContactCoefficients(
-            restitution=_float(
-                c["restitution"], _join(sub, "restitution"), lo=0.0, hi=1.0, lo_open=True
-            ),
-            friction=_non_negative(c["friction"], _join(sub, "friction")),
-        )
-    return out
-
-
-def _grains(value: Any, path: str) -> GrainsConfig:
-    m = _check_keys(value, path, ("material", "height", "species"))
-    sp_path = _join(path, "species")
-    species_raw = _mapping(m["species"], sp_path)
-    if not species_raw:
-        raise _fail(sp_path, dict(species_raw), "must define at least one species")
-    species: dict[str, GrainSpecies] = {}
-    for key, spec in species_raw.items():
-        name = _name(key, f"{sp_path} key")
-        s = _check_keys(spec, _join(sp_path, name), ("diameter",))
-        species[name] = GrainSpecies(
-            diameter=_positive(s["diameter"], _join(sp_path, f"{name}.diameter"))
-        )
-    return GrainsConfig(
-        material=_name(m["material"], _join(path, "material")),
-        height=_positive(m["height"], _join(path, "height")),
-        species=species,
-    )
-
-
-def _intruder(value: Any, path: str) -> IntruderConfig:
-    m = _check_keys(value, path, ("material", "diameter", "height", "start", "target_x"))
-    start_path = _join(path, "start")
-    start = m["start"]
-    if isinstance(start, (str, bytes)) or not isinstance(start, Sequence) or len(start) != 2:
-        raise _fail(start_path, start, "must be a list of 2 numbers [x, y]")
-    return IntruderConfig(
-        material=_name(m["material"], _join(path, "material")),
-        diameter=_positive(m["diameter"], _join(path, "diameter")),
-        height=_positive(m["height"], _join(path, "height")),
-        start=(_float(start[0], f"{start_path}[0]"), _float(start[1], f"{start_path}[1]")),
-        target_x=_float(m["target_x"], _join(path, "target_x")),
-    )
-
-
-def _box(value: Any, path: str) -> BoxConfig:
-    m = _check_keys(value, path, ("length_x", "length_y", "wall_material"))
-    return BoxConfig(
-        length_x=_positive(m["length_x"], _join(path, "length_x")),
-        length_y=_positive(m["length_y"], _join(path, "length_y")),
-        wall_material=_name(m["wall_material"], _join(path, "wall_material")),
-    )
-
-
-def _basal_coefficients(value: Any, path: str) -> BasalCoefficients:
-    m = _check_keys(value, path, ("static", "dynamic"))
-    static = _non_negative(m["static"], _join(path, "static"))
-    dynamic = _non_negative(m["dynamic"], _join(path, "dynamic"))
-    if dynamic > static:
-        raise ConfigError(
-            f"{path}.dynamic: got {m['dynamic']!r} > {path}.static = {m['static']!r}; "
-            f"must satisfy dynamic <= static"
-        )
-    return BasalCoefficients(static=static, dynamic=dynamic)
-
-
-def _basal_friction(value: Any, path: str) -> BasalFrictionConfig:
-    m = _check_keys(
-        value, path, ("grain", "intruder", "speed_threshold", "gravity"), ("spin_torque", "rule")
-    )
-    spin = m.get("spin_torque", False)
-    if not isinstance(spin, bool):
-        raise _fail(_join(path, "spin_torque"), spin, "must be a boolean (true or false)")
-    rule = check_basal_rule(m.get("rule", "coulomb"), _join(path, "rule"))
-    return BasalFrictionConfig(
-        grain=_basal_coefficients(m["grain"], _join(path, "grain")),
-        intruder=_basal_coefficients(m["intruder"], _join(path, "intruder")),
-        speed_threshold=_positive(m["speed_threshold"], _join(path, "speed_threshold")),
-        gravity=_non_negative(m["gravity"], _join(path, "gravity")),
-        spin_torque=spin,
-        rule=rule,
-    )
-
-
-def _drive(value: Any, path: str) -> DriveConfig:
-    m = _check_keys(value, path, ("F0", "omega"))
-    return DriveConfig(
-        F0=_non_negative(m["F0"], _join(path, "F0")),
-        omega=_non_negative(m["omega"], _join(path, "omega")),
-    )
-
-
-def _numerics(value: Any, path: str) -> NumericsConfig:
-    m = _check_keys(value, path, (), ("neighbor_skin", "max_overlap_ratio"))
-    default = NumericsConfig()
-    return NumericsConfig(
-        neighbor_skin=_positive(
-            m.get("neighbor_skin", default.neighbor_skin), _join(path, "neighbor_skin")
-        ),
-        max_overlap_ratio=_float(
-            m.get("max_overlap_ratio", default.max_overlap_ratio),
-            _join(path, "max_overlap_ratio"),
-            lo=0.0,
-            hi=1.0,
-            lo_open=True,
-            hi_open=True,
-        ),
-    )
-
-
-def _packings(value: Any, path: str, species: Sequence[str]) -> dict[float, PackingCount]:
-    m = _mapping(value, path)
-    if not m:
-        raise _fail(path, dict(m), "must define at least one packing fraction")
-    out: dict[float, PackingCount] = {}
-    for key, counts_raw in m.items():
-        key_path = _join(path, key)
-        phi = _float(
-            key, f"{key_path} (packing fraction key)", lo=0.0, hi=1.0, lo_open=True, hi_open=True
-        )
-        if any(abs(phi - other) <= PACKING_KEY_TOLERANCE for other in out):
-            raise _fail(key_path, key, "duplicate packing fraction key")
-        c = _check_keys(counts_raw, key_path, tuple(species))
-        out[phi] = PackingCount(counts={s: _count(c[s], _join(key_path, s)) for s in species})
-    return out
 
 
 def _implied_fraction(
@@ -452,21 +282,34 @@ def implied_packing_fraction(cfg: SimulationConfig, phi_key: float) -> float:
 
 
 def _validate(raw: Any) -> SimulationConfig:
-    m = _check_keys(raw, "", _ROOT_REQUIRED, _ROOT_OPTIONAL)
-    name = _name(m["name"], "name")
-    materials = _materials(m["materials"], "materials")
-    intruder = _intruder(m["intruder"], "intruder")
-    grains = _grains(m["grains"], "grains")
-    box = _box(m["box"], "box")
-    contacts = _contacts(m["contacts"], "contacts")
-    basal = _basal_friction(m["basal_friction"], "basal_friction")
-    drive = _drive(m["drive"], "drive")
-    time_step = _positive(m["time_step"], "time_step")
-    numerics = _numerics(m.get("numerics", {}), "numerics")
-    packings = _packings(m["packings"], "packings", list(grains.species))
-    phi_default = _float(
-        m["packing_fraction"], "packing_fraction", lo=0.0, hi=1.0, lo_open=True, hi_open=True
-    )
+    cfg: SimulationConfig = validate(SimulationConfig, _mapping(raw, ""), ConfigError)
+    # Cross-field checks (what the field types cannot say alone).
+    materials, intruder, grains, box = cfg.materials, cfg.intruder, cfg.grains, cfg.box
+    for path, coefficients in (
+        ("basal_friction.grain", cfg.basal_friction.grain),
+        ("basal_friction.intruder", cfg.basal_friction.intruder),
+    ):
+        if coefficients.dynamic > coefficients.static:
+            raise ConfigError(
+                f"{path}.dynamic: got {coefficients.dynamic!r} > {path}.static = "
+                f"{coefficients.static!r}; must satisfy dynamic <= static"
+            )
+    species = list(grains.species)
+    seen: list[float] = []
+    for phi, packing in cfg.packings.items():
+        path = f"packings.{phi:g}"
+        if any(abs(phi - other) <= PACKING_KEY_TOLERANCE for other in seen):
+            raise _fail(path, phi, "duplicate packing fraction key")
+        seen.append(phi)
+        unknown = [s for s in packing.counts if s not in species]
+        if unknown:
+            raise ConfigError(
+                f"{path}.{unknown[0]}: unknown key {unknown[0]!r} in {path}; accepted keys "
+                f"(the grains.species): {', '.join(species)}"
+            )
+        missing = [s for s in species if s not in packing.counts]
+        if missing:
+            raise ConfigError(f"{path}.{missing[0]}: missing required key(s) {', '.join(missing)}")
 
     # Cross-field checks.
     for path, ref in (
@@ -502,7 +345,7 @@ def _validate(raw: Any) -> SimulationConfig:
             "intruder.target_x", intruder.target_x, f"must differ from intruder.start[0] = {x0:g}"
         )
 
-    for phi, packing in packings.items():
+    for phi, packing in cfg.packings.items():
         implied = _implied_fraction(
             packing.counts, grains.species, intruder.diameter, box.length_x, box.length_y
         )
@@ -519,28 +362,14 @@ def _validate(raw: Any) -> SimulationConfig:
                 f"{PACKING_CONSISTENCY_TOLERANCE:g} of the key"
             )
 
-    key = _find_packing_key(packings, phi_default)
+    key = _find_packing_key(cfg.packings, cfg.packing_fraction)
     if key is None:
         raise _fail(
             "packing_fraction",
-            m["packing_fraction"],
-            f"must be one of the packings keys: {', '.join(f'{k:g}' for k in packings)}",
+            cfg.packing_fraction,
+            f"must be one of the packings keys: {', '.join(f'{k:g}' for k in cfg.packings)}",
         )
-
-    return SimulationConfig(
-        name=name,
-        materials=materials,
-        intruder=intruder,
-        grains=grains,
-        box=box,
-        contacts=contacts,
-        basal_friction=basal,
-        drive=drive,
-        time_step=time_step,
-        packings=packings,
-        packing_fraction=key,
-        numerics=numerics,
-    )
+    return dataclasses.replace(cfg, packing_fraction=key)
 
 
 def _same_key(a: object, b: object) -> bool:
@@ -561,7 +390,7 @@ def _merge(base: Any, overrides: Mapping[Any, Any], path: str = "") -> dict[Any,
     for key, value in overrides.items():
         target = next((k for k in out if _same_key(k, key)), key)
         if isinstance(value, Mapping) and isinstance(out.get(target), Mapping):
-            out[target] = _merge(out[target], value, _join(path, key))
+            out[target] = _merge(out[target], value, f"{path}.{key}" if path else str(key))
         else:
             out[target] = copy.deepcopy(value)
     return out

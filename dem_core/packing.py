@@ -11,15 +11,18 @@ position while the grains grow. Everything is deterministic from ``seed``.
 
 from __future__ import annotations
 
+import dataclasses
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .config import ConfigError, SimulationConfig, load_config
 from .contact import damping_beta
 from .jit import njit
+from .schema import AnyMapping, Integer, Number, check_arguments, check_arguments_mapping, validate
 from .simulation import Simulation
 from .system import GRAIN, INTRUDER, system_from_config
 
@@ -77,19 +80,42 @@ def _random_sequential_addition(radius, fixed_x, fixed_y, fixed_r, box, seed, ma
     return x, y, -1
 
 
+_Fraction = Number(0.0, 1.0, lo_open=True, hi_open=True)
+_Restitution = Number(0.0, 1.0, lo_open=True)
+_Positive = Number(0.0, lo_open=True)
+_AtLeastOne = Integer(1)
+_Count = Integer(0)
+
+
 @dataclass(frozen=True)
 class PackingProtocol:
-    """Parameters of the preparation (all in steps of the config's dt)."""
+    """Parameters of the preparation (all in steps of the config's dt); validated on construction
+    (a ``ValueError`` naming the field), so that no value makes another packing or never ends."""
 
-    initial_packing_fraction: float = 0.40  # of the shrunk grains at placement
-    growth_stages: int = 60
-    steps_per_stage: int = 400
-    growth_restitution: float = 0.1  # strong damping while growing
-    relax_steps: int = 60_000  # final relaxation with the real coefficients (upper bound)
-    relax_chunk: int = 1_000
+    initial_packing_fraction: _Fraction = 0.40  # of the shrunk grains at placement
+    growth_stages: _AtLeastOne = 60
+    steps_per_stage: _AtLeastOne = 400
+    growth_restitution: _Restitution = 0.1  # strong damping while growing
+    relax_steps: _Count = 60_000  # final relaxation with the real coefficients (upper bound)
+    relax_chunk: _AtLeastOne = 1_000
     # J: stop relaxing once the mean translational kinetic energy is below this (a 4 mm grain at
     # 2e-5 m/s, 25x below the basal speed threshold v')
-    kinetic_energy_per_grain: float = 1e-14
+    kinetic_energy_per_grain: _Positive = 1e-14
+
+    def __post_init__(self) -> None:
+        for name, value in check_arguments(self, None, ValueError, "packing_protocol").items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_overrides(
+        cls, overrides: Mapping[str, Any] | None, base: PackingProtocol | None = None
+    ) -> PackingProtocol:
+        """``base`` (default: the default protocol) with the fields of ``overrides`` replaced;
+        a ``ValueError`` naming ``packing_protocol.<field>`` for an unknown or bad one."""
+        merged = {**dataclasses.asdict(base or cls()), **dict(validate(AnyMapping, overrides,
+                  ValueError, "packing_protocol"))}  # fmt: skip
+        values = check_arguments_mapping(cls, merged, ValueError, "packing_protocol")
+        return cls(**values)
 
 
 def grain_radii(cfg: SimulationConfig, packing_fraction: float, seed: int) -> np.ndarray:

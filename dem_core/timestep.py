@@ -95,15 +95,16 @@ def time_scales(cfg: SimulationConfig) -> TimeScales:
     return TimeScales(rayleigh[body], body, contact[pair], pair)
 
 
-def check_time_step(cfg: SimulationConfig) -> TimeScales:
+def check_time_step(cfg: SimulationConfig, name: str = "time_step") -> TimeScales:
     """Raise :class:`ConfigError` if ``cfg.time_step`` cannot resolve the contacts; warn
-    (:class:`TimeStepWarning`) if it is above the paper's 10% of the Rayleigh time."""
+    (:class:`TimeStepWarning`) if it is above the paper's 10% of the Rayleigh time. ``name``:
+    the key the message names (``packing_time_step`` for the dt a packing is prepared at)."""
     ts = time_scales(cfg)
     dt = cfg.time_step
     limit = min(ERROR_RAYLEIGH_FRACTION * ts.rayleigh_time, ts.contact_time / MIN_STEPS_PER_CONTACT)
     if dt > limit:
         raise ConfigError(
-            f"time_step: got {dt:g} s; must be <= {limit:.3g} s (at most "
+            f"{name}: got {dt:g} s; must be <= {limit:.3g} s (at most "
             f"{ERROR_RAYLEIGH_FRACTION:g} of the Rayleigh time {ts.rayleigh_time:.3g} s of the "
             f"{ts.rayleigh_body} and at least {MIN_STEPS_PER_CONTACT:g} steps per contact of "
             f"{ts.contact_time:.3g} s, {ts.contact_pair}); the paper keeps it below "
@@ -112,7 +113,7 @@ def check_time_step(cfg: SimulationConfig) -> TimeScales:
         )
     if dt > RAYLEIGH_FRACTION * ts.rayleigh_time:
         warnings.warn(
-            f"time_step = {dt:g} s is {dt / ts.rayleigh_time:.0%} of the Rayleigh time "
+            f"{name} = {dt:g} s is {dt / ts.rayleigh_time:.0%} of the Rayleigh time "
             f"{ts.rayleigh_time:.3g} s of the {ts.rayleigh_body}; the paper keeps it below "
             f"{RAYLEIGH_FRACTION:.0%} ({RAYLEIGH_FRACTION * ts.rayleigh_time:.3g} s)",
             TimeStepWarning,
