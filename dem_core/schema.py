@@ -72,7 +72,7 @@ def Number(  # noqa: N802 (a type factory, named like a type)
             return None
         number, problem = parse_number(value, lo, hi, lo_open=lo_open, hi_open=hi_open)
         if problem is not None:
-            raise _bad(problem if not optional else f"{problem} (or null)")
+            raise _bad(problem)
         return number
 
     bounds: list[Any] = []
@@ -117,7 +117,7 @@ def Integer(lo: int | None = None, hi: int | None = None, *, optional: bool = Fa
         try:
             return check_integer(value, lo, hi)
         except PydanticCustomError as exc:
-            raise _bad(f"{exc.message()} (or null)" if optional else exc.message()) from None
+            raise _bad(exc.message()) from None
 
     bounds = [at.Ge(lo)] if lo is not None else []
     bounds += [at.Le(hi)] if hi is not None else []
@@ -147,7 +147,7 @@ def Choice(values: Sequence[str], *, optional: bool = False) -> Any:  # noqa: N8
         if value is None and optional:
             return None
         if not isinstance(value, str) or value not in values:
-            raise _bad(one_of(values) + (" (or null)" if optional else ""))
+            raise _bad(one_of(values))
         return value
 
     base = Literal[values]  # type: ignore[valid-type]

@@ -33,7 +33,14 @@ from .kernel import (
     run_steps,
 )
 from .neighbors import build_wall_candidates, classify_large, grow, initial_capacity
+from .schema import Integer, Number, validate
 from .system import System
+
+# argument types of the public methods (dem_core.schema): None and NaN named as such
+_OPTIONAL_NON_NEGATIVE = Number(0.0, optional=True)
+_OPTIONAL_FINITE = Number(optional=True)
+_FINITE = Number()
+_COUNT = Integer(0)
 
 
 class SimulationError(RuntimeError):
@@ -225,8 +232,7 @@ class Simulation:
 
     @strips.setter
     def strips(self, value: int) -> None:
-        if not (isinstance(value, (int, np.integer)) and 1 <= value <= self.system.n):
-            raise ValueError(f"strips = {value!r}: must be an integer in [1, n_bodies]")
+        value = validate(Integer(1, self.system.n), value, ValueError, "strips")
         if int(value) != self._work.strips:
             self._work = resize_workspace(self._work, self.system.n, strips=int(value))
 
@@ -275,15 +281,13 @@ class Simulation:
         """
         if self.system.intruder < 0:
             raise ValueError("set_drive: this system has no intruder (System.intruder = -1)")
-        d = self.state.drive
-        current = self.drive_phase()
-        for name, value in (("F0", F0), ("omega", omega), ("phase", phase)):
-            if value is not None and not math.isfinite(value):
-                raise ValueError(f"set_drive: {name} = {value!r} must be finite")
         # A negative amplitude is the same force as a phase shift of pi; every other entry point
         # (configs, sweeps, the CLI, the env) rejects it, so it is refused here too.
-        if F0 is not None and F0 < 0:
-            raise ValueError(f"set_drive: F0 = {F0!r} must be >= 0 (N)")
+        F0 = validate(_OPTIONAL_NON_NEGATIVE, F0, ValueError, "set_drive: F0")
+        omega = validate(_OPTIONAL_FINITE, omega, ValueError, "set_drive: omega")
+        phase = validate(_OPTIONAL_FINITE, phase, ValueError, "set_drive: phase")
+        d = self.state.drive
+        current = self.drive_phase()
         if F0 is not None:
             d[0] = F0
         if omega is not None:
@@ -299,17 +303,16 @@ class Simulation:
 
     def set_external_force(self, body: int, fx: float, fy: float) -> None:
         """A constant force (N) on one body's centre, applied every step until changed."""
-        if not (math.isfinite(fx) and math.isfinite(fy)):
-            raise ValueError(f"set_external_force: ({fx!r}, {fy!r}) must be finite")
+        body = validate(Integer(0, self.system.n - 1), body, ValueError, "set_external_force: body")
+        fx = validate(_FINITE, fx, ValueError, "set_external_force: fx")
+        fy = validate(_FINITE, fy, ValueError, "set_external_force: fy")
         self.state.ext_fx[body] = fx
         self.state.ext_fy[body] = fy
 
     # ------------------------------------------------------------------ running
     def run(self, n_steps: int) -> StepStats:
         """Advance by ``n_steps`` steps. Raises :class:`SimulationError` on NaN or overlap."""
-        if n_steps < 0:
-            raise ValueError(f"n_steps = {n_steps}: must be >= 0")
-        remaining = int(n_steps)
+        remaining = validate(_COUNT, n_steps, ValueError, "run: n_steps")
         params = self.parameters()  # the basal rule may change between runs
         bodies = BodyArrays.of(self.system.bodies)
         while remaining > 0:

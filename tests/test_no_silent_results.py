@@ -126,7 +126,7 @@ def test_set_drive_rejects_a_negative_amplitude() -> None:
 
     sim = dc.two_disks(velocity_1=(0.05, 0.0), velocity_2=(-0.05, 0.0), separation=0.0041)
     sim.system.intruder = 0
-    with pytest.raises(ValueError, match="F0 = -1"):
+    with pytest.raises(ValueError, match="F0: got -1"):
         sim.set_drive(F0=-1.0)
     sim.set_drive(F0=0.8, omega=100.0)
 

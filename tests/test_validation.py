@@ -45,7 +45,7 @@ def test_rejects_with_the_range_in_words(value, kwargs, problem):
 
 def test_every_layer_words_the_range_the_same():
     need = requirement(0.0, lo_open=True)
-    with pytest.raises(ValueError, match=f"F0 = -1.0: {need}$"):
+    with pytest.raises(ValueError, match=f"^F0: got -1.0; {need}$"):
         TaskSpec(F0=-1.0)
     with pytest.raises(argparse.ArgumentTypeError, match=f"got '-1'; {need}"):
         number(0.0, lo_open=True)("-1")

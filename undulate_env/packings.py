@@ -3,9 +3,12 @@ reset noise."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from dem_core.cache import cache_path, cached_packing
+from dem_core.schema import Integer, shown, validate
 from dem_core.simulation import Simulation
 
 from .task import TaskSpec
@@ -31,13 +34,13 @@ def packing_template(spec: TaskSpec, index: int) -> Simulation:
 
 def choose_packing(spec: TaskSpec, rng: np.random.Generator, seed: int | None, options) -> int:
     """Packing index: ``options["packing"]`` if given, else ``seed % n_packings``, else drawn."""
+    if options is not None and not isinstance(options, Mapping):
+        raise ValueError(f"options: got {shown(options)}; must be a mapping or None")
     if options and options.get("packing") is not None:
-        k = int(options["packing"])
-        if not 0 <= k < spec.n_packings:
-            raise ValueError(f"options['packing'] = {k}: must be in [0, {spec.n_packings})")
-        return k
+        last = spec.n_packings - 1
+        return validate(Integer(0, last), options["packing"], ValueError, "options['packing']")
     if seed is not None:
-        return int(seed) % spec.n_packings
+        return validate(Integer(0), seed, ValueError, "seed") % spec.n_packings
     return int(rng.integers(spec.n_packings))
 
 

@@ -19,8 +19,8 @@ import numpy as np
 from gymnasium import spaces
 
 from dem_core.cache import resolve_packing_fraction
-from dem_core.config import SimulationConfig, check_basal_rule, load_config
-from dem_core.validation import parse_number
+from dem_core.config import BASAL_RULES, SimulationConfig, load_config
+from dem_core.schema import check_arguments
 
 ACTION_MODES = ("angle", "frequency", "amplitude")
 REWARD_MODES = ("progress_per_energy", "lagrangian")
@@ -30,16 +30,6 @@ REWARD_DEFAULTS = {"progress_per_energy": (1.0, 0.0, 0.0), "lagrangian": (0.0, 1
 DEFAULT_MAX_EPISODE_STEPS = 500
 #: Number of contact-force sectors in the observation.
 N_SECTORS = 8
-
-
-def _finite(name: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
-    """``value`` as a finite float (> 0 with ``positive``, >= 0 with ``non_negative``), else a
-    ValueError naming the keyword and the accepted range (:func:`dem_core.validation`)."""
-    lo = 0.0 if (positive or non_negative) else None
-    number, problem = parse_number(value, lo, lo_open=positive)
-    if problem is not None:
-        raise ValueError(f"{name} = {value!r}: {problem}")
-    return number
 
 
 @dataclass(frozen=True)
@@ -84,6 +74,9 @@ class TaskSpec:
         def resolved(name: str, value: Any) -> None:
             object.__setattr__(self, name, value)
 
+        # types, ranges and choices of every keyword: the annotations and ARGUMENT_RULES
+        for name, value in check_arguments(self, ARGUMENT_RULES).items():
+            resolved(name, value)
         if isinstance(self.preset, SimulationConfig):
             cfg = self.preset
             if self.config_overrides:
@@ -91,70 +84,41 @@ class TaskSpec:
         else:
             cfg = load_config(self.preset, self.config_overrides)
         if self.basal_rule is not None:  # packings are then prepared (and cached) under it too
-            rule = check_basal_rule(self.basal_rule, "basal_rule")
             cfg = dataclasses.replace(
-                cfg, basal_friction=dataclasses.replace(cfg.basal_friction, rule=rule)
+                cfg, basal_friction=dataclasses.replace(cfg.basal_friction, rule=self.basal_rule)
             )
         if cfg.box is None or cfg.intruder is None:
             raise ValueError("preset: needs a box and an intruder")
         resolved("config", cfg)
         resolved("basal_rule", cfg.basal_friction.rule)
         resolved("packing_fraction", float(resolve_packing_fraction(cfg, self.packing_fraction)))
-        resolved("F0", _finite("F0", cfg.drive.F0 if self.F0 is None else self.F0, positive=True))
-        if self.action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode = {self.action_mode!r}: must be one of {ACTION_MODES}")
-        omega_min = _finite("omega_min", self.omega_min, positive=True)
-        omega_max = _finite("omega_max", self.omega_max, positive=True)
-        if omega_max <= omega_min:
-            raise ValueError(f"omega_max = {omega_max!r}: must be > omega_min = {omega_min!r}")
-        omega = cfg.drive.omega if self.omega is None else self.omega
-        omega = _finite("omega", omega, non_negative=True)
+        if self.F0 is None:
+            if not cfg.drive.F0 > 0:
+                raise ValueError(f"F0: got None; the preset's drive.F0 = {cfg.drive.F0!r}, not > 0")
+            resolved("F0", float(cfg.drive.F0))
+        if self.omega_max <= self.omega_min:
+            raise ValueError(
+                f"omega_max: got {self.omega_max!r}; must be > omega_min = {self.omega_min!r}"
+            )
+        omega = float(cfg.drive.omega) if self.omega is None else self.omega
         if self.action_mode == "frequency":
-            omega = min(max(omega, omega_min), omega_max)
-        resolved("omega_min", omega_min)
-        resolved("omega_max", omega_max)
+            omega = min(max(omega, self.omega_min), self.omega_max)
         resolved("omega", omega)
-        if int(self.frame_skip) != self.frame_skip or int(self.frame_skip) < 1:
-            raise ValueError(f"frame_skip = {self.frame_skip!r}: must be an integer >= 1")
-        resolved("frame_skip", int(self.frame_skip))
-        if self.reward_mode not in REWARD_MODES:
-            raise ValueError(f"reward_mode = {self.reward_mode!r}: must be one of {REWARD_MODES}")
         defaults = dict(zip(
             ("progress_per_energy_weight", "forward_reward_weight", "energy_cost_weight"),
             REWARD_DEFAULTS[self.reward_mode], strict=True,
         ))  # fmt: skip
         for name, default in defaults.items():
-            value = getattr(self, name)
-            resolved(name, _finite(name, default if value is None else value))
-        if int(self.n_packings) != self.n_packings or int(self.n_packings) < 1:
-            raise ValueError(f"n_packings = {self.n_packings!r}: must be an integer >= 1")
-        resolved("n_packings", int(self.n_packings))
+            if getattr(self, name) is None:
+                resolved(name, default)
         x0 = float(cfg.intruder.start[0])
-        target = cfg.intruder.target_x if self.target_x is None else self.target_x
-        target = _finite("target_x", target)
+        target = float(cfg.intruder.target_x) if self.target_x is None else self.target_x
         if not x0 < target < 0.5 * cfg.box.length_x:
             raise ValueError(
-                f"target_x = {target!r}: must lie between the start x = {x0!r} and the wall "
+                f"target_x: got {target!r}; must lie between the start x = {x0!r} and the wall "
                 f"x = {0.5 * cfg.box.length_x!r}"
             )
         resolved("target_x", target)
-        steps = self.max_episode_steps
-        if steps is not None and (int(steps) != steps or int(steps) < 1):
-            raise ValueError(f"max_episode_steps = {steps!r}: must be None or >= 1")
-        resolved("max_episode_steps", None if steps is None else int(steps))
-        for name, positive in (
-            ("dissipation_floor", True), ("velocity_scale", True),
-            ("packing_fraction_scale", True), ("reset_noise_scale", False),
-            ("jam_window", True), ("jam_distance", False),
-        ):  # fmt: skip
-            value = _finite(name, getattr(self, name), positive=positive, non_negative=True)
-            resolved(name, value)
-        resolved("truncate_on_jam", bool(self.truncate_on_jam))
-        resolved(
-            "exclude_current_positions_from_observation",
-            bool(self.exclude_current_positions_from_observation),
-        )
-        resolved("cache_dir", None if self.cache_dir is None else str(self.cache_dir))
 
     @classmethod
     def argument_names(cls) -> tuple[str, ...]:
@@ -220,6 +184,31 @@ class TaskSpec:
         return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
 
+_POSITIVE = {"lo": 0.0, "lo_open": True}
+#: Ranges and choices of the task keywords; their types come from TaskSpec's annotations
+#: (dem_core.schema.check_arguments), so a keyword added there is type-checked at once.
+ARGUMENT_RULES: dict[str, dict[str, Any]] = {
+    "F0": _POSITIVE,
+    "action_mode": {"choices": ACTION_MODES},
+    "omega_min": _POSITIVE,
+    "omega_max": _POSITIVE,
+    "omega": {"lo": 0.0},
+    "frame_skip": {"lo": 1},
+    "reward_mode": {"choices": REWARD_MODES},
+    "dissipation_floor": _POSITIVE,
+    "velocity_scale": _POSITIVE,
+    "packing_fraction_scale": _POSITIVE,
+    "n_packings": {"lo": 1},
+    "reset_noise_scale": {"lo": 0.0},
+    "jam_window": _POSITIVE,
+    "jam_distance": {"lo": 0.0},
+    "max_episode_steps": {"lo": 1},
+    "cache_dir": {"path": True},
+    "basal_rule": {"choices": BASAL_RULES},
+    "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
+}
+
+
 def resolve_spec(**kwargs: Any) -> TaskSpec:
     """``TaskSpec(**kwargs)`` (the name the env modules used before TaskSpec validated itself)."""
     return TaskSpec(**kwargs)
@@ -227,6 +216,7 @@ def resolve_spec(**kwargs: Any) -> TaskSpec:
 
 __all__ = [
     "ACTION_MODES",
+    "ARGUMENT_RULES",
     "DEFAULT_MAX_EPISODE_STEPS",
     "N_SECTORS",
     "REWARD_DEFAULTS",

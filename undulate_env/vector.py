@@ -43,6 +43,7 @@ from dem_core.kernel import (
     allocate_workspace,
 )
 from dem_core.neighbors import build_wall_candidates
+from dem_core.schema import Flag, Integer, List, validate
 from dem_core.simulation import Simulation, SimulationError, State
 from dem_core.system import Bodies
 
@@ -109,8 +110,11 @@ class GranularIntruderVectorEnv(VectorEnv):
         render_force_chains: bool = False,
         **env_kwargs: Any,
     ):
-        if int(num_envs) != num_envs or int(num_envs) < 1:
-            raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
+        num_envs = validate(Integer(1), num_envs, ValueError, "num_envs")
+        capacity_factor = validate(Integer(1), capacity_factor, ValueError, "capacity_factor")
+        width = validate(Integer(1), width, ValueError, "width")
+        height = validate(Integer(1), height, ValueError, "height")
+        render_force_chains = validate(Flag, render_force_chains, ValueError, "render_force_chains")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
         self.num_envs = int(num_envs)
@@ -228,16 +232,17 @@ class GranularIntruderVectorEnv(VectorEnv):
         seed: int | list[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed if isinstance(seed, int) else None)
         N = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * N
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + e for e in range(N)]
-        else:
-            seeds = list(seed)
+        elif isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = list(validate(List(Integer(0, optional=True)), list(seed), ValueError, "seed"))
             if len(seeds) != N:
                 raise ValueError(f"seed: a list must have num_envs = {N} entries, got {len(seeds)}")
+        else:
+            seed = validate(Integer(0), seed, ValueError, "seed")
+            seeds = [seed + e for e in range(N)]
+        super().reset(seed=seed if isinstance(seed, int) else None)
         options = dict(options) if options else {}
         mask = options.pop("reset_mask", None)
         if mask is None:
