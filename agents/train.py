@@ -25,17 +25,31 @@ SB3's metrics and ``physics/*`` from :class:`agents.callbacks.PhysicsLoggerCallb
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import yaml
+from pydantic import BeforeValidator, Discriminator, Tag
 
 from dem_core.jam import EPISODE_OUTCOMES, REACHED
+from dem_core.schema import (
+    AnyMapping,
+    Choice,
+    Flag,
+    Integer,
+    List,
+    Number,
+    Strict,
+    _bad,
+    shown,
+    validate,
+)
 
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
@@ -59,37 +73,122 @@ class ConfigError(ValueError):
     pass
 
 
+_POSITIVE = Number(0.0, lo_open=True)
+
+
+class Normalize(Strict):
+    """VecNormalize's options (``normalize: true`` is all defaults, ``false`` none)."""
+
+    norm_obs: Flag = True
+    norm_reward: Flag = True
+    clip_obs: _POSITIVE = 10.0
+    clip_reward: _POSITIVE = 10.0
+    epsilon: _POSITIVE = 1e-8
+
+
+class Hyperparameters(Strict):
+    """The PPO keyword arguments a config may set (defaults: SB3's)."""
+
+    learning_rate: _POSITIVE = 3e-4
+    n_steps: Integer(1) = 2048  # type: ignore[valid-type]
+    batch_size: Integer(1) = 64  # type: ignore[valid-type]
+    n_epochs: Integer(1) = 10  # type: ignore[valid-type]
+    gamma: Number(0.0, 1.0, lo_open=True) = 0.99  # type: ignore[valid-type]
+    gae_lambda: Number(0.0, 1.0) = 0.95  # type: ignore[valid-type]
+    clip_range: _POSITIVE = 0.2
+    clip_range_vf: Number(0.0, lo_open=True, optional=True) = None  # type: ignore[valid-type]
+    normalize_advantage: Flag = True
+    ent_coef: Number(0.0) = 0.0  # type: ignore[valid-type]
+    vf_coef: Number(0.0) = 0.5  # type: ignore[valid-type]
+    max_grad_norm: _POSITIVE = 0.5
+    use_sde: Flag = False
+    sde_sample_freq: Integer(-1) = -1  # type: ignore[valid-type]
+    target_kl: Number(0.0, lo_open=True, optional=True) = None  # type: ignore[valid-type]
+    stats_window_size: Integer(1) = 100  # type: ignore[valid-type]
+
+
+#: ``policy_kwargs.activation_fn`` by name.
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
+
+
+class PolicyKwargs(Strict):
+    """The ActorCriticPolicy options a config may set."""
+
+    net_arch: List(Integer(1), min_length=0) = (64, 64)  # type: ignore[valid-type]
+    activation_fn: Choice(ACTIVATIONS) = "tanh"  # type: ignore[valid-type]
+    log_std_init: Number() = 0.0  # type: ignore[valid-type]
+    ortho_init: Flag = True
+    full_std: Flag = True
+    squash_output: Flag = False
+    share_features_extractor: Flag = True
+
+
+def _normalize_option(value: Any) -> Any:
+    if value is None or value is False:
+        return False
+    if value is True:
+        return {}
+    if isinstance(value, Mapping):
+        return value
+    raise _bad("must be true, false or a mapping of VecNormalize options")
+
+
+NormalizeOption = Annotated[
+    Annotated[Literal[False], Tag("bool[off]")] | Annotated[Normalize, Tag("mapping[options]")],
+    Discriminator(lambda v: "bool[off]" if v is False else "mapping[options]"),
+    BeforeValidator(_normalize_option),
+]
+
+
+class TrainConfig(Strict):
+    """A training file (``configs/ppo/*.yaml``), after its ``--set`` overrides."""
+
+    env_id: Choice(("GranularIntruder-v0",)) = "GranularIntruder-v0"  # type: ignore[valid-type]
+    seed: Integer(0) = 0  # type: ignore[valid-type]
+    n_envs: Integer(1) = 8  # type: ignore[valid-type]
+    n_timesteps: Integer(1) = 10_000  # type: ignore[valid-type]
+    policy: Choice(("MlpPolicy",)) = "MlpPolicy"  # type: ignore[valid-type]
+    normalize: NormalizeOption = Normalize()
+    checkpoint_freq: Integer(0) = 0  # type: ignore[valid-type]  # env steps (0: none)
+    frame_stack: Integer(1) = 1  # type: ignore[valid-type]
+    hyperparameters: Hyperparameters = Hyperparameters()
+    policy_kwargs: PolicyKwargs = PolicyKwargs()
+    env_kwargs: AnyMapping = {}  # the env's keywords: TaskSpec's schema, and the vector env's
+
+
 def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[str, Any]:
-    """The YAML config (or a mapping) merged onto :data:`DEFAULTS` and checked."""
+    """The YAML config (or a mapping) checked against :class:`TrainConfig` and merged onto
+    :data:`DEFAULTS` (only the keys given are passed on to PPO and the policy)."""
     if isinstance(path, Mapping):
-        raw = dict(path)
+        raw: Any = dict(path)
     else:
         with open(path) as f:
-            raw = yaml.safe_load(f) or {}
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{path}: the config must be a mapping")
-    unknown = set(raw) - set(DEFAULTS)
-    if unknown:
-        raise ConfigError(f"unknown config key(s): {', '.join(sorted(unknown))}")
-    cfg = {**DEFAULTS, **raw}
-    if cfg["env_id"] != "GranularIntruder-v0":
-        raise ConfigError(f"env_id = {cfg['env_id']!r}: only GranularIntruder-v0 is supported")
-    for key in ("n_envs", "n_timesteps", "frame_stack"):
-        if int(cfg[key]) != cfg[key] or int(cfg[key]) < 1:
-            raise ConfigError(f"{key} = {cfg[key]!r}: must be an integer >= 1")
-    for key in ("hyperparameters", "policy_kwargs", "env_kwargs"):
-        if not isinstance(cfg[key] or {}, dict):
-            raise ConfigError(f"{key}: must be a mapping")
-        cfg[key] = dict(cfg[key] or {})
-    if cfg["normalize"] in (None, False):
-        cfg["normalize"] = False
-    elif cfg["normalize"] is True:
+            raw = yaml.safe_load(f)
+        raw = {} if raw is None else raw
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{path}: got {shown(raw)}; the config must be a mapping")
+    checked = validate(TrainConfig, raw, ConfigError)
+    cfg = {**DEFAULTS, **{k: v for k, v in raw.items()}}
+    for key in ("seed", "n_envs", "n_timesteps", "checkpoint_freq", "frame_stack", "env_id",
+                "policy", "env_kwargs"):  # fmt: skip
+        cfg[key] = getattr(checked, key) if key in raw else DEFAULTS[key]
+    for key in ("hyperparameters", "policy_kwargs"):
+        cfg[key] = getattr(checked, key).model_dump(exclude_unset=True)
+        if "net_arch" in cfg[key]:
+            cfg[key]["net_arch"] = list(cfg[key]["net_arch"])
+    norm = checked.normalize if "normalize" in raw else DEFAULTS["normalize"]
+    cfg["normalize"] = norm.model_dump(exclude_unset=True) if isinstance(norm, Normalize) else norm
+    if cfg["normalize"] == {}:
         cfg["normalize"] = {"norm_obs": True, "norm_reward": True}
-    elif not isinstance(cfg["normalize"], dict):
-        raise ConfigError("normalize: must be a bool or a mapping of VecNormalize kwargs")
     _check_env_kwargs(cfg["env_kwargs"])
-    _check_hyperparameters(cfg["hyperparameters"])
     return cfg
+
+
+def json_schema() -> dict[str, Any]:
+    """JSON Schema of a training file."""
+    from dem_core.schema import json_schema as schema
+
+    return schema(TrainConfig, "undulate training file")
 
 
 #: env_kwargs the vector env takes besides the task's (render options, its list capacity).
@@ -107,24 +206,17 @@ def _check_env_kwargs(env_kwargs: Mapping[str, Any]) -> None:
         raise ConfigError(
             f"env_kwargs.{unknown[0]}: unknown key; accepted: {', '.join(sorted(accepted))}"
         )
+    vector_types = {
+        "capacity_factor": Integer(1), "render_mode": Choice(("rgb_array",), optional=True),
+        "width": Integer(1), "height": Integer(1), "render_force_chains": Flag,
+    }  # fmt: skip
+    for key in _VECTOR_ONLY:
+        if key in env_kwargs:
+            validate(vector_types[key], env_kwargs[key], ConfigError, f"env_kwargs.{key}")
     try:
         TaskSpec(**{k: v for k, v in env_kwargs.items() if k in accepted})
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"env_kwargs.{exc}") from None
-
-
-def _check_hyperparameters(hyper: Mapping[str, Any]) -> None:
-    import inspect
-
-    from stable_baselines3 import PPO
-
-    params = set(inspect.signature(PPO.__init__).parameters) - {"self", "policy", "env"}
-    unknown = sorted(set(hyper) - params)
-    if unknown:
-        raise ConfigError(
-            f"hyperparameters.{unknown[0]}: not a PPO argument; accepted: "
-            f"{', '.join(sorted(params))}"
-        )
 
 
 #: What ``train`` writes into its directory (``eval/`` is agents.evaluate's, of this model).
@@ -132,12 +224,29 @@ OUTPUTS = (MODEL_FILE, VECNORM_FILE, CONFIG_FILE, "checkpoints", "tb", "episodes
            "train_info.json", "learning_curves.png", "eval")  # fmt: skip
 
 
-def check_out_dir(out: str | os.PathLike[str], overwrite: bool = False) -> None:
-    """Refuse (ConfigError) a training directory that already holds a training's outputs; with
-    ``overwrite``, delete those outputs (only them), so that no old file, e.g. an ``eval/`` of
-    the previous model, is left beside the new model."""
-    import shutil
+#: The list of what a training wrote into its folder: ``--overwrite`` touches only those.
+MANIFEST_FILE = ".undulate-train.json"
 
+
+def _written_by_train(out: Path) -> list[str]:
+    """The outputs in ``out`` that a training wrote (its manifest, or a finished training's
+    ``train_info.json`` for folders from before manifests); [] if none."""
+    manifest = out / MANIFEST_FILE
+    if manifest.is_file():
+        try:
+            names = json.loads(manifest.read_text())["outputs"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return []
+        return [n for n in names if n in OUTPUTS and (out / n).exists()]
+    if (out / "train_info.json").is_file():
+        return [n for n in OUTPUTS if (out / n).exists()]
+    return []
+
+
+def check_out_dir(out: str | os.PathLike[str], overwrite: bool = False) -> None:
+    """Refuse (ConfigError) a training folder that holds outputs, unless ``overwrite``; with it,
+    refuse one whose outputs no training wrote (no manifest): those files are not ours. Deletes
+    nothing: :func:`set_aside` moves the old outputs once the new training is built."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
@@ -147,14 +256,47 @@ def check_out_dir(out: str | os.PathLike[str], overwrite: bool = False) -> None:
     if not overwrite:
         raise ConfigError(
             f"--out {out}: holds a training already ({', '.join(present)}); use a new --out, or "
-            "pass --overwrite to delete those outputs and train again"
+            "pass --overwrite to replace those outputs and train again"
         )
-    for name in present:
-        path = out / name
-        if path.is_dir():
-            shutil.rmtree(path)
-        else:
-            path.unlink()
+    ours = set(_written_by_train(out))
+    foreign = [name for name in present if name not in ours]
+    if foreign:
+        raise ConfigError(
+            f"--out {out}: holds {', '.join(foreign)}, not written by undulate train (no "
+            f"{MANIFEST_FILE} lists them); --overwrite touches only a training's own outputs: "
+            "use a new --out"
+        )
+
+
+def set_aside(out: str | os.PathLike[str]) -> Path | None:
+    """Move the previous training's outputs (:func:`_written_by_train`) into a hidden folder of
+    ``out``; returns it (None if there was nothing). :func:`drop_aside` deletes it once the new
+    training has written its model; after a failed training the old outputs are still there."""
+    out = Path(out)
+    names = _written_by_train(out)
+    if not names:
+        return None
+    aside = out / f".replaced-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
+    aside.mkdir()
+    for name in names:
+        os.replace(out / name, aside / name)
+    with contextlib.suppress(FileNotFoundError):
+        os.replace(out / MANIFEST_FILE, aside / MANIFEST_FILE)
+    return aside
+
+
+def drop_aside(aside: Path | None) -> None:
+    """Delete what :func:`set_aside` moved (the new outputs are complete)."""
+    import shutil
+
+    if aside is not None:
+        shutil.rmtree(aside, ignore_errors=True)
+
+
+def _write_manifest(out: Path) -> None:
+    from dem_core.files import write_text_atomic
+
+    write_text_atomic(out / MANIFEST_FILE, json.dumps({"outputs": list(OUTPUTS)}, indent=1))
 
 
 def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
@@ -163,11 +305,9 @@ def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
     out = dict(kwargs)
     act = out.get("activation_fn")
-    if isinstance(act, str):
+    if isinstance(act, str):  # one of ACTIVATIONS: the schema checked it
         names = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
-        if act.lower() not in names:
-            raise ConfigError(f"policy_kwargs.activation_fn = {act!r}: one of {sorted(names)}")
-        out["activation_fn"] = names[act.lower()]
+        out["activation_fn"] = names[act]
     return out
 
 
@@ -217,11 +357,8 @@ def train(
     torch.set_num_threads(1)  # the DEM (Numba) has the cores
     check_out_dir(out, overwrite)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     cfg = dict(cfg)
-    with open(out / CONFIG_FILE, "w") as f:
-        yaml.safe_dump(cfg, f, sort_keys=False)
-
+    # Everything is built before a previous training is touched: a failure here leaves it as is.
     venv, timer = make_venv(cfg, timed=True)
     if cfg["normalize"]:
         norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
@@ -232,6 +369,11 @@ def train(
         cfg["policy"], venv, seed=int(cfg["seed"]), device="cpu", verbose=verbose,
         policy_kwargs=_policy_kwargs(cfg["policy_kwargs"]), **cfg["hyperparameters"],
     )  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    aside = set_aside(out)
+    _write_manifest(out)
+    with open(out / CONFIG_FILE, "w") as f:
+        yaml.safe_dump(cfg, f, sort_keys=False)
     formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
     model.set_logger(configure(str(out / "tb"), formats))
     physics = PhysicsLoggerCallback(out / "episodes.csv")
@@ -274,6 +416,7 @@ def train(
         json.dump(info, f, indent=2)
     venv.close()
     plot_learning_curves(out)
+    drop_aside(aside)
     return info
 
 
@@ -390,7 +533,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (rich)")
     p.add_argument("--quiet", action="store_true", help="no SB3 stdout table")
     p.add_argument("--overwrite", action="store_true",
-                   help="train into an --out that holds a training (its outputs are deleted)")
+                   help="train into an --out that holds a training: its outputs are moved aside "
+                        "once the new one is built and deleted once it has finished")
     return p
 
 
@@ -407,8 +551,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raw["seed"] = args.seed
         cfg = load_train_config(raw)
         out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
-        if not args.overwrite:
-            check_out_dir(out)  # before the env and torch set-up, not after
+        check_out_dir(out, args.overwrite)  # before the env and torch set-up, not after
     except (OSError, ConfigError, yaml.YAMLError) as exc:
         print(f"undulate train: {exc}", file=sys.stderr)
         return 2

@@ -226,10 +226,17 @@ def test_train_refuses_an_existing_training(tmp_path, capsys) -> None:
     assert main(["train", cfg, "--out", str(out), "--quiet"]) == 2
     assert "pass --overwrite" in capsys.readouterr().err
     assert (out / "model.zip").read_bytes() == b"old model"
-    from agents.train import check_out_dir
+    from agents.train import ConfigError, check_out_dir, set_aside
 
-    check_out_dir(out, overwrite=True)  # what --overwrite does first: the old outputs go
+    # no manifest and no train_info.json: not a training's folder, --overwrite leaves it alone
+    with pytest.raises(ConfigError, match="not written by undulate train"):
+        check_out_dir(out, overwrite=True)
+    (out / "train_info.json").write_text("{}")
+    check_out_dir(out, overwrite=True)  # a finished training's folder: accepted, nothing deleted
+    assert (out / "model.zip").read_bytes() == b"old model"
+    aside = set_aside(out)  # what --overwrite does once the new training is built
     assert not (out / "model.zip").exists() and not (out / "eval").exists()
+    assert (aside / "model.zip").read_bytes() == b"old model"
 
 
 # ------------------------------------------------------------------------------ one sweep
