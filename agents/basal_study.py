@@ -11,10 +11,10 @@ is the paper's box, time-capped (the caps are in the sweep files and in every ro
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import math
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -28,6 +28,8 @@ from dem_core import observables as obs
 from dem_core.cache import cached_packing
 from dem_core.config import BASAL_RULES, load_config
 
+from .cli_args import OneLineParser, integer
+from .outputs import ReplaceError, refuse_fewer_rows, require_runs
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
 from .run import SUMMARY_COLUMNS, load_run
 from .sweep import load_sweep, run_sweep, write_text_atomic
@@ -368,6 +370,9 @@ def basal_study(
     """
     runs, docs = Path(runs), Path(docs)
     figures = docs / "figures" / "basal"
+    if plots_only:
+        require_runs(runs, list(only) if only else [n for n in SWEEPS if (runs / n).is_dir()] or
+                     list(SWEEPS))  # fmt: skip
     for name in list(only) if only else list(SWEEPS):
         if plots_only:
             break
@@ -377,6 +382,7 @@ def basal_study(
         print(f"basal-study: {name}: {result.computed} computed, {result.skipped} kept, "
               f"{len(result.failed)} failed, {time.perf_counter() - t0:.0f} s")  # fmt: skip
     rows = _rows(runs)
+    refuse_fewer_rows(docs / "basal_study_summary.csv", len(rows))  # before anything is drawn
     docs.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=["sweep", *SUMMARY_COLUMNS, "dt"], extrasaction="ignore")
@@ -411,14 +417,18 @@ def basal_study(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="undulate basal-study", description=__doc__.split("\n")[0])
+    p = OneLineParser(prog="undulate basal-study", description=__doc__.split("\n")[0])
     p.add_argument("--runs", default="runs/basal", help="run directory (HDF5, resumable)")
     p.add_argument("--docs", default="docs", help="where the figures and the CSVs go")
     p.add_argument("--only", nargs="+", choices=SWEEPS, help="a subset of the sweeps")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes")
+    p.add_argument("--workers", type=integer(0), default=None, help="local worker processes")
     p.add_argument("--plots-only", action="store_true", help="redraw from existing runs")
     args = p.parse_args(argv)
-    basal_study(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    try:
+        basal_study(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    except ReplaceError as exc:
+        print(f"undulate basal-study: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -16,6 +16,8 @@ computed. ``--scheduler`` sends the runs to a Dask distributed scheduler instead
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
 import os
 import sys
@@ -305,12 +307,34 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] in _DELEGATED:
         return _delegate(_DELEGATED[argv[0]], argv[1:])
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from dem_core.files import write_error_line, write_errors_as_exceptions
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
+    try:
+        return _dispatch(argv)
+    except BrokenPipeError:
+        # `undulate plot DIR | head`: the reader has gone; say nothing more on that pipe
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except OSError as exc:
+        if exc.errno not in _WRITE_ERRNOS and "write" not in str(exc).lower():
+            raise
+        print(f"undulate: a write failed: {write_error_line(exc)}", file=sys.stderr)
+        return 1
+
+
+#: errnos of a write that cannot go on (full disk, size limit, quota, read-only filesystem).
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS}
 
 
 if __name__ == "__main__":

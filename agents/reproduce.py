@@ -25,6 +25,7 @@ from typing import Any
 
 from dem_core.minimum_model import natural_frequency
 
+from .outputs import ReplaceError, refuse_fewer_rows, require_runs
 from .plots import PlotError, plot_sweep
 from .run import SUMMARY_COLUMNS
 from .sweep import load_sweep, run_sweep, write_text_atomic
@@ -114,6 +115,11 @@ def reproduce(
     figures = docs / "figures" / "reproduction"
     names = list(only) if only else list(SWEEPS)
     timing = []
+    if plots_only:
+        require_runs(runs, names)
+        rows = [r for n in SWEEPS if (runs / n / "summary.csv").is_file()
+                for r in read_summary(runs / n / "summary.csv")]  # fmt: skip
+        refuse_fewer_rows(docs / "reproduction_summary.csv", len(rows))
     for name in names:
         sweep = load_sweep(REPRO_DIR / f"{name}.yaml")
         if not plots_only:
@@ -133,6 +139,7 @@ def reproduce(
         path = runs / name / "summary.csv"
         if path.is_file():
             rows += [{"sweep": name, **r} for r in read_summary(path)]
+    refuse_fewer_rows(docs / "reproduction_summary.csv", len(rows))
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=["sweep", *SUMMARY_COLUMNS, "label"], extrasaction="ignore")
     w.writeheader()
@@ -165,7 +172,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    reproduce(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    try:
+        reproduce(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    except ReplaceError as exc:
+        print(f"undulate reproduce: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -44,7 +44,7 @@ from pydantic import BaseModel, create_model
 
 from dem_core.cache import cache_path, cached_packing
 from dem_core.config import BASAL_RULES
-from dem_core.files import clean_temp_files, write_text_atomic
+from dem_core.files import clean_temp_files, write_errors_as_exceptions, write_text_atomic
 from dem_core.minimum_model import natural_frequency
 from dem_core.schema import (
     STRICT,
@@ -223,6 +223,7 @@ def _watch_parent(parent: int) -> None:
 
 
 def _worker_init(parent: int) -> None:
+    write_errors_as_exceptions()
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
 
 

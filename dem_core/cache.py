@@ -37,6 +37,7 @@ from .config import (
     config_to_dict,
     load_config,
 )
+from .files import clean_temp_files
 from .hashing import json_hash, to_json
 from .hdf5 import SnapshotError
 from .packing import PackingProtocol, prepare_packing
@@ -225,6 +226,7 @@ def cached_packing(
     sim = prepare_packing(cfg, phi, seed, protocol, progress=progress)
     wall = time.perf_counter() - t0
     path.parent.mkdir(parents=True, exist_ok=True)
+    clean_temp_files(path.parent)  # leftovers of writers that died (a full disk, a kill)
     attrs = {
         "packing_key": key,
         "packing_key_payload": to_json(key_payload(cfg, phi, seed, protocol)),

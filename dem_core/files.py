@@ -15,6 +15,8 @@ a file another machine is still writing.
 from __future__ import annotations
 
 import contextlib
+import errno
+import io
 import os
 import re
 import secrets
@@ -116,6 +118,12 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
     try:
         yield tmp
         commit(tmp, path)
+    except OSError as exc:
+        discard(tmp)
+        if exc.filename is None or exc.filename == str(tmp):  # name the file the user asked for
+            reason = exc.strerror or (str(exc).splitlines() or [type(exc).__name__])[0]
+            raise OSError(exc.errno, reason, str(path)) from exc
+        raise
     except BaseException:
         discard(tmp)
         raise
@@ -134,12 +142,38 @@ def write_bytes_atomic(path: PathLike, data: bytes) -> None:
 
 
 def write_hdf5_atomic(path: PathLike, writer_fn: Callable[[Any], Any]) -> None:
-    """Write an HDF5 file through ``writer_fn(h5file)`` so that ``path`` is never half-written."""
+    """Write an HDF5 file through ``writer_fn(h5file)`` so that ``path`` is never half-written.
+
+    The file is built in memory and written out by Python: a full disk or a file-size limit is
+    then one ``OSError`` naming ``path`` (the temporary file deleted), not an HDF5 library that
+    fails inside its own writes and crashes the interpreter on exit.
+    """
     import h5py  # imported here: the text writers above are used where h5py is not needed
 
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as f:
         writer_fn(f)
-        f.flush()
+    write_bytes_atomic(path, buffer.getbuffer())
+
+
+def write_errors_as_exceptions() -> None:
+    """Make a file-size limit (``ulimit -f``) an ``OSError`` (EFBIG) at the write that hits it
+    instead of SIGXFSZ, which kills the process before it can delete its temporary file."""
+    import signal
+
+    if hasattr(signal, "SIGXFSZ"):
+        with contextlib.suppress(ValueError, OSError):  # ValueError: not the main thread
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+
+
+def write_error_line(exc: OSError) -> str:
+    """One line for a failed write: the path and the reason (a full disk, a size limit, ...)."""
+    path = exc.filename or ""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    reason = exc.strerror or text
+    if exc.errno in (errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", -1)):
+        reason += " (disk full or file-size limit; nothing partial was left under the name)"
+    return f"{path}: {reason}" if path else reason
 
 
 def _pid_alive(pid: int) -> bool:
@@ -200,6 +234,8 @@ __all__ = [
     "clean_temp_files",
     "commit",
     "discard",
+    "write_error_line",
+    "write_errors_as_exceptions",
     "fsync_dir",
     "fsync_file",
     "hostname",

@@ -1,0 +1,48 @@
+"""Guards of the report commands: committed tables and figures are never replaced by less.
+
+``undulate basal-study --plots-only`` or ``undulate reproduce --plots-only`` pointed at a missing
+or empty run folder would otherwise redraw every committed figure with empty panels and rewrite
+the summary tables with a header only. These checks run before anything is written.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable
+from pathlib import Path
+
+
+class ReplaceError(ValueError):
+    """A report would replace committed outputs with fewer rows or empty panels."""
+
+
+def data_rows(path: Path) -> int:
+    """Data rows of a CSV file (its header excluded); 0 if it does not exist."""
+    if not path.is_file():
+        return 0
+    with open(path, newline="", encoding="utf-8") as f:
+        return max(sum(1 for _ in csv.reader(f)) - 1, 0)
+
+
+def require_runs(runs: Path, names: Iterable[str]) -> None:
+    """Refuse a run folder without run files for any of the sweeps ``names``."""
+    names = list(names)
+    empty = [n for n in names if not any((runs / n).glob("*.h5"))]
+    if empty:
+        raise ReplaceError(
+            f"--runs {runs}: no run files (*.h5) for {', '.join(empty)}; nothing to draw "
+            "(run the study first, or give the folder that holds its runs)"
+        )
+
+
+def refuse_fewer_rows(path: Path, n_new: int) -> None:
+    """Refuse to replace the table ``path`` with one of fewer rows (or none)."""
+    n_old = data_rows(path)
+    if n_new == 0 or n_new < n_old:
+        raise ReplaceError(
+            f"{path}: would be replaced by {n_new} row(s) instead of {n_old}; refusing (its "
+            "figures would lose panels too): give another --docs folder for a partial report"
+        )
+
+
+__all__ = ["ReplaceError", "data_rows", "refuse_fewer_rows", "require_runs"]
