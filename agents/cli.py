@@ -158,10 +158,6 @@ def _run(args: argparse.Namespace) -> int:
             initial_speed=args.initial_speed,
         )  # fmt: skip
         spec.config()
-        try:
-            spec.protocol()
-        except TypeError as exc:
-            raise ValueError(f"--packing-protocol: {exc}") from None
         from dem_core.cache import resolve_packing_fraction
 
         resolve_packing_fraction(spec.config(), spec.packing_fraction)
@@ -200,6 +196,41 @@ def _omega0(args: argparse.Namespace) -> int:
         f"k_contact = {m.k_contact:.1f} N/m at overlap {m.overlap:g} m, "
         f"k_eff = {m.k_eff:.2f} N/m, m_int = {m.m_int * 1e3:.3f} g"
     )
+    return 0
+
+
+def schemas() -> dict[str, Any]:
+    """The JSON Schema of each input file kind, by name (``undulate schema KIND``)."""
+    from dem_core.config import SimulationConfig
+    from dem_core.packing import PackingProtocol
+    from dem_core.schema import arguments_model, json_schema
+    from undulate_env.task import ARGUMENT_RULES, TaskSpec
+
+    from .sweep import sweep_file_model
+    from .train import json_schema as train_schema
+
+    return {
+        "config": lambda: json_schema(SimulationConfig, "undulate simulation config"),
+        "sweep": lambda: json_schema(sweep_file_model(), "undulate sweep file"),
+        "train": train_schema,
+        "packing-protocol": lambda: json_schema(
+            arguments_model(PackingProtocol, {}), "undulate packing protocol"
+        ),
+        "env": lambda: json_schema(arguments_model(TaskSpec, ARGUMENT_RULES), "env keywords"),
+    }
+
+
+def _schema(args: argparse.Namespace) -> int:
+    import json
+
+    text = json.dumps(schemas()[args.kind](), indent=2) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        from dem_core.files import write_text_atomic
+
+        write_text_atomic(args.out, text)
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -300,6 +331,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--overlap", type=number(0, unit="m"), default=0.0,
                    help="grain-grain overlap at which k_contact is evaluated, m (default 0)")
     s.set_defaults(func=_omega0)
+
+    s = sub.add_parser("schema", help="JSON Schema of an input file, for editors to check YAML")
+    s.add_argument("kind", choices=("config", "sweep", "train", "packing-protocol", "env"),
+                   help="which input: config, sweep, train, packing-protocol, env (keywords)")
+    s.add_argument("--out", default=None, help="write it to this file (default: stdout)")
+    s.set_defaults(func=_schema)
 
     for name, module in _DELEGATED.items():
         s = sub.add_parser(name, help=f"see undulate {name} --help", add_help=False)

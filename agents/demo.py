@@ -6,7 +6,6 @@ time; it is not the paper's configuration. It prints the intruder's progress and
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -30,13 +29,16 @@ def write_atomic_h5(path: Path, datasets: dict[str, np.ndarray], attrs: dict) ->
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__)
+    from .cli_args import OneLineParser, integer, number
+
+    p = OneLineParser(prog="python -m agents.demo", description=__doc__)
     p.add_argument("--preset", default="small")
-    p.add_argument("--packing-fraction", type=float, default=None)
-    p.add_argument("--F0", type=float, default=None, help="force amplitude, N")
-    p.add_argument("--omega", type=float, default=None, help="angular frequency, rad/s")
-    p.add_argument("--time", type=float, default=0.2, help="physical time to simulate, s")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--packing-fraction", type=number(0.0, lo_open=True, hi=1.0), default=None)
+    p.add_argument("--F0", type=number(0.0), default=None, help="force amplitude, N")
+    p.add_argument("--omega", type=number(0.0), default=None, help="angular frequency, rad/s")
+    p.add_argument("--time", type=number(0.0, lo_open=True), default=0.2,
+                   help="physical time to simulate, s")
+    p.add_argument("--seed", type=integer(0), default=0)
     p.add_argument("--out", default="demo_output")
     args = p.parse_args(argv)
 

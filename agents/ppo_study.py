@@ -17,7 +17,6 @@ Held-out packings are 8 .. 23 (training uses 0 .. 7, the env's ``n_packings = 8`
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import math
@@ -443,32 +442,37 @@ def evaluate_transfer(
 
 # ------------------------------------------------------------------------------ CLI
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m agents.ppo_study",
-                                description=__doc__.split("\n")[0])  # fmt: skip
-    sub = p.add_subparsers(dest="cmd", required=True)
+    from dem_core.config import BASAL_RULES
+
+    from .cli_args import OneLineParser, integer, number
+
+    p = OneLineParser(prog="python -m agents.ppo_study",
+                      description=__doc__.split("\n")[0])  # fmt: skip
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=OneLineParser)
     b = sub.add_parser("baselines")
     b.add_argument("--out", required=True)
-    b.add_argument("--basal-rule", default=None)
-    b.add_argument("--F0", type=float, default=None)
-    b.add_argument("--n-packings", type=int, default=len(HELD_OUT))
+    b.add_argument("--basal-rule", default=None, choices=BASAL_RULES)
+    b.add_argument("--F0", type=number(0.0, lo_open=True, unit="N"), default=None)
+    b.add_argument("--n-packings", type=integer(1), default=len(HELD_OUT))
     b.add_argument("--record-dir", default=None)
     c = sub.add_parser("checkpoints")
     c.add_argument("run_dir")
     c.add_argument("--label", required=True)
     c.add_argument("--out", required=True)
-    c.add_argument("--n-packings", type=int, default=len(HELD_OUT))
-    c.add_argument("--full", type=int, nargs="*", default=None,
+    c.add_argument("--n-packings", type=integer(1), default=len(HELD_OUT))
+    c.add_argument("--full", type=integer(0), nargs="*", default=None,
                    help="checkpoints (timesteps) on all packings (default: all)")
-    c.add_argument("--n-sub", type=int, default=0, help="packings for the other checkpoints")
-    c.add_argument("--stochastic", type=int, nargs="*", default=[])
+    c.add_argument("--n-sub", type=integer(0), default=0,
+                   help="packings for the other checkpoints")
+    c.add_argument("--stochastic", type=integer(0), nargs="*", default=[])
     c.add_argument("--record-dir", default=None)
-    c.add_argument("--min-step", type=int, default=0, help="skip earlier checkpoints")
+    c.add_argument("--min-step", type=integer(0), default=0, help="skip earlier checkpoints")
     tr = sub.add_parser("transfer", help="final policies and baselines on another preset")
     tr.add_argument("run_dirs", nargs="+")
     tr.add_argument("--out", required=True)
     tr.add_argument("--preset", default="paper")
-    tr.add_argument("--packing-fraction", type=float, default=0.80)
-    tr.add_argument("--packings", type=int, nargs="+", default=[0])
+    tr.add_argument("--packing-fraction", type=number(0.0, lo_open=True, hi=1.0), default=0.80)
+    tr.add_argument("--packings", type=integer(0), nargs="+", default=[0])
     args = p.parse_args(argv)
     if args.cmd == "transfer":
         evaluate_transfer(args.run_dirs, args.out, preset=args.preset,

@@ -57,6 +57,30 @@ def _bad(problem: str) -> PydanticCustomError:
 # ------------------------------------------------------------------------------ constrained types
 
 
+@dataclasses.dataclass(frozen=True)
+class Kind:
+    """What a constrained type accepts, kept in its metadata (the table-driven tests read it)."""
+
+    kind: str  # "number", "integer", "flag", "choice", "name", "text", "list"
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    optional: bool = False
+    choices: tuple = ()
+    item: Any = None
+
+
+def kind_of(annotation: Any) -> Kind | None:
+    """The :class:`Kind` of a constrained type (or of a pydantic field's metadata list)."""
+    metadata = (
+        annotation
+        if isinstance(annotation, list)
+        else (typing.get_args(annotation)[1:] if typing.get_origin(annotation) is Annotated else ())
+    )
+    return next((m for m in metadata if isinstance(m, Kind)), None)
+
+
 def Number(  # noqa: N802 (a type factory, named like a type)
     lo: float | None = None,
     hi: float | None = None,
@@ -81,7 +105,8 @@ def Number(  # noqa: N802 (a type factory, named like a type)
     if hi is not None:
         bounds.append(at.Lt(hi) if hi_open else at.Le(hi))
     base = Annotated[(float, *bounds)] if bounds else float
-    return Annotated[(base | None) if optional else base, BeforeValidator(check)]
+    kind = Kind("number", lo, hi, lo_open, hi_open, optional)
+    return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
 
 
 def integer_requirement(lo: int | None = None, hi: int | None = None) -> str:
@@ -122,7 +147,8 @@ def Integer(lo: int | None = None, hi: int | None = None, *, optional: bool = Fa
     bounds = [at.Ge(lo)] if lo is not None else []
     bounds += [at.Le(hi)] if hi is not None else []
     base = Annotated[(int, *bounds)] if bounds else int
-    return Annotated[(base | None) if optional else base, BeforeValidator(check)]
+    kind = Kind("integer", lo, hi, optional=optional)
+    return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
 
 
 def _check_flag(value: Any) -> bool:
@@ -132,7 +158,7 @@ def _check_flag(value: Any) -> bool:
 
 
 #: A boolean: ``true`` or ``false``, never the string ``"False"`` or the number 0.
-Flag = Annotated[bool, BeforeValidator(_check_flag)]
+Flag = Annotated[bool, BeforeValidator(_check_flag), Kind("flag")]
 
 
 def one_of(values: Iterable[Any]) -> str:
@@ -151,7 +177,8 @@ def Choice(values: Sequence[str], *, optional: bool = False) -> Any:  # noqa: N8
         return value
 
     base = Literal[values]  # type: ignore[valid-type]
-    return Annotated[(base | None) if optional else base, BeforeValidator(check)]
+    kind = Kind("choice", optional=optional, choices=values)
+    return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
 
 
 def _check_name(value: Any) -> str:
@@ -161,7 +188,7 @@ def _check_name(value: Any) -> str:
 
 
 #: A non-empty string.
-Name = Annotated[str, at.MinLen(1), BeforeValidator(_check_name)]
+Name = Annotated[str, at.MinLen(1), BeforeValidator(_check_name), Kind("name")]
 
 
 def _check_text(value: Any) -> str:
@@ -171,7 +198,7 @@ def _check_text(value: Any) -> str:
 
 
 #: Any string (not a number written for one).
-Text = Annotated[str, BeforeValidator(_check_text)]
+Text = Annotated[str, BeforeValidator(_check_text), Kind("text")]
 
 
 def _check_path(value: Any) -> str | None:
@@ -209,7 +236,9 @@ def List(item: Any, *, min_length: int = 1) -> Any:  # noqa: N802
         return tuple(value)
 
     extra = Field(json_schema_extra={"minItems": min_length})  # MinLen would report twice
-    return Annotated[tuple[item, ...], extra, BeforeValidator(check)]
+    return Annotated[
+        tuple[item, ...], extra, BeforeValidator(check), Kind("list", lo=min_length, item=item)
+    ]
 
 
 # ------------------------------------------------------------------------------ errors
@@ -468,6 +497,7 @@ __all__ = [
     "Choice",
     "Flag",
     "Integer",
+    "Kind",
     "List",
     "Name",
     "Number",
@@ -484,6 +514,7 @@ __all__ = [
     "error_line",
     "field_type",
     "integer_requirement",
+    "kind_of",
     "json_schema",
     "one_of",
     "shown",

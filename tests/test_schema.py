@@ -1,0 +1,304 @@
+"""The declarative input schemas (dem_core.schema): a table over every declared key, one bad value
+of each kind, for every input; and the hostile-user cases they were written for."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import typing
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from pydantic import BaseModel
+
+from agents.cli import main, schemas
+from agents.run import _RUN_RULES, RunSpec
+from agents.sweep import SweepError, sweep_file_model, sweep_from_dict
+from agents.train import ConfigError as TrainConfigError
+from agents.train import TrainConfig, load_train_config
+from dem_core.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
+from dem_core.packing import PackingProtocol
+from dem_core.schema import Kind, arguments_model, kind_of
+from undulate_env.task import ARGUMENT_RULES, TaskSpec
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def bad_values(kind: Kind) -> list[Any]:
+    """One bad value of each kind for a declared key: wrong type, out of range, nan/inf, a list
+    for a scalar (and None where None is not accepted)."""
+    if kind.kind == "number":
+        out = ["abc", True, math.nan, math.inf, [1.0]]
+        if kind.lo is not None:
+            out.append(kind.lo if kind.lo_open else kind.lo - 1.0)
+        if kind.hi is not None:
+            out.append(kind.hi if kind.hi_open else kind.hi + 1.0)
+    elif kind.kind == "integer":
+        out = [0.5, True, "3", [1]]
+        if kind.lo is not None:
+            out.append(int(kind.lo) - 1)
+        if kind.hi is not None:
+            out.append(int(kind.hi) + 1)
+    elif kind.kind == "flag":
+        out = ["False", 0, [True]]
+    elif kind.kind == "choice":
+        out = ["no-such-choice", 3, [kind.choices[0]]]
+    elif kind.kind in ("name", "text"):
+        out = [3, ["x"]] + ([""] if kind.kind == "name" else [])
+    elif kind.kind == "list":
+        item = kind_of(kind.item)
+        out = [1, "x"] + ([[]] if kind.lo else [])
+        out += [[v] for v in bad_values(item)[:2]] if item else []
+    else:
+        raise AssertionError(kind)
+    if not kind.optional:
+        out.append(None)
+    return out
+
+
+def declared(tp: Any, prefix: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], Kind]]:
+    """(path, Kind) of every constrained key under a model or dataclass, recursively."""
+    out: list[tuple[tuple[str, ...], Kind]] = []
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        items = [(n, f.metadata, f.annotation) for n, f in tp.model_fields.items()]
+    elif dataclasses.is_dataclass(tp):
+        hints = typing.get_type_hints(tp, include_extras=True)
+        items = [(f.name, hints[f.name], hints[f.name]) for f in dataclasses.fields(tp) if f.init]
+    elif isinstance(tp, type) and hasattr(tp, "__required_keys__"):  # a TypedDict
+        items = [(n, h, h) for n, h in typing.get_type_hints(tp, include_extras=True).items()]
+    else:
+        return out
+    for name, meta, annotation in items:
+        kind = kind_of(meta)
+        if kind is not None:
+            out.append(((*prefix, name), kind))
+            continue
+        sub = typing.get_args(annotation)[0] if typing.get_origin(annotation) else annotation
+        out += declared(sub, (*prefix, name))
+    return out
+
+
+def nested(path: tuple[str, ...], value: Any) -> dict[str, Any]:
+    out: Any = value
+    for key in reversed(path):
+        out = {key: out}
+    return out
+
+
+def _check(call, error: type[Exception], path: tuple[str, ...], value: Any, prefix: str = ""):
+    with pytest.raises(error) as info:
+        call()
+    msg = str(info.value)
+    key = prefix + ".".join(path)
+    assert "\n" not in msg, msg
+    assert msg.startswith(key), (key, value, msg)  # names the dotted key first
+    assert "got" in msg or "unknown" in msg or "missing" in msg, msg
+
+
+# ------------------------------------------------------------------------------ the tables
+CONFIG_KEYS = declared(SimulationConfig)
+SWEEP_KEYS = declared(sweep_file_model())
+TRAIN_KEYS = [p for p in declared(TrainConfig) if p[0][0] != "normalize"]
+PROTOCOL_KEYS = declared(arguments_model(PackingProtocol, {}))
+TASK_KEYS = declared(arguments_model(TaskSpec, ARGUMENT_RULES))
+RUN_KEYS = declared(arguments_model(RunSpec, _RUN_RULES))
+
+
+def _cases(keys):
+    return [(path, v) for path, kind in keys for v in bad_values(kind)]
+
+
+def _id(case) -> str:
+    return f"{'.'.join(case[0]) if isinstance(case, tuple) else case}"
+
+
+def test_every_input_kind_is_covered() -> None:
+    # the schema's coverage, per input (also in the report): no kind is left without keys
+    sizes = {
+        "config": len(CONFIG_KEYS), "sweep": len(SWEEP_KEYS), "train": len(TRAIN_KEYS),
+        "protocol": len(PROTOCOL_KEYS), "env": len(TASK_KEYS), "run": len(RUN_KEYS),
+    }  # fmt: skip
+    assert min(sizes.values()) >= 5, sizes
+    assert {p[-1] for p, _ in CONFIG_KEYS} >= {"time_step", "restitution", "rule", "F0"}
+
+
+@pytest.mark.parametrize(("path", "value"), _cases(CONFIG_KEYS), ids=repr)
+def test_config_rejects_each_bad_value(path, value) -> None:
+    _check(lambda: load_config("small", nested(path, value)), ConfigError, path, value)
+
+
+SWEEP = {"preset": "small", "packing_fractions": [0.807], "omegas": [125], "F0": [0.8],
+         "time_cap": 0.01}  # fmt: skip
+
+
+@pytest.mark.parametrize(("path", "value"), _cases(SWEEP_KEYS), ids=repr)
+def test_sweep_rejects_each_bad_value(path, value) -> None:
+    raw = {**copy.deepcopy(SWEEP), **nested(path, value)}
+    if path[0] == "jam":
+        raw["jam"] = {path[1]: value}
+    _check(lambda: sweep_from_dict(raw), SweepError, path, value)
+
+
+TRAIN = yaml.safe_load((ROOT / "configs" / "ppo" / "smoke.yaml").read_text())
+
+
+@pytest.mark.parametrize(("path", "value"), _cases(TRAIN_KEYS), ids=repr)
+def test_training_file_rejects_each_bad_value(path, value) -> None:
+    raw = copy.deepcopy(TRAIN)
+    node = raw
+    for key in path[:-1]:
+        node = node.setdefault(key, {})
+    node[path[-1]] = value
+    _check(lambda: load_train_config(raw), TrainConfigError, path, value)
+
+
+@pytest.mark.parametrize(("path", "value"), _cases(PROTOCOL_KEYS), ids=repr)
+def test_packing_protocol_rejects_each_bad_value(path, value) -> None:
+    call = lambda: PackingProtocol.from_overrides({path[0]: value})  # noqa: E731
+    _check(call, ValueError, path, value, "packing_protocol.")
+    direct = lambda: PackingProtocol(**{path[0]: value})  # noqa: E731
+    _check(direct, ValueError, path, value, "packing_protocol.")
+
+
+@pytest.mark.parametrize(("path", "value"), _cases(TASK_KEYS), ids=repr)
+def test_env_keywords_reject_each_bad_value(path, value) -> None:
+    _check(lambda: TaskSpec(**{path[0]: value}), ValueError, path, value)
+
+
+RUN = {"packing_fraction": 0.807, "omega": 125.0, "F0": 0.8}
+
+
+@pytest.mark.parametrize(("path", "value"), _cases(RUN_KEYS), ids=repr)
+def test_run_spec_rejects_each_bad_value(path, value) -> None:
+    _check(lambda: RunSpec(**{**RUN, path[0]: value}), ValueError, path, value)
+
+
+def test_unknown_keys_are_named_with_the_accepted_ones() -> None:
+    with pytest.raises(ConfigError, match=r"^drive\.omgea: unknown key .*accepted keys: F0, omega"):
+        load_config("small", {"drive": {"omgea": 1.0}})
+    with pytest.raises(SweepError, match=r"^jam\.windw: unknown key"):
+        sweep_from_dict({**SWEEP, "jam": {"windw": 1.0}})
+    with pytest.raises(TrainConfigError, match=r"^hyperparameters\.device: unknown key"):
+        load_train_config({**TRAIN, "hyperparameters": {"device": "cuda"}})
+    with pytest.raises(TypeError):
+        TaskSpec(bogus=1)  # a keyword the dataclass does not have: Python's own TypeError
+
+
+def test_the_rule_names_come_from_the_config_tuple() -> None:
+    # a rule added to BASAL_RULES is accepted everywhere without retyping it
+    enum = schemas()["config"]()["$defs"]["BasalFrictionConfig"]["properties"]["rule"]
+    assert tuple(enum["enum"]) == BASAL_RULES
+    assert tuple(schemas()["sweep"]()["properties"]["basal_rules"]["items"]["enum"]) == BASAL_RULES
+
+
+# ------------------------------------------------------------------------------ the issue's cases
+def test_the_hostile_user_cases_fail_before_any_work() -> None:
+    cases = [
+        (lambda: sweep_from_dict({**SWEEP, "seeds": [0.5, 0.7]}), "seeds[0]: got 0.5"),
+        (lambda: sweep_from_dict({**SWEEP, "time_cap": [0.3]}), "time_cap: got [0.3]"),
+        (lambda: sweep_from_dict({**SWEEP, "packing_basal_rule": ["stop"]}), "packing_basal_rule"),
+        (lambda: sweep_from_dict({**SWEEP, "packing_time_step": 1.0e-3}), "packing_time_step"),
+        (lambda: sweep_from_dict({**SWEEP, "workers": -1}), "workers: got -1"),
+        (lambda: TaskSpec(truncate_on_jam="False"), "truncate_on_jam: got 'False'"),
+        (lambda: load_train_config({**TRAIN, "n_envs": "abc"}), "n_envs: got 'abc'"),
+        (lambda: load_train_config({**TRAIN, "seed": -1}), "seed: got -1"),
+        (lambda: load_train_config({**TRAIN, "hyperparameters": {"n_steps": 0}}),
+         "hyperparameters.n_steps: got 0"),
+        (lambda: PackingProtocol.from_overrides({"relax_chunk": 0}), "relax_chunk: got 0"),
+        (lambda: PackingProtocol.from_overrides({"growth_stages": 0}), "growth_stages: got 0"),
+        (lambda: PackingProtocol.from_overrides({"relax_steps": -5}), "relax_steps: got -5"),
+    ]  # fmt: skip
+    for call, fragment in cases:
+        with pytest.raises(ValueError, match=None) as info:
+            call()
+        assert fragment in str(info.value), (fragment, str(info.value))
+
+
+def test_run_with_a_looping_protocol_exits_2_at_once(capsys) -> None:
+    args = ["run", "--phi", "0.807", "--packing-protocol", '{"relax_chunk": 0}', "--out", "x.h5"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "packing_protocol.relax_chunk: got 0; must be an integer >= 1" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_train_overwrite_with_a_bad_override_keeps_the_old_training(tmp_path, capsys) -> None:
+    out = tmp_path / "ppo"
+    for name in ("checkpoints", "tb"):
+        (out / name).mkdir(parents=True)
+    (out / "model.zip").write_bytes(b"old model")
+    (out / "train_info.json").write_text("{}")
+    cfg = str(ROOT / "configs" / "ppo" / "smoke.yaml")
+    before = sorted(p.name for p in out.iterdir())
+    code = main(["train", cfg, "--out", str(out), "--overwrite",
+                 "--set", "hyperparameters.learning_rate=abc"])  # fmt: skip
+    assert code == 2
+    assert "hyperparameters.learning_rate: got 'abc'" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == before
+    assert (out / "model.zip").read_bytes() == b"old model"
+
+
+def test_train_overwrite_leaves_a_folder_no_training_wrote(tmp_path, capsys) -> None:
+    out = tmp_path / "mine"
+    (out / "eval").mkdir(parents=True)
+    (out / "config.yaml").write_text("my own file\n")
+    (out / "episodes.csv").write_text("a,b\n1,2\n")
+    cfg = str(ROOT / "configs" / "ppo" / "smoke.yaml")
+    assert main(["train", cfg, "--out", str(out), "--overwrite", "--quiet"]) == 2
+    assert "not written by undulate train" in capsys.readouterr().err
+    assert (out / "config.yaml").read_text() == "my own file\n" and (out / "eval").is_dir()
+
+
+def test_plots_only_on_a_missing_run_folder_changes_nothing(tmp_path, capsys) -> None:
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    table = docs / "basal_study_summary.csv"
+    table.write_text("sweep,x\na,1\nb,2\n")
+    args = ["basal-study", "--plots-only", "--runs", str(tmp_path / "nope"), "--docs", str(docs)]
+    assert main(args) == 2
+    assert "no run files" in capsys.readouterr().err
+    assert table.read_text() == "sweep,x\na,1\nb,2\n" and sorted(docs.iterdir()) == [table]
+    (tmp_path / "empty").mkdir()
+    args = ["reproduce", "--plots-only", "--runs", str(tmp_path / "empty"), "--docs", str(docs)]
+    assert main(args) == 2
+    assert sorted(docs.iterdir()) == [table]
+
+
+def test_fewer_rows_never_replace_a_table(tmp_path) -> None:
+    from agents.outputs import ReplaceError, refuse_fewer_rows
+
+    table = tmp_path / "t.csv"
+    table.write_text("h\n1\n2\n3\n")
+    with pytest.raises(ReplaceError, match="3"):
+        refuse_fewer_rows(table, 2)
+    with pytest.raises(ReplaceError):
+        refuse_fewer_rows(tmp_path / "new.csv", 0)
+    refuse_fewer_rows(table, 3)
+
+
+def test_cli_options_are_checked_by_type(capsys) -> None:
+    for args, fragment in (
+        (["basal-study", "--workers", "-1"], "--workers"),
+        (["sweep", "x.yaml", "--out", "o", "--workers", "-1"], "--workers"),
+        (["run", "--phi", "nan"], "--phi"),
+    ):
+        with pytest.raises(SystemExit) as info:
+            main(args)
+        assert info.value.code == 2
+        err = capsys.readouterr().err
+        assert fragment in err and len(err.strip().splitlines()) == 1
+
+
+def test_json_schemas_are_exported_and_accept_the_bundled_files(tmp_path) -> None:
+    for kind in ("config", "sweep", "train", "packing-protocol", "env"):
+        out = tmp_path / f"{kind}.json"
+        assert main(["schema", kind, "--out", str(out)]) == 0
+        schema = json.loads(out.read_text())
+        assert schema["$schema"].startswith("https://json-schema.org/")
+        assert schema.get("additionalProperties") is False
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert set(config["required"]) >= {"time_step", "drive", "packings"}
