@@ -30,7 +30,7 @@ from dem_core.config import BASAL_RULES, load_config
 
 from . import basal_before_drive as BD
 from .cli_args import OneLineParser, integer
-from .outputs import ReplaceError, refuse_fewer_rows, require_runs
+from .outputs import ReplaceError, refuse_fewer_rows
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
 from .run import SUMMARY_COLUMNS, load_run
 from .sweep import load_sweep, run_sweep, write_text_atomic
@@ -374,9 +374,6 @@ def basal_study(
     """
     runs, docs = Path(runs), Path(docs)
     figures = docs / "figures" / "basal"
-    if plots_only:
-        require_runs(runs, list(only) if only else [n for n in SWEEPS if (runs / n).is_dir()] or
-                     list(SWEEPS))  # fmt: skip
     for name in list(only) if only else list(SWEEPS):
         if plots_only:
             break

@@ -21,6 +21,7 @@ import csv
 import json
 import math
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -711,10 +712,20 @@ def report(csv_path: Path | Sequence[Path], runs_root: Path | None, rec: Path | 
     """Figures (docs/figures/ppo_study/), tables (docs/ppo_study_tables.md) and the numbers
     (docs/ppo_study_summary.json) from the rows of one CSV, or of several merged into
     docs/ppo_study_episodes.csv."""
+    from .outputs import data_rows, refuse_fewer_rows
+
     if not isinstance(csv_path, (str, os.PathLike)):
         merged = docs / "ppo_study_episodes.csv"
-        merge_csvs([Path(p) for p in csv_path], merged)
+        new = merged.with_name(f".{merged.name}.new-{os.getpid()}")
+        try:  # the committed table is replaced only by one with as many rows or more
+            merge_csvs([Path(p) for p in csv_path], new)
+            refuse_fewer_rows(merged, data_rows(new))
+            os.replace(new, merged)
+        finally:
+            new.unlink(missing_ok=True)
         csv_path = merged
+    elif data_rows(Path(csv_path)) == 0:
+        refuse_fewer_rows(docs / "ppo_study_episodes.csv", 0)  # no rows: no report at all
     rows = load_rows(csv_path)
     labels = ppo_labels(rows)
     figs = docs / "figures" / "ppo_study"
@@ -792,9 +803,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--paused-log", default=None, help="the lead's pause log, subtracted")
     a = p.parse_args(argv)
     csvs = [Path(c) for c in a.csv]
-    res = report(csvs[0] if len(csvs) == 1 else csvs, Path(a.runs) if a.runs else None,
-                 Path(a.rec) if a.rec else None, Path(a.docs),
-                 Path(a.paused_log) if a.paused_log else None)  # fmt: skip
+    from .outputs import ReplaceError
+
+    try:
+        res = report(csvs[0] if len(csvs) == 1 else csvs, Path(a.runs) if a.runs else None,
+                     Path(a.rec) if a.rec else None, Path(a.docs),
+                     Path(a.paused_log) if a.paused_log else None)  # fmt: skip
+    except ReplaceError as exc:
+        print(f"ppo_report: {exc}", file=sys.stderr)
+        return 2
     for k, v in res["tables"].items():
         print(f"## {k}\n{v}\n")
     return 0

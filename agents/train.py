@@ -46,7 +46,7 @@ from dem_core.schema import (
     List,
     Number,
     Strict,
-    _bad,
+    invalid,
     shown,
     validate,
 )
@@ -130,7 +130,7 @@ def _normalize_option(value: Any) -> Any:
         return {}
     if isinstance(value, Mapping):
         return value
-    raise _bad("must be true, false or a mapping of VecNormalize options")
+    raise invalid("must be true, false or a mapping of VecNormalize options")
 
 
 NormalizeOption = Annotated[

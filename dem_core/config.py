@@ -20,18 +20,17 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import yaml
-from pydantic import BeforeValidator
-from pydantic_core import core_schema
-from typing_extensions import TypedDict
+from pydantic import AfterValidator, BeforeValidator, Field
 
 from .schema import (
     STRICT,
     Choice,
     Flag,
     Integer,
+    KeyProblem,
     Name,
     Number,
-    _bad,
+    invalid,
     shown,
     validate,
 )
@@ -89,7 +88,7 @@ Rule = Choice(BASAL_RULES)
 def _non_empty(what: str) -> BeforeValidator:
     def check(value: Any) -> Any:
         if isinstance(value, Mapping) and not value:
-            raise _bad(f"must define at least one {what}")
+            raise invalid(f"must define at least one {what}")
         return value
 
     return BeforeValidator(check)
@@ -97,7 +96,7 @@ def _non_empty(what: str) -> BeforeValidator:
 
 def _pair(value: Any) -> Any:
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
-        raise _bad("must be a list of 2 numbers [x, y]")
+        raise invalid("must be a list of 2 numbers [x, y]")
     return tuple(value)
 
 
@@ -193,9 +192,8 @@ class PackingCount:
 
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-        return core_schema.no_info_after_validator_function(
-            lambda counts: cls(counts=counts), handler.generate_schema(dict[Name, Count])
-        )
+        counts = Annotated[dict[Name, Count], AfterValidator(lambda c: cls(counts=c))]
+        return handler.generate_schema(counts)
 
 
 @dataclass(frozen=True)
@@ -206,8 +204,24 @@ class NumericsConfig:
     max_overlap_ratio: Fraction = 0.4
 
 
-Contacts = TypedDict("Contacts", {key: ContactCoefficients for key in CONTACT_KEYS})
-Contacts.__pydantic_config__ = STRICT  # type: ignore[attr-defined]
+def _contact_keys(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        accepted = ", ".join(CONTACT_KEYS)
+        for key in value:
+            if key not in CONTACT_KEYS:
+                raise KeyProblem(key, f"unknown key {key!r} in contacts; accepted keys: {accepted}")
+        for key in CONTACT_KEYS:
+            if key not in value:
+                raise KeyProblem(key, "missing required key")
+    return value
+
+
+#: The four contact pairs, each exactly once.
+Contacts = Annotated[
+    dict[str, ContactCoefficients],
+    BeforeValidator(_contact_keys),
+    Field(json_schema_extra={"required": list(CONTACT_KEYS), "additionalProperties": False}),
+]
 
 
 @dataclass(frozen=True)

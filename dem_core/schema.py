@@ -23,7 +23,6 @@ import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Annotated, Any, Literal, TypeVar
 
-import annotated_types as at
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -33,7 +32,6 @@ from pydantic import (
     ValidationError,
     create_model,
 )
-from pydantic_core import PydanticCustomError
 
 from .validation import parse_number
 
@@ -49,9 +47,21 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
 
 
-def _bad(problem: str) -> PydanticCustomError:
-    # braces would be read as a template by pydantic-core
-    return PydanticCustomError("undulate", problem.replace("{", "(").replace("}", ")"))
+class Invalid(ValueError):
+    """Raised by a validator of this module: its message is the requirement, said once."""
+
+
+class KeyProblem(Invalid):
+    """A problem with one key of a mapping (unknown, missing): the message names that key."""
+
+    def __init__(self, key: Any, problem: str) -> None:
+        super().__init__(problem)
+        self.key = key
+
+
+def invalid(problem: str) -> Invalid:
+    """The error a validator raises: ``problem`` is the requirement (``"must be > 0"``)."""
+    return Invalid(problem)
 
 
 # ------------------------------------------------------------------------------ constrained types
@@ -69,6 +79,7 @@ class Kind:
     optional: bool = False
     choices: tuple = ()
     item: Any = None
+    scalar: bool = False  # a list that also takes one bare item
 
 
 def kind_of(annotation: Any) -> Kind | None:
@@ -96,14 +107,14 @@ def Number(  # noqa: N802 (a type factory, named like a type)
             return None
         number, problem = parse_number(value, lo, hi, lo_open=lo_open, hi_open=hi_open)
         if problem is not None:
-            raise _bad(problem)
+            raise invalid(problem)
         return number
 
     bounds: list[Any] = []
     if lo is not None:
-        bounds.append(at.Gt(lo) if lo_open else at.Ge(lo))
+        bounds.append(Field(gt=lo) if lo_open else Field(ge=lo))
     if hi is not None:
-        bounds.append(at.Lt(hi) if hi_open else at.Le(hi))
+        bounds.append(Field(lt=hi) if hi_open else Field(le=hi))
     base = Annotated[(float, *bounds)] if bounds else float
     kind = Kind("number", lo, hi, lo_open, hi_open, optional)
     return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
@@ -124,12 +135,12 @@ def integer_requirement(lo: int | None = None, hi: int | None = None) -> str:
 
 def check_integer(value: Any, lo: int | None = None, hi: int | None = None) -> int:
     """``value`` as an int in [lo, hi] (not a bool, not a float such as 0.5 or 2.0), else
-    :class:`pydantic_core.PydanticCustomError` with the requirement."""
+    :class:`Invalid` with the requirement."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise _bad(integer_requirement(lo, hi))
+        raise invalid(integer_requirement(lo, hi))
     value = int(value)
     if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise _bad(integer_requirement(lo, hi))
+        raise invalid(integer_requirement(lo, hi))
     return value
 
 
@@ -141,11 +152,11 @@ def Integer(lo: int | None = None, hi: int | None = None, *, optional: bool = Fa
             return None
         try:
             return check_integer(value, lo, hi)
-        except PydanticCustomError as exc:
-            raise _bad(exc.message()) from None
+        except Invalid as exc:
+            raise invalid(str(exc)) from None
 
-    bounds = [at.Ge(lo)] if lo is not None else []
-    bounds += [at.Le(hi)] if hi is not None else []
+    bounds = [Field(ge=lo)] if lo is not None else []
+    bounds += [Field(le=hi)] if hi is not None else []
     base = Annotated[(int, *bounds)] if bounds else int
     kind = Kind("integer", lo, hi, optional=optional)
     return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
@@ -153,7 +164,7 @@ def Integer(lo: int | None = None, hi: int | None = None, *, optional: bool = Fa
 
 def _check_flag(value: Any) -> bool:
     if not isinstance(value, bool):
-        raise _bad("must be a boolean (true or false)")
+        raise invalid("must be a boolean (true or false)")
     return value
 
 
@@ -173,7 +184,7 @@ def Choice(values: Sequence[str], *, optional: bool = False) -> Any:  # noqa: N8
         if value is None and optional:
             return None
         if not isinstance(value, str) or value not in values:
-            raise _bad(one_of(values))
+            raise invalid(one_of(values))
         return value
 
     base = Literal[values]  # type: ignore[valid-type]
@@ -183,17 +194,17 @@ def Choice(values: Sequence[str], *, optional: bool = False) -> Any:  # noqa: N8
 
 def _check_name(value: Any) -> str:
     if not isinstance(value, str) or not value.strip():
-        raise _bad("must be a non-empty string")
+        raise invalid("must be a non-empty string")
     return value
 
 
 #: A non-empty string.
-Name = Annotated[str, at.MinLen(1), BeforeValidator(_check_name), Kind("name")]
+Name = Annotated[str, Field(min_length=1), BeforeValidator(_check_name), Kind("name")]
 
 
 def _check_text(value: Any) -> str:
     if not isinstance(value, str):
-        raise _bad("must be a string")
+        raise invalid("must be a string")
     return value
 
 
@@ -205,7 +216,7 @@ def _check_path(value: Any) -> str | None:
     if value is None:
         return None
     if not isinstance(value, (str, os.PathLike)) or not str(value).strip():
-        raise _bad("must be a path (a non-empty string) or null")
+        raise invalid("must be a path (a non-empty string) or null")
     return str(value)
 
 
@@ -217,7 +228,7 @@ def _check_mapping(value: Any) -> dict[str, Any]:
     if value is None:
         return {}
     if not isinstance(value, Mapping):
-        raise _bad("must be a mapping")
+        raise invalid("must be a mapping")
     return dict(value)
 
 
@@ -225,19 +236,28 @@ def _check_mapping(value: Any) -> dict[str, Any]:
 AnyMapping = Annotated[dict[str, Any], BeforeValidator(_check_mapping)]
 
 
-def List(item: Any, *, min_length: int = 1) -> Any:  # noqa: N802
-    """A list (or tuple) of ``item``, at least ``min_length`` long; a scalar is not a list."""
+def List(item: Any, *, min_length: int = 1, scalar: bool = False) -> Any:  # noqa: N802
+    """A list (or tuple) of ``item``, at least ``min_length`` long. A scalar is not a list, but
+    with ``scalar`` one bare item stands for a list of one (``F0: 0.8`` as ``F0: [0.8]``)."""
 
     def check(value: Any) -> tuple:
+        if scalar and (
+            isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, Mapping))
+        ):
+            value = [value]
         if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence):
-            raise _bad("must be a list")
+            raise invalid("must be a list")
         if len(value) < min_length:
-            raise _bad("must not be empty" if min_length == 1 else f"needs >= {min_length} items")
+            need = "must not be empty" if min_length == 1 else f"needs >= {min_length} items"
+            raise invalid(need)
         return tuple(value)
 
     extra = Field(json_schema_extra={"minItems": min_length})  # MinLen would report twice
     return Annotated[
-        tuple[item, ...], extra, BeforeValidator(check), Kind("list", lo=min_length, item=item)
+        tuple[item, ...],
+        extra,
+        BeforeValidator(check),
+        Kind("list", lo=min_length, item=item, scalar=scalar),
     ]
 
 
@@ -342,8 +362,11 @@ def error_line(exc: ValidationError, root: Any = None, prefix: str = "") -> str:
     if kind == "missing" or kind == "missing_argument":
         return f"{dotted(loc, prefix)}: missing required key{more}"
     value = err.get("input")
-    if kind == "undulate":
-        problem = err["msg"]
+    raised = err.get("ctx", {}).get("error")
+    if isinstance(raised, KeyProblem):
+        return f"{dotted((*loc, raised.key), prefix)}: {raised}{more}"
+    if isinstance(raised, Invalid):
+        problem = str(raised)
     elif kind in ("dict_type", "model_type", "model_attributes_type", "dataclass_type"):
         problem = "must be a mapping"
     elif kind in ("list_type", "tuple_type"):
@@ -422,7 +445,7 @@ def field_type(annotation: Any, rule: Mapping[str, Any] | None = None) -> Any:
     if typing.get_origin(tp) is tuple and len(typing.get_args(tp)) == 2:
         item, dots = typing.get_args(tp)
         if dots is Ellipsis:
-            return List(field_type(item, rule))
+            return List(field_type(item, rule), scalar=True)
     return Any
 
 
@@ -497,6 +520,8 @@ __all__ = [
     "Choice",
     "Flag",
     "Integer",
+    "Invalid",
+    "KeyProblem",
     "Kind",
     "List",
     "Name",
@@ -514,6 +539,7 @@ __all__ = [
     "error_line",
     "field_type",
     "integer_requirement",
+    "invalid",
     "kind_of",
     "json_schema",
     "one_of",

@@ -360,8 +360,8 @@ class Simulation:
         if code == _k.NONFINITE:
             raise SimulationError(
                 f"non-finite state at step {step} (t = {step * self.system.dt:.6g} s): body {i} "
-                f"x = ({st.x[i]!r}, {st.y[i]!r}), v = ({st.vx[i]!r}, {st.vy[i]!r}), "
-                f"omega = {st.omega[i]!r}",
+                f"x = ({float(st.x[i])!r}, {float(st.y[i])!r}), v = ({float(st.vx[i])!r}, "
+                f"{float(st.vy[i])!r}), omega = {float(st.omega[i])!r}",
                 step=step, bodies=(i,), value=value,
             )  # fmt: skip
         if code == _k.PAIR_OVERLAP:

@@ -20,7 +20,16 @@ from agents.run import _RUN_RULES, RunSpec
 from agents.sweep import SweepError, sweep_file_model, sweep_from_dict
 from agents.train import ConfigError as TrainConfigError
 from agents.train import TrainConfig, load_train_config
-from dem_core.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
+from dem_core.config import (
+    BASAL_RULES,
+    CONTACT_KEYS,
+    ConfigError,
+    ContactCoefficients,
+    GrainSpecies,
+    MaterialConfig,
+    SimulationConfig,
+    load_config,
+)
 from dem_core.packing import PackingProtocol
 from dem_core.schema import Kind, arguments_model, kind_of
 from undulate_env.task import ARGUMENT_RULES, TaskSpec
@@ -51,8 +60,9 @@ def bad_values(kind: Kind) -> list[Any]:
         out = [3, ["x"]] + ([""] if kind.kind == "name" else [])
     elif kind.kind == "list":
         item = kind_of(kind.item)
-        out = [1, "x"] + ([[]] if kind.lo else [])
+        out = ([] if kind.scalar else [1, "x"]) + ([[]] if kind.lo else [])
         out += [[v] for v in bad_values(item)[:2]] if item else []
+        out += [{"a": 1}]
     else:
         raise AssertionError(kind)
     if not kind.optional:
@@ -100,7 +110,14 @@ def _check(call, error: type[Exception], path: tuple[str, ...], value: Any, pref
 
 
 # ------------------------------------------------------------------------------ the tables
-CONFIG_KEYS = declared(SimulationConfig)
+_SMALL = load_config("small")
+# the mapping-valued sections, under the names the small preset gives them
+CONFIG_KEYS = declared(SimulationConfig) + [
+    k for name in _SMALL.materials for k in declared(MaterialConfig, ("materials", name))
+] + [
+    k for name in _SMALL.grains.species
+    for k in declared(GrainSpecies, ("grains", "species", name))
+] + [k for name in CONTACT_KEYS for k in declared(ContactCoefficients, ("contacts", name))]
 SWEEP_KEYS = declared(sweep_file_model())
 TRAIN_KEYS = [p for p in declared(TrainConfig) if p[0][0] != "normalize"]
 PROTOCOL_KEYS = declared(arguments_model(PackingProtocol, {}))
@@ -199,6 +216,7 @@ def test_the_rule_names_come_from_the_config_tuple() -> None:
 def test_the_hostile_user_cases_fail_before_any_work() -> None:
     cases = [
         (lambda: sweep_from_dict({**SWEEP, "seeds": [0.5, 0.7]}), "seeds[0]: got 0.5"),
+        (lambda: sweep_from_dict({**SWEEP, "seeds": 0.5}), "seeds[0]: got 0.5"),
         (lambda: sweep_from_dict({**SWEEP, "time_cap": [0.3]}), "time_cap: got [0.3]"),
         (lambda: sweep_from_dict({**SWEEP, "packing_basal_rule": ["stop"]}), "packing_basal_rule"),
         (lambda: sweep_from_dict({**SWEEP, "packing_time_step": 1.0e-3}), "packing_time_step"),
@@ -259,12 +277,13 @@ def test_plots_only_on_a_missing_run_folder_changes_nothing(tmp_path, capsys) ->
     table = docs / "basal_study_summary.csv"
     table.write_text("sweep,x\na,1\nb,2\n")
     args = ["basal-study", "--plots-only", "--runs", str(tmp_path / "nope"), "--docs", str(docs)]
-    assert main(args) == 2
-    assert "no run files" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="no finished runs"):  # exit 1 with that line
+        main(args)
     assert table.read_text() == "sweep,x\na,1\nb,2\n" and sorted(docs.iterdir()) == [table]
     (tmp_path / "empty").mkdir()
     args = ["reproduce", "--plots-only", "--runs", str(tmp_path / "empty"), "--docs", str(docs)]
     assert main(args) == 2
+    assert "no run files" in capsys.readouterr().err
     assert sorted(docs.iterdir()) == [table]
 
 

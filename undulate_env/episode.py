@@ -26,13 +26,19 @@ _DISSIPATION = slice(BASAL, COULOMB_SLIP + 1)
 
 
 def validate_action(action: Any, name: str = "action") -> float:
-    """The single action value; ValueError naming it if it is NaN/inf or of the wrong shape."""
-    a = np.asarray(action, dtype=np.float64)
+    """The single action value; ValueError naming it if it is None, not a number, NaN/inf or of
+    the wrong shape."""
+    if action is None or isinstance(action, (str, bytes)):
+        raise ValueError(f"{name}: got {action!r}; must be a finite number (shape (1,))")
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: got {action!r}; must be a finite number (shape (1,))") from None
     if a.size != 1:
         raise ValueError(f"{name}: expected shape (1,), got {a.shape}")
     value = float(a.reshape(-1)[0])
     if not math.isfinite(value):
-        raise ValueError(f"{name} = {a.tolist()!r}: must be finite (got {value!r})")
+        raise ValueError(f"{name}: got {a.tolist()!r}; must be finite (got {value!r})")
     return value
 
 

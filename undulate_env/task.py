@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dem_core.cache import resolve_packing_fraction
-from dem_core.config import BASAL_RULES, SimulationConfig, load_config
+from dem_core.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
 from dem_core.schema import check_arguments
 
 ACTION_MODES = ("angle", "frequency", "amplitude")
@@ -75,7 +75,7 @@ class TaskSpec:
             object.__setattr__(self, name, value)
 
         # types, ranges and choices of every keyword: the annotations and ARGUMENT_RULES
-        for name, value in check_arguments(self, ARGUMENT_RULES).items():
+        for name, value in check_arguments(self, ARGUMENT_RULES, ConfigError).items():
             resolved(name, value)
         if isinstance(self.preset, SimulationConfig):
             cfg = self.preset
