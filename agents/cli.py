@@ -4,6 +4,7 @@
     undulate plot DIR [--figures FIGDIR]
     undulate run --preset small --phi 0.807 --omega 125 --F0 0.8 --time-cap 0.3 --out run.h5
     undulate omega0 [--preset paper] [--overlap 0]
+    undulate schema {config,sweep,train,packing-protocol,env} [--out FILE]   (JSON Schema)
     undulate --version
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.train / agents.evaluate)
     undulate reproduce [--only NAME ...]          (the reproduction report; agents.reproduce)

@@ -321,3 +321,34 @@ def test_json_schemas_are_exported_and_accept_the_bundled_files(tmp_path) -> Non
         assert schema.get("additionalProperties") is False
     config = json.loads((tmp_path / "config.json").read_text())
     assert set(config["required"]) >= {"time_step", "drive", "packings"}
+
+
+# ------------------------------------------------------------------------------ a full disk
+def _limited(kib: int):
+    import resource
+
+    def limit() -> None:  # the child's file-size limit, as `ulimit -f` would set it
+        resource.setrlimit(resource.RLIMIT_FSIZE, (kib * 1024, kib * 1024))
+
+    return limit
+
+
+def test_a_file_size_limit_is_one_line_and_leaves_no_temp(quick_protocol_overrides, tmp_path):
+    import subprocess
+    import sys
+
+    cache = tmp_path / "cache"
+    from dem_core.cache import cached_packing
+
+    cached_packing("small", 0.807, 0, PackingProtocol(**quick_protocol_overrides), cache_dir=cache)
+    out = tmp_path / "out" / "run.h5"
+    args = [sys.executable, "-m", "agents.cli", "run", "--phi", "0.807", "--time-cap", "0.005",
+            "--cache-dir", str(cache), "--packing-protocol", json.dumps(quick_protocol_overrides),
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    res = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600,
+                         preexec_fn=_limited(16))  # fmt: skip
+    assert res.returncode == 1, (res.returncode, res.stderr[-2000:])  # not 139 (SIGSEGV), 153
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert lines == [lines[-1]] and str(out) in lines[-1] and "File too large" in lines[-1], lines
+    assert sorted(p.name for p in out.parent.iterdir()) == []  # no partial file, no temp
+    assert not [p for p in cache.iterdir() if ".tmp-" in p.name]
