@@ -352,3 +352,38 @@ def test_a_file_size_limit_is_one_line_and_leaves_no_temp(quick_protocol_overrid
     assert lines == [lines[-1]] and str(out) in lines[-1] and "File too large" in lines[-1], lines
     assert sorted(p.name for p in out.parent.iterdir()) == []  # no partial file, no temp
     assert not [p for p in cache.iterdir() if ".tmp-" in p.name]
+
+
+# ------------------------------------------------------------------------------ the Python API
+def test_public_methods_check_their_arguments() -> None:
+    import numpy as np
+
+    import dem_core as dc
+    from undulate_env.granular_intruder import GranularIntruderEnv
+    from undulate_env.vector import GranularIntruderVectorEnv
+
+    sim = dc.two_disks(velocity_1=(0.05, 0.0), velocity_2=(-0.05, 0.0), separation=0.0041)
+    sim.system.intruder = 0
+    env = GranularIntruderEnv()
+    for call, text in (
+        (lambda: sim.run(2.5), "run: n_steps: got 2.5; must be a non-negative integer"),
+        (lambda: sim.run(None), "run: n_steps: got None"),
+        (lambda: sim.run(-1), "run: n_steps: got -1"),
+        (lambda: sim.set_drive(omega=math.nan), "set_drive: omega: got nan; must be finite"),
+        (lambda: sim.set_drive(F0=np.float64(-2.0)), "set_drive: F0: got -2.0; must be >= 0"),
+        (lambda: sim.set_external_force(7, 0.0, 0.0), "set_external_force: body: got 7"),
+        (lambda: setattr(sim, "strips", 0), "strips: got 0"),
+        (lambda: env.reset(seed=-1), "seed: got -1; must be a non-negative integer"),
+        (lambda: env.reset(seed=0.5), "seed: got 0.5"),
+        (lambda: env.reset(options={"packing": 99}), "options['packing']: got 99"),
+        (lambda: env.reset(options=[1]), "options: got [1]; must be a mapping"),
+        (lambda: GranularIntruderEnv(width=2.5), "width: got 2.5"),
+        (lambda: GranularIntruderVectorEnv(num_envs=0), "num_envs: got 0"),
+        (lambda: GranularIntruderVectorEnv(num_envs=2).reset(seed=[0, 0.5]), "seed[1]: got 0.5"),
+    ):
+        with pytest.raises(ValueError) as info:
+            call()
+        assert text in str(info.value), (text, str(info.value))
+        assert "np.float64" not in str(info.value)
+    sim.run(np.int64(2))  # numpy integers are integers
+    assert sim.state.step == 2

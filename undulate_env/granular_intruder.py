@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils import EzPickle
 
+from dem_core.schema import Flag, Integer, validate
 from dem_core.simulation import Simulation
 
 from .episode import EpisodeLogic, validate_action
@@ -216,8 +217,10 @@ class GranularIntruderEnv(gym.Env, EzPickle):
                 f"{self.metadata['render_modes']}"
             )
         self.render_mode = render_mode
-        self.width, self.height = int(width), int(height)
-        self.render_force_chains = bool(render_force_chains)
+        self.width = validate(Integer(1), width, ValueError, "width")
+        self.height = validate(Integer(1), height, ValueError, "height")
+        self.render_force_chains = validate(Flag, render_force_chains, ValueError,
+                                            "render_force_chains")  # fmt: skip
         self.action_space = self.task.action_space()
         self.observation_space = self.task.observation_space()
         self.observation_structure = self.task.observation_structure
@@ -263,6 +266,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = validate(Integer(0, optional=True), seed, ValueError, "seed")
         super().reset(seed=seed)
         k = choose_packing(self.task, self.np_random, seed, options)
         self.sim = packing_template(self.task, k).copy()
