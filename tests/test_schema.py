@@ -19,7 +19,7 @@ from agents.cli import main, schemas
 from agents.run import _RUN_RULES, RunSpec
 from agents.sweep import SweepError, sweep_file_model, sweep_from_dict
 from agents.train import ConfigError as TrainConfigError
-from agents.train import TrainConfig, load_train_config
+from agents.train import Normalize, TrainConfig, load_train_config
 from dem_core.config import (
     BASAL_RULES,
     CONTACT_KEYS,
@@ -120,6 +120,7 @@ CONFIG_KEYS = declared(SimulationConfig) + [
 ] + [k for name in CONTACT_KEYS for k in declared(ContactCoefficients, ("contacts", name))]
 SWEEP_KEYS = declared(sweep_file_model())
 TRAIN_KEYS = [p for p in declared(TrainConfig) if p[0][0] != "normalize"]
+TRAIN_KEYS += declared(Normalize, ("normalize",))  # the mapping branch of normalize
 PROTOCOL_KEYS = declared(arguments_model(PackingProtocol, {}))
 TASK_KEYS = declared(arguments_model(TaskSpec, ARGUMENT_RULES))
 RUN_KEYS = declared(arguments_model(RunSpec, _RUN_RULES))
@@ -166,6 +167,7 @@ TRAIN = yaml.safe_load((ROOT / "configs" / "ppo" / "smoke.yaml").read_text())
 @pytest.mark.parametrize(("path", "value"), _cases(TRAIN_KEYS), ids=repr)
 def test_training_file_rejects_each_bad_value(path, value) -> None:
     raw = copy.deepcopy(TRAIN)
+    raw["normalize"] = dict(raw["normalize"]) if isinstance(raw["normalize"], dict) else {}
     node = raw
     for key in path[:-1]:
         node = node.setdefault(key, {})
@@ -387,3 +389,27 @@ def test_public_methods_check_their_arguments() -> None:
         assert "np.float64" not in str(info.value)
     sim.run(np.int64(2))  # numpy integers are integers
     assert sim.state.step == 2
+
+
+def test_a_closed_pipe_is_not_a_traceback() -> None:
+    import subprocess
+    import sys
+
+    # `undulate schema config | head -0`: the reader is gone before the command writes
+    proc = subprocess.Popen([sys.executable, "-m", "agents.cli", "schema", "config"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert proc.returncode == 1
+
+
+def test_the_committed_schemas_are_current() -> None:
+    # docs/schemas/*.schema.json are for editors (e.g. a yaml-language-server `$schema` line);
+    # regenerate with `undulate schema KIND --out docs/schemas/KIND.schema.json`
+    for kind, make in schemas().items():
+        if kind == "env":  # keywords, not a file: not committed
+            continue
+        committed = json.loads((ROOT / "docs" / "schemas" / f"{kind}.schema.json").read_text())
+        assert committed == json.loads(json.dumps(make())), f"regenerate docs/schemas/{kind}"
