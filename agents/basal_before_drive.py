@@ -28,6 +28,7 @@ MEANS = (
     "mean_velocity", "mean_velocity_path", "unheld_fraction", "fast_sample_fraction",
     "max_speed_per_step", "n_bursts", "mean_burst_duration", "drag_x", "mean_grain_contacts",
     "mean_Z", "W_applied", "W_diss", "delta_s", "delta_t", "energy_balance_error",
+    "basal_share", "drive_work",
 )  # fmt: skip
 POINT = ("packing_fraction", "omega", "F0", "dt")
 
@@ -60,6 +61,23 @@ def wilson(k: int, n: int, level: float = 0.95) -> tuple[float, float, float]:
     lo = 0.0 if k == 0 else max(0.0, centre - half)  # exact at the ends (round-off otherwise)
     hi = 1.0 if k == n else min(1.0, centre + half)
     return p, lo, hi
+
+
+def add_energy_shares(rows: Sequence[dict[str, Any]], runs: Path) -> None:
+    """Add each run's ``drive_work`` (J) and ``basal_share`` (basal / all dissipation, from the
+    run file's ledger; the paper's Fig. 10 share) to its row, in place."""
+    import h5py
+
+    for r in rows:
+        path = runs / str(r.get("sweep")) / str(r.get("file"))
+        if not (r.get("file") and path.is_file()):
+            continue
+        with h5py.File(path, "r") as f:
+            e = f["energy"].attrs if "energy" in f else {}
+            total = float(e.get("dissipated", float("nan")))
+            r["drive_work"] = float(e.get("drive_work", float("nan")))
+            basal = float(e.get("dissipated_basal", float("nan")))
+            r["basal_share"] = basal / total if total > 0 else float("nan")
 
 
 def point_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -227,5 +245,7 @@ def plot_bursts(rows, runs: Path, path: Path, plt, save) -> Path:
     return save(fig, path)
 
 
-__all__ = ["MEANS", "RULE", "SWEEPS", "markdown_table", "mean_ci", "plot_bursts", "plot_contrast",
-           "plot_v_vs_omega", "point_table", "wilson"]  # fmt: skip
+__all__ = [
+    "MEANS", "RULE", "SWEEPS", "add_energy_shares", "markdown_table", "mean_ci", "plot_bursts",
+    "plot_contrast", "plot_v_vs_omega", "point_table", "wilson",
+]  # fmt: skip

@@ -30,7 +30,7 @@ from dem_core.config import BASAL_RULES, load_config
 
 from . import basal_before_drive as BD
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
-from .run import SUMMARY_COLUMNS, load_run
+from .run import SUMMARY_COLUMNS, load_run, validate_run_file
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
 BASAL_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "basal"
@@ -94,11 +94,17 @@ def _legend(ax, **kw) -> None:
 
 
 def _rows(runs: Path) -> list[dict[str, Any]]:
+    """Each sweep's summary rows, and the finished run files of a sweep still running (whose
+    summary.csv is written at its end)."""
     rows: list[dict[str, Any]] = []
     for name in SWEEPS:
         path = runs / name / "summary.csv"
-        if path.is_file():
-            rows += [{"sweep": name, **r} for r in read_summary(path)]
+        listed = read_summary(path) if path.is_file() else []
+        rows += [{"sweep": name, **r} for r in listed]
+        seen = {str(r.get("file")) for r in listed}
+        for f in sorted((runs / name).glob("*.h5")):
+            if f.name not in seen and (row := validate_run_file(f)) is not None:
+                rows.append({"sweep": name, **row})
     return rows
 
 
@@ -437,10 +443,12 @@ def _legacy_outputs(rows, runs, docs, figures, packing_preset, packing_protocol,
 
 def _before_drive_outputs(rows, runs, docs, figures):
     """``coulomb_before_drive``: every run, the per-point statistics over packings, figures."""
+    BD.add_energy_shares(rows, runs)
     points = BD.point_table(rows)
     plt = _plt()
     return [
-        _write_csv(docs / "basal_bd_runs.csv", rows, ["sweep", *SUMMARY_COLUMNS, "dt"]),
+        _write_csv(docs / "basal_bd_runs.csv", rows,
+                   ["sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share"]),
         _write_csv(docs / "basal_bd_points.csv", points, list(points[0]) if points else ["none"]),
         _write_text(docs / "basal_bd_points.md", BD.markdown_table(points)),
         BD.plot_contrast(points, figures / "bd_contrast.png", plt, _save),
