@@ -11,10 +11,10 @@ is the paper's box, time-capped (the caps are in the sweep files and in every ro
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import math
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -30,8 +30,10 @@ from dem_core.config import BASAL_RULES, load_config
 from dem_core.presets import bundled_root
 
 from . import basal_before_drive as BD
+from .cli_args import OneLineParser, integer
+from .outputs import ReplaceError, refuse_fewer_rows
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
-from .run import SUMMARY_COLUMNS, load_run
+from .run import SUMMARY_COLUMNS, load_run, validate_run_file
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
 BASAL_DIR = bundled_root() / "sweeps" / "basal"
@@ -95,11 +97,17 @@ def _legend(ax, **kw) -> None:
 
 
 def _rows(runs: Path) -> list[dict[str, Any]]:
+    """Each sweep's summary rows, and the finished run files of a sweep still running (whose
+    summary.csv is written at its end)."""
     rows: list[dict[str, Any]] = []
     for name in SWEEPS:
         path = runs / name / "summary.csv"
-        if path.is_file():
-            rows += [{"sweep": name, **r} for r in read_summary(path)]
+        listed = read_summary(path) if path.is_file() else []
+        rows += [{"sweep": name, **r} for r in listed]
+        seen = {str(r.get("file")) for r in listed}
+        for f in sorted((runs / name).glob("*.h5")):
+            if f.name not in seen and (row := validate_run_file(f)) is not None:
+                rows.append({"sweep": name, **row})
     return rows
 
 
@@ -384,6 +392,9 @@ def basal_study(
     rows = _rows(runs)
     if not rows:
         raise SystemExit(f"basal-study: no finished runs under {runs}: nothing written")
+    n_legacy = sum(1 for r in rows if r["sweep"] not in BD.SWEEPS)
+    if n_legacy:  # the committed table is never replaced by fewer rows (checked before drawing)
+        refuse_fewer_rows(docs / "basal_study_summary.csv", n_legacy)
     docs.mkdir(parents=True, exist_ok=True)
     for r in rows:
         r["dt"] = _run_dt(runs / r["sweep"] / str(r["file"]))
@@ -438,10 +449,12 @@ def _legacy_outputs(rows, runs, docs, figures, packing_preset, packing_protocol,
 
 def _before_drive_outputs(rows, runs, docs, figures):
     """``coulomb_before_drive``: every run, the per-point statistics over packings, figures."""
+    BD.add_energy_shares(rows, runs)
     points = BD.point_table(rows)
     plt = _plt()
     return [
-        _write_csv(docs / "basal_bd_runs.csv", rows, ["sweep", *SUMMARY_COLUMNS, "dt"]),
+        _write_csv(docs / "basal_bd_runs.csv", rows,
+                   ["sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share"]),
         _write_csv(docs / "basal_bd_points.csv", points, list(points[0]) if points else ["none"]),
         _write_text(docs / "basal_bd_points.md", BD.markdown_table(points)),
         BD.plot_contrast(points, figures / "bd_contrast.png", plt, _save),
@@ -451,14 +464,18 @@ def _before_drive_outputs(rows, runs, docs, figures):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="undulate basal-study", description=__doc__.split("\n")[0])
+    p = OneLineParser(prog="undulate basal-study", description=__doc__.split("\n")[0])
     p.add_argument("--runs", default="runs/basal", help="run directory (HDF5, resumable)")
     p.add_argument("--docs", default="docs", help="where the figures and the CSVs go")
     p.add_argument("--only", nargs="+", choices=SWEEPS, help="a subset of the sweeps")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes")
+    p.add_argument("--workers", type=integer(0), default=None, help="local worker processes")
     p.add_argument("--plots-only", action="store_true", help="redraw from existing runs")
     args = p.parse_args(argv)
-    basal_study(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    try:
+        basal_study(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    except ReplaceError as exc:
+        print(f"undulate basal-study: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -5,6 +5,7 @@
     undulate run --preset small --phi 0.807 --omega 125 --F0 0.8 --time-cap 0.3 --out run.h5
     undulate omega0 [--preset paper] [--overlap 0]
     undulate presets                              (the bundled presets, sweeps and PPO configs)
+    undulate schema {config,sweep,train,packing-protocol,env} [--out FILE]   (JSON Schema)
     undulate --version
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.train / agents.evaluate)
     undulate reproduce [--only NAME ...]          (the reproduction report; agents.reproduce)
@@ -17,6 +18,8 @@ computed. ``--scheduler`` sends the runs to a Dask distributed scheduler instead
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
 import os
 import sys
@@ -228,10 +231,6 @@ def _run(args: argparse.Namespace) -> int:
             initial_speed=args.initial_speed,
         )  # fmt: skip
         spec.config()
-        try:
-            spec.protocol()
-        except TypeError as exc:
-            raise ValueError(f"--packing-protocol: {exc}") from None
         from dem_core.cache import resolve_packing_fraction
 
         resolve_packing_fraction(spec.config(), spec.packing_fraction)
@@ -279,6 +278,41 @@ def _omega0(args: argparse.Namespace) -> int:
         f"k_contact = {m.k_contact:.1f} N/m at overlap {m.overlap:g} m, "
         f"k_eff = {m.k_eff:.2f} N/m, m_int = {m.m_int * 1e3:.3f} g"
     )
+    return 0
+
+
+def schemas() -> dict[str, Any]:
+    """The JSON Schema of each input file kind, by name (``undulate schema KIND``)."""
+    from dem_core.config import SimulationConfig
+    from dem_core.packing import PackingProtocol
+    from dem_core.schema import arguments_model, json_schema
+    from undulate_env.task import ARGUMENT_RULES, TaskSpec
+
+    from .sweep import sweep_file_model
+    from .train import json_schema as train_schema
+
+    return {
+        "config": lambda: json_schema(SimulationConfig, "undulate simulation config"),
+        "sweep": lambda: json_schema(sweep_file_model(), "undulate sweep file"),
+        "train": train_schema,
+        "packing-protocol": lambda: json_schema(
+            arguments_model(PackingProtocol, {}), "undulate packing protocol"
+        ),
+        "env": lambda: json_schema(arguments_model(TaskSpec, ARGUMENT_RULES), "env keywords"),
+    }
+
+
+def _schema(args: argparse.Namespace) -> int:
+    import json
+
+    text = json.dumps(schemas()[args.kind](), indent=2) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        from dem_core.files import write_text_atomic
+
+        write_text_atomic(args.out, text)
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -385,6 +419,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("presets", help="list the bundled presets, sweeps and training configs")
     s.set_defaults(func=_presets)
+    s = sub.add_parser("schema", help="JSON Schema of an input file, for editors to check YAML")
+    s.add_argument("kind", choices=("config", "sweep", "train", "packing-protocol", "env"),
+                   help="which input: config, sweep, train, packing-protocol, env (keywords)")
+    s.add_argument("--out", default=None, help="write it to this file (default: stdout)")
+    s.set_defaults(func=_schema)
 
     for name, module in _DELEGATED.items():
         s = sub.add_parser(name, help=f"see undulate {name} --help", add_help=False)
@@ -392,12 +431,34 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] in _DELEGATED:
         return _delegate(_DELEGATED[argv[0]], argv[1:])
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from dem_core.files import write_error_line, write_errors_as_exceptions
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
+    try:
+        return _dispatch(argv)
+    except BrokenPipeError:
+        # `undulate plot DIR | head`: the reader has gone; say nothing more on that pipe
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except OSError as exc:
+        if exc.errno not in _WRITE_ERRNOS and "write" not in str(exc).lower():
+            raise
+        print(f"undulate: a write failed: {write_error_line(exc)}", file=sys.stderr)
+        return 1
+
+
+#: errnos of a write that cannot go on (full disk, size limit, quota, read-only filesystem).
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS}
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ from .config import (
     load_config,
     preparation_rule,
 )
+from .files import clean_temp_files
 from .hashing import json_hash, to_json
 from .hdf5 import SnapshotError
 from .notices import PreparationProgress
@@ -239,6 +240,7 @@ def cached_packing(
     if shown is not None:
         shown.close()
     path.parent.mkdir(parents=True, exist_ok=True)
+    clean_temp_files(path.parent)  # leftovers of writers that died (a full disk, a kill)
     attrs = {
         "packing_key": key,
         "packing_key_payload": to_json(key_payload(cfg, phi, seed, protocol)),

@@ -126,7 +126,7 @@ def test_set_drive_rejects_a_negative_amplitude() -> None:
 
     sim = dc.two_disks(velocity_1=(0.05, 0.0), velocity_2=(-0.05, 0.0), separation=0.0041)
     sim.system.intruder = 0
-    with pytest.raises(ValueError, match="F0 = -1"):
+    with pytest.raises(ValueError, match="F0: got -1"):
         sim.set_drive(F0=-1.0)
     sim.set_drive(F0=0.8, omega=100.0)
 
@@ -226,10 +226,17 @@ def test_train_refuses_an_existing_training(tmp_path, capsys) -> None:
     assert main(["train", cfg, "--out", str(out), "--quiet"]) == 2
     assert "pass --overwrite" in capsys.readouterr().err
     assert (out / "model.zip").read_bytes() == b"old model"
-    from agents.train import check_out_dir
+    from agents.train import ConfigError, check_out_dir, set_aside
 
-    check_out_dir(out, overwrite=True)  # what --overwrite does first: the old outputs go
+    # no manifest and no train_info.json: not a training's folder, --overwrite leaves it alone
+    with pytest.raises(ConfigError, match="not written by undulate train"):
+        check_out_dir(out, overwrite=True)
+    (out / "train_info.json").write_text("{}")
+    check_out_dir(out, overwrite=True)  # a finished training's folder: accepted, nothing deleted
+    assert (out / "model.zip").read_bytes() == b"old model"
+    aside = set_aside(out)  # what --overwrite does once the new training is built
     assert not (out / "model.zip").exists() and not (out / "eval").exists()
+    assert (aside / "model.zip").read_bytes() == b"old model"
 
 
 # ------------------------------------------------------------------------------ one sweep

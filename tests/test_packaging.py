@@ -193,7 +193,7 @@ def test_lowest_dependency_versions_pass_the_tests_that_use_them(tmp_path) -> No
     """The declared lower bounds are true: install every dependency at exactly its bound (torch
     at the README's CPU build, see :func:`lower_bounds`), then run the fast tests of every part
     that imports them (numba kernels, gymnasium env, SB3 + torch + tensorboard training, h5py and
-    pyh5md files, scipy packing checks, matplotlib figures, Dask, the CLI)."""
+    pyh5md files, scipy packing checks, matplotlib figures, Dask, pydantic schemas, the CLI)."""
     py = _venv(tmp_path / "venv")
     project = _project()
     pins = lower_bounds(project["dependencies"] + project["optional-dependencies"]["dev"])
@@ -219,6 +219,7 @@ def test_lowest_dependency_versions_pass_the_tests_that_use_them(tmp_path) -> No
         [py, "-m", "pytest", "-q", "-x", "-m", "not slow", "-p", "no:cacheprovider",
          "tests/test_env.py", "tests/test_train.py", "tests/test_h5md.py",
          "tests/test_presets.py", "tests/test_cache.py", "tests/test_cli.py",
+         "tests/test_schema.py",
          "tests/test_sweep.py::test_dask_local_cluster_runs_two_tiny_runs"],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=2400,
     )  # fmt: skip
