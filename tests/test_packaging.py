@@ -220,7 +220,10 @@ def test_lowest_dependency_versions_pass_the_tests_that_use_them(tmp_path) -> No
          "tests/test_env.py", "tests/test_train.py", "tests/test_h5md.py",
          "tests/test_presets.py", "tests/test_cache.py", "tests/test_cli.py",
          "tests/test_schema.py",
-         "tests/test_sweep.py::test_dask_local_cluster_runs_two_tiny_runs"],
+         "tests/test_sweep.py::test_dask_local_cluster_runs_two_tiny_runs",
+         # the committed JSON Schema files are rendered by the newest pydantic; 2.6 renders the
+         # same schema in other words (a $ref wrapped in allOf, no additionalProperties: true)
+         "--deselect", "tests/test_schema.py::test_the_committed_schemas_are_current"],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=2400,
     )  # fmt: skip
     assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]
