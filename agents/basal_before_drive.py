@@ -228,7 +228,7 @@ def plot_bursts(rows, runs: Path, path: Path, plt, save) -> Path:
             s = load_run(f)["intruder"]
             v = np.hypot(s["vx"], s["vy"])
             axes[0, col].semilogy(s["time"], np.maximum(v, 1e-7), lw=0.6, color=f"C{k}",
-                                  label=f"packing {r['seed']}")  # fmt: skip
+                                  label=f"packing {int(r['seed'])}")  # fmt: skip
             bins = np.geomspace(1e-6, 10.0, 50)
             axes[1, col].hist(np.maximum(v[1:], 1e-6), bins=bins, histtype="step",
                               color=f"C{k}", density=False)  # fmt: skip
