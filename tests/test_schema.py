@@ -347,6 +347,11 @@ def test_a_file_size_limit_is_one_line_and_leaves_no_temp(quick_protocol_overrid
     args = [sys.executable, "-m", "agents.cli", "run", "--phi", "0.807", "--time-cap", "0.005",
             "--cache-dir", str(cache), "--packing-protocol", json.dumps(quick_protocol_overrides),
             "--out", str(out), "--no-progress"]  # fmt: skip
+    # the same run once without the limit first: Numba's on-disk cache must already hold the
+    # kernels, or the limited run fails writing it (a file of Numba's, not the run's)
+    warm = tmp_path / "warm.h5"
+    subprocess.run([*args[:-3], str(warm), "--no-progress"], cwd=ROOT, capture_output=True,
+                   timeout=600, check=True)  # fmt: skip
     res = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600,
                          preexec_fn=_limited(16))  # fmt: skip
     assert res.returncode == 1, (res.returncode, res.stderr[-2000:])  # not 139 (SIGSEGV), 153
