@@ -350,7 +350,7 @@ def test_a_file_size_limit_is_one_line_and_leaves_no_temp(quick_protocol_overrid
     # the same run once without the limit first: Numba's on-disk cache must already hold the
     # kernels, or the limited run fails writing it (a file of Numba's, not the run's)
     warm = tmp_path / "warm.h5"
-    subprocess.run([*args[:-3], str(warm), "--no-progress"], cwd=ROOT, capture_output=True,
+    subprocess.run([*args[:-3], "--out", str(warm), "--no-progress"], cwd=ROOT, capture_output=True,
                    timeout=600, check=True)  # fmt: skip
     res = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=600,
                          preexec_fn=_limited(16))  # fmt: skip
