@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from dem_core import code_version, load_config
+from dem_core.cache import paper_system
 from dem_core.files import write_hdf5_atomic
-from dem_core.packing import paper_system
 
 
 def write_atomic_h5(path: Path, datasets: dict[str, np.ndarray], attrs: dict) -> None:
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.F0 is not None or args.omega is not None:
         sim.set_drive(F0=args.F0, omega=args.omega, phase=0.0)
     prep = time.perf_counter() - t0
-    F0, omega = sim.state.drive[0], sim.state.drive[1]
+    F0, omega = sim.drive_amplitude, sim.drive_omega
     phi = sim.system.metadata["packing_fraction"]
     print(
         f"preset {cfg.name} (reduced domain {cfg.box.length_x} m x {cfg.box.length_y} m, "
@@ -120,13 +120,11 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def _plot(path: Path, series: np.ndarray, sim, cfg) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.collections import EllipseCollection
 
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    from .figures import subplots
+
+    fig, (ax0, ax1) = subplots(1, 2, figsize=(11, 4))
     b, st = sim.system.bodies, sim.state
     d = 2 * b.radius
     coll = EllipseCollection(
@@ -148,7 +146,6 @@ def _plot(path: Path, series: np.ndarray, sim, cfg) -> None:
     ax1.set_title("intruder speed")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from dem_core.basal import basal_force  # the kernel's force law, on samples
+
 # How a run ends and when it is jammed: one definition for runs, sweeps and the env.
 from dem_core.jam import ERROR, JAMMED, OUTCOMES, REACHED, TIME_CAP, JamDetector, reached_target
 
@@ -71,43 +73,6 @@ def time_average(t, f) -> float:
 def power_series(fx, fy, vx, vy) -> np.ndarray:
     """F . u at each sample, W."""
     return _arr(fx) * _arr(vx) + _arr(fy) * _arr(vy)
-
-
-def basal_force(
-    fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule: str = "coulomb",
-    external_fx=0.0, external_fy=0.0,
-):  # fmt: skip
-    """Basal friction on a body under in-plane load (fx, fy) at velocity (vx, vy).
-
-    docs/model.md, "Basal friction". Returns (bx, by, held). Under ``coulomb``: sliding
-    (|v| > v') gives -mu_d N v/|v|; a slow body under a load of at most mu_s N is held (the
-    friction cancels the load: b = -F); otherwise it breaks loose against -mu_d N F/|F|.
-    ``coulomb_before_drive`` is the same test on the load less its external part
-    (``external_fx``, ``external_fy``: the drive), which a held body keeps (b = -(F - F_e)).
-    Under ``stop`` / ``stop_end_of_step`` (the paper's sentence): -mu_d N v/|v| above v', and below
-    it -mu_s N v/|v| (none at v = 0) with the body stopped (``held``). Vectorised over samples.
-    """
-    fx, fy, vx, vy = _arr(fx), _arr(fy), _arr(vx), _arr(vy)
-    if basal_rule == "coulomb_before_drive":
-        fx = fx - _arr(external_fx)
-        fy = fy - _arr(external_fy)
-    normal = mass * gravity
-    v = np.hypot(vx, vy)
-    sliding = v > speed_threshold
-    if basal_rule not in ("coulomb", "coulomb_before_drive"):
-        mu = np.where(sliding, mu_d, mu_s)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            bx = np.where(v > 0.0, -mu * normal * vx / v, 0.0)
-            by = np.where(v > 0.0, -mu * normal * vy / v, 0.0)
-        return bx, by, ~sliding
-    f = np.hypot(fx, fy)
-    held = ~sliding & (f <= mu_s * normal)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        bx = np.where(sliding, -mu_d * normal * vx / v, -mu_d * normal * fx / f)
-        by = np.where(sliding, -mu_d * normal * vy / v, -mu_d * normal * fy / f)
-    bx = np.where(held, -fx, bx)
-    by = np.where(held, -fy, by)
-    return bx, by, held
 
 
 def burst_statistics(t, speed, threshold: float) -> dict[str, float]:

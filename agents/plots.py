@@ -37,21 +37,13 @@ import yaml
 
 from dem_core.minimum_model import natural_frequency
 
+from . import figures
 from .run import is_failed, load_run, validate_run_file
 
 #: The paper's split between "low" and "high" packing fractions.
 PHI_SPLIT = 0.806
 
 _MARKERS = {"reached_target": ("o", True), "time_cap": ("^", False), "jammed": ("x", True)}
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 class PlotError(ValueError):
@@ -235,9 +227,8 @@ def _outcome_note(fig) -> None:
 
 
 def _panels(runs, rows, path: Path, title: str, omega_0: float | None) -> Path:
-    plt = _plt()
     low, high = _split(runs)
-    fig, axes = plt.subplots(len(rows), 2, figsize=(10, 3.0 * len(rows)), squeeze=False)
+    fig, axes = figures.subplots(len(rows), 2, figsize=(10, 3.0 * len(rows)), squeeze=False)
     for c, (groups, what) in enumerate(
         ((low, f"phi < {PHI_SPLIT:g}"), (high, f"phi >= {PHI_SPLIT:g}"))
     ):
@@ -261,7 +252,6 @@ def _panels(runs, rows, path: Path, title: str, omega_0: float | None) -> Path:
     _outcome_note(fig)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
@@ -287,13 +277,12 @@ def _run_label(r) -> str:
 
 def plot_velocity(runs, path: Path) -> Path:
     """|V| series and histograms at the lowest and highest phi (omega ~ 20, F0 ~ 0.8)."""
-    plt = _plt()
     phis = sorted({float(_a(r, "packing_fraction")) for r in runs})
     picks = []
     for phi in (phis[0], phis[-1]) if len(phis) > 1 else phis:
         same = [r for r in runs if float(_a(r, "packing_fraction")) == phi]
         picks.append(_nearest(same, omega=20.0, F0=0.8))
-    fig, axes = plt.subplots(2, len(picks), figsize=(5 * len(picks), 6), squeeze=False)
+    fig, axes = figures.subplots(2, len(picks), figsize=(5 * len(picks), 6), squeeze=False)
     for c, r in enumerate(picks):
         s = r["intruder"]
         v = np.hypot(s["vx"], s["vy"])
@@ -311,19 +300,17 @@ def plot_velocity(runs, path: Path) -> Path:
     fig.suptitle(f"instantaneous speed\n{honesty_label(runs)}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
 def plot_trajectories(runs, path: Path) -> Path:
     """Intruder paths, one column per phi, coloured by omega: the whole box and a zoom."""
-    plt = _plt()
     phis = sorted({float(_a(r, "packing_fraction")) for r in runs})
     n = len(phis)
     cols = min(n, 4)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(2 * rows, cols, figsize=(4.5 * cols, 6.0 * rows), squeeze=False)
-    cmap = plt.get_cmap("viridis")
+    fig, axes = figures.subplots(2 * rows, cols, figsize=(4.5 * cols, 6.0 * rows), squeeze=False)
+    cmap = figures.colormap("viridis")
     omegas = sorted({float(_a(r, "omega")) for r in runs})
     lo, hi = math.log10(max(omegas[0], 0.1)), math.log10(max(omegas[-1], 0.1))
 
@@ -359,13 +346,11 @@ def plot_trajectories(runs, path: Path) -> Path:
     fig.suptitle(f"intruder trajectories (red: x_f)\n{honesty_label(runs)}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
 def plot_contacts(runs, path: Path) -> Path:
     """Near-intruder contacts (paper Fig. 9): sectors, contact counts, local phi and Z."""
-    plt = _plt()
     phis = sorted({float(_a(r, "packing_fraction")) for r in runs})
     top = [r for r in runs if float(_a(r, "packing_fraction")) == phis[-1]]
     picks = []
@@ -373,7 +358,7 @@ def plot_contacts(runs, path: Path) -> Path:
         r = _nearest(top, omega=w, F0=1.5)
         if r is not None and all(r is not p for p in picks):
             picks.append(r)
-    fig = plt.figure(figsize=(13, 7.5))
+    fig = figures.figure(figsize=(13, 7.5))
     ax = fig.add_subplot(2, 3, 1, projection="polar")
     for r in picks:
         sec = r["contacts"]["sectors"]
@@ -410,7 +395,6 @@ def plot_contacts(runs, path: Path) -> Path:
     fig.suptitle(f"contacts near the intruder\n{honesty_label(runs)}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import math
 import os
@@ -27,9 +28,20 @@ from typing import Any
 
 import numpy as np
 
+from dem_core.minimum_model import natural_frequency
+from undulate_env.task import TaskSpec
+
 from .ppo_study import read_rows
 
-OMEGA_0 = 144.0  # rad/s, the paper's resonance estimate for this system
+#: omega_0 of the study's system (rad/s, the paper's resonance estimate; the small preset's
+#: intruder and grains are the paper's).
+OMEGA_0 = natural_frequency("small").omega_0
+
+
+@functools.cache
+def control_interval() -> float:
+    """The study's control interval (s): the default task's frame_skip x time step."""
+    return float(TaskSpec().control_interval)
 BASELINES = ("constant", "sinusoid")
 
 
@@ -83,7 +95,7 @@ def by_packing(rows: Sequence[Mapping[str, Any]], key: str) -> dict[int, float]:
 
 def power(r: Mapping[str, Any]) -> float:
     """Mean dissipated power of an episode, W."""
-    t = float(r["elapsed_steps"] or 0) * 0.002
+    t = float(r["elapsed_steps"] or 0) * control_interval()
     return float(r["total_dissipated_energy"]) / t if t > 0 else float("nan")
 
 
@@ -453,8 +465,10 @@ def _npz(path: Path) -> dict[str, np.ndarray] | None:
         return {k: z[k] for k in z.files}
 
 
-def power_spectrum(sig: np.ndarray, dt: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
-    """Mean power spectrum over rows (NaN tails dropped to the shortest row)."""
+def power_spectrum(sig: np.ndarray, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Mean power spectrum over rows sampled every ``dt`` (default: the control interval), NaN
+    tails dropped to the shortest row."""
+    dt = control_interval() if dt is None else dt
     n = min(int(np.sum(~np.isnan(r))) for r in sig)
     s = np.array([r[:n] - np.nanmean(r[:n]) for r in sig])
     p = (np.abs(np.fft.rfft(s, axis=1)) ** 2).mean(axis=0)
@@ -520,7 +534,7 @@ def learned_figure(rec: Path, path: Path, finals: Mapping[str, tuple[int, int]],
     ax_a.set_xlabel("t (ms)")
     ax_a.legend(fontsize=6)
     ax_s.axvline(OMEGA_0, color="r", lw=0.8, ls="--")
-    ax_s.annotate("ω0 ≈ 144 rad/s", (OMEGA_0, 1e-4), fontsize=7, color="r")
+    ax_s.annotate(f"ω0 ≈ {OMEGA_0:.0f} rad/s", (OMEGA_0, 1e-4), fontsize=7, color="r")
     ax_s.set_title("power spectrum of sin θ (mean over held-out packings)", fontsize=9)
     ax_s.set_xlabel("ω (rad/s)")
     ax_s.legend(fontsize=6)

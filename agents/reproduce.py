@@ -58,15 +58,12 @@ def read_summary(path: Path) -> list[dict[str, Any]]:
 
 def plot_against_paper(rows: Sequence[Mapping[str, Any]], path: Path, omega_0: float) -> Path:
     """<V>(omega) of every sinusoid run, paper and reduced domains, beside the paper's values."""
-    import matplotlib
+    from .figures import colormap, subplots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True)
+    fig, axes = subplots(1, 2, figsize=(12, 4.8), sharey=True)
     panels = (("paper", "paper domain (0.4 m box, Table III counts)"),
               ("small", "REDUCED domain (small preset, 0.12 x 0.08 m)"))  # fmt: skip
-    cmap = plt.get_cmap("viridis")
+    cmap = colormap("viridis")
     for ax, (preset, title) in zip(axes, panels, strict=True):
         mine = [r for r in rows if r["preset"] == preset and r["policy"] == "sinusoid"]
         keys = sorted({(r["packing_fraction"], r["F0"], r["sweep"]) for r in mine})
@@ -98,7 +95,6 @@ def plot_against_paper(rows: Sequence[Mapping[str, Any]], path: Path, omega_0: f
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

@@ -40,14 +40,13 @@ from typing import Any
 import h5py
 import numpy as np
 
+from dem_core import SimulationError, code_version
 from dem_core import observables as obs
 from dem_core.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
 from dem_core.config import SimulationConfig, check_basal_rule, config_to_dict, load_config
 from dem_core.files import write_hdf5_atomic
 from dem_core.hashing import content_hash, json_hash, to_json
 from dem_core.packing import PackingProtocol
-from dem_core.simulation import SimulationError
-from dem_core.version import code_version
 
 from . import metrics as M
 from .policies import CONSTANT, POLICIES, make_policy
@@ -58,7 +57,7 @@ RUN_FORMAT_VERSION = 1
 #: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV D, Fig. 9).
 SECTOR_RADIUS = 2.5
 Z_RADIUS = 2.0
-N_SECTORS = 16
+N_SECTORS = obs.N_SECTORS  # the core's sector count of the near-intruder observables
 
 #: RunSpec fields added after run files were first written, with the value all those runs had.
 _LATER_FIELDS: dict[str, Any] = {
@@ -264,8 +263,8 @@ def execute(
     packing_wall = time.perf_counter() - t_wall0
     system = sim.system
     # the packing may have been prepared under another rule or time step (it is at rest, at step 0)
-    system.basal_rule = spec.basal_rule
-    system.dt = cfg.time_step
+    sim.set_basal_rule(spec.basal_rule)
+    sim.set_time_step(cfg.time_step)
     if spec.initial_speed != 0.0:
         sim.state.vx[system.intruder] = spec.initial_speed
         sim.reset_ledger()  # the balance counts from the launched state

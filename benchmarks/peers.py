@@ -88,10 +88,9 @@ def _n_kinds(sim) -> int:
 
 def _drive(sim):
     """(F0, omega, theta_0) of the drive at export, or None when there is no drive."""
-    s, st = sim.system, sim.state
-    if s.intruder < 0 or st.drive[0] == 0.0:
+    if sim.system.intruder < 0 or sim.drive_amplitude == 0.0:
         return None
-    return float(st.drive[0]), float(st.drive[1]), float(sim.drive_phase())
+    return sim.drive_amplitude, sim.drive_omega, float(sim.drive_phase())
 
 
 def _z_half(sim) -> float:

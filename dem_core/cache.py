@@ -50,8 +50,8 @@ PACKING_ALGORITHM_VERSION = 3
 
 #: Modules whose code determines a prepared packing bit for bit.
 PHYSICS_SOURCES = (
-    "jit.py", "contact.py", "integrator.py", "kernel.py", "neighbors.py", "packing.py",
-    "simulation.py", "system.py",
+    "jit.py", "contact.py", "basal.py", "walls.py", "drive.py", "integrator.py", "kernel.py",
+    "neighbors.py", "packing.py", "simulation.py", "system.py",
 )  # fmt: skip
 
 
@@ -225,7 +225,7 @@ def cached_packing(
         else:
             logger.debug("packing cache: hit %s", path)
             sim.system.metadata["config"] = cfg.name
-            sim.system.basal_rule = cfg.basal_friction.rule  # it may have been built under a twin
+            sim.set_basal_rule(cfg.basal_friction.rule)  # it may have been built under a twin
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()
@@ -345,7 +345,27 @@ def packing_quality(
     return out
 
 
+def paper_system(
+    config="paper",
+    packing_fraction: float | None = None,
+    seed: int = 0,
+    *,
+    cache_dir: str | os.PathLike[str] | None = None,
+) -> Simulation:
+    """The paper's system (or another preset's), prepared, with the config's drive switched on.
+
+    The packing comes from the packing cache (:func:`cached_packing`, default
+    protocol; ``cache_dir`` or ``$UNDULATE_CACHE_DIR``): the first call prepares it (~15 s for the
+    paper's box), later ones load it in milliseconds, bit for bit the same.
+    """
+    cfg = config if isinstance(config, SimulationConfig) else load_config(config)
+    sim = cached_packing(cfg, packing_fraction, seed, cache_dir=cache_dir)
+    sim.set_drive(F0=cfg.drive.F0, omega=cfg.drive.omega, phase=0.0)
+    return sim
+
+
 __all__ = [
+    "paper_system",
     "CACHE_DIR_ENV",
     "DEFAULT_PROTOCOL",
     "KEY_SECTIONS",

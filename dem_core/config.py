@@ -20,12 +20,9 @@ from typing import Any
 
 import yaml
 
+from .errors import ConfigError
+from .timestep import check_time_step
 from .validation import parse_number
-
-
-class ConfigError(ValueError):
-    """Invalid configuration: the message names the field (dotted path) and the accepted range."""
-
 
 #: The basal-friction rules (``basal_friction.rule``; docs/model.md, "Basal friction"):
 #: ``coulomb`` holds a slow body only while its load is at most mu_s N (independent of dt);
@@ -641,10 +638,7 @@ def load_config(
             raise _fail("overrides", overrides, "must be a mapping")
         raw = _merge(raw, overrides)
     cfg = _validate(raw)
-    # dt against the contact and Rayleigh times (dem_core.timestep; imported here: it imports us)
-    from .timestep import check_time_step
-
-    check_time_step(cfg)
+    check_time_step(cfg)  # dt against the contact and Rayleigh times (dem_core.timestep)
     return cfg
 
 

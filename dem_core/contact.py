@@ -143,6 +143,47 @@ def contact_scales(r_c: float, h_m: float, m_eff: float, E_c: float, g_ratio: fl
 
 
 @njit
+def normal_damping_force(damp_n: float, sqrt_k_n: float, v_n: float) -> float:
+    """Normal viscous force -gamma_n v_n, gamma_n = damp_n sqrt(k_n) (docs/model.md §2.2)."""
+    return -(damp_n * sqrt_k_n) * v_n
+
+
+@njit
+def normal_force(k_n: float, delta: float, Fd_n: float) -> float:
+    """Normal force on i along n: Herman's elastic k_n delta plus the damping ``Fd_n`` (§2.1)."""
+    return k_n * delta + Fd_n
+
+
+@njit
+def tangential_spring(xi: float, u_t: float, dt: float) -> float:
+    """Trial elongation of the tangential spring after one step: xi + u_t dt (§2.3)."""
+    return xi + u_t * dt
+
+
+@njit
+def coulomb_slip(xi_trial: float, k_t: float, cap: float):
+    """A spring force beyond the Coulomb cap mu |F_n|: the force sits on the cone and the spring
+    is truncated to match it (§2.3). Returns ``(F_t, xi_new, dissipated)``; the slider
+    dissipates cap |slip| and has no viscous term."""
+    F_t = -cap if xi_trial > 0.0 else cap
+    xi_new = -F_t / k_t
+    return F_t, xi_new, cap * abs(xi_trial - xi_new)
+
+
+@njit
+def tangential_damping_force(damp_t: float, sqrt_k_n: float, u_t: float) -> float:
+    """Tangential viscous force -gamma_t u_t, gamma_t = damp_t sqrt(k_n) (§2.2)."""
+    return -(damp_t * sqrt_k_n) * u_t
+
+
+@njit
+def spring_energy(xi: float, kt_ratio: float, k_scale: float) -> float:
+    """Energy of a tangential spring released when its contact opens: 1/2 k_t(0) xi^2, in the
+    factors of :func:`contact_scales` (booked as Coulomb-slip dissipation)."""
+    return 0.5 * kt_ratio * k_scale * herman_f(0.0) * xi * xi
+
+
+@njit
 def scaled_contact_force(
     delta: float,
     v_n: float,
@@ -156,25 +197,23 @@ def scaled_contact_force(
     mu: float,
     dt: float,
 ):
-    """:func:`contact_force` with the pair's constant factors from :func:`contact_scales`."""
+    """:func:`contact_force` with the pair's constant factors from :func:`contact_scales`: the
+    normal force and its damping, the tangential spring, then either Coulomb slip or the spring
+    force with its damping."""
     k_n = k_scale * herman_f(x_scale * delta)
     k_t = kt_ratio * k_n
     sqrt_k_n = math.sqrt(k_n)
 
-    Fd_n = -(damp_n * sqrt_k_n) * v_n
-    F_n = k_n * delta + Fd_n
+    Fd_n = normal_damping_force(damp_n, sqrt_k_n, v_n)
+    F_n = normal_force(k_n, delta, Fd_n)
 
-    xi_trial = xi + u_t * dt
+    xi_trial = tangential_spring(xi, u_t, dt)
     cap = mu * abs(F_n)
     spring = -k_t * xi_trial
     if abs(spring) > cap:
-        # Coulomb slip: the force sits on the cone and the spring is truncated to match it; the
-        # slider dissipates cap * |slip| (no viscous term while sliding).
-        F_t = -cap if xi_trial > 0.0 else cap
-        xi_new = -F_t / k_t
-        d_slip = cap * abs(xi_trial - xi_new)
+        F_t, xi_new, d_slip = coulomb_slip(xi_trial, k_t, cap)
         return F_n, F_t, xi_new, Fd_n, 0.0, d_slip, True
-    Fd_t = -(damp_t * sqrt_k_n) * u_t
+    Fd_t = tangential_damping_force(damp_t, sqrt_k_n, u_t)
     return F_n, spring + Fd_t, xi_trial, Fd_n, Fd_t, 0.0, False
 
 

@@ -1,5 +1,12 @@
 """The time-stepping kernel: contact forces, walls, drive, basal friction, integration, ledger.
 
+The physics terms are functions of their own modules, one term each: the contact law
+(:mod:`dem_core.contact`), the walls (:mod:`dem_core.walls`), the basal friction rules
+(:mod:`dem_core.basal`) and the drive (:mod:`dem_core.drive`). This module is the step that calls
+them in the order of a LIGGGHTS step (:func:`advance`): neighbour list, (1) forces
+(:func:`strip_forces`: :func:`pair_contacts`, :func:`wall_contacts`), the drive force, (2) the
+post-force fixes and the integration (:func:`strip_update`), then the step's sums.
+
 One call advances the system by up to ``n_steps`` steps without returning to Python. The scheme is
 the semi-implicit (symplectic) Euler used by LIGGGHTS-style DEM codes:
 
@@ -78,11 +85,20 @@ import math
 import numba
 import numpy as np
 
-from .config import BASAL_RULES
-from .contact import contact_force, contact_scales, herman_f, scaled_contact_force, spring_scales
+from .basal import (  # noqa: F401  (the rule indices, re-exported: the kernel's basal_rule)
+    BASAL_COULOMB,
+    BASAL_COULOMB_BEFORE_DRIVE,
+    BASAL_STOP,
+    BASAL_STOP_END,
+    basal_friction,
+    basal_spin_torque,
+)
+from .contact import contact_scales, scaled_contact_force, spring_energy
+from .drive import DRIVE_F0, drive_force
 from .jit import njit
 from .jit_cache import guard
 from .neighbors import rebuild_list
+from .walls import N_WALLS, wall_contact, wall_overlap, wall_spring_energy
 
 # Return codes of `advance`.
 OK = 0
@@ -106,13 +122,6 @@ N_REBUILDS = 2
 N_HELD = 3
 STATS_SIZE = 4
 
-# Basal rules: the kernel's `basal_rule` argument is the index of the name in `BASAL_RULES`.
-BASAL_COULOMB = 0
-BASAL_STOP = 1
-BASAL_STOP_END = 2
-BASAL_COULOMB_BEFORE_DRIVE = 3
-assert BASAL_RULES == ("coulomb", "stop", "stop_end_of_step", "coulomb_before_drive")
-
 # Driven-body log (``Workspace.driven_log``, float64, cumulative until reset): what a run of the
 # intruder needs at every step and 2 ms samples would miss (a breakout lasting a few steps).
 DL_STEPS = 0  # steps counted
@@ -120,16 +129,6 @@ DL_HELD_STEPS = 1  # steps on which the driven body was held (or stopped) by bas
 DL_FIRST_FAST = 2  # 1 + the step index of the first step ending above v' (0: none yet)
 DL_MAX_SPEED = 3  # largest speed at the end of a step, m/s
 DRIVEN_LOG_SIZE = 4
-
-# Wall order: x_lo (normal +x), x_hi (-x), y_lo (+y), y_hi (-y).
-WALL_NX = np.array([1.0, -1.0, 0.0, 0.0])
-WALL_NY = np.array([0.0, 0.0, 1.0, -1.0])
-
-
-@njit
-def _history_energy(xi, kt_ratio, k_scale):
-    """Spring energy dropped when a contact opens: 1/2 k_t(0) xi^2 (factors of contact_scales)."""
-    return 0.5 * kt_ratio * k_scale * herman_f(0.0) * xi * xi
 
 
 # Per listed pair, the factors of its contact law that stay fixed while the two bodies touch
@@ -264,322 +263,54 @@ def _near_wall_bounds(near_wall, n_near, bounds, near_bounds):
     near_bounds[bounds.shape[0] - 1] = n_near
 
 
-# fmt: off
 @njit
-def _wall_contacts(
-    q0, q1, near_wall, x, y, vx, vy, w, wall_xi,
-    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu, box, dt,
-    max_overlap_ratio, step, fx, fy, tz, visc, err_i, err_f,
-):
-    # fmt: on
-    """Contacts of the wall candidates near_wall[q0:q1] with the four lateral walls.
-
-    Returns ``(code, slip, n_contacts, n_sliding)``: OK or WALL_OVERLAP (then ``err_i`` =
-    (step, i, wall), ``err_f`` = (overlap, bound)), the Coulomb-slip energy and the counts.
-    """
-    slip = 0.0
-    n_contacts = 0
-    n_sliding = 0
-    for q in range(q0, q1):
-        i = near_wall[q]
-        ki = kind[i]
-        for wall in range(4):
-            if wall == 0:
-                gap = x[i] - box[0]
-            elif wall == 1:
-                gap = box[1] - x[i]
-            elif wall == 2:
-                gap = y[i] - box[2]
-            else:
-                gap = box[3] - y[i]
-            delta = radius[i] - gap
-            if delta <= 0.0:
-                if wall_xi[i, wall] != 0.0:
-                    k_scale, kt_ratio = spring_scales(height[i], wall_Ec[ki], wall_g[ki])
-                    slip += _history_energy(wall_xi[i, wall], kt_ratio, k_scale)
-                    wall_xi[i, wall] = 0.0
-                continue
-            bound = max_overlap_ratio * radius[i]
-            if delta > bound:
-                err_i[0] = step
-                err_i[1] = i
-                err_i[2] = wall
-                err_f[0] = delta
-                err_f[1] = bound
-                return WALL_OVERLAP, slip, n_contacts, n_sliding
-            nx = WALL_NX[wall]
-            ny = WALL_NY[wall]
-            tx = -ny
-            ty = nx
-            c_i = radius[i] - 0.5 * delta
-            v_n = vx[i] * nx + vy[i] * ny
-            u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
-            F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
-                delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
-                wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
-            )  # fmt: skip
-            wall_xi[i, wall] = xi_new
-            fx[i] += F_n * nx + F_t * tx
-            fy[i] += F_n * ny + F_t * ty
-            tz[i] -= c_i * F_t
-            visc[0, i] += Fd_n * nx
-            visc[1, i] += Fd_n * ny
-            visc[2, i] += Fd_t * tx
-            visc[3, i] += Fd_t * ty
-            visc[4, i] -= c_i * Fd_t
-            slip += d_s
-            n_contacts += 1
-            if sliding:
-                n_sliding += 1
-    return OK, slip, n_contacts, n_sliding
+def list_tables(state, bodies, params, work, bounds, near_bounds):
+    """The tables derived from the neighbour list and the strips: the per-pair constants, the
+    crossing pairs' share slots and each strip's range of wall candidates."""
+    pair_constants(
+        state.nbr_start, state.nbr_j, bodies.radius, bodies.height, bodies.mass, bodies.fixed,
+        bodies.kind, params.pair_Ec, params.pair_g, params.pair_beta, params.pair_mu,
+        params.max_overlap_ratio, work.pair_const,
+    )  # fmt: skip
+    classify_pairs(
+        state.nbr_start, state.nbr_j, bounds, work.pair_slot, work.in_start, work.in_m,
+        work.in_body,
+    )  # fmt: skip
+    _near_wall_bounds(work.near_wall, work.n_near[0], bounds, near_bounds)
 
 
-# fmt: off
 @njit
-def _update_bodies(
-    b0, b1, in_start, in_m, in_body, share,
-    x, y, vx, vy, w, held, x_ref, y_ref,
-    radius, mass, inertia, mu_s, mu_d, fixed,
-    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
-    ext_fx, ext_fy, driven, drive_x, drive_y, step,
-    fx, fy, tz, visc, sums, err_i, err_f,
-):
-    # fmt: on
-    """Partner shares, basal friction and the symplectic-Euler update of bodies b0 <= i < b1.
-
-    First adds to these bodies the shares that crossing pairs parked for them (in list order).
-    Writes the step's ledger terms, the held count and the rebuild flag into ``sums`` (``P_*``
-    slots); returns OK or NONFINITE (then ``err_i`` = (step, i, -1), ``err_f`` = nan).
-    """
-    drive_work = 0.0
-    basal = 0.0
-    normal_damping = 0.0
-    tangential_damping = 0.0
-    n_held = 0
-    rebuild = False
-    code = OK
-    for q in range(np.uint64(in_start[b0]), np.uint64(in_start[b1])):  # crossing pairs' shares
-        i = np.uint64(in_body[q])
-        m = np.uint64(in_m[q])
-        fx[i] += share[m, 0]
-        fy[i] += share[m, 1]
-        tz[i] += share[m, 2]
-        visc[0, i] += share[m, 3]
-        visc[1, i] += share[m, 4]
-        visc[2, i] += share[m, 5]
-        visc[3, i] += share[m, 6]
-        visc[4, i] += share[m, 7]
-    for i in range(np.uint64(b0), np.uint64(b1)):
-        if fixed[i]:
-            vx[i] = 0.0
-            vy[i] = 0.0
-            w[i] = 0.0
-            continue
-        ex = ext_fx[i]
-        ey = ext_fy[i]
-        if driven >= 0 and i == np.uint64(driven):
-            ex += drive_x
-            ey += drive_y
-        Fx = fx[i] + ex
-        Fy = fy[i] + ey
-        m_i = mass[i]
-        normal_load = m_i * gravity
-        speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
-        fbx = 0.0
-        fby = 0.0
-        vnx = vx[i]
-        vny = vy[i]
-        vbx = 0.0  # the velocity each force's work is booked with (exact KE identity)
-        vby = 0.0
-        is_held = False
-        creeping = False  # held, then moved from rest by the external force alone
-        if basal_rule == BASAL_COULOMB or basal_rule == BASAL_COULOMB_BEFORE_DRIVE:
-            # the load the hold test sees: every force, or (fix before the drive) no external one
-            Lx = Fx
-            Ly = Fy
-            if basal_rule == BASAL_COULOMB_BEFORE_DRIVE:
-                Lx = fx[i]
-                Ly = fy[i]
-            if speed > speed_threshold:
-                along = -mu_d[i] * normal_load / speed  # one division per body: the update is hot
-                fbx = along * vx[i]
-                fby = along * vy[i]
-            else:
-                F_mag = math.sqrt(Lx * Lx + Ly * Ly)
-                if F_mag <= mu_s[i] * normal_load:
-                    is_held = True
-                else:
-                    along = -mu_d[i] * normal_load / F_mag
-                    fbx = along * Lx
-                    fby = along * Ly
-            if not is_held:
-                dt_over_m = dt / m_i
-                vnx = vx[i] + (Fx + fbx) * dt_over_m
-                vny = vy[i] + (Fy + fby) * dt_over_m
-                if (
-                    speed > speed_threshold
-                    and vnx * vx[i] + vny * vy[i] < 0.0
-                    and math.sqrt(Lx * Lx + Ly * Ly) <= mu_s[i] * normal_load
-                ):
-                    is_held = True  # friction would reverse the motion: it stops instead
-                vbx = 0.5 * (vx[i] + vnx)
-                vby = 0.5 * (vy[i] + vny)
-            if is_held:
-                n_held += 1
-                if basal_rule == BASAL_COULOMB_BEFORE_DRIVE and (ex != 0.0 or ey != 0.0):
-                    # static friction cancels the load it saw; the external force, added after
-                    # the hold, moves the body from rest. Booked as under ``stop``: what the
-                    # hold destroys, sum F . dx - (KE after - KE before), is basal dissipation.
-                    creeping = True
-                    fbx = -Lx
-                    fby = -Ly
-                    dt_over_m = dt / m_i
-                    vnx = ex * dt_over_m
-                    vny = ey * dt_over_m
-                    vbx = vnx
-                    vby = vny
-                    basal += (ex * vnx + ey * vny) * dt - 0.5 * m_i * (
-                        vnx * vnx + vny * vny - speed * speed
-                    )
-                else:
-                    basal += 0.5 * m_i * speed * speed
-                    vx[i] = 0.0
-                    vy[i] = 0.0
-        else:
-            # The paper's rule as written: the force along -u (dynamic above v', static below),
-            # and a stop with no force test. The stop's kinetic energy is basal dissipation.
-            if speed > speed_threshold:
-                along = -mu_d[i] * normal_load / speed
-                fbx = along * vx[i]
-                fby = along * vy[i]
-            elif speed > 0.0:
-                along = -mu_s[i] * normal_load / speed
-                fbx = along * vx[i]
-                fby = along * vy[i]
-            half_kick = 0.5 * dt / m_i
-            kx = (Fx + fbx) * half_kick
-            ky = (Fy + fby) * half_kick
-            if basal_rule == BASAL_STOP:  # post_force: the half-step velocity is zeroed
-                is_held = speed <= speed_threshold
-                if is_held:
-                    vnx = 2.0 * kx
-                    vny = 2.0 * ky
-                else:
-                    vnx = vx[i] + 2.0 * kx
-                    vny = vy[i] + 2.0 * ky
-            else:  # end_of_step: the full-step velocity is zeroed
-                hx = vx[i] + kx
-                hy = vy[i] + ky
-                is_held = hx * hx + hy * hy <= speed_threshold * speed_threshold
-                if is_held:
-                    vnx = kx
-                    vny = ky
-                else:
-                    vnx = hx + kx
-                    vny = hy + ky
-            if is_held:
-                # A stopped body moves by dt vn from a standing start: each force's work is
-                # booked with that displacement (as F . dx), and what the stop destroys,
-                # sum F . dx - (KE after - KE before), is basal dissipation (>= 0). With the
-                # mean velocity instead, the creep's displacement would carry half the work.
-                vbx = vnx
-                vby = vny
-                basal += ((Fx + fbx) * vnx + (Fy + fby) * vny) * dt - 0.5 * m_i * (
-                    vnx * vnx + vny * vny - speed * speed
-                )
-            else:
-                vbx = 0.5 * (vx[i] + vnx)
-                vby = 0.5 * (vy[i] + vny)
-            if is_held:
-                n_held += 1
-        if not is_held or creeping or not (
-            basal_rule == BASAL_COULOMB or basal_rule == BASAL_COULOMB_BEFORE_DRIVE
-        ):
-            drive_work += (ex * vbx + ey * vby) * dt
-            basal -= (fbx * vbx + fby * vby) * dt
-            normal_damping -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
-            tangential_damping -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
-            vx[i] = vnx
-            vy[i] = vny
-            x[i] += vnx * dt
-            y[i] += vny * dt
-        # spin
-        T = tz[i]
-        tb = 0.0
-        spin_held = False
-        if spin_torque:
-            lever = (2.0 / 3.0) * radius[i] * normal_load
-            if abs(w[i]) * radius[i] > speed_threshold:
-                tb = -mu_d[i] * lever if w[i] > 0.0 else mu_d[i] * lever
-            elif abs(T) <= mu_s[i] * lever:
-                spin_held = True
-            else:
-                tb = -mu_d[i] * lever if T > 0.0 else mu_d[i] * lever
-        if spin_held:
-            basal += 0.5 * inertia[i] * w[i] * w[i]
-            w[i] = 0.0
-        else:
-            wn = w[i] + (T + tb) * dt / inertia[i]
-            wb = 0.5 * (w[i] + wn)
-            basal -= tb * wb * dt
-            tangential_damping -= visc[4, i] * wb * dt
-            w[i] = wn
-        held[i] = is_held
-        if not (
-            math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
-            and math.isfinite(vy[i]) and math.isfinite(w[i])
-        ):  # fmt: skip
-            code = NONFINITE
-            err_i[0] = step
-            err_i[1] = i
-            err_i[2] = -1
-            err_f[0] = np.nan
-            err_f[1] = np.nan
-            break
-        ddx = x[i] - x_ref[i]
-        ddy = y[i] - y_ref[i]
-        if ddx * ddx + ddy * ddy > half_skin_sq:
-            rebuild = True
-    sums[DRIVE_WORK] = drive_work
-    sums[BASAL] = basal
-    sums[NORMAL_DAMPING] = normal_damping
-    sums[TANGENTIAL_DAMPING] = tangential_damping
-    sums[P_HELD] = n_held
-    sums[P_REBUILD] = 1.0 if rebuild else 0.0
-    return code
+def rebuild_neighbour_list(state, bodies, params, work):
+    """:func:`~dem_core.neighbors.rebuild_list` of the kernel bundles: the list, its springs, the
+    wall candidates and the reference positions, in place. Returns the number of pairs, or
+    -(needed) if the capacity is short."""
+    return rebuild_list(
+        state.x, state.y, bodies.radius, work.is_large, params.skin, work.r_small_max[0],
+        (state.nbr_start, state.nbr_j, state.nbr_xi),
+        (work.start_b, work.nbr_j_b, work.nbr_xi_b, work.pair_i, work.pair_j),
+        (params.has_walls, params.box, work.near_wall, work.n_near), (state.x_ref, state.y_ref),
+    )  # fmt: skip
 
 
-
-# fmt: off
 @njit
-def _strip_forces(
-    s, bounds, near_bounds, pair_slot, share,
-    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
-    has_walls, box, near_wall, dt, max_overlap_ratio, step,
-    fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-):
-    # fmt: on
-    """Contact forces of strip ``s``: the pairs listed under its rows, then its wall contacts.
+def pair_contacts(b0, b1, state, bodies, work, dt, step, err_i, err_f):
+    """Contact forces of the pairs listed under the rows b0 <= i < b1 (one strip), added to
+    ``work.fx``, ``fy``, ``tz`` and the viscous parts to ``work.visc``.
 
-    A pair k = (i, j) adds its force to the row body i and its opposite to j. If j lies in another
-    strip, j's share is parked in ``share[pair_slot[k]]`` instead (zeros when the pair does not
-    touch), so a strip writes only to its own bodies. Sets ``strip_err_i[s, 0]`` on an overlap.
-    The row body's values are read into locals once per row (``x_i``, ...); its sums stay in the
-    arrays, which measured faster than register accumulators (register pressure).
+    A pair k = (i, j) adds its force to the row body i and its opposite to j. If j lies outside
+    the strip ("crossing"), j's share is parked in ``work.share[pair_slot[k]]`` instead (zeros
+    when the pair does not touch), so a strip writes only to its own bodies. A contact that opens
+    releases its tangential spring's energy (booked as Coulomb slip). Returns ``(code, slip,
+    n_contacts, n_sliding)``; on PAIR_OVERLAP ``err_i`` = (step, i, j), ``err_f`` = (overlap,
+    bound). The row body's values are read into locals once per row (``x_i``, ...); its sums stay
+    in the arrays, which measured faster than register accumulators (register pressure).
     """
-    b0 = np.uint64(bounds[s])
-    b1 = np.uint64(bounds[s + 1])
+    x, y, vx, vy, w = state.x, state.y, state.vx, state.vy, state.omega
+    start, nbr_j, nbr_xi = state.nbr_start, state.nbr_j, state.nbr_xi
+    radius = bodies.radius
+    pair_const, pair_slot, share = work.pair_const, work.pair_slot, work.share
+    fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
     span = b1 - b0  # j lies in this strip iff j - b0 < span (unsigned: j < b0 wraps around)
-    for i in range(b0, b1):
-        fx[i] = 0.0
-        fy[i] = 0.0
-        tz[i] = 0.0
-        visc[0, i] = 0.0
-        visc[1, i] = 0.0
-        visc[2, i] = 0.0
-        visc[3, i] = 0.0
-        visc[4, i] = 0.0
     slip = 0.0
     n_contacts = 0
     n_sliding = 0
@@ -599,7 +330,7 @@ def _strip_forces(
             r_sum = pair_const[k, PC_R_SUM]
             if d2 >= r_sum * r_sum:
                 if nbr_xi[k] != 0.0:
-                    slip += _history_energy(
+                    slip += spring_energy(
                         nbr_xi[k], pair_const[k, PC_KT_RATIO], pair_const[k, PC_K_SCALE]
                     )
                     nbr_xi[k] = 0.0
@@ -612,11 +343,11 @@ def _strip_forces(
             delta = r_sum - d
             if delta > pair_const[k, PC_BOUND]:
                 code = PAIR_OVERLAP
-                strip_err_i[s, 1] = step
-                strip_err_i[s, 2] = i
-                strip_err_i[s, 3] = j
-                strip_err_f[s, 0] = delta
-                strip_err_f[s, 1] = pair_const[k, PC_BOUND]
+                err_i[0] = step
+                err_i[1] = i
+                err_i[2] = j
+                err_f[0] = delta
+                err_f[1] = pair_const[k, PC_BOUND]
                 break
             inv_d = 1.0 / d
             nx = dx * inv_d
@@ -670,82 +401,245 @@ def _strip_forces(
                 n_sliding += 1
         if code != OK:
             break
-    # ---------------------------------------------------------------- lateral walls
-    if has_walls and code == OK:
-        code, w_slip, w_contacts, w_sliding = _wall_contacts(
-            near_bounds[s], near_bounds[s + 1], near_wall, x, y, vx, vy, w, wall_xi,
-            radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu, box, dt,
-            max_overlap_ratio, step, fx, fy, tz, visc, strip_err_i[s, 1:], strip_err_f[s],
-        )  # fmt: skip
+    return code, slip, n_contacts, n_sliding
+
+
+@njit
+def wall_contacts(q0, q1, state, bodies, params, work, step, err_i, err_f):
+    """Contacts of the wall candidates ``work.near_wall[q0:q1]`` with the four lateral walls
+    (:func:`dem_core.walls.wall_contact`), added to the forces as :func:`pair_contacts` does.
+
+    Returns ``(code, slip, n_contacts, n_sliding)``: OK or WALL_OVERLAP (then ``err_i`` =
+    (step, i, wall), ``err_f`` = (overlap, bound)), the Coulomb-slip energy and the counts.
+    """
+    near_wall, wall_xi = work.near_wall, state.wall_xi
+    x, y, vx, vy, w = state.x, state.y, state.vx, state.vy, state.omega
+    radius, height, mass, kind = bodies.radius, bodies.height, bodies.mass, bodies.kind
+    wall_Ec, wall_g, wall_beta = params.wall_Ec, params.wall_g, params.wall_beta
+    wall_mu = params.wall_mu
+    box, dt, max_overlap_ratio = params.box, params.dt, params.max_overlap_ratio
+    fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
+    slip = 0.0
+    n_contacts = 0
+    n_sliding = 0
+    for q in range(q0, q1):
+        i = near_wall[q]
+        ki = kind[i]
+        for wall in range(N_WALLS):
+            delta = wall_overlap(x[i], y[i], radius[i], box, wall)
+            if delta <= 0.0:
+                if wall_xi[i, wall] != 0.0:
+                    slip += wall_spring_energy(
+                        wall_xi[i, wall], height[i], wall_Ec[ki], wall_g[ki]
+                    )
+                    wall_xi[i, wall] = 0.0
+                continue
+            bound = max_overlap_ratio * radius[i]
+            if delta > bound:
+                err_i[0] = step
+                err_i[1] = i
+                err_i[2] = wall
+                err_f[0] = delta
+                err_f[1] = bound
+                return WALL_OVERLAP, slip, n_contacts, n_sliding
+            nx, ny, c_i, F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = wall_contact(
+                wall, delta, vx[i], vy[i], w[i], wall_xi[i, wall], radius[i], height[i], mass[i],
+                wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
+            )  # fmt: skip
+            tx = -ny
+            ty = nx
+            wall_xi[i, wall] = xi_new
+            fx[i] += F_n * nx + F_t * tx
+            fy[i] += F_n * ny + F_t * ty
+            tz[i] -= c_i * F_t
+            visc[0, i] += Fd_n * nx
+            visc[1, i] += Fd_n * ny
+            visc[2, i] += Fd_t * tx
+            visc[3, i] += Fd_t * ty
+            visc[4, i] -= c_i * Fd_t
+            slip += d_s
+            n_contacts += 1
+            if sliding:
+                n_sliding += 1
+    return OK, slip, n_contacts, n_sliding
+
+
+@njit
+def strip_forces(s, bounds, near_bounds, state, bodies, params, work, step):
+    """Phase (1) of a step for strip ``s``: its bodies' forces zeroed, then its pair contacts and
+    its wall contacts. Writes the slip and the counts into ``work.part[s]`` and the code (OK or
+    an overlap) into ``work.strip_err_i[s, 0]``."""
+    b0 = np.uint64(bounds[s])
+    b1 = np.uint64(bounds[s + 1])
+    fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
+    for i in range(b0, b1):
+        fx[i] = 0.0
+        fy[i] = 0.0
+        tz[i] = 0.0
+        visc[0, i] = 0.0
+        visc[1, i] = 0.0
+        visc[2, i] = 0.0
+        visc[3, i] = 0.0
+        visc[4, i] = 0.0
+    err_i = work.strip_err_i[s, 1:]
+    err_f = work.strip_err_f[s]
+    code, slip, n_contacts, n_sliding = pair_contacts(
+        b0, b1, state, bodies, work, params.dt, step, err_i, err_f
+    )
+    if params.has_walls and code == OK:
+        code, w_slip, w_contacts, w_sliding = wall_contacts(
+            near_bounds[s], near_bounds[s + 1], state, bodies, params, work, step, err_i, err_f
+        )
         slip += w_slip
         n_contacts += w_contacts
         n_sliding += w_sliding
+    part = work.part
     part[s, COULOMB_SLIP] = slip
     part[s, P_CONTACTS] = n_contacts
     part[s, P_SLIDING] = n_sliding
-    strip_err_i[s, 0] = code
+    work.strip_err_i[s, 0] = code
 
 
-# fmt: off
 @njit
-def _strip_update(
-    s, bounds, in_start, in_m, in_body, share,
-    x, y, vx, vy, w, held, x_ref, y_ref,
-    radius, mass, inertia, mu_s, mu_d, fixed,
-    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
-    ext_fx, ext_fy, driven, drive_x, drive_y, step,
-    fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-):
-    # fmt: on
-    """Partner shares, basal friction and the update of strip ``s``'s bodies."""
-    strip_err_i[s, 0] = _update_bodies(
-        bounds[s], bounds[s + 1], in_start, in_m, in_body, share,
-        x, y, vx, vy, w, held, x_ref, y_ref,
-        radius, mass, inertia, mu_s, mu_d, fixed,
-        gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
-        ext_fx, ext_fy, driven, drive_x, drive_y, step,
-        fx, fy, tz, visc, part[s], strip_err_i[s, 1:], strip_err_f[s],
-    )  # fmt: skip
+def add_partner_shares(b0, b1, work):
+    """Add to the bodies b0 <= i < b1 the shares that crossing pairs parked for them, in list
+    order (a fixed order: no sum depends on the thread count)."""
+    in_start, in_m, in_body, share = work.in_start, work.in_m, work.in_body, work.share
+    fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
+    for q in range(np.uint64(in_start[b0]), np.uint64(in_start[b1])):
+        i = np.uint64(in_body[q])
+        m = np.uint64(in_m[q])
+        fx[i] += share[m, 0]
+        fy[i] += share[m, 1]
+        tz[i] += share[m, 2]
+        visc[0, i] += share[m, 3]
+        visc[1, i] += share[m, 4]
+        visc[2, i] += share[m, 5]
+        visc[3, i] += share[m, 6]
+        visc[4, i] += share[m, 7]
 
 
-# fmt: off
+@njit
+def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step):
+    """Phase (2) of a step for strip ``s``: the post-force fixes and the integration of its bodies.
+
+    Per body, in a LIGGGHTS step's order: the partner shares (:func:`add_partner_shares`), the
+    external forces and the drive (``fix addforce``), basal friction
+    (:func:`dem_core.basal.basal_friction`, the post-force fix), then the symplectic-Euler update
+    of translation and spin with each force's work booked (``final_integrate``). Writes the step's
+    ledger terms, the held count and the rebuild flag into ``work.part[s]`` (``P_*`` slots) and
+    OK or NONFINITE into ``work.strip_err_i[s, 0]`` (then ``err_i`` = (step, i, -1)).
+    """
+    b0 = bounds[s]
+    b1 = bounds[s + 1]
+    add_partner_shares(b0, b1, work)
+    x, y, vx, vy, w, held = state.x, state.y, state.vx, state.vy, state.omega, state.held
+    x_ref, y_ref, ext_fx, ext_fy = state.x_ref, state.y_ref, state.ext_fx, state.ext_fy
+    radius, mass, inertia, fixed = bodies.radius, bodies.mass, bodies.inertia, bodies.fixed
+    mu_s, mu_d = bodies.basal_static, bodies.basal_dynamic
+    gravity, speed_threshold, basal_rule = params.gravity, params.speed_threshold, params.basal_rule
+    spin_torque, dt, driven = params.spin_torque, params.dt, params.driven
+    half_skin_sq = 0.25 * params.skin * params.skin
+    fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
+    sums = work.part[s]
+    err_i = work.strip_err_i[s, 1:]
+    err_f = work.strip_err_f[s]
+    drive_work = 0.0
+    basal = 0.0
+    normal_damping = 0.0
+    tangential_damping = 0.0
+    n_held = 0
+    rebuild = False
+    code = OK
+    for i in range(np.uint64(b0), np.uint64(b1)):
+        if fixed[i]:
+            vx[i] = 0.0
+            vy[i] = 0.0
+            w[i] = 0.0
+            continue
+        # fix addforce: the constant external force and the drive
+        ex = ext_fx[i]
+        ey = ext_fy[i]
+        if driven >= 0 and i == np.uint64(driven):
+            ex += drive_x
+            ey += drive_y
+        # the basal fix
+        m_i = mass[i]
+        normal_load = m_i * gravity
+        speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
+        is_held, moves, vnx, vny, vbx, vby, fbx, fby, dissipated = basal_friction(
+            basal_rule, vx[i], vy[i], speed, fx[i], fy[i], ex, ey, m_i, normal_load, mu_s[i],
+            mu_d[i], speed_threshold, dt,
+        )  # fmt: skip
+        if is_held:
+            n_held += 1
+            basal += dissipated
+        # final_integrate: translation, each force's work booked with (vbx, vby)
+        if moves:
+            drive_work += (ex * vbx + ey * vby) * dt
+            basal -= (fbx * vbx + fby * vby) * dt
+            normal_damping -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
+            tangential_damping -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
+            vx[i] = vnx
+            vy[i] = vny
+            x[i] += vnx * dt
+            y[i] += vny * dt
+        else:
+            vx[i] = 0.0
+            vy[i] = 0.0
+        # spin, with the optional basal torque
+        T = tz[i]
+        tb = 0.0
+        spin_held = False
+        if spin_torque:
+            tb, spin_held = basal_spin_torque(
+                w[i], T, radius[i], normal_load, mu_s[i], mu_d[i], speed_threshold
+            )
+        if spin_held:
+            basal += 0.5 * inertia[i] * w[i] * w[i]
+            w[i] = 0.0
+        else:
+            wn = w[i] + (T + tb) * dt / inertia[i]
+            wb = 0.5 * (w[i] + wn)
+            basal -= tb * wb * dt
+            tangential_damping -= visc[4, i] * wb * dt
+            w[i] = wn
+        held[i] = is_held
+        if not (
+            math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
+            and math.isfinite(vy[i]) and math.isfinite(w[i])
+        ):  # fmt: skip
+            code = NONFINITE
+            err_i[0] = step
+            err_i[1] = i
+            err_i[2] = -1
+            err_f[0] = np.nan
+            err_f[1] = np.nan
+            break
+        ddx = x[i] - x_ref[i]
+        ddy = y[i] - y_ref[i]
+        if ddx * ddx + ddy * ddy > half_skin_sq:
+            rebuild = True
+    sums[DRIVE_WORK] = drive_work
+    sums[BASAL] = basal
+    sums[NORMAL_DAMPING] = normal_damping
+    sums[TANGENTIAL_DAMPING] = tangential_damping
+    sums[P_HELD] = n_held
+    sums[P_REBUILD] = 1.0 if rebuild else 0.0
+    work.strip_err_i[s, 0] = code
+
+
 @njit(parallel=True)
-def _forces_parallel(
-    n_strips, bounds, near_bounds, pair_slot, share,
-    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
-    has_walls, box, near_wall, dt, max_overlap_ratio, step,
-    fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-):
+def _forces_parallel(n_strips, bounds, near_bounds, state, bodies, params, work, step):
     # The parallel loop only calls a compiled function: parfor analysis of a large body is slow.
     for s in numba.prange(n_strips):
-        _strip_forces(
-            s, bounds, near_bounds, pair_slot, share,
-            x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-            radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
-            has_walls, box, near_wall, dt, max_overlap_ratio, step,
-            fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-        )
+        strip_forces(s, bounds, near_bounds, state, bodies, params, work, step)
 
 
 @njit(parallel=True)
-def _update_parallel(
-    n_strips, bounds, in_start, in_m, in_body, share,
-    x, y, vx, vy, w, held, x_ref, y_ref,
-    radius, mass, inertia, mu_s, mu_d, fixed,
-    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
-    ext_fx, ext_fy, driven, drive_x, drive_y, step,
-    fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-):
+def _update_parallel(n_strips, bounds, state, bodies, params, work, drive_x, drive_y, step):
     for s in numba.prange(n_strips):
-        _strip_update(
-            s, bounds, in_start, in_m, in_body, share,
-            x, y, vx, vy, w, held, x_ref, y_ref,
-            radius, mass, inertia, mu_s, mu_d, fixed,
-            gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
-            ext_fx, ext_fy, driven, drive_x, drive_y, step,
-            fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-        )
+        strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
 
 
 @njit
@@ -780,88 +674,43 @@ def _make_advance(threaded: bool):
         ``visc`` is (5, n) scratch: the normal-damping force (x, y) and tangential-damping force and
         torque (x, y, z).
 
-        Each step has two phases, forces (:func:`_strip_forces`) then update
-        (:func:`_update_bodies`), each a loop over ``n_strips`` index ranges of the bodies: in order
-        in :func:`advance`, on Numba's threads in :func:`advance_threaded`. The result depends on
+        A step, in the order of a LIGGGHTS step: the neighbour list if a body moved more than
+        skin/2 (:func:`rebuild_neighbour_list`); (1) forces, :func:`strip_forces` (pair and wall
+        contacts); the drive force (:func:`dem_core.drive.drive_force`); (2) post-force fixes and
+        integration, :func:`strip_update` (external forces and the drive, basal friction, the
+        symplectic-Euler update); then the step's ledger, counts and the driven body's log. Each
+        phase is a loop over ``n_strips`` index ranges of the bodies: in order in
+        :func:`advance`, on Numba's threads in :func:`advance_threaded`. The result depends on
         ``n_strips`` (the order of the crossing pairs' sums) but not on the build or the number of
         threads: it is bitwise the same on 1, 2 or more threads.
         """
-        # The bundles' arrays under the names the step loop below uses.
-        x, y, vx, vy, w, held = state.x, state.y, state.vx, state.vy, state.omega, state.held
-        x_ref, y_ref, wall_xi, counters = state.x_ref, state.y_ref, state.wall_xi, state.counters
-        start, nbr_j, nbr_xi, ledger = state.nbr_start, state.nbr_j, state.nbr_xi, state.ledger
-        ext_fx, ext_fy = state.ext_fx, state.ext_fy
-        F0, omega, phase_ref = state.drive[0], state.drive[1], state.drive[2]
-        step_ref = np.int64(state.drive[3])
-        radius, height, mass, inertia = bodies.radius, bodies.height, bodies.mass, bodies.inertia
-        kind, mu_s, mu_d = bodies.kind, bodies.basal_static, bodies.basal_dynamic
-        fixed = bodies.fixed
-        pair_Ec, pair_g, pair_beta = params.pair_Ec, params.pair_g, params.pair_beta
-        wall_Ec, wall_g, wall_beta = params.wall_Ec, params.wall_g, params.wall_beta
-        pair_mu, wall_mu = params.pair_mu, params.wall_mu
-        has_walls, box, dt, gravity = params.has_walls, params.box, params.dt, params.gravity
-        speed_threshold, basal_rule = params.speed_threshold, params.basal_rule
-        spin_torque, max_overlap_ratio = params.spin_torque, params.max_overlap_ratio
-        skin, driven = params.skin, params.driven
-        start_b, nbr_j_b, nbr_xi_b = work.start_b, work.nbr_j_b, work.nbr_xi_b
-        pair_i, pair_j, pair_const = work.pair_i, work.pair_j, work.pair_const
-        is_large, r_small_max = work.is_large, work.r_small_max[0]
-        near_wall, n_near = work.near_wall, work.n_near
+        counters, ledger, drive = state.counters, state.ledger, state.drive
         stats, driven_log, err_i, err_f = work.stats, work.driven_log, work.err_i, work.err_f
-        fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
-        pair_slot, in_start, in_m, in_body = work.pair_slot, work.in_start, work.in_m, work.in_body
-        share, part = work.share, work.part
-        strip_err_i, strip_err_f = work.strip_err_i, work.strip_err_f
+        part, strip_err_i, strip_err_f = work.part, work.strip_err_i, work.strip_err_f
+        dt, driven, speed_threshold = params.dt, params.driven, params.speed_threshold
+        vx, vy, held = state.vx, state.vy, state.held
         n_strips = part.shape[0]
-        n = x.shape[0]
-        half_skin_sq = 0.25 * skin * skin
-        bounds = strip_bounds(n, n_strips)
+        bounds = strip_bounds(state.x.shape[0], n_strips)
         near_bounds = np.zeros(n_strips + 1, dtype=np.int64)
         # The list may have been (re)built outside this kernel: its derived tables afresh.
-        pair_constants(
-            start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu,
-            max_overlap_ratio, pair_const,
-        )  # fmt: skip
-        classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
-        _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
+        list_tables(state, bodies, params, work, bounds, near_bounds)
         for s_step in range(n_steps):
             step = counters[0]
             # ---------------------------------------------------------------- neighbour list
             if counters[1] != 0:
-                n_pairs = rebuild_list(
-                    x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi, start_b,
-                    nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref,
-                    y_ref,
-                )  # fmt: skip
+                n_pairs = rebuild_neighbour_list(state, bodies, params, work)
                 if n_pairs < 0:
                     err_i[0] = -n_pairs
                     return NEED_CAPACITY, s_step
-                pair_constants(
-                    start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta,
-                    pair_mu, max_overlap_ratio, pair_const,
-                )  # fmt: skip
-                classify_pairs(start, nbr_j, bounds, pair_slot, in_start, in_m, in_body)
-                _near_wall_bounds(near_wall, n_near[0], bounds, near_bounds)
+                list_tables(state, bodies, params, work, bounds, near_bounds)
                 counters[1] = 0
                 stats[N_REBUILDS] += 1
             # ---------------------------------------------------------------- (1) forces
             if threaded:  # a constant of the build, pruned before typing
-                _forces_parallel(
-                    n_strips, bounds, near_bounds, pair_slot, share,
-                    x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-                    radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
-                    has_walls, box, near_wall, dt, max_overlap_ratio, step,
-                    fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-                )  # fmt: skip
+                _forces_parallel(n_strips, bounds, near_bounds, state, bodies, params, work, step)
             else:  # the same strips in order, no thread launches
                 for s in range(n_strips):
-                    _strip_forces(
-                        s, bounds, near_bounds, pair_slot, share,
-                        x, y, vx, vy, w, wall_xi, start, nbr_j, nbr_xi, pair_const,
-                        radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
-                        has_walls, box, near_wall, dt, max_overlap_ratio, step,
-                        fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-                    )  # fmt: skip
+                    strip_forces(s, bounds, near_bounds, state, bodies, params, work, step)
             code = _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f)
             if code != OK:
                 return code, s_step
@@ -873,36 +722,23 @@ def _make_advance(threaded: bool):
                 n_contacts += part[s, P_CONTACTS]
                 n_sliding += part[s, P_SLIDING]
             ledger[COULOMB_SLIP] += slip
-            # ---------------------------------------------------------------- drive
+            # ---------------------------------------------------------------- the drive
             drive_x = 0.0
             drive_y = 0.0
-            if driven >= 0 and F0 != 0.0:
-                theta = phase_ref + omega * ((step - step_ref) * dt)
-                drive_x = abs(F0 * math.cos(theta))
-                drive_y = F0 * math.sin(theta)
-            # ---------------------------------------------------------------- (2) basal + update
+            if driven >= 0 and drive[DRIVE_F0] != 0.0:
+                drive_x, drive_y = drive_force(drive, step, dt)
+            # ---------------------------------------------------------------- (2) fixes + update
             if threaded:  # a constant of the build, pruned before typing
                 _update_parallel(
-                    n_strips, bounds, in_start, in_m, in_body, share,
-                    x, y, vx, vy, w, held, x_ref, y_ref,
-                    radius, mass, inertia, mu_s, mu_d, fixed,
-                    gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
-                    ext_fx, ext_fy, driven, drive_x, drive_y, step,
-                    fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-                )  # fmt: skip
+                    n_strips, bounds, state, bodies, params, work, drive_x, drive_y, step
+                )
             else:
                 for s in range(n_strips):
-                    _strip_update(
-                        s, bounds, in_start, in_m, in_body, share,
-                        x, y, vx, vy, w, held, x_ref, y_ref,
-                        radius, mass, inertia, mu_s, mu_d, fixed,
-                        gravity, speed_threshold, basal_rule, spin_torque, dt, half_skin_sq,
-                        ext_fx, ext_fy, driven, drive_x, drive_y, step,
-                        fx, fy, tz, visc, part, strip_err_i, strip_err_f,
-                    )  # fmt: skip
+                    strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
             code = _first_error(n_strips, strip_err_i, strip_err_f, err_i, err_f)
             if code != OK:
                 return code, s_step
+            # ---------------------------------------------------------------- the step's sums
             n_held = 0.0
             for s in range(n_strips):
                 for slot in range(COULOMB_SLIP):  # the update phase's ledger slots
@@ -934,5 +770,6 @@ advance = _make_advance(threaded=False)
 advance_threaded = _make_advance(threaded=True)
 
 
-# `advance` inlines code from contact.py and neighbors.py: flush its on-disk cache when they change.
+# `advance` inlines code from contact.py, basal.py, walls.py, drive.py and neighbors.py: flush its
+# on-disk cache when they change.
 guard([advance, advance_threaded, _forces_parallel, _update_parallel])

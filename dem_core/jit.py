@@ -1,4 +1,6 @@
-"""The one place for Numba compilation flags: every kernel is compiled through :func:`njit`.
+"""The one place for Numba compilation flags: every kernel is compiled through :func:`njit`, and
+a kernel cached on disk that calls the core's is guarded by :func:`guard` (the cache is flushed
+when ``dem_core`` changes, :mod:`dem_core.jit_cache`).
 
 Kernels are compiled ahead of their first call and cached on disk (``cache=True``) so that a second
 process starts in about a second instead of recompiling. ``fastmath`` stays off: the runtime guard
@@ -19,6 +21,8 @@ import os
 
 import numba
 
+from .jit_cache import guard  # public here: kernels built on the core guard their caches too
+
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
 
@@ -31,3 +35,6 @@ def njit(func=None, **extra):
     if func is None:
         return lambda f: numba.njit(**flags)(f)
     return numba.njit(**flags)(func)
+
+
+__all__ = ["JIT_FLAGS", "guard", "njit"]

@@ -15,6 +15,11 @@ with a leading env axis:
   per-pair constants, the large-body split and the wall candidates, the strips' tables, the last
   forces, counters and error slots. :func:`allocate_workspace` is the one place that knows
   their shapes.
+
+The kernel's return codes (``OK``, ``NEED_CAPACITY``, ``NONFINITE``, ``PAIR_OVERLAP``,
+``WALL_OVERLAP``) and the slots of ``State.ledger`` (``DRIVE_WORK``, ``BASAL``,
+``NORMAL_DAMPING``, ``TANGENTIAL_DAMPING``, ``COULOMB_SLIP``) are re-exported here, with the
+bundles: this module is the kernel's public face, :mod:`dem_core.integrator` its inside.
 """
 
 from __future__ import annotations
@@ -26,12 +31,22 @@ import numpy as np
 
 from .config import basal_rule_index
 from .integrator import (
+    BASAL,
+    COULOMB_SLIP,
+    DRIVE_WORK,
     DRIVEN_LOG_SIZE,
+    LEDGER_SIZE,
+    NEED_CAPACITY,
+    NONFINITE,
+    NORMAL_DAMPING,
     OK,
     PAIR_CONST_SIZE,
+    PAIR_OVERLAP,
     PART_SIZE,
     SHARE_SIZE,
     STATS_SIZE,
+    TANGENTIAL_DAMPING,
+    WALL_OVERLAP,
     advance,
     advance_threaded,
 )
@@ -63,7 +78,7 @@ class StateArrays(NamedTuple):
     ledger: np.ndarray
     ext_fx: np.ndarray
     ext_fy: np.ndarray
-    drive: np.ndarray  # [F0, omega, phase_ref, step_ref]
+    drive: np.ndarray  # the drive's state (slots DRIVE_* of dem_core.drive)
 
     @classmethod
     def of(cls, state) -> StateArrays:
@@ -302,7 +317,18 @@ guard([advance_batch])  # it inlines the integrator: recompile when dem_core cha
 
 
 __all__ = [
+    "BASAL",
     "CAPACITY_FIELDS",
+    "COULOMB_SLIP",
+    "DRIVE_WORK",
+    "LEDGER_SIZE",
+    "NEED_CAPACITY",
+    "NONFINITE",
+    "NORMAL_DAMPING",
+    "OK",
+    "PAIR_OVERLAP",
+    "TANGENTIAL_DAMPING",
+    "WALL_OVERLAP",
     "STRIP_FIELDS",
     "BodyArrays",
     "Parameters",

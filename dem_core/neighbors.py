@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from .jit import njit
+from .walls import build_wall_candidates
 
 
 @njit
@@ -135,27 +136,6 @@ def carry_history(old_start, old_j, old_xi, new_start, new_j, new_xi):
 
 
 @njit
-def build_wall_candidates(x, y, radius, box, skin, out):
-    """Bodies within radius + skin of a lateral wall, in index order; returns their count.
-
-    Only these can touch a wall before the next rebuild, so the wall loop visits them alone (on the
-    paper's box about 4% of the bodies).
-    """
-    count = 0
-    for i in range(x.shape[0]):
-        reach = radius[i] + skin
-        if (
-            x[i] - box[0] < reach
-            or box[1] - x[i] < reach
-            or y[i] - box[2] < reach
-            or box[3] - y[i] < reach
-        ):
-            out[count] = i
-            count += 1
-    return count
-
-
-@njit
 def touching_first(x, y, radius, start, src_j, src_xi, nbr_j, nbr_xi):
     """Copy the list ``src_*`` into ``nbr_*`` with each row's touching pairs first (stable).
 
@@ -178,13 +158,19 @@ def touching_first(x, y, radius, start, src_j, src_xi, nbr_j, nbr_xi):
 
 
 @njit
-def rebuild_list(
-    x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi,
-    start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j, has_walls, box, near_wall, n_near, x_ref, y_ref,
-):  # fmt: skip
+def rebuild_list(x, y, radius, is_large, skin, r_small_max, nlist, buffers, walls, ref):
     """Rebuild the half list in place (springs carried over), the wall candidates and the
     reference positions; returns the number of pairs, or -(needed) if capacity is short (then
-    nothing is changed)."""
+    nothing is changed).
+
+    ``nlist`` = (start, nbr_j, nbr_xi), the list; ``buffers`` = (start_b, nbr_j_b, nbr_xi_b,
+    pair_i, pair_j), its rebuild buffers; ``walls`` = (has_walls, box, near_wall, n_near), the
+    wall candidates; ``ref`` = (x_ref, y_ref), the positions at the rebuild.
+    """
+    start, nbr_j, nbr_xi = nlist
+    start_b, nbr_j_b, nbr_xi_b, pair_i, pair_j = buffers
+    has_walls, box, near_wall, n_near = walls
+    x_ref, y_ref = ref
     n_pairs = build_half_list(
         x, y, radius, is_large, skin, r_small_max, start_b, nbr_j_b, pair_i, pair_j
     )

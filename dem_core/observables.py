@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contact import contact_force, scaled_contact_force
+from .contact import scaled_contact_force
 from .integrator import (
     PAIR_CONST_SIZE,
     PC_DAMP_N,
@@ -37,15 +37,18 @@ from .integrator import (
     PC_MU,
     PC_R_SUM,
     PC_X_SCALE,
-    WALL_NX,
-    WALL_NY,
     pair_constants,
 )
 from .jit import njit
 from .jit_cache import guard
+from .kernel import BodyArrays, StateArrays
 from .neighbors import grow, rebuild_list
 from .simulation import Simulation
 from .system import GRAIN
+from .walls import N_WALLS, wall_contact, wall_overlap
+
+#: Angular sectors of :func:`contact_force_sectors` (the run metrics' force sectors, Fig. 9).
+N_SECTORS = 16
 
 #: ``ContactForces.j`` codes of the four lateral walls.
 WALL_X_LO = -1
@@ -109,11 +112,11 @@ def current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi
         nbr_xi_c = np.zeros(cap)
         nbr_xi_c[: nbr_xi.shape[0]] = nbr_xi
         n_pairs = rebuild_list(
-            x, y, radius, is_large, skin, r_small_max, start_c, nbr_j_c, nbr_xi_c,
-            np.zeros(n + 1, dtype=np.int64), np.zeros(cap, dtype=np.int64), np.zeros(cap),
-            np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64),
-            False, np.zeros(4), np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64),
-            np.empty(n), np.empty(n),
+            x, y, radius, is_large, skin, r_small_max, (start_c, nbr_j_c, nbr_xi_c),
+            (np.zeros(n + 1, dtype=np.int64), np.zeros(cap, dtype=np.int64), np.zeros(cap),
+             np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64)),
+            (False, np.zeros(4), np.zeros(0, dtype=np.int64), np.zeros(1, dtype=np.int64)),
+            (np.empty(n), np.empty(n)),
         )  # fmt: skip
         if n_pairs >= 0:
             return start_c, nbr_j_c, nbr_xi_c
@@ -134,17 +137,19 @@ def _write_row(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, px, py):
     out[6, m] = py
 
 
-# fmt: off
 @njit
-def contacts_kernel(
-    x, y, vx, vy, w, radius, height, mass, kind, fixed, start, nbr_j, nbr_xi, wall_xi,
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, has_walls, box, dt,
-):
-    # fmt: on
+def contacts_kernel(state, bodies, params, start, nbr_j, nbr_xi):
     """Rows (i, j, fx, fy, fn, ft, overlap, px, py) of every touching pair and wall contact.
 
-    The force loop of :func:`dem_core.integrator.advance`, read-only.
+    The force loop of :func:`dem_core.integrator.advance`, read-only: ``state``, ``bodies``,
+    ``params`` are the kernel bundles, (``start``, ``nbr_j``, ``nbr_xi``) the neighbour list to
+    use (:func:`current_list`); the walls are :func:`dem_core.walls.wall_contact`'s.
     """
+    x, y, vx, vy, w = state.x, state.y, state.vx, state.vy, state.omega
+    radius, height, mass, kind, fixed = (
+        bodies.radius, bodies.height, bodies.mass, bodies.kind, bodies.fixed
+    )
+    has_walls, dt = params.has_walls, params.dt
     n = x.shape[0]
     cap = start[n] + (4 * n if has_walls else 0)
     ci = np.empty(cap, dtype=np.int64)
@@ -152,8 +157,8 @@ def contacts_kernel(
     out = np.empty((7, cap))
     pc = np.empty((start[n], PAIR_CONST_SIZE))  # the kernel's per-pair constants (bound unused)
     pair_constants(
-        start, nbr_j, radius, height, mass, fixed, kind, pair_Ec, pair_g, pair_beta, pair_mu, 1.0,
-        pc,
+        start, nbr_j, radius, height, mass, fixed, kind, params.pair_Ec, params.pair_g,
+        params.pair_beta, params.pair_mu, 1.0, pc,
     )  # fmt: skip
     m = 0
     for i in range(n):
@@ -187,30 +192,16 @@ def contacts_kernel(
             m += 1
     if has_walls:
         for i in range(n):
-            ki = kind[i]
-            for wall in range(4):
-                if wall == 0:
-                    gap = x[i] - box[0]
-                elif wall == 1:
-                    gap = box[1] - x[i]
-                elif wall == 2:
-                    gap = y[i] - box[2]
-                else:
-                    gap = box[3] - y[i]
-                delta = radius[i] - gap
+            for wall in range(N_WALLS):
+                delta = wall_overlap(x[i], y[i], radius[i], params.box, wall)
                 if delta <= 0.0:
                     continue
-                nx = WALL_NX[wall]
-                ny = WALL_NY[wall]
-                tx = -ny
-                ty = nx
-                c_i = radius[i] - 0.5 * delta
-                v_n = vx[i] * nx + vy[i] * ny
-                u_t = vx[i] * tx + vy[i] * ty - c_i * w[i]
-                F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = contact_force(
-                    delta, v_n, u_t, wall_xi[i, wall], radius[i], height[i], mass[i],
-                    wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
-                )
+                ki = kind[i]
+                nx, ny, c_i, F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = wall_contact(
+                    wall, delta, vx[i], vy[i], w[i], state.wall_xi[i, wall], radius[i], height[i],
+                    mass[i], params.wall_Ec[ki], params.wall_g[ki], params.wall_beta[ki],
+                    params.wall_mu[ki], dt,
+                )  # fmt: skip
                 _write_row(ci, cj, out, m, i, -(wall + 1), F_n, F_t, nx, ny, delta,
                            x[i] - c_i * nx, y[i] - c_i * ny)  # fmt: skip
                 m += 1
@@ -348,24 +339,23 @@ def sectors_kernel(ci, cj, fx, fy, px, py, kind, cx, cy, R, n_sectors):
     return out
 
 
-# fmt: off
 @njit
 def neighbourhood_kernel(
-    x, y, vx, vy, w, radius, height, mass, kind, fixed, is_large, r_small_max, skin, stale,
-    start, nbr_j, nbr_xi, wall_xi,
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, has_walls, box, dt,
-    cx, cy, phi_radius, phi_area, z_radius, sector_radius, n_sectors,
-):
-    # fmt: on
+    state, bodies, params, is_large, r_small_max, cx, cy, phi_radius, phi_area, z_radius,
+    sector_radius, n_sectors,
+):  # fmt: skip
     """Local packing fraction, coordination number, grain-grain contact count and force sectors
-    around (cx, cy), with one contact pass. Returns ``(phi, Z, n_contacts, sectors)``."""
-    s, nj, xi = current_list(x, y, radius, is_large, skin, r_small_max, start, nbr_j, nbr_xi,
-                             stale)
-    ci, cj, f = contacts_kernel(
-        x, y, vx, vy, w, radius, height, mass, kind, fixed, s, nj, xi, wall_xi,
-        pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, has_walls, box,
-        dt,
-    )
+    around (cx, cy), with one contact pass. Returns ``(phi, Z, n_contacts, sectors)``.
+
+    ``state``, ``bodies``, ``params``: the kernel bundles (:mod:`dem_core.kernel`); ``is_large``,
+    ``r_small_max``: the workspace's large-body split, for a list rebuild if the state's is stale.
+    """
+    x, y, radius, kind = state.x, state.y, bodies.radius, bodies.kind
+    s, nj, xi = current_list(
+        x, y, radius, is_large, params.skin, r_small_max, state.nbr_start, state.nbr_j,
+        state.nbr_xi, state.counters[1],
+    )  # fmt: skip
+    ci, cj, f = contacts_kernel(state, bodies, params, s, nj, xi)
     phi = packing_fraction_kernel(x, y, radius, kind, cx, cy, phi_radius, True, phi_area)
     z = coordination_kernel(ci, cj, x, y, kind, cx, cy, z_radius)
     nc = grain_contacts_kernel(ci, cj, f[5], f[6], kind, cx, cy, sector_radius)
@@ -391,21 +381,13 @@ def _list_args(sim: Simulation) -> tuple:
     )  # fmt: skip
 
 
-def _box(sim: Simulation) -> tuple[bool, np.ndarray]:
-    return sim.system.box is not None, sim.box_array
-
-
 def contact_forces(sim: Simulation) -> ContactForces:
     """Every touching pair and wall contact of the current state, with the force ``advance``
     would apply on the next step. The state is not changed."""
-    st, b, c = sim.state, sim.system.bodies, sim.system.contacts
     start, nbr_j, nbr_xi = current_list(*_list_args(sim))
-    has_walls, box = _box(sim)
     ci, cj, f = contacts_kernel(
-        st.x, st.y, st.vx, st.vy, st.omega, b.radius, b.height, b.mass, b.kind, b.fixed,
-        start, nbr_j, nbr_xi, st.wall_xi,
-        c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta, c.wall_mu,
-        has_walls, box, sim.system.dt,
+        StateArrays.of(sim.state), BodyArrays.of(sim.system.bodies), sim.parameters(), start,
+        nbr_j, nbr_xi,
     )  # fmt: skip
     return ContactForces(
         i=ci, j=cj, fx=f[0], fy=f[1], fn=f[2], ft=f[3], overlap=f[4], px=f[5], py=f[6]
@@ -505,7 +487,7 @@ def contact_force_sectors(
     sim: Simulation,
     center,
     radius: float,
-    n_sectors: int = 16,
+    n_sectors: int = N_SECTORS,
     *,
     forces: ContactForces | None = None,
 ) -> np.ndarray:
@@ -531,6 +513,7 @@ def intruder_diameter(sim: Simulation) -> float:
 
 
 __all__ = [
+    "N_SECTORS",
     "WALL_X_HI",
     "WALL_X_LO",
     "WALL_Y_HI",

@@ -11,7 +11,6 @@ position while the grains grow. Everything is deterministic from ``seed``.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -227,24 +226,3 @@ def _growth_contacts(table, restitution: float):
         pair_beta=np.full_like(table.pair_beta, beta),
         wall_beta=np.full_like(table.wall_beta, beta),
     )
-
-
-def paper_system(
-    config="paper",
-    packing_fraction: float | None = None,
-    seed: int = 0,
-    *,
-    cache_dir: str | os.PathLike[str] | None = None,
-) -> Simulation:
-    """The paper's system (or another preset's), prepared, with the config's drive switched on.
-
-    The packing comes from the packing cache (:func:`dem_core.cache.cached_packing`, default
-    protocol; ``cache_dir`` or ``$UNDULATE_CACHE_DIR``): the first call prepares it (~15 s for the
-    paper's box), later ones load it in milliseconds, bit for bit the same.
-    """
-    from .cache import cached_packing  # cache imports this module
-
-    cfg = config if isinstance(config, SimulationConfig) else load_config(config)
-    sim = cached_packing(cfg, packing_fraction, seed, cache_dir=cache_dir)
-    sim.set_drive(F0=cfg.drive.F0, omega=cfg.drive.omega, phase=0.0)
-    return sim

@@ -21,7 +21,17 @@ import numpy as np
 
 from . import integrator as _k
 from .config import check_basal_rule
+from .drive import (
+    DRIVE_F0,
+    DRIVE_OMEGA,
+    DRIVE_PHASE_REF,
+    DRIVE_STEP_REF,
+    drive_force,
+    drive_off,
+    drive_phase,
+)
 from .energy import EnergyReport, elastic_energy, kinetic_energy
+from .integrator import rebuild_neighbour_list
 from .kernel import (
     BodyArrays,
     Parameters,
@@ -32,8 +42,9 @@ from .kernel import (
     resize_workspace,
     run_steps,
 )
-from .neighbors import build_wall_candidates, classify_large, grow, initial_capacity
+from .neighbors import classify_large, grow, initial_capacity
 from .system import System
+from .walls import build_wall_candidates
 
 
 class SimulationError(RuntimeError):
@@ -68,7 +79,7 @@ class State:
     # forcing
     ext_fx: np.ndarray
     ext_fy: np.ndarray
-    drive: np.ndarray  # [F0, omega, phase_ref, step_ref]
+    drive: np.ndarray  # the drive's state, slots DRIVE_* of dem_core.drive
     initial_mechanical: float = 0.0
 
     @property
@@ -107,7 +118,7 @@ def init_state(system: System, x, y, vx=None, vy=None, omega=None) -> State:
         ledger=np.zeros(_k.LEDGER_SIZE),
         ext_fx=np.zeros(n),
         ext_fy=np.zeros(n),
-        drive=np.zeros(4),
+        drive=drive_off(),
     )
 
 
@@ -283,8 +294,17 @@ class Simulation:
 
     def drive_phase(self) -> float:
         """Current phase theta of the drive, F = |F0 cos theta| i + F0 sin theta j."""
-        F0, omega, phase_ref, step_ref = self.state.drive
-        return float(phase_ref + omega * ((self.state.step - step_ref) * self.system.dt))
+        return float(drive_phase(self.state.drive, self.state.step, self.system.dt))
+
+    @property
+    def drive_amplitude(self) -> float:
+        """The drive's amplitude F0 (N); 0 when off."""
+        return float(self.state.drive[DRIVE_F0])
+
+    @property
+    def drive_omega(self) -> float:
+        """The drive's angular frequency omega (rad/s)."""
+        return float(self.state.drive[DRIVE_OMEGA])
 
     def set_drive(
         self, F0: float | None = None, omega: float | None = None, phase: float | None = None
@@ -306,17 +326,30 @@ class Simulation:
         if F0 is not None and F0 < 0:
             raise ValueError(f"set_drive: F0 = {F0!r} must be >= 0 (N)")
         if F0 is not None:
-            d[0] = F0
+            d[DRIVE_F0] = F0
         if omega is not None:
-            d[1] = omega
-        d[2] = current if phase is None else phase
-        d[3] = self.state.step
+            d[DRIVE_OMEGA] = omega
+        d[DRIVE_PHASE_REF] = current if phase is None else phase
+        d[DRIVE_STEP_REF] = self.state.step
 
     def drive_force(self) -> tuple[float, float]:
-        """The drive force (N) that the next step applies."""
-        F0 = self.state.drive[0]
-        theta = self.drive_phase()
-        return abs(F0 * math.cos(theta)), F0 * math.sin(theta)
+        """The drive force (N) that the next step applies (:func:`dem_core.drive.drive_force`)."""
+        fx, fy = drive_force(self.state.drive, self.state.step, self.system.dt)
+        return float(fx), float(fy)
+
+    def set_basal_rule(self, rule: str) -> None:
+        """Run the next steps under basal rule ``rule`` (a name in ``BASAL_RULES``)."""
+        self.system.basal_rule = check_basal_rule(rule, "basal_rule")
+
+    def set_time_step(self, dt: float) -> None:
+        """Run the next steps with time step ``dt`` (s). The drive's phase continues from the
+        current step (it is re-anchored there), so the force does not jump."""
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt = {dt!r}: must be finite and > 0")
+        d = self.state.drive
+        d[DRIVE_PHASE_REF] = self.drive_phase()
+        d[DRIVE_STEP_REF] = self.state.step
+        self.system.dt = float(dt)
 
     def set_external_force(self, body: int, fx: float, fy: float) -> None:
         """A constant force (N) on one body's centre, applied every step until changed."""
@@ -422,18 +455,11 @@ class Simulation:
         )  # fmt: skip
 
     def _build_list_only(self) -> None:
-        from .neighbors import rebuild_list
-
-        st, sy = self.state, self.system
-        box = self.box_array
+        st = self.state
+        bodies = BodyArrays.of(self.system.bodies)
+        params = self.parameters()
         while True:
-            w = self._work
-            n_pairs = rebuild_list(
-                st.x, st.y, sy.bodies.radius, w.is_large, sy.skin, self.r_small_max,
-                st.nbr_start, st.nbr_j, st.nbr_xi, w.start_b, w.nbr_j_b, w.nbr_xi_b,
-                w.pair_i, w.pair_j, sy.box is not None, box, w.near_wall, w.n_near,
-                st.x_ref, st.y_ref,
-            )  # fmt: skip
+            n_pairs = rebuild_neighbour_list(StateArrays.of(st), bodies, params, self._work)
             if n_pairs >= 0:
                 break
             self._grow_list(-n_pairs)

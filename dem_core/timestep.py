@@ -23,9 +23,13 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from .config import ConfigError, SimulationConfig
 from .contact import HERMAN_C, HERMAN_E, effective_modulus
+from .errors import ConfigError
+
+if TYPE_CHECKING:  # a config is read, not built: no import of dem_core.config at run time
+    from .config import SimulationConfig
 
 #: The paper's rule: dt below this fraction of the Rayleigh time (a warning above it).
 RAYLEIGH_FRACTION = 0.1

@@ -9,13 +9,36 @@ write this string, so two outputs with the same string were made by the same cod
 from __future__ import annotations
 
 import functools
+import re
 import subprocess
+from importlib import metadata
 from pathlib import Path
-
-__version__ = "0.1.0"
 
 # The checkout that holds this package: dem_core/ sits at the top level of the repository.
 _ROOT = Path(__file__).resolve().parent.parent
+_DISTRIBUTION = "undulate"
+
+
+def _package_version() -> str:
+    """The version in ``pyproject.toml``, the one source: read from the checkout's file when
+    the package runs from its source tree (an editable install stays current), else from the
+    installed distribution's metadata."""
+    pyproject = _ROOT / "pyproject.toml"
+    if pyproject.is_file():
+        text = pyproject.read_text(encoding="utf-8")
+        project = re.search(r"^\[project\]\s*$(.*?)(?=^\[|\Z)", text, re.M | re.S)
+        if project is not None:
+            found = re.search(r'^version\s*=\s*"([^"]+)"', project.group(1), re.M)
+            if found is not None and re.search(rf'^name\s*=\s*"{_DISTRIBUTION}"',
+                                               project.group(1), re.M):  # fmt: skip
+                return found.group(1)
+    try:
+        return metadata.version(_DISTRIBUTION)
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+__version__ = _package_version()
 
 
 def _git(*args: str) -> str:

@@ -125,7 +125,7 @@ def test_frequency_changes_keep_the_phase_continuous() -> None:
     phase = info["drive_phase"]
     env.unwrapped.episode.apply_action(env.sim, -0.9)
     assert env.sim.drive_phase() == pytest.approx(phase, rel=1e-12)  # no jump
-    assert env.sim.state.drive[1] == pytest.approx(1000.0 ** (0.05))
+    assert env.sim.drive_omega == pytest.approx(1000.0 ** (0.05))
 
 
 def test_angle_and_amplitude_modes_set_the_force() -> None:
@@ -250,16 +250,17 @@ def test_bad_arguments() -> None:
 
 
 def test_task_keywords_are_spelled_out_once() -> None:
-    """TaskSpec's fields are the env's task keywords: the constructor's signature, the vector
-    env and the trainer take them from there, and the docstring's table documents each one."""
+    """TaskSpec's fields are the env's task keywords: the constructor takes a TaskSpec (or its
+    keywords), the vector env and the trainer take them from there, and the docstring's table
+    documents each one."""
     import inspect
     import re
 
     from undulate_env.task import TaskSpec
 
     names = TaskSpec.argument_names()
-    params = list(inspect.signature(GranularIntruderEnv.__init__).parameters)
-    assert params[1 : 1 + len(names)] == list(names)
+    params = inspect.signature(GranularIntruderEnv.__init__).parameters
+    assert list(params)[:2] == ["self", "task"] and "task_kwargs" in params
     documented = set(re.findall(r"^\s*\| `(\w+)`", GranularIntruderEnv.__doc__, flags=re.M))
     documented |= {"omega_max", "height"}  # rows listing two keywords: `omega_min`, `omega_max`
     assert set(names) <= documented

@@ -1,4 +1,4 @@
-"""The packages meet only through public names (issue 16): an AST check of every module.
+"""The packages meet only through public names: an AST check of every module.
 
 In ``dem_core/``, ``undulate_env/``, ``agents/`` and ``benchmarks/`` no module may
 
@@ -11,11 +11,27 @@ In ``dem_core/``, ``undulate_env/``, ``agents/`` and ``benchmarks/`` no module m
 The tests may test a module's private helpers, but they observe envs and simulations through
 their public interface: no private attribute read on any object (``env.unwrapped._episode``)
 outside the listed exceptions.
+
+Besides (the architecture, below the checks of names):
+
+* imports go down the floors only: ``dem_core`` imports no ``undulate_env``, ``agents``,
+  ``benchmarks``, Gymnasium, SB3, torch or matplotlib; ``undulate_env`` no ``agents`` or
+  ``benchmarks``; ``agents`` no ``benchmarks``; and the modules of ``dem_core`` import one another
+  without a cycle;
+* the upper floors (``undulate_env``, ``agents``) import ``dem_core`` and its documented public
+  modules (``dem_core.PUBLIC_MODULES``), not its inside, except the listed per-module needs;
+* no ``getattr``/``setattr``/``hasattr``/``delattr`` with a private name in a string, and no
+  ``vars(x)[...]`` or ``x.__dict__[...]`` with one;
+* the upper floors write no field of another object (``system.dt = ...``): only their own
+  (``self.x = ...``) and the listed public setters;
+* a class derived from another library's class uses none of that class's private names through
+  ``self`` (``self._seeds`` of SB3's ``VecEnv``).
 """
 
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
@@ -25,13 +41,12 @@ PACKAGES = ("dem_core", "undulate_env", "agents", "benchmarks")
 
 #: (module path, attribute): private names of other libraries, read on purpose.
 THIRD_PARTY = {
-    ("undulate_env/granular_intruder.py", "_getframe"): "sys._getframe: the TimeLimit lookup",
-    ("undulate_env/granular_intruder.py", "_max_episode_steps"): "gymnasium's TimeLimit limit",
     ("agents/sweep.py", "_exit"): "os._exit: a worker's hard stop",
     ("agents/cli_args.py", "_actions"): "argparse has no public list of a parser's actions",
     ("agents/cli_args.py", "_SubParsersAction"): "argparse",
     ("agents/cli_args.py", "_HelpAction"): "argparse",
     ("dem_core/jit_cache.py", "_cache"): "a Numba dispatcher's on-disk cache",
+    ("undulate_env/vector.py", "_add_info"): "Gymnasium's info batching for VectorEnv subclasses",
     ("tests/test_jit_cache.py", "_cache"): "a Numba dispatcher's on-disk cache",
 }
 #: The public API of named tuples (the kernel bundles) starts with an underscore.
@@ -120,3 +135,339 @@ def test_the_check_allows_public_and_own_names() -> None:
         "class A:\n    def f(self):\n        return self._x, Workspace._fields, w._replace()\n"
     )
     assert violations(Path("undulate_env/example.py"), code) == []
+
+
+# ---------------------------------------------------------------------------------- floors
+#: What each package may not import (module-level or inside a function).
+FORBIDDEN_IMPORTS = {
+    "dem_core": ("undulate_env", "agents", "benchmarks", "gymnasium", "stable_baselines3",
+                 "torch", "matplotlib"),
+    "undulate_env": ("agents", "benchmarks"),
+    "agents": ("benchmarks",),
+}  # fmt: skip
+#: Upper-floor modules and the inner dem_core modules they may import beyond the public ones.
+FACADE_EXCEPTIONS: dict[str, set[str]] = {}
+#: Attributes of project objects that are public setters (properties that validate).
+PUBLIC_SETTERS = {"strips"}
+#: (module, attribute) writes on other objects, each on purpose.
+FIELD_WRITES = {
+    ("agents/cli.py", "scale"): "the module's own progress-bar object",
+    ("agents/evaluate.py", "training"): "SB3 VecNormalize's documented eval switch",
+    ("agents/evaluate.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
+    ("agents/ppo_study.py", "training"): "SB3 VecNormalize's documented eval switch",
+    ("agents/ppo_study.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
+    ("benchmarks/throughput.py", "*"): "the benchmark's own result records (Window)",
+}
+
+
+def _imports(tree: ast.AST) -> list[tuple[int, str]]:
+    """``(line, module)`` of every import in ``tree``, relative ones resolved later."""
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.extend((node.lineno, a.name) for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.append((node.lineno, node.module))
+            out.extend((node.lineno, f"{node.module}.{a.name}") for a in node.names)
+    return out
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def import_direction_violations(rel: str, source: str) -> list[str]:
+    """Imports of a floor above (or of a library the package must not use) in one file."""
+    package = rel.split("/")[0]
+    bad = []
+    for line, module in _imports(ast.parse(source)):
+        top = module.split(".")[0]
+        if top in FORBIDDEN_IMPORTS.get(package, ()):
+            bad.append(f"{rel}:{line}: {package} imports {module}")
+    return bad
+
+
+def facade_violations(rel: str, source: str, public: set[str]) -> list[str]:
+    """Imports of dem_core's inner modules by an upper-floor file."""
+    allowed = public | {"dem_core"} | FACADE_EXCEPTIONS.get(rel, set())
+    bad = []
+    for line, module in _imports(ast.parse(source)):
+        parts = module.split(".")
+        if parts[0] != "dem_core" or len(parts) < 2:
+            continue
+        inner = ".".join(parts[:2])
+        # ``from dem_core import X`` names a module only if X is one (``dem_core.observables``)
+        if inner not in allowed and (ROOT / "dem_core" / f"{parts[1]}.py").exists():
+            bad.append(f"{rel}:{line}: imports the inner module {inner}")
+    return bad
+
+
+def string_access_violations(rel: str, source: str) -> list[str]:
+    """getattr/setattr/hasattr/delattr with a private name, vars(x)[...] / x.__dict__[...]."""
+    bad = []
+    for node in ast.walk(ast.parse(source)):
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id in ("getattr", "setattr", "hasattr", "delattr")
+            and len(node.args) >= 2
+            and isinstance(node.args[1], ast.Constant)
+            and isinstance(node.args[1].value, str)
+            and _private(node.args[1].value)
+            and (rel, node.args[1].value) not in THIRD_PARTY
+        ):
+            bad.append(f"{rel}:{node.lineno}: {node.func.id}(..., {node.args[1].value!r})")
+        if isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Constant):
+            key = node.slice.value
+            base = node.value
+            via_vars = (
+                isinstance(base, ast.Call) and isinstance(base.func, ast.Name)
+                and base.func.id == "vars"
+            )  # fmt: skip
+            via_dict = isinstance(base, ast.Attribute) and base.attr == "__dict__"
+            if (via_vars or via_dict) and isinstance(key, str) and _private(key):
+                bad.append(f"{rel}:{node.lineno}: {ast.unparse(node)}")
+    return bad
+
+
+def field_write_violations(rel: str, source: str) -> list[str]:
+    """Writes to another object's fields: ``obj.attr = ...`` with obj not self/cls (or through
+    self, ``self.part.attr = ...``), unless a public setter or listed."""
+    bad = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, (ast.AugAssign, ast.AnnAssign)):
+            targets = [node.target]
+        else:
+            continue
+        for target in targets:
+            for t in ast.walk(target):
+                if not (isinstance(t, ast.Attribute) and isinstance(t.ctx, ast.Store)):
+                    continue
+                own = isinstance(t.value, ast.Name) and t.value.id in ("self", "cls")
+                dunder = t.attr.startswith("__") and t.attr.endswith("__")
+                listed = (rel, t.attr) in FIELD_WRITES or (rel, "*") in FIELD_WRITES
+                if own or dunder or t.attr in PUBLIC_SETTERS or listed:
+                    continue
+                bad.append(f"{rel}:{node.lineno}: writes {ast.unparse(t)}")
+    return bad
+
+
+def third_party_private_violations(path: Path, source: str) -> list[str]:
+    """``self._name`` in a class derived from another library's class, where that class (or a
+    base of it) uses ``self._name`` itself: a private name of the other library."""
+    import importlib
+    import inspect
+
+    rel = path.relative_to(ROOT).as_posix()
+    tree = ast.parse(source)
+    module = importlib.import_module(_module_name(path))
+    bad = []
+    for cls_node in [n for n in ast.walk(tree) if isinstance(n, ast.ClassDef)]:
+        cls = getattr(module, cls_node.name, None)
+        if not isinstance(cls, type):
+            continue
+        foreign = [b for b in cls.__mro__[1:] if b.__module__.split(".")[0] not in PACKAGES
+                   and b.__module__ != "builtins"]  # fmt: skip
+        texts = []
+        for base in foreign:
+            try:
+                texts.append(inspect.getsource(base))
+            except (OSError, TypeError):
+                continue
+        names = {
+            n.attr for n in ast.walk(cls_node)
+            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name)
+            and n.value.id == "self" and _private(n.attr)
+        }  # fmt: skip
+        for name in sorted(names - {attr for (where, attr) in THIRD_PARTY if where == rel}):
+            if any(f"self.{name}" in text or f"def {name}(" in text for text in texts):
+                bad.append(f"{rel}: {cls_node.name} uses {name}, a private name of a base class")
+    return bad
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_imports_go_down_the_floors(package: str) -> None:
+    bad = [
+        v for path in _files(package)
+        for v in import_direction_violations(path.relative_to(ROOT).as_posix(), path.read_text())
+    ]  # fmt: skip
+    assert not bad, "imports of an upper floor:\n" + "\n".join(bad)
+
+
+def test_dem_core_modules_import_one_another_without_a_cycle() -> None:
+    graph: dict[str, set[str]] = {}
+    for path in _files("dem_core"):
+        name = path.stem
+        deps = set()
+        tree = ast.parse(path.read_text())
+        typing_only = {  # ``if TYPE_CHECKING:`` imports: annotations, not run-time imports
+            id(sub) for node in ast.walk(tree)
+            if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
+            for sub in ast.walk(node)
+        }  # fmt: skip
+        for node in ast.walk(tree):
+            if id(node) in typing_only:
+                continue
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                if node.module:
+                    deps.add(node.module.split(".")[0])
+                else:
+                    deps.update(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("dem_core."):
+                deps.add(node.module.split(".")[1])
+        graph[name] = {d for d in deps if d != name and d != "__init__"}
+    graph.pop("__init__", None)  # the facade imports everything; nothing imports it
+    cycles = []
+    state: dict[str, int] = {}
+
+    def visit(node: str, trail: list[str]) -> None:
+        state[node] = 1
+        for dep in sorted(graph.get(node, ())):
+            if state.get(dep) == 1:
+                cycles.append(" -> ".join([*trail[trail.index(dep):], dep]))
+            elif dep not in state:
+                visit(dep, [*trail, dep])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    assert not cycles, "import cycles inside dem_core:\n" + "\n".join(cycles)
+
+
+def test_dem_core_parts_depend_only_on_the_parts_above() -> None:
+    import dem_core
+
+    layer = {m: k for k, (_, mods) in enumerate(dem_core.LAYERS) for m in mods}
+    modules = {p.stem for p in _files("dem_core")} - {"__init__"}
+    assert sorted(layer) == sorted(modules), "every module in exactly one part of LAYERS"
+    bad = []
+    for path in _files("dem_core"):
+        if path.stem == "__init__":
+            continue
+        tree = ast.parse(path.read_text())
+        typing_only = {
+            id(sub) for node in ast.walk(tree)
+            if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
+            for sub in ast.walk(node)
+        }  # fmt: skip
+        for node in ast.walk(tree):
+            if id(node) in typing_only or not (isinstance(node, ast.ImportFrom) and node.level):
+                continue
+            deps = [node.module.split(".")[0]] if node.module else [a.name for a in node.names]
+            for dep in deps:
+                if dep in layer and layer[dep] > layer[path.stem]:
+                    bad.append(f"dem_core/{path.name}:{node.lineno}: {path.stem} "
+                               f"({dem_core.LAYERS[layer[path.stem]][0]}) imports {dep} "
+                               f"({dem_core.LAYERS[layer[dep]][0]})")  # fmt: skip
+    assert not bad, "imports of a later part:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("package", ["undulate_env", "agents"])
+def test_upper_floors_import_the_public_facade(package: str) -> None:
+    import dem_core
+
+    public = set(dem_core.PUBLIC_MODULES)
+    bad = [
+        v for path in _files(package)
+        for v in facade_violations(path.relative_to(ROOT).as_posix(), path.read_text(), public)
+    ]  # fmt: skip
+    assert not bad, "inner dem_core modules imported by an upper floor:\n" + "\n".join(bad)
+
+
+def test_public_modules_exist_and_are_documented() -> None:
+    import dem_core
+
+    for name in dem_core.PUBLIC_MODULES:
+        module = __import__(name, fromlist=["__doc__"])
+        assert module.__doc__, f"{name}: a public module needs a docstring"
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_no_private_names_in_strings(package: str) -> None:
+    bad = [
+        v for path in _files(package)
+        for v in string_access_violations(path.relative_to(ROOT).as_posix(), path.read_text())
+    ]  # fmt: skip
+    assert not bad, "private names reached through strings:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("package", ["undulate_env", "agents", "benchmarks"])
+def test_upper_floors_write_only_their_own_fields(package: str) -> None:
+    bad = [
+        v for path in _files(package)
+        for v in field_write_violations(path.relative_to(ROOT).as_posix(), path.read_text())
+    ]  # fmt: skip
+    assert not bad, "writes to another object's fields:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("package", ["undulate_env", "agents"])
+def test_no_private_names_of_third_party_base_classes(package: str) -> None:
+    bad = [v for path in _files(package) for v in third_party_private_violations(path,
+                                                                               path.read_text())]
+    assert not bad, "private names of other libraries' classes:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize(
+    ("check", "rel", "code"),
+    [
+        ("direction", "dem_core/x.py", "import gymnasium\n"),
+        ("direction", "dem_core/x.py", "def f():\n    from agents import metrics\n"),
+        ("direction", "undulate_env/x.py", "from agents.run import RunSpec\n"),
+        ("facade", "undulate_env/x.py", "from dem_core.integrator import OK\n"),
+        ("facade", "agents/x.py", "import dem_core.neighbors\n"),
+        ("facade", "agents/x.py", "from dem_core import integrator\n"),
+        ("strings", "agents/x.py", "getattr(sim, '_work')\n"),
+        ("strings", "agents/x.py", "setattr(venv, '_seeds', [1])\n"),
+        ("strings", "agents/x.py", "vars(sim)['_work']\n"),
+        ("strings", "agents/x.py", "sim.__dict__['_work']\n"),
+        ("writes", "agents/x.py", "system.dt = 1e-6\n"),
+        ("writes", "agents/x.py", "sim.system.basal_rule = 'stop'\n"),
+        ("writes", "undulate_env/x.py", "class A:\n    def f(self):\n        self.ep.n = 3\n"),
+    ],
+)
+def test_the_architecture_checks_catch(check: str, rel: str, code: str) -> None:
+    import dem_core
+
+    found = {
+        "direction": lambda: import_direction_violations(rel, code),
+        "facade": lambda: facade_violations(rel, code, set(dem_core.PUBLIC_MODULES)),
+        "strings": lambda: string_access_violations(rel, code),
+        "writes": lambda: field_write_violations(rel, code),
+    }[check]()
+    assert found
+
+
+def test_the_architecture_checks_allow_public_use() -> None:
+    import dem_core
+
+    code = (
+        "import dem_core\nfrom dem_core import Simulation\nfrom dem_core.kernel import OK\n"
+        "from dem_core import observables as obs\ngetattr(sim, 'state')\n"
+        "class A:\n    def f(self):\n        self.x = 1\n        sim.strips = 2\n"
+    )
+    public = set(dem_core.PUBLIC_MODULES)
+    assert facade_violations("agents/x.py", code, public) == []
+    assert import_direction_violations("agents/x.py", code) == []
+    assert string_access_violations("agents/x.py", code) == []
+    assert field_write_violations("agents/x.py", code) == []
+
+
+def test_the_third_party_check_catches_a_base_class_private(tmp_path, monkeypatch) -> None:
+    pkg = ROOT / "undulate_env"
+    source = (
+        "import argparse\n"
+        "class P(argparse.ArgumentParser):\n    def f(self):\n        return self._actions\n"
+        "class Q(argparse.ArgumentParser):\n    def f(self):\n        return self._mine\n"
+    )
+    module = type(sys)("undulate_env._layering_probe")
+    exec(compile(source, "probe", "exec"), module.__dict__)
+    monkeypatch.setitem(sys.modules, "undulate_env._layering_probe", module)
+    found = third_party_private_violations(pkg / "_layering_probe.py", source)
+    assert found == [
+        "undulate_env/_layering_probe.py: P uses _actions, a private name of a base class"
+    ]

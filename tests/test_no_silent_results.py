@@ -333,14 +333,14 @@ def test_version_and_help_on_every_option(capsys) -> None:
 
 
 def test_paper_system_uses_the_packing_cache(tmp_path) -> None:
-    from dem_core.packing import paper_system
+    from dem_core.cache import paper_system
 
     a = paper_system("small", 0.807, seed=3, cache_dir=tmp_path)
     assert len(list(tmp_path.glob("*.h5"))) == 1
     t0 = time.perf_counter()
     b = paper_system("small", 0.807, seed=3, cache_dir=tmp_path)
     assert time.perf_counter() - t0 < 1.0  # from the cache, not prepared again
-    assert np.array_equal(a.state.x, b.state.x) and b.state.drive[0] == 0.8
+    assert np.array_equal(a.state.x, b.state.x) and b.drive_amplitude == 0.8
 
 
 # ------------------------------------------------------------------------------ names, units

@@ -22,6 +22,9 @@ if ENV_ID not in registry:
         entry_point="undulate_env.granular_intruder:GranularIntruderEnv",
         vector_entry_point="undulate_env.vector:GranularIntruderVectorEnv",
         max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
+        # The env's own limit, the same: it truncates in step with gym.make's TimeLimit and puts
+        # the episode summary into the last step's info (an env cannot see its wrappers).
+        kwargs={"max_episode_steps": DEFAULT_MAX_EPISODE_STEPS},
     )
 
 __all__ = ["DEFAULT_MAX_EPISODE_STEPS", "ENV_ID", "GranularIntruderEnv"]

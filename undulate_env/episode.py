@@ -9,15 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from dem_core.integrator import (
+from dem_core import Simulation
+from dem_core.jam import JAMMED, REACHED, TIME_CAP, JamDetector
+from dem_core.kernel import (
     BASAL,
     COULOMB_SLIP,
     DRIVE_WORK,
     NORMAL_DAMPING,
     TANGENTIAL_DAMPING,
 )
-from dem_core.jam import JAMMED, REACHED, TIME_CAP, JamDetector
-from dem_core.simulation import Simulation
 
 from .observation import observe
 from .task import TaskSpec
@@ -79,11 +79,11 @@ class EpisodeLogic:
             sim.set_drive(F0=spec.F0, omega=0.0, phase=0.5 * math.pi * a)
         elif spec.action_mode == "frequency":
             omega = spec.omega_min * (spec.omega_max / spec.omega_min) ** (0.5 * (a + 1.0))
-            if omega != sim.state.drive[1]:
+            if omega != sim.drive_omega:
                 sim.set_drive(omega=omega)  # the phase carries on: the force does not jump
         else:
             amplitude = spec.F0 * 0.5 * (a + 1.0)
-            if amplitude != sim.state.drive[0]:
+            if amplitude != sim.drive_amplitude:
                 sim.set_drive(F0=amplitude)
         x, y = sim.intruder_position
         self._before = (x, y, sim.state.ledger.copy())
@@ -165,8 +165,8 @@ class EpisodeLogic:
             "intruder_vy": vy,
             "time": sim.time - self.t0,
             "drive_phase": sim.drive_phase(),
-            "drive_omega": float(sim.state.drive[1]),
-            "drive_amplitude": float(sim.state.drive[0]),
+            "drive_omega": sim.drive_omega,
+            "drive_amplitude": sim.drive_amplitude,
             "drive_fx": float(fx),
             "drive_fy": float(fy),
             "kinetic_energy": float(e_t + e_r),

@@ -13,15 +13,13 @@ The physics is :mod:`dem_core`; this package is a thin layer, one module per con
 
 from __future__ import annotations
 
-import inspect
-import sys
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import EzPickle
 
-from dem_core.simulation import Simulation
+from dem_core import Simulation
 
 from .episode import EpisodeLogic, validate_action
 from .observation import observe
@@ -131,11 +129,15 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     When the intruder reaches x >= x_f (`info["episode_summary"]["outcome"] == "reached_target"`).
 
     ### Truncation
-    The registered episode length is 500 control intervals (1 s of physical time by default), by
-    `TimeLimit`; `gym.make(..., max_episode_steps=N)` sets it to N. The env truncates itself at
-    the same step, with the episode summary in that step's `info`: at `max_episode_steps` if
-    given (direct construction, the vector env), else at the limit of the `TimeLimit` wrapping
-    it (read at each reset), else never.
+    The env truncates itself after `max_episode_steps` steps, with the episode summary in that
+    step's `info`. The registration gives 500 control intervals (1 s of physical time by default),
+    both as the env's keyword and as `gym.make`'s `TimeLimit`, which then agree; set another
+    length with the env keyword (`GranularIntruderEnv(max_episode_steps=N)`,
+    `gym.make_vec(..., max_episode_steps=N)`). `gym.make(id, max_episode_steps=N)` changes only
+    Gymnasium's `TimeLimit`, which an env cannot see: the env keeps its own limit (500), and a
+    shorter `TimeLimit` ends the episode without the summary in `info`
+    (`env.unwrapped.episode_summary()` gives it). Constructed directly, the env has no limit
+    unless given one.
     The intruder is *jammed* while it has gained less than `jam_distance` x d_int of new ground
     over the last `jam_window` seconds (`info["jammed"]`, `dem_core.jam.JamDetector`, the detector
     the sweep runs use); with `truncate_on_jam=True` that ends the episode.
@@ -174,7 +176,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |
     | `jam_distance` | **float** | `0.1` | in d_int, least progress over the window |
     | `truncate_on_jam` | **bool** | `False` | end the episode when jammed |
-    | `max_episode_steps` | **int** | `None` | the env truncates itself here (default: its `TimeLimit`'s, 500 when made) |
+    | `max_episode_steps` | **int** | `None` | the env truncates itself here, with the summary in `info` (500 when made by `gym.make`) |
     | `exclude_current_positions_from_observation` | **bool** | `True` | omit x progress from the observation |
     | `render_mode` | **str** | `None` | `"rgb_array"` or `"human"` |
     | `width`, `height` | **int** | `512` | frame size (pixels) |
@@ -196,20 +198,30 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     def __init__(
         self,
-        *args: Any,
+        task: TaskSpec | None = None,
+        *,
         render_mode: str | None = None,
         width: int = 512,
         height: int = 512,
         render_force_chains: bool = False,
         **task_kwargs: Any,
     ):
-        # The task keywords are TaskSpec's fields (in their order, also positionally); it owns
-        # their defaults and validation.
+        """``task``: the task (:class:`~undulate_env.task.TaskSpec`, which owns the defaults and
+        the validation of its keywords); or its keywords (the table above) given here instead,
+        as ``gym.make`` does. ``render_mode``, ``width``, ``height``, ``render_force_chains``:
+        rendering."""
+        if task is not None and task_kwargs:
+            raise TypeError(
+                f"GranularIntruderEnv: give a TaskSpec or task keywords, not both (got task and "
+                f"{sorted(task_kwargs)})"
+            )
+        if task is not None and not isinstance(task, TaskSpec):
+            raise TypeError(f"task: expected a TaskSpec, got {type(task).__name__}")
         EzPickle.__init__(
-            self, *args, render_mode=render_mode, width=width, height=height,
+            self, task, render_mode=render_mode, width=width, height=height,
             render_force_chains=render_force_chains, **task_kwargs,
         )  # fmt: skip
-        self.task = TaskSpec(*args, **task_kwargs)
+        self.task = task if task is not None else TaskSpec(**task_kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode = {render_mode!r}: must be None or one of "
@@ -236,30 +248,6 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         """Physical time per env step (s)."""
         return self.task.control_interval
 
-    def _limit(self) -> int | None:
-        """The episode length: ``max_episode_steps`` if given, else that of the ``TimeLimit``
-        wrapping this env (``gym.make``'s: the registered 500, or the caller's
-        ``max_episode_steps=N``), else none.
-
-        The env truncates at this limit itself, in step with ``TimeLimit``, so that it can put the
-        episode summary into the last step's ``info``. ``gym.make`` gives the env a spec without
-        the limit and applies it by a wrapper the env cannot otherwise see, so the limit is read
-        from the ``TimeLimit`` whose ``reset`` is calling this env's (:meth:`reset` runs this).
-        """
-        if self.task.max_episode_steps is not None:
-            return self.task.max_episode_steps
-        from gymnasium.wrappers import TimeLimit
-
-        frame = sys._getframe(1)
-        for _ in range(64):  # the reset chain through the wrappers: a few frames
-            if frame is None:
-                break
-            obj = frame.f_locals.get("self")
-            if isinstance(obj, TimeLimit) and obj.unwrapped is self:
-                return int(obj._max_episode_steps)
-            frame = frame.f_back
-        return None
-
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -267,7 +255,6 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         k = choose_packing(self.task, self.np_random, seed, options)
         self.sim = packing_template(self.task, k).copy()
         perturb(self.sim, self.task, self.np_random)
-        self._episode.max_episode_steps = self._limit()
         info = self._episode.begin(self.sim, k)
         obs, info = self._episode.observe(self.sim)
         if self.render_mode == "human":
@@ -317,20 +304,6 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
-
-
-def _signature() -> inspect.Signature:
-    """The constructor's signature as introspection shows it: the task keywords, then the
-    rendering ones (``help(GranularIntruderEnv)``, IDEs)."""
-    kw = inspect.Parameter.KEYWORD_ONLY
-    task = inspect.signature(TaskSpec).parameters.values()
-    render = [p for p in inspect.signature(GranularIntruderEnv.__init__).parameters.values()
-              if p.kind == kw]  # fmt: skip
-    self = inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)
-    return inspect.Signature([self, *task, *render])
-
-
-GranularIntruderEnv.__init__.__signature__ = _signature()  # type: ignore[attr-defined]
 
 
 __all__ = [

@@ -5,38 +5,63 @@ packing fraction, coordination number and contact-force sectors (:mod:`dem_core.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from dem_core.jit import njit
-from dem_core.jit_cache import guard
+from dem_core import Simulation
+from dem_core.jit import guard, njit
+from dem_core.kernel import BodyArrays, StateArrays
 from dem_core.observables import circle_box_area, neighbourhood_kernel
-from dem_core.simulation import Simulation
 
 from .task import N_SECTORS, TaskSpec
 
 
-# fmt: off
+class ObservationScales(NamedTuple):
+    """The task's constants of the observation (:meth:`of` a TaskSpec), passed to the kernel."""
+
+    include_x: bool  # the intruder's x is part of the observation
+    x_start: float  # x0 and x_f: x is observed as (x - x0) / (x_f - x0)
+    target_x: float
+    half_ly: float  # y is observed as y / (Ly / 2)
+    v_scale: float
+    has_extra: bool  # the action mode's drive parameter (frequency or amplitude) is observed
+    phi_nominal: float  # phi_local is observed as (phi - phi_nominal) / phi_scale
+    phi_scale: float
+    d_int: float  # the intruder's diameter: the neighbourhood radii are multiples of it
+    F0: float  # the sector forces are observed in units of F0
+    n_sectors: int
+
+    @classmethod
+    def of(cls, spec: TaskSpec) -> ObservationScales:
+        return cls(
+            not spec.exclude_current_positions_from_observation, spec.x_start, spec.target_x,
+            spec.half_width_y, spec.velocity_scale, spec.action_mode != "angle",
+            spec.packing_fraction, spec.packing_fraction_scale, spec.intruder_diameter, spec.F0,
+            N_SECTORS,
+        )  # fmt: skip
+
+
 @njit
-def observation_kernel(
-    x, y, vx, vy, w, radius, height, mass, kind, fixed, is_large, r_small_max, skin, stale,
-    start, nbr_j, nbr_xi, wall_xi,
-    pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, box, dt,
-    intruder, include_x, x_start, target_x, half_ly, v_scale, phase, extra, has_extra,
-    phi_nominal, phi_scale, d_int, F0, n_sectors,
-):
-    # fmt: on
-    """The observation vector (float32) and (phi_local, Z, n_grain_contacts)."""
+def observation_kernel(state, bodies, params, is_large, r_small_max, scales, phase, extra):
+    """The observation vector (float32) and (phi_local, Z, n_grain_contacts).
+
+    ``state``, ``bodies``, ``params``: the kernel bundles of the simulation; ``scales``: its
+    :class:`ObservationScales`; ``phase``, ``extra``: the drive's phase and the observed drive
+    parameter of the action mode.
+    """
+    (include_x, x_start, target_x, half_ly, v_scale, has_extra, phi_nominal, phi_scale, d_int,
+     F0, n_sectors) = scales  # fmt: skip
+    x, y, vx, vy, box = state.x, state.y, state.vx, state.vy, params.box
+    intruder = params.driven
     cx = x[intruder]
     cy = y[intruder]
     r_phi = 2.5 * d_int
     area = circle_box_area(cx, cy, r_phi, box[0], box[1], box[2], box[3])
     phi, z, nc, sectors = neighbourhood_kernel(
-        x, y, vx, vy, w, radius, height, mass, kind, fixed, is_large, r_small_max, skin, stale,
-        start, nbr_j, nbr_xi, wall_xi,
-        pair_Ec, pair_g, pair_beta, pair_mu, wall_Ec, wall_g, wall_beta, wall_mu, True, box, dt,
-        cx, cy, r_phi, area, 2.0 * d_int, 2.5 * d_int, n_sectors,
-    )
+        state, bodies, params, is_large, r_small_max, cx, cy, r_phi, area, 2.0 * d_int,
+        2.5 * d_int, n_sectors,
+    )  # fmt: skip
     size = 1 + 2 + 2 + 1 + 1 + n_sectors + (1 if include_x else 0) + (1 if has_extra else 0)
     out = np.empty(size, dtype=np.float32)
     m = 0
@@ -65,28 +90,22 @@ guard([observation_kernel])  # recompile when dem_core (its callees) changes
 
 def observe(sim: Simulation, spec: TaskSpec) -> tuple[np.ndarray, float, float, int]:
     """``(observation, local packing fraction, coordination number, grain-grain contacts)``."""
-    st, b, c, s = sim.state, sim.system.bodies, sim.system.contacts, sim.system
+    st = sim.state
     phase = sim.drive_phase()
     if spec.action_mode == "frequency":
-        omega = max(float(st.drive[1]), spec.omega_min)
+        omega = max(sim.drive_omega, spec.omega_min)
         extra = 2.0 * math.log(omega / spec.omega_min) / math.log(
             spec.omega_max / spec.omega_min
         ) - 1.0
     elif spec.action_mode == "amplitude":
-        extra = float(st.drive[0]) / spec.F0
+        extra = sim.drive_amplitude / spec.F0
     else:
         extra = 0.0
     obs, phi, z, nc = observation_kernel(
-        st.x, st.y, st.vx, st.vy, st.omega, b.radius, b.height, b.mass, b.kind, b.fixed,
-        sim.is_large, sim.r_small_max, s.skin, int(st.counters[1]),
-        st.nbr_start, st.nbr_j, st.nbr_xi, st.wall_xi,
-        c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta, c.wall_mu,
-        sim.box_array, s.dt, s.intruder, not spec.exclude_current_positions_from_observation,
-        spec.x_start, spec.target_x, spec.half_width_y, spec.velocity_scale, phase, extra,
-        spec.action_mode != "angle", spec.packing_fraction, spec.packing_fraction_scale,
-        spec.intruder_diameter, spec.F0, N_SECTORS,
+        StateArrays.of(st), BodyArrays.of(sim.system.bodies), sim.parameters(), sim.is_large,
+        sim.r_small_max, ObservationScales.of(spec), phase, extra,
     )  # fmt: skip
     return obs, float(phi), float(z), int(nc)
 
 
-__all__ = ["observation_kernel", "observe"]
+__all__ = ["ObservationScales", "observation_kernel", "observe"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from dem_core import Simulation
 from dem_core.cache import cache_path, cached_packing
-from dem_core.simulation import Simulation
 
 from .task import TaskSpec
 
@@ -48,8 +48,8 @@ def perturb(sim: Simulation, spec: TaskSpec, rng: np.random.Generator) -> None:
         return
     n = sim.system.n
     free = sim.system.bodies.fixed == 0
-    sim.state.vx += np.where(free, rng.uniform(-s, s, n), 0.0)
-    sim.state.vy += np.where(free, rng.uniform(-s, s, n), 0.0)
+    sim.state.vx[:] += np.where(free, rng.uniform(-s, s, n), 0.0)  # in place: a batch row's view
+    sim.state.vy[:] += np.where(free, rng.uniform(-s, s, n), 0.0)
 
 
 __all__ = ["choose_packing", "packing_template", "perturb"]

@@ -15,11 +15,9 @@ import sys
 
 import numpy as np
 
-from dem_core.jit import njit
-from dem_core.jit_cache import guard
+from dem_core import GRAIN, Simulation
+from dem_core.jit import guard, njit
 from dem_core.observables import contact_forces
-from dem_core.simulation import Simulation
-from dem_core.system import GRAIN
 
 BACKGROUND = np.array([40, 40, 46], dtype=np.uint8)
 FLOOR = np.array([236, 233, 226], dtype=np.uint8)
@@ -61,15 +59,26 @@ def _line(img, x0, y0, x1, y1, half_width, color, alpha):
         _stamp(img, x0 + t * (x1 - x0), y0 + t * (y1 - y0), r, color, alpha)
 
 
-# fmt: off
+#: The frame's colours, rows of :data:`PALETTE` in this order (what :func:`raster_kernel` reads).
+PALETTE = np.stack(
+    [BACKGROUND, FLOOR, SMALL_GRAIN, LARGE_GRAIN, INTRUDER, RIM, ARROW, CHAIN, TARGET]
+)
+
+
 @njit
 def raster_kernel(
-    img, x, y, radius, kind, intruder, x_lo, x_hi, y_lo, y_hi, r_split, target_x,
-    chain_i, chain_j, chain_f, f_ref, drive_fx, drive_fy, F0,
-    background, floor, small, large, intr, rim, arrow, chain, target,
-):
-    # fmt: on
-    """Draw everything into ``img`` (H, W, 3) uint8, in place."""
+    img, x, y, radius, kind, intruder, box, r_split, target_x, chains, f_ref, drive, F0, palette
+):  # fmt: skip
+    """Draw everything into ``img`` (H, W, 3) uint8, in place.
+
+    ``box`` = (x_lo, x_hi, y_lo, y_hi) of the frame; ``chains`` = (i, j, |F|) of the force chains
+    to draw; ``drive`` = (F_x, F_y), the drive force; ``palette``: :data:`PALETTE`.
+    """
+    x_lo, x_hi, y_lo, y_hi = box
+    chain_i, chain_j, chain_f = chains
+    drive_fx, drive_fy = drive
+    background, floor, small, large = palette[0], palette[1], palette[2], palette[3]
+    intr, rim, arrow, chain, target = palette[4], palette[5], palette[6], palette[7], palette[8]
     h, w = img.shape[0], img.shape[1]
     width = x_hi - x_lo
     height = y_hi - y_lo
@@ -176,12 +185,12 @@ def render_frame(
         fm = np.zeros(0)
         f_ref = 1.0
     fx, fy = sim.drive_force() if s.intruder >= 0 else (0.0, 0.0)
-    F0_ref = float(F0) if F0 is not None else float(abs(st.drive[0]))
+    F0_ref = float(F0) if F0 is not None else abs(sim.drive_amplitude)
     target = s.target_x if s.target_x is not None else np.inf
     raster_kernel(
-        img, st.x, st.y, b.radius, b.kind, s.intruder, x_lo, x_hi, y_lo, y_hi, r_split,
-        float(target), ci, cj, fm, max(f_ref, 1e-12), fx, fy, F0_ref,
-        BACKGROUND, FLOOR, SMALL_GRAIN, LARGE_GRAIN, INTRUDER, RIM, ARROW, CHAIN, TARGET,
+        img, st.x, st.y, b.radius, b.kind, s.intruder,
+        (float(x_lo), float(x_hi), float(y_lo), float(y_hi)), r_split, float(target),
+        (ci, cj, fm), max(f_ref, 1e-12), (float(fx), float(fy)), F0_ref, PALETTE,
     )  # fmt: skip
     return img
 

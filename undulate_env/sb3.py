@@ -6,7 +6,13 @@ once, ``obs`` holding its *first* new observation, and the last one of the finis
 ``infos[i]["terminal_observation"]``; ``infos[i]["TimeLimit.truncated"]`` tells a truncation
 (time limit, or jam with ``truncate_on_jam``) from a termination (x_f reached), so that PPO
 bootstraps correctly. Seeds come from :meth:`VecEnv.seed` (env i gets seed + i at the next
-reset), as for SB3's own vector envs.
+reset) and reset options from :meth:`VecEnv.set_options` (one dict for all envs, or one per env),
+as for SB3's own vector envs.
+
+The envs of the batch share one task and one vector env, so an attribute is either shared (the
+same value for every index: ``task``, ``render_mode``, ...) or per env (``sim``: env i's
+simulation, ``episode``: its episode bookkeeping); ``get_attr``, ``set_attr`` and ``env_method``
+honour ``indices`` for both, and refuse to set a shared attribute for only some of the envs.
 
     from undulate_env.sb3 import make_sb3_vec_env
     venv = make_sb3_vec_env(num_envs=8, action_mode="frequency")
@@ -15,7 +21,7 @@ reset), as for SB3's own vector envs.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -69,26 +75,72 @@ class GranularIntruderSB3VecEnv(VecEnv):
             )
         self.venv = venv
         self._actions: np.ndarray | None = None
-        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        n = venv.num_envs
+        # the seed and the options of each env's next reset (SB3's seed() / set_options())
+        self._next_seeds: list[int | None] = [None] * n
+        self._next_options: list[dict[str, Any]] = [{} for _ in range(n)]
+        self._started = False
+        super().__init__(n, venv.single_observation_space, venv.single_action_space)
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds for the next reset: env i gets ``seed + i`` (a random base if None), as SB3."""
+        if seed is None:
+            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+        self._next_seeds = [int(seed) + i for i in range(self.num_envs)]
+        return list(self._next_seeds)
 
     def seed_each(self, seeds: list[int | None]) -> None:
         """Seeds for the next reset, one per env (SB3's ``seed(s)`` gives s, s + 1, ...): env i
         is reset with ``seeds[i]``, e.g. a held-out packing each."""
         if len(seeds) != self.num_envs:
             raise ValueError(f"seeds: got {len(seeds)}, need one per env ({self.num_envs})")
-        self._seeds = [None if s is None else int(s) for s in seeds]
+        self._next_seeds = [None if s is None else int(s) for s in seeds]
+
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        """Options for the next reset: one dict for every env, or a list of one per env."""
+        if options is None:
+            options = {}
+        if isinstance(options, dict):
+            options = [options] * self.num_envs
+        if len(options) != self.num_envs:
+            raise ValueError(f"options: got {len(options)}, need one per env ({self.num_envs})")
+        self._next_options = [dict(o) if o else {} for o in options]
 
     # -------------------------------------------------------------- core API
-    def _seed_arg(self) -> list[int | None] | None:
-        seeds = list(self._seeds)
-        return None if all(s is None for s in seeds) else seeds
-
     def reset(self) -> VecEnvObs:
-        options = self._options[0] if self._options and self._options[0] else None
-        obs, infos = self.venv.reset(seed=self._seed_arg(), options=options)
-        self.reset_infos = _unbatch_info(infos, self.num_envs)
-        self._reset_seeds()
-        self._reset_options()
+        """Reset every env with its own seed and options. Envs with the same options are reset
+        together; the first reset of the batch resets all of them with the first env's options,
+        then every env whose options differ again with its own."""
+        n = self.num_envs
+        seeds, options = self._next_seeds, self._next_options
+        groups: list[tuple[dict[str, Any], list[int]]] = []
+        for i, opt in enumerate(options):
+            for group_options, members in groups:
+                if group_options == opt:
+                    members.append(i)
+                    break
+            else:
+                groups.append((opt, [i]))
+        self.reset_infos = [{} for _ in range(n)]
+        obs = None
+        for k, (opt, members) in enumerate(groups):
+            mask = np.zeros(n, dtype=np.bool_)
+            if k == 0 and not self._started:
+                mask[:] = True  # the batch's first reset must reset every env
+            mask[members] = True
+            group_seeds = [seeds[i] if mask[i] else None for i in range(n)]
+            new_obs, infos = self.venv.reset(
+                seed=None if all(s is None for s in group_seeds) else group_seeds,
+                options={**opt, "reset_mask": mask},
+            )
+            self._started = True
+            info_list = _unbatch_info(infos, n)
+            obs = new_obs if obs is None else obs
+            for i in np.flatnonzero(mask):
+                obs[i] = new_obs[i]
+                self.reset_infos[i] = info_list[i]
+        self._next_seeds = [None] * n
+        self._next_options = [{} for _ in range(n)]
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -106,7 +158,7 @@ class GranularIntruderSB3VecEnv(VecEnv):
                 info_list[i]["terminal_observation"] = obs[i].copy()
                 info_list[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             obs = obs.copy()
-            seeds = [self._seeds[i] if dones[i] else None for i in range(self.num_envs)]
+            seeds = [self._next_seeds[i] if dones[i] else None for i in range(self.num_envs)]
             new_obs, reset_infos = self.venv.reset(
                 seed=seeds, options={"reset_mask": np.asarray(dones, dtype=np.bool_)}
             )
@@ -114,28 +166,61 @@ class GranularIntruderSB3VecEnv(VecEnv):
             for i in np.flatnonzero(dones):
                 obs[i] = new_obs[i]
                 self.reset_infos[i] = reset_list[i]
-                self._seeds[i] = None
+                self._next_seeds[i] = None
         return obs, rewards.astype(np.float32), dones, info_list
 
     def close(self) -> None:
         self.venv.close()
 
     # -------------------------------------------------------------- attributes
-    def _indices(self, indices: VecEnvIndices) -> Iterable[int]:
-        return self._get_indices(indices)
+    #: Per-env attributes: the vector env's list holding env i's one.
+    PER_ENV = {"sim": "sims", "episode": "episodes"}
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, (int, np.integer)):
+            indices = [int(indices)]
+        out = [int(i) for i in indices]
+        bad = [i for i in out if not 0 <= i < self.num_envs]
+        if bad:
+            raise IndexError(f"indices: {bad} outside [0, {self.num_envs})")
+        return out
+
+    def _owners(self, name: str, indices: VecEnvIndices) -> list[Any]:
+        """The object holding ``name`` for each selected env: env i's own for a per-env
+        attribute, the shared vector env otherwise."""
+        target = self.venv.unwrapped
+        if name in self.PER_ENV:
+            rows = getattr(target, self.PER_ENV[name])
+            return [rows[i] for i in self._indices(indices)]
+        return [target for _ in self._indices(indices)]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        target = self.venv.unwrapped
-        return [getattr(target, attr_name) for _ in self._indices(indices)]
+        if attr_name in self.PER_ENV:
+            return self._owners(attr_name, indices)
+        return [getattr(owner, attr_name) for owner in self._owners(attr_name, indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        if attr_name in self.PER_ENV:
+            raise AttributeError(f"set_attr: {attr_name!r} is env state, not settable")
+        if sorted(set(self._indices(indices))) != list(range(self.num_envs)):
+            raise ValueError(
+                f"set_attr: {attr_name!r} is shared by every env of the batch; set it for all "
+                "envs (indices=None)"
+            )
         setattr(self.venv.unwrapped, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs
     ) -> list[Any]:
-        method = getattr(self.venv.unwrapped, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
+        """``method_name`` of each selected env's episode bookkeeping (``EpisodeLogic``) if it has
+        one, called per env; else the shared vector env's, called once for all of them."""
+        episodes = self._owners("episode", indices)
+        if episodes and hasattr(episodes[0], method_name):
+            return [getattr(ep, method_name)(*method_args, **method_kwargs) for ep in episodes]
+        result = getattr(self.venv.unwrapped, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._indices(indices)]
 
     def env_is_wrapped(
         self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None

@@ -25,6 +25,7 @@ and puts the final observation and info in ``info["final_obs"]`` / ``info["final
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Any
 
@@ -34,17 +35,17 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from dem_core.integrator import NEED_CAPACITY, OK
+from dem_core import Bodies, Simulation, SimulationError, State
 from dem_core.kernel import (
+    NEED_CAPACITY,
+    OK,
     BodyArrays,
     Parameters,
     StateArrays,
+    Workspace,
     advance_batch,
     allocate_workspace,
 )
-from dem_core.neighbors import build_wall_candidates
-from dem_core.simulation import Simulation, SimulationError, State
-from dem_core.system import Bodies
 
 from .episode import EpisodeLogic, validate_action
 from .packings import choose_packing, packing_template, perturb
@@ -53,6 +54,53 @@ from .task import TaskSpec
 _LIST_FIELDS = ("nbr_j", "nbr_xi")
 #: Workspace arrays a packing carries over (the rest is scratch the kernel refills each call).
 _CARRIED = ("is_large", "r_small_max", "stats")
+
+
+class BatchRow(Simulation):
+    """Env e's simulation in a vector env: its state, bodies and workspace are views of row e of
+    the batch's stacked arrays, so it shows the env's current state (observables, rendering,
+    :meth:`copy`). Only the vector env steps it: running it on its own, changing its strips or
+    rebuilding its list would detach it from the batch, and raises instead."""
+
+    def __init__(self, system, state: State, workspace: Workspace, env_index: int):
+        self.env_index = int(env_index)
+        super().__init__(system, state.x, state.y, state=state, workspace=workspace)
+
+    def _refuse(self, what: str) -> RuntimeError:
+        return RuntimeError(
+            f"sims[{self.env_index}] is row {self.env_index} of a vector env's batch: it cannot "
+            f"{what} on its own; step the vector env, or run a copy() of it"
+        )
+
+    def run(self, n_steps: int):
+        raise self._refuse("be run")
+
+    def build_neighbour_list(self) -> None:
+        raise self._refuse("rebuild its neighbour list")
+
+    @property
+    def strips(self) -> int:
+        return Simulation.strips.fget(self)
+
+    @strips.setter
+    def strips(self, value: int) -> None:
+        if value != Simulation.strips.fget(self):
+            raise self._refuse("change its strips")
+
+    def copy(self) -> Simulation:
+        """An independent, runnable Simulation with this row's bits (state and workspace)."""
+        return Simulation(
+            copy.deepcopy(self.system), None, None, state=copy.deepcopy(self.state),
+            workspace=Workspace(*(a.copy() for a in self.workspace)),
+        )  # fmt: skip
+
+
+class BatchSimulationError(SimulationError):
+    """A :class:`~dem_core.SimulationError` of env ``env_index`` of a vector env."""
+
+    def __init__(self, message: str, *, env_index: int, step: int, bodies, value: float):
+        super().__init__(message, step=step, bodies=bodies, value=value)
+        self.env_index = int(env_index)
 
 
 def _stacked(bundle, source, n_envs: int, capacity: int = 0):
@@ -139,7 +187,7 @@ class GranularIntruderVectorEnv(VectorEnv):
         self._params = Parameters.of(self._system0)
         self._codes = np.zeros(N, dtype=np.int64)
         self._done = np.zeros(N, dtype=np.int64)
-        self.sims: list[Simulation] = [self._make_view(e, template) for e in range(N)]
+        self.sims: list[BatchRow] = [self._make_view(e, template) for e in range(N)]
         self.episodes = [EpisodeLogic(self.task, self.task.max_episode_steps) for _ in range(N)]
         self._rngs: list[np.random.Generator | None] = [None] * N
         self._obs = np.zeros((N, self.task.observation_size), dtype=np.float32)
@@ -178,19 +226,10 @@ class GranularIntruderVectorEnv(VectorEnv):
         work = self._work
         for name in _CARRIED:
             getattr(work, name)[e] = getattr(template.workspace, name)
-        # the bodies that may touch a wall, as Simulation.__init__ computes them for a copy
-        work.n_near[e, 0] = build_wall_candidates(
-            self._state.x[e], self._state.y[e], self._bodies.radius[e], self._params.box,
-            self._system0.skin, work.near_wall[e],
-        )  # fmt: skip
-        if getattr(self, "sims", None) is not None:
-            view = self.sims[e]
-            view.state.initial_mechanical = st.initial_mechanical
-            view.system.metadata = dict(template.system.metadata)
 
-    def _make_view(self, e: int, template: Simulation) -> Simulation:
-        """A Simulation whose state, bodies and workspace are row e's views (never ``run`` it:
-        a list that grows would detach it from the batch)."""
+    def _make_view(self, e: int, template: Simulation) -> BatchRow:
+        """Row e loaded with ``template``, and its :class:`BatchRow` (which computes the row's
+        wall candidates, as :class:`~dem_core.Simulation` does for any state)."""
         self._load(e, template)
         state = State(
             **{name: a[e] for name, a in self._state._asdict().items()},
@@ -201,7 +240,7 @@ class GranularIntruderVectorEnv(VectorEnv):
             bodies=Bodies(**{name: a[e] for name, a in self._bodies._asdict().items()}),
             metadata=dict(template.system.metadata),
         )
-        return Simulation(system, state.x, state.y, state=state, workspace=self._work.row(e))
+        return BatchRow(system, state, self._work.row(e), e)
 
     # -------------------------------------------------------------- reset
     def _reset_env(
@@ -213,8 +252,7 @@ class GranularIntruderVectorEnv(VectorEnv):
             self._rngs[e], _ = seeding.np_random()
         rng = self._rngs[e]
         k = choose_packing(self.task, rng, seed, options)
-        self._load(e, packing_template(self.task, k))
-        sim = self.sims[e]
+        sim = self.sims[e] = self._make_view(e, packing_template(self.task, k))
         perturb(sim, self.task, rng)
         self.episodes[e].begin(sim, k)
         obs, info = self.episodes[e].observe(sim)
@@ -316,12 +354,10 @@ class GranularIntruderVectorEnv(VectorEnv):
             try:
                 self.sims[e].raise_error(code)
             except SimulationError as exc:
-                err = SimulationError(
-                    f"env {e}: {exc}; reset the vector env", step=exc.step, bodies=exc.bodies,
-                    value=exc.value,
-                )  # fmt: skip
-                err.env_index = int(e)
-                raise err from exc
+                raise BatchSimulationError(
+                    f"env {e}: {exc}; reset the vector env", env_index=int(e), step=exc.step,
+                    bodies=exc.bodies, value=exc.value,
+                ) from exc  # fmt: skip
 
     # -------------------------------------------------------------- misc
     @property
@@ -342,4 +378,4 @@ class GranularIntruderVectorEnv(VectorEnv):
         )  # fmt: skip
 
 
-__all__ = ["GranularIntruderVectorEnv"]
+__all__ = ["BatchRow", "BatchSimulationError", "GranularIntruderVectorEnv"]
