@@ -8,7 +8,7 @@ The parts, in their order of dependence (:data:`LAYERS`: a module imports only f
 part or the ones above it):
 
 * support: ``errors``, ``files``, ``hashing``, ``jit`` (compilation flags), ``jit_cache``,
-  ``validation``, ``version``;
+  ``validation``, ``schema`` (the input types), ``version``;
 * the contact law: ``contact`` (Herman's law, damping, the tangential spring);
 * configuration: ``timestep``, ``config`` (presets and their validation), ``system`` (the bodies
   and contact tables of a configuration);
@@ -34,7 +34,8 @@ from .version import __version__, code_version
 
 #: dem_core's modules by part, in the order of dependence (see the module docstring).
 LAYERS = (
-    ("support", ("errors", "files", "hashing", "jit", "jit_cache", "validation", "version")),
+    ("support", ("errors", "files", "hashing", "jit", "jit_cache", "validation", "schema",
+                 "version")),
     ("contact law", ("contact",)),
     ("configuration", ("timestep", "config", "system")),
     ("physics terms", ("walls", "basal", "drive", "neighbors")),
@@ -57,6 +58,8 @@ PUBLIC_MODULES = (
     "dem_core.minimum_model",  # omega_0, the natural frequency
     "dem_core.observables",  # contact forces and near-intruder observables
     "dem_core.packing",  # packing preparation (PackingProtocol, prepare_packing)
+    "dem_core.schema",  # the input types and their checks
+    "dem_core.timestep",  # the time step against the contact and Rayleigh times
     "dem_core.trajectory",  # trajectory files
     "dem_core.validation",  # number parsing for inputs
 )

@@ -182,7 +182,8 @@ def test_bad_actions() -> None:
 def test_episode_ends_and_summary() -> None:
     made = gym.make("GranularIntruder-v0", **KW)
     made.reset(seed=0)
-    assert made.unwrapped.episode.max_episode_steps == 500  # the registered limit
+    assert made.spec.max_episode_steps == 500  # the registered limit: gym.make's TimeLimit
+    assert made.unwrapped.episode.max_episode_steps is None  # the env has none of its own
     env = GranularIntruderEnv(max_episode_steps=3, **KW)
     env.reset(seed=0)
     for _ in range(3):

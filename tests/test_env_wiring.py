@@ -1,6 +1,6 @@
-"""The env's wiring: its constructor (a TaskSpec or its keywords), the registered episode limit
-given to the env as its keyword (no stack-frame search), the vector env's row views that refuse
-to run on their own, and the SB3 adapter's ``indices`` and per-env reset options."""
+"""The env's wiring: its constructor (a TaskSpec or its keywords), gym.make's TimeLimit and the
+EpisodeSummary wrapper (no stack-frame search), the vector env's row views that refuse to run on
+their own, and the SB3 adapter's ``indices`` and per-env reset options."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import undulate_env  # noqa: F401  (registration)
-from undulate_env.granular_intruder import GranularIntruderEnv
+from undulate_env.granular_intruder import EpisodeSummary, GranularIntruderEnv
 from undulate_env.sb3 import make_sb3_vec_env
 from undulate_env.task import TaskSpec
 from undulate_env.vector import BatchRow, GranularIntruderVectorEnv
@@ -32,21 +32,21 @@ def test_the_constructor_takes_a_task_spec_or_its_keywords() -> None:
         GranularIntruderEnv({"n_packings": 2})
 
 
-def test_the_registered_limit_is_the_envs_own() -> None:
-    """gym.make gives the env the registered limit as its keyword, so the env truncates with the
-    summary in step with the TimeLimit; no stack-frame search."""
-    env = gym.make("GranularIntruder-v0", n_packings=2)
-    assert env.spec.max_episode_steps == 500
+@pytest.mark.parametrize("limit", [None, 3, 700])
+def test_gym_makes_time_limit_is_gymnasiums(limit) -> None:
+    """gym.make's TimeLimit limits the episode (no stack-frame search tells the env): the env
+    never cuts it short, and EpisodeSummary, outside it, puts the summary into the last info."""
+    kwargs = {} if limit is None else {"max_episode_steps": limit}
+    env = EpisodeSummary(gym.make("GranularIntruder-v0", n_packings=2, **kwargs))
+    assert env.spec.max_episode_steps == (500 if limit is None else limit)
     env.reset(seed=0)
-    assert env.unwrapped.episode.max_episode_steps == 500
-    # gym.make's own max_episode_steps is only Gymnasium's TimeLimit: the env cannot see it, and
-    # the summary is then read from the env (the documented behaviour)
-    env = gym.make("GranularIntruder-v0", n_packings=2, max_episode_steps=3)
-    env.reset(seed=0)
-    for _ in range(3):
-        *_, truncated, info = env.step(np.zeros(1, dtype=np.float32))
-    assert truncated and "episode_summary" not in info
-    assert env.unwrapped.episode_summary()["elapsed_steps"] == 3
+    assert env.unwrapped.episode.max_episode_steps is None
+    if limit == 3:
+        for k in range(3):
+            *_, truncated, info = env.step(np.zeros(1, dtype=np.float32))
+            assert ("episode_summary" in info) == (k == 2)
+        assert truncated and info["episode_summary"]["elapsed_steps"] == 3
+        assert info["is_success"] is False
 
 
 def test_a_bare_env_has_no_limit_unless_given() -> None:

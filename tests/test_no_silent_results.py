@@ -3,7 +3,8 @@
 Inputs are checked before any work starts (one line naming the option, non-zero exit), a run that
 blows up is a failure everywhere (CLI, sweep, rerun), outputs are not overwritten without
 --overwrite, a plot describes exactly one sweep (seeds averaged with their spread), temporary
-files are cleaned safely across hosts, and gym.make's max_episode_steps gets its summary.
+files are cleaned safely across hosts, and gym.make's max_episode_steps gets its summary
+(EpisodeSummary).
 """
 
 from __future__ import annotations
@@ -126,7 +127,7 @@ def test_set_drive_rejects_a_negative_amplitude() -> None:
 
     sim = dc.two_disks(velocity_1=(0.05, 0.0), velocity_2=(-0.05, 0.0), separation=0.0041)
     sim.system.intruder = 0
-    with pytest.raises(ValueError, match="F0 = -1"):
+    with pytest.raises(ValueError, match="F0: got -1"):
         sim.set_drive(F0=-1.0)
     sim.set_drive(F0=0.8, omega=100.0)
 
@@ -226,10 +227,17 @@ def test_train_refuses_an_existing_training(tmp_path, capsys) -> None:
     assert main(["train", cfg, "--out", str(out), "--quiet"]) == 2
     assert "pass --overwrite" in capsys.readouterr().err
     assert (out / "model.zip").read_bytes() == b"old model"
-    from agents.train import check_out_dir
+    from agents.train import ConfigError, check_out_dir, set_aside
 
-    check_out_dir(out, overwrite=True)  # what --overwrite does first: the old outputs go
+    # no manifest and no train_info.json: not a training's folder, --overwrite leaves it alone
+    with pytest.raises(ConfigError, match="not written by undulate train"):
+        check_out_dir(out, overwrite=True)
+    (out / "train_info.json").write_text("{}")
+    check_out_dir(out, overwrite=True)  # a finished training's folder: accepted, nothing deleted
+    assert (out / "model.zip").read_bytes() == b"old model"
+    aside = set_aside(out)  # what --overwrite does once the new training is built
     assert not (out / "model.zip").exists() and not (out / "eval").exists()
+    assert (aside / "model.zip").read_bytes() == b"old model"
 
 
 # ------------------------------------------------------------------------------ one sweep
@@ -301,9 +309,9 @@ def test_temp_cleanup_never_judges_another_hosts_pid(tmp_path) -> None:
 def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
     import gymnasium as gym
 
-    import undulate_env  # noqa: F401
+    from undulate_env import EpisodeSummary
 
-    env = gym.make("GranularIntruder-v0", max_episode_steps=3)
+    env = EpisodeSummary(gym.make("GranularIntruder-v0", max_episode_steps=3))
     env.reset(seed=0)
     for k in range(3):
         _, _, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
@@ -312,10 +320,10 @@ def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
     assert info["episode_summary"]["elapsed_steps"] == 3
     assert info["episode_summary"]["outcome"] in ("time_cap", "jammed")
     env.close()
-    # a limit above the registered 500 is the caller's too (the env must not cut at 500)
+    # a limit above the registered 500 is the caller's alone: the env never cuts at 500
     long = gym.make("GranularIntruder-v0", max_episode_steps=700)
     long.reset(seed=0)
-    assert long.unwrapped.episode.max_episode_steps == 700
+    assert long.spec.max_episode_steps == 700 and long.unwrapped.episode.max_episode_steps is None
     long.close()
 
 

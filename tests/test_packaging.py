@@ -25,7 +25,7 @@ SMOKE = """
 import gymnasium as gym
 import numpy as np
 import undulate_env
-env = gym.make("GranularIntruder-v0", max_episode_steps=2)
+env = undulate_env.EpisodeSummary(gym.make("GranularIntruder-v0", max_episode_steps=2))
 env.reset(seed=0)
 for _ in range(2):
     _, _, _, truncated, info = env.step(np.zeros(1, dtype=np.float32))

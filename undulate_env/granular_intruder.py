@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from dem_core import Simulation
+from dem_core.schema import Flag, Integer, validate
 
 from .episode import EpisodeLogic, validate_action
 from .observation import observe
@@ -129,15 +130,13 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     When the intruder reaches x >= x_f (`info["episode_summary"]["outcome"] == "reached_target"`).
 
     ### Truncation
-    The env truncates itself after `max_episode_steps` steps, with the episode summary in that
-    step's `info`. The registration gives 500 control intervals (1 s of physical time by default),
-    both as the env's keyword and as `gym.make`'s `TimeLimit`, which then agree; set another
-    length with the env keyword (`GranularIntruderEnv(max_episode_steps=N)`,
-    `gym.make_vec(..., max_episode_steps=N)`). `gym.make(id, max_episode_steps=N)` changes only
-    Gymnasium's `TimeLimit`, which an env cannot see: the env keeps its own limit (500), and a
-    shorter `TimeLimit` ends the episode without the summary in `info`
-    (`env.unwrapped.episode_summary()` gives it). Constructed directly, the env has no limit
-    unless given one.
+    `gym.make` limits an episode to 500 control intervals (1 s of physical time by default) by
+    Gymnasium's `TimeLimit`, or to `gym.make(..., max_episode_steps=N)`; the env cannot see that
+    wrapper, so it puts the episode summary into `info` only when it ends the episode itself:
+    at x_f, on a jam with `truncate_on_jam`, or at its own `max_episode_steps` keyword (direct
+    construction, the vector env). For the summary at a `TimeLimit`'s truncation, wrap the made
+    env in `undulate_env.EpisodeSummary` (outside `TimeLimit`), or call
+    `env.unwrapped.episode_summary()`.
     The intruder is *jammed* while it has gained less than `jam_distance` x d_int of new ground
     over the last `jam_window` seconds (`info["jammed"]`, `dem_core.jam.JamDetector`, the detector
     the sweep runs use); with `truncate_on_jam=True` that ends the episode.
@@ -176,7 +175,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |
     | `jam_distance` | **float** | `0.1` | in d_int, least progress over the window |
     | `truncate_on_jam` | **bool** | `False` | end the episode when jammed |
-    | `max_episode_steps` | **int** | `None` | the env truncates itself here, with the summary in `info` (500 when made by `gym.make`) |
+    | `max_episode_steps` | **int** | `None` | the env truncates itself here, with the summary in `info` (`gym.make`'s `TimeLimit` is separate) |
     | `exclude_current_positions_from_observation` | **bool** | `True` | omit x progress from the observation |
     | `render_mode` | **str** | `None` | `"rgb_array"` or `"human"` |
     | `width`, `height` | **int** | `512` | frame size (pixels) |
@@ -228,8 +227,10 @@ class GranularIntruderEnv(gym.Env, EzPickle):
                 f"{self.metadata['render_modes']}"
             )
         self.render_mode = render_mode
-        self.width, self.height = int(width), int(height)
-        self.render_force_chains = bool(render_force_chains)
+        self.width = validate(Integer(1), width, ValueError, "width")
+        self.height = validate(Integer(1), height, ValueError, "height")
+        self.render_force_chains = validate(Flag, render_force_chains, ValueError,
+                                            "render_force_chains")  # fmt: skip
         self.action_space = self.task.action_space()
         self.observation_space = self.task.observation_space()
         self.observation_structure = self.task.observation_structure
@@ -251,6 +252,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = validate(Integer(0, optional=True), seed, ValueError, "seed")
         super().reset(seed=seed)
         k = choose_packing(self.task, self.np_random, seed, options)
         self.sim = packing_template(self.task, k).copy()
@@ -306,9 +308,27 @@ class GranularIntruderEnv(gym.Env, EzPickle):
             self._viewer = None
 
 
+class EpisodeSummary(gym.Wrapper):
+    """Puts the env's episode summary (and ``is_success``) into the ``info`` of the step that ends
+    an episode, whoever ended it: apply it outside ``TimeLimit``, e.g.
+    ``EpisodeSummary(gym.make("GranularIntruder-v0", max_episode_steps=N))``. Steps on which the
+    env already gave the summary pass unchanged."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if (terminated or truncated) and "episode_summary" not in info:
+            info = {
+                **info,
+                "episode_summary": self.env.unwrapped.episode_summary(),
+                "is_success": bool(terminated),
+            }
+        return obs, reward, terminated, truncated, info
+
+
 __all__ = [
     "ACTION_MODES",
     "DEFAULT_MAX_EPISODE_STEPS",
+    "EpisodeSummary",
     "REWARD_MODES",
     "EpisodeLogic",
     "GranularIntruderEnv",
