@@ -28,7 +28,9 @@ import numpy as np
 from .config import BASAL_RULES, basal_rule_index
 from .jit import njit
 
-# The kernel's ``basal_rule`` is the index of the rule's name in ``BASAL_RULES``.
+# The kernel's ``basal_rule`` is the index of the rule's name in ``BASAL_RULES``. The rules are
+# inlined into the kernel's per-body loop (``inline="always"``, at Numba's level): the loop then
+# makes no call per body, as when the rules were written inside it.
 BASAL_COULOMB = 0
 BASAL_STOP = 1
 BASAL_STOP_END = 2
@@ -36,14 +38,14 @@ BASAL_COULOMB_BEFORE_DRIVE = 3
 assert BASAL_RULES == ("coulomb", "stop", "stop_end_of_step", "coulomb_before_drive")
 
 
-@njit
+@njit(inline="always")
 def friction_against(ux: float, uy: float, u_mag: float, normal_load: float, mu: float):
     """The friction force -mu N u/|u| opposing the direction u (|u| = ``u_mag`` > 0)."""
     along = -mu * normal_load / u_mag  # one division per body: the update is hot
     return along * ux, along * uy
 
 
-@njit
+@njit(inline="always")
 def coulomb_force(vx, vy, speed, Lx, Ly, normal_load, mu_s, mu_d, speed_threshold):
     """Static/dynamic Coulomb friction on a body at speed |v| under the load L = (Lx, Ly).
 
@@ -61,7 +63,7 @@ def coulomb_force(vx, vy, speed, Lx, Ly, normal_load, mu_s, mu_d, speed_threshol
     return fbx, fby, False
 
 
-@njit
+@njit(inline="always")
 def basal_coulomb(
     vx, vy, speed, Fx, Fy, Lx, Ly, m, normal_load, mu_s, mu_d, speed_threshold, dt
 ):  # fmt: skip
@@ -91,7 +93,7 @@ def basal_coulomb(
     return False, True, vnx, vny, vbx, vby, fbx, fby, 0.0
 
 
-@njit
+@njit(inline="always")
 def basal_coulomb_before_drive(
     vx, vy, speed, fx, fy, ex, ey, m, normal_load, mu_s, mu_d, speed_threshold, dt
 ):  # fmt: skip
@@ -113,7 +115,7 @@ def basal_coulomb_before_drive(
     return held, moves, vnx, vny, vbx, vby, fbx, fby, dissipated
 
 
-@njit
+@njit(inline="always")
 def paper_basal_force(vx, vy, speed, normal_load, mu_s, mu_d, speed_threshold):
     """The paper's basal force along -u: dynamic (-mu_d N u/|u|) above v', static
     (-mu_s N u/|u|) below it, none at rest."""
@@ -124,7 +126,7 @@ def paper_basal_force(vx, vy, speed, normal_load, mu_s, mu_d, speed_threshold):
     return 0.0, 0.0
 
 
-@njit
+@njit(inline="always")
 def _stopped(vx, vy, vnx, vny, speed, Fx, Fy, fbx, fby, m, held, dt):
     """The result of a stop rule: a stopped body moves by dt vn from a standing start, each
     force's work booked with that displacement, and what the stop destroys is dissipated."""
@@ -136,7 +138,7 @@ def _stopped(vx, vy, vnx, vny, speed, Fx, Fy, fbx, fby, m, held, dt):
     return False, True, vnx, vny, 0.5 * (vx + vnx), 0.5 * (vy + vny), fbx, fby, 0.0
 
 
-@njit
+@njit(inline="always")
 def basal_stop(vx, vy, speed, Fx, Fy, m, normal_load, mu_s, mu_d, speed_threshold, dt):
     """``stop``, the paper's sentence as written: the force of :func:`paper_basal_force`, and a
     body at or below v' stopped (its half-step velocity zeroed, in ``post_force``) before the
@@ -155,7 +157,7 @@ def basal_stop(vx, vy, speed, Fx, Fy, m, normal_load, mu_s, mu_d, speed_threshol
     return _stopped(vx, vy, vnx, vny, speed, Fx, Fy, fbx, fby, m, held, dt)
 
 
-@njit
+@njit(inline="always")
 def basal_stop_end_of_step(
     vx, vy, speed, Fx, Fy, m, normal_load, mu_s, mu_d, speed_threshold, dt
 ):  # fmt: skip
@@ -177,7 +179,7 @@ def basal_stop_end_of_step(
     return _stopped(vx, vy, vnx, vny, speed, Fx, Fy, fbx, fby, m, held, dt)
 
 
-@njit
+@njit(inline="always")
 def basal_friction(
     rule, vx, vy, speed, fx, fy, ex, ey, m, normal_load, mu_s, mu_d, speed_threshold, dt
 ):  # fmt: skip
@@ -200,7 +202,7 @@ def basal_friction(
     )
 
 
-@njit
+@njit(inline="always")
 def basal_spin_torque(w, T, radius, normal_load, mu_s, mu_d, speed_threshold):
     """The optional Coulomb torque on the spin (``spin_torque``): that of a uniformly loaded
     flat disk, (2/3) mu N r, with rim speed |omega| r against v'. Returns ``(torque, held)``:

@@ -23,7 +23,7 @@ WALL_NX = np.array([1.0, -1.0, 0.0, 0.0])
 WALL_NY = np.array([0.0, 0.0, 1.0, -1.0])
 
 
-@njit
+@njit(inline="always")
 def wall_overlap(x_i: float, y_i: float, r_i: float, box: np.ndarray, wall: int) -> float:
     """Overlap delta = r_i - gap of a disk at (x_i, y_i) with wall ``wall`` (<= 0: no contact)."""
     if wall == WALL_X_LO:
@@ -37,7 +37,7 @@ def wall_overlap(x_i: float, y_i: float, r_i: float, box: np.ndarray, wall: int)
     return r_i - gap
 
 
-@njit
+@njit(inline="always")
 def wall_contact(wall, delta, vx_i, vy_i, w_i, xi, r_i, h_i, m_i, E_c, g_ratio, beta, mu, dt):
     """The contact of a body with wall ``wall`` at overlap ``delta`` > 0, over one step.
 
