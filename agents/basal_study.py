@@ -1,4 +1,4 @@
-"""``undulate basal-study``: the basal-rule study of docs/reproduction.md ("The basal rule").
+"""``undulate basal-study``: the basal-rule study of the reproduction report ("The basal rule").
 
     undulate basal-study [--runs runs/basal] [--docs docs] [--only grid_stop ...] [--plots-only]
 
@@ -27,6 +27,7 @@ import dem_core as dc
 from dem_core import observables as obs
 from dem_core.cache import cached_packing
 from dem_core.config import BASAL_RULES, load_config
+from dem_core.presets import bundled_root
 
 from . import basal_before_drive as BD
 from .cli_args import OneLineParser, integer
@@ -35,7 +36,7 @@ from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, re
 from .run import SUMMARY_COLUMNS, load_run, validate_run_file
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
-BASAL_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "basal"
+BASAL_DIR = bundled_root() / "sweeps" / "basal"
 #: Sweeps in the order they run (the cheap, most telling ones first; the 10 s creep last).
 SWEEPS = (
     "dt_full", "grid_stop", "threshold", "launched", "prep_coulomb", "dt_half", "grid_coulomb",

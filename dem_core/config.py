@@ -23,6 +23,7 @@ import yaml
 from pydantic import AfterValidator, BeforeValidator, Field
 
 from .errors import ConfigError
+from .presets import PresetError, bundled_root, resolve
 from .schema import (
     STRICT,
     Choice,
@@ -244,8 +245,9 @@ class SimulationConfig:
 # Loading and validation
 # --------------------------------------------------------------------------------------------------
 
-#: Directory holding the YAML presets (``configs/`` at the repository root).
-CONFIGS_DIR: Path = Path(__file__).resolve().parent.parent / "configs"
+#: Directory holding the YAML presets: the installed ``undulate_configs`` package (the
+#: repository's ``configs/``), see :mod:`dem_core.presets`.
+CONFIGS_DIR: Path = bundled_root()
 
 #: Densest packing of equal disks in the plane, pi / (2 sqrt 3) ~= 0.9069.
 HEXAGONAL_CLOSE_PACKING: float = math.pi / (2.0 * math.sqrt(3.0))
@@ -420,17 +422,11 @@ def _merge(base: Any, overrides: Mapping[Any, Any], path: str = "") -> dict[Any,
 
 
 def preset_path(name: str) -> Path:
-    """Path of the preset ``configs/<name>.yaml``; ConfigError listing the presets if absent."""
-    path = CONFIGS_DIR / f"{name}.yaml"
-    if not path.is_file():
-        available = (
-            sorted(p.stem for p in CONFIGS_DIR.glob("*.yaml")) if CONFIGS_DIR.is_dir() else []
-        )
-        raise ConfigError(
-            f"preset: got {name!r}; no file {path}; available presets: "
-            f"{', '.join(available) or '(none)'}"
-        )
-    return path
+    """Path of the bundled preset ``name``; ConfigError listing the presets if absent."""
+    try:
+        return resolve(name, "preset")
+    except PresetError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 def _is_preset_name(source: str) -> bool:
