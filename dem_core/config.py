@@ -22,6 +22,7 @@ from typing import Annotated, Any
 import yaml
 from pydantic import AfterValidator, BeforeValidator, Field
 
+from .errors import ConfigError
 from .presets import PresetError, bundled_root, resolve
 from .schema import (
     STRICT,
@@ -35,11 +36,7 @@ from .schema import (
     shown,
     validate,
 )
-
-
-class ConfigError(ValueError):
-    """Invalid configuration: the message names the field (dotted path) and the accepted range."""
-
+from .timestep import check_time_step
 
 #: The basal-friction rules (``basal_friction.rule``; docs/model.md, "Basal friction"):
 #: ``coulomb`` holds a slow body only while its load is at most mu_s N (independent of dt);
@@ -480,10 +477,7 @@ def load_config(
             raise _fail("overrides", overrides, "must be a mapping")
         raw = _merge(raw, overrides)
     cfg = _validate(raw)
-    # dt against the contact and Rayleigh times (dem_core.timestep; imported here: it imports us)
-    from .timestep import check_time_step
-
-    check_time_step(cfg)
+    check_time_step(cfg)  # dt against the contact and Rayleigh times (dem_core.timestep)
     return cfg
 
 

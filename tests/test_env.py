@@ -125,7 +125,7 @@ def test_frequency_changes_keep_the_phase_continuous() -> None:
     phase = info["drive_phase"]
     env.unwrapped.episode.apply_action(env.sim, -0.9)
     assert env.sim.drive_phase() == pytest.approx(phase, rel=1e-12)  # no jump
-    assert env.sim.state.drive[1] == pytest.approx(1000.0 ** (0.05))
+    assert env.sim.drive_omega == pytest.approx(1000.0 ** (0.05))
 
 
 def test_angle_and_amplitude_modes_set_the_force() -> None:
@@ -182,7 +182,8 @@ def test_bad_actions() -> None:
 def test_episode_ends_and_summary() -> None:
     made = gym.make("GranularIntruder-v0", **KW)
     made.reset(seed=0)
-    assert made.unwrapped.episode.max_episode_steps == 500  # the registered limit
+    assert made.spec.max_episode_steps == 500  # the registered limit: gym.make's TimeLimit
+    assert made.unwrapped.episode.max_episode_steps is None  # the env has none of its own
     env = GranularIntruderEnv(max_episode_steps=3, **KW)
     env.reset(seed=0)
     for _ in range(3):
@@ -250,16 +251,17 @@ def test_bad_arguments() -> None:
 
 
 def test_task_keywords_are_spelled_out_once() -> None:
-    """TaskSpec's fields are the env's task keywords: the constructor's signature, the vector
-    env and the trainer take them from there, and the docstring's table documents each one."""
+    """TaskSpec's fields are the env's task keywords: the constructor takes a TaskSpec (or its
+    keywords), the vector env and the trainer take them from there, and the docstring's table
+    documents each one."""
     import inspect
     import re
 
     from undulate_env.task import TaskSpec
 
     names = TaskSpec.argument_names()
-    params = list(inspect.signature(GranularIntruderEnv.__init__).parameters)
-    assert params[1 : 1 + len(names)] == list(names)
+    params = inspect.signature(GranularIntruderEnv.__init__).parameters
+    assert list(params)[:2] == ["self", "task"] and "task_kwargs" in params
     documented = set(re.findall(r"^\s*\| `(\w+)`", GranularIntruderEnv.__doc__, flags=re.M))
     documented |= {"omega_max", "height"}  # rows listing two keywords: `omega_min`, `omega_max`
     assert set(names) <= documented

@@ -3,7 +3,8 @@
 Inputs are checked before any work starts (one line naming the option, non-zero exit), a run that
 blows up is a failure everywhere (CLI, sweep, rerun), outputs are not overwritten without
 --overwrite, a plot describes exactly one sweep (seeds averaged with their spread), temporary
-files are cleaned safely across hosts, and gym.make's max_episode_steps gets its summary.
+files are cleaned safely across hosts, and gym.make's max_episode_steps gets its summary
+(EpisodeSummary).
 """
 
 from __future__ import annotations
@@ -308,9 +309,9 @@ def test_temp_cleanup_never_judges_another_hosts_pid(tmp_path) -> None:
 def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
     import gymnasium as gym
 
-    import undulate_env  # noqa: F401
+    from undulate_env import EpisodeSummary
 
-    env = gym.make("GranularIntruder-v0", max_episode_steps=3)
+    env = EpisodeSummary(gym.make("GranularIntruder-v0", max_episode_steps=3))
     env.reset(seed=0)
     for k in range(3):
         _, _, terminated, truncated, info = env.step(np.zeros(1, dtype=np.float32))
@@ -319,10 +320,10 @@ def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
     assert info["episode_summary"]["elapsed_steps"] == 3
     assert info["episode_summary"]["outcome"] in ("time_cap", "jammed")
     env.close()
-    # a limit above the registered 500 is the caller's too (the env must not cut at 500)
+    # a limit above the registered 500 is the caller's alone: the env never cuts at 500
     long = gym.make("GranularIntruder-v0", max_episode_steps=700)
     long.reset(seed=0)
-    assert long.unwrapped.episode.max_episode_steps == 700
+    assert long.spec.max_episode_steps == 700 and long.unwrapped.episode.max_episode_steps is None
     long.close()
 
 
@@ -340,14 +341,14 @@ def test_version_and_help_on_every_option(capsys) -> None:
 
 
 def test_paper_system_uses_the_packing_cache(tmp_path) -> None:
-    from dem_core.packing import paper_system
+    from dem_core.cache import paper_system
 
     a = paper_system("small", 0.807, seed=3, cache_dir=tmp_path)
     assert len(list(tmp_path.glob("*.h5"))) == 1
     t0 = time.perf_counter()
     b = paper_system("small", 0.807, seed=3, cache_dir=tmp_path)
     assert time.perf_counter() - t0 < 1.0  # from the cache, not prepared again
-    assert np.array_equal(a.state.x, b.state.x) and b.state.drive[0] == 0.8
+    assert np.array_equal(a.state.x, b.state.x) and b.drive_amplitude == 0.8
 
 
 # ------------------------------------------------------------------------------ names, units

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from .granular_intruder import DEFAULT_MAX_EPISODE_STEPS, GranularIntruderEnv
+from .granular_intruder import DEFAULT_MAX_EPISODE_STEPS, EpisodeSummary, GranularIntruderEnv
 
 ENV_ID = "GranularIntruder-v0"
 
@@ -24,4 +24,4 @@ if ENV_ID not in registry:
         max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
     )
 
-__all__ = ["DEFAULT_MAX_EPISODE_STEPS", "ENV_ID", "GranularIntruderEnv"]
+__all__ = ["DEFAULT_MAX_EPISODE_STEPS", "ENV_ID", "EpisodeSummary", "GranularIntruderEnv"]
