@@ -303,6 +303,12 @@ class SweepResult:
     table: str
 
 
+def make_executor(workers: int, scheduler: str | None = None, connect_timeout: float = 30.0):
+    """The sweep engine's executor as a context manager: ``workers`` spawned local processes
+    (0: inline), or the Dask scheduler at ``scheduler`` (a one-line SweepError if unreachable)."""
+    return _executor(workers, scheduler, connect_timeout)
+
+
 def run_sweep(
     sweep: Sweep,
     out_dir: str | os.PathLike[str],
@@ -575,6 +581,7 @@ __all__ = [
     "Sweep",
     "SweepError",
     "SweepResult",
+    "make_executor",
     "check_sweep_dir",
     "clean_temp_files",
     "format_summary",

@@ -1,11 +1,17 @@
-"""undulate_env: the GranularIntruder-v0 Gymnasium environment, its batched vector env and an
+"""undulate_env: the GranularIntruder Gymnasium environments, their batched vector env and an
 SB3 VecEnv adapter, on the :mod:`dem_core` DEM engine.
 
-``import undulate_env`` registers ``GranularIntruder-v0`` (also reachable without the import as
-``gym.make("undulate_env:GranularIntruder-v0")``):
+``import undulate_env`` registers ``GranularIntruder-v1`` (the task to use) and
+``GranularIntruder-v0`` (kept unchanged for reproducibility; also reachable without the import as
+``gym.make("undulate_env:GranularIntruder-v1")``):
 
-    env = gym.make("GranularIntruder-v0")                       # single env, TimeLimit 500 steps
-    envs = gym.make_vec("GranularIntruder-v0", num_envs=8)      # one Numba call steps all 8
+    env = gym.make("GranularIntruder-v1")                       # single env, TimeLimit 500 steps
+    envs = gym.make_vec("GranularIntruder-v1", num_envs=8)      # one Numba call steps all 8
+
+v1 differs from v0 only in its keyword defaults (:data:`V1_DEFAULTS`): the reward is the
+increment of the running progress per energy, whose episode return is the episode's
+F0 (x_T - x_0) / (W+ + P0 T), with W+ the drive's work and P0 the resting cost; episodes start
+from a driven state (a cached warm-up under the paper's sinusoid). See the env's docstring.
 """
 
 from __future__ import annotations
@@ -13,15 +19,34 @@ from __future__ import annotations
 from gymnasium.envs.registration import register, registry
 
 from .granular_intruder import DEFAULT_MAX_EPISODE_STEPS, GranularIntruderEnv
+from .schedules import WAVEFORMS, Schedule, schedule_from_vector
 
-ENV_ID = "GranularIntruder-v0"
+ENV_ID_V0 = "GranularIntruder-v0"
+ENV_ID = "GranularIntruder-v1"
+#: The keyword defaults of GranularIntruder-v1 (the rest are GranularIntruderEnv's).
+V1_DEFAULTS = {
+    "reward_mode": "episode_ratio",
+    "energy_measure": "drive_work",
+    "warmup_time": 0.2,
+}
 
-if ENV_ID not in registry:
-    register(
-        id=ENV_ID,
-        entry_point="undulate_env.granular_intruder:GranularIntruderEnv",
-        vector_entry_point="undulate_env.vector:GranularIntruderVectorEnv",
-        max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
-    )
+for _id, _kwargs in ((ENV_ID_V0, {}), (ENV_ID, V1_DEFAULTS)):
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="undulate_env.granular_intruder:GranularIntruderEnv",
+            vector_entry_point="undulate_env.vector:GranularIntruderVectorEnv",
+            max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
+            kwargs=dict(_kwargs),
+        )
 
-__all__ = ["DEFAULT_MAX_EPISODE_STEPS", "ENV_ID", "GranularIntruderEnv"]
+__all__ = [
+    "DEFAULT_MAX_EPISODE_STEPS",
+    "ENV_ID",
+    "ENV_ID_V0",
+    "V1_DEFAULTS",
+    "WAVEFORMS",
+    "GranularIntruderEnv",
+    "Schedule",
+    "schedule_from_vector",
+]

@@ -66,6 +66,10 @@ class EpisodeLogic:
         self.jammed = False
         self._clipped = False
         self._before: tuple[float, float, np.ndarray] | None = None
+        # the running ratio of reward_mode "episode_ratio": R = F0 (x - x0) / (W+ + P0 t)
+        self.positive_work = 0.0
+        self.charged_energy = 0.0
+        self.running_ratio = 0.0
         return self._state_info(sim)
 
     # -------------------------------------------------------------- step
@@ -102,9 +106,26 @@ class EpisodeLogic:
         d_ledger = sim.state.ledger - ledger_b
         w_diss = float(d_ledger[_DISSIPATION].sum())
         d_int, F0 = spec.intruder_diameter, spec.F0
-        r_ppe = spec.progress_per_energy_weight * F0 * dx / (max(w_diss, 0.0) + spec.energy_floor)
+        # The drive's work is charged, never refunded: energy the drive stores in the medium and
+        # gets back later (the medium pushing the intruder against the force) is paid when stored.
+        w_pos = max(float(d_ledger[DRIVE_WORK]), 0.0)
+        self.positive_work += w_pos
+        e_rest = spec.resting_power * spec.control_interval
+        if spec.energy_measure == "drive_work":
+            energy = w_pos + e_rest
+        else:
+            energy = w_diss + e_rest
+        self.charged_energy += energy
+        if spec.reward_mode == "episode_ratio":
+            # increment of the running ratio: the return telescopes to the episode's ratio
+            ratio = F0 * (x - self.x0) / self.charged_energy
+            r_ppe = spec.progress_per_energy_weight * (ratio - self.running_ratio)
+            self.running_ratio = ratio
+        else:
+            floor = spec.energy_floor
+            r_ppe = spec.progress_per_energy_weight * F0 * dx / (max(energy, 0.0) + floor)
         r_fwd = spec.forward_reward_weight * dx / d_int
-        r_en = -spec.energy_cost_weight * w_diss / (F0 * d_int)
+        r_en = -spec.energy_cost_weight * energy / (F0 * d_int)
         reward = r_ppe + r_fwd + r_en
 
         jammed = self._jam.update(self.elapsed_steps, x)
@@ -135,6 +156,9 @@ class EpisodeLogic:
             dissipated_tangential_damping=float(d_ledger[TANGENTIAL_DAMPING]),
             dissipated_coulomb_slip=float(d_ledger[COULOMB_SLIP]),
             dissipation_floor=spec.energy_floor,
+            charged_energy=energy,
+            resting_energy=e_rest,
+            running_ratio=self.running_ratio,
             action_clipped=bool(self._clipped),
             n_clipped_actions=int(self.n_clipped),
             jammed=jammed,
@@ -182,11 +206,17 @@ class EpisodeLogic:
 
     def summary(self, sim: Simulation, outcome: str) -> dict[str, Any]:
         """Episode-level metrics (docs/model.md §11): transit time, progress, energy, outcome."""
+        spec = self.spec
         x, y = sim.intruder_position
         total = sim.state.ledger - self.ledger0
         w_diss = float(total[_DISSIPATION].sum())
         t = self.reached_time if self.reached_time is not None else sim.time - self.t0
         net = x - self.x0
+        if spec.energy_measure == "drive_work" or spec.reward_mode == "episode_ratio":
+            # the v1 ratio, F0 x net progress / (W+ + P0 t): what the "episode_ratio" return is
+            ppe = spec.F0 * net / self.charged_energy if self.charged_energy > 0 else 0.0
+        else:
+            ppe = spec.F0 * net / (max(w_diss, 0.0) + spec.energy_floor)
         return {
             "outcome": outcome,
             "transit_time": float(t),
@@ -195,9 +225,11 @@ class EpisodeLogic:
             "mean_velocity": float(net / t) if t > 0 else 0.0,
             "total_dissipated_energy": w_diss,
             "total_drive_work": float(total[DRIVE_WORK]),
-            "progress_per_energy": float(
-                self.spec.F0 * net / (max(w_diss, 0.0) + self.spec.energy_floor)
-            ),
+            "progress_per_energy": float(ppe),
+            "total_positive_work": float(self.positive_work),
+            "total_charged_energy": float(self.charged_energy),
+            "resting_power": float(spec.resting_power),
+            "episode_time": float(sim.time - self.t0),
             "n_clipped_actions": int(self.n_clipped),
             "elapsed_steps": int(self.elapsed_steps),
             "basal_rule": self.spec.config.basal_friction.rule,

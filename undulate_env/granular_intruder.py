@@ -1,5 +1,6 @@
 # ruff: noqa: E501  (the env docstring's Markdown tables, as in Gymnasium's Swimmer-v5)
-"""GranularIntruder-v0: steer a steel disk through a dense granular monolayer (Gymnasium 1.x).
+"""GranularIntruder-v1 (and -v0): steer a steel disk through a dense granular monolayer
+(Gymnasium 1.x).
 
 The physics is :mod:`dem_core`; this package is a thin layer, one module per concern:
 
@@ -25,7 +26,7 @@ from dem_core.simulation import Simulation
 
 from .episode import EpisodeLogic, validate_action
 from .observation import observe
-from .packings import choose_packing, packing_template, perturb
+from .packings import choose_packing, packing_template, perturb, start_template
 from .task import (
     ACTION_MODES,
     DEFAULT_MAX_EPISODE_STEPS,
@@ -66,6 +67,9 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     (dθ/dt = ω), so a change of ω or of |F| never makes the force direction jump; with ω held
     constant the drive is exactly the paper's sinusoid θ = ω t. Episodes start at θ = 0 (force
     along +x) with ω = `omega` (frequency mode) or |F| = F0 (amplitude mode).
+    `undulate_env.Schedule` gives open-loop `"angle"`-mode actions: θ(t) = bias + A w(ωt) with
+    a sine, triangle or square waveform w (the paper's sinusoid is the triangle of swing π/2,
+    the constant push A = 0); `schedule.action_at_step(k, env.dt)` is the action of interval k.
     Actions outside [-1, 1] are clipped and counted (`info["action_clipped"]`,
     `info["n_clipped_actions"]`); a NaN or infinite action raises `ValueError`.
 
@@ -96,34 +100,77 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     `info["y_position"]`.
 
     ## Rewards
-    Over one control interval (`frame_skip` DEM steps), with dx the intruder's displacement along
-    x and E_diss the energy dissipated by the whole system (basal friction, normal and tangential
-    damping, Coulomb slip: the core's ledger), the reward is the sum of three terms, each in `info`:
+    `GranularIntruder-v1` (the task to use) and `GranularIntruder-v0` (kept as it was) differ only
+    in keyword defaults: v1 is `reward_mode="episode_ratio"`, `energy_measure="drive_work"`,
+    `warmup_time=0.2` (`undulate_env.V1_DEFAULTS`).
 
-    - *reward_progress_per_energy* = w_ppe F0 dx / (max(E_diss, 0) + E_floor): forward
-      progress per dissipated energy, made dimensionless by F0. E_floor =
-      `dissipation_floor` x F0 x d_int (default 1e-3 x 0.8 N x 16 mm = 1.28e-5 J) keeps it
-      finite when nothing dissipates; it is 0 when nothing moves.
+    **v1: the episode's progress per energy.** With x_0 the intruder's x at the start of the
+    episode, W+_t the drive's work so far counted per control interval and never refunded
+    (sum of max(ΔW_k, 0)), and P0 the resting cost (W), the running ratio is
+
+        R_t = F0 (x_t - x_0) / (W+_t + P0 t),      R_0 = 0,
+
+    and the reward is its increment, r_t = R_t - R_{t-1} (*reward_progress_per_energy*). The
+    return of any episode therefore *equals* its progress per energy F0 Δx / (W+ + P0 T),
+    whatever the order in which progress and energy came (no pay for bursts), and it is what
+    `episode_summary["progress_per_energy"]` reports.
+    Why these choices:
+    - *The drive's work, not the dissipation.* The drive pays for the energy it stores in the
+      medium (compressed contacts, moving grains) when it stores it; charging the dissipation
+      would let a policy bank free energy in elastic stress (measured: 33% of a constant push's
+      work over 0.5 s from rest). Negative work (the medium pushing the intruder back against
+      the force) is not refunded, so storing and releasing never pays.
+    - *The resting cost P0.* With the work charged, a force along x gives F0 Δx / W = 1 at any
+      speed, so a bare ratio would crown the slowest push. P0 t charges time, like a basal
+      metabolic rate in a cost of transport: the ratio then has its optimum at a finite speed.
+      The default (`resting_power=None`) is the medium's own power scale
+      P_ref = μ_d,int m_int g sqrt(g d_int): what the intruder's basal friction dissipates when
+      it slides alone at the granular velocity scale sqrt(g d_int) (small preset: 0.7 x 5.65 g x
+      9.81 m/s² x 0.396 m/s = 15.4 mW). It is well below the drive power of moving gaits
+      (60-180 mW measured) and dominates only for a stalled intruder, where the ratio then
+      measures speed. `docs/leaderboard.md` shows how rankings move at P0/2 and 2 P0.
+    There is no floor: P0 > 0 keeps the denominator positive from the first step.
+
+    **The other modes.** Over one control interval, with dx the intruder's displacement along x
+    and E the interval's energy (`energy_measure="dissipated"`: E_diss, the energy dissipated
+    by the whole system - basal friction, normal and tangential damping, Coulomb slip, the core's
+    ledger - plus P0 dt if a `resting_power` is given; `"drive_work"`: max(ΔW, 0) + P0 dt), the
+    reward is the sum of three terms, each in `info`:
+
+    - *reward_progress_per_energy* = w_ppe F0 dx / (max(E, 0) + E_floor) (v0's per-step
+      ratio; E_floor = `dissipation_floor` x F0 x d_int, default 1.28e-5 J); in `"episode_ratio"`
+      mode w_ppe (R_t - R_{t-1}) instead.
     - *reward_forward* = w_forward dx / d_int.
-    - *reward_energy* = -w_energy E_diss / (F0 d_int).
+    - *reward_energy* = -w_energy E / (F0 d_int).
 
-    `reward_mode="progress_per_energy"` (default) sets (w_ppe, w_forward, w_energy) = (1, 0, 0);
-    `reward_mode="lagrangian"` sets (0, 1, 0.1), i.e. progress minus weighted energy,
-    (F0 dx - 0.1 E_diss) / (F0 d_int). (Measured on the small preset at φ = 0.80 under the
-    paper's sinusoid, ω = 100 rad/s: E_diss is about 1.8e-4 J per 2 ms interval, about
-    14 E_floor, and F0 dx / E_diss about 0.57, so weight 1 would make standing still pay.)
-    Any weight given explicitly (`progress_per_energy_weight`,
+    `reward_mode="progress_per_energy"` (v0's default) sets (w_ppe, w_forward, w_energy) =
+    (1, 0, 0), `"episode_ratio"` (v1's) (1, 0, 0), and `reward_mode="lagrangian"` (0, 1, 0.1),
+    i.e. progress minus weighted energy, (F0 dx - 0.1 E) / (F0 d_int), for tracing the
+    speed-energy frontier by sweeping w_energy (in v1, E includes P0 dt). (Measured on v0 at
+    φ = 0.80 under the paper's sinusoid, ω = 100 rad/s: E_diss is about 1.8e-4 J per 2 ms
+    interval, about 14 E_floor, and F0 dx / E_diss about 0.57, so weight 1 would make standing
+    still pay.) Any weight given explicitly (`progress_per_energy_weight`,
     `forward_reward_weight`, `energy_cost_weight`) overrides the mode's default.
     `info` also holds the energies of the interval (J): `drive_work`, `dissipated_energy`
     (= E_diss), `dissipated_basal`, `dissipated_normal_damping`,
     `dissipated_tangential_damping`, `dissipated_coulomb_slip`, `dissipation_floor` (E_floor),
-    and `kinetic_energy` (J, now).
+    `charged_energy` (E), `resting_energy` (P0 dt), `running_ratio` (R_t) and
+    `kinetic_energy` (J, now).
 
     ## Starting State
     `reset(seed=s)` loads cached packing number s % `n_packings` (`dem_core.cache`; built on first
-    use, then loaded in milliseconds and kept in memory), at rest, with the intruder at the preset's
+    use, then loaded in milliseconds and kept in memory), with the intruder at the preset's
     start; `options={"packing": k}` picks packing k; without a seed the packing is drawn from the
-    env's generator. With `reset_noise_scale` = s > 0, U(-s, s) m/s is added to each velocity
+    env's generator. With `warmup_time` = 0 (v0) the packing is at rest. With `warmup_time` > 0
+    (v1: 0.2 s) the episode starts from a *driven* state: the packing after `warmup_time` under
+    the reference schedule, the paper's sinusoid F = |F0 cos ωt| i + F0 sin ωt j at
+    ω = `warmup_omega` (default the preset's 100 rad/s, about 3 periods), integrated exactly by
+    the core. Each packing's warm state is built once (100 control intervals, a few seconds),
+    saved beside the packing (`<packing>-warm<key>.h5`, atomic, with its key; rebuilt when stale)
+    and kept in memory, so a reset costs a copy. The episode's origin (x_0, t = 0, energies) is
+    taken after the warm-up: the warm-up is not part of the episode, and the medium around the
+    intruder is already flowing, so a 1 s episode measures a gait rather than a start-up
+    (from rest, a constant push stalls within 0.5 s while storing a third of its work). With `reset_noise_scale` = s > 0, U(-s, s) m/s is added to each velocity
     component of every body. Everything is deterministic given the seed.
 
     ## Episode End
@@ -142,14 +189,16 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     On the last step `info["episode_summary"]` holds `outcome` ("reached_target", "jammed" or
     "time_cap", the names of `dem_core.jam`), `transit_time` (s, until x_f or the end), `net_progress` (m), `path_length` (m),
     `mean_velocity` (m/s), `total_dissipated_energy` (J), `total_drive_work` (J),
-    `progress_per_energy` (F0 x net progress / (total dissipation + E_floor)), and
+    `progress_per_energy` (v1: F0 x net progress / (W+ + P0 T), the episode's return; v0:
+    F0 x net progress / (total dissipation + E_floor)), `total_positive_work` (W+),
+    `total_charged_energy`, `resting_power` (P0), `episode_time` (T), and
     `info["is_success"]` (reached) for SB3's callbacks.
 
     ## Arguments
     ```python
     import gymnasium as gym
     import undulate_env
-    env = gym.make("GranularIntruder-v0", action_mode="frequency", packing_fraction=0.807)
+    env = gym.make("GranularIntruder-v1", action_mode="frequency", packing_fraction=0.807)
     ```
 
     | Parameter | Type | Default | Description |
@@ -162,7 +211,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `omega_min`, `omega_max` | **float** | `1`, `1000` | frequency range of `"frequency"` mode (rad/s) |
     | `omega` | **float** | preset drive ω (100 rad/s) | initial ω (`"frequency"`), fixed ω (`"amplitude"`) |
     | `frame_skip` | **int** | `625` | DEM steps per env step (625 x 3.2 µs = 2 ms); `env.dt` is the control interval |
-    | `reward_mode` | **str** | `"progress_per_energy"` | or `"lagrangian"` (see Rewards) |
+    | `reward_mode` | **str** | `"progress_per_energy"` (v1: `"episode_ratio"`) | or `"lagrangian"` (see Rewards) |
     | `progress_per_energy_weight` | **float** | mode default | w_ppe |
     | `forward_reward_weight` | **float** | mode default | w_forward |
     | `energy_cost_weight` | **float** | mode default | w_energy |
@@ -181,15 +230,22 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `render_force_chains` | **bool** | `False` | draw grain-grain contact forces as lines |
     | `cache_dir` | **str** | `None` | packing cache (default `$UNDULATE_CACHE_DIR` or `~/.cache/undulate/packings`) |
     | `target_x` | **float** | preset's x_f | m, the finish line (does not change the packings; e.g. for a curriculum) |
+    | `energy_measure` | **str** | `"dissipated"` (v1: `"drive_work"`) | energy the reward charges (see Rewards) |
+    | `resting_power` | **float** | `None` | W, resting cost P0 (None: P_ref with `"drive_work"`, 0 with `"dissipated"`) |
+    | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State) |
+    | `warmup_omega` | **float** | preset drive ω (100 rad/s) | rad/s, the reference sinusoid of the warm-up |
     | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"` (docs/model.md) |
 
     ## Vector env
-    `gym.make_vec("GranularIntruder-v0", num_envs=N)` gives `undulate_env.vector.
+    `gym.make_vec("GranularIntruder-v1", num_envs=N)` gives `undulate_env.vector.
     GranularIntruderVectorEnv`: N systems stepped by one parallel Numba call (next-step autoreset
     by default); `undulate_env.sb3.GranularIntruderSB3VecEnv` wraps it for stable-baselines3.
 
     ## Version History
-    * v0: Initial version.
+    * v1: the reward's return is the episode's progress per energy F0 Δx / (W+ + P0 T) (drive's
+      work, resting cost P0, no floor); episodes start from a cached driven state (0.2 s
+      warm-up under the paper's sinusoid).
+    * v0: Initial version (per-step ratio F0 dx / (E_diss + E_floor), episodes from rest).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
@@ -265,7 +321,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         k = choose_packing(self.task, self.np_random, seed, options)
-        self.sim = packing_template(self.task, k).copy()
+        self.sim = start_template(self.task, k).copy()
         perturb(self.sim, self.task, self.np_random)
         self._episode.max_episode_steps = self._limit()
         info = self._episode.begin(self.sim, k)
@@ -303,7 +359,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
         if self.render_mode == "rgb_array":
             return frame
         if self._viewer is None:
-            self._viewer = HumanViewer("GranularIntruder-v0")
+            self._viewer = HumanViewer("GranularIntruder")
         self._viewer.show(frame)
         return None
 

@@ -1,16 +1,26 @@
-"""The env's packings: a per-process cache of the prepared packings, the pick at reset, the
-reset noise."""
+"""The env's packings: a per-process cache of the prepared packings, the driven start states
+(the warm-up, cached on disk beside the packings), the pick at reset, the reset noise."""
 
 from __future__ import annotations
 
+import logging
+import math
+import time
+
 import numpy as np
 
-from dem_core.cache import cache_path, cached_packing
+from dem_core.cache import cache_path, cached_packing, packing_key, physics_source_hash
+from dem_core.hashing import json_hash, to_json
+from dem_core.hdf5 import SnapshotError
 from dem_core.simulation import Simulation
+from dem_core.snapshot import read_snapshot, save_snapshot
 
 from .task import TaskSpec
 
 _TEMPLATES: dict[str, Simulation] = {}
+logger = logging.getLogger(__name__)
+#: Bump when the warm-up procedure changes (old warm states are then rebuilt).
+WARMUP_VERSION = 1
 
 
 def packing_template(spec: TaskSpec, index: int) -> Simulation:
@@ -26,6 +36,73 @@ def packing_template(spec: TaskSpec, index: int) -> Simulation:
         if sim.system.intruder < 0 or sim.system.box is None:
             raise ValueError(f"packing {key}: needs an intruder and walls")
         _TEMPLATES[key] = sim
+    return sim
+
+
+def warmup_payload(spec: TaskSpec, index: int) -> dict:
+    """What a warm start depends on: the packing's key, the reference schedule, its duration."""
+    return {
+        "warmup_version": WARMUP_VERSION,
+        "packing_key": packing_key(spec.config, spec.packing_fraction, index),
+        "physics_source": physics_source_hash(),
+        "F0": spec.F0,
+        "omega": spec.warmup_omega,
+        "steps": spec.warmup_steps * spec.frame_skip,
+        "time_step": spec.time_step,
+    }
+
+
+def warm_path(spec: TaskSpec, index: int):
+    """``<packing file stem>-warm<key16>.h5`` beside the packing."""
+    base = cache_path(spec.config, spec.packing_fraction, index, cache_dir=spec.cache_dir)
+    return base.with_name(f"{base.stem}-warm{json_hash(warmup_payload(spec, index))[:16]}.h5")
+
+
+def warm_up(spec: TaskSpec, packing: Simulation) -> Simulation:
+    """A copy of ``packing`` driven for ``warmup_time`` by the reference schedule, the paper's
+    sinusoid F = |F0 cos wt| i + F0 sin wt j at omega = ``warmup_omega`` (exact, in the core)."""
+    sim = packing.copy()
+    sim.set_drive(F0=spec.F0, omega=spec.warmup_omega, phase=0.0)
+    sim.run(spec.warmup_steps * spec.frame_skip)
+    return sim
+
+
+def start_template(spec: TaskSpec, index: int) -> Simulation:
+    """The state an episode on packing ``index`` starts from; do not modify it.
+
+    With ``warmup_time`` = 0 the packing at rest (:func:`packing_template`); else the packing
+    after the warm-up (:func:`warm_up`), built once, saved atomically beside the packing (a
+    snapshot with its key and checksum, rebuilt when unreadable or stale) and kept in memory.
+    """
+    if spec.warmup_steps == 0:
+        return packing_template(spec, index)
+    path = warm_path(spec, index)
+    key = str(path)
+    sim = _TEMPLATES.get(key)
+    if sim is not None:
+        return sim
+    want = json_hash(warmup_payload(spec, index))
+    if path.exists():
+        try:
+            sim, attrs = read_snapshot(path)
+            if attrs.get("warmup_key") != want:
+                raise ValueError(f"stale key {attrs.get('warmup_key')!r}")
+        except (SnapshotError, ValueError, OSError) as exc:
+            logger.warning("warm start cache: discarding bad entry %s: %s", path, exc)
+            path.unlink(missing_ok=True)
+            sim = None
+    if sim is None:
+        t0 = time.perf_counter()
+        sim = warm_up(spec, packing_template(spec, index))
+        wall = time.perf_counter() - t0
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_snapshot(sim, path, {
+            "warmup_key": want, "warmup_payload": to_json(warmup_payload(spec, index)),
+            "warmup_wall_time_s": wall,
+        })  # fmt: skip
+    if not math.isfinite(sim.intruder_position[0]):
+        raise ValueError(f"warm start {path}: the intruder position is not finite")
+    _TEMPLATES[key] = sim
     return sim
 
 
@@ -52,4 +129,6 @@ def perturb(sim: Simulation, spec: TaskSpec, rng: np.random.Generator) -> None:
     sim.state.vy += np.where(free, rng.uniform(-s, s, n), 0.0)
 
 
-__all__ = ["choose_packing", "packing_template", "perturb"]
+__all__ = [
+    "choose_packing", "packing_template", "perturb", "start_template", "warm_path", "warm_up",
+]  # fmt: skip

@@ -23,9 +23,18 @@ from dem_core.config import SimulationConfig, check_basal_rule, load_config
 from dem_core.validation import parse_number
 
 ACTION_MODES = ("angle", "frequency", "amplitude")
-REWARD_MODES = ("progress_per_energy", "lagrangian")
+REWARD_MODES = ("progress_per_energy", "lagrangian", "episode_ratio")
 #: Mode defaults of (progress_per_energy_weight, forward_reward_weight, energy_cost_weight).
-REWARD_DEFAULTS = {"progress_per_energy": (1.0, 0.0, 0.0), "lagrangian": (0.0, 1.0, 0.1)}
+REWARD_DEFAULTS = {
+    "progress_per_energy": (1.0, 0.0, 0.0),
+    "lagrangian": (0.0, 1.0, 0.1),
+    "episode_ratio": (1.0, 0.0, 0.0),
+}
+#: What the energy terms charge: the dissipation (v0) or the drive's positive work plus the
+#: resting cost P0 t (v1).
+ENERGY_MEASURES = ("dissipated", "drive_work")
+#: v_ref of the resting cost P0 = mu_d,int m_int g v_ref, in units of sqrt(g d_int).
+RESTING_SPEED_FACTOR = 1.0
 #: Episode length used by the registration (control intervals; 500 x 2 ms = 1 s physical time).
 DEFAULT_MAX_EPISODE_STEPS = 500
 #: Number of contact-force sectors in the observation.
@@ -77,6 +86,10 @@ class TaskSpec:
     cache_dir: str | None = None
     target_x: float | None = None
     basal_rule: str | None = None
+    energy_measure: str = "dissipated"
+    resting_power: float | None = None
+    warmup_time: float = 0.0
+    warmup_omega: float | None = None
     #: The preset with ``config_overrides`` and ``basal_rule`` applied (resolved, not an argument).
     config: SimulationConfig = field(init=False, repr=False, compare=False)
 
@@ -155,6 +168,23 @@ class TaskSpec:
             bool(self.exclude_current_positions_from_observation),
         )
         resolved("cache_dir", None if self.cache_dir is None else str(self.cache_dir))
+        if self.energy_measure not in ENERGY_MEASURES:
+            raise ValueError(
+                f"energy_measure = {self.energy_measure!r}: must be one of {ENERGY_MEASURES}"
+            )
+        if self.resting_power is None:
+            p0 = self.reference_resting_power if self.energy_measure == "drive_work" else 0.0
+        else:
+            p0 = _finite("resting_power", self.resting_power, non_negative=True)
+        if self.reward_mode == "episode_ratio" and not p0 > 0.0:
+            raise ValueError(
+                f"resting_power = {self.resting_power!r}: must be > 0 with reward_mode = "
+                "'episode_ratio' (the ratio is undefined before anything moves otherwise)"
+            )
+        resolved("resting_power", p0)
+        resolved("warmup_time", _finite("warmup_time", self.warmup_time, non_negative=True))
+        w_omega = cfg.drive.omega if self.warmup_omega is None else self.warmup_omega
+        resolved("warmup_omega", _finite("warmup_omega", w_omega, non_negative=True))
 
     @classmethod
     def argument_names(cls) -> tuple[str, ...]:
@@ -187,6 +217,28 @@ class TaskSpec:
     def energy_floor(self) -> float:
         """E_floor = dissipation_floor x F0 x d_int, J (added to E_diss in the reward)."""
         return self.dissipation_floor * self.F0 * self.intruder_diameter
+
+    @property
+    def intruder_mass(self) -> float:
+        """m_int = density x pi (d_int/2)^2 x height, kg."""
+        cfg = self.config
+        rho = cfg.materials[cfg.intruder.material].density
+        return float(rho * math.pi * (0.5 * cfg.intruder.diameter) ** 2 * cfg.intruder.height)
+
+    @property
+    def reference_resting_power(self) -> float:
+        """The medium's power scale P_ref = mu_d,int m_int g sqrt(g d_int), W: the rate at which
+        the intruder's own basal friction dissipates when it slides at the granular velocity
+        scale sqrt(g d_int) (the default resting cost P0 of ``energy_measure="drive_work"``)."""
+        bf = self.config.basal_friction
+        g = float(bf.gravity)
+        v_ref = RESTING_SPEED_FACTOR * math.sqrt(g * self.intruder_diameter)
+        return float(bf.intruder.dynamic) * self.intruder_mass * g * v_ref
+
+    @property
+    def warmup_steps(self) -> int:
+        """Control intervals of the warm-up (``warmup_time`` / control interval, rounded)."""
+        return int(round(self.warmup_time / self.control_interval))
 
     @property
     def jam_steps(self) -> int:
@@ -228,6 +280,7 @@ def resolve_spec(**kwargs: Any) -> TaskSpec:
 __all__ = [
     "ACTION_MODES",
     "DEFAULT_MAX_EPISODE_STEPS",
+    "ENERGY_MEASURES",
     "N_SECTORS",
     "REWARD_DEFAULTS",
     "REWARD_MODES",

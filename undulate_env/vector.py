@@ -47,7 +47,7 @@ from dem_core.simulation import Simulation, SimulationError, State
 from dem_core.system import Bodies
 
 from .episode import EpisodeLogic, validate_action
-from .packings import choose_packing, packing_template, perturb
+from .packings import choose_packing, packing_template, perturb, start_template
 from .task import TaskSpec
 
 _LIST_FIELDS = ("nbr_j", "nbr_xi")
@@ -213,7 +213,7 @@ class GranularIntruderVectorEnv(VectorEnv):
             self._rngs[e], _ = seeding.np_random()
         rng = self._rngs[e]
         k = choose_packing(self.task, rng, seed, options)
-        self._load(e, packing_template(self.task, k))
+        self._load(e, start_template(self.task, k))
         sim = self.sims[e]
         perturb(sim, self.task, rng)
         self.episodes[e].begin(sim, k)
