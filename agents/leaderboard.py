@@ -39,9 +39,9 @@ ENV_ID = "GranularIntruder-v1"
 #: Training packings of the registered task are 0 .. 7 (n_packings = 8); held out from 8.
 TRAIN_PACKINGS = (0, 1, 2, 3)
 HELD_OUT = tuple(range(8, 24))
-#: The paper's sinusoids on the leaderboard (rad/s): >= 3 periods in a 1 s episode, <= 500 so
-#: that the 2 ms angle hold resolves a period (>= 6 intervals).
-SINUSOID_OMEGAS = (20.0, 30.0, 50.0, 70.0, 100.0, 144.0, 200.0, 300.0, 400.0, 500.0)
+#: The paper's sinusoids on the leaderboard (rad/s): >= 3 periods in a 0.5 s episode, <= 500
+#: so that the 2 ms angle hold resolves a period (>= 6 intervals).
+SINUSOID_OMEGAS = (40.0, 50.0, 70.0, 100.0, 144.0, 200.0, 250.0, 300.0, 400.0, 500.0)
 FAMILIES = ("constant", "sinusoid", "schedule", "learned")
 ROW_FIELDS = (
     "policy", "family", "train_seed", "packing", "return", "mean_velocity",
@@ -172,7 +172,7 @@ TRIAL_FIELDS = ("trial", *ROW_FIELDS, "u_omega", "u_amplitude", "u_bias", "u_wav
 
 
 def tune(
-    out: str | os.PathLike[str], *, trials: int = 48, packings: Sequence[int] = TRAIN_PACKINGS,
+    out: str | os.PathLike[str], *, trials: int = 24, packings: Sequence[int] = TRAIN_PACKINGS,
     workers: int = 1, scheduler: str | None = None, seed: int = 0, verbose: bool = True,
     env_kwargs: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:  # fmt: skip
@@ -192,7 +192,7 @@ def tune(
     storage = f"sqlite:///{(out / 'study.db').resolve()}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     # start at the centre of the box's omega/bias and a moderate swing; sigma0 covers the box
-    x0 = {"u_omega": 0.75, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5}
+    x0 = {"u_omega": 0.7, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5}
     sampler = optuna.samplers.CmaEsSampler(x0=x0, sigma0=0.25, seed=seed, n_startup_trials=0,
                                          warn_independent_sampling=False)
     study = optuna.create_study(study_name="schedules", storage=storage, direction="maximize",
@@ -310,14 +310,30 @@ def leaderboard_entries(tune_dir: str | os.PathLike[str] | None) -> list[tuple[s
     return out
 
 
+def _same_schedule(row: Mapping[str, Any] | None, sched: Any) -> bool:
+    if row is None:
+        return False
+    try:
+        return (row["waveform"] == sched.waveform
+                and math.isclose(float(row["omega"]), sched.omega, rel_tol=1e-9, abs_tol=1e-12)
+                and math.isclose(float(row["amplitude_deg"]), math.degrees(sched.amplitude),
+                                 rel_tol=1e-9, abs_tol=1e-9)
+                and math.isclose(float(row["bias_deg"]), math.degrees(sched.bias),
+                                 rel_tol=1e-9, abs_tol=1e-9))  # fmt: skip
+    except (KeyError, TypeError, ValueError):
+        return False
+
+
 def evaluate(
     csv_path: str | os.PathLike[str], tune_dir: str | os.PathLike[str] | None, *,
     packings: Sequence[int] = HELD_OUT, verbose: bool = True,
 ) -> None:  # fmt: skip
     """Every entry of :func:`leaderboard_entries` on ``packings``; skips complete entries."""
-    done = {_key(r) for r in read_rows(csv_path)}
+    have = {_key(r): r for r in read_rows(csv_path)}
     for policy, family, sched in leaderboard_entries(tune_dir):
-        todo = [p for p in packings if (policy, "", str(p)) not in done]
+        # a row counts if it is of this schedule (a longer search may change the tuned best)
+        todo = [p for p in packings
+                if not _same_schedule(have.get((policy, "", str(p))), sched)]  # fmt: skip
         if not todo:
             continue
         t0 = time.perf_counter()
@@ -337,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("tune", help="CMA-ES search of the schedule family")
     t.add_argument("--out", required=True)
-    t.add_argument("--trials", type=integer(1), default=48)
+    t.add_argument("--trials", type=integer(1), default=24)
     t.add_argument("--packings", type=integer(0), nargs="+", default=list(TRAIN_PACKINGS))
     t.add_argument("--workers", type=integer(0), default=1)
     t.add_argument("--scheduler", default=None, help="address of a Dask scheduler")

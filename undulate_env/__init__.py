@@ -5,7 +5,7 @@ SB3 VecEnv adapter, on the :mod:`dem_core` DEM engine.
 ``GranularIntruder-v0`` (kept unchanged for reproducibility; also reachable without the import as
 ``gym.make("undulate_env:GranularIntruder-v1")``):
 
-    env = gym.make("GranularIntruder-v1")                       # single env, TimeLimit 500 steps
+    env = gym.make("GranularIntruder-v1")                       # single env, TimeLimit 250 steps
     envs = gym.make_vec("GranularIntruder-v1", num_envs=8)      # one Numba call steps all 8
 
 v1 differs from v0 only in its keyword defaults (:data:`V1_DEFAULTS`): the reward is the
@@ -23,6 +23,9 @@ from .schedules import WAVEFORMS, Schedule, schedule_from_vector
 
 ENV_ID_V0 = "GranularIntruder-v0"
 ENV_ID = "GranularIntruder-v1"
+#: Episode length of GranularIntruder-v1 (control intervals; 250 x 2 ms = 0.5 s after the
+#: 0.2 s warm-up: >= 3 periods of any omega >= 40 rad/s).
+V1_MAX_EPISODE_STEPS = 250
 #: The keyword defaults of GranularIntruder-v1 (the rest are GranularIntruderEnv's).
 V1_DEFAULTS = {
     "reward_mode": "episode_ratio",
@@ -30,13 +33,16 @@ V1_DEFAULTS = {
     "warmup_time": 0.2,
 }
 
-for _id, _kwargs in ((ENV_ID_V0, {}), (ENV_ID, V1_DEFAULTS)):
+for _id, _kwargs, _steps in (
+    (ENV_ID_V0, {}, DEFAULT_MAX_EPISODE_STEPS),
+    (ENV_ID, V1_DEFAULTS, V1_MAX_EPISODE_STEPS),
+):
     if _id not in registry:
         register(
             id=_id,
             entry_point="undulate_env.granular_intruder:GranularIntruderEnv",
             vector_entry_point="undulate_env.vector:GranularIntruderVectorEnv",
-            max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
+            max_episode_steps=_steps,
             kwargs=dict(_kwargs),
         )
 
@@ -45,6 +51,7 @@ __all__ = [
     "ENV_ID",
     "ENV_ID_V0",
     "V1_DEFAULTS",
+    "V1_MAX_EPISODE_STEPS",
     "WAVEFORMS",
     "GranularIntruderEnv",
     "Schedule",

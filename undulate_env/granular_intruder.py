@@ -178,7 +178,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     When the intruder reaches x >= x_f (`info["episode_summary"]["outcome"] == "reached_target"`).
 
     ### Truncation
-    The registered episode length is 500 control intervals (1 s of physical time by default), by
+    The registered episode length is 250 control intervals for v1 (0.5 s of physical time after
+    the 0.2 s warm-up: at least 3 periods of any ω >= 40 rad/s) and 500 for v0 (1 s from rest), by
     `TimeLimit`; `gym.make(..., max_episode_steps=N)` sets it to N. The env truncates itself at
     the same step, with the episode summary in that step's `info`: at `max_episode_steps` if
     given (direct construction, the vector env), else at the limit of the `TimeLimit` wrapping
@@ -223,7 +224,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |
     | `jam_distance` | **float** | `0.1` | in d_int, least progress over the window |
     | `truncate_on_jam` | **bool** | `False` | end the episode when jammed |
-    | `max_episode_steps` | **int** | `None` | the env truncates itself here (default: its `TimeLimit`'s, 500 when made) |
+    | `max_episode_steps` | **int** | `None` | the env truncates itself here (default: its `TimeLimit`'s: 250 for v1, 500 for v0) |
     | `exclude_current_positions_from_observation` | **bool** | `True` | omit x progress from the observation |
     | `render_mode` | **str** | `None` | `"rgb_array"` or `"human"` |
     | `width`, `height` | **int** | `512` | frame size (pixels) |
@@ -294,7 +295,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     def _limit(self) -> int | None:
         """The episode length: ``max_episode_steps`` if given, else that of the ``TimeLimit``
-        wrapping this env (``gym.make``'s: the registered 500, or the caller's
+        wrapping this env (``gym.make``'s: the registered 250 (v1) or 500 (v0), or the caller's
         ``max_episode_steps=N``), else none.
 
         The env truncates at this limit itself, in step with ``TimeLimit``, so that it can put the

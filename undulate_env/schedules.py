@@ -131,7 +131,7 @@ class Schedule:
 
 #: The box a search explores: omega (rad/s, log scale), swing A and bias (rad).
 SEARCH_BOUNDS = {
-    "omega": (20.0, 500.0),
+    "omega": (40.0, 500.0),
     "amplitude": (0.0, HALF_PI),
     "bias": (-math.pi / 6.0, math.pi / 6.0),
 }

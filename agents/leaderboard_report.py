@@ -1,0 +1,282 @@
+"""The leaderboard tables (docs/leaderboard.md) from the episode rows of :mod:`agents.leaderboard`.
+
+Statistics, all over held-out packings (the unit of replication; every policy is run on the
+same packings, so comparisons are paired):
+
+* return: mean with a two-sided 95% Student t interval (``scipy.stats.t``);
+* paired difference to the tuned best: the per-packing difference, mean and t interval;
+* frontier excess: progress per energy F0 v / P (velocity and charged power averaged over
+  packings) minus that of the sinusoids' *time-sharing frontier* at the same velocity (the lower
+  convex hull of the sinusoids' (v, P) points: what switching between two sinusoids reaches),
+  with a 95% percentile bootstrap over packings (``scipy.stats.bootstrap``, packings resampled
+  jointly for the policy and the sinusoids);
+* rankings at P0/2 and 2 P0: every episode's ratio recomputed as F0 dx / (W+ + P0' T) from its
+  recorded work and duration (exact for open-loop schedules, whose actions do not depend on P0);
+* learned policies with several training seeds: the interquartile mean over seeds x packings
+  with a stratified bootstrap interval (packings resampled within each seed).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from dem_core.files import write_text_atomic
+
+from .leaderboard import read_rows
+from .ppo_report import frontier_ppe, lower_hull
+
+
+# ------------------------------------------------------------------------------ statistics
+def t_quantile(n: int, level: float = 0.95) -> float:
+    """Two-sided Student t quantile for n - 1 degrees of freedom (nan for n < 2)."""
+    return float(stats.t.ppf(0.5 + 0.5 * level, n - 1)) if n >= 2 else float("nan")
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float, int]:
+    """(mean, 95% half-width, n) of the finite values, t-based."""
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return float("nan"), float("nan"), 0
+    if v.size == 1:
+        return float(v[0]), float("nan"), 1
+    return float(v.mean()), t_quantile(v.size) * float(v.std(ddof=1)) / math.sqrt(v.size), v.size
+
+
+def paired(a: Mapping[int, float], b: Mapping[int, float]) -> tuple[float, float, int]:
+    """Mean and 95% t half-width of a[p] - b[p] over the packings both have."""
+    common = sorted(set(a) & set(b))
+    return mean_ci([a[p] - b[p] for p in common])
+
+
+def iqm(values: Sequence[float]) -> float:
+    """Interquartile mean: the mean of the middle 50% (``scipy.stats.trim_mean``, 25% cut)."""
+    return float(stats.trim_mean(np.asarray(values, dtype=float), 0.25))
+
+
+def stratified_iqm_ci(by_seed: Mapping[Any, Sequence[float]], n_boot: int = 2000,
+                      seed: int = 0) -> tuple[float, float, float]:  # fmt: skip
+    """IQM over all (seed, packing) scores and a 95% percentile interval from a stratified
+    bootstrap: each training seed's packings resampled with replacement, seeds kept."""
+    groups = [np.asarray(v, dtype=float) for v in by_seed.values() if len(v)]
+    point = iqm(np.concatenate(groups))
+    rng = np.random.default_rng(seed)
+    boot = [iqm(np.concatenate([g[rng.integers(0, g.size, g.size)] for g in groups]))
+            for _ in range(n_boot)]  # fmt: skip
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return point, float(lo), float(hi)
+
+
+# ------------------------------------------------------------------------------ rows
+def _f(r: Mapping[str, Any], k: str) -> float:
+    try:
+        return float(r[k])
+    except (KeyError, TypeError, ValueError):
+        return float("nan")
+
+
+def ratio(r: Mapping[str, Any], p0_factor: float = 1.0) -> float:
+    """The episode's F0 dx / (W+ + P0' T) with P0' = p0_factor x its recorded P0."""
+    return _f(r, "F0") * _f(r, "net_progress") / (
+        _f(r, "total_positive_work") + p0_factor * _f(r, "resting_power") * _f(r, "episode_time")
+    )
+
+
+def charged_power(r: Mapping[str, Any]) -> float:
+    """(W+ + P0 T) / T, W."""
+    return _f(r, "total_charged_energy") / _f(r, "episode_time")
+
+
+def group(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any]]]:
+    out: dict[str, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        out.setdefault(r["policy"], []).append(r)
+    return out
+
+
+def per_packing(rs: Sequence[Mapping[str, Any]], fn: Callable[[Mapping[str, Any]], float]):
+    return {int(r["packing"]): fn(r) for r in rs}
+
+
+def frontier_excess(sinusoids: Sequence[Sequence[Mapping[str, Any]]],
+                    rs: Sequence[Mapping[str, Any]], F0: float) -> tuple[float, float, float]:
+    """(excess, lo, hi): the policy's F0 v/P minus the sinusoid frontier's at its v (module
+    docstring), with a 95% percentile bootstrap over the common packings."""
+    packs = sorted(set.intersection({int(r["packing"]) for r in rs},
+                                    *[{int(r["packing"]) for r in s} for s in sinusoids]))
+    if len(packs) < 2:
+        return float("nan"), float("nan"), float("nan")
+    sv = [per_packing(s, lambda r: _f(r, "mean_velocity")) for s in sinusoids]
+    sp = [per_packing(s, charged_power) for s in sinusoids]
+    pv = per_packing(rs, lambda r: _f(r, "mean_velocity"))
+    pp = per_packing(rs, charged_power)
+    arr = np.asarray(packs)
+
+    def stat(idx: np.ndarray) -> float:
+        ks = arr[np.asarray(idx, dtype=int)]
+        hull = lower_hull([(np.mean([v[k] for k in ks]), np.mean([p[k] for k in ks]))
+                           for v, p in zip(sv, sp, strict=True)])  # fmt: skip
+        v = float(np.mean([pv[k] for k in ks]))
+        return F0 * v / float(np.mean([pp[k] for k in ks])) - frontier_ppe(hull, v, F0)
+
+    idx = np.arange(len(packs))
+    point = stat(idx)
+    res = stats.bootstrap((idx,), stat, vectorized=False, n_resamples=999,
+                          method="percentile", random_state=np.random.default_rng(0))  # fmt: skip
+    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+# ------------------------------------------------------------------------------ tables
+def summary_table(rows: Sequence[Mapping[str, Any]], best: str = "tuned_best") -> list[dict]:
+    """One dict per policy (ordered by mean return, best first)."""
+    groups = group(rows)
+    sins = [rs for rs in groups.values() if rs[0]["family"] == "sinusoid"]
+    F0 = _f(rows[0], "F0") if rows else float("nan")
+    ref = per_packing(groups[best], lambda r: _f(r, "return")) if best in groups else {}
+    out = []
+    for name, rs in groups.items():
+        ret = mean_ci([_f(r, "return") for r in rs])
+        d = paired(per_packing(rs, lambda r: _f(r, "return")), ref) if ref else (math.nan,) * 3
+        ex = frontier_excess(sins, rs, F0) if sins else (math.nan,) * 3
+        outcomes: dict[str, int] = {}
+        for r in rs:
+            outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
+        out.append({
+            "policy": name, "family": rs[0]["family"], "n": ret[2],
+            "return": ret[0], "return_ci": ret[1],
+            "mean_velocity": mean_ci([_f(r, "mean_velocity") for r in rs])[0],
+            "power": mean_ci([charged_power(r) for r in rs])[0],
+            "progress_per_energy": mean_ci([_f(r, "progress_per_energy") for r in rs])[0],
+            "excess": ex[0], "excess_lo": ex[1], "excess_hi": ex[2],
+            "diff_best": d[0], "diff_best_ci": d[1],
+            "ret_half": mean_ci([ratio(r, 0.5) for r in rs])[0],
+            "ret_double": mean_ci([ratio(r, 2.0) for r in rs])[0],
+            "outcomes": outcomes, "rows": rs,
+        })  # fmt: skip
+    out.sort(key=lambda s: -s["return"])
+    for key in ("return", "ret_half", "ret_double"):
+        for i, s in enumerate(sorted(out, key=lambda s, k=key: -s[k])):
+            s[f"rank_{key}"] = i + 1
+    return out
+
+
+def _pm(m: float, h: float, scale: float = 1.0, fmt: str = ".3f") -> str:
+    if not math.isfinite(m):
+        return "-"
+    if not math.isfinite(h):
+        return f"{scale * m:{fmt}}"
+    return f"{scale * m:{fmt}} ± {scale * h:{fmt}}"
+
+
+def _interval(m: float, lo: float, hi: float) -> str:
+    if not math.isfinite(m):
+        return "-"
+    return f"{m:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+
+
+def describe_schedule(r: Mapping[str, Any]) -> str:
+    if r["family"] == "constant":
+        return "θ = 0"
+    w = r.get("waveform", "")
+    return (f"{w}, ω = {_f(r, 'omega'):.4g} rad/s, A = {_f(r, 'amplitude_deg'):.3g}°, "
+            f"bias = {_f(r, 'bias_deg'):.3g}°")  # fmt: skip
+
+
+def markdown(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> str:
+    lines = [
+        "| rank | policy | family | schedule | return ± 95% CI | mean velocity (mm/s) | "
+        "charged power (mW) | frontier excess [95% CI] | vs tuned best (paired) ± 95% CI | "
+        "outcomes |",
+        "|" + "---|" * 10,
+    ]
+    for s in summary:
+        r0 = s["rows"][0]
+        oc = ", ".join(f"{k} {v}" for k, v in sorted(s["outcomes"].items()))
+        vs = "-" if s["policy"] == meta.get("best") else _pm(s["diff_best"], s["diff_best_ci"],
+                                                              fmt="+.3f")  # fmt: skip
+        lines.append(
+            f"| {s['rank_return']} | `{s['policy']}` | {s['family']} | {describe_schedule(r0)} | "
+            f"{_pm(s['return'], s['return_ci'])} | {1e3 * s['mean_velocity']:.2f} | "
+            f"{1e3 * s['power']:.1f} | {_interval(s['excess'], s['excess_lo'], s['excess_hi'])} | "
+            f"{vs} | {oc} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def ranking_table(summary: Sequence[Mapping[str, Any]]) -> str:
+    lines = ["| policy | return at P0/2 (rank) | at P0 (rank) | at 2 P0 (rank) |",
+             "|---|---|---|---|"]
+    for s in sorted(summary, key=lambda s: s["rank_return"]):
+        lines.append(
+            f"| `{s['policy']}` | {s['ret_half']:.3f} ({s['rank_ret_half']}) | "
+            f"{s['return']:.3f} ({s['rank_return']}) | {s['ret_double']:.3f} "
+            f"({s['rank_ret_double']}) |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
+                 tune_dir: str | os.PathLike[str] | None = None) -> str:  # fmt: skip
+    """The tables of docs/leaderboard.md between its ``<!-- tables -->`` markers (the rest of
+    the file, the prose, is kept); returns the generated block."""
+    rows = read_rows(csv_path)
+    if not rows:
+        raise FileNotFoundError(f"{csv_path}: no episode rows")
+    summary = summary_table(rows)
+    best = next((s for s in summary if s["policy"] == "tuned_best"), None)
+    sins = [s for s in summary if s["family"] == "sinusoid"]
+    top_sin = max(sins, key=lambda s: s["return"]) if sins else None
+    block = ["<!-- tables: generated by `python -m agents.leaderboard report` -->", ""]
+    packs = sorted({int(r["packing"]) for r in rows})
+    block.append(f"Held-out packings {packs[0]}-{packs[-1]} ({len(packs)}); "
+                 f"P0 = {1e3 * _f(rows[0], 'resting_power'):.2f} mW; "
+                 f"{len(rows)} episodes.")  # fmt: skip
+    block.append("")
+    block.append(markdown(summary, {"best": "tuned_best"}))
+    if best is not None and top_sin is not None:
+        d = paired(per_packing(best["rows"], lambda r: _f(r, "return")),
+                   per_packing(top_sin["rows"], lambda r: _f(r, "return")))  # fmt: skip
+        block.append(
+            f"**Tuned best vs the best sinusoid** (`{top_sin['policy']}`, by return): "
+            f"{d[0]:+.3f} ± {d[1]:.3f} (paired 95% t interval over {d[2]} packings), i.e. "
+            f"{best['return']:.3f} against {top_sin['return']:.3f}."
+        )
+        block.append("")
+    block.append("Ranking by mean return when the resting cost is halved or doubled "
+                 "(each episode's ratio recomputed from its W+ and T):")  # fmt: skip
+    block.append("")
+    block.append(ranking_table(summary))
+    if tune_dir is not None and (Path(tune_dir) / "trials.csv").exists():
+        trials = read_rows(Path(tune_dir) / "trials.csv")
+        n = len({r["trial"] for r in trials})
+        bj = Path(tune_dir) / "best.json"
+        extra = ""
+        if bj.exists():
+            b = json.loads(bj.read_text())
+            extra = f"; best trial {b['number']}, mean training return {b['value']:.3f}"
+        block.append(f"Search: {n} trials on training packings "
+                     f"{sorted({int(r['packing']) for r in trials})}{extra}.")  # fmt: skip
+        block.append("")
+    block.append("<!-- /tables -->")
+    text = "\n".join(block) + "\n"
+    p = Path(out)
+    old = p.read_text() if p.exists() else "<!-- tables -->\n<!-- /tables -->\n"
+    start = old.find("<!-- tables")
+    end = old.find("<!-- /tables -->")
+    if start < 0 or end < 0:
+        new = old.rstrip("\n") + "\n\n" + text
+    else:
+        new = old[:start] + text + old[end + len("<!-- /tables -->\n"):]
+    write_text_atomic(p, new)
+    return text
+
+
+__all__ = ["frontier_excess", "iqm", "mean_ci", "paired", "ratio", "stratified_iqm_ci",
+           "summary_table", "t_quantile", "write_report"]  # fmt: skip
