@@ -17,10 +17,12 @@ mode), the simplest schedule of all. Episodes have the training config's length 
 ``--max-episode-steps`` is given.
 
 Written (atomically) to ``--out`` (default ``MODEL_DIR/eval``): ``episodes.csv`` (one row per
-policy and seed), ``summary.csv`` and ``summary.md`` (mean over seeds per policy: mean velocity,
-progress per dissipated energy, transit time, outcomes), naming the best sinusoid (highest progress
-per dissipated energy) and whether PPO beats it: a higher progress per energy at no lower mean
-velocity. ``--save-episodes`` writes each PPO episode as HDF5
+policy and seed), ``summary.csv`` and ``summary.md`` (per policy over the seeds: the episode
+return, the sum of the env's rewards, as mean with a 95% Student t interval, mean velocity,
+progress per energy, transit time, outcomes). Policies are ranked by return, the leaderboard's
+criterion (docs/leaderboard.md); the best baseline is the one with the highest mean return, and
+PPO beats it when the paired per-seed difference of returns has a 95% t interval above zero.
+``--save-episodes`` writes each PPO episode as HDF5
 (:class:`dem_core.trajectory.TrajectoryWriter` plus the per-step actions and rewards); ``--gif``
 renders the first PPO episode to a GIF (matplotlib + pillow; skipped if unavailable).
 """
@@ -48,11 +50,13 @@ from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE
 
 DEFAULT_OMEGAS = (10.0, 30.0, 100.0, 300.0, 1000.0)
 EPISODE_FIELDS = (
-    "policy", "omega", "seed", "packing", "outcome", "mean_velocity", "progress_per_energy",
+    "policy", "omega", "seed", "packing", "outcome", "return", "mean_velocity",
+    "progress_per_energy",
     "transit_time", "net_progress", "total_dissipated_energy", "elapsed_steps",
 )  # fmt: skip
 SUMMARY_FIELDS = (
-    "policy", "omega", "n", "mean_velocity", "mean_velocity_std", "progress_per_energy",
+    "policy", "omega", "n", "return", "return_ci", "mean_velocity", "mean_velocity_std",
+    "progress_per_energy",
     "progress_per_energy_std", "transit_time", "net_progress", "total_dissipated_energy",
     *EPISODE_OUTCOMES,  # episode counts per outcome (dem_core.jam)
 )  # fmt: skip
@@ -194,14 +198,27 @@ def sinusoid_actor(env, omega: float):
 
 
 # ------------------------------------------------------------------------------ tables
-def _row(policy: str, omega: float | None, seed: int, summary: Mapping[str, Any]) -> dict[str, Any]:
+def _row(policy: str, omega: float | None, seed: int, summary: Mapping[str, Any],
+         series: Mapping[str, np.ndarray]) -> dict[str, Any]:  # fmt: skip
     return {
         "policy": policy,
         "omega": omega,
         "seed": int(seed),
         "packing": int(seed),
         **{k: summary[k] for k in EPISODE_FIELDS if k in summary},
+        "return": float(np.sum(series["reward"])),
     }
+
+
+def t_interval(values: Sequence[float]) -> tuple[float, float]:
+    """(mean, 95% half-width) with the Student t quantile of ``scipy.stats`` (nan if n < 2)."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return (float(v.mean()) if v.size else float("nan")), float("nan")
+    half = float(stats.t.ppf(0.975, v.size - 1)) * float(v.std(ddof=1)) / math.sqrt(v.size)
+    return float(v.mean()), half
 
 
 def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -215,8 +232,10 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         def col(k, rs=rs):
             return np.array([float(r[k]) for r in rs])
 
+        ret, ret_ci = t_interval(col("return"))
         out.append({
             "policy": policy, "omega": omega, "n": len(rs),
+            "return": ret, "return_ci": ret_ci,
             "mean_velocity": col("mean_velocity").mean(),
             "mean_velocity_std": col("mean_velocity").std(),
             "progress_per_energy": col("progress_per_energy").mean(),
@@ -229,23 +248,37 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def verdict(summary: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """The best sinusoid (highest mean progress per energy) and whether PPO beats it."""
+def _paired(rows: Sequence[Mapping[str, Any]], a: tuple, b: tuple) -> dict[str, Any]:
+    """Mean and 95% t half-width of return(a) - return(b) over the seeds both have."""
+    ra = {r["seed"]: float(r["return"]) for r in rows if (r["policy"], r["omega"]) == a}
+    rb = {r["seed"]: float(r["return"]) for r in rows if (r["policy"], r["omega"]) == b}
+    common = sorted(set(ra) & set(rb))
+    mean, half = t_interval([ra[s] - rb[s] for s in common])
+    better = bool(len(common) >= 2 and math.isfinite(half) and mean - half > 0)
+    return {"diff": mean, "ci": half, "n": len(common), "better": better}
+
+
+def verdict(summary: Sequence[Mapping[str, Any]],
+            rows: Sequence[Mapping[str, Any]] = ()) -> dict[str, Any]:  # fmt: skip
+    """The best sinusoid and the best baseline (sinusoid or constant push) by mean return, and
+    whether PPO beats them: a paired per-seed difference of returns whose 95% t interval is
+    above zero (``rows``: the episodes, for the pairing)."""
     sins = [r for r in summary if r["policy"] == "sinusoid"]
+    bases = [r for r in summary if r["policy"] in ("sinusoid", "constant")]
     ppo = next((r for r in summary if r["policy"] == "ppo"), None)
-    best = max(sins, key=lambda r: r["progress_per_energy"]) if sins else None
-    out: dict[str, Any] = {"best_sinusoid_omega": None if best is None else best["omega"]}
-    if best is not None and ppo is not None:
-        out["ppo_better"] = bool(
-            ppo["progress_per_energy"] > best["progress_per_energy"]
-            and ppo["mean_velocity"] >= best["mean_velocity"]
-        )
+    best = max(sins, key=lambda r: r["return"]) if sins else None
+    base = max(bases, key=lambda r: r["return"]) if bases else None
+    out: dict[str, Any] = {
+        "best_sinusoid_omega": None if best is None else best["omega"],
+        "best_baseline": None if base is None else (base["policy"], base["omega"]),
+    }
+    if base is not None and ppo is not None and rows:
+        d = _paired(rows, ("ppo", None), (base["policy"], base["omega"]))
+        out.update(ppo_minus_best=d["diff"], ppo_minus_best_ci=d["ci"], ppo_better=d["better"])
     push = next((r for r in summary if r["policy"] == "constant"), None)
-    if push is not None and ppo is not None:
-        out["ppo_better_than_constant"] = bool(
-            ppo["progress_per_energy"] > push["progress_per_energy"]
-            and ppo["mean_velocity"] >= push["mean_velocity"]
-        )
+    if push is not None and ppo is not None and rows:
+        d = _paired(rows, ("ppo", None), ("constant", push["omega"]))
+        out["ppo_better_than_constant"] = d["better"]
     return out
 
 
@@ -257,19 +290,23 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> str:
-    best = verdict(summary)
+def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any],
+                   rows: Sequence[Mapping[str, Any]] = ()) -> str:  # fmt: skip
+    best = verdict(summary, rows)
     head = (
-        "| policy | omega (rad/s) | n | mean velocity (mm/s) | progress per energy F0 dx/W | "
-        "transit time (s) | net progress (mm) | E_diss (mJ) | reached / jammed / time cap |"
+        "| rank | policy | omega (rad/s) | n | return ± 95% CI | mean velocity (mm/s) | "
+        "progress per energy | transit time (s) | net progress (mm) | E_diss (mJ) | "
+        "reached / jammed / time cap |"
     )
-    lines = [head, "|" + "---|" * 9]
-    for r in summary:
+    lines = [head, "|" + "---|" * 11]
+    ranked = sorted(summary, key=lambda r: -r["return"])
+    for i, r in enumerate(ranked):
         is_best = r["policy"] == "sinusoid" and r["omega"] == best["best_sinusoid_omega"]
         mark = " **(best sinusoid)**" if is_best else ""
         omega = "-" if r["policy"] == "ppo" else _fmt(r["omega"]) + mark
+        ci = "" if not math.isfinite(r["return_ci"]) else f" ± {r['return_ci']:.3g}"
         lines.append(
-            f"| {r['policy']} | {omega} | {r['n']} | "
+            f"| {i + 1} | {r['policy']} | {omega} | {r['n']} | {r['return']:.4g}{ci} | "
             f"{1e3 * r['mean_velocity']:.3g} ± {1e3 * r['mean_velocity_std']:.2g} | "
             f"{r['progress_per_energy']:.3g} ± {r['progress_per_energy_std']:.2g} | "
             f"{r['transit_time']:.3g} | {1e3 * r['net_progress']:.3g} | "
@@ -279,15 +316,20 @@ def markdown_table(summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]
     lines.append("")
     lines.append(
         f"Held-out packings (seeds) {meta.get('seeds')}, {meta.get('max_episode_steps')} control "
-        f"intervals max per episode; model `{meta.get('model')}`."
+        f"intervals max per episode; model `{meta.get('model')}`. Ranked by mean episode return "
+        "(the sum of the env's rewards); ± is the 95% Student t interval over the seeds."
     )
     if best["best_sinusoid_omega"] is not None:
-        lines.append(
-            f"Best sinusoid (progress per energy): omega = {best['best_sinusoid_omega']:g}"
-        )
+        lines.append(f"Best sinusoid (by return): omega = {best['best_sinusoid_omega']:g}")
+    if best.get("best_baseline") is not None:
+        lines.append(f"Best baseline (by return): {best['best_baseline'][0]} "
+                     f"(omega = {_fmt(best['best_baseline'][1])})")  # fmt: skip
     if "ppo_better" in best:
+        ci = best["ppo_minus_best_ci"]
+        ci_txt = "n < 2, no interval" if not math.isfinite(ci) else f"± {ci:.3g}"
         lines.append(
-            "PPO beats it (higher progress per energy at no lower mean velocity): "
+            f"PPO - best baseline, paired over seeds: {best['ppo_minus_best']:+.4g} ({ci_txt}); "
+            "PPO beats it (interval above zero): "
             + ("**yes**" if best["ppo_better"] else "**no**")
         )
     if "ppo_better_than_constant" in best:
@@ -381,7 +423,7 @@ def evaluate(
         traj = out / f"ppo_seed{s}.h5" if save_episodes else None
         frames = [] if (gif and i == 0) else None
         summary, series = run_episode(ppo_env, act, s, trajectory=traj, frames=frames)
-        rows.append(_row("ppo", None, s, summary))
+        rows.append(_row("ppo", None, s, summary, series))
         if save_episodes:
             import h5py
 
@@ -393,23 +435,24 @@ def evaluate(
             print("undulate evaluate: GIF skipped (matplotlib/pillow unavailable)", file=sys.stderr)
     for omega in omegas:
         for s in seeds:
-            summary, _ = run_episode(sin_env, sinusoid_actor(sin_env, omega), s)
-            rows.append(_row("sinusoid", float(omega), s, summary))
+            summary, series = run_episode(sin_env, sinusoid_actor(sin_env, omega), s)
+            rows.append(_row("sinusoid", float(omega), s, summary, series))
     if constant_push:
         for s in seeds:
-            summary, _ = run_episode(push_env, constant_actor(push_env), s)
-            rows.append(_row("constant", 0.0, s, summary))
+            summary, series = run_episode(push_env, constant_actor(push_env), s)
+            rows.append(_row("constant", 0.0, s, summary, series))
     ppo_env.close()
     sin_env.close()
     push_env.close()
 
     summary = summarise(rows)
     meta = {"seeds": seeds, "max_episode_steps": steps, "model": str(model_path)}
-    md = markdown_table(summary, meta)
+    md = markdown_table(summary, meta, rows)
     write_text_atomic(out / "episodes.csv", _csv_text(rows, EPISODE_FIELDS))
     write_text_atomic(out / "summary.csv", _csv_text(summary, SUMMARY_FIELDS))
     write_text_atomic(out / "summary.md", md)
-    return {"rows": rows, "summary": summary, "markdown": md, "out": out, **verdict(summary)}
+    return {"rows": rows, "summary": summary, "markdown": md, "out": out,
+            **verdict(summary, rows)}  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

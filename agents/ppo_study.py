@@ -299,7 +299,8 @@ def evaluate_baselines(
 
 
 def checkpoint_list(run_dir: str | os.PathLike[str]) -> list[tuple[int, Path, Path | None]]:
-    """(timesteps, model zip, vecnormalize pkl) of ``run_dir/checkpoints`` and the final model."""
+    """(timesteps, model zip, vecnormalize pkl) of ``run_dir/checkpoints`` and of the final
+    ``model.zip`` (with ``vecnormalize.pkl``) when no checkpoint has its timesteps."""
     import re
 
     run = Path(run_dir)
@@ -311,7 +312,24 @@ def checkpoint_list(run_dir: str | os.PathLike[str]) -> list[tuple[int, Path, Pa
         t = int(m.group(1))
         vn = run / "checkpoints" / f"ppo_vecnormalize_{t}_steps.pkl"
         out.append((t, p, vn if vn.exists() else None))
+    # the final model is always evaluated: a run shorter than checkpoint_freq has no other
+    final = run / "model.zip"
+    if final.exists():
+        t = final_timesteps(final)
+        if t not in {c[0] for c in out}:
+            vn = run / "vecnormalize.pkl"
+            out.append((t, final, vn if vn.exists() else None))
     return sorted(out)
+
+
+def final_timesteps(zip_path: Path) -> int:
+    """``num_timesteps`` saved in an SB3 model zip (its ``data`` JSON)."""
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(zip_path) as z:
+        data = json.loads(z.read("data"))
+    return int(data["num_timesteps"])
 
 
 def load_checkpoint(zip_path: Path, vecnorm_path: Path | None):
@@ -362,7 +380,7 @@ def evaluate_run(
     f0 = float(env_kwargs.get("F0", 0.8))
     cks = checkpoint_list(run)
     if not cks:
-        raise FileNotFoundError(f"{run}/checkpoints: no checkpoints")
+        raise FileNotFoundError(f"{run}: no checkpoints and no model.zip")
     first, last = cks[0][0], cks[-1][0]
     for t, zp, vn in cks:
         if t < min_step:

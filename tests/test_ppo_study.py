@@ -162,3 +162,22 @@ def test_report_from_synthetic_rows(tmp_path: Path) -> None:
     assert all(r["excess"]["excess"] > 0 for r in final)
     assert "ω = 300" in (docs / "ppo_study_tables.md").read_text()
     json.loads((docs / "ppo_study_summary.json").read_text())
+
+
+def test_final_model_is_evaluated_when_shorter_than_checkpoint_freq(tmp_path: Path) -> None:
+    """A run shorter than checkpoint_freq has only the untrained checkpoint: the final
+    model.zip must be listed (and evaluated) as its last step, not the untrained policy."""
+    cfg = load_train_config({
+        "n_envs": 2, "n_timesteps": 64, "checkpoint_freq": 4096,
+        "hyperparameters": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        "policy_kwargs": {"net_arch": [8]},
+        "env_kwargs": {"n_packings": 2, "max_episode_steps": 10, "reward_mode": "lagrangian"},
+    })  # fmt: skip
+    train(cfg, tmp_path / "run", verbose=0)
+    cks = st.checkpoint_list(tmp_path / "run")
+    assert [t for t, _, _ in cks] == [0, 64]
+    assert cks[-1][1].name == "model.zip" and cks[-1][2].name == "vecnormalize.pkl"
+    assert st.final_timesteps(cks[-1][1]) == 64
+    out = tmp_path / "eval.csv"
+    st.evaluate_run(tmp_path / "run", out, "ppo", packings=(2,), verbose=False)
+    assert {r["checkpoint"] for r in st.read_rows(out)} == {"0", "64"}

@@ -75,12 +75,28 @@ def test_reload_and_evaluate(trained: Path, tmp_path: Path) -> None:
         assert np.isfinite(r["mean_velocity"]) and np.isfinite(r["progress_per_energy"])
         assert r["reached_target"] + r["jammed"] + r["time_cap"] == 2
     assert res["best_sinusoid_omega"] in (30.0, 300.0)
+    # ranked by return: the best sinusoid and the best baseline have the highest mean return
+    by = {(r["policy"], r["omega"]): r["return"] for r in rows}
+    assert by[("sinusoid", res["best_sinusoid_omega"])] == max(
+        v for (p, _), v in by.items() if p == "sinusoid")
+    assert by[res["best_baseline"]] == max(v for (p, _), v in by.items() if p != "ppo")
+    for r in rows:  # the return is the sum of the rewards, its interval a t interval (n = 2)
+        rets = [e["return"] for e in res["rows"] if (e["policy"], e["omega"]) == (r["policy"],
+                                                                                 r["omega"])]
+        assert r["return"] == pytest.approx(np.mean(rets))
+        assert r["return_ci"] == pytest.approx(12.7062 * np.std(rets, ddof=1) / np.sqrt(2),
+                                               rel=1e-4)
+    ppo = {e["seed"]: e["return"] for e in res["rows"] if e["policy"] == "ppo"}
+    base = {e["seed"]: e["return"] for e in res["rows"]
+            if (e["policy"], e["omega"]) == res["best_baseline"]}  # fmt: skip
+    assert res["ppo_minus_best"] == pytest.approx(np.mean([ppo[s] - base[s] for s in ppo]))
     assert isinstance(res["ppo_better"], bool)
     assert isinstance(res["ppo_better_than_constant"], bool)
     for name in ("episodes.csv", "summary.csv", "summary.md"):
         assert (tmp_path / "a" / name).is_file()
     md = (tmp_path / "a" / "summary.md").read_text()
-    assert "best sinusoid" in md.lower() and md.count("\n| sinusoid") == 2
+    assert "best sinusoid" in md.lower() and md.count("| sinusoid |") == 2
+    assert "paired over seeds" in md
     assert {int(r["packing"]) for r in res["rows"]} == {2, 3}
 
     again = evaluate(trained, out=tmp_path / "b", **kw)  # deterministic for fixed seeds
