@@ -327,8 +327,10 @@ def _same_schedule(row: Mapping[str, Any] | None, sched: Any) -> bool:
 def evaluate(
     csv_path: str | os.PathLike[str], tune_dir: str | os.PathLike[str] | None, *,
     packings: Sequence[int] = HELD_OUT, verbose: bool = True,
+    env_kwargs: Mapping[str, Any] | None = None,
 ) -> None:  # fmt: skip
-    """Every entry of :func:`leaderboard_entries` on ``packings``; skips complete entries."""
+    """Every entry of :func:`leaderboard_entries` on ``packings``; skips complete entries
+    (``env_kwargs``, tests only, go to ``gym.make_vec``; the leaderboard uses the defaults)."""
     have = {_key(r): r for r in read_rows(csv_path)}
     for policy, family, sched in leaderboard_entries(tune_dir):
         # a row counts if it is of this schedule (a longer search may change the tuned best)
@@ -337,7 +339,7 @@ def evaluate(
         if not todo:
             continue
         t0 = time.perf_counter()
-        summaries = run_schedules([sched] * len(todo), todo)
+        summaries = run_schedules([sched] * len(todo), todo, env_kwargs)
         append_rows(csv_path, [episode_row(policy, family, sched, s) for s in summaries])
         if verbose:
             m = np.mean([s["return"] for s in summaries])

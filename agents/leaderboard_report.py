@@ -8,8 +8,8 @@ same packings, so comparisons are paired):
 * frontier excess: progress per energy F0 v / P (velocity and charged power averaged over
   packings) minus that of the sinusoids' *time-sharing frontier* at the same velocity (the lower
   convex hull of the sinusoids' (v, P) points: what switching between two sinusoids reaches),
-  with a 95% percentile bootstrap over packings (``scipy.stats.bootstrap``, packings resampled
-  jointly for the policy and the sinusoids);
+  with a 95% percentile bootstrap over packings (999 resamples of the packings, shared by every
+  policy and the sinusoids, so that the frontier moves with the policy);
 * rankings at P0/2 and 2 P0: every episode's ratio recomputed as F0 dx / (W+ + P0' T) from its
   recorded work and duration (exact for open-loop schedules, whose actions do not depend on P0);
 * learned policies with several training seeds: the interquartile mean over seeds x packings
@@ -106,31 +106,47 @@ def per_packing(rs: Sequence[Mapping[str, Any]], fn: Callable[[Mapping[str, Any]
 
 
 def frontier_excess(sinusoids: Sequence[Sequence[Mapping[str, Any]]],
-                    rs: Sequence[Mapping[str, Any]], F0: float) -> tuple[float, float, float]:
-    """(excess, lo, hi): the policy's F0 v/P minus the sinusoid frontier's at its v (module
-    docstring), with a 95% percentile bootstrap over the common packings."""
-    packs = sorted(set.intersection({int(r["packing"]) for r in rs},
-                                    *[{int(r["packing"]) for r in s} for s in sinusoids]))
+                    policies: Mapping[str, Sequence[Mapping[str, Any]]], F0: float,
+                    n_boot: int = 999, seed: int = 0) -> dict[str, tuple[float, float, float]]:
+    """Per policy (excess, lo, hi): its F0 v/P minus the sinusoid frontier's at its v (module
+    docstring), with a 95% percentile bootstrap over the packings every policy and sinusoid has
+    (one set of resamples shared by all, so the frontier and the policy move together)."""
+    nan3 = (float("nan"),) * 3
+    sets = [{int(r["packing"]) for r in s} for s in sinusoids]
+    sets += [{int(r["packing"]) for r in rs} for rs in policies.values()]
+    packs = sorted(set.intersection(*sets)) if sets else []
     if len(packs) < 2:
-        return float("nan"), float("nan"), float("nan")
-    sv = [per_packing(s, lambda r: _f(r, "mean_velocity")) for s in sinusoids]
-    sp = [per_packing(s, charged_power) for s in sinusoids]
-    pv = per_packing(rs, lambda r: _f(r, "mean_velocity"))
-    pp = per_packing(rs, charged_power)
-    arr = np.asarray(packs)
+        return {name: nan3 for name in policies}
 
-    def stat(idx: np.ndarray) -> float:
-        ks = arr[np.asarray(idx, dtype=int)]
-        hull = lower_hull([(np.mean([v[k] for k in ks]), np.mean([p[k] for k in ks]))
-                           for v, p in zip(sv, sp, strict=True)])  # fmt: skip
-        v = float(np.mean([pv[k] for k in ks]))
-        return F0 * v / float(np.mean([pp[k] for k in ks])) - frontier_ppe(hull, v, F0)
+    def table(rs, fn):
+        d = per_packing(rs, fn)
+        return np.array([d[k] for k in packs])
 
-    idx = np.arange(len(packs))
-    point = stat(idx)
-    res = stats.bootstrap((idx,), stat, vectorized=False, n_resamples=999,
-                          method="percentile", random_state=np.random.default_rng(0))  # fmt: skip
-    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+    def vel(r):
+        return _f(r, "mean_velocity")
+
+    sv = np.array([table(s, vel) for s in sinusoids])  # (n_sin, n_packs)
+    sp = np.array([table(s, charged_power) for s in sinusoids])
+    pv = {n: table(rs, vel) for n, rs in policies.items()}
+    pp = {n: table(rs, charged_power) for n, rs in policies.items()}
+
+    def excess(idx: np.ndarray) -> dict[str, float]:
+        hull = lower_hull(list(zip(sv[:, idx].mean(axis=1), sp[:, idx].mean(axis=1),
+                                   strict=True)))  # fmt: skip
+        out = {}
+        for n in policies:
+            v = float(pv[n][idx].mean())
+            out[n] = F0 * v / float(pp[n][idx].mean()) - frontier_ppe(hull, v, F0)
+        return out
+
+    point = excess(np.arange(len(packs)))
+    rng = np.random.default_rng(seed)
+    boot = [excess(rng.integers(0, len(packs), len(packs))) for _ in range(n_boot)]
+    res = {}
+    for n in policies:
+        lo, hi = np.percentile([b[n] for b in boot], [2.5, 97.5])
+        res[n] = (point[n], float(lo), float(hi))
+    return res
 
 
 # ------------------------------------------------------------------------------ tables
@@ -140,11 +156,12 @@ def summary_table(rows: Sequence[Mapping[str, Any]], best: str = "tuned_best") -
     sins = [rs for rs in groups.values() if rs[0]["family"] == "sinusoid"]
     F0 = _f(rows[0], "F0") if rows else float("nan")
     ref = per_packing(groups[best], lambda r: _f(r, "return")) if best in groups else {}
+    excess = frontier_excess(sins, groups, F0) if sins else {}
     out = []
     for name, rs in groups.items():
         ret = mean_ci([_f(r, "return") for r in rs])
         d = paired(per_packing(rs, lambda r: _f(r, "return")), ref) if ref else (math.nan,) * 3
-        ex = frontier_excess(sins, rs, F0) if sins else (math.nan,) * 3
+        ex = excess.get(name, (math.nan,) * 3)
         outcomes: dict[str, int] = {}
         for r in rs:
             outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1

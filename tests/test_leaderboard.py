@@ -1,0 +1,133 @@
+"""The schedule search and the leaderboard (agents.leaderboard, agents.leaderboard_report):
+a resumable CMA-ES search on the sweep engine's executors (inline, local processes, a real Dask
+LocalCluster), the held-out evaluation, and the report's statistics against scipy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import optuna
+import pytest
+from scipy import stats
+
+from agents import leaderboard as lb
+from agents import leaderboard_report as rep
+from undulate_env import Schedule
+
+FAST = {"max_episode_steps": 2}
+
+
+def test_search_resumes_and_reevaluates_cut_trials(tmp_path) -> None:
+    out = tmp_path / "tune"
+    best = lb.tune(out, trials=3, packings=[0, 1], workers=0, env_kwargs=FAST, verbose=False)
+    rows = lb.read_rows(out / "trials.csv")
+    assert sorted({int(r["trial"]) for r in rows}) == [0, 1, 2] and len(rows) == 6
+    means = {}
+    for r in rows:
+        means.setdefault(int(r["trial"]), []).append(float(r["return"]))
+    assert best["value"] == pytest.approx(max(np.mean(v) for v in means.values()))
+    # the return of every episode is its progress per energy (v1's identity)
+    for r in rows:
+        assert float(r["return"]) == pytest.approx(float(r["progress_per_energy"]), rel=1e-9)
+    # a trial cut short by a kill (asked, never told) is evaluated again on resume
+    study = optuna.load_study(study_name="schedules", storage=f"sqlite:///{out / 'study.db'}")
+    cut = study.ask({k: optuna.distributions.FloatDistribution(0.0, 1.0)
+                     for k in ("u_omega", "u_amplitude", "u_bias", "u_waveform")})  # fmt: skip
+    lb.tune(out, trials=4, packings=[0, 1], workers=0, env_kwargs=FAST, verbose=False)
+    study = optuna.load_study(study_name="schedules", storage=f"sqlite:///{out / 'study.db'}")
+    states = [t.state for t in study.get_trials()]
+    assert states.count(optuna.trial.TrialState.COMPLETE) == 4 and len(states) == 4
+    assert cut.number in {int(r["trial"]) for r in lb.read_rows(out / "trials.csv")}
+    # finished trials were not run again
+    again = [r for r in lb.read_rows(out / "trials.csv") if int(r["trial"]) < 3]
+    assert [r["return"] for r in again] == [r["return"] for r in rows]
+    names = [n for n, _ in lb.tuned_entries(out)]
+    assert names[0] == "tuned_best" and len(set(names)) == len(names)
+
+
+def test_search_on_dask_and_local_processes(tmp_path) -> None:
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:  # fmt: skip
+        res = lb.tune(tmp_path / "dask", trials=2, packings=[0], env_kwargs=FAST,
+                      scheduler=cluster.scheduler_address, verbose=False)  # fmt: skip
+    assert len(lb.read_rows(tmp_path / "dask" / "trials.csv")) == 2
+    res2 = lb.tune(tmp_path / "local", trials=2, packings=[0], workers=1, env_kwargs=FAST,
+                   verbose=False)  # fmt: skip
+    # same seed, same sampler: the same trials whatever the executor
+    assert res2["params"] == res["params"] and res2["value"] == pytest.approx(res["value"])
+
+
+def test_trial_parameters_cover_the_family() -> None:
+    assert lb.trial_schedule({"u_omega": 0, "u_amplitude": 0, "u_bias": 0.5,
+                              "u_waveform": 0.1}).waveform == "sine"  # fmt: skip
+    s = lb.trial_schedule({"u_omega": 1, "u_amplitude": 1, "u_bias": 0.5, "u_waveform": 1.0})
+    assert s.waveform == "square" and s.omega == pytest.approx(500.0)
+    assert s.amplitude == pytest.approx(math.pi / 2) and s.bias == pytest.approx(0.0)
+
+
+def test_evaluate_and_report(tmp_path) -> None:
+    tune_dir = tmp_path / "tune"
+    lb.tune(tune_dir, trials=2, packings=[0], workers=0, env_kwargs=FAST, verbose=False)
+    csv_path = tmp_path / "episodes.csv"
+    lb.evaluate(csv_path, tune_dir, packings=(0, 1), env_kwargs=FAST, verbose=False)
+    rows = lb.read_rows(csv_path)
+    entries = lb.leaderboard_entries(tune_dir)
+    assert len(rows) == 2 * len(entries)
+    assert {r["family"] for r in rows} == {"constant", "sinusoid", "schedule"}
+    assert sum(r["family"] == "sinusoid" for r in rows) == 2 * len(lb.SINUSOID_OMEGAS) >= 20
+    assert any(r["policy"].startswith("tuned") for r in rows)
+    for col in ("policy", "family", "train_seed", "packing", "return", "mean_velocity",
+                "progress_per_energy", "outcome"):  # fmt: skip
+        assert col in rows[0]
+    for r in rows:  # the recorded return is the ratio recomputed from the recorded W+ and T
+        assert rep.ratio(r) == pytest.approx(float(r["return"]), rel=1e-9, abs=1e-12)
+    # resumed: nothing to do, the file is unchanged
+    before = csv_path.read_text()
+    lb.evaluate(csv_path, tune_dir, packings=(0, 1), env_kwargs=FAST, verbose=False)
+    assert csv_path.read_text() == before
+
+    md = tmp_path / "leaderboard.md"
+    md.write_text("# Leaderboard\n\nprose kept\n\n<!-- tables -->\n<!-- /tables -->\n\nend\n")
+    text = rep.write_report(csv_path, md, tune_dir=tune_dir)
+    full = md.read_text()
+    assert full.startswith("# Leaderboard\n\nprose kept") and full.rstrip().endswith("end")
+    assert "`tuned_best`" in text and "P0/2" in text and "Tuned best vs the best sinusoid" in text
+    summary = rep.summary_table(rows)
+    best = next(s for s in summary if s["policy"] == "tuned_best")
+    other = next(s for s in summary if s["policy"] == "constant_push")
+    a = {int(r["packing"]): float(r["return"]) for r in best["rows"]}
+    b = {int(r["packing"]): float(r["return"]) for r in other["rows"]}
+    d = np.array([b[k] - a[k] for k in sorted(a)])
+    half = stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / math.sqrt(d.size)
+    assert other["diff_best"] == pytest.approx(d.mean()) and other["diff_best_ci"] == (
+        pytest.approx(half))
+    assert sorted(s["rank_return"] for s in summary) == list(range(1, len(summary) + 1))
+
+
+def test_statistics() -> None:
+    m, h, n = rep.mean_ci([1.0, 2.0, 3.0, 4.0])
+    assert (m, n) == (2.5, 4)
+    assert h == pytest.approx(stats.t.ppf(0.975, 3) * np.std([1, 2, 3, 4], ddof=1) / 2)
+    assert rep.t_quantile(16) == pytest.approx(2.131, rel=1e-3)
+    assert rep.iqm([1, 2, 3, 4, 100, -100, 2.5, 2.5]) == pytest.approx(2.5)
+    point, lo, hi = rep.stratified_iqm_ci({0: [1.0, 2.0, 3.0, 4.0], 1: [2.0, 3.0, 4.0, 5.0]})
+    assert lo <= point <= hi and point == pytest.approx(3.0)
+    # a ratio recomputed at another resting cost
+    r = {"F0": 1.0, "net_progress": 2.0, "total_positive_work": 1.0, "resting_power": 2.0,
+         "episode_time": 0.5}  # fmt: skip
+    assert rep.ratio(r) == pytest.approx(1.0) and rep.ratio(r, 2.0) == pytest.approx(2 / 3)
+
+
+def test_schedule_rows_carry_their_parameters() -> None:
+    s = Schedule(omega=250.0, amplitude=math.radians(25), bias=math.radians(-5),
+                 waveform="square")  # fmt: skip
+    row = {k: str(v) for k, v in lb.episode_row("x", "schedule", s, {
+        "packing": 3, "return": 0.1, "mean_velocity": 0.0, "progress_per_energy": 0.1,
+        "outcome": "time_cap", "net_progress": 0.0, "episode_time": 0.5,
+        "total_positive_work": 0.0, "total_charged_energy": 0.0, "total_dissipated_energy": 0.0,
+        "resting_power": 0.01, "elapsed_steps": 250}).items()}  # fmt: skip
+    assert lb._same_schedule(row, s)
+    assert not lb._same_schedule(row, Schedule(omega=250.0, amplitude=math.radians(25)))
