@@ -235,7 +235,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `resting_power` | **float** | `None` | W, resting cost P0 (None: P_ref with `"drive_work"`, 0 with `"dissipated"`) |
     | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State) |
     | `warmup_omega` | **float** | preset drive ω (100 rad/s) | rad/s, the reference sinusoid of the warm-up |
-    | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"` (docs/model.md) |
+    | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"`, `"coulomb_before_drive"` (the hold tested before the drive is added; docs/model.md) |
 
     ## Vector env
     `gym.make_vec("GranularIntruder-v1", num_envs=N)` gives `undulate_env.vector.
