@@ -239,6 +239,45 @@ def ranking_table(summary: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_figure(summary: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> Path:
+    """Mean return (= progress per energy) against mean velocity, with 95% intervals: the
+    sinusoids as a line over omega, the push and the schedules as points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
+    sins = sorted((s for s in summary if s["family"] == "sinusoid"),
+                  key=lambda s: _f(s["rows"][0], "omega"))  # fmt: skip
+    if sins:
+        ax.errorbar([1e3 * s["mean_velocity"] for s in sins], [s["return"] for s in sins],
+                    yerr=[s["return_ci"] for s in sins], fmt="o-", color="tab:blue", ms=4,
+                    capsize=2, label="paper's sinusoid (ω = 40 ... 500 rad/s)")  # fmt: skip
+        for s in sins:
+            ax.annotate(f"{_f(s['rows'][0], 'omega'):g}", (1e3 * s["mean_velocity"], s["return"]),
+                        fontsize=6, xytext=(3, -8), textcoords="offset points")  # fmt: skip
+    colours = {"constant": "tab:gray", "schedule": "tab:green", "learned": "tab:red"}
+    for s in summary:
+        if s["family"] == "sinusoid":
+            continue
+        mark = "*" if s["policy"] == "tuned_best" else "s"
+        ax.errorbar([1e3 * s["mean_velocity"]], [s["return"]], yerr=[s["return_ci"]], fmt=mark,
+                    color=colours.get(s["family"], "k"), ms=9 if mark == "*" else 5, capsize=2,
+                    label=s["policy"])  # fmt: skip
+    ax.set_xlabel("mean velocity (mm/s)")
+    ax.set_ylabel("return = F0 Δx / (W+ + P0 T)")
+    ax.set_title("GranularIntruder-v1, 16 held-out packings (small preset)", fontsize=9)
+    ax.legend(fontsize=6, loc="best")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p)
+    plt.close(fig)
+    return p
+
+
 def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
                  tune_dir: str | os.PathLike[str] | None = None) -> str:  # fmt: skip
     """The tables of docs/leaderboard.md between its ``<!-- tables -->`` markers (the rest of
@@ -257,6 +296,9 @@ def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
                  f"{len(rows)} episodes.")  # fmt: skip
     block.append("")
     block.append(markdown(summary, {"best": "tuned_best"}))
+    fig = write_figure(summary, Path(out).parent / "figures" / "leaderboard.png")
+    block.append(f"![return against mean velocity](figures/{fig.name})")
+    block.append("")
     if best is not None and top_sin is not None:
         d = paired(per_packing(best["rows"], lambda r: _f(r, "return")),
                    per_packing(top_sin["rows"], lambda r: _f(r, "return")))  # fmt: skip

@@ -200,3 +200,12 @@ def test_schedule_from_vector_spans_the_box() -> None:
 def test_bad_schedule_names_the_field(kw, field) -> None:
     with pytest.raises(ValueError, match=field):
         Schedule(**kw)
+
+
+def test_sb3_adapter_builds_v1() -> None:
+    from undulate_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(num_envs=2, env_id="GranularIntruder-v1")
+    task = venv.venv.unwrapped.task
+    assert (task.reward_mode, task.max_episode_steps) == ("episode_ratio", 250)
+    venv.close()

@@ -148,13 +148,14 @@ class GranularIntruderSB3VecEnv(VecEnv):
         return list(self.venv.render())
 
 
-def make_sb3_vec_env(num_envs: int = 1, **env_kwargs: Any) -> GranularIntruderSB3VecEnv:
-    """``gym.make_vec("GranularIntruder-v0", num_envs, ...)`` (episode limit from the
-    registration) wrapped for SB3."""
+def make_sb3_vec_env(num_envs: int = 1, env_id: str = "GranularIntruder-v0",
+                     **env_kwargs: Any) -> GranularIntruderSB3VecEnv:  # fmt: skip
+    """``gym.make_vec(env_id, num_envs, ...)`` (episode limit and keyword defaults from the
+    registration; ``"GranularIntruder-v1"`` for the v1 task) wrapped for SB3."""
     import undulate_env  # noqa: F401  (registration)
 
     venv = gym.make_vec(
-        "GranularIntruder-v0",
+        env_id,
         num_envs=num_envs,
         vectorization_mode="vector_entry_point",
         autoreset_mode="disabled",
