@@ -189,7 +189,7 @@ def _pm(m: float, h: float, scale: float = 1.0, fmt: str = ".3f") -> str:
         return "-"
     if not math.isfinite(h):
         return f"{scale * m:{fmt}}"
-    return f"{scale * m:{fmt}} ± {scale * h:{fmt}}"
+    return f"{scale * m:{fmt}} ± {scale * h:{fmt.lstrip('+')}}"
 
 
 def _interval(m: float, lo: float, hi: float) -> str:
