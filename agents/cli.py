@@ -1,9 +1,11 @@
 """The ``undulate`` command line.
 
-    undulate sweep CONFIG.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--no-progress]
+    undulate sweep SWEEP --out DIR [--scheduler ADDRESS] [--workers N] [--no-progress]
     undulate plot DIR [--figures FIGDIR]
     undulate run --preset small --phi 0.807 --omega 125 --F0 0.8 --time-cap 0.3 --out run.h5
     undulate omega0 [--preset paper] [--overlap 0]
+    undulate presets                              (the bundled presets, sweeps and PPO configs)
+    undulate schema {config,sweep,train,packing-protocol,env} [--out FILE]   (JSON Schema)
     undulate --version
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.train / agents.evaluate)
     undulate reproduce [--only NAME ...]          (the reproduction report; agents.reproduce)
@@ -16,6 +18,8 @@ computed. ``--scheduler`` sends the runs to a Dask distributed scheduler instead
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
 import os
 import sys
@@ -135,6 +139,77 @@ class _Bars:
             bar.close()
 
 
+#: What the run summary's columns mean (those of agents.metrics carry their unit there).
+_MEANINGS: dict[str, tuple[str, str]] = {
+    "run_id": ("", "run identifier (the file name without .h5)"),
+    "preset": ("", "preset or config file"), "packing_fraction": ("-", "packing fraction phi"),
+    "omega": ("rad/s", "drive angular frequency"), "F0": ("N", "drive amplitude"),
+    "seed": ("", "packing seed"), "policy": ("", "forcing policy"),
+    "basal_rule": ("", "basal friction rule"), "packing_basal_rule": ("", "rule of the packing"),
+    "initial_speed": ("m/s", "intruder's initial velocity along +x"),
+    "outcome": ("", "reached x_f, jammed, time_cap or error"),
+    "reduced_domain": ("", "not the paper's box (a reduced domain)"),
+    "time_cap": ("s", "physical time cap"), "time_capped": ("", "ended by the time cap"),
+    "delta_s": ("", "net displacement of the intruder"),
+    "delta_s_path": ("", "path length of the intruder"), "delta_x": ("", "displacement along x"),
+    "delta_t": ("", "duration of the run"), "mean_velocity": ("", "<V> = delta_s / delta_t"),
+    "mean_velocity_path": ("", "path length / delta_t"),
+    "first_breakout_time": ("", "time of the intruder's first step above v' (NaN: never)"),
+    "unheld_fraction": ("", "fraction of steps the intruder was not held"),
+    "max_speed_per_step": ("", "the intruder's largest speed at any step"),
+    "fast_sample_fraction": ("", "fraction of samples above v'"),
+    "n_bursts": ("", "runs of consecutive samples above v'"),
+    "mean_burst_duration": ("", "mean duration of a burst"),
+    "W_applied": ("", "mean power of the drive on the intruder"),
+    "W_res": ("", "mean power of the resultant force on the intruder"),
+    "W_diss": ("", "W_res - W_applied (negative: dissipated)"),
+    "drag_x": ("", "time-averaged contact force along x"),
+    "mean_grain_contacts": ("", "grain-grain contacts within 2.5 d_int, mean"),
+    "mean_local_packing_fraction": ("", "packing fraction within 2.5 d_int, mean"),
+    "mean_Z": ("", "coordination number within 2 d_int, mean"),
+    "energy_balance_error": ("", "energy ledger error / drive work"),
+    "n_bodies": ("", "bodies (grains + intruder)"), "steps": ("", "DEM steps"),
+    "wall_time_s": ("s", "wall-clock time of the run (packing excluded)"),
+    "particle_steps_per_s": ("1/s", "throughput: bodies x steps / wall time"),
+    "code_version": ("", "code version"), "error": ("", "why the run failed"),
+    "file": ("", "HDF5 file"),
+}  # fmt: skip
+
+
+def _readable_unit(unit: str | None) -> str:
+    """H5MD's "m s-1" as "m/s"; "1" (dimensionless) as "-"."""
+    if unit is None:
+        return ""
+    if unit == "1":
+        return "-"
+    num = [u for u in unit.split() if not u.endswith("-1")]
+    den = [u[:-2] for u in unit.split() if u.endswith("-1")]
+    return " ".join(num) + ("/" + " ".join(den) if den else "")
+
+
+def summary_table(row: dict[str, Any]) -> str:
+    """The run summary as a table: name (the summary.csv column), value, unit, meaning."""
+    from .metrics import METRIC_UNITS
+
+    head = f"run {row.get('run_id', '')} -> {row.get('file') or '(not written)'}"
+    lines = [f"{head} (code {row.get('code_version', '?')})",
+             f"{'name':<28} {'value':>16}  {'unit':<6} meaning"]  # fmt: skip
+    for key, value in row.items():
+        if key in ("run_id", "file", "code_version") or (key == "error" and not value):
+            continue
+        unit, meaning = _MEANINGS.get(key, ("", ""))
+        if key in METRIC_UNITS:
+            unit = _readable_unit(METRIC_UNITS[key])
+        if isinstance(value, bool):
+            text = "yes" if value else "no"
+        elif isinstance(value, float):
+            text = f"{value:.6g}"
+        else:
+            text = str(value) if value != "" else "-"
+        lines.append(f"{key:<28} {text:>16}  {unit:<6} {meaning}".rstrip())
+    return "\n".join(lines)
+
+
 def _run(args: argparse.Namespace) -> int:
     import json
 
@@ -156,10 +231,6 @@ def _run(args: argparse.Namespace) -> int:
             initial_speed=args.initial_speed,
         )  # fmt: skip
         spec.config()
-        try:
-            spec.protocol()
-        except TypeError as exc:
-            raise ValueError(f"--packing-protocol: {exc}") from None
         from dem_core.cache import resolve_packing_fraction
 
         resolve_packing_fraction(spec.config(), spec.packing_fraction)
@@ -174,14 +245,23 @@ def _run(args: argparse.Namespace) -> int:
     finally:
         if bars is not None:
             bars.close()
-    for k, v in row.items():
-        print(f"{k:>28}: {v}")
+    print(summary_table(row))
     if row.get("outcome") == "error":
         # The run blew up: say why here (not only in the file) and fail, so that no script
         # takes it for a result.
         print(f"undulate run: the run failed: {row.get('error')} (partial run kept in {out})",
               file=sys.stderr)  # fmt: skip
         return 1
+    return 0
+
+
+def _presets(args: argparse.Namespace) -> int:
+    from dem_core.presets import KINDS, bundled_root, names
+
+    print(f"bundled configurations in {bundled_root()}")
+    for kind, use in zip(KINDS, ("load_config / --preset", "undulate sweep", "undulate train"),
+                         strict=True):  # fmt: skip
+        print(f"  {kind:<7} ({use}): {', '.join(names(kind))}")
     return 0
 
 
@@ -198,6 +278,41 @@ def _omega0(args: argparse.Namespace) -> int:
         f"k_contact = {m.k_contact:.1f} N/m at overlap {m.overlap:g} m, "
         f"k_eff = {m.k_eff:.2f} N/m, m_int = {m.m_int * 1e3:.3f} g"
     )
+    return 0
+
+
+def schemas() -> dict[str, Any]:
+    """The JSON Schema of each input file kind, by name (``undulate schema KIND``)."""
+    from dem_core.config import SimulationConfig
+    from dem_core.packing import PackingProtocol
+    from dem_core.schema import arguments_model, json_schema
+    from undulate_env.task import ARGUMENT_RULES, TaskSpec
+
+    from .sweep import sweep_file_model
+    from .train import json_schema as train_schema
+
+    return {
+        "config": lambda: json_schema(SimulationConfig, "undulate simulation config"),
+        "sweep": lambda: json_schema(sweep_file_model(), "undulate sweep file"),
+        "train": train_schema,
+        "packing-protocol": lambda: json_schema(
+            arguments_model(PackingProtocol, {}), "undulate packing protocol"
+        ),
+        "env": lambda: json_schema(arguments_model(TaskSpec, ARGUMENT_RULES), "env keywords"),
+    }
+
+
+def _schema(args: argparse.Namespace) -> int:
+    import json
+
+    text = json.dumps(schemas()[args.kind](), indent=2) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        from dem_core.files import write_text_atomic
+
+        write_text_atomic(args.out, text)
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -228,7 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     s = sub.add_parser("sweep", help="run or resume a YAML sweep; one HDF5 file per run")
-    s.add_argument("config", help="sweep YAML, e.g. configs/sweeps/quick.yaml")
+    s.add_argument("config", help="sweep YAML file, or a bundled sweep's name (quick, paper, "
+                   "repro/..., basal/...; the list: undulate presets)")
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--scheduler", default=None,
                    help="Dask scheduler address, e.g. tcp://host:8786 (default: local processes)")
@@ -277,9 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--basal-rule", default="coulomb", choices=BASAL_RULES,
-        help="basal friction rule (docs/model.md): coulomb (default, dt-independent), stop (the "
-        "paper's sentence as written), stop_end_of_step, coulomb_before_drive (the hold tested "
-        "before the drive is added)",
+        help="basal friction rule: coulomb (default, dt-independent), stop (the paper's sentence "
+        "as written), stop_end_of_step, coulomb_before_drive (the hold tested before the drive "
+        "is added); described in `python -m pydoc dem_core.integrator`",
     )  # fmt: skip
     s.add_argument(
         "--packing-basal-rule", default=None, choices=BASAL_RULES,
@@ -294,11 +410,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     s.set_defaults(func=_run)
 
-    s = sub.add_parser("omega0", help="the minimum model's natural frequency (docs/model.md §12)")
+    s = sub.add_parser("omega0", help="the minimum model's natural frequency (paper Sec. IV D; "
+                       "`python -m pydoc dem_core.minimum_model`)")
     s.add_argument("--preset", default="paper", help="preset name or config YAML (default paper)")
     s.add_argument("--overlap", type=number(0, unit="m"), default=0.0,
                    help="grain-grain overlap at which k_contact is evaluated, m (default 0)")
     s.set_defaults(func=_omega0)
+
+    s = sub.add_parser("presets", help="list the bundled presets, sweeps and training configs")
+    s.set_defaults(func=_presets)
+    s = sub.add_parser("schema", help="JSON Schema of an input file, for editors to check YAML")
+    s.add_argument("kind", choices=("config", "sweep", "train", "packing-protocol", "env"),
+                   help="which input: config, sweep, train, packing-protocol, env (keywords)")
+    s.add_argument("--out", default=None, help="write it to this file (default: stdout)")
+    s.set_defaults(func=_schema)
 
     for name, module in _DELEGATED.items():
         s = sub.add_parser(name, help=f"see undulate {name} --help", add_help=False)
@@ -306,12 +431,34 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+def _dispatch(argv: list[str]) -> int:
     if argv and argv[0] in _DELEGATED:
         return _delegate(_DELEGATED[argv[0]], argv[1:])
     args = build_parser().parse_args(argv)
     return int(args.func(args) or 0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from dem_core.files import write_error_line, write_errors_as_exceptions
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
+    try:
+        return _dispatch(argv)
+    except BrokenPipeError:
+        # `undulate plot DIR | head`: the reader has gone; say nothing more on that pipe
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except OSError as exc:
+        if exc.errno not in _WRITE_ERRNOS and "write" not in str(exc).lower():
+            raise
+        print(f"undulate: a write failed: {write_error_line(exc)}", file=sys.stderr)
+        return 1
+
+
+#: errnos of a write that cannot go on (full disk, size limit, quota, read-only filesystem).
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS}
 
 
 if __name__ == "__main__":
