@@ -53,6 +53,7 @@ PUBLIC_MODULES = (
     "dem_core.files",  # atomic file writes
     "dem_core.h5md",  # the H5MD layout of run and trajectory files
     "dem_core.hashing",  # content hashes (run and cache keys)
+    "dem_core.io",  # a Simulation's snapshots (save_snapshot, read_snapshot, SnapshotError)
     "dem_core.jam",  # how a run ends: outcomes, the jam detector
     "dem_core.jit",  # the compilation flags and the cache guard, for kernels built on the core
     "dem_core.kernel",  # the kernel's bundles, batch entry point, return codes, ledger slots

@@ -50,7 +50,7 @@ from dem_core.notices import announce_compile
 from dem_core.schema import Flag, Integer, List, validate
 
 from .episode import EpisodeLogic, validate_action
-from .packings import choose_packing, packing_template, perturb
+from .packings import choose_packing, packing_template, perturb, start_template
 from .task import TaskSpec
 
 _LIST_FIELDS = ("nbr_j", "nbr_xi")
@@ -257,7 +257,7 @@ class GranularIntruderVectorEnv(VectorEnv):
             self._rngs[e], _ = seeding.np_random()
         rng = self._rngs[e]
         k = choose_packing(self.task, rng, seed, options)
-        sim = self.sims[e] = self._make_view(e, packing_template(self.task, k))
+        sim = self.sims[e] = self._make_view(e, start_template(self.task, k))
         perturb(sim, self.task, rng)
         self.episodes[e].begin(sim, k)
         obs, info = self.episodes[e].observe(sim)
