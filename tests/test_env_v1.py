@@ -30,7 +30,10 @@ SCHEDULES = [
 
 
 def _episode(schedule: Schedule, **kw):
-    env = gym.make("GranularIntruder-v1", max_episode_steps=STEPS, **kw)
+    # the summary at the TimeLimit's truncation comes from the EpisodeSummary wrapper
+    env = undulate_env.EpisodeSummary(
+        gym.make("GranularIntruder-v1", max_episode_steps=STEPS, **kw)
+    )
     _, info = env.reset(seed=0)
     x0 = info["x_position"]
     rewards, work, dx = [], [], []
