@@ -20,20 +20,23 @@ from dem_core.jam import JAMMED, REACHED, TIME_CAP, JamDetector
 from dem_core.simulation import Simulation
 
 from .observation import observe
-from .task import TaskSpec
+from .schedules import HALF_PI, Schedule, schedule_from_vector, vector_from_schedule
+from .task import SCHEDULE_MODES, TaskSpec
 
 _DISSIPATION = slice(BASAL, COULOMB_SLIP + 1)
 
 
-def validate_action(action: Any, name: str = "action") -> float:
-    """The single action value; ValueError naming it if it is NaN/inf or of the wrong shape."""
+def validate_action(action: Any, name: str = "action", size: int = 1) -> float | np.ndarray:
+    """The action: one float (``size`` 1) or a float64 array of ``size`` values; ValueError
+    naming it if any value is NaN/inf or the shape is wrong."""
     a = np.asarray(action, dtype=np.float64)
-    if a.size != 1:
-        raise ValueError(f"{name}: expected shape (1,), got {a.shape}")
-    value = float(a.reshape(-1)[0])
-    if not math.isfinite(value):
-        raise ValueError(f"{name} = {a.tolist()!r}: must be finite (got {value!r})")
-    return value
+    if a.size != size:
+        raise ValueError(f"{name}: expected shape ({size},), got {a.shape}")
+    flat = a.reshape(-1)
+    bad = [float(v) for v in flat if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"{name} = {a.tolist()!r}: must be finite (got {bad[0]!r})")
+    return float(flat[0]) if size == 1 else flat.copy()
 
 
 class EpisodeLogic:
@@ -70,12 +73,24 @@ class EpisodeLogic:
         self.positive_work = 0.0
         self.charged_energy = 0.0
         self.running_ratio = 0.0
+        # schedule modes: theta = Schedule(omega, A, bias, phase).angle(t) with t from the
+        # episode's start; ``phase`` keeps theta's argument continuous when omega changes
+        self.schedule = None
+        self.schedule_phase = 0.0
         return self._state_info(sim)
 
     # -------------------------------------------------------------- step
-    def apply_action(self, sim: Simulation, value: float) -> None:
+    def apply_action(self, sim: Simulation, value: float | np.ndarray) -> None:
         """Clip a validated action to [-1, 1] and set the drive; remember the pre-step state."""
         spec = self.spec
+        if spec.action_mode in SCHEDULE_MODES:
+            a = np.clip(value, -1.0, 1.0)
+            self._clipped = bool(np.any(a != value))
+            self.n_clipped += int(self._clipped)
+            self._apply_schedule(sim, a)
+            x, y = sim.intruder_position
+            self._before = (x, y, sim.state.ledger.copy())
+            return
         a = min(max(value, -1.0), 1.0)
         self._clipped = a != value
         self.n_clipped += int(self._clipped)
@@ -91,6 +106,36 @@ class EpisodeLogic:
                 sim.set_drive(F0=amplitude)
         x, y = sim.intruder_position
         self._before = (x, y, sim.state.ledger.copy())
+
+    def schedule_of_action(self, a: np.ndarray) -> Schedule:
+        """The schedule an action selects: the point (a + 1)/2 of the family's box
+        (``"schedule"``), or the residual base moved by ``residual_scale`` x a in that box
+        (``"schedule_residual"``: a = 0 is the base schedule itself)."""
+        spec = self.spec
+        bounds = spec.schedule_bounds
+        if spec.action_mode == "schedule":
+            return schedule_from_vector(0.5 * (np.asarray(a) + 1.0), spec.schedule_waveform, bounds)
+        base = spec.residual_schedule
+        if not np.any(a):
+            return base
+        u = vector_from_schedule(base, bounds) + spec.residual_scale * np.asarray(a)
+        return schedule_from_vector(u, base.waveform, bounds)
+
+    def _apply_schedule(self, sim: Simulation, a: np.ndarray) -> None:
+        """Hold the schedule's direction at this control interval's midpoint (as an open-loop
+        ``"angle"`` rollout of the same schedule does, :meth:`Schedule.action_at_step`)."""
+        spec = self.spec
+        k = self.elapsed_steps
+        new = self.schedule_of_action(a)
+        old = self.schedule
+        if old is not None and new.omega != old.omega:
+            # theta's argument omega t + phase stays continuous at this interval's start
+            self.schedule_phase += (old.omega - new.omega) * (k * spec.control_interval)
+        schedule = Schedule(omega=new.omega, amplitude=new.amplitude, bias=new.bias,
+                            waveform=new.waveform, phase=self.schedule_phase)  # fmt: skip
+        self.schedule = schedule
+        theta = schedule.action_at_step(k, spec.control_interval) * HALF_PI
+        sim.set_drive(F0=spec.F0, omega=0.0, phase=theta)
 
     def finish(self, sim: Simulation) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """After ``frame_skip`` steps: observation, reward, terminated, truncated, info."""
@@ -171,7 +216,11 @@ class EpisodeLogic:
 
     # -------------------------------------------------------------- info
     def observe(self, sim: Simulation) -> tuple[np.ndarray, dict[str, Any]]:
-        obs, phi, z, nc = observe(sim, self.spec)
+        argument = 0.0
+        if self.schedule is not None:  # where the schedule's waveform is now
+            t = self.elapsed_steps * self.spec.control_interval
+            argument = self.schedule.omega * t + self.schedule.phase
+        obs, phi, z, nc = observe(sim, self.spec, argument)
         info = self._state_info(sim)
         info.update(local_packing_fraction=phi, coordination_number=z, grain_contacts=nc)
         return obs, info

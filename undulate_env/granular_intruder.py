@@ -55,13 +55,16 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     cache).
 
     ## Action Space
-    The action space is a `Box(-1, 1, (1,), float32)`; its meaning depends on `action_mode`:
+    The action space is a `Box(-1, 1, (1,), float32)` (`Box(-1, 1, (3,), float32)` in the
+    schedule modes); its meaning depends on `action_mode`:
 
     | Num | action_mode   | Action                     | Control Min | Control Max | Maps to                                                 |
     |-----|---------------|----------------------------|-------------|-------------|---------------------------------------------------------|
     | 0   | `"angle"`     | force direction            | -1          | 1           | θ = a π/2 ∈ [-π/2, π/2], ω = 0, magnitude F0 (rad)      |
     | 0   | `"frequency"` | oscillation frequency      | -1          | 1           | ω = ω_min (ω_max/ω_min)^((a+1)/2) (rad/s, log scale)    |
     | 0   | `"amplitude"` | force magnitude            | -1          | 1           | \|F\| = F0 (a+1)/2 at the fixed `omega` (N)             |
+    | 0-2 | `"schedule"`  | schedule parameters        | -1          | 1           | u = (a+1)/2 in the family's box: ω ∈ [ω_min, ω_max] (log), A ∈ [0, π/2], bias ∈ [-π/6, π/6] |
+    | 0-2 | `"schedule_residual"` | correction of `residual_schedule` | -1  | 1           | u = u_base + `residual_scale` a (clipped to the box); a = 0 is the base schedule |
 
     In `"frequency"` and `"amplitude"` modes the phase θ is integrated continuously
     (dθ/dt = ω), so a change of ω or of |F| never makes the force direction jump; with ω held
@@ -70,12 +73,17 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     `undulate_env.Schedule` gives open-loop `"angle"`-mode actions: θ(t) = bias + A w(ωt) with
     a sine, triangle or square waveform w (the paper's sinusoid is the triangle of swing π/2,
     the constant push A = 0); `schedule.action_at_step(k, env.dt)` is the action of interval k.
-    Actions outside [-1, 1] are clipped and counted (`info["action_clipped"]`,
+    In the schedule modes the action selects a schedule of that family (waveform
+    `schedule_waveform`, or the base's) and the env integrates its phase, holding at each control
+    interval the direction the open-loop schedule has at the interval's midpoint: a constant
+    action is exactly the open-loop `"angle"` rollout of its schedule (`undulate_env.schedules.
+    vector_from_schedule` gives the action of a schedule), and a change of ω keeps the waveform's
+    argument continuous. Actions outside [-1, 1] are clipped and counted (`info["action_clipped"]`,
     `info["n_clipped_actions"]`); a NaN or infinite action raises `ValueError`.
 
     ## Observation Space
     The observation is a `Box(-Inf, Inf, (n,), float32)`, computed in Numba from the DEM state
-    (`dem_core.observables`), with n = 15 (`"angle"`) or 16 (`"frequency"`, `"amplitude"`), one
+    (`dem_core.observables`), with n = 15 (`"angle"`) or 16 (the other modes), one
     more with `exclude_current_positions_from_observation=False`. In order:
 
     | Num     | Observation                                                          | Normalisation                           | Unit of the raw value |
@@ -86,7 +94,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | 2       | intruder velocity along y                                            | v_y / `velocity_scale`                   | m/s                   |
     | 3       | cos θ of the drive (the force direction in `"angle"` mode)           | none                                     |                       |
     | 4       | sin θ of the drive                                                   | none                                     |                       |
-    | 5*      | `"frequency"`: current ω; `"amplitude"`: current \|F\|                 | 2 log(ω/ω_min)/log(ω_max/ω_min) - 1; \|F\|/F0 |                  |
+    | 5*      | `"frequency"`: current ω; `"amplitude"`: current \|F\|; schedule modes: the waveform's argument ωt + phase | 2 log(ω/ω_min)/log(ω_max/ω_min) - 1; \|F\|/F0; (arg mod 2π)/π - 1 |                  |
     | 5 (6)   | local packing fraction within 2.5 d_int of the intruder              | (φ_loc - φ) / `packing_fraction_scale`   |                       |
     | 6 (7)   | coordination number Z of the grains within 2 d_int                   | Z / 6                                    |                       |
     | 7-14 (8-15) | summed \|F\| of grain-grain contacts within 2.5 d_int, 8 sectors of 45° by the angle of the contact point about the intruder, sector 0 centred on +x (ahead), counter-clockwise | / F0 | N |
@@ -208,8 +216,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `config_overrides` | **dict** | `None` | nested overrides merged into the preset (`dem_core.load_config`) |
     | `packing_fraction` | **float** | preset default | a key of the preset's packings table |
     | `F0` | **float** | preset drive F0 (0.8 N) | force magnitude (N) |
-    | `action_mode` | **str** | `"angle"` | `"angle"`, `"frequency"` or `"amplitude"` (see Action Space) |
-    | `omega_min`, `omega_max` | **float** | `1`, `1000` | frequency range of `"frequency"` mode (rad/s) |
+    | `action_mode` | **str** | `"angle"` | `"angle"`, `"frequency"`, `"amplitude"`, `"schedule"` or `"schedule_residual"` (see Action Space) |
+    | `omega_min`, `omega_max` | **float** | `1`, `1000` | frequency range of the `"frequency"` and schedule modes (rad/s) |
     | `omega` | **float** | preset drive ω (100 rad/s) | initial ω (`"frequency"`), fixed ω (`"amplitude"`) |
     | `frame_skip` | **int** | `625` | DEM steps per env step (625 x 3.2 µs = 2 ms); `env.dt` is the control interval |
     | `reward_mode` | **str** | `"progress_per_energy"` (v1: `"episode_ratio"`) | or `"lagrangian"` (see Rewards) |
@@ -233,6 +241,9 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `target_x` | **float** | preset's x_f | m, the finish line (does not change the packings; e.g. for a curriculum) |
     | `energy_measure` | **str** | `"dissipated"` (v1: `"drive_work"`) | energy the reward charges (see Rewards) |
     | `resting_power` | **float** | `None` | W, resting cost P0 (None: P_ref with `"drive_work"`, 0 with `"dissipated"`) |
+    | `schedule_waveform` | **str** | `"triangle"` | `"sine"`, `"triangle"` or `"square"`: the waveform of `"schedule"` mode |
+    | `residual_schedule` | **dict** or `Schedule` | `None` | the base schedule of `"schedule_residual"` mode (omega, amplitude, bias, waveform) |
+    | `residual_scale` | **float** | `0.25` | the residual's step in the unit box per unit action |
     | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State) |
     | `warmup_omega` | **float** | preset drive ω (100 rad/s) | rad/s, the reference sinusoid of the warm-up |
     | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"` (docs/model.md) |
@@ -334,7 +345,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.sim is None:
             raise RuntimeError("GranularIntruderEnv: call reset() before step()")
-        value = validate_action(action)
+        value = validate_action(action, size=self.task.action_size)
         self._episode.apply_action(self.sim, value)
         self.sim.run(self.task.frame_skip)
         out = self._episode.finish(self.sim)

@@ -13,7 +13,7 @@ from dem_core.jit_cache import guard
 from dem_core.observables import circle_box_area, neighbourhood_kernel
 from dem_core.simulation import Simulation
 
-from .task import N_SECTORS, TaskSpec
+from .task import N_SECTORS, SCHEDULE_MODES, TaskSpec
 
 
 # fmt: off
@@ -63,11 +63,18 @@ def observation_kernel(
 guard([observation_kernel])  # recompile when dem_core (its callees) changes
 
 
-def observe(sim: Simulation, spec: TaskSpec) -> tuple[np.ndarray, float, float, int]:
-    """``(observation, local packing fraction, coordination number, grain-grain contacts)``."""
+def observe(
+    sim: Simulation, spec: TaskSpec, schedule_argument: float = 0.0
+) -> tuple[np.ndarray, float, float, int]:
+    """``(observation, local packing fraction, coordination number, grain-grain contacts)``.
+
+    ``schedule_argument``: in the schedule modes, the schedule's waveform argument omega t +
+    phase (rad) now; observed wrapped to [-1, 1) as the drive's extra slot."""
     st, b, c, s = sim.state, sim.system.bodies, sim.system.contacts, sim.system
     phase = sim.drive_phase()
-    if spec.action_mode == "frequency":
+    if spec.action_mode in SCHEDULE_MODES:
+        extra = (schedule_argument % (2.0 * math.pi)) / math.pi - 1.0
+    elif spec.action_mode == "frequency":
         omega = max(float(st.drive[1]), spec.omega_min)
         extra = 2.0 * math.log(omega / spec.omega_min) / math.log(
             spec.omega_max / spec.omega_min

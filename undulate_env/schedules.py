@@ -152,5 +152,22 @@ def schedule_from_vector(
                     bias=b_lo + u[2] * (b_hi - b_lo), waveform=waveform)  # fmt: skip
 
 
+def vector_from_schedule(
+    schedule: Schedule, bounds: Mapping[str, tuple[float, float]] = SEARCH_BOUNDS
+) -> np.ndarray:
+    """The point u of [0, 1]^3 that :func:`schedule_from_vector` maps to ``schedule`` (clipped
+    to the box when a parameter lies outside it)."""
+    lo, hi = bounds["omega"]
+    omega = min(max(schedule.omega, lo), hi)
+    a_lo, a_hi = bounds["amplitude"]
+    b_lo, b_hi = bounds["bias"]
+    u = np.array([
+        (math.log(omega) - math.log(lo)) / (math.log(hi) - math.log(lo)),
+        (schedule.amplitude - a_lo) / (a_hi - a_lo),
+        (schedule.bias - b_lo) / (b_hi - b_lo),
+    ])  # fmt: skip
+    return np.clip(u, 0.0, 1.0)
+
+
 __all__ = ["HALF_PI", "SEARCH_BOUNDS", "WAVEFORMS", "Schedule", "schedule_from_vector",
-           "waveform_value"]  # fmt: skip
+           "vector_from_schedule", "waveform_value"]  # fmt: skip

@@ -22,7 +22,9 @@ from dem_core.cache import resolve_packing_fraction
 from dem_core.config import SimulationConfig, check_basal_rule, load_config
 from dem_core.validation import parse_number
 
-ACTION_MODES = ("angle", "frequency", "amplitude")
+ACTION_MODES = ("angle", "frequency", "amplitude", "schedule", "schedule_residual")
+#: Modes whose action is a point of the schedule family (log omega, swing A, bias): 3 numbers.
+SCHEDULE_MODES = ("schedule", "schedule_residual")
 REWARD_MODES = ("progress_per_energy", "lagrangian", "episode_ratio")
 #: Mode defaults of (progress_per_energy_weight, forward_reward_weight, energy_cost_weight).
 REWARD_DEFAULTS = {
@@ -90,6 +92,9 @@ class TaskSpec:
     resting_power: float | None = None
     warmup_time: float = 0.0
     warmup_omega: float | None = None
+    schedule_waveform: str = "triangle"
+    residual_schedule: Mapping[str, Any] | None = None
+    residual_scale: float = 0.25
     #: The preset with ``config_overrides`` and ``basal_rule`` applied (resolved, not an argument).
     config: SimulationConfig = field(init=False, repr=False, compare=False)
 
@@ -124,6 +129,8 @@ class TaskSpec:
         omega = _finite("omega", omega, non_negative=True)
         if self.action_mode == "frequency":
             omega = min(max(omega, omega_min), omega_max)
+        if self.action_mode in SCHEDULE_MODES:
+            self._resolve_schedule(resolved, omega_min, omega_max)
         resolved("omega_min", omega_min)
         resolved("omega_max", omega_max)
         resolved("omega", omega)
@@ -185,6 +192,40 @@ class TaskSpec:
         resolved("warmup_time", _finite("warmup_time", self.warmup_time, non_negative=True))
         w_omega = cfg.drive.omega if self.warmup_omega is None else self.warmup_omega
         resolved("warmup_omega", _finite("warmup_omega", w_omega, non_negative=True))
+
+    def _resolve_schedule(self, resolved, omega_min: float, omega_max: float) -> None:
+        """The schedule modes' waveform, residual base (a Schedule) and scale, checked."""
+        from .schedules import WAVEFORMS, Schedule  # schedules imports nothing of the env
+
+        if self.schedule_waveform not in WAVEFORMS:
+            raise ValueError(
+                f"schedule_waveform = {self.schedule_waveform!r}: must be one of {WAVEFORMS}"
+            )
+        base = self.residual_schedule
+        if self.action_mode == "schedule_residual":
+            if base is None:
+                raise ValueError("residual_schedule: required with action_mode 'schedule_residual'"
+                                 " (a Schedule or its dict: omega, amplitude, bias, waveform)")
+            base = base if isinstance(base, Schedule) else Schedule.from_dict(base)
+            if not omega_min <= base.omega <= omega_max:
+                raise ValueError(f"residual_schedule.omega = {base.omega!r}: must be in "
+                                 f"[omega_min, omega_max] = [{omega_min:g}, {omega_max:g}]")
+            resolved("schedule_waveform", base.waveform)
+        resolved("residual_schedule", base)
+        resolved("residual_scale", _finite("residual_scale", self.residual_scale, positive=True))
+
+    @property
+    def schedule_bounds(self) -> dict[str, tuple[float, float]]:
+        """The box of the schedule modes' parameters: omega in [omega_min, omega_max] (log
+        scale), swing A in [0, pi/2], bias in the optimiser's range (``SEARCH_BOUNDS``)."""
+        from .schedules import SEARCH_BOUNDS
+
+        return {**SEARCH_BOUNDS, "omega": (self.omega_min, self.omega_max)}
+
+    @property
+    def action_size(self) -> int:
+        """3 in the schedule modes (log omega, swing, bias), else 1."""
+        return 3 if self.action_mode in SCHEDULE_MODES else 1
 
     @classmethod
     def argument_names(cls) -> tuple[str, ...]:
@@ -269,7 +310,7 @@ class TaskSpec:
         return spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
 
     def action_space(self) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        return spaces.Box(-1.0, 1.0, shape=(self.action_size,), dtype=np.float32)
 
 
 def resolve_spec(**kwargs: Any) -> TaskSpec:
@@ -284,6 +325,7 @@ __all__ = [
     "N_SECTORS",
     "REWARD_DEFAULTS",
     "REWARD_MODES",
+    "SCHEDULE_MODES",
     "TaskSpec",
     "resolve_spec",
 ]

@@ -261,9 +261,10 @@ class GranularIntruderVectorEnv(VectorEnv):
             raise RuntimeError("GranularIntruderVectorEnv: call reset() before step()")
         N = self.num_envs
         a = np.asarray(actions, dtype=np.float64)
-        if a.shape not in ((N,), (N, 1)):
-            raise ValueError(f"actions: expected shape ({N}, 1), got {a.shape}")
-        a = a.reshape(N)
+        size = self.task.action_size
+        if a.shape not in (((N,), (N, 1)) if size == 1 else ((N, size),)):
+            raise ValueError(f"actions: expected shape ({N}, {size}), got {a.shape}")
+        a = a.reshape(N, size)
         autoreset = self._needs_reset.copy()
         if self.autoreset_mode == AutoresetMode.DISABLED and autoreset.any():
             raise RuntimeError(
@@ -272,7 +273,7 @@ class GranularIntruderVectorEnv(VectorEnv):
             )
         active = ~autoreset
         for e in np.flatnonzero(active):
-            value = validate_action(a[e], name=f"actions[{e}]")
+            value = validate_action(a[e], name=f"actions[{e}]", size=size)
             self.episodes[e].apply_action(self.sims[e], value)
         if active.any():
             self._advance(active)
