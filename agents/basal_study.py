@@ -1,4 +1,4 @@
-"""``undulate basal-study``: the basal-rule study of docs/reproduction.md ("The basal rule").
+"""``undulate basal-study``: the basal-rule study of the reproduction report ("The basal rule").
 
     undulate basal-study [--runs runs/basal] [--docs docs] [--only grid_stop ...] [--plots-only]
 
@@ -11,10 +11,10 @@ is the paper's box, time-capped (the caps are in the sweep files and in every ro
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import math
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -27,18 +27,25 @@ import dem_core as dc
 from dem_core import observables as obs
 from dem_core.cache import cached_packing
 from dem_core.config import BASAL_RULES, load_config
+from dem_core.presets import bundled_root
 
+from . import basal_before_drive as BD
+from .cli_args import OneLineParser, integer
+from .outputs import ReplaceError, refuse_fewer_rows
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
-from .run import SUMMARY_COLUMNS, load_run
+from .run import SUMMARY_COLUMNS, load_run, validate_run_file
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
-BASAL_DIR = Path(__file__).resolve().parent.parent / "configs" / "sweeps" / "basal"
+BASAL_DIR = bundled_root() / "sweeps" / "basal"
 #: Sweeps in the order they run (the cheap, most telling ones first; the 10 s creep last).
 SWEEPS = (
     "dt_full", "grid_stop", "threshold", "launched", "prep_coulomb", "dt_half", "grid_coulomb",
-    "long", "seeds",
+    "long", "seeds", *BD.SWEEPS,
 )  # fmt: skip
-STYLE = {"coulomb": ("C0", "o-"), "stop": ("C3", "s--"), "stop_end_of_step": ("C2", "^:")}
+STYLE = {
+    "coulomb": ("C0", "o-"), "stop": ("C3", "s--"), "stop_end_of_step": ("C2", "^:"),
+    "coulomb_before_drive": ("C1", "D-"),
+}  # fmt: skip
 
 
 def _plt():
@@ -90,11 +97,17 @@ def _legend(ax, **kw) -> None:
 
 
 def _rows(runs: Path) -> list[dict[str, Any]]:
+    """Each sweep's summary rows, and the finished run files of a sweep still running (whose
+    summary.csv is written at its end)."""
     rows: list[dict[str, Any]] = []
     for name in SWEEPS:
         path = runs / name / "summary.csv"
-        if path.is_file():
-            rows += [{"sweep": name, **r} for r in read_summary(path)]
+        listed = read_summary(path) if path.is_file() else []
+        rows += [{"sweep": name, **r} for r in listed]
+        seen = {str(r.get("file")) for r in listed}
+        for f in sorted((runs / name).glob("*.h5")):
+            if f.name not in seen and (row := validate_run_file(f)) is not None:
+                rows.append({"sweep": name, **row})
     return rows
 
 
@@ -377,24 +390,51 @@ def basal_study(
         print(f"basal-study: {name}: {result.computed} computed, {result.skipped} kept, "
               f"{len(result.failed)} failed, {time.perf_counter() - t0:.0f} s")  # fmt: skip
     rows = _rows(runs)
+    if not rows:
+        raise SystemExit(f"basal-study: no finished runs under {runs}: nothing written")
+    n_legacy = sum(1 for r in rows if r["sweep"] not in BD.SWEEPS)
+    if n_legacy:  # the committed table is never replaced by fewer rows (checked before drawing)
+        refuse_fewer_rows(docs / "basal_study_summary.csv", n_legacy)
     docs.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=["sweep", *SUMMARY_COLUMNS, "dt"], extrasaction="ignore")
-    w.writeheader()
     for r in rows:
-        path = runs / r["sweep"] / str(r["file"])
-        r["dt"] = _run_dt(path)
+        r["dt"] = _run_dt(runs / r["sweep"] / str(r["file"]))
+    # each part's tables and figures are written only from its own runs, never emptied
+    legacy = [r for r in rows if r["sweep"] not in BD.SWEEPS]
+    before_drive = [r for r in rows if r["sweep"] in BD.SWEEPS]
+    written = []
+    if legacy:
+        written += _legacy_outputs(legacy, runs, docs, figures, packing_preset, packing_protocol,
+                                   cache_dir)  # fmt: skip
+    if before_drive:
+        written += _before_drive_outputs(before_drive, runs, docs, figures)
+    for p in written:
+        print(f"wrote {p}")
+    return rows
+
+
+def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]], fields: Sequence[str]) -> Path:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(fields), extrasaction="ignore")
+    w.writeheader()
     w.writerows(rows)
-    write_text_atomic(docs / "basal_study_summary.csv", buf.getvalue())
+    write_text_atomic(path, buf.getvalue())
+    return path
+
+
+def _write_text(path: Path, text: str) -> Path:
+    write_text_atomic(path, text)
+    return path
+
+
+def _legacy_outputs(rows, runs, docs, figures, packing_preset, packing_protocol, cache_dir):
+    """The first three rules' tables and figures (the study's sweeps before bd_*)."""
+    columns = ["sweep", *SUMMARY_COLUMNS, "dt"]
+    written = [_write_csv(docs / "basal_study_summary.csv", rows, columns)]
     phis = sorted({r["packing_fraction"] for r in rows} or {0.76, 0.807})
     table = packing_table(phis, packing_preset, cache_dir, packing_protocol)
-    buf = io.StringIO()
-    keys = [k for k in table[0] if k != "ratios"]
-    w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
-    w.writeheader()
-    w.writerows(table)
-    write_text_atomic(docs / "basal_packings.csv", buf.getvalue())
-    written = [
+    written.append(_write_csv(docs / "basal_packings.csv", table,
+                              [k for k in table[0] if k != "ratios"]))  # fmt: skip
+    written += [
         plot_v_vs_omega(rows, figures / "v_vs_omega.png"),
         plot_v_vs_phi(rows, figures / "v_vs_phi.png"),
         plot_v_vs_dt(rows, figures / "v_vs_dt.png"),
@@ -404,21 +444,38 @@ def basal_study(
     ]
     if any(r["sweep"] == "long" for r in rows):
         written.append(plot_long(rows, runs, figures / "long_creep.png"))
-    for p in written:
-        print(f"wrote {p}")
-    print(f"wrote {docs / 'basal_study_summary.csv'} ({len(rows)} runs)")
-    return rows
+    return written
+
+
+def _before_drive_outputs(rows, runs, docs, figures):
+    """``coulomb_before_drive``: every run, the per-point statistics over packings, figures."""
+    BD.add_energy_shares(rows, runs)
+    points = BD.point_table(rows)
+    plt = _plt()
+    return [
+        _write_csv(docs / "basal_bd_runs.csv", rows,
+                   ["sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share"]),
+        _write_csv(docs / "basal_bd_points.csv", points, list(points[0]) if points else ["none"]),
+        _write_text(docs / "basal_bd_points.md", BD.markdown_table(points)),
+        BD.plot_contrast(points, figures / "bd_contrast.png", plt, _save),
+        BD.plot_v_vs_omega(points, figures / "bd_v_vs_omega.png", plt, _save),
+        BD.plot_bursts(rows, runs, figures / "bd_bursts.png", plt, _save),
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="undulate basal-study", description=__doc__.split("\n")[0])
+    p = OneLineParser(prog="undulate basal-study", description=__doc__.split("\n")[0])
     p.add_argument("--runs", default="runs/basal", help="run directory (HDF5, resumable)")
     p.add_argument("--docs", default="docs", help="where the figures and the CSVs go")
     p.add_argument("--only", nargs="+", choices=SWEEPS, help="a subset of the sweeps")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes")
+    p.add_argument("--workers", type=integer(0), default=None, help="local worker processes")
     p.add_argument("--plots-only", action="store_true", help="redraw from existing runs")
     args = p.parse_args(argv)
-    basal_study(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    try:
+        basal_study(args.runs, args.docs, args.only, args.workers, args.plots_only)
+    except ReplaceError as exc:
+        print(f"undulate basal-study: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -8,8 +8,8 @@ same packings, so comparisons are paired):
 * frontier excess: progress per energy F0 v / P (velocity and charged power averaged over
   packings) minus that of the sinusoids' *time-sharing frontier* at the same velocity (the lower
   convex hull of the sinusoids' (v, P) points: what switching between two sinusoids reaches),
-  with a 95% percentile bootstrap over packings (``scipy.stats.bootstrap``, packings resampled
-  jointly for the policy and the sinusoids);
+  with a 95% percentile bootstrap over packings (999 resamples of the packings, shared by every
+  policy and the sinusoids, so that the frontier moves with the policy);
 * rankings at P0/2 and 2 P0: every episode's ratio recomputed as F0 dx / (W+ + P0' T) from its
   recorded work and duration (exact for open-loop schedules, whose actions do not depend on P0);
 * learned policies with several training seeds: the interquartile mean over seeds x packings
@@ -106,31 +106,47 @@ def per_packing(rs: Sequence[Mapping[str, Any]], fn: Callable[[Mapping[str, Any]
 
 
 def frontier_excess(sinusoids: Sequence[Sequence[Mapping[str, Any]]],
-                    rs: Sequence[Mapping[str, Any]], F0: float) -> tuple[float, float, float]:
-    """(excess, lo, hi): the policy's F0 v/P minus the sinusoid frontier's at its v (module
-    docstring), with a 95% percentile bootstrap over the common packings."""
-    packs = sorted(set.intersection({int(r["packing"]) for r in rs},
-                                    *[{int(r["packing"]) for r in s} for s in sinusoids]))
+                    policies: Mapping[str, Sequence[Mapping[str, Any]]], F0: float,
+                    n_boot: int = 999, seed: int = 0) -> dict[str, tuple[float, float, float]]:
+    """Per policy (excess, lo, hi): its F0 v/P minus the sinusoid frontier's at its v (module
+    docstring), with a 95% percentile bootstrap over the packings every policy and sinusoid has
+    (one set of resamples shared by all, so the frontier and the policy move together)."""
+    nan3 = (float("nan"),) * 3
+    sets = [{int(r["packing"]) for r in s} for s in sinusoids]
+    sets += [{int(r["packing"]) for r in rs} for rs in policies.values()]
+    packs = sorted(set.intersection(*sets)) if sets else []
     if len(packs) < 2:
-        return float("nan"), float("nan"), float("nan")
-    sv = [per_packing(s, lambda r: _f(r, "mean_velocity")) for s in sinusoids]
-    sp = [per_packing(s, charged_power) for s in sinusoids]
-    pv = per_packing(rs, lambda r: _f(r, "mean_velocity"))
-    pp = per_packing(rs, charged_power)
-    arr = np.asarray(packs)
+        return {name: nan3 for name in policies}
 
-    def stat(idx: np.ndarray) -> float:
-        ks = arr[np.asarray(idx, dtype=int)]
-        hull = lower_hull([(np.mean([v[k] for k in ks]), np.mean([p[k] for k in ks]))
-                           for v, p in zip(sv, sp, strict=True)])  # fmt: skip
-        v = float(np.mean([pv[k] for k in ks]))
-        return F0 * v / float(np.mean([pp[k] for k in ks])) - frontier_ppe(hull, v, F0)
+    def table(rs, fn):
+        d = per_packing(rs, fn)
+        return np.array([d[k] for k in packs])
 
-    idx = np.arange(len(packs))
-    point = stat(idx)
-    res = stats.bootstrap((idx,), stat, vectorized=False, n_resamples=999,
-                          method="percentile", random_state=np.random.default_rng(0))  # fmt: skip
-    return point, float(res.confidence_interval.low), float(res.confidence_interval.high)
+    def vel(r):
+        return _f(r, "mean_velocity")
+
+    sv = np.array([table(s, vel) for s in sinusoids])  # (n_sin, n_packs)
+    sp = np.array([table(s, charged_power) for s in sinusoids])
+    pv = {n: table(rs, vel) for n, rs in policies.items()}
+    pp = {n: table(rs, charged_power) for n, rs in policies.items()}
+
+    def excess(idx: np.ndarray) -> dict[str, float]:
+        hull = lower_hull(list(zip(sv[:, idx].mean(axis=1), sp[:, idx].mean(axis=1),
+                                   strict=True)))  # fmt: skip
+        out = {}
+        for n in policies:
+            v = float(pv[n][idx].mean())
+            out[n] = F0 * v / float(pp[n][idx].mean()) - frontier_ppe(hull, v, F0)
+        return out
+
+    point = excess(np.arange(len(packs)))
+    rng = np.random.default_rng(seed)
+    boot = [excess(rng.integers(0, len(packs), len(packs))) for _ in range(n_boot)]
+    res = {}
+    for n in policies:
+        lo, hi = np.percentile([b[n] for b in boot], [2.5, 97.5])
+        res[n] = (point[n], float(lo), float(hi))
+    return res
 
 
 # ------------------------------------------------------------------------------ tables
@@ -140,11 +156,12 @@ def summary_table(rows: Sequence[Mapping[str, Any]], best: str = "tuned_best") -
     sins = [rs for rs in groups.values() if rs[0]["family"] == "sinusoid"]
     F0 = _f(rows[0], "F0") if rows else float("nan")
     ref = per_packing(groups[best], lambda r: _f(r, "return")) if best in groups else {}
+    excess = frontier_excess(sins, groups, F0) if sins else {}
     out = []
     for name, rs in groups.items():
         ret = mean_ci([_f(r, "return") for r in rs])
         d = paired(per_packing(rs, lambda r: _f(r, "return")), ref) if ref else (math.nan,) * 3
-        ex = frontier_excess(sins, rs, F0) if sins else (math.nan,) * 3
+        ex = excess.get(name, (math.nan,) * 3)
         outcomes: dict[str, int] = {}
         for r in rs:
             outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
@@ -172,7 +189,7 @@ def _pm(m: float, h: float, scale: float = 1.0, fmt: str = ".3f") -> str:
         return "-"
     if not math.isfinite(h):
         return f"{scale * m:{fmt}}"
-    return f"{scale * m:{fmt}} ± {scale * h:{fmt}}"
+    return f"{scale * m:{fmt}} ± {scale * h:{fmt.lstrip('+')}}"
 
 
 def _interval(m: float, lo: float, hi: float) -> str:
@@ -222,6 +239,45 @@ def ranking_table(summary: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_figure(summary: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> Path:
+    """Mean return (= progress per energy) against mean velocity, with 95% intervals: the
+    sinusoids as a line over omega, the push and the schedules as points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
+    sins = sorted((s for s in summary if s["family"] == "sinusoid"),
+                  key=lambda s: _f(s["rows"][0], "omega"))  # fmt: skip
+    if sins:
+        ax.errorbar([1e3 * s["mean_velocity"] for s in sins], [s["return"] for s in sins],
+                    yerr=[s["return_ci"] for s in sins], fmt="o-", color="tab:blue", ms=4,
+                    capsize=2, label="paper's sinusoid (ω = 40 ... 500 rad/s)")  # fmt: skip
+        for s in sins:
+            ax.annotate(f"{_f(s['rows'][0], 'omega'):g}", (1e3 * s["mean_velocity"], s["return"]),
+                        fontsize=6, xytext=(3, -8), textcoords="offset points")  # fmt: skip
+    colours = {"constant": "tab:gray", "schedule": "tab:green", "learned": "tab:red"}
+    for s in summary:
+        if s["family"] == "sinusoid":
+            continue
+        mark = "*" if s["policy"] == "tuned_best" else "s"
+        ax.errorbar([1e3 * s["mean_velocity"]], [s["return"]], yerr=[s["return_ci"]], fmt=mark,
+                    color=colours.get(s["family"], "k"), ms=9 if mark == "*" else 5, capsize=2,
+                    label=s["policy"])  # fmt: skip
+    ax.set_xlabel("mean velocity (mm/s)")
+    ax.set_ylabel("return = F0 Δx / (W+ + P0 T)")
+    ax.set_title("GranularIntruder-v1, 16 held-out packings (small preset)", fontsize=9)
+    ax.legend(fontsize=6, loc="best")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p)
+    plt.close(fig)
+    return p
+
+
 def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
                  tune_dir: str | os.PathLike[str] | None = None) -> str:  # fmt: skip
     """The tables of docs/leaderboard.md between its ``<!-- tables -->`` markers (the rest of
@@ -240,6 +296,9 @@ def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
                  f"{len(rows)} episodes.")  # fmt: skip
     block.append("")
     block.append(markdown(summary, {"best": "tuned_best"}))
+    fig = write_figure(summary, Path(out).parent / "figures" / "leaderboard.png")
+    block.append(f"![return against mean velocity](figures/{fig.name})")
+    block.append("")
     if best is not None and top_sin is not None:
         d = paired(per_packing(best["rows"], lambda r: _f(r, "return")),
                    per_packing(top_sin["rows"], lambda r: _f(r, "return")))  # fmt: skip

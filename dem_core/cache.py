@@ -36,9 +36,12 @@ from .config import (
     SimulationConfig,
     config_to_dict,
     load_config,
+    preparation_rule,
 )
+from .files import clean_temp_files
 from .hashing import json_hash, to_json
 from .hdf5 import SnapshotError
+from .notices import PreparationProgress
 from .packing import PackingProtocol, prepare_packing
 from .simulation import Simulation
 from .snapshot import read_snapshot, save_snapshot
@@ -123,6 +126,11 @@ def key_payload(
     phi = resolve_packing_fraction(cfg, packing_fraction)
     full = config_to_dict(cfg)
     config = {name: full[name] for name in KEY_SECTIONS}
+    # rules that prepare the same packing bit for bit share it (no drive acts in a preparation)
+    config["basal_friction"] = {
+        **config["basal_friction"],
+        "rule": preparation_rule(cfg.basal_friction.rule),
+    }
     # The radii are concatenated in species order before the seeded shuffle, so the order of the
     # species matters although canonical JSON sorts mapping keys.
     config["species_order"] = list(cfg.grains.species)
@@ -219,12 +227,20 @@ def cached_packing(
         else:
             logger.debug("packing cache: hit %s", path)
             sim.system.metadata["config"] = cfg.name
+            sim.system.basal_rule = cfg.basal_friction.rule  # it may have been built under a twin
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()
+    shown = None
+    if progress is None:  # say what the wait is for (seconds to a minute), once per packing
+        shown = PreparationProgress(f"{cfg.name} phi = {phi:g} seed {seed}", path)
+        progress = shown
     sim = prepare_packing(cfg, phi, seed, protocol, progress=progress)
     wall = time.perf_counter() - t0
+    if shown is not None:
+        shown.close()
     path.parent.mkdir(parents=True, exist_ok=True)
+    clean_temp_files(path.parent)  # leftovers of writers that died (a full disk, a kill)
     attrs = {
         "packing_key": key,
         "packing_key_payload": to_json(key_payload(cfg, phi, seed, protocol)),

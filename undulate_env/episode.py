@@ -28,14 +28,20 @@ _DISSIPATION = slice(BASAL, COULOMB_SLIP + 1)
 
 def validate_action(action: Any, name: str = "action", size: int = 1) -> float | np.ndarray:
     """The action: one float (``size`` 1) or a float64 array of ``size`` values; ValueError
-    naming it if any value is NaN/inf or the shape is wrong."""
-    a = np.asarray(action, dtype=np.float64)
+    naming it if it is None, not a number, NaN/inf or of the wrong shape."""
+    shape = f"shape ({size},)"
+    if action is None or isinstance(action, (str, bytes)):
+        raise ValueError(f"{name}: got {action!r}; must be finite numbers ({shape})")
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: got {action!r}; must be finite numbers ({shape})") from None
     if a.size != size:
-        raise ValueError(f"{name}: expected shape ({size},), got {a.shape}")
+        raise ValueError(f"{name}: expected {shape}, got {a.shape}")
     flat = a.reshape(-1)
     bad = [float(v) for v in flat if not math.isfinite(v)]
     if bad:
-        raise ValueError(f"{name} = {a.tolist()!r}: must be finite (got {bad[0]!r})")
+        raise ValueError(f"{name}: got {a.tolist()!r}; must be finite (got {bad[0]!r})")
     return float(flat[0]) if size == 1 else flat.copy()
 
 

@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils import EzPickle
 
+from dem_core.schema import Flag, Integer, validate
 from dem_core.simulation import Simulation
 
 from .episode import EpisodeLogic, validate_action
@@ -242,11 +243,11 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `energy_measure` | **str** | `"dissipated"` (v1: `"drive_work"`) | energy the reward charges (see Rewards) |
     | `resting_power` | **float** | `None` | W, resting cost P0 (None: P_ref with `"drive_work"`, 0 with `"dissipated"`) |
     | `schedule_waveform` | **str** | `"triangle"` | `"sine"`, `"triangle"` or `"square"`: the waveform of `"schedule"` mode |
-    | `residual_schedule` | **dict** or `Schedule` | `None` | the base schedule of `"schedule_residual"` mode (omega, amplitude, bias, waveform) |
+    | `residual_schedule` | **dict** | `None` | the base schedule of `"schedule_residual"` mode (omega, amplitude, bias, waveform) |
     | `residual_scale` | **float** | `0.25` | the residual's step in the unit box per unit action |
     | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State) |
     | `warmup_omega` | **float** | preset drive ω (100 rad/s) | rad/s, the reference sinusoid of the warm-up |
-    | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"` (docs/model.md) |
+    | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"`, `"coulomb_before_drive"` (the hold tested before the drive is added; docs/model.md) |
 
     ## Vector env
     `gym.make_vec("GranularIntruder-v1", num_envs=N)` gives `undulate_env.vector.
@@ -284,8 +285,10 @@ class GranularIntruderEnv(gym.Env, EzPickle):
                 f"{self.metadata['render_modes']}"
             )
         self.render_mode = render_mode
-        self.width, self.height = int(width), int(height)
-        self.render_force_chains = bool(render_force_chains)
+        self.width = validate(Integer(1), width, ValueError, "width")
+        self.height = validate(Integer(1), height, ValueError, "height")
+        self.render_force_chains = validate(Flag, render_force_chains, ValueError,
+                                            "render_force_chains")  # fmt: skip
         self.action_space = self.task.action_space()
         self.observation_space = self.task.observation_space()
         self.observation_structure = self.task.observation_structure
@@ -331,6 +334,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = validate(Integer(0, optional=True), seed, ValueError, "seed")
         super().reset(seed=seed)
         k = choose_packing(self.task, self.np_random, seed, options)
         self.sim = start_template(self.task, k).copy()
