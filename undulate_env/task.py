@@ -22,7 +22,11 @@ from dem_core.cache import resolve_packing_fraction
 from dem_core.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
 from dem_core.schema import check_arguments
 
-ACTION_MODES = ("angle", "frequency", "amplitude")
+from .schedules import WAVEFORMS
+
+ACTION_MODES = ("angle", "frequency", "amplitude", "schedule", "schedule_residual")
+#: Modes whose action is a point of the schedule family (log omega, swing A, bias): 3 numbers.
+SCHEDULE_MODES = ("schedule", "schedule_residual")
 REWARD_MODES = ("progress_per_energy", "lagrangian", "episode_ratio")
 #: Mode defaults of (progress_per_energy_weight, forward_reward_weight, energy_cost_weight).
 REWARD_DEFAULTS = {
@@ -80,6 +84,9 @@ class TaskSpec:
     resting_power: float | None = None
     warmup_time: float = 0.0
     warmup_omega: float | None = None
+    schedule_waveform: str = "triangle"
+    residual_schedule: Mapping[str, Any] | None = None
+    residual_scale: float = 0.25
     #: The preset with ``config_overrides`` and ``basal_rule`` applied (resolved, not an argument).
     config: SimulationConfig = field(init=False, repr=False, compare=False)
 
@@ -116,6 +123,8 @@ class TaskSpec:
         omega = float(cfg.drive.omega) if self.omega is None else self.omega
         if self.action_mode == "frequency":
             omega = min(max(omega, self.omega_min), self.omega_max)
+        if self.action_mode in SCHEDULE_MODES:
+            self._resolve_schedule(resolved)
         resolved("omega", omega)
         defaults = dict(zip(
             ("progress_per_energy_weight", "forward_reward_weight", "energy_cost_weight"),
@@ -144,6 +153,36 @@ class TaskSpec:
         resolved("resting_power", p0)
         w_omega = float(cfg.drive.omega) if self.warmup_omega is None else self.warmup_omega
         resolved("warmup_omega", float(w_omega))
+
+    def _resolve_schedule(self, resolved) -> None:
+        """The schedule modes' residual base, as a Schedule inside [omega_min, omega_max]."""
+        from .schedules import Schedule  # schedules imports nothing of the env
+
+        omega_min, omega_max = self.omega_min, self.omega_max
+        base = self.residual_schedule
+        if self.action_mode == "schedule_residual":
+            if base is None:
+                raise ValueError("residual_schedule: required with action_mode 'schedule_residual'"
+                                 " (a Schedule or its dict: omega, amplitude, bias, waveform)")
+            base = base if isinstance(base, Schedule) else Schedule.from_dict(base)
+            if not omega_min <= base.omega <= omega_max:
+                raise ValueError(f"residual_schedule.omega: got {base.omega!r}; must be in "
+                                 f"[omega_min, omega_max] = [{omega_min:g}, {omega_max:g}]")
+            resolved("schedule_waveform", base.waveform)
+        resolved("residual_schedule", base)
+
+    @property
+    def schedule_bounds(self) -> dict[str, tuple[float, float]]:
+        """The box of the schedule modes' parameters: omega in [omega_min, omega_max] (log
+        scale), swing A in [0, pi/2], bias in the optimiser's range (``SEARCH_BOUNDS``)."""
+        from .schedules import SEARCH_BOUNDS
+
+        return {**SEARCH_BOUNDS, "omega": (self.omega_min, self.omega_max)}
+
+    @property
+    def action_size(self) -> int:
+        """3 in the schedule modes (log omega, swing, bias), else 1."""
+        return 3 if self.action_mode in SCHEDULE_MODES else 1
 
     @classmethod
     def argument_names(cls) -> tuple[str, ...]:
@@ -228,7 +267,7 @@ class TaskSpec:
         return spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float32)
 
     def action_space(self) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        return spaces.Box(-1.0, 1.0, shape=(self.action_size,), dtype=np.float32)
 
 
 _POSITIVE = {"lo": 0.0, "lo_open": True}
@@ -257,6 +296,8 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "resting_power": {"lo": 0.0},
     "warmup_time": {"lo": 0.0},
     "warmup_omega": {"lo": 0.0},
+    "schedule_waveform": {"choices": WAVEFORMS},
+    "residual_scale": _POSITIVE,
 }
 
 
@@ -273,6 +314,7 @@ __all__ = [
     "N_SECTORS",
     "REWARD_DEFAULTS",
     "REWARD_MODES",
+    "SCHEDULE_MODES",
     "TaskSpec",
     "resolve_spec",
 ]
