@@ -35,6 +35,8 @@ import numpy as np
 
 from dem_core.files import write_text_atomic
 
+from .ppo_study import read_rows
+
 ENV_ID = "GranularIntruder-v1"
 #: Training packings of the registered task are 0 .. 7 (n_packings = 8); held out from 8.
 TRAIN_PACKINGS = (0, 1, 2, 3)
@@ -53,14 +55,6 @@ KEY_FIELDS = ("policy", "train_seed", "packing")
 
 
 # ------------------------------------------------------------------------------ CSV rows
-def read_rows(path: str | os.PathLike[str]) -> list[dict[str, str]]:
-    p = Path(path)
-    if not p.exists():
-        return []
-    with open(p, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def _key(row: Mapping[str, Any]) -> tuple[str, ...]:
     return tuple(str(row.get(k, "")) for k in KEY_FIELDS)
 

@@ -174,26 +174,3 @@ def test_cached_packing_takes_the_asking_rule(make_packing, tmp_path):
     assert len(list(tmp_path.glob("*.h5"))) == 1
     assert first.system.basal_rule == "coulomb" and second.system.basal_rule == RULE
     assert np.array_equal(first.state.x, second.state.x)
-
-
-def test_energy_ledger_closes_in_a_driven_packing(make_packing):
-    """Drive work = delta(kinetic + elastic) + all dissipation, with the creeping steps booked."""
-    sim = make_packing(0.807, seed=5, protocol="settled")
-    sim.system.basal_rule = RULE
-    sim.set_drive(F0=0.8, omega=125.0, phase=0.0)
-    sim.reset_ledger()
-    sim.reset_driven_log()
-    m0 = sim.mechanical_energy()
-    sim.run(6000)
-    e = sim.energy()
-    dissipated = (
-        e.dissipated_basal + e.dissipated_normal_damping + e.dissipated_tangential_damping
-        + e.dissipated_coulomb_slip
-    )  # fmt: skip
-    residual = e.drive_work - (sim.mechanical_energy() - m0) - dissipated
-    log = sim.driven_log()
-    print(f"\ndrive work {e.drive_work:.4e} J, dissipated {dissipated:.4e} J, residual "
-          f"{residual:.2e} J; intruder unheld {log.unheld_fraction:.3f}, max {log.max_speed:.3g}")
-    assert e.drive_work > 1e-7
-    assert abs(residual) < 2e-3 * max(dissipated, e.drive_work)
-    assert log.steps == 6000

@@ -195,7 +195,7 @@ def test_rule_is_validated_and_stored():
         sim.run(1)
 
 
-@pytest.mark.parametrize("rule", ["coulomb", "stop", "stop_end_of_step"])
+@pytest.mark.parametrize("rule", ["coulomb", "stop", "stop_end_of_step", "coulomb_before_drive"])
 def test_energy_ledger_closes_under_stop_in_a_driven_packing(make_packing, rule):
     """Drive work = delta(kinetic + elastic) + all dissipation, with the stops booked as basal.
 
@@ -220,7 +220,7 @@ def test_energy_ledger_closes_under_stop_in_a_driven_packing(make_packing, rule)
           f"residual {residual:.2e} J, held {sim.stats().held_bodies}")  # fmt: skip
     assert e.drive_work > 1e-7
     assert dissipated > 1e-6
-    if rule != "coulomb":
+    if rule in ("stop", "stop_end_of_step"):
         assert sim.stats().held_bodies > 0.9 * sim.system.n  # nearly every body is stopped
     assert abs(residual) < 2e-3 * dissipated
     assert np.isfinite(sim.state.x).all()
