@@ -4,6 +4,7 @@ detector, ``info`` and the episode summary."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -137,8 +138,7 @@ class EpisodeLogic:
         if old is not None and new.omega != old.omega:
             # theta's argument omega t + phase stays continuous at this interval's start
             self.schedule_phase += (old.omega - new.omega) * (k * spec.control_interval)
-        schedule = Schedule(omega=new.omega, amplitude=new.amplitude, bias=new.bias,
-                            waveform=new.waveform, phase=self.schedule_phase)  # fmt: skip
+        schedule = dataclasses.replace(new, phase=self.schedule_phase)
         self.schedule = schedule
         theta = schedule.action_at_step(k, spec.control_interval) * HALF_PI
         sim.set_drive(F0=spec.F0, omega=0.0, phase=theta)
