@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m agents.demo --out demo_output
+	$(PY) -m agents.sweeps.demo --out demo_output
 	$(PY) -m agents.cli sweep quick --out demo_output/quick
 	$(PY) -m agents.cli plot demo_output/quick
 

@@ -7,9 +7,10 @@
     undulate presets                              (the bundled presets, sweeps and PPO configs)
     undulate schema {config,sweep,train,packing-protocol,env} [--out FILE]   (JSON Schema)
     undulate --version
-    undulate train ... / undulate evaluate ...     (PPO; provided by agents.train / agents.evaluate)
-    undulate reproduce [--only NAME ...]          (the reproduction report; agents.reproduce)
-    undulate basal-study [--only NAME ...]        (the basal-rule study; agents.basal_study)
+    undulate train ... / undulate evaluate ...     (PPO; provided by agents.rl.train /
+    agents.rl.evaluate) undulate reproduce [--only NAME ...]          (the reproduction report;
+    agents.sweeps.reproduce) undulate basal-study [--only NAME ...]        (the basal-rule study;
+    agents.sweeps.basal_study)
 
 ``sweep`` is resumable: rerun the same command after a crash and only the missing runs are
 computed. ``--scheduler`` sends the runs to a Dask distributed scheduler instead of local processes.
@@ -27,15 +28,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from dem_core.config import BASAL_RULES
+from dem_core.configuration.config import BASAL_RULES
 
-from .cli_args import OneLineParser, integer, number
+from .common.cli_args import OneLineParser, integer, number
 
 
 def _version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
-    from .run import code_version
+    from .sweeps.run import code_version
 
     try:
         dist = version("undulate")
@@ -56,7 +57,7 @@ class _VersionAction(argparse.Action):
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .sweep import SweepError, load_sweep, run_sweep
+    from .sweeps.sweep import SweepError, load_sweep, run_sweep
 
     try:
         sweep = load_sweep(args.config)
@@ -83,7 +84,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from .plots import PlotError, plot_sweep
+    from .sweeps.plots import PlotError, plot_sweep
 
     try:
         written = plot_sweep(args.dir, args.figures)
@@ -112,7 +113,7 @@ def check_output_file(path: Path, overwrite: bool) -> None:
 
 
 class _Bars:
-    """tqdm bars on stderr for :func:`agents.run.execute`'s progress (packing, then run)."""
+    """tqdm bars on stderr for :func:`agents.sweeps.run.execute`'s progress (packing, then run)."""
 
     def __init__(self) -> None:
         self.bars: dict[str, Any] = {}
@@ -139,7 +140,7 @@ class _Bars:
             bar.close()
 
 
-#: What the run summary's columns mean (those of agents.metrics carry their unit there).
+#: What the run summary's columns mean (those of agents.sweeps.metrics carry their unit there).
 _MEANINGS: dict[str, tuple[str, str]] = {
     "run_id": ("", "run identifier (the file name without .h5)"),
     "preset": ("", "preset or config file"), "packing_fraction": ("-", "packing fraction phi"),
@@ -189,7 +190,7 @@ def _readable_unit(unit: str | None) -> str:
 
 def summary_table(row: dict[str, Any]) -> str:
     """The run summary as a table: name (the summary.csv column), value, unit, meaning."""
-    from .metrics import METRIC_UNITS
+    from .sweeps.metrics import METRIC_UNITS
 
     head = f"run {row.get('run_id', '')} -> {row.get('file') or '(not written)'}"
     lines = [f"{head} (code {row.get('code_version', '?')})",
@@ -213,7 +214,7 @@ def summary_table(row: dict[str, Any]) -> str:
 def _run(args: argparse.Namespace) -> int:
     import json
 
-    from .run import RunSpec, execute
+    from .sweeps.run import RunSpec, execute
 
     try:
         try:
@@ -231,7 +232,7 @@ def _run(args: argparse.Namespace) -> int:
             initial_speed=args.initial_speed,
         )  # fmt: skip
         spec.config()
-        from dem_core.cache import resolve_packing_fraction
+        from dem_core.preparation.cache import resolve_packing_fraction
 
         resolve_packing_fraction(spec.config(), spec.packing_fraction)
         out = Path(args.out or f"{spec.run_id}.h5")
@@ -256,7 +257,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _presets(args: argparse.Namespace) -> int:
-    from dem_core.presets import KINDS, bundled_root, names
+    from dem_core.configuration.presets import KINDS, bundled_root, names
 
     print(f"bundled configurations in {bundled_root()}")
     for kind, use in zip(KINDS, ("load_config / --preset", "undulate sweep", "undulate train"),
@@ -266,7 +267,7 @@ def _presets(args: argparse.Namespace) -> int:
 
 
 def _omega0(args: argparse.Namespace) -> int:
-    from dem_core.minimum_model import natural_frequency
+    from dem_core.measurement.minimum_model import natural_frequency
 
     try:
         m = natural_frequency(args.preset, args.overlap)
@@ -283,13 +284,13 @@ def _omega0(args: argparse.Namespace) -> int:
 
 def schemas() -> dict[str, Any]:
     """The JSON Schema of each input file kind, by name (``undulate schema KIND``)."""
-    from dem_core.config import SimulationConfig
-    from dem_core.packing import PackingProtocol
-    from dem_core.schema import arguments_model, json_schema
+    from dem_core.configuration.config import SimulationConfig
+    from dem_core.preparation.packing import PackingProtocol
+    from dem_core.support.schema import arguments_model, json_schema
     from undulate_env.task import ARGUMENT_RULES, TaskSpec
 
-    from .sweep import sweep_file_model
-    from .train import json_schema as train_schema
+    from .rl.train import json_schema as train_schema
+    from .sweeps.sweep import sweep_file_model
 
     return {
         "config": lambda: json_schema(SimulationConfig, "undulate simulation config"),
@@ -309,7 +310,7 @@ def _schema(args: argparse.Namespace) -> int:
     if args.out is None:
         sys.stdout.write(text)
     else:
-        from dem_core.files import write_text_atomic
+        from dem_core.support.files import write_text_atomic
 
         write_text_atomic(args.out, text)
         print(f"wrote {args.out}")
@@ -329,8 +330,8 @@ def _delegate(module: str, argv: Sequence[str]) -> int:
 
 #: Subcommands with their own parser, in their own module.
 _DELEGATED = {
-    "train": "agents.train", "evaluate": "agents.evaluate", "reproduce": "agents.reproduce",
-    "basal-study": "agents.basal_study",
+    "train": "agents.rl.train", "evaluate": "agents.rl.evaluate",
+    "reproduce": "agents.sweeps.reproduce", "basal-study": "agents.sweeps.basal_study",
 }  # fmt: skip
 
 
@@ -395,7 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--basal-rule", default="coulomb", choices=BASAL_RULES,
         help="basal friction rule: coulomb (default, dt-independent), stop (the paper's sentence "
         "as written), stop_end_of_step, coulomb_before_drive (the hold tested before the drive "
-        "is added); described in `python -m pydoc dem_core.integrator`",
+        "is added); described in `python -m pydoc dem_core.engine.integrator`",
     )  # fmt: skip
     s.add_argument(
         "--packing-basal-rule", default=None, choices=BASAL_RULES,
@@ -411,7 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_run)
 
     s = sub.add_parser("omega0", help="the minimum model's natural frequency (paper Sec. IV D; "
-                       "`python -m pydoc dem_core.minimum_model`)")
+                       "`python -m pydoc dem_core.measurement.minimum_model`)")
     s.add_argument("--preset", default="paper", help="preset name or config YAML (default paper)")
     s.add_argument("--overlap", type=number(0, unit="m"), default=0.0,
                    help="grain-grain overlap at which k_contact is evaluated, m (default 0)")
@@ -439,7 +440,7 @@ def _dispatch(argv: list[str]) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from dem_core.files import write_error_line, write_errors_as_exceptions
+    from dem_core.support.files import write_error_line, write_errors_as_exceptions
 
     argv = list(sys.argv[1:] if argv is None else argv)
     write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process

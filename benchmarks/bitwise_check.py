@@ -30,8 +30,8 @@ LAYOUTS = ((1, 1, False), (2, 1, False), (2, 2, False), (1, 1, True))
 
 
 def pack(path: Path) -> None:
-    from dem_core.packing import PackingProtocol, prepare_packing
-    from dem_core.snapshot import save_snapshot
+    from dem_core.preparation.packing import PackingProtocol, prepare_packing
+    from dem_core.storage.snapshot import save_snapshot
 
     sim = prepare_packing(
         "small", 0.8, seed=7,
@@ -42,12 +42,17 @@ def pack(path: Path) -> None:
 
 
 def run(snapshot: Path, out: Path, steps: int) -> None:
+    import importlib
+
     import numba
 
     import dem_core
-    from dem_core.simulation import Simulation
-    from dem_core.snapshot import load_snapshot
 
+    Simulation = dem_core.Simulation
+    try:  # the grouped layout, or an older checkout's flat one (the reference run)
+        load_snapshot = importlib.import_module("dem_core.storage.snapshot").load_snapshot
+    except ModuleNotFoundError:
+        load_snapshot = importlib.import_module("dem_core.snapshot").load_snapshot
     print(f"dem_core from {Path(dem_core.__file__).parent}", flush=True)
     arrays = {}
     for rule in RULES:

@@ -27,9 +27,9 @@ import numpy as np
 
 import undulate_env  # noqa: F401  (registration)
 from dem_core import load_config, system_from_config
-from dem_core.cache import cache_path, cached_packing
-from dem_core.simulation import Simulation
-from dem_core.system import GRAIN, INTRUDER
+from dem_core.configuration.system import GRAIN, INTRUDER
+from dem_core.engine.simulation import Simulation
+from dem_core.preparation.cache import cache_path, cached_packing
 from undulate_env.render import render_frame
 
 

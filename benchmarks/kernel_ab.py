@@ -37,8 +37,8 @@ import dem_core  # noqa: E402  (before any set_num_threads: it selects the OpenM
 
 
 def warm_snapshot(path: Path, warmup: int) -> None:
-    from dem_core.cache import cached_packing
-    from dem_core.snapshot import save_snapshot
+    from dem_core.preparation.cache import cached_packing
+    from dem_core.storage.snapshot import save_snapshot
 
     sim = cached_packing(dem_core.load_config("paper"), 0.807, 0)
     sim.set_drive(F0=0.8, omega=100.0, phase=0.0)
@@ -73,7 +73,11 @@ def main() -> None:
     for v in args.variants:
         name, strips, threads = v.split(":")
         if name not in bases:
-            bases[name] = importlib.import_module(name + ".io").load_snapshot(snapshot)
+            try:  # the grouped layout, or an older version's flat one
+                io = importlib.import_module(name + ".storage.io")
+            except ModuleNotFoundError:
+                io = importlib.import_module(name + ".io")
+            bases[name] = io.load_snapshot(snapshot)
         specs.append((v, name, int(strips), int(threads)))
 
     def run(name: str, strips: int, threads: int) -> tuple[float, float]:

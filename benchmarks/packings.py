@@ -13,7 +13,7 @@ import json
 import time
 
 from dem_core import load_config
-from dem_core.cache import cache_path, cached_packing, packing_quality
+from dem_core.preparation.cache import cache_path, cached_packing, packing_quality
 
 
 def main() -> None:

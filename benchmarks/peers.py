@@ -68,7 +68,7 @@ def _g(value) -> str:
 
 
 def restitution_from_beta(beta: float) -> float:
-    """Inverse of dem_core.contact.damping_beta: e = exp(pi beta / sqrt(1 - beta^2))."""
+    """Inverse of dem_core.physics.contact.damping_beta: e = exp(pi beta / sqrt(1 - beta^2))."""
     if beta >= 0.0:
         return 1.0
     return float(math.exp(math.pi * beta / math.sqrt(1.0 - beta * beta)))
@@ -348,7 +348,7 @@ def liggghts_materials(config) -> tuple[list[float], list[float]]:
 
 def _config_of(sim, config):
     from dem_core import load_config
-    from dem_core.config import SimulationConfig
+    from dem_core.configuration.config import SimulationConfig
 
     if isinstance(config, SimulationConfig):
         return config
@@ -362,7 +362,7 @@ def _config_of(sim, config):
 
 def _check_liggghts_mixing(sim, E, nu) -> None:
     """LIGGGHTS mixes per-type materials; make sure that reproduces our contact tables."""
-    from dem_core.contact import effective_modulus, effective_shear_modulus
+    from dem_core.physics.contact import effective_modulus, effective_shear_modulus
 
     c = sim.system.contacts
     k = _n_kinds(sim)

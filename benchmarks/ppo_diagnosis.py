@@ -5,7 +5,7 @@
 For each action mode (the old configs' policy: log_std_init -0.5, net [64, 64], tanh) a PPO
 model is built and *not* trained; it is replayed deterministically (the mean action) and
 stochastically (sampled actions, as during training), beside the constant push, on held-out
-packings (rows as agents.ppo_study writes them, plus the mean |action| and the per-step action
+packings (rows as agents.rl.ppo_study writes them, plus the mean |action| and the per-step action
 std). One line per group is printed.
 """
 
@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from agents.ppo_study import HELD_OUT, append_rows, constant_actor, omega_action, rollout
+from agents.rl.ppo_study import HELD_OUT, append_rows, constant_actor, omega_action, rollout
 
 
 def main() -> None:

@@ -16,7 +16,7 @@ import math
 import time
 
 from dem_core import load_config
-from dem_core.cache import cached_packing
+from dem_core.preparation.cache import cached_packing
 
 
 def measure(phi: float, F0: float, seed: int, t_phys: float, omega: float = 100.0) -> dict:

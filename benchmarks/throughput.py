@@ -22,9 +22,10 @@ Protocol (why: a shared machine's speed drifts over minutes, and timing each eng
 block of minutes put that drift on the ratios; see issue 14):
 
 1. The packing: ``prepare_packing(preset, packing_fraction, seed)`` (timed: ``preparation_s``), and
-   ``dem_core.cache.cached_packing`` if that module exists (``preparation_cached_s``: a cache hit).
-   Paper preset: phi = 0.807, 8416 bodies (5131 small + 3284 large grains + the intruder). The
-   intruder is driven by the paper's force, F0 = 0.8 N, omega = 100 rad/s, phase 0 at the start.
+   ``dem_core.preparation.cache.cached_packing`` if that module exists (``preparation_cached_s``: a
+   cache hit). Paper preset: phi = 0.807, 8416 bodies (5131 small + 3284 large grains + the
+   intruder). The intruder is driven by the paper's force, F0 = 0.8 N, omega = 100 rad/s, phase 0 at
+   the start.
 2. Warm-up, once per engine, outside every timed window: ours runs ``--warmup`` steps (default
    20,000; they also compile) and exercises each thread setting once on a throwaway copy. Each
    peer (if installed) runs the same ``--warmup`` steps from the same start (the prepared packing
@@ -288,7 +289,7 @@ class Window:
 
 def prepare(cfg, packing_fraction, seed):
     """(simulation, preparation_s, cached info dict)."""
-    from dem_core.packing import prepare_packing
+    from dem_core.preparation.packing import prepare_packing
 
     t0 = time.perf_counter()
     sim = prepare_packing(cfg, packing_fraction, seed)
@@ -296,10 +297,10 @@ def prepare(cfg, packing_fraction, seed):
     log(f"packing: {sim.system.n} bodies prepared in {prep:.1f} s (prepare_packing, cold)")
     cached = {"preparation_cached_s": None, "preparation_cache_first_call_s": None, "cache": None}
     try:
-        from dem_core.cache import cached_packing
+        from dem_core.preparation.cache import cached_packing
     except ImportError:
-        cached["cache"] = "dem_core.cache not present"
-        log("packing cache: dem_core.cache not present, skipped")
+        cached["cache"] = "dem_core.preparation.cache not present"
+        log("packing cache: dem_core.preparation.cache not present, skipped")
         return sim, prep, cached
     try:
         t0 = time.perf_counter()

@@ -4,68 +4,88 @@ Disks with Herman's contact law, Hertz-Mindlin damping and tangential history, f
 walls, static/dynamic basal friction with a speed threshold, and an oscillating drive on the
 intruder. Numba kernels over structure-of-arrays state; no Gymnasium or torch here.
 
-The parts, in their order of dependence (:data:`LAYERS`: a module imports only from its own
-part or the ones above it):
+The code is grouped in seven parts, one subpackage each, listed in their order of dependence
+(:data:`LAYERS`: a module imports only from its own part or the parts above it):
 
-* support: ``errors``, ``files``, ``hashing``, ``jit`` (compilation flags), ``jit_cache``,
-  ``validation``, ``schema`` (the input types), ``notices`` (first-use messages), ``version``;
-* the contact law: ``contact`` (Herman's law, damping, the tangential spring);
-* configuration: ``presets`` (the shipped presets by name), ``timestep``, ``config`` (presets and
-  their validation), ``system`` (the bodies and contact tables of a configuration);
-* the other physics terms, one function each: ``walls``, ``basal`` (the basal friction rules),
-  ``drive`` (the force on the intruder), ``neighbors`` (the neighbour list);
-* the kernel: ``integrator`` (the time step), ``kernel`` (its bundles and entry points),
-  ``energy``;
-* the simulator: ``simulation``, ``builders``;
-* state files: ``h5md``, ``hdf5``, ``snapshot``, ``trajectory``, ``io``;
-* preparation and measurement: ``packing``, ``cache``, ``observables``, ``jam``,
-  ``minimum_model``.
+``support``
+    What every part uses and no physics: ``errors``, ``files`` (atomic writes), ``hashing``,
+    ``jit`` (the compilation flags, in one place), ``jit_cache``, ``validation`` and ``schema``
+    (the input types and their checks), ``notices`` (first-use messages), ``version``.
+``physics``
+    One function per term of the model (docs/model.md), pure functions of numbers: ``contact``
+    (Herman's law, the damping, the tangential spring), ``walls``, ``basal`` (the basal friction
+    rules and their names), ``drive`` (the force on the intruder), ``neighbors`` (the neighbour
+    list).
+``configuration``
+    What a simulation is made of: ``presets`` (the shipped files by name), ``timestep`` (the step
+    against the contact and Rayleigh times), ``config`` (a validated configuration), ``system``
+    (the bodies and contact tables of a configuration).
+``engine``
+    The time step and the simulator: ``integrator`` (one step as a fixed sequence of phases:
+    neighbour list, forces, drive, basal rule, integration), ``kernel`` (its bundles and entry
+    points), ``energy``, ``simulation`` (:class:`Simulation`), ``builders`` (small set-ups).
+``measurement``
+    What is measured on a running simulation: ``observables`` (contact forces, the near-intruder
+    observables), ``jam`` (how a run ends), ``minimum_model`` (the natural frequency omega_0).
+``storage``
+    State on disk: ``h5md`` (the H5MD layout), ``hdf5``, ``snapshot``, ``trajectory``, ``io``.
+``preparation``
+    Packings: ``packing`` (the preparation protocol), ``cache`` (prepared packings on disk).
 
 The public API is this package's names and the modules of :data:`PUBLIC_MODULES`; the other
 modules are the core's inside, which the environment and the agents do not import.
 """
 
-from .builders import disk_against_wall, disk_on_plate, two_disks
-from .config import BASAL_RULES, ConfigError, SimulationConfig, load_config
-from .energy import EnergyReport
-from .simulation import Simulation, SimulationError, State, init_state
-from .system import GRAIN, INTRUDER, Bodies, ContactTable, Material, System, system_from_config
-from .version import __version__, code_version
+from .configuration.config import ConfigError, SimulationConfig, load_config
+from .configuration.system import (
+    GRAIN,
+    INTRUDER,
+    Bodies,
+    ContactTable,
+    Material,
+    System,
+    system_from_config,
+)
+from .engine.builders import disk_against_wall, disk_on_plate, two_disks
+from .engine.energy import EnergyReport
+from .engine.simulation import Simulation, SimulationError, State, init_state
+from .physics.basal import BASAL_RULES
+from .support.version import __version__, code_version
 
-#: dem_core's modules by part, in the order of dependence (see the module docstring).
+#: dem_core's parts (its subpackages) with their modules, in the order of dependence (see the
+#: module docstring).
 LAYERS = (
     ("support", ("errors", "files", "hashing", "jit", "jit_cache", "validation", "schema",
                  "notices", "version")),
-    ("contact law", ("contact",)),
+    ("physics", ("contact", "walls", "basal", "drive", "neighbors")),
     ("configuration", ("presets", "timestep", "config", "system")),
-    ("physics terms", ("walls", "basal", "drive", "neighbors")),
-    ("kernel", ("integrator", "kernel", "energy")),
-    ("simulator", ("simulation", "builders")),
-    ("state files", ("h5md", "hdf5", "snapshot", "trajectory", "io")),
-    ("preparation and measurement", ("packing", "cache", "observables", "jam", "minimum_model")),
-)
+    ("engine", ("integrator", "kernel", "energy", "simulation", "builders")),
+    ("measurement", ("observables", "jam", "minimum_model")),
+    ("storage", ("h5md", "hdf5", "snapshot", "trajectory", "io")),
+    ("preparation", ("packing", "cache")),
+)  # fmt: skip
 
 #: The modules other packages may import besides ``dem_core`` itself: each is a public API.
 PUBLIC_MODULES = (
-    "dem_core.basal",  # the basal friction force law (basal_force), the rules' names
-    "dem_core.cache",  # prepared packings on disk (cached_packing, cache_path)
-    "dem_core.config",  # presets and their validation
-    "dem_core.files",  # atomic file writes
-    "dem_core.h5md",  # the H5MD layout of run and trajectory files
-    "dem_core.hashing",  # content hashes (run and cache keys)
-    "dem_core.io",  # a Simulation's snapshots (save_snapshot, read_snapshot, SnapshotError)
-    "dem_core.jam",  # how a run ends: outcomes, the jam detector
-    "dem_core.jit",  # the compilation flags and the cache guard, for kernels built on the core
-    "dem_core.kernel",  # the kernel's bundles, batch entry point, return codes, ledger slots
-    "dem_core.minimum_model",  # omega_0, the natural frequency
-    "dem_core.notices",  # first-use messages (a cold compile, a packing prepared)
-    "dem_core.observables",  # contact forces and near-intruder observables
-    "dem_core.packing",  # packing preparation (PackingProtocol, prepare_packing)
-    "dem_core.presets",  # the shipped presets and configs, by name
-    "dem_core.schema",  # the input types and their checks
-    "dem_core.timestep",  # the time step against the contact and Rayleigh times
-    "dem_core.trajectory",  # trajectory files
-    "dem_core.validation",  # number parsing for inputs
+    "dem_core.physics.basal",  # the basal friction force law (basal_force), the rules' names
+    "dem_core.preparation.cache",  # prepared packings on disk (cached_packing, cache_path)
+    "dem_core.configuration.config",  # presets and their validation
+    "dem_core.support.files",  # atomic file writes
+    "dem_core.storage.h5md",  # the H5MD layout of run and trajectory files
+    "dem_core.support.hashing",  # content hashes (run and cache keys)
+    "dem_core.storage.io",  # snapshots (save_snapshot, read_snapshot, SnapshotError)
+    "dem_core.measurement.jam",  # how a run ends: outcomes, the jam detector
+    "dem_core.support.jit",  # compilation flags and cache guard, for kernels built on the core
+    "dem_core.engine.kernel",  # the bundles, batch entry point, return codes, ledger slots
+    "dem_core.measurement.minimum_model",  # omega_0, the natural frequency
+    "dem_core.support.notices",  # first-use messages (a cold compile, a packing prepared)
+    "dem_core.measurement.observables",  # contact forces and near-intruder observables
+    "dem_core.preparation.packing",  # packing preparation (PackingProtocol, prepare_packing)
+    "dem_core.configuration.presets",  # the shipped presets and configs, by name
+    "dem_core.support.schema",  # the input types and their checks
+    "dem_core.configuration.timestep",  # the time step against the contact and Rayleigh times
+    "dem_core.storage.trajectory",  # trajectory files
+    "dem_core.support.validation",  # number parsing for inputs
 )
 
 __all__ = [

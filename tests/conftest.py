@@ -1,7 +1,7 @@
 """Shared fixtures: fast packing protocols, a session packing factory, an isolated packing cache.
 
-Packings: the default :class:`~dem_core.packing.PackingProtocol` is tuned for quality (minutes on
-the paper system); tests use one of two shortened protocols, by what they need:
+Packings: the default :class:`~dem_core.preparation.packing.PackingProtocol` is tuned for quality
+(minutes on the paper system); tests use one of two shortened protocols, by what they need:
 
 * ``quick`` (20 growth stages x 200 steps, 2000 relaxation steps): a dense, valid small-preset
   packing in a few seconds, for I/O, the cache, sweeps and the CLI, which need *a* packing;
@@ -11,9 +11,9 @@ the paper system); tests use one of two shortened protocols, by what they need:
 :func:`make_packing` builds each (phi, seed, protocol) once per session and hands out independent
 copies (:meth:`dem_core.Simulation.copy`), so a test may run or edit its packing freely.
 
-The packing cache (``UNDULATE_CACHE_DIR``, :mod:`dem_core.cache`) points at a session temporary
-folder for the whole run, before any fixture or test can touch it: no test writes packings into
-the user's ``~/.cache/undulate``. Subprocesses (sweep workers, CLI runs) inherit it.
+The packing cache (``UNDULATE_CACHE_DIR``, :mod:`dem_core.preparation.cache`) points at a session
+temporary folder for the whole run, before any fixture or test can touch it: no test writes packings
+into the user's ``~/.cache/undulate``. Subprocesses (sweep workers, CLI runs) inherit it.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import pytest
 
-from dem_core.cache import CACHE_DIR_ENV
-from dem_core.packing import PackingProtocol, prepare_packing
-from dem_core.simulation import Simulation
+from dem_core.engine.simulation import Simulation
+from dem_core.preparation.cache import CACHE_DIR_ENV
+from dem_core.preparation.packing import PackingProtocol, prepare_packing
 
 #: Overrides of the default protocol (the form RunSpec and sweep files take).
 QUICK_PROTOCOL = {"growth_stages": 20, "steps_per_stage": 200, "relax_steps": 2000}

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 import dem_core as dc
-from dem_core.cache import DEFAULT_PROTOCOL, cached_packing, packing_key
-from dem_core.packing import PackingProtocol
+from dem_core.preparation.cache import DEFAULT_PROTOCOL, cached_packing, packing_key
+from dem_core.preparation.packing import PackingProtocol
 
 G = 9.81
 V_THRESHOLD = 5e-4

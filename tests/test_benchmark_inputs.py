@@ -76,7 +76,7 @@ def read_data(path):
 
 
 def test_restitution_round_trip():
-    from dem_core.contact import damping_beta
+    from dem_core.physics.contact import damping_beta
 
     for e in (0.3, 0.7, 0.95, 1.0):
         assert peers.restitution_from_beta(damping_beta(e)) == pytest.approx(e, rel=1e-12)

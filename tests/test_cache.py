@@ -1,4 +1,5 @@
-"""The packing cache (dem_core.cache) and the quality of prepared packings (model.md §10)."""
+"""The packing cache (dem_core.preparation.cache) and the quality of prepared packings
+(model.md §10)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ import h5py
 import numpy as np
 import pytest
 
-import dem_core.cache as cache
-from dem_core.builders import two_disks
-from dem_core.cache import (
+import dem_core.preparation.cache as cache
+from dem_core.configuration.config import load_config
+from dem_core.engine.builders import two_disks
+from dem_core.engine.simulation import Simulation, State
+from dem_core.preparation.cache import (
     PACKING_ALGORITHM_VERSION,
     cache_path,
     cached_packing,
@@ -22,10 +25,8 @@ from dem_core.cache import (
     packing_key,
     packing_quality,
 )
-from dem_core.config import load_config
-from dem_core.io import snapshot_attrs
-from dem_core.packing import PackingProtocol
-from dem_core.simulation import Simulation, State
+from dem_core.preparation.packing import PackingProtocol
+from dem_core.storage.io import snapshot_attrs
 
 
 @pytest.fixture
@@ -165,7 +166,7 @@ def test_bad_entry_is_detected_and_rebuilt(
     good = cached_packing("small", 0.807, seed=6, protocol=quick_protocol, cache_dir=tmp_path)
     path = cache_path("small", 0.807, 6, quick_protocol, tmp_path)
     damage(path)
-    with caplog.at_level(logging.WARNING, logger="dem_core.cache"):
+    with caplog.at_level(logging.WARNING, logger="dem_core.preparation.cache"):
         again = cached_packing("small", 0.807, seed=6, protocol=quick_protocol, cache_dir=tmp_path)
     assert len(builds) == 2  # rebuilt, not used
     assert any("bad entry" in r.getMessage() for r in caplog.records)

@@ -12,9 +12,9 @@ import pytest
 import yaml
 
 from agents.cli import main
-from agents.run import load_run
-from dem_core.cache import cached_packing
-from dem_core.packing import PackingProtocol
+from agents.sweeps.run import load_run
+from dem_core.preparation.cache import cached_packing
+from dem_core.preparation.packing import PackingProtocol
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -15,7 +15,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import dem_core as dc
-from dem_core.contact import normal_stiffness
+from dem_core.physics.contact import normal_stiffness
 
 DT = 3.2e-6
 R = 2.0e-3  # small grain radius

@@ -1,4 +1,4 @@
-"""Tests for configuration loading and validation (dem_core.config)."""
+"""Tests for configuration loading and validation (dem_core.configuration.config)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 import yaml
 
-from dem_core.config import (
+from dem_core.configuration.config import (
     ConfigError,
     SimulationConfig,
     config_to_dict,

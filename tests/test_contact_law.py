@@ -16,7 +16,8 @@ import pytest
 from scipy.integrate import quad
 
 import dem_core as dc
-from dem_core.contact import (
+from dem_core.configuration.system import GRAIN, INTRUDER, system_from_config
+from dem_core.physics.contact import (
     contact_force,
     damping_beta,
     effective_modulus,
@@ -25,7 +26,6 @@ from dem_core.contact import (
     normal_elastic_energy,
     normal_stiffness,
 )
-from dem_core.system import GRAIN, INTRUDER, system_from_config
 
 # Paper Table I: polyurethane grains, d = 4 and 5 mm, h = 3.2 mm.
 E_PU, NU_PU = 4.14e6, 0.5
@@ -42,7 +42,7 @@ def approx(expected, rel=1e-12, abs=0.0):
 
 
 def f_ref(x: float) -> float:
-    """Herman's fit written out from docs/model.md §2 (independent of dem_core.contact)."""
+    """Herman's fit written out from docs/model.md §2 (independent of dem_core.physics.contact)."""
     return (0.9117 * x * x + 0.2722 * x + 0.003324) / (x * x + 1.524 * x + 0.03159)
 
 
@@ -157,7 +157,7 @@ def test_normal_energy_matches_quadrature_tiny_overlap(geom, delta):
 
 def test_normal_energy_is_continuous_at_the_series_switch():
     """Series (x < 0.002) and closed form (x >= 0.002) agree where they meet."""
-    from dem_core.contact import _X_SERIES, herman_x_f_integral
+    from dem_core.physics.contact import _X_SERIES, herman_x_f_integral
 
     below = herman_x_f_integral(_X_SERIES * (1 - 1e-12))
     above = herman_x_f_integral(_X_SERIES)

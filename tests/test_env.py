@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import undulate_env
-from dem_core.cache import cached_packing
+from dem_core.preparation.cache import cached_packing
 from undulate_env.granular_intruder import GranularIntruderEnv
 
 KW = {"n_packings": 2}  # two cached packings keep first runs short

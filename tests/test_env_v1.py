@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import undulate_env
-from agents.policies import drive_angle
-from dem_core.cache import cache_path, cached_packing
+from agents.sweeps.policies import drive_angle
+from dem_core.preparation.cache import cache_path, cached_packing
 from undulate_env import V1_DEFAULTS, Schedule, schedule_from_vector
 from undulate_env import packings as env_packings
 from undulate_env.schedules import SEARCH_BOUNDS, WAVEFORMS, waveform_value

@@ -9,9 +9,9 @@ import sys
 import textwrap
 
 from agents.cli import main, summary_table
-from dem_core import notices
-from dem_core.cache import cached_packing
-from dem_core.packing import PackingProtocol
+from dem_core.preparation.cache import cached_packing
+from dem_core.preparation.packing import PackingProtocol
+from dem_core.support import notices
 
 
 def test_cold_kernel_is_detected_and_announced_once(tmp_path) -> None:
@@ -27,7 +27,7 @@ def test_cold_kernel_is_detected_and_announced_once(tmp_path) -> None:
         import sys
         sys.path.insert(0, sys.argv[1])
         from tiny_kernel import twice
-        from dem_core import notices
+        from dem_core.support import notices
         print("cold" if notices.is_cold(twice) else "warm")
         notices.announce_compile([twice])
         notices.announce_compile([twice])  # once per process

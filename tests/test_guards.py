@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import dem_core as dc
-from dem_core.system import GRAIN, INTRUDER, system_from_config
+from dem_core.configuration.system import GRAIN, INTRUDER, system_from_config
 
 R = 2.0e-3
 DT = 3.2e-6

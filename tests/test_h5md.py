@@ -10,10 +10,10 @@ import numpy as np
 import pyh5md
 import pytest
 
-from agents.metrics import METRIC_UNITS
-from agents.run import RUN_FORMAT_VERSION, RunSpec, execute, load_run, validate_run_file
-from dem_core.h5md import AUTHOR_ENV, missing_units
-from dem_core.trajectory import TRAJECTORY_VERSION, TrajectoryWriter, read_trajectory
+from agents.sweeps.metrics import METRIC_UNITS
+from agents.sweeps.run import RUN_FORMAT_VERSION, RunSpec, execute, load_run, validate_run_file
+from dem_core.storage.h5md import AUTHOR_ENV, missing_units
+from dem_core.storage.trajectory import TRAJECTORY_VERSION, TrajectoryWriter, read_trajectory
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -73,7 +73,7 @@ def test_a_run_file_reads_with_pyh5md(run_file) -> None:
         assert pyh5md.element(near, "contact_force_sectors").value.shape[1] == 16
         metrics = f["observables/metrics"]
         for name in metrics:
-            assert name in METRIC_UNITS, f"metric {name!r} has no unit in agents.metrics"
+            assert name in METRIC_UNITS, f"metric {name!r} has no unit in agents.sweeps.metrics"
             element = pyh5md.element(metrics, name)
             assert element.element_type == "FixedElement"
             assert element.value.attrs.get("unit") == METRIC_UNITS[name]

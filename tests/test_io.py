@@ -1,4 +1,5 @@
-"""HDF5 snapshots and trajectories (dem_core.io): exact restart, round trips, atomic writes."""
+"""HDF5 snapshots and trajectories (dem_core.storage.io): exact restart, round trips, atomic
+writes."""
 
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ import numpy as np
 import pytest
 
 import dem_core
-from dem_core.builders import two_disks
-from dem_core.config import load_config
-from dem_core.files import write_hdf5_atomic as write_atomic
-from dem_core.io import (
+from dem_core.configuration.config import load_config
+from dem_core.configuration.system import Bodies, ContactTable, System
+from dem_core.engine.builders import two_disks
+from dem_core.engine.simulation import Simulation, State
+from dem_core.storage.io import (
     LEDGER_COLUMNS,
     SNAPSHOT_FORMAT,
     SNAPSHOT_VERSION,
@@ -25,8 +27,7 @@ from dem_core.io import (
     read_trajectory,
     save_snapshot,
 )
-from dem_core.simulation import Simulation, State
-from dem_core.system import Bodies, ContactTable, System
+from dem_core.support.files import write_hdf5_atomic as write_atomic
 
 COMPARED = ("x", "y", "vx", "vy", "omega", "ledger")
 
@@ -192,7 +193,7 @@ def test_snapshot_write_failure_keeps_the_old_snapshot(
     path = tmp_path / "snap.h5"
     save_snapshot(driven, path)
     before = path.read_bytes()
-    import dem_core.snapshot as snapshot_mod
+    import dem_core.storage.snapshot as snapshot_mod
 
     def boom(group, arrays):
         raise OSError("no space left on device")

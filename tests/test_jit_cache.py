@@ -1,4 +1,5 @@
-"""dem_core.jit_cache: a cached kernel is flushed when the dem_core sources it depends on change."""
+"""dem_core.support.jit_cache: a cached kernel is flushed when the dem_core sources it depends on
+change."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dem_core import jit_cache
-from dem_core.observables import sectors_kernel
+from dem_core.measurement.observables import sectors_kernel
+from dem_core.support import jit_cache
 
 
 def _stamp() -> Path:

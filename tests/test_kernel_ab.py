@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from dem_core.packing import PackingProtocol, prepare_packing
-from dem_core.snapshot import save_snapshot
+from dem_core.preparation.packing import PackingProtocol, prepare_packing
+from dem_core.storage.snapshot import save_snapshot
 
 ROOT = Path(__file__).resolve().parent.parent
 

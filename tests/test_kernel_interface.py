@@ -1,12 +1,13 @@
-"""The kernel's public interface (dem_core.kernel): input bundles, the workspace allocator, the
-single and the batched step entry points."""
+"""The kernel's public interface (dem_core.engine.kernel): input bundles, the workspace allocator,
+the single and the batched step entry points."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from dem_core.integrator import OK
-from dem_core.kernel import (
+from dem_core.configuration.system import Bodies
+from dem_core.engine.integrator import OK
+from dem_core.engine.kernel import (
     BodyArrays,
     Parameters,
     StateArrays,
@@ -15,8 +16,7 @@ from dem_core.kernel import (
     allocate_workspace,
     resize_workspace,
 )
-from dem_core.simulation import State
-from dem_core.system import Bodies
+from dem_core.engine.simulation import State
 
 
 def test_bundles_mirror_their_owners() -> None:

@@ -41,15 +41,15 @@ PACKAGES = ("dem_core", "undulate_env", "agents", "benchmarks")
 
 #: (module path, attribute): private names of other libraries, read on purpose.
 THIRD_PARTY = {
-    ("agents/sweep.py", "_exit"): "os._exit: a worker's hard stop",
-    ("agents/cli_args.py", "_actions"): "argparse has no public list of a parser's actions",
-    ("agents/cli_args.py", "_SubParsersAction"): "argparse",
-    ("agents/cli_args.py", "_HelpAction"): "argparse",
-    ("dem_core/jit_cache.py", "_cache"): "a Numba dispatcher's on-disk cache",
+    ("agents/sweeps/sweep.py", "_exit"): "os._exit: a worker's hard stop",
+    ("agents/common/cli_args.py", "_actions"): "argparse has no public list of a parser's actions",
+    ("agents/common/cli_args.py", "_SubParsersAction"): "argparse",
+    ("agents/common/cli_args.py", "_HelpAction"): "argparse",
+    ("dem_core/support/jit_cache.py", "_cache"): "a Numba dispatcher's on-disk cache",
     ("undulate_env/vector.py", "_add_info"): "Gymnasium's info batching for VectorEnv subclasses",
-    ("dem_core/notices.py", "_cache"): "a Numba dispatcher's on-disk cache (is it cold?)",
-    ("dem_core/notices.py", "_cache_file"): "its index file",
-    ("dem_core/notices.py", "_load_index"): "Numba's own reading of that index",
+    ("dem_core/support/notices.py", "_cache"): "a Numba dispatcher's on-disk cache (is it cold?)",
+    ("dem_core/support/notices.py", "_cache_file"): "its index file",
+    ("dem_core/support/notices.py", "_load_index"): "Numba's own reading of that index",
     ("tests/test_jit_cache.py", "_cache"): "a Numba dispatcher's on-disk cache",
 }
 #: The public API of named tuples (the kernel bundles) starts with an underscore.
@@ -120,10 +120,10 @@ def test_tests_use_public_accessors() -> None:
 @pytest.mark.parametrize(
     "code",
     [
-        "from dem_core.integrator import _strip_forces\n",
+        "from dem_core.engine.integrator import _strip_forces\n",
         "from . import _jit\n",
         "import dem_core._jit\n",
-        "from dem_core import integrator as k\nk._first_error\n",
+        "from dem_core.engine import integrator as k\nk._first_error\n",
         "def f(sim):\n    return sim._work\n",
         "env.unwrapped._episode.finish(sim)\n",
     ],
@@ -134,7 +134,7 @@ def test_the_check_catches(code: str) -> None:
 
 def test_the_check_allows_public_and_own_names() -> None:
     code = (
-        "from dem_core.kernel import advance_batch, Workspace\n"
+        "from dem_core.engine.kernel import advance_batch, Workspace\n"
         "class A:\n    def f(self):\n        return self._x, Workspace._fields, w._replace()\n"
     )
     assert violations(Path("undulate_env/example.py"), code) == []
@@ -155,10 +155,10 @@ PUBLIC_SETTERS = {"strips"}
 #: (module, attribute) writes on other objects, each on purpose.
 FIELD_WRITES = {
     ("agents/cli.py", "scale"): "the module's own progress-bar object",
-    ("agents/evaluate.py", "training"): "SB3 VecNormalize's documented eval switch",
-    ("agents/evaluate.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
-    ("agents/ppo_study.py", "training"): "SB3 VecNormalize's documented eval switch",
-    ("agents/ppo_study.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
+    ("agents/rl/evaluate.py", "training"): "SB3 VecNormalize's documented eval switch",
+    ("agents/rl/evaluate.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
+    ("agents/rl/ppo_study.py", "training"): "SB3 VecNormalize's documented eval switch",
+    ("agents/rl/ppo_study.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
     ("benchmarks/throughput.py", "*"): "the benchmark's own result records (Window)",
 }
 
@@ -200,11 +200,17 @@ def facade_violations(rel: str, source: str, public: set[str]) -> list[str]:
         parts = module.split(".")
         if parts[0] != "dem_core" or len(parts) < 2:
             continue
-        inner = ".".join(parts[:2])
-        # ``from dem_core import X`` names a module only if X is one (``dem_core.observables``)
-        if inner not in allowed and (ROOT / "dem_core" / f"{parts[1]}.py").exists():
-            bad.append(f"{rel}:{line}: imports the inner module {inner}")
+        # ``from dem_core.engine import X`` names a module only if X is one (``kernel``); a part
+        # (``dem_core.engine``) is a folder of modules, not an API
+        if not _is_module_file(module) or module in allowed:
+            continue
+        bad.append(f"{rel}:{line}: imports the inner module {module}")
     return bad
+
+
+def _is_module_file(dotted: str) -> bool:
+    """``dem_core.engine.kernel`` names a file ``dem_core/engine/kernel.py``."""
+    return (ROOT / Path(*dotted.split("."))).with_suffix(".py").is_file()
 
 
 def string_access_violations(rel: str, source: str) -> list[str]:
@@ -301,29 +307,40 @@ def test_imports_go_down_the_floors(package: str) -> None:
     assert not bad, "imports of an upper floor:\n" + "\n".join(bad)
 
 
+def _run_time_imports(path: Path, source: str | None = None) -> set[str]:
+    """The project modules one file of dem_core or agents imports at run time, as dotted names
+    (relative imports resolved; ``if TYPE_CHECKING:`` blocks skipped: annotations only)."""
+    tree = ast.parse(path.read_text() if source is None else source)
+    typing_only = {
+        id(sub) for node in ast.walk(tree)
+        if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
+        for sub in ast.walk(node)
+    }  # fmt: skip
+    package = _module_name(path) if path.name == "__init__.py" else _module_name(path.parent)
+    out = set()
+    for node in ast.walk(tree):
+        if id(node) in typing_only or not isinstance(node, ast.ImportFrom):
+            continue
+        if node.level:
+            base = package.split(".")[: len(package.split(".")) - node.level + 1]
+            module = ".".join([*base, *([node.module] if node.module else [])])
+        elif (node.module or "").split(".")[0] in PACKAGES:
+            module = node.module
+        else:
+            continue
+        for alias in node.names:  # ``from . import h5md``: the module h5md
+            if _is_module_file(f"{module}.{alias.name}"):
+                out.add(f"{module}.{alias.name}")
+            elif _is_module_file(module):
+                out.add(module)
+    return out - {_module_name(path)}
+
+
 def test_dem_core_modules_import_one_another_without_a_cycle() -> None:
-    graph: dict[str, set[str]] = {}
-    for path in _files("dem_core"):
-        name = path.stem
-        deps = set()
-        tree = ast.parse(path.read_text())
-        typing_only = {  # ``if TYPE_CHECKING:`` imports: annotations, not run-time imports
-            id(sub) for node in ast.walk(tree)
-            if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
-            for sub in ast.walk(node)
-        }  # fmt: skip
-        for node in ast.walk(tree):
-            if id(node) in typing_only:
-                continue
-            if isinstance(node, ast.ImportFrom) and node.level == 1:
-                if node.module:
-                    deps.add(node.module.split(".")[0])
-                else:
-                    deps.update(a.name for a in node.names)
-            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("dem_core."):
-                deps.add(node.module.split(".")[1])
-        graph[name] = {d for d in deps if d != name and d != "__init__"}
-    graph.pop("__init__", None)  # the facade imports everything; nothing imports it
+    graph = {
+        _module_name(p): {d for d in _run_time_imports(p) if d.startswith("dem_core.")}
+        for p in _files("dem_core") if p.name != "__init__.py"
+    }  # fmt: skip  (the facade and the parts' __init__ import nothing that imports them back)
     cycles = []
     state: dict[str, int] = {}
 
@@ -342,32 +359,61 @@ def test_dem_core_modules_import_one_another_without_a_cycle() -> None:
     assert not cycles, "import cycles inside dem_core:\n" + "\n".join(cycles)
 
 
-def test_dem_core_parts_depend_only_on_the_parts_above() -> None:
+def _part_order_violations(
+    package: str, parts: tuple[str, ...], files: list[tuple[Path, str | None]] | None = None
+) -> list[str]:
+    """Imports of a later part by a module of ``package`` (parts in order of dependence); a
+    module outside every part (``agents/cli.py``) may import any part. ``files``: (path, source)
+    pairs instead of the package's files on disk."""
+    rank = {f"{package}.{part}": k for k, part in enumerate(parts)}
+
+    def part_of(module: str) -> str | None:
+        return next((p for p in rank if module == p or module.startswith(p + ".")), None)
+
+    bad = []
+    for path, source in files if files is not None else [(p, None) for p in _files(package)]:
+        own = part_of(_module_name(path))
+        if own is None:
+            continue
+        for dep in sorted(_run_time_imports(path, source)):
+            theirs = part_of(dep)
+            if theirs is not None and rank[theirs] > rank[own]:
+                bad.append(f"{path.relative_to(ROOT)}: {own} imports {dep} (a later part)")
+    return bad
+
+
+def test_dem_core_parts_are_its_folders_in_order_of_dependence() -> None:
     import dem_core
 
-    layer = {m: k for k, (_, mods) in enumerate(dem_core.LAYERS) for m in mods}
-    modules = {p.stem for p in _files("dem_core")} - {"__init__"}
-    assert sorted(layer) == sorted(modules), "every module in exactly one part of LAYERS"
-    bad = []
-    for path in _files("dem_core"):
-        if path.stem == "__init__":
-            continue
-        tree = ast.parse(path.read_text())
-        typing_only = {
-            id(sub) for node in ast.walk(tree)
-            if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
-            for sub in ast.walk(node)
-        }  # fmt: skip
-        for node in ast.walk(tree):
-            if id(node) in typing_only or not (isinstance(node, ast.ImportFrom) and node.level):
-                continue
-            deps = [node.module.split(".")[0]] if node.module else [a.name for a in node.names]
-            for dep in deps:
-                if dep in layer and layer[dep] > layer[path.stem]:
-                    bad.append(f"dem_core/{path.name}:{node.lineno}: {path.stem} "
-                               f"({dem_core.LAYERS[layer[path.stem]][0]}) imports {dep} "
-                               f"({dem_core.LAYERS[layer[dep]][0]})")  # fmt: skip
+    listed = {f"dem_core.{part}.{m}" for part, mods in dem_core.LAYERS for m in mods}
+    found = {_module_name(p) for p in _files("dem_core") if p.name != "__init__.py"}
+    assert listed == found, f"LAYERS and the folders differ: {sorted(listed ^ found)}"
+    assert not list((ROOT / "dem_core").glob("[!_]*.py")), "every module lies in a part"
+    bad = _part_order_violations("dem_core", tuple(part for part, _ in dem_core.LAYERS))
     assert not bad, "imports of a later part:\n" + "\n".join(bad)
+
+
+def test_agents_parts_depend_only_on_the_parts_above() -> None:
+    import agents
+
+    folders = {p.parent.name for p in _files("agents") if p.parent != ROOT / "agents"}
+    assert set(agents.PARTS) == folders
+    bad = _part_order_violations("agents", agents.PARTS)
+    assert not bad, "imports of a later part:\n" + "\n".join(bad)
+
+
+def test_the_part_order_check_catches_a_later_part() -> None:
+    import dem_core
+
+    parts = tuple(p for p, _ in dem_core.LAYERS)
+    probe = ROOT / "dem_core" / "physics" / "probe.py"  # not written: its source is given
+    later = "from ..engine.simulation import Simulation\nfrom . import contact\n"
+    assert _part_order_violations("dem_core", parts, [(probe, later)]) == [
+        "dem_core/physics/probe.py: dem_core.physics imports dem_core.engine.simulation "
+        "(a later part)"
+    ]
+    earlier = "from ..support.jit import njit\nfrom .contact import normal_force\n"
+    assert _part_order_violations("dem_core", parts, [(probe, earlier)]) == []
 
 
 @pytest.mark.parametrize("package", ["undulate_env", "agents"])
@@ -420,10 +466,10 @@ def test_no_private_names_of_third_party_base_classes(package: str) -> None:
     [
         ("direction", "dem_core/x.py", "import gymnasium\n"),
         ("direction", "dem_core/x.py", "def f():\n    from agents import metrics\n"),
-        ("direction", "undulate_env/x.py", "from agents.run import RunSpec\n"),
-        ("facade", "undulate_env/x.py", "from dem_core.integrator import OK\n"),
-        ("facade", "agents/x.py", "import dem_core.neighbors\n"),
-        ("facade", "agents/x.py", "from dem_core import integrator\n"),
+        ("direction", "undulate_env/x.py", "from agents.sweeps.run import RunSpec\n"),
+        ("facade", "undulate_env/x.py", "from dem_core.engine.integrator import OK\n"),
+        ("facade", "agents/x.py", "import dem_core.physics.neighbors\n"),
+        ("facade", "agents/x.py", "from dem_core.engine import integrator\n"),
         ("strings", "agents/x.py", "getattr(sim, '_work')\n"),
         ("strings", "agents/x.py", "setattr(venv, '_seeds', [1])\n"),
         ("strings", "agents/x.py", "vars(sim)['_work']\n"),
@@ -449,8 +495,8 @@ def test_the_architecture_checks_allow_public_use() -> None:
     import dem_core
 
     code = (
-        "import dem_core\nfrom dem_core import Simulation\nfrom dem_core.kernel import OK\n"
-        "from dem_core import observables as obs\ngetattr(sim, 'state')\n"
+        "import dem_core\nfrom dem_core import Simulation\nfrom dem_core.engine.kernel import OK\n"
+        "from dem_core.measurement import observables as obs\ngetattr(sim, 'state')\n"
         "class A:\n    def f(self):\n        self.x = 1\n        sim.strips = 2\n"
     )
     public = set(dem_core.PUBLIC_MODULES)

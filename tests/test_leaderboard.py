@@ -1,4 +1,4 @@
-"""The schedule search and the leaderboard (agents.leaderboard, agents.leaderboard_report):
+"""The schedule search and the leaderboard (agents.rl.leaderboard, agents.rl.leaderboard_report):
 a resumable CMA-ES search on the sweep engine's executors (inline, local processes, a real Dask
 LocalCluster), the held-out evaluation, and the report's statistics against scipy."""
 
@@ -11,8 +11,9 @@ import optuna
 import pytest
 from scipy import stats
 
-from agents import leaderboard as lb
-from agents import leaderboard_report as rep
+from agents.common import stats as S
+from agents.rl import leaderboard as lb
+from agents.rl import leaderboard_report as rep
 from undulate_env import Schedule
 
 FAST = {"max_episode_steps": 2}
@@ -108,10 +109,10 @@ def test_evaluate_and_report(tmp_path) -> None:
 
 
 def test_statistics() -> None:
-    m, h, n = rep.mean_ci([1.0, 2.0, 3.0, 4.0])
+    m, h, n = S.mean_ci([1.0, 2.0, 3.0, 4.0])
     assert (m, n) == (2.5, 4)
     assert h == pytest.approx(stats.t.ppf(0.975, 3) * np.std([1, 2, 3, 4], ddof=1) / 2)
-    assert rep.t_quantile(16) == pytest.approx(2.131, rel=1e-3)
+    assert S.t_quantile(16) == pytest.approx(2.131, rel=1e-3)
     assert rep.iqm([1, 2, 3, 4, 100, -100, 2.5, 2.5]) == pytest.approx(2.5)
     point, lo, hi = rep.stratified_iqm_ci({0: [1.0, 2.0, 3.0, 4.0], 1: [2.0, 3.0, 4.0, 5.0]})
     assert lo <= point <= hi and point == pytest.approx(3.0)

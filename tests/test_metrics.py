@@ -7,17 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from agents import metrics as M
-from agents.policies import (
+from agents.sweeps import metrics as M
+from agents.sweeps.policies import (
     AfterJamPolicy,
     ConstantAnglePolicy,
     SinusoidPolicy,
     drive_angle,
     make_policy,
 )
-from dem_core.builders import disk_on_plate
-from dem_core.minimum_model import herman_contact_stiffness, natural_frequency, omega_0
-from dem_core.system import INTRUDER
+from dem_core.configuration.system import INTRUDER
+from dem_core.engine.builders import disk_on_plate
+from dem_core.measurement.minimum_model import herman_contact_stiffness, natural_frequency, omega_0
 
 
 # ------------------------------------------------------------------------------ displacement

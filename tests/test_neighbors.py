@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dem_core.neighbors import build_half_list, carry_history, classify_large
+from dem_core.physics.neighbors import build_half_list, carry_history, classify_large
 
 
 @pytest.fixture(scope="module")

@@ -24,10 +24,10 @@ import pytest
 import yaml
 
 from agents.cli import build_parser, main
-from agents.sweep import clean_temp_files, load_sweep, run_sweep
-from dem_core.cache import cached_packing
-from dem_core.config import ConfigError, load_config
-from dem_core.packing import PackingProtocol
+from agents.sweeps.sweep import clean_temp_files, load_sweep, run_sweep
+from dem_core.configuration.config import ConfigError, load_config
+from dem_core.preparation.cache import cached_packing
+from dem_core.preparation.packing import PackingProtocol
 
 ROOT = Path(__file__).resolve().parent.parent
 FAST = {"growth_stages": 20, "steps_per_stage": 200, "relax_steps": 2000}
@@ -133,7 +133,7 @@ def test_set_drive_rejects_a_negative_amplitude() -> None:
 
 
 def test_time_step_is_checked_against_contact_and_rayleigh_times(tmp_path, capsys) -> None:
-    from dem_core.timestep import TimeStepWarning, time_scales
+    from dem_core.configuration.timestep import TimeStepWarning, time_scales
 
     ts = time_scales(load_config("paper"))
     assert 8e-5 < ts.rayleigh_time < 9e-5 and "intruder" in ts.rayleigh_body
@@ -227,7 +227,7 @@ def test_train_refuses_an_existing_training(tmp_path, capsys) -> None:
     assert main(["train", cfg, "--out", str(out), "--quiet"]) == 2
     assert "pass --overwrite" in capsys.readouterr().err
     assert (out / "model.zip").read_bytes() == b"old model"
-    from agents.train import ConfigError, check_out_dir, set_aside
+    from agents.rl.train import ConfigError, check_out_dir, set_aside
 
     # no manifest and no train_info.json: not a training's folder, --overwrite leaves it alone
     with pytest.raises(ConfigError, match="not written by undulate train"):
@@ -242,7 +242,7 @@ def test_train_refuses_an_existing_training(tmp_path, capsys) -> None:
 
 # ------------------------------------------------------------------------------ one sweep
 def test_plot_draws_exactly_one_sweep_with_seed_spread(tmp_path, cache, capsys) -> None:
-    from agents.plots import load_sweep_runs, seed_stats
+    from agents.sweeps.plots import load_sweep_runs, seed_stats
 
     out = tmp_path / "out"
     cfg = _sweep_file(tmp_path, seeds=[0, 1])
@@ -286,11 +286,11 @@ def test_plot_of_a_sweep_whose_runs_all_failed_says_so(tmp_path, cache, capsys) 
 
 # ------------------------------------------------------------------------------ temp files
 def test_temp_cleanup_never_judges_another_hosts_pid(tmp_path) -> None:
-    from dem_core.files import temp_path
+    from dem_core.support.files import temp_path
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()  # fmt: skip
-    from dem_core.files import hostname
+    from dem_core.support.files import hostname
 
     mine = temp_path(tmp_path / "a.h5").name
     assert f".tmp-{hostname()}-" in mine
@@ -329,8 +329,9 @@ def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
 
 # ------------------------------------------------------------------------------ help, version
 def test_version_and_help_on_every_option(capsys) -> None:
-    from agents import evaluate, reproduce, train
-    from agents.cli_args import undocumented_options
+    from agents.common.cli_args import undocumented_options
+    from agents.rl import evaluate, train
+    from agents.sweeps import reproduce
 
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
@@ -341,7 +342,7 @@ def test_version_and_help_on_every_option(capsys) -> None:
 
 
 def test_paper_system_uses_the_packing_cache(tmp_path) -> None:
-    from dem_core.cache import paper_system
+    from dem_core.preparation.cache import paper_system
 
     a = paper_system("small", 0.807, seed=3, cache_dir=tmp_path)
     assert len(list(tmp_path.glob("*.h5"))) == 1

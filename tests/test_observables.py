@@ -1,5 +1,5 @@
-"""Near-intruder observables (dem_core.observables) against the integrator and independent
-geometry: force sums equal advance's, areas exact, contacts and sectors as defined."""
+"""Near-intruder observables (dem_core.measurement.observables) against the integrator and
+independent geometry: force sums equal advance's, areas exact, contacts and sectors as defined."""
 
 from __future__ import annotations
 
@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from dem_core.builders import disk_against_wall
-from dem_core.cache import cached_packing
-from dem_core.observables import (
+from dem_core.configuration.system import GRAIN
+from dem_core.engine.builders import disk_against_wall
+from dem_core.engine.simulation import Simulation
+from dem_core.measurement.observables import (
     WALL_X_HI,
     body_forces,
     circle_box_area,
@@ -23,8 +24,7 @@ from dem_core.observables import (
     intruder_contact_force,
     local_packing_fraction,
 )
-from dem_core.simulation import Simulation
-from dem_core.system import GRAIN
+from dem_core.preparation.cache import cached_packing
 
 D_INT = 0.016
 
@@ -209,7 +209,7 @@ def test_grain_contacts_and_sectors(driven: Simulation) -> None:
 
 def test_sector_orientation() -> None:
     """A single grain-grain contact straight above the centre lands in sector n/4."""
-    from dem_core.builders import two_disks
+    from dem_core.engine.builders import two_disks
 
     sim = two_disks("small", separation=0.0039)  # overlapping along x at the origin
     f = contact_forces(sim)

@@ -1,5 +1,6 @@
 """No function in ``dem_core/`` or ``undulate_env/`` takes more than 16 parameters: the kernels
-pass the bundles of :mod:`dem_core.kernel` (and small tuples) instead of long argument lists."""
+pass the bundles of :mod:`dem_core.engine.kernel` (and small tuples) instead of long argument
+lists."""
 
 from __future__ import annotations
 

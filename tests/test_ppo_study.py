@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import ppo_report as rep
-from agents import ppo_study as st
-from agents.train import load_train_config, train
+from agents.rl import ppo_report as rep
+from agents.rl import ppo_study as st
+from agents.rl.train import load_train_config, train
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -56,7 +56,7 @@ def test_frontier_is_the_time_sharing_hull() -> None:
     assert rep.frontier_ppe(hull, 2.0, F0) == pytest.approx(2.0 / 3.0)  # P = 3 at v = 2
     assert rep.frontier_ppe(hull, 0.1, F0) == pytest.approx(1.0)  # below: the slowest point's
     assert rep.frontier_ppe(hull, 9.0, F0) == pytest.approx(3.0 / 5.0)  # above: the fastest's
-    assert rep.mean_ci([1.0, 2.0, 3.0])[1] == pytest.approx(4.303 / math.sqrt(3.0))
+    assert rep.mean_ci([1.0, 2.0, 3.0])[1] == pytest.approx(4.302653 / math.sqrt(3.0), rel=1e-6)
 
 
 def test_batched_rollout_rows_and_resume(tmp_path: Path) -> None:
@@ -109,7 +109,7 @@ def test_train_saves_untrained_checkpoint_and_frame_stack(tmp_path: Path) -> Non
                                          "ppo_angle@small"]  # fmt: skip
     assert {int(r["elapsed_steps"]) for r in tr} == {3}
     # the single-env actor of `undulate evaluate` stacks the same way
-    from agents.evaluate import ppo_actor
+    from agents.rl.evaluate import ppo_actor
 
     act = ppo_actor(model, None, n_stack=2)
     a = act(np.zeros(15, dtype=np.float32), {"elapsed_steps": 0})

@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 
 from agents.cli import main
-from agents.sweep import SweepError, load_sweep
+from agents.sweeps.sweep import SweepError, load_sweep
 from dem_core import load_config
-from dem_core.config import ConfigError
-from dem_core.presets import PACKAGE, PresetError, bundled_root, names, resolve
+from dem_core.configuration.config import ConfigError
+from dem_core.configuration.presets import PACKAGE, PresetError, bundled_root, names, resolve
 
 tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
 

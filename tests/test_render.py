@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from dem_core import load_config, system_from_config
-from dem_core.simulation import Simulation
-from dem_core.system import GRAIN, INTRUDER
+from dem_core.configuration.system import GRAIN, INTRUDER
+from dem_core.engine.simulation import Simulation
 from undulate_env.granular_intruder import GranularIntruderEnv
 from undulate_env.render import ARROW, render_frame
 from undulate_env.render import INTRUDER as INTRUDER_RGB

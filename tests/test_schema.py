@@ -1,5 +1,5 @@
-"""The declarative input schemas (dem_core.schema): a table over every declared key, one bad value
-of each kind, for every input; and the hostile-user cases they were written for."""
+"""The declarative input schemas (dem_core.support.schema): a table over every declared key, one bad
+value of each kind, for every input; and the hostile-user cases they were written for."""
 
 from __future__ import annotations
 
@@ -16,11 +16,11 @@ import yaml
 from pydantic import BaseModel
 
 from agents.cli import main, schemas
-from agents.run import _RUN_RULES, RunSpec
-from agents.sweep import SweepError, sweep_file_model, sweep_from_dict
-from agents.train import ConfigError as TrainConfigError
-from agents.train import Normalize, TrainConfig, load_train_config
-from dem_core.config import (
+from agents.rl.train import ConfigError as TrainConfigError
+from agents.rl.train import Normalize, TrainConfig, load_train_config
+from agents.sweeps.run import _RUN_RULES, RunSpec
+from agents.sweeps.sweep import SweepError, sweep_file_model, sweep_from_dict
+from dem_core.configuration.config import (
     BASAL_RULES,
     CONTACT_KEYS,
     ConfigError,
@@ -30,8 +30,8 @@ from dem_core.config import (
     SimulationConfig,
     load_config,
 )
-from dem_core.packing import PackingProtocol
-from dem_core.schema import Kind, arguments_model, kind_of
+from dem_core.preparation.packing import PackingProtocol
+from dem_core.support.schema import Kind, arguments_model, kind_of
 from undulate_env.task import ARGUMENT_RULES, TaskSpec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -290,7 +290,7 @@ def test_plots_only_on_a_missing_run_folder_changes_nothing(tmp_path, capsys) ->
 
 
 def test_fewer_rows_never_replace_a_table(tmp_path) -> None:
-    from agents.outputs import ReplaceError, refuse_fewer_rows
+    from agents.common.outputs import ReplaceError, refuse_fewer_rows
 
     table = tmp_path / "t.csv"
     table.write_text("h\n1\n2\n3\n")
@@ -340,7 +340,7 @@ def test_a_file_size_limit_is_one_line_and_leaves_no_temp(quick_protocol_overrid
     import sys
 
     cache = tmp_path / "cache"
-    from dem_core.cache import cached_packing
+    from dem_core.preparation.cache import cached_packing
 
     cached_packing("small", 0.807, 0, PackingProtocol(**quick_protocol_overrides), cache_dir=cache)
     out = tmp_path / "out" / "run.h5"

@@ -12,8 +12,16 @@ import numpy as np
 import pytest
 
 import dem_core
-from dem_core.builders import two_disks
-from dem_core.files import (
+from dem_core.engine.builders import two_disks
+from dem_core.measurement.jam import (
+    JAMMED,
+    LEGACY_OUTCOMES,
+    OUTCOMES,
+    REACHED,
+    TIME_CAP,
+    JamDetector,
+)
+from dem_core.support.files import (
     atomic_path,
     clean_temp_files,
     hostname,
@@ -21,8 +29,7 @@ from dem_core.files import (
     temp_path,
     write_text_atomic,
 )
-from dem_core.hashing import content_hash, json_hash, to_json
-from dem_core.jam import JAMMED, LEGACY_OUTCOMES, OUTCOMES, REACHED, TIME_CAP, JamDetector
+from dem_core.support.hashing import content_hash, json_hash, to_json
 
 
 # ------------------------------------------------------------------------------ atomic writes
@@ -62,7 +69,7 @@ def test_stale_temp_files_of_this_host_only_are_removed(tmp_path: Path) -> None:
 
 # ------------------------------------------------------------------------------ version
 def test_one_code_version_everywhere() -> None:
-    from agents import run
+    from agents.sweeps import run
 
     v = dem_core.code_version()
     assert v.startswith(dem_core.__version__)
@@ -75,8 +82,8 @@ B = {"t": np.linspace(0.0, 1.0, 3)}
 
 
 def test_content_hashes_keep_the_digests_files_already_store() -> None:
-    # Computed with the two former implementations (dem_core.io and agents.run): snapshots
-    # and run files written before the merge must still verify.
+    # Computed with the two former implementations (dem_core.storage.io and agents.sweeps.run):
+    # snapshots and run files written before the merge must still verify.
     snapshot_style = content_hash(A, scalars={"dt": 3.2e-6, "names": ["a"]})
     assert snapshot_style == "06fcb084a9377d61adca2c2c143f4dc3cd625ed25447b950ab1973ad1f2be5c2"
     run_style = content_hash(A, B, {})

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from dem_core import SimulationError
-from dem_core.snapshot import load_snapshot, save_snapshot
+from dem_core.storage.snapshot import load_snapshot, save_snapshot
 
 
 @pytest.fixture(scope="module")

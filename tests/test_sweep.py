@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 import yaml
 
-from agents import metrics as M
-from agents.run import RunSpec, execute, load_run, validate_run_file
-from agents.sweep import SweepError, clean_temp_files, load_sweep, run_sweep, sweep_from_dict
-from dem_core.cache import cached_packing
-from dem_core.files import hostname
-from dem_core.packing import PackingProtocol
+from agents.sweeps import metrics as M
+from agents.sweeps.run import RunSpec, execute, load_run, validate_run_file
+from agents.sweeps.sweep import SweepError, clean_temp_files, load_sweep, run_sweep, sweep_from_dict
+from dem_core.preparation.cache import cached_packing
+from dem_core.preparation.packing import PackingProtocol
+from dem_core.support.files import hostname
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -229,7 +229,7 @@ def test_temp_files_of_dead_writers_are_removed(tmp_path: Path) -> None:
 
 # ------------------------------------------------------------------------------ reproduction
 def test_reproduce_collects_plots_and_compares(tiny, tmp_path: Path, cache: str) -> None:
-    from agents.reproduce import SWEEPS, read_summary, reproduce
+    from agents.sweeps.reproduce import SWEEPS, read_summary, reproduce
 
     for name in SWEEPS:  # every sweep of the report is a valid sweep file
         load_sweep(ROOT / "configs" / "sweeps" / "repro" / f"{name}.yaml")
@@ -251,7 +251,7 @@ def test_reproduce_collects_plots_and_compares(tiny, tmp_path: Path, cache: str)
 def test_basal_study_collects_both_rules_and_draws(
     tmp_path: Path, cache: str, tiny, quick_protocol
 ) -> None:
-    from agents.basal_study import BASAL_DIR, SWEEPS, basal_study
+    from agents.sweeps.basal_study import BASAL_DIR, SWEEPS, basal_study
 
     for name in SWEEPS:  # every sweep of the study is a valid sweep file in the paper's box
         sweep = load_sweep(BASAL_DIR / f"{name}.yaml")
@@ -281,7 +281,7 @@ def test_basal_study_before_drive_points_have_intervals_over_packings(
 ) -> None:
     """The coulomb_before_drive part: one row per point with its packings, CIs, figures; the
     first rules' tables are not touched when only its runs exist."""
-    from agents.basal_study import basal_study
+    from agents.sweeps.basal_study import basal_study
 
     runs = tmp_path / "runs"
     run_sweep(sweep_from_dict(tiny(basal_rules=["coulomb_before_drive"], seeds=[0, 1],
@@ -308,10 +308,10 @@ def test_basal_study_before_drive_points_have_intervals_over_packings(
 def test_wilson_and_t_intervals() -> None:
     """Wilson's interval at k = 0 of n has the closed form [0, z^2 / (n + z^2)]; the t interval
     of (1, 2, 3) is 2 +- t(0.975, 2) / sqrt(3) with t(0.975, 2) = 4.302653."""
-    from agents.basal_before_drive import mean_ci, wilson
+    from agents.common.stats import mean_interval, wilson
 
     z2 = 1.959963984540054**2
     p, lo, hi = wilson(0, 3)
     assert (p, lo) == (0.0, 0.0) and hi == pytest.approx(z2 / (3 + z2), rel=1e-12)
-    m, lo, hi = mean_ci([1.0, 2.0, 3.0])
+    m, lo, hi = mean_interval([1.0, 2.0, 3.0])
     assert m == 2.0 and hi - m == pytest.approx(4.302653 / math.sqrt(3), rel=1e-6)

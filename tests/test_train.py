@@ -12,8 +12,8 @@ import pytest
 import yaml
 
 from agents import cli
-from agents.evaluate import evaluate, held_out_seeds, load_model
-from agents.train import load_train_config
+from agents.rl.evaluate import evaluate, held_out_seeds, load_model
+from agents.rl.train import load_train_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "configs" / "ppo" / "smoke.yaml"

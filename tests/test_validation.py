@@ -1,4 +1,5 @@
-"""One numeric check (dem_core.validation) behind config files, env keywords and CLI options."""
+"""One numeric check (dem_core.support.validation) behind config files, env keywords and CLI
+options."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import math
 
 import pytest
 
-from agents.cli_args import number
-from dem_core.config import ConfigError, load_config
-from dem_core.validation import parse_number, requirement
+from agents.common.cli_args import number
+from dem_core.configuration.config import ConfigError, load_config
+from dem_core.support.validation import parse_number, requirement
 from undulate_env.task import TaskSpec
 
 

@@ -9,7 +9,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import undulate_env  # noqa: F401
-from dem_core.simulation import SimulationError
+from dem_core.engine.simulation import SimulationError
 from undulate_env.granular_intruder import GranularIntruderEnv
 from undulate_env.sb3 import GranularIntruderSB3VecEnv, make_sb3_vec_env
 from undulate_env.vector import GranularIntruderVectorEnv

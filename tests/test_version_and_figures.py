@@ -19,14 +19,15 @@ def test_the_version_comes_from_pyproject_only() -> None:
     assert dem_core.__version__ == version
     assert dem_core.code_version().startswith(version)
     # no second literal in the package
-    assert not re.search(r'__version__\s*=\s*["\']', (ROOT / "dem_core" / "version.py").read_text())
+    source = (ROOT / "dem_core" / "support" / "version.py").read_text()
+    assert not re.search(r'__version__\s*=\s*["\']', source)
 
 
 def test_figures_are_made_without_pyplot(tmp_path) -> None:
     out = tmp_path / "f.png"
     code = (
         "import sys\n"
-        "from agents.figures import colormap, subplots\n"
+        "from agents.common.figures import colormap, subplots\n"
         "fig, axes = subplots(1, 2, figsize=(4, 2))\n"
         "axes[0].plot([0, 1], [0, 1], color=colormap('viridis')(0.5))\n"
         f"fig.savefig({str(out)!r}, dpi=50)\n"
@@ -38,7 +39,8 @@ def test_figures_are_made_without_pyplot(tmp_path) -> None:
     assert out.stat().st_size > 0 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_converted_modules_do_not_switch_the_backend() -> None:
-    for name in ("plots.py", "demo.py", "reproduce.py", "figures.py"):
-        text = (ROOT / "agents" / name).read_text()
-        assert not re.search(r"^\s*matplotlib\.use\(|import matplotlib\.pyplot", text, re.M), name
+def test_no_module_switches_the_backend_or_uses_pyplot() -> None:
+    for path in sorted((ROOT / "agents").rglob("*.py")):
+        text = path.read_text()
+        found = re.search(r"^\s*matplotlib\.use\(|import matplotlib\.pyplot", text, re.M)
+        assert not found, path.relative_to(ROOT)

@@ -11,14 +11,14 @@ from typing import Any
 import numpy as np
 
 from dem_core import Simulation
-from dem_core.jam import JAMMED, REACHED, TIME_CAP, JamDetector
-from dem_core.kernel import (
+from dem_core.engine.kernel import (
     BASAL,
     COULOMB_SLIP,
     DRIVE_WORK,
     NORMAL_DAMPING,
     TANGENTIAL_DAMPING,
 )
+from dem_core.measurement.jam import JAMMED, REACHED, TIME_CAP, JamDetector
 
 from .observation import observe
 from .schedules import HALF_PI, Schedule, schedule_from_vector, vector_from_schedule
@@ -70,7 +70,7 @@ class EpisodeLogic:
         self.path_length = 0.0
         self.reached_time: float | None = None
         self.t0 = sim.time
-        # Time in control steps, so the window is exactly jam_steps long (dem_core.jam).
+        # Time in control steps, so the window is exactly jam_steps long (dem_core.measurement.jam).
         self._jam = JamDetector(spec.jam_steps, spec.jam_distance * spec.intruder_diameter)
         self._jam.reset(0, self.x0)
         self.jammed = False
@@ -254,7 +254,7 @@ class EpisodeLogic:
         }
 
     def outcome_now(self, sim: Simulation) -> str:
-        """REACHED, JAMMED (by the detector, now) or TIME_CAP (:mod:`dem_core.jam`)."""
+        """REACHED, JAMMED (by the detector, now) or TIME_CAP (:mod:`dem_core.measurement.jam`)."""
         if self.reached_time is not None:
             return REACHED
         return JAMMED if self.jammed else TIME_CAP

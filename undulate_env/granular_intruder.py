@@ -6,7 +6,7 @@ The physics is :mod:`dem_core`; this package is a thin layer, one module per con
 
 * :mod:`~undulate_env.task` - the task keywords, their defaults and validation (``TaskSpec``);
 * :mod:`~undulate_env.packings` - the prepared packings (cached per process), the pick at reset;
-* :mod:`~undulate_env.observation` - the observation, in Numba, from :mod:`dem_core.observables`;
+* :mod:`~undulate_env.observation` - the observation, in Numba, from :mod:`dem_core.measurement.observables`;
 * :mod:`~undulate_env.episode` - actions onto the drive, the reward from the core's energy
   ledger, termination and the episode summary (``EpisodeLogic``, shared with the vector env);
 * this module - the env class, with the documentation of all of it.
@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from dem_core import Simulation
-from dem_core.schema import Flag, Integer, validate
+from dem_core.support.schema import Flag, Integer, validate
 
 from .episode import EpisodeLogic, validate_action
 from .observation import observe
@@ -82,7 +82,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
 
     ## Observation Space
     The observation is a `Box(-Inf, Inf, (n,), float32)`, computed in Numba from the DEM state
-    (`dem_core.observables`), with n = 15 (`"angle"`) or 16 (the other modes), one
+    (`dem_core.measurement.observables`), with n = 15 (`"angle"`) or 16 (the other modes), one
     more with `exclude_current_positions_from_observation=False`. In order:
 
     | Num     | Observation                                                          | Normalisation                           | Unit of the raw value |
@@ -165,7 +165,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     `kinetic_energy` (J, now).
 
     ## Starting State
-    `reset(seed=s)` loads cached packing number s % `n_packings` (`dem_core.cache`; built on first
+    `reset(seed=s)` loads cached packing number s % `n_packings` (`dem_core.preparation.cache`; built on first
     use, then loaded in milliseconds and kept in memory), with the intruder at the preset's
     start; `options={"packing": k}` picks packing k; without a seed the packing is drawn from the
     env's generator. With `warmup_time` = 0 (v0) the packing is at rest. With `warmup_time` > 0
@@ -194,10 +194,10 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     env in `undulate_env.EpisodeSummary` (outside `TimeLimit`), or call
     `env.unwrapped.episode_summary()`.
     The intruder is *jammed* while it has gained less than `jam_distance` x d_int of new ground
-    over the last `jam_window` seconds (`info["jammed"]`, `dem_core.jam.JamDetector`, the detector
+    over the last `jam_window` seconds (`info["jammed"]`, `dem_core.measurement.jam.JamDetector`, the detector
     the sweep runs use); with `truncate_on_jam=True` that ends the episode.
     On the last step `info["episode_summary"]` holds `outcome` ("reached_target", "jammed" or
-    "time_cap", the names of `dem_core.jam`), `transit_time` (s, until x_f or the end), `net_progress` (m), `path_length` (m),
+    "time_cap", the names of `dem_core.measurement.jam`), `transit_time` (s, until x_f or the end), `net_progress` (m), `path_length` (m),
     `mean_velocity` (m/s), `total_dissipated_energy` (J), `total_drive_work` (J),
     `progress_per_energy` (v1: F0 x net progress / (W+ + P0 T), the episode's return; v0:
     F0 x net progress / (total dissipation + E_floor)), `total_positive_work` (W+),

@@ -1,6 +1,7 @@
 """The observation of GranularIntruder-v0, computed in Numba from the DEM state (the table of the
 env docstring): the intruder's position and velocity, the drive, and its neighbourhood's local
-packing fraction, coordination number and contact-force sectors (:mod:`dem_core.observables`)."""
+packing fraction, coordination number and contact-force sectors
+(:mod:`dem_core.measurement.observables`)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,9 @@ from typing import NamedTuple
 import numpy as np
 
 from dem_core import Simulation
-from dem_core.jit import guard, njit
-from dem_core.kernel import BodyArrays, StateArrays
-from dem_core.observables import circle_box_area, neighbourhood_kernel
+from dem_core.engine.kernel import BodyArrays, StateArrays
+from dem_core.measurement.observables import circle_box_area, neighbourhood_kernel
+from dem_core.support.jit import guard, njit
 
 from .task import N_SECTORS, SCHEDULE_MODES, TaskSpec
 

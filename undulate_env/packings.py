@@ -11,10 +11,10 @@ from collections.abc import Mapping
 import numpy as np
 
 from dem_core import Simulation
-from dem_core.cache import cache_path, cached_packing, packing_key, physics_source_hash
-from dem_core.hashing import json_hash, to_json
-from dem_core.io import SnapshotError, read_snapshot, save_snapshot
-from dem_core.schema import Integer, shown, validate
+from dem_core.preparation.cache import cache_path, cached_packing, packing_key, physics_source_hash
+from dem_core.storage.io import SnapshotError, read_snapshot, save_snapshot
+from dem_core.support.hashing import json_hash, to_json
+from dem_core.support.schema import Integer, shown, validate
 
 from .task import TaskSpec
 
@@ -27,8 +27,9 @@ WARMUP_VERSION = 1
 def packing_template(spec: TaskSpec, index: int) -> Simulation:
     """The cached packing number ``index`` (its seed) for ``spec``; do not modify it.
 
-    Loaded through :func:`dem_core.cache.cached_packing` (built and saved on first use) and kept in
-    memory for the life of the process, so a reset copies arrays instead of reading a file.
+    Loaded through :func:`dem_core.preparation.cache.cached_packing` (built and saved on first use)
+    and kept in memory for the life of the process, so a reset copies arrays instead of reading a
+    file.
     """
     key = str(cache_path(spec.config, spec.packing_fraction, index, cache_dir=spec.cache_dir))
     sim = _TEMPLATES.get(key)

@@ -16,8 +16,8 @@ import sys
 import numpy as np
 
 from dem_core import GRAIN, Simulation
-from dem_core.jit import guard, njit
-from dem_core.observables import contact_forces
+from dem_core.measurement.observables import contact_forces
+from dem_core.support.jit import guard, njit
 
 BACKGROUND = np.array([40, 40, 46], dtype=np.uint8)
 FLOOR = np.array([236, 233, 226], dtype=np.uint8)

@@ -1,8 +1,8 @@
 """The task of GranularIntruder-v0: its arguments, their defaults and validation, in one place.
 
 :class:`TaskSpec`'s fields *are* the env's task keywords (``gym.make("GranularIntruder-v0",
-**kwargs)``, ``gym.make_vec``, ``agents.train``'s ``env_kwargs``): constructing one validates them
-and resolves every ``None`` default against the preset (the drive's F0 and omega, the packing
+**kwargs)``, ``gym.make_vec``, ``agents.rl.train``'s ``env_kwargs``): constructing one validates
+them and resolves every ``None`` default against the preset (the drive's F0 and omega, the packing
 fraction, the finish line, the reward mode's weights). The single env, the vector env and the
 trainer all build their task here; the env's docstring documents each keyword.
 """
@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from dem_core.cache import resolve_packing_fraction
-from dem_core.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
-from dem_core.schema import check_arguments
+from dem_core.configuration.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
+from dem_core.preparation.cache import resolve_packing_fraction
+from dem_core.support.schema import check_arguments
 
 from .schedules import WAVEFORMS
 
@@ -272,7 +272,7 @@ class TaskSpec:
 
 _POSITIVE = {"lo": 0.0, "lo_open": True}
 #: Ranges and choices of the task keywords; their types come from TaskSpec's annotations
-#: (dem_core.schema.check_arguments), so a keyword added there is type-checked at once.
+#: (dem_core.support.schema.check_arguments), so a keyword added there is type-checked at once.
 ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "F0": _POSITIVE,
     "action_mode": {"choices": ACTION_MODES},

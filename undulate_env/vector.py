@@ -1,19 +1,19 @@
 """Batched GranularIntruder-v0: N independent systems stepped by one parallel Numba call.
 
 All N systems share the preset and packing fraction, hence the body count n; the kernel's input
-bundles (:mod:`dem_core.kernel`: state, bodies, workspace) are stacked with a leading env axis
-(row e = env e), and :func:`dem_core.kernel.advance_batch` loops ``numba.prange(N)`` over the
-rows, running the serial kernel with one strip on each, so the envs spread over all cores without
-process overhead. Each env also gets a light
-:class:`~dem_core.simulation.Simulation` whose arrays *are* those row views; the observation,
+bundles (:mod:`dem_core.engine.kernel`: state, bodies, workspace) are stacked with a leading env
+axis (row e = env e), and :func:`dem_core.engine.kernel.advance_batch` loops ``numba.prange(N)``
+over the rows, running the serial kernel with one strip on each, so the envs spread over all cores
+without process overhead. Each env also gets a light
+:class:`~dem_core.engine.simulation.Simulation` whose arrays *are* those row views; the observation,
 reward and episode logic are then the single env's
 (:class:`~undulate_env.episode.EpisodeLogic`), which is why the vector env reproduces N
 single envs with the same seeds bit for bit.
 
 Neighbour lists get one generous, equal capacity per env (``capacity_factor`` x n pairs, 12 x n by
 default; a dense packing needs about 3 x n); a system that would need more raises
-:class:`~dem_core.simulation.SimulationError` naming the env, as does any guard error of the core
-(NaN, overlap) - after which the vector env must be reset.
+:class:`~dem_core.engine.simulation.SimulationError` naming the env, as does any guard error of the
+core (NaN, overlap) - after which the vector env must be reset.
 
 Autoreset follows Gymnasium 1.x: ``autoreset_mode="next_step"`` (the default, as Gymnasium's own
 vector envs) returns the final observation of an episode with ``terminated`` or ``truncated``
@@ -36,7 +36,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from dem_core import Bodies, Simulation, SimulationError, State
-from dem_core.kernel import (
+from dem_core.engine.kernel import (
     NEED_CAPACITY,
     OK,
     BodyArrays,
@@ -46,8 +46,8 @@ from dem_core.kernel import (
     advance_batch,
     allocate_workspace,
 )
-from dem_core.notices import announce_compile
-from dem_core.schema import Flag, Integer, List, validate
+from dem_core.support.notices import announce_compile
+from dem_core.support.schema import Flag, Integer, List, validate
 
 from .episode import EpisodeLogic, validate_action
 from .packings import choose_packing, packing_template, perturb, start_template
@@ -201,7 +201,7 @@ class GranularIntruderVectorEnv(VectorEnv):
 
     @property
     def state(self) -> StateArrays:
-        """The envs' state arrays, stacked (row e = env e; :class:`dem_core.kernel.
+        """The envs' state arrays, stacked (row e = env e; :class:`dem_core.engine.kernel.
         StateArrays`). ``sims[e].state`` holds views of row e."""
         return self._state
 

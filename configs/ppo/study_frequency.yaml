@@ -5,7 +5,7 @@
 # which its own force turns, so a deterministic oscillation is representable) and
 # log_std_init -1.0 (sigma 0.37 instead of 0.61: the untrained stochastic policy got most of its
 # speed from the exploration noise, 29 vs 4.8 mm/s for its own mean, which is the constant push).
-# Seeds 0, 1, 2 (--seed); packings 0..7 for training, 8..23 held out (agents/ppo_study.py).
+# Seeds 0, 1, 2 (--seed); packings 0..7 for training, 8..23 held out (agents/rl/ppo_study.py).
 seed: 0
 n_envs: 8
 n_timesteps: 24576        # 24 PPO updates of 1024 steps (98 episodes of 250 steps)

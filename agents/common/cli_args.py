@@ -1,0 +1,79 @@
+"""Argument checking shared by the ``undulate`` sub-commands.
+
+Every option is validated by argparse before any work starts, and a bad value ends the command
+with one line on stderr naming the option and the accepted range (exit code 2), not a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import NoReturn
+
+from dem_core.support.validation import parse_number
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (``prog: message (see --help)``), exit 2.
+
+    argparse prints the whole usage block before the message; with many options that buries the
+    one line that matters.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def number(
+    lo: float | None = None,
+    *,
+    lo_open: bool = False,
+    hi: float | None = None,
+    unit: str = "",
+) -> Callable[[str], float]:
+    """An argparse ``type``: a finite float in [lo, hi] (``lo_open``: lo excluded)."""
+    unit_text = f" ({unit})" if unit else ""
+
+    def parse(text: str) -> float:
+        value, problem = parse_number(text, lo, hi, lo_open=lo_open)
+        if problem is not None:
+            raise argparse.ArgumentTypeError(f"got {text!r}; {problem}{unit_text}")
+        return value
+
+    parse.__name__ = "number"  # argparse names the type in some messages
+    return parse
+
+
+def integer(lo: int | None = 0) -> Callable[[str], int]:
+    """An argparse ``type``: an integer >= lo."""
+    need = "an integer" + ("" if lo is None else f" >= {lo}")
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"got {text!r}; must be {need}") from None
+        if lo is not None and value < lo:
+            raise argparse.ArgumentTypeError(f"got {text!r}; must be {need}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def undocumented_options(parser: argparse.ArgumentParser) -> list[str]:
+    """Options (of ``parser`` and its sub-parsers) that have no help text."""
+    missing = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                missing += [f"{name} {m}" for m in undocumented_options(sub)]
+            continue
+        if action.help is None and not isinstance(action, argparse._HelpAction):
+            missing.append(action.option_strings[0] if action.option_strings else action.dest)
+    return missing
+
+
+__all__ = ["OneLineParser", "integer", "number", "undocumented_options"]

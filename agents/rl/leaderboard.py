@@ -1,0 +1,385 @@
+"""Schedule baselines and the leaderboard of GranularIntruder-v1 (docs/leaderboard.md).
+
+    python -m agents.rl.leaderboard tune --out runs/leaderboard/tune [--trials 36]
+                                      [--packings 0 1 2] [--workers 1]
+                                      [--scheduler tcp://HOST:8786]
+    python -m agents.rl.leaderboard evaluate --tune runs/leaderboard/tune --csv EPISODES.csv
+    python -m agents.rl.leaderboard report --csv EPISODES.csv --out docs/leaderboard.md
+
+``tune`` searches the open-loop schedule family of :mod:`undulate_env.schedules` (omega, swing
+A, bias, waveform) with optuna's CMA-ES sampler on training packings, maximising the mean
+episode return of ``GranularIntruder-v1`` with its keyword defaults (the return is the episode's
+progress per energy). Trials are evaluated on the sweep engine's executors (local processes by
+default, a Dask scheduler with ``--scheduler``); the study lives in an SQLite file and every
+finished episode in ``trials.csv``, so a killed search resumes: finished trials are kept, trials
+cut short are re-evaluated with the same parameters.
+
+``evaluate`` replays the constant push, the paper's sinusoids, the tuned best and a few
+hand-picked schedules on held-out packings (one row per episode, appended atomically, resumed
+by key). ``report`` writes the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dem_core.support.files import write_text_atomic
+
+from .ppo_study import read_rows
+
+ENV_ID = "GranularIntruder-v1"
+#: Training packings of the registered task are 0 .. 7 (n_packings = 8); held out from 8.
+TRAIN_PACKINGS = (0, 1, 2, 3)
+HELD_OUT = tuple(range(8, 24))
+#: The paper's sinusoids on the leaderboard (rad/s): >= 3 periods in a 0.5 s episode, <= 500
+#: so that the 2 ms angle hold resolves a period (>= 6 intervals).
+SINUSOID_OMEGAS = (40.0, 50.0, 70.0, 100.0, 144.0, 200.0, 250.0, 300.0, 400.0, 500.0)
+FAMILIES = ("constant", "sinusoid", "schedule", "learned")
+ROW_FIELDS = (
+    "policy", "family", "train_seed", "packing", "return", "mean_velocity",
+    "progress_per_energy", "outcome", "env_id", "waveform", "omega", "amplitude_deg",
+    "bias_deg", "net_progress", "episode_time", "total_positive_work", "total_charged_energy",
+    "total_dissipated_energy", "resting_power", "elapsed_steps", "F0",
+)  # fmt: skip
+KEY_FIELDS = ("policy", "train_seed", "packing")
+
+
+# ------------------------------------------------------------------------------ CSV rows
+def _key(row: Mapping[str, Any]) -> tuple[str, ...]:
+    return tuple(str(row.get(k, "")) for k in KEY_FIELDS)
+
+
+def append_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]],
+                fields: Sequence[str] = ROW_FIELDS) -> None:  # fmt: skip
+    """Add ``rows`` to the CSV (rewritten atomically; a row with the same key is replaced)."""
+    new = {_key(r) for r in rows}
+    keep = [r for r in read_rows(path) if _key(r) not in new]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(fields), extrasaction="ignore")
+    w.writeheader()
+    for r in [*keep, *rows]:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in fields})
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, buf.getvalue())
+
+
+# ------------------------------------------------------------------------------ rollouts
+def run_schedules(
+    schedules: Sequence[Any], packings: Sequence[int], env_kwargs: Mapping[str, Any] | None = None,
+    env_id: str = ENV_ID,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """One episode of ``schedules[i]`` on packing ``packings[i]`` for every i, all stepped in one
+    batched vector env (``gym.make_vec(env_id, ...)``, angle mode); the episode summaries, each
+    with its ``return`` (the sum of the rewards) and ``packing``."""
+    import gymnasium as gym
+
+    import undulate_env  # noqa: F401  (registers the ids)
+
+    if len(schedules) != len(packings) or not packings:
+        raise ValueError("schedules and packings: need the same, non-zero length")
+    kw = dict(env_kwargs or {})
+    n_packings = max(int(kw.get("n_packings", 8)), max(packings) + 1)
+    venv = gym.make_vec(env_id, num_envs=len(packings), **{**kw, "n_packings": n_packings})
+    try:
+        task = venv.unwrapped.task
+        if task.action_mode != "angle":
+            raise ValueError(f"action_mode = {task.action_mode!r}: schedules need 'angle'")
+        dt = task.control_interval
+        venv.reset(seed=[int(p) for p in packings])
+        n = len(packings)
+        returns = np.zeros(n)
+        done = np.zeros(n, dtype=bool)
+        out: list[dict[str, Any] | None] = [None] * n
+        k = 0
+        while not done.all():
+            a = np.array([[s.action_at_step(k, dt)] for s in schedules], dtype=np.float32)
+            _, rew, term, trunc, info = venv.step(a)
+            returns += np.where(done, 0.0, rew)
+            for e in np.flatnonzero((term | trunc) & ~done):
+                summ = {k: (v[e].item() if hasattr(v[e], "item") else v[e])
+                        for k, v in info["episode_summary"].items() if not k.startswith("_")}
+                out[e] = {**summ, "return": float(returns[e]), "packing": int(packings[e]),
+                          "F0": task.F0}  # fmt: skip
+                done[e] = True
+            k += 1  # a finished env is autoreset and stepped on; its new episode is ignored
+        return [o for o in out if o is not None]
+    finally:
+        venv.close()
+
+
+def episode_row(policy: str, family: str, schedule: Any, summary: Mapping[str, Any],
+                train_seed: Any = "", env_id: str = ENV_ID) -> dict[str, Any]:  # fmt: skip
+    """A leaderboard row (:data:`ROW_FIELDS`) from an episode summary of :func:`run_schedules`."""
+    return {
+        "policy": policy, "family": family, "train_seed": train_seed,
+        "packing": int(summary["packing"]), "return": summary["return"],
+        "mean_velocity": summary["mean_velocity"],
+        "progress_per_energy": summary["progress_per_energy"], "outcome": summary["outcome"],
+        "env_id": env_id,
+        "waveform": "" if schedule is None else schedule.waveform,
+        "omega": "" if schedule is None else schedule.omega,
+        "amplitude_deg": "" if schedule is None else math.degrees(schedule.amplitude),
+        "bias_deg": "" if schedule is None else math.degrees(schedule.bias),
+        "net_progress": summary["net_progress"], "episode_time": summary["episode_time"],
+        "total_positive_work": summary["total_positive_work"],
+        "total_charged_energy": summary["total_charged_energy"],
+        "total_dissipated_energy": summary["total_dissipated_energy"],
+        "resting_power": summary["resting_power"], "elapsed_steps": summary["elapsed_steps"],
+        "F0": summary.get("F0", ""),
+    }  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ search
+#: The optimiser's box: u in [0, 1]^4 -> (log omega, A, bias, waveform index floor(3 u)).
+def trial_schedule(params: Mapping[str, float]):
+    """The schedule of a trial's parameters (``u_omega``, ``u_amplitude``, ``u_bias``,
+    ``u_waveform`` in [0, 1]; the waveform is ``WAVEFORMS[min(int(3 u), 2)]``)."""
+    from undulate_env.schedules import WAVEFORMS, schedule_from_vector
+
+    w = WAVEFORMS[min(int(3.0 * float(params["u_waveform"])), len(WAVEFORMS) - 1)]
+    return schedule_from_vector(
+        (params["u_omega"], params["u_amplitude"], params["u_bias"]), w
+    )
+
+
+def _evaluate_trial(number: int, params: dict[str, float], packings: list[int],
+                    env_kwargs: dict[str, Any] | None = None) -> dict:  # fmt: skip
+    """Worker task: one trial's episodes (the return per packing)."""
+    sched = trial_schedule(params)
+    t0 = time.perf_counter()
+    summaries = run_schedules([sched] * len(packings), packings, env_kwargs)
+    return {"number": number, "params": params, "summaries": summaries,
+            "wall": time.perf_counter() - t0}  # fmt: skip
+
+
+TRIAL_FIELDS = ("trial", *ROW_FIELDS, "u_omega", "u_amplitude", "u_bias", "u_waveform", "wall_s")
+
+
+def tune(
+    out: str | os.PathLike[str], *, trials: int = 24, packings: Sequence[int] = TRAIN_PACKINGS,
+    workers: int = 1, scheduler: str | None = None, seed: int = 0, verbose: bool = True,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:  # fmt: skip
+    """CMA-ES search of the schedule family (optuna); resumable. Returns the best trial.
+
+    ``env_kwargs`` (tests only) are passed to ``gym.make_vec``; the leaderboard's search uses
+    the registered defaults."""
+    ekw = dict(env_kwargs or {})
+    import optuna
+
+    from ..sweeps.sweep import make_executor
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    packings = [int(p) for p in packings]
+    trials_csv = out / "trials.csv"
+    storage = f"sqlite:///{(out / 'study.db').resolve()}"
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # start at the centre of the box's omega/bias and a moderate swing; sigma0 covers the box
+    x0 = {"u_omega": 0.7, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5}
+    sampler = optuna.samplers.CmaEsSampler(x0=x0, sigma0=0.25, seed=seed, n_startup_trials=0,
+                                         warn_independent_sampling=False)
+    study = optuna.create_study(study_name="schedules", storage=storage, direction="maximize",
+                                sampler=sampler, load_if_exists=True)  # fmt: skip
+    rows = read_rows(trials_csv)
+    have: dict[int, list[dict[str, str]]] = {}
+    for r in rows:
+        have.setdefault(int(r["trial"]), []).append(r)
+    running = [t for t in study.get_trials(deepcopy=False)
+               if t.state == optuna.trial.TrialState.RUNNING]  # fmt: skip
+    dist = optuna.distributions.FloatDistribution(0.0, 1.0)
+
+    def record(res: dict) -> None:
+        num, params = res["number"], res["params"]
+        sched = trial_schedule(params)
+        rs = []
+        for s in res["summaries"]:
+            row = episode_row(f"trial_{num}", "schedule", sched, s)
+            rs.append({**row, "trial": num, **params, "wall_s": res["wall"]})
+        append_trial_rows(trials_csv, rs)
+        value = float(np.mean([s["return"] for s in res["summaries"]]))
+        study.tell(num, value)
+        if verbose:
+            print(f"trial {num}: {sched.label()} mean return {value:.4f} "
+                  f"({res['wall']:.0f} s)", flush=True)  # fmt: skip
+
+    with make_executor(workers, scheduler) as ex:
+        # trials cut short by a kill: their rows if all written, else evaluate them again
+        pending = []
+        for t in running:
+            params = {k: float(v) for k, v in t.params.items()}
+            got = have.get(t.number, [])
+            if len(got) >= len(packings):
+                study.tell(t.number, float(np.mean([float(r["return"]) for r in got])))
+            else:
+                pending.append(ex.submit(_evaluate_trial, t.number, params, packings, ekw))
+        for f in pending:
+            record(f.result())
+        batch = max(1, int(workers))
+        while True:
+            n_done = len([t for t in study.get_trials(deepcopy=False)
+                          if t.state == optuna.trial.TrialState.COMPLETE])  # fmt: skip
+            if n_done >= trials:
+                break
+            asked = []
+            for _ in range(min(batch, trials - n_done)):
+                t = study.ask({k: dist for k in x0})
+                asked.append(t)
+            futs = [ex.submit(_evaluate_trial, t.number, dict(t.params), packings, ekw)
+                    for t in asked]  # fmt: skip
+            for f in futs:
+                record(f.result())
+    best = study.best_trial
+    res = {"number": best.number, "value": best.value, "params": dict(best.params),
+           "schedule": trial_schedule(best.params).as_dict()}  # fmt: skip
+    import json
+
+    write_text_atomic(out / "best.json", json.dumps(res, indent=2) + "\n")
+    return res
+
+
+def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    old = read_rows(path)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(TRIAL_FIELDS), extrasaction="ignore")
+    w.writeheader()
+    keys = {(str(r["trial"]), str(r["packing"])) for r in rows}
+    for r in [*(o for o in old if (o["trial"], o["packing"]) not in keys), *rows]:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in TRIAL_FIELDS})
+    write_text_atomic(path, buf.getvalue())
+
+
+def tuned_entries(tune_dir: str | os.PathLike[str]) -> list[tuple[str, Any]]:
+    """(policy name, schedule) of the tuned best (``tuned_best``) and of the best trial of each
+    other waveform (``tuned_<waveform>``), by mean training return in ``trials.csv``."""
+    rows = read_rows(Path(tune_dir) / "trials.csv")
+    by: dict[int, list[dict[str, str]]] = {}
+    for r in rows:
+        by.setdefault(int(r["trial"]), []).append(r)
+    n = max((len(v) for v in by.values()), default=0)
+    scored = []
+    for num, rs in by.items():
+        if len(rs) < n:
+            continue
+        params = {k: float(rs[0][k]) for k in ("u_omega", "u_amplitude", "u_bias", "u_waveform")}
+        scored.append((float(np.mean([float(r["return"]) for r in rs])), num, params))
+    if not scored:
+        raise FileNotFoundError(f"{tune_dir}/trials.csv: no finished trial")
+    scored.sort(reverse=True)
+    best = trial_schedule(scored[0][2])
+    out = [("tuned_best", best)]
+    seen = {best.waveform}
+    for _, _, params in scored:
+        s = trial_schedule(params)
+        if s.waveform not in seen:
+            out.append((f"tuned_{s.waveform}", s))
+            seen.add(s.waveform)
+    return out
+
+
+# ------------------------------------------------------------------------------ evaluate
+def leaderboard_entries(tune_dir: str | os.PathLike[str] | None) -> list[tuple[str, str, Any]]:
+    """(policy, family, schedule) in evaluation order: the tuned best first (the bar), the
+    constant push, the sinusoids, the hand-picked triangles, the other waveforms' best."""
+    from undulate_env.schedules import Schedule
+
+    tuned = tuned_entries(tune_dir) if tune_dir is not None else []
+    out: list[tuple[str, str, Any]] = [(n, "schedule", s) for n, s in tuned[:1]]
+    out.append(("constant_push", "constant", Schedule.constant_push()))
+    out += [(f"sinusoid_w{w:g}", "sinusoid", Schedule.paper_sinusoid(w)) for w in SINUSOID_OMEGAS]
+    for a, w in ((30.0, 300.0), (45.0, 300.0)):
+        s = Schedule(omega=w, amplitude=math.radians(a), waveform="triangle")
+        out.append((f"triangle_w{w:g}_A{a:g}", "schedule", s))
+    out += [(n, "schedule", s) for n, s in tuned[1:]]
+    return out
+
+
+def _same_schedule(row: Mapping[str, Any] | None, sched: Any) -> bool:
+    if row is None:
+        return False
+    try:
+        return (row["waveform"] == sched.waveform
+                and math.isclose(float(row["omega"]), sched.omega, rel_tol=1e-9, abs_tol=1e-12)
+                and math.isclose(float(row["amplitude_deg"]), math.degrees(sched.amplitude),
+                                 rel_tol=1e-9, abs_tol=1e-9)
+                and math.isclose(float(row["bias_deg"]), math.degrees(sched.bias),
+                                 rel_tol=1e-9, abs_tol=1e-9))  # fmt: skip
+    except (KeyError, TypeError, ValueError):
+        return False
+
+
+def evaluate(
+    csv_path: str | os.PathLike[str], tune_dir: str | os.PathLike[str] | None, *,
+    packings: Sequence[int] = HELD_OUT, verbose: bool = True,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> None:  # fmt: skip
+    """Every entry of :func:`leaderboard_entries` on ``packings``; skips complete entries
+    (``env_kwargs``, tests only, go to ``gym.make_vec``; the leaderboard uses the defaults)."""
+    have = {_key(r): r for r in read_rows(csv_path)}
+    for policy, family, sched in leaderboard_entries(tune_dir):
+        # a row counts if it is of this schedule (a longer search may change the tuned best)
+        todo = [p for p in packings
+                if not _same_schedule(have.get((policy, "", str(p))), sched)]  # fmt: skip
+        if not todo:
+            continue
+        t0 = time.perf_counter()
+        summaries = run_schedules([sched] * len(todo), todo, env_kwargs)
+        append_rows(csv_path, [episode_row(policy, family, sched, s) for s in summaries])
+        if verbose:
+            m = np.mean([s["return"] for s in summaries])
+            print(f"{policy}: mean return {m:.4f} on {len(todo)} packings "
+                  f"({time.perf_counter() - t0:.0f} s)", flush=True)  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ CLI
+def build_parser() -> argparse.ArgumentParser:
+    from ..common.cli_args import OneLineParser, integer
+
+    p = OneLineParser(prog="python -m agents.rl.leaderboard", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("tune", help="CMA-ES search of the schedule family")
+    t.add_argument("--out", required=True)
+    t.add_argument("--trials", type=integer(1), default=24)
+    t.add_argument("--packings", type=integer(0), nargs="+", default=list(TRAIN_PACKINGS))
+    t.add_argument("--workers", type=integer(0), default=1)
+    t.add_argument("--scheduler", default=None, help="address of a Dask scheduler")
+    t.add_argument("--seed", type=integer(0), default=0)
+    e = sub.add_parser("evaluate", help="the leaderboard's episodes on held-out packings")
+    e.add_argument("--tune", default=None, help="a tune --out directory")
+    e.add_argument("--csv", required=True)
+    e.add_argument("--packings", type=integer(0), nargs="+", default=list(HELD_OUT))
+    r = sub.add_parser("report", help="docs/leaderboard.md from the episodes CSV")
+    r.add_argument("--csv", required=True)
+    r.add_argument("--out", required=True)
+    r.add_argument("--tune", default=None)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.command == "tune":
+        best = tune(args.out, trials=args.trials, packings=args.packings, workers=args.workers,
+                    scheduler=args.scheduler, seed=args.seed)  # fmt: skip
+        print(f"best trial {best['number']}: mean return {best['value']:.4f} {best['schedule']}")
+    elif args.command == "evaluate":
+        evaluate(args.csv, args.tune, packings=args.packings)
+    else:
+        from .leaderboard_report import write_report
+
+        write_report(args.csv, args.out, tune_dir=args.tune)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

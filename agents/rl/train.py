@@ -1,0 +1,568 @@
+"""``undulate train CONFIG.yaml``: SB3 PPO on GranularIntruder-v0 through the batched vector env.
+
+The config is RL Zoo style (``configs/ppo/*.yaml``)::
+
+    seed: 0
+    n_envs: 8                  # systems stepped together by one Numba call
+    n_timesteps: 40000         # env steps in total (all envs)
+    policy: MlpPolicy
+    normalize: {norm_obs: true, norm_reward: true}   # VecNormalize (false: none)
+    checkpoint_freq: 10000     # env steps between checkpoints (0: none)
+    hyperparameters: {n_steps: 128, batch_size: 256, learning_rate: 3.0e-4, ...}  # PPO kwargs
+    policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
+    env_kwargs: {action_mode: angle, n_packings: 8, max_episode_steps: 250}
+
+Training uses packings 0 .. n_packings-1 only (the env picks packing ``seed % n_packings``, or a
+random one of those); :mod:`agents.rl.evaluate` replays on packings from ``n_packings`` upwards.
+
+Written to ``--out DIR``: ``model.zip`` (final), ``vecnormalize.pkl`` (normalisation statistics),
+``config.yaml`` (the config as run, with the overrides), ``checkpoints/``, ``tb/`` (TensorBoard:
+SB3's metrics and ``physics/*`` from :class:`agents.rl.callbacks.PhysicsLoggerCallback`),
+``tb/progress.csv`` (the same scalars), ``episodes.csv`` (one row per finished episode) and
+``train_info.json`` (wall time, steps, versions).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BeforeValidator, Discriminator, Tag
+
+from dem_core.configuration.presets import PresetError, names, resolve
+from dem_core.measurement.jam import EPISODE_OUTCOMES, REACHED
+from dem_core.support.schema import (
+    AnyMapping,
+    Choice,
+    Flag,
+    Integer,
+    List,
+    Number,
+    Strict,
+    invalid,
+    shown,
+    validate,
+)
+
+MODEL_FILE = "model.zip"
+VECNORM_FILE = "vecnormalize.pkl"
+CONFIG_FILE = "config.yaml"
+DEFAULTS: dict[str, Any] = {
+    "env_id": "GranularIntruder-v0",
+    "seed": 0,
+    "n_envs": 8,
+    "n_timesteps": 10_000,
+    "policy": "MlpPolicy",
+    "normalize": {"norm_obs": True, "norm_reward": True},
+    "checkpoint_freq": 0,
+    "frame_stack": 1,
+    "hyperparameters": {},
+    "policy_kwargs": {},
+    "env_kwargs": {},
+}
+
+
+class ConfigError(ValueError):
+    pass
+
+
+_POSITIVE = Number(0.0, lo_open=True)
+
+
+class Normalize(Strict):
+    """VecNormalize's options (``normalize: true`` is all defaults, ``false`` none)."""
+
+    norm_obs: Flag = True
+    norm_reward: Flag = True
+    clip_obs: _POSITIVE = 10.0
+    clip_reward: _POSITIVE = 10.0
+    epsilon: _POSITIVE = 1e-8
+
+
+class Hyperparameters(Strict):
+    """The PPO keyword arguments a config may set (defaults: SB3's)."""
+
+    learning_rate: _POSITIVE = 3e-4
+    n_steps: Integer(1) = 2048  # type: ignore[valid-type]
+    batch_size: Integer(1) = 64  # type: ignore[valid-type]
+    n_epochs: Integer(1) = 10  # type: ignore[valid-type]
+    gamma: Number(0.0, 1.0, lo_open=True) = 0.99  # type: ignore[valid-type]
+    gae_lambda: Number(0.0, 1.0) = 0.95  # type: ignore[valid-type]
+    clip_range: _POSITIVE = 0.2
+    clip_range_vf: Number(0.0, lo_open=True, optional=True) = None  # type: ignore[valid-type]
+    normalize_advantage: Flag = True
+    ent_coef: Number(0.0) = 0.0  # type: ignore[valid-type]
+    vf_coef: Number(0.0) = 0.5  # type: ignore[valid-type]
+    max_grad_norm: _POSITIVE = 0.5
+    use_sde: Flag = False
+    sde_sample_freq: Integer(-1) = -1  # type: ignore[valid-type]
+    target_kl: Number(0.0, lo_open=True, optional=True) = None  # type: ignore[valid-type]
+    stats_window_size: Integer(1) = 100  # type: ignore[valid-type]
+
+
+#: ``policy_kwargs.activation_fn`` by name.
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
+
+
+class PolicyKwargs(Strict):
+    """The ActorCriticPolicy options a config may set."""
+
+    net_arch: List(Integer(1), min_length=0) = (64, 64)  # type: ignore[valid-type]
+    activation_fn: Choice(ACTIVATIONS) = "tanh"  # type: ignore[valid-type]
+    log_std_init: Number() = 0.0  # type: ignore[valid-type]
+    ortho_init: Flag = True
+    full_std: Flag = True
+    squash_output: Flag = False
+    share_features_extractor: Flag = True
+
+
+def _normalize_option(value: Any) -> Any:
+    if value is None or value is False:
+        return False
+    if value is True:
+        return {}
+    if isinstance(value, Mapping):
+        return value
+    raise invalid("must be true, false or a mapping of VecNormalize options")
+
+
+NormalizeOption = Annotated[
+    Annotated[Literal[False], Tag("bool[off]")] | Annotated[Normalize, Tag("mapping[options]")],
+    Discriminator(lambda v: "bool[off]" if v is False else "mapping[options]"),
+    BeforeValidator(_normalize_option),
+]
+
+
+class TrainConfig(Strict):
+    """A training file (``configs/ppo/*.yaml``), after its ``--set`` overrides."""
+
+    env_id: Choice(("GranularIntruder-v0",)) = "GranularIntruder-v0"  # type: ignore[valid-type]
+    seed: Integer(0) = 0  # type: ignore[valid-type]
+    n_envs: Integer(1) = 8  # type: ignore[valid-type]
+    n_timesteps: Integer(1) = 10_000  # type: ignore[valid-type]
+    policy: Choice(("MlpPolicy",)) = "MlpPolicy"  # type: ignore[valid-type]
+    normalize: NormalizeOption = Normalize()
+    checkpoint_freq: Integer(0) = 0  # type: ignore[valid-type]  # env steps (0: none)
+    frame_stack: Integer(1) = 1  # type: ignore[valid-type]
+    hyperparameters: Hyperparameters = Hyperparameters()
+    policy_kwargs: PolicyKwargs = PolicyKwargs()
+    env_kwargs: AnyMapping = {}  # the env's keywords: TaskSpec's schema, and the vector env's
+
+
+def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[str, Any]:
+    """The YAML config (or a mapping) checked against :class:`TrainConfig` and merged onto
+    :data:`DEFAULTS` (only the keys given are passed on to PPO and the policy)."""
+    if isinstance(path, Mapping):
+        raw: Any = dict(path)
+    else:
+        with open(path) as f:
+            raw = yaml.safe_load(f)
+        raw = {} if raw is None else raw
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{path}: got {shown(raw)}; the config must be a mapping")
+    checked = validate(TrainConfig, raw, ConfigError)
+    cfg = {**DEFAULTS, **{k: v for k, v in raw.items()}}
+    for key in ("seed", "n_envs", "n_timesteps", "checkpoint_freq", "frame_stack", "env_id",
+                "policy", "env_kwargs"):  # fmt: skip
+        cfg[key] = getattr(checked, key) if key in raw else DEFAULTS[key]
+    for key in ("hyperparameters", "policy_kwargs"):
+        cfg[key] = getattr(checked, key).model_dump(exclude_unset=True)
+        if "net_arch" in cfg[key]:
+            cfg[key]["net_arch"] = list(cfg[key]["net_arch"])
+    norm = checked.normalize if "normalize" in raw else DEFAULTS["normalize"]
+    cfg["normalize"] = norm.model_dump(exclude_unset=True) if isinstance(norm, Normalize) else norm
+    if cfg["normalize"] == {}:
+        cfg["normalize"] = {"norm_obs": True, "norm_reward": True}
+    _check_env_kwargs(cfg["env_kwargs"])
+    return cfg
+
+
+def json_schema() -> dict[str, Any]:
+    """JSON Schema of a training file."""
+    from dem_core.support.schema import json_schema as schema
+
+    return schema(TrainConfig, "undulate training file")
+
+
+#: env_kwargs the vector env takes besides the task's (render options, its list capacity).
+_VECTOR_ONLY = ("capacity_factor", "render_mode", "width", "height", "render_force_chains")
+
+
+def _check_env_kwargs(env_kwargs: Mapping[str, Any]) -> None:
+    """Validate env_kwargs as the env will (names and ranges), before any env is built, so that a
+    typo fails in a second with its name instead of after the SB3 and torch set-up."""
+    from undulate_env.task import TaskSpec
+
+    accepted = set(TaskSpec.argument_names())
+    unknown = sorted(set(env_kwargs) - accepted - set(_VECTOR_ONLY))
+    if unknown:
+        raise ConfigError(
+            f"env_kwargs.{unknown[0]}: unknown key; accepted: {', '.join(sorted(accepted))}"
+        )
+    vector_types = {
+        "capacity_factor": Integer(1), "render_mode": Choice(("rgb_array",), optional=True),
+        "width": Integer(1), "height": Integer(1), "render_force_chains": Flag,
+    }  # fmt: skip
+    for key in _VECTOR_ONLY:
+        if key in env_kwargs:
+            validate(vector_types[key], env_kwargs[key], ConfigError, f"env_kwargs.{key}")
+    try:
+        TaskSpec(**{k: v for k, v in env_kwargs.items() if k in accepted})
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"env_kwargs.{exc}") from None
+
+
+#: What ``train`` writes into its directory (``eval/`` is agents.rl.evaluate's, of this model).
+OUTPUTS = (MODEL_FILE, VECNORM_FILE, CONFIG_FILE, "checkpoints", "tb", "episodes.csv",
+           "train_info.json", "learning_curves.png", "eval")  # fmt: skip
+
+
+#: The list of what a training wrote into its folder: ``--overwrite`` touches only those.
+MANIFEST_FILE = ".undulate-train.json"
+
+
+def _written_by_train(out: Path) -> list[str]:
+    """The outputs in ``out`` that a training wrote (its manifest, or a finished training's
+    ``train_info.json`` for folders from before manifests); [] if none."""
+    manifest = out / MANIFEST_FILE
+    if manifest.is_file():
+        try:
+            names = json.loads(manifest.read_text())["outputs"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return []
+        return [n for n in names if n in OUTPUTS and (out / n).exists()]
+    if (out / "train_info.json").is_file():
+        return [n for n in OUTPUTS if (out / n).exists()]
+    return []
+
+
+def check_out_dir(out: str | os.PathLike[str], overwrite: bool = False) -> None:
+    """Refuse (ConfigError) a training folder that holds outputs, unless ``overwrite``; with it,
+    refuse one whose outputs no training wrote (no manifest): those files are not ours. Deletes
+    nothing: :func:`set_aside` moves the old outputs once the new training is built."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    present = [name for name in OUTPUTS if (out / name).exists()]
+    if not present:
+        return
+    if not overwrite:
+        raise ConfigError(
+            f"--out {out}: holds a training already ({', '.join(present)}); use a new --out, or "
+            "pass --overwrite to replace those outputs and train again"
+        )
+    ours = set(_written_by_train(out))
+    foreign = [name for name in present if name not in ours]
+    if foreign:
+        raise ConfigError(
+            f"--out {out}: holds {', '.join(foreign)}, not written by undulate train (no "
+            f"{MANIFEST_FILE} lists them); --overwrite touches only a training's own outputs: "
+            "use a new --out"
+        )
+
+
+def set_aside(out: str | os.PathLike[str]) -> Path | None:
+    """Move the previous training's outputs (:func:`_written_by_train`) into a hidden folder of
+    ``out``; returns it (None if there was nothing). :func:`drop_aside` deletes it once the new
+    training has written its model; after a failed training the old outputs are still there."""
+    out = Path(out)
+    names = _written_by_train(out)
+    if not names:
+        return None
+    aside = out / f".replaced-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
+    aside.mkdir()
+    for name in names:
+        os.replace(out / name, aside / name)
+    with contextlib.suppress(FileNotFoundError):
+        os.replace(out / MANIFEST_FILE, aside / MANIFEST_FILE)
+    return aside
+
+
+def drop_aside(aside: Path | None) -> None:
+    """Delete what :func:`set_aside` moved (the new outputs are complete)."""
+    import shutil
+
+    if aside is not None:
+        shutil.rmtree(aside, ignore_errors=True)
+
+
+def _write_manifest(out: Path) -> None:
+    from dem_core.support.files import write_text_atomic
+
+    write_text_atomic(out / MANIFEST_FILE, json.dumps({"outputs": list(OUTPUTS)}, indent=1))
+
+
+def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """YAML-friendly policy kwargs: ``activation_fn`` given by name (``tanh``, ``relu``)."""
+    import torch.nn as nn
+
+    out = dict(kwargs)
+    act = out.get("activation_fn")
+    if isinstance(act, str):  # one of ACTIVATIONS: the schema checked it
+        names = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+        out["activation_fn"] = names[act]
+    return out
+
+
+def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = False):
+    """The SB3 vector env of the config (batched GranularIntruder-v0, VecMonitor, and
+    VecFrameStack when ``frame_stack`` > 1: the policy then sees the last ``frame_stack``
+    observations, hence its own recent force directions). With ``timed`` the raw env is wrapped
+    by :func:`agents.rl.callbacks.timed_vec_env` (returned second)."""
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
+
+    from undulate_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(num_envs=int(n_envs or cfg["n_envs"]), **cfg["env_kwargs"])
+    timer = None
+    if timed:
+        from .callbacks import timed_vec_env
+
+        venv = timer = timed_vec_env(venv)
+    venv = VecMonitor(venv)
+    stack = int(cfg.get("frame_stack", 1) or 1)
+    if stack > 1:
+        venv = VecFrameStack(venv, n_stack=stack)
+    return (venv, timer) if timed else venv
+
+
+def train(
+    cfg: Mapping[str, Any],
+    out: str | os.PathLike[str],
+    *,
+    verbose: int = 1,
+    progress_bar: bool = False,
+    overwrite: bool = False,
+) -> dict[str, Any]:
+    """Train PPO as configured into ``out``; returns ``train_info`` (also in train_info.json).
+
+    Raises :class:`ConfigError` if ``out`` holds a previous training, unless ``overwrite``.
+    """
+    import stable_baselines3
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .callbacks import InitialCheckpointCallback, PhysicsLoggerCallback, TimingCallback
+
+    torch.set_num_threads(1)  # the DEM (Numba) has the cores
+    check_out_dir(out, overwrite)
+    out = Path(out)
+    cfg = dict(cfg)
+    # Everything is built before a previous training is touched: a failure here leaves it as is.
+    venv, timer = make_venv(cfg, timed=True)
+    if cfg["normalize"]:
+        norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
+        venv = VecNormalize(venv, **norm)
+    venv.seed(int(cfg["seed"]))
+
+    model = PPO(
+        cfg["policy"], venv, seed=int(cfg["seed"]), device="cpu", verbose=verbose,
+        policy_kwargs=_policy_kwargs(cfg["policy_kwargs"]), **cfg["hyperparameters"],
+    )  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    aside = set_aside(out)
+    _write_manifest(out)
+    with open(out / CONFIG_FILE, "w") as f:
+        yaml.safe_dump(cfg, f, sort_keys=False)
+    formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
+    model.set_logger(configure(str(out / "tb"), formats))
+    physics = PhysicsLoggerCallback(out / "episodes.csv")
+    timing = TimingCallback(timer)
+    callbacks = [physics, timing]
+    freq = int(cfg.get("checkpoint_freq") or 0)
+    if freq > 0:
+        callbacks.append(InitialCheckpointCallback(out / "checkpoints", name_prefix="ppo"))
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(freq // int(cfg["n_envs"]), 1),
+                save_path=str(out / "checkpoints"),
+                name_prefix="ppo",
+                save_vecnormalize=bool(cfg["normalize"]),
+            )  # fmt: skip
+        )
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=int(cfg["n_timesteps"]), callback=CallbackList(callbacks),
+        progress_bar=progress_bar,
+    )  # fmt: skip
+    wall = time.perf_counter() - t0
+    model.save(out / MODEL_FILE)
+    if cfg["normalize"]:
+        venv.save(str(out / VECNORM_FILE))
+    info = {
+        "wall_time_s": wall,
+        "timesteps": int(model.num_timesteps),
+        "steps_per_s": model.num_timesteps / wall if wall > 0 else float("nan"),
+        "episodes": physics.n_episodes,
+        "n_envs": int(cfg["n_envs"]),
+        "train_packings": list(range(int(cfg["env_kwargs"].get("n_packings", 8)))),
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "torch_threads": int(torch.get_num_threads()),
+        "numba_threads": _numba_threads(),
+        **timing.summary(),
+    }
+    with open(out / "train_info.json", "w") as f:
+        json.dump(info, f, indent=2)
+    venv.close()
+    plot_learning_curves(out)
+    drop_aside(aside)
+    return info
+
+
+def _numba_threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
+def plot_learning_curves(
+    run_dir: str | os.PathLike[str],
+    path: str | os.PathLike[str] | None = None,
+    baselines: Sequence[Mapping[str, Any]] | None = None,
+    window: int = 20,
+) -> Path | None:
+    """Learning curves of a training directory (``episodes.csv``, ``tb/progress.csv``) to a PNG.
+
+    Panels against env steps: episode return, progress per dissipated energy, mean velocity
+    (running means over ``window`` episodes) and the outcome rates per rollout. ``baselines``
+    (rows of ``agents.rl.evaluate``'s summary) are drawn as horizontal lines. Returns the path, or
+    None if matplotlib is missing or nothing was logged.
+    """
+    import csv
+
+    import numpy as np
+
+    try:
+        import matplotlib  # noqa: F401  (an optional dependency: no figure without it)
+    except ImportError:
+        return None
+    from ..common.figures import subplots
+
+    run_dir = Path(run_dir)
+    path = Path(path) if path is not None else run_dir / "learning_curves.png"
+    with open(run_dir / "episodes.csv") as f:
+        eps = list(csv.DictReader(f))
+    if not eps:
+        return None
+    t = np.array([float(e["timesteps"]) for e in eps])
+
+    def smooth(key: str) -> np.ndarray:
+        v = np.array([float(e[key]) for e in eps])
+        k = min(window, len(v))
+        c = np.cumsum(np.insert(v, 0, 0.0))
+        head = c[1:k] / np.arange(1, k)
+        return np.concatenate([head, (c[k:] - c[:-k]) / k])
+
+    fig, axes = subplots(2, 2, figsize=(10, 7), sharex=True)
+    panels = [
+        ("episode_return", "episode return", 1.0, None),
+        ("progress_per_energy", "progress per energy F0 dx / E_diss", 1.0, "progress_per_energy"),
+        ("mean_velocity", "mean velocity (mm/s)", 1e3, "mean_velocity"),
+    ]
+    for ax, (key, label, scale, base_key) in zip(axes.flat, panels, strict=False):
+        v = np.array([float(e[key]) for e in eps])
+        ax.plot(t, scale * v, ".", ms=2, alpha=0.3, color="C0")
+        ax.plot(t, scale * smooth(key), color="C0", label=f"PPO (mean of {window} episodes)")
+        for i, b in enumerate(baselines or []):
+            if base_key is None or b.get("policy") != "sinusoid":
+                continue
+            ax.axhline(
+                scale * float(b[base_key]), ls="--", lw=0.8, color=f"C{i + 1}",
+                label=f"sinusoid omega={float(b['omega']):g} (held-out)",
+            )  # fmt: skip
+        ax.set_ylabel(label)
+    axes.flat[1].legend(fontsize=7)
+    ax = axes.flat[3]
+    prog = run_dir / "tb" / "progress.csv"
+    if prog.exists():
+        with open(prog) as f:
+            rows = [r for r in csv.DictReader(f) if r.get(f"physics/rate_{REACHED}")]
+        ts = [float(r["time/total_timesteps"]) for r in rows]
+        for o in EPISODE_OUTCOMES:
+            ax.plot(ts, [float(r[f"physics/rate_{o}"]) for r in rows], label=o)
+        ax.legend(fontsize=8)
+    ax.set_ylabel("outcome rate per rollout")
+    for ax in axes[1]:
+        ax.set_xlabel("env steps")
+    fig.suptitle(f"PPO training: {run_dir.name}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _set(cfg: dict[str, Any], assignment: str) -> None:
+    """``--set a.b=value`` (value parsed as YAML)."""
+    key, sep, value = assignment.partition("=")
+    if not sep:
+        raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE")
+    node = cfg
+    parts = key.split(".")
+    for n, p in enumerate(parts[:-1]):
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"--set {assignment!r}: {'.'.join(parts[: n + 1])} is not a mapping")
+    node[parts[-1]] = yaml.safe_load(value)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from ..common.cli_args import OneLineParser, integer
+
+    p = OneLineParser(prog="undulate train", description=__doc__.splitlines()[0])
+    p.add_argument("config", help="RL Zoo style YAML file, or a bundled config's name: "
+                   + ", ".join(names("train")))
+    p.add_argument("--out", default=None, help="output directory (default: runs/ppo/<config>)")
+    p.add_argument("--n-timesteps", type=integer(1), default=None, help="override n_timesteps")
+    p.add_argument("--seed", type=integer(0), default=None, help="override seed")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a config entry, e.g. env_kwargs.max_episode_steps=100",
+    )  # fmt: skip
+    p.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (rich)")
+    p.add_argument("--quiet", action="store_true", help="no SB3 stdout table")
+    p.add_argument("--overwrite", action="store_true",
+                   help="train into an --out that holds a training: its outputs are moved aside "
+                        "once the new one is built and deleted once it has finished")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        with open(resolve(args.config, "train")) as f:
+            raw = yaml.safe_load(f) or {}
+        for a in args.set:
+            _set(raw, a)
+        if args.n_timesteps is not None:
+            raw["n_timesteps"] = args.n_timesteps
+        if args.seed is not None:
+            raw["seed"] = args.seed
+        cfg = load_train_config(raw)
+        out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
+        check_out_dir(out, args.overwrite)  # before the env and torch set-up, not after
+    except (OSError, ConfigError, PresetError, yaml.YAMLError) as exc:
+        print(f"undulate train: {exc}", file=sys.stderr)
+        return 2
+    info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar,
+                 overwrite=args.overwrite)  # fmt: skip
+    print(
+        f"trained {info['timesteps']} steps ({info['episodes']} episodes) in "
+        f"{info['wall_time_s']:.1f} s ({info['steps_per_s']:.1f} steps/s); model in {out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

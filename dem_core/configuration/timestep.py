@@ -1,0 +1,138 @@
+"""Is a configuration's time step small enough to resolve its contacts?
+
+Two time scales bound the DEM step (both from the config alone, before any body exists):
+
+* the Rayleigh time of each body kind, T_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766), with
+  G = E / (2 (1 + nu)) and R the smallest radius of that kind: the time a Rayleigh wave needs to
+  cross the body. The paper keeps dt below 10% of it (the usual DEM rule).
+* the duration of a light contact of each pair type (grain-grain, grain-intruder, grain-wall,
+  intruder-wall), t_c = pi sqrt(m* / k_n), with Herman's secant stiffness at vanishing overlap
+  k_n = pi E_c h_m f(0) and the reduced mass m* (a wall's partner keeps its own mass): half a
+  period of the undamped contact spring. Below about ten steps per contact the semi-implicit
+  Euler step no longer resolves a collision, and near 2/pi of t_c per step it is unstable.
+
+:func:`check_time_step` (called by :func:`dem_core.load_config`) raises :class:`ConfigError` when
+dt is well above either bound (more than :data:`ERROR_RAYLEIGH_FRACTION` of T_R, or fewer than
+:data:`MIN_STEPS_PER_CONTACT` steps per contact) and warns when dt is above the paper's 10% of T_R
+but still resolves the contacts. The paper's dt = 3.2 us is 3.7% of the steel intruder's Rayleigh
+time (86 us) and 2% of the stiffest (intruder-wall) contact time (0.15 ms).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from ..physics.contact import HERMAN_C, HERMAN_E, effective_modulus
+from ..support.errors import ConfigError
+
+if TYPE_CHECKING:  # a config is read, not built: no import of configuration.config at run time
+    from .config import SimulationConfig
+
+#: The paper's rule: dt below this fraction of the Rayleigh time (a warning above it).
+RAYLEIGH_FRACTION = 0.1
+#: dt above this fraction of the shortest Rayleigh time is an error.
+ERROR_RAYLEIGH_FRACTION = 0.3
+#: Fewer steps than this per (shortest) contact is an error.
+MIN_STEPS_PER_CONTACT = 10.0
+
+
+class TimeStepWarning(UserWarning):
+    """dt above the paper's 10% of the Rayleigh time, but still resolving the contacts."""
+
+
+@dataclass(frozen=True)
+class TimeScales:
+    """The time scales that bound dt, each with the body kind or pair it comes from."""
+
+    rayleigh_time: float  # s, shortest over the body kinds
+    rayleigh_body: str
+    contact_time: float  # s, shortest over the pair types
+    contact_pair: str
+
+
+def rayleigh_time(radius: float, density: float, youngs_modulus: float, poisson: float) -> float:
+    """T_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766), s."""
+    shear = youngs_modulus / (2.0 * (1.0 + poisson))
+    return math.pi * radius * math.sqrt(density / shear) / (0.1631 * poisson + 0.8766)
+
+
+def time_scales(cfg: SimulationConfig) -> TimeScales:
+    """The shortest Rayleigh time and the shortest light-contact duration of a config."""
+    mats = cfg.materials
+    grain = mats[cfg.grains.material]
+    intr = mats[cfg.intruder.material]
+    wall = mats[cfg.box.wall_material]
+    r_grain = 0.5 * min(s.diameter for s in cfg.grains.species.values())
+    r_int = 0.5 * cfg.intruder.diameter
+    h_g, h_i = cfg.grains.height, cfg.intruder.height
+    m_grain = grain.density * math.pi * r_grain**2 * h_g
+    m_int = intr.density * math.pi * r_int**2 * h_i
+    rayleigh = {
+        f"grain ({cfg.grains.material}, d = {2e3 * r_grain:g} mm)": rayleigh_time(
+            r_grain, grain.density, grain.youngs_modulus, grain.poisson_ratio
+        ),
+        f"intruder ({cfg.intruder.material}, d = {2e3 * r_int:g} mm)": rayleigh_time(
+            r_int, intr.density, intr.youngs_modulus, intr.poisson_ratio
+        ),
+    }
+
+    def e_c(a, b) -> float:
+        return effective_modulus(
+            a.youngs_modulus, a.poisson_ratio, b.youngs_modulus, b.poisson_ratio
+        )
+
+    f0 = HERMAN_C / HERMAN_E  # Herman's f(0): the stiffness of a light contact
+    pairs = {  # name: (E_c, h_m, m*)
+        "grain-grain": (e_c(grain, grain), h_g, 0.5 * m_grain),
+        "grain-intruder": (e_c(grain, intr), min(h_g, h_i), m_grain * m_int / (m_grain + m_int)),
+        "grain-wall": (e_c(grain, wall), h_g, m_grain),
+        "intruder-wall": (e_c(intr, wall), h_i, m_int),
+    }
+    contact = {
+        name: math.pi * math.sqrt(m / (math.pi * E * h * f0)) for name, (E, h, m) in pairs.items()
+    }
+    body = min(rayleigh, key=rayleigh.get)
+    pair = min(contact, key=contact.get)
+    return TimeScales(rayleigh[body], body, contact[pair], pair)
+
+
+def check_time_step(cfg: SimulationConfig, name: str = "time_step") -> TimeScales:
+    """Raise :class:`ConfigError` if ``cfg.time_step`` cannot resolve the contacts; warn
+    (:class:`TimeStepWarning`) if it is above the paper's 10% of the Rayleigh time. ``name``:
+    the key the message names (``packing_time_step`` for the dt a packing is prepared at)."""
+    ts = time_scales(cfg)
+    dt = cfg.time_step
+    limit = min(ERROR_RAYLEIGH_FRACTION * ts.rayleigh_time, ts.contact_time / MIN_STEPS_PER_CONTACT)
+    if dt > limit:
+        raise ConfigError(
+            f"{name}: got {dt:g} s; must be <= {limit:.3g} s (at most "
+            f"{ERROR_RAYLEIGH_FRACTION:g} of the Rayleigh time {ts.rayleigh_time:.3g} s of the "
+            f"{ts.rayleigh_body} and at least {MIN_STEPS_PER_CONTACT:g} steps per contact of "
+            f"{ts.contact_time:.3g} s, {ts.contact_pair}); the paper keeps it below "
+            f"{RAYLEIGH_FRACTION:g} of the Rayleigh time, "
+            f"{RAYLEIGH_FRACTION * ts.rayleigh_time:.3g} s"
+        )
+    if dt > RAYLEIGH_FRACTION * ts.rayleigh_time:
+        warnings.warn(
+            f"{name} = {dt:g} s is {dt / ts.rayleigh_time:.0%} of the Rayleigh time "
+            f"{ts.rayleigh_time:.3g} s of the {ts.rayleigh_body}; the paper keeps it below "
+            f"{RAYLEIGH_FRACTION:.0%} ({RAYLEIGH_FRACTION * ts.rayleigh_time:.3g} s)",
+            TimeStepWarning,
+            stacklevel=3,
+        )
+    return ts
+
+
+__all__ = [
+    "ERROR_RAYLEIGH_FRACTION",
+    "MIN_STEPS_PER_CONTACT",
+    "RAYLEIGH_FRACTION",
+    "TimeScales",
+    "TimeStepWarning",
+    "check_time_step",
+    "rayleigh_time",
+    "time_scales",
+]

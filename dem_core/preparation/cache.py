@@ -1,0 +1,392 @@
+"""Prepared packings as cached HDF5 artefacts (docs/model.md §10).
+
+Preparing a packing costs seconds (small preset) to minutes (paper system), and every episode,
+sweep run and test starts from one, so :func:`cached_packing` keeps each packing as a snapshot
+file keyed by a SHA-256 of *everything that determines it*: the physics and geometry of the config
+(not the drive, which the preparation does not use), the grain counts of the requested packing
+fraction, the seed, the :class:`~dem_core.preparation.packing.PackingProtocol`, and
+:data:`PACKING_ALGORITHM_VERSION` and a hash of the source of the modules whose code decides the
+bits a preparation produces (:data:`PHYSICS_SOURCES`): editing the integrator, the contact law or
+the preparation makes old entries miss (their key no longer matches), and they are rebuilt.
+
+A cache entry is trusted only if it opens, passes the snapshot's own content checksum, carries the
+expected key, and its position/velocity/radius checksum matches. Anything else (truncated, corrupt,
+stale, edited) is logged, deleted and rebuilt; a bad entry is never used. Writes are atomic
+(:mod:`dem_core.support.files`), so concurrent builders of the same entry at worst both build it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import logging
+import math
+import os
+import re
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..configuration.config import (
+    PACKING_KEY_TOLERANCE,
+    ConfigError,
+    SimulationConfig,
+    config_to_dict,
+    load_config,
+    preparation_rule,
+)
+from ..configuration.system import GRAIN
+from ..engine.simulation import Simulation
+from ..storage.hdf5 import SnapshotError
+from ..storage.snapshot import read_snapshot, save_snapshot
+from ..support.files import clean_temp_files
+from ..support.hashing import json_hash, to_json
+from ..support.notices import PreparationProgress
+from .packing import PackingProtocol, prepare_packing
+
+#: Version of the packing preparation; part of every cache key (bump to invalidate the cache).
+PACKING_ALGORITHM_VERSION = 3
+
+#: Modules whose code determines a prepared packing bit for bit.
+PHYSICS_SOURCES = (
+    "support/jit.py", "physics/contact.py", "physics/basal.py", "physics/walls.py",
+    "physics/drive.py", "engine/integrator.py", "engine/kernel.py", "physics/neighbors.py",
+    "preparation/packing.py", "engine/simulation.py", "configuration/system.py",
+)  # fmt: skip
+
+
+def physics_source_hash() -> str:
+    """sha256 over the source of :data:`PHYSICS_SOURCES` (cached per process)."""
+    global _SOURCE_HASH
+    if _SOURCE_HASH is None:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parents[1]  # dem_core/
+        for name in PHYSICS_SOURCES:
+            h.update(name.encode())
+            h.update((root / name).read_bytes())
+        _SOURCE_HASH = h.hexdigest()
+    return _SOURCE_HASH
+
+
+_SOURCE_HASH: str | None = None
+
+#: The default preparation (a frozen dataclass, so one shared instance is safe as a default).
+DEFAULT_PROTOCOL = PackingProtocol()
+
+#: Environment variable naming the cache directory.
+CACHE_DIR_ENV = "UNDULATE_CACHE_DIR"
+
+#: Config sections that determine a packing (everything but the name, the drive, the other
+#: packing fractions' counts and the default packing fraction).
+KEY_SECTIONS = (
+    "materials",
+    "intruder",
+    "grains",
+    "box",
+    "contacts",
+    "basal_friction",
+    "time_step",
+    "numerics",
+)
+
+logger = logging.getLogger(__name__)
+
+
+def default_cache_dir() -> Path:
+    """``$UNDULATE_CACHE_DIR`` if set, else ``~/.cache/undulate/packings``."""
+    env = os.environ.get(CACHE_DIR_ENV)
+    if env:
+        return Path(env).expanduser()
+    return Path.home() / ".cache" / "undulate" / "packings"
+
+
+def _config(config: Any) -> SimulationConfig:
+    return config if isinstance(config, SimulationConfig) else load_config(config)
+
+
+def resolve_packing_fraction(cfg: SimulationConfig, packing_fraction: float | None) -> float:
+    """The key of ``cfg.packings`` matching ``packing_fraction`` (None: the config's default)."""
+    if packing_fraction is None:
+        return cfg.packing_fraction
+    for key in cfg.packings:
+        if abs(key - float(packing_fraction)) <= PACKING_KEY_TOLERANCE:
+            return key
+    raise ConfigError(
+        f"packing_fraction: got {packing_fraction!r}; must be one of "
+        f"{sorted(cfg.packings)} (the config's packings table)"
+    )
+
+
+def key_payload(
+    cfg: SimulationConfig, packing_fraction: float, seed: int, protocol: PackingProtocol
+) -> dict[str, Any]:
+    """The canonical description hashed into the cache key."""
+    phi = resolve_packing_fraction(cfg, packing_fraction)
+    full = config_to_dict(cfg)
+    config = {name: full[name] for name in KEY_SECTIONS}
+    # rules that prepare the same packing bit for bit share it (no drive acts in a preparation)
+    config["basal_friction"] = {
+        **config["basal_friction"],
+        "rule": preparation_rule(cfg.basal_friction.rule),
+    }
+    # The radii are concatenated in species order before the seeded shuffle, so the order of the
+    # species matters although canonical JSON sorts mapping keys.
+    config["species_order"] = list(cfg.grains.species)
+    config["counts"] = dict(cfg.packings[phi].counts)
+    return {
+        "algorithm_version": PACKING_ALGORITHM_VERSION,
+        "physics_source": physics_source_hash(),
+        "config": config,
+        "packing_fraction": float(phi),
+        "seed": int(seed),
+        "protocol": dataclasses.asdict(protocol),
+    }
+
+
+def packing_key(
+    config: Any,
+    packing_fraction: float | None,
+    seed: int,
+    protocol: PackingProtocol = DEFAULT_PROTOCOL,
+) -> str:
+    """SHA-256 (hex) of the canonical JSON of :func:`key_payload`."""
+    cfg = _config(config)
+    payload = key_payload(cfg, resolve_packing_fraction(cfg, packing_fraction), seed, protocol)
+    return json_hash(payload)
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name) or "config"
+
+
+def cache_path(
+    config: Any,
+    packing_fraction: float | None,
+    seed: int,
+    protocol: PackingProtocol = DEFAULT_PROTOCOL,
+    cache_dir: str | os.PathLike[str] | None = None,
+) -> Path:
+    """Where :func:`cached_packing` keeps a packing: ``{preset}-phi{phi}-seed{seed}-{key16}.h5``."""
+    cfg = _config(config)
+    phi = resolve_packing_fraction(cfg, packing_fraction)
+    key = packing_key(cfg, phi, seed, protocol)
+    root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+    return root / f"{_safe(cfg.name)}-phi{phi}-seed{int(seed)}-{key[:16]}.h5"
+
+
+def state_checksum(sim: Simulation) -> str:
+    """SHA-256 of positions, velocities, spins and radii (float64 little-endian, in that order)."""
+    h = hashlib.sha256()
+    st = sim.state
+    for a in (st.x, st.y, st.vx, st.vy, st.omega, sim.system.bodies.radius):
+        h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def _verify(path: Path, key: str) -> Simulation:
+    """The cached Simulation, or ValueError/SnapshotError saying why the entry is unusable."""
+    sim, attrs = read_snapshot(path)  # content checksum, format and datasets checked here
+    if attrs.get("packing_key") != key:
+        raise ValueError(f"stale key {attrs.get('packing_key')!r} (expected {key!r})")
+    if attrs.get("checksum") != state_checksum(sim):
+        raise ValueError("position/velocity/radius checksum mismatch")
+    return sim
+
+
+def cached_packing(
+    config: Any,
+    packing_fraction: float | None,
+    seed: int,
+    protocol: PackingProtocol = DEFAULT_PROTOCOL,
+    cache_dir: str | os.PathLike[str] | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> Simulation:
+    """The packing :func:`~dem_core.preparation.packing.prepare_packing` would give, from the cache
+    if valid.
+
+    ``progress(done, total)`` is called during a preparation (steps; see ``prepare_packing``).
+
+    A valid entry is loaded (milliseconds); a missing one is built and saved; an invalid one
+    (unreadable, corrupt, stale key, checksum mismatch) is logged as a warning, deleted, rebuilt
+    and saved again. The returned Simulation is the same, bit for bit, either way.
+    """
+    cfg = _config(config)
+    phi = resolve_packing_fraction(cfg, packing_fraction)
+    key = packing_key(cfg, phi, seed, protocol)
+    path = cache_path(cfg, phi, seed, protocol, cache_dir)
+    if path.exists():
+        try:
+            sim = _verify(path, key)
+        except (SnapshotError, ValueError, OSError) as exc:
+            logger.warning("packing cache: discarding bad entry %s: %s", path, exc)
+            try:
+                path.unlink()
+            except FileNotFoundError:
+                pass
+        else:
+            logger.debug("packing cache: hit %s", path)
+            sim.system.metadata["config"] = cfg.name
+            sim.set_basal_rule(cfg.basal_friction.rule)  # it may have been built under a twin
+            return sim
+    logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
+    t0 = time.perf_counter()
+    shown = None
+    if progress is None:  # say what the wait is for (seconds to a minute), once per packing
+        shown = PreparationProgress(f"{cfg.name} phi = {phi:g} seed {seed}", path)
+        progress = shown
+    sim = prepare_packing(cfg, phi, seed, protocol, progress=progress)
+    wall = time.perf_counter() - t0
+    if shown is not None:
+        shown.close()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    clean_temp_files(path.parent)  # leftovers of writers that died (a full disk, a kill)
+    attrs = {
+        "packing_key": key,
+        "packing_key_payload": to_json(key_payload(cfg, phi, seed, protocol)),
+        "packing_algorithm_version": PACKING_ALGORITHM_VERSION,
+        "checksum": state_checksum(sim),
+        "preparation_wall_time_s": wall,
+        "quality": to_json(packing_quality(sim, cfg)),
+        "config_name": cfg.name,
+        "packing_fraction": float(phi),
+        "seed": int(seed),
+    }
+    save_snapshot(sim, path, attrs)
+    return sim
+
+
+def packing_quality(
+    sim: Simulation, config: Any = None, *, settle_steps: int = 0
+) -> dict[str, Any]:
+    """Independent checks of a packing: counts, overlaps, kinetic energy, containment.
+
+    Overlaps are recomputed from the positions with a k-d tree (scipy), not from the simulation's
+    neighbour list, so a bug in the list cannot hide an overlap. ``config`` (default: the preset
+    named in ``sim.system.metadata["config"]``, if loadable) names the species and the intruder's
+    start; without it, counts are keyed by diameter in metres.
+
+    ``prepare_packing`` zeroes the velocities at hand-over, so the kinetic energy of a fresh
+    packing is 0 by construction. With ``settle_steps`` > 0 a copy is also run that many steps
+    (``sim`` is untouched) and the kinetic energy and largest displacement it reaches are reported:
+    a relaxed packing stays put, held by static basal friction; residual forces would set it moving.
+    """
+    cfg = None
+    if config is not None:
+        cfg = _config(config)
+    else:
+        try:
+            cfg = load_config(sim.system.metadata.get("config", ""))
+        except (ConfigError, TypeError):
+            cfg = None
+    st, b = sim.state, sim.system.bodies
+    x, y, r = st.x, st.y, b.radius
+    grains = b.kind == GRAIN
+    counts: dict[str, int] = {}
+    if cfg is not None:
+        for name, sp in cfg.grains.species.items():
+            counts[name] = int(np.count_nonzero(grains & (np.abs(r - 0.5 * sp.diameter) < 1e-12)))
+        counts["unmatched"] = int(np.count_nonzero(grains)) - sum(counts.values())
+    else:
+        for radius in np.unique(r[grains]):
+            counts[f"{2.0 * radius:g}"] = int(np.count_nonzero(grains & (r == radius)))
+    d_small = 2.0 * float(r[grains].min()) if grains.any() else 2.0 * float(r.min())
+
+    # Pair overlaps: every pair closer than the two largest radii together is a candidate.
+    top = np.sort(r)[-2:] if r.size > 1 else r
+    # Imported here: scipy is a runtime dependency, but only this check needs it, and importing
+    # it costs ~0.3 s that every env/CLI start would otherwise pay.
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(np.column_stack([x, y]))
+    pairs = tree.query_pairs(float(top.sum()), output_type="ndarray")
+    max_pair = 0.0
+    n_overlapping = 0
+    if pairs.size:
+        i, j = pairs[:, 0], pairs[:, 1]
+        overlap = r[i] + r[j] - np.hypot(x[i] - x[j], y[i] - y[j])
+        max_pair = max(0.0, float(overlap.max()))
+        n_overlapping = int(np.count_nonzero(overlap > 0.0))
+
+    max_wall = 0.0
+    n_outside = 0
+    if sim.system.box is not None:
+        x_lo, x_hi, y_lo, y_hi = sim.system.box
+        wall = np.max(np.stack([x_lo - (x - r), (x + r) - x_hi, y_lo - (y - r), (y + r) - y_hi]), 0)
+        max_wall = max(0.0, float(wall.max()))
+        # Outside: the centre is not in the box, or the disk pokes through a wall by more than
+        # the overlap the integrator would accept.
+        centre_out = (x < x_lo) | (x > x_hi) | (y < y_lo) | (y > y_hi)
+        n_outside = int(np.count_nonzero(centre_out | (wall > sim.system.max_overlap_ratio * r)))
+
+    e_t, e_r = sim.kinetic_energy()
+    n_grains = int(np.count_nonzero(grains))
+    out: dict[str, Any] = {
+        "n_bodies": int(sim.system.n),
+        "n_grains": n_grains,
+        "counts": counts,
+        "small_diameter": d_small,
+        "max_overlap": max_pair,
+        "max_overlap_fraction": max_pair / d_small,
+        "max_wall_overlap": max_wall,
+        "max_wall_overlap_fraction": max_wall / d_small,
+        "n_overlapping_pairs": n_overlapping,
+        "kinetic_energy": float(e_t + e_r),
+        "kinetic_energy_per_grain": float(e_t + e_r) / max(n_grains, 1),
+        "n_outside_box": n_outside,
+    }
+    if settle_steps > 0:
+        probe = sim.copy()
+        probe.run(int(settle_steps))
+        e_t, e_r = probe.kinetic_energy()
+        out["settle_steps"] = int(settle_steps)
+        out["kinetic_energy_after_settle"] = float(e_t + e_r)
+        out["kinetic_energy_per_grain_after_settle"] = float(e_t + e_r) / max(n_grains, 1)
+        out["max_displacement_after_settle"] = float(
+            np.max(np.hypot(probe.state.x - x, probe.state.y - y))
+        )
+    i = sim.system.intruder
+    if i >= 0:
+        out["intruder_position"] = [float(x[i]), float(y[i])]
+        if cfg is not None:
+            x0, y0 = cfg.intruder.start
+            out["intruder_displacement"] = math.hypot(float(x[i]) - x0, float(y[i]) - y0)
+    return out
+
+
+def paper_system(
+    config="paper",
+    packing_fraction: float | None = None,
+    seed: int = 0,
+    *,
+    cache_dir: str | os.PathLike[str] | None = None,
+) -> Simulation:
+    """The paper's system (or another preset's), prepared, with the config's drive switched on.
+
+    The packing comes from the packing cache (:func:`cached_packing`, default
+    protocol; ``cache_dir`` or ``$UNDULATE_CACHE_DIR``): the first call prepares it (~15 s for the
+    paper's box), later ones load it in milliseconds, bit for bit the same.
+    """
+    cfg = config if isinstance(config, SimulationConfig) else load_config(config)
+    sim = cached_packing(cfg, packing_fraction, seed, cache_dir=cache_dir)
+    sim.set_drive(F0=cfg.drive.F0, omega=cfg.drive.omega, phase=0.0)
+    return sim
+
+
+__all__ = [
+    "paper_system",
+    "CACHE_DIR_ENV",
+    "DEFAULT_PROTOCOL",
+    "KEY_SECTIONS",
+    "PACKING_ALGORITHM_VERSION",
+    "cache_path",
+    "cached_packing",
+    "default_cache_dir",
+    "key_payload",
+    "packing_key",
+    "packing_quality",
+    "resolve_packing_fraction",
+    "state_checksum",
+]
