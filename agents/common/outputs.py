@@ -8,8 +8,13 @@ the summary tables with a header only. These checks run before anything is writt
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterable
+import io
+import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
+
+from dem_core.support.files import write_text_atomic
 
 
 class ReplaceError(ValueError):
@@ -45,4 +50,23 @@ def refuse_fewer_rows(path: Path, n_new: int) -> None:
         )
 
 
-__all__ = ["ReplaceError", "data_rows", "refuse_fewer_rows", "require_runs"]
+def replace_rows(
+    path: str | os.PathLike[str],
+    existing: Iterable[Mapping[str, Any]],
+    rows: Sequence[Mapping[str, Any]],
+    fields: Sequence[str],
+    key: Callable[[Mapping[str, Any]], Any],
+) -> None:
+    """Rewrite the CSV at ``path`` atomically: the ``existing`` rows whose ``key`` no new row
+    has, then ``rows`` (a row with the key of an old one replaces it); None is written empty."""
+    new = {key(r) for r in rows}
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(fields), extrasaction="ignore")
+    w.writeheader()
+    for r in [*(r for r in existing if key(r) not in new), *rows]:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in fields})
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, buf.getvalue())
+
+
+__all__ = ["ReplaceError", "data_rows", "refuse_fewer_rows", "replace_rows", "require_runs"]

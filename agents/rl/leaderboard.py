@@ -22,8 +22,6 @@ by key). ``report`` writes the tables.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import math
 import os
 import sys
@@ -36,6 +34,7 @@ import numpy as np
 
 from dem_core.support.files import write_text_atomic
 
+from ..common.outputs import replace_rows
 from .ppo_study import read_rows
 
 ENV_ID = "GranularIntruder-v1"
@@ -63,15 +62,7 @@ def _key(row: Mapping[str, Any]) -> tuple[str, ...]:
 def append_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]],
                 fields: Sequence[str] = ROW_FIELDS) -> None:  # fmt: skip
     """Add ``rows`` to the CSV (rewritten atomically; a row with the same key is replaced)."""
-    new = {_key(r) for r in rows}
-    keep = [r for r in read_rows(path) if _key(r) not in new]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(fields), extrasaction="ignore")
-    w.writeheader()
-    for r in [*keep, *rows]:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in fields})
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, buf.getvalue())
+    replace_rows(path, read_rows(path), rows, fields, _key)
 
 
 # ------------------------------------------------------------------------------ rollouts
@@ -250,14 +241,9 @@ def tune(
 
 
 def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
-    old = read_rows(path)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(TRIAL_FIELDS), extrasaction="ignore")
-    w.writeheader()
-    keys = {(str(r["trial"]), str(r["packing"])) for r in rows}
-    for r in [*(o for o in old if (o["trial"], o["packing"]) not in keys), *rows]:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in TRIAL_FIELDS})
-    write_text_atomic(path, buf.getvalue())
+    """Add per-packing trial rows to the CSV (same trial and packing: replaced)."""
+    replace_rows(path, read_rows(path), rows, TRIAL_FIELDS,
+                 lambda r: (str(r["trial"]), str(r["packing"])))  # fmt: skip
 
 
 def tuned_entries(tune_dir: str | os.PathLike[str]) -> list[tuple[str, Any]]:

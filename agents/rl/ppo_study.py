@@ -18,7 +18,6 @@ Held-out packings are 8 .. 23 (training uses 0 .. 7, the env's ``n_packings = 8`
 from __future__ import annotations
 
 import csv
-import io
 import math
 import os
 import sys
@@ -28,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from dem_core.support.files import write_text_atomic
+from ..common.outputs import replace_rows
 
 #: The sinusoid grid of the Pareto figure (rad/s; 144 ~ omega_0 of the paper).
 OMEGAS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 144.0, 200.0, 300.0, 500.0, 1000.0)
@@ -75,16 +74,7 @@ def _norm(v: Any) -> str:
 
 def append_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -> None:
     """Add ``rows`` to the CSV at ``path`` (rewritten atomically; same key: replaced)."""
-    old = read_rows(path)
-    new_keys = {_key(r) for r in rows}
-    keep = [r for r in old if _key(r) not in new_keys]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(ROW_FIELDS), extrasaction="ignore")
-    w.writeheader()
-    for r in [*keep, *rows]:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in ROW_FIELDS})
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, buf.getvalue())
+    replace_rows(path, read_rows(path), rows, ROW_FIELDS, _key)
 
 
 def done_keys(path: str | os.PathLike[str]) -> set[tuple[str, ...]]:
