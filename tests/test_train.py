@@ -128,3 +128,37 @@ def test_evaluate_renders_a_gif(trained: Path, tmp_path: Path) -> None:
         assert im.size[0] >= 64 and im.size[1] >= 48
     assert [r["policy"] for r in res["summary"]] == ["ppo", "sinusoid"]
     assert cli.main(["evaluate", str(tmp_path / "missing")]) == 2
+
+
+def test_v1_training_and_its_leaderboard_rows(trained: Path, tmp_path: Path) -> None:
+    """A config with ``env_id: GranularIntruder-v1`` trains on the v1 task (its registered
+    defaults under the config's env_kwargs) and its model replays on held-out packings as
+    leaderboard rows of family ``learned``; a v0 model is refused there by name."""
+    from agents.rl import leaderboard as lb
+    from agents.rl.train import task_kwargs, train
+
+    cfg = load_train_config(ROOT / "configs" / "ppo" / "v1_schedule_residual.yaml")
+    cfg.update(n_envs=2, n_timesteps=8, checkpoint_freq=0,
+               hyperparameters={**cfg["hyperparameters"], "n_steps": 4, "batch_size": 8,
+                                "n_epochs": 1},
+               policy_kwargs={**cfg["policy_kwargs"], "net_arch": [8, 8]},
+               env_kwargs={**cfg["env_kwargs"], "n_packings": 2,
+                           "max_episode_steps": 2})  # fmt: skip
+    kw = task_kwargs(cfg)
+    assert kw["reward_mode"] == "episode_ratio" and kw["warmup_time"] == 0.2  # v1's defaults
+    assert kw["action_mode"] == "schedule_residual" and kw["max_episode_steps"] == 2
+    train(cfg, tmp_path / "v1", verbose=0)
+    saved = yaml.safe_load((tmp_path / "v1" / "config.yaml").read_text())
+    assert saved["env_id"] == "GranularIntruder-v1"
+    csv_path = tmp_path / "episodes.csv"
+    rows = lb.evaluate_model(csv_path, tmp_path / "v1", "ppo_residual", packings=[2, 3])
+    assert [r["packing"] for r in rows] == [2, 3]
+    assert {r["family"] for r in rows} == {"learned"} and {r["train_seed"] for r in rows} == {0}
+    for r in rows:  # v1's identity: the return is the episode's progress per energy
+        assert r["return"] == pytest.approx(r["progress_per_energy"], rel=1e-9)
+        assert int(r["elapsed_steps"]) == 2
+    again = lb.evaluate_model(csv_path, tmp_path / "v1", "ppo_residual", packings=[2, 3])
+    assert [r["return"] for r in again] == [r["return"] for r in rows]  # deterministic
+    assert len(lb.read_rows(csv_path)) == 2  # same policy and packings: replaced, not added
+    with pytest.raises(ValueError, match="GranularIntruder-v0"):
+        lb.evaluate_model(csv_path, trained, "ppo_v0", packings=[2])

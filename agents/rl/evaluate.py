@@ -46,7 +46,7 @@ import yaml
 from dem_core.measurement.jam import EPISODE_OUTCOMES, JAMMED, REACHED, TIME_CAP
 from dem_core.support.files import write_text_atomic
 
-from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE
+from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE, task_kwargs
 
 DEFAULT_OMEGAS = (10.0, 30.0, 100.0, 300.0, 1000.0)
 EPISODE_FIELDS = (
@@ -390,7 +390,7 @@ def evaluate(
     Writes and returns the tables; the verdict compares PPO with the best sinusoid.
     """
     model, cfg, vecnorm = load_model(model_path)
-    env_kwargs = dict(cfg.get("env_kwargs") or {})
+    env_kwargs = task_kwargs(cfg)  # the env_id's defaults and episode limit, then the config's
     if seeds is None:
         seeds = held_out_seeds(env_kwargs, n_seeds)
     seeds = [int(s) for s in seeds]
@@ -403,8 +403,6 @@ def evaluate(
     over: dict[str, Any] = {}
     if max_episode_steps is not None:
         over["max_episode_steps"] = int(max_episode_steps)
-    elif env_kwargs.get("max_episode_steps") is None:
-        over["max_episode_steps"] = 500
     steps = over.get("max_episode_steps", env_kwargs.get("max_episode_steps"))
     _, directory = resolve_model(model_path)
     out = Path(out) if out is not None else directory / "eval"

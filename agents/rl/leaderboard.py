@@ -4,6 +4,7 @@
                                       [--packings 0 1 2] [--workers 1]
                                       [--scheduler tcp://HOST:8786]
     python -m agents.rl.leaderboard evaluate --tune runs/leaderboard/tune --csv EPISODES.csv
+    python -m agents.rl.leaderboard learned --model runs/ppo/DIR --name NAME --csv EPISODES.csv
     python -m agents.rl.leaderboard report --csv EPISODES.csv --out docs/leaderboard.md
 
 ``tune`` searches the open-loop schedule family of :mod:`undulate_env.schedules` (omega, swing
@@ -16,7 +17,9 @@ cut short are re-evaluated with the same parameters.
 
 ``evaluate`` replays the constant push, the paper's sinusoids, the tuned best and a few
 hand-picked schedules on held-out packings (one row per episode, appended atomically, resumed
-by key). ``report`` writes the tables.
+by key). ``learned`` replays a model trained with ``undulate train`` on
+``env_id: GranularIntruder-v1`` (deterministic, its own action mode, everything else the
+leaderboard's) as rows of family ``learned``. ``report`` writes the tables.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -73,29 +76,44 @@ def run_schedules(
     """One episode of ``schedules[i]`` on packing ``packings[i]`` for every i, all stepped in one
     batched vector env (``gym.make_vec(env_id, ...)``, angle mode); the episode summaries, each
     with its ``return`` (the sum of the rewards) and ``packing``."""
+    if len(schedules) != len(packings):
+        raise ValueError("schedules and packings: need the same, non-zero length")
+
+    def actions(task, k: int, obs: np.ndarray) -> np.ndarray:
+        if task.action_mode != "angle":
+            raise ValueError(f"action_mode = {task.action_mode!r}: schedules need 'angle'")
+        dt = task.control_interval
+        return np.array([[s.action_at_step(k, dt)] for s in schedules], dtype=np.float32)
+
+    return run_episodes(actions, packings, env_kwargs, env_id)
+
+
+def run_episodes(
+    actions: Callable[[Any, int, np.ndarray], np.ndarray], packings: Sequence[int],
+    env_kwargs: Mapping[str, Any] | None = None, env_id: str = ENV_ID,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """One episode on each of ``packings``, all stepped in one batched vector env, the actions
+    of step k given by ``actions(task, k, observations)``; the episode summaries, each with its
+    ``return`` (the sum of the rewards), ``packing`` and ``F0``."""
     import gymnasium as gym
 
     import undulate_env  # noqa: F401  (registers the ids)
 
-    if len(schedules) != len(packings) or not packings:
-        raise ValueError("schedules and packings: need the same, non-zero length")
+    if not packings:
+        raise ValueError("packings: need at least one")
     kw = dict(env_kwargs or {})
     n_packings = max(int(kw.get("n_packings", 8)), max(packings) + 1)
     venv = gym.make_vec(env_id, num_envs=len(packings), **{**kw, "n_packings": n_packings})
     try:
         task = venv.unwrapped.task
-        if task.action_mode != "angle":
-            raise ValueError(f"action_mode = {task.action_mode!r}: schedules need 'angle'")
-        dt = task.control_interval
-        venv.reset(seed=[int(p) for p in packings])
+        obs, _ = venv.reset(seed=[int(p) for p in packings])
         n = len(packings)
         returns = np.zeros(n)
         done = np.zeros(n, dtype=bool)
         out: list[dict[str, Any] | None] = [None] * n
         k = 0
         while not done.all():
-            a = np.array([[s.action_at_step(k, dt)] for s in schedules], dtype=np.float32)
-            _, rew, term, trunc, info = venv.step(a)
+            obs, rew, term, trunc, info = venv.step(actions(task, k, obs))
             returns += np.where(done, 0.0, rew)
             for e in np.flatnonzero((term | trunc) & ~done):
                 summ = {k: (v[e].item() if hasattr(v[e], "item") else v[e])
@@ -328,6 +346,48 @@ def evaluate(
                   f"({time.perf_counter() - t0:.0f} s)", flush=True)  # fmt: skip
 
 
+# ------------------------------------------------------------------------------ learned
+def model_actions(model_path: str | os.PathLike[str]):
+    """``(actions, env_kwargs, cfg)`` of a trained model (``undulate train``'s directory or
+    zip): the deterministic policy on a batch of observations (normalised by the training's
+    VecNormalize statistics), and the env keywords it was trained with (its action mode)."""
+    from .evaluate import load_model
+    from .train import task_kwargs
+
+    model, cfg, vecnorm = load_model(model_path)
+    if cfg.get("env_id") != ENV_ID:
+        raise ValueError(f"{model_path}: trained on {cfg.get('env_id')!r}; the leaderboard is "
+                         f"{ENV_ID}")  # fmt: skip
+    if int(cfg.get("frame_stack", 1) or 1) != 1:
+        raise ValueError(f"{model_path}: frame_stack > 1 is not supported by the leaderboard")
+    kw = task_kwargs(cfg)
+    for key in ("n_packings", "render_mode", "width", "height"):  # the leaderboard's own
+        kw.pop(key, None)
+
+    def actions(task, k: int, obs: np.ndarray) -> np.ndarray:
+        o = np.asarray(obs, dtype=np.float32)
+        if vecnorm is not None:
+            o = vecnorm.normalize_obs(o)
+        a, _ = model.predict(o, deterministic=True)
+        return np.asarray(a, dtype=np.float32)
+
+    return actions, kw, cfg
+
+
+def evaluate_model(
+    csv_path: str | os.PathLike[str], model_path: str | os.PathLike[str], policy: str, *,
+    packings: Sequence[int] = HELD_OUT, env_kwargs: Mapping[str, Any] | None = None,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """A trained model's deterministic episodes on ``packings``, as leaderboard rows of family
+    ``learned`` (``train_seed`` = the training seed), added to the CSV; returns the rows."""
+    actions, kw, cfg = model_actions(model_path)
+    summaries = run_episodes(actions, packings, {**kw, **(env_kwargs or {})})
+    rows = [episode_row(policy, "learned", None, s, train_seed=int(cfg.get("seed", 0)))
+            for s in summaries]  # fmt: skip
+    append_rows(csv_path, rows)
+    return rows
+
+
 # ------------------------------------------------------------------------------ CLI
 def build_parser() -> argparse.ArgumentParser:
     from ..common.cli_args import OneLineParser, integer
@@ -345,6 +405,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--tune", default=None, help="a tune --out directory")
     e.add_argument("--csv", required=True)
     e.add_argument("--packings", type=integer(0), nargs="+", default=list(HELD_OUT))
+    m = sub.add_parser("learned", help="a trained model's episodes on held-out packings")
+    m.add_argument("--model", required=True, help="an `undulate train` directory or model zip")
+    m.add_argument("--name", required=True, help="the policy's name on the leaderboard")
+    m.add_argument("--csv", required=True)
+    m.add_argument("--packings", type=integer(0), nargs="+", default=list(HELD_OUT))
     r = sub.add_parser("report", help="docs/leaderboard.md from the episodes CSV")
     r.add_argument("--csv", required=True)
     r.add_argument("--out", required=True)
@@ -360,6 +425,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"best trial {best['number']}: mean return {best['value']:.4f} {best['schedule']}")
     elif args.command == "evaluate":
         evaluate(args.csv, args.tune, packings=args.packings)
+    elif args.command == "learned":
+        rows = evaluate_model(args.csv, args.model, args.name, packings=args.packings)
+        print(f"{args.name}: mean return {np.mean([r['return'] for r in rows]):.4f} on "
+              f"{len(rows)} packings")  # fmt: skip
     else:
         from .leaderboard_report import write_report
 

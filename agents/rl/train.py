@@ -1,7 +1,8 @@
-"""``undulate train CONFIG.yaml``: SB3 PPO on GranularIntruder-v0 through the batched vector env.
+"""``undulate train CONFIG.yaml``: SB3 PPO on GranularIntruder through the batched vector env.
 
 The config is RL Zoo style (``configs/ppo/*.yaml``)::
 
+    env_id: GranularIntruder-v1  # or GranularIntruder-v0 (the default, for the earlier configs)
     seed: 0
     n_envs: 8                  # systems stepped together by one Numba call
     n_timesteps: 40000         # env steps in total (all envs)
@@ -52,6 +53,9 @@ from dem_core.support.schema import (
     validate,
 )
 
+#: The registered tasks a config may train on (``env_id``): each brings its keyword defaults and
+#: episode limit (``undulate_env.V1_DEFAULTS``; ``env_kwargs`` override them).
+ENV_IDS = ("GranularIntruder-v0", "GranularIntruder-v1")
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.yaml"
@@ -144,7 +148,7 @@ NormalizeOption = Annotated[
 class TrainConfig(Strict):
     """A training file (``configs/ppo/*.yaml``), after its ``--set`` overrides."""
 
-    env_id: Choice(("GranularIntruder-v0",)) = "GranularIntruder-v0"  # type: ignore[valid-type]
+    env_id: Choice(ENV_IDS) = "GranularIntruder-v0"  # type: ignore[valid-type]
     seed: Integer(0) = 0  # type: ignore[valid-type]
     n_envs: Integer(1) = 8  # type: ignore[valid-type]
     n_timesteps: Integer(1) = 10_000  # type: ignore[valid-type]
@@ -181,8 +185,20 @@ def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[
     cfg["normalize"] = norm.model_dump(exclude_unset=True) if isinstance(norm, Normalize) else norm
     if cfg["normalize"] == {}:
         cfg["normalize"] = {"norm_obs": True, "norm_reward": True}
-    _check_env_kwargs(cfg["env_kwargs"])
+    _check_env_kwargs(task_kwargs(cfg))
     return cfg
+
+
+def task_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The env keywords a config's envs are made with: its ``env_id``'s registered defaults and
+    episode limit, then its ``env_kwargs`` (what ``gym.make(env_id, **env_kwargs)`` gets)."""
+    import gymnasium as gym
+
+    import undulate_env  # noqa: F401  (registers the ids)
+
+    spec = gym.spec(cfg.get("env_id", DEFAULTS["env_id"]))
+    return {**spec.kwargs, "max_episode_steps": spec.max_episode_steps,
+            **(cfg.get("env_kwargs") or {})}  # fmt: skip
 
 
 def json_schema() -> dict[str, Any]:
@@ -313,7 +329,7 @@ def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = False):
-    """The SB3 vector env of the config (batched GranularIntruder-v0, VecMonitor, and
+    """The SB3 vector env of the config (batched ``env_id``, VecMonitor, and
     VecFrameStack when ``frame_stack`` > 1: the policy then sees the last ``frame_stack``
     observations, hence its own recent force directions). With ``timed`` the raw env is wrapped
     by :func:`agents.rl.callbacks.timed_vec_env` (returned second)."""
@@ -321,7 +337,8 @@ def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = F
 
     from undulate_env.sb3 import make_sb3_vec_env
 
-    venv = make_sb3_vec_env(num_envs=int(n_envs or cfg["n_envs"]), **cfg["env_kwargs"])
+    venv = make_sb3_vec_env(num_envs=int(n_envs or cfg["n_envs"]), env_id=cfg["env_id"],
+                            **cfg["env_kwargs"])  # fmt: skip
     timer = None
     if timed:
         from .callbacks import timed_vec_env
