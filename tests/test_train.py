@@ -162,3 +162,30 @@ def test_v1_training_and_its_leaderboard_rows(trained: Path, tmp_path: Path) -> 
     assert len(lb.read_rows(csv_path)) == 2  # same policy and packings: replaced, not added
     with pytest.raises(ValueError, match="GranularIntruder-v0"):
         lb.evaluate_model(csv_path, trained, "ppo_v0", packings=[2])
+
+
+def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    base = ["train", str(SMOKE), "--out", str(out), "--quiet"]
+    assert cli.main([*base, "--n-timesteps", "128"]) == 0
+    info = yaml.safe_load((out / "train_info.json").read_text())
+    assert info["timesteps"] == 128 and info["resumed_from"] == 0
+    with open(out / "episodes.csv") as f:
+        first = sum(1 for _ in f)
+    # an interrupted run keeps its checkpoints; the final model is not needed to go on
+    (out / "model.zip").unlink()
+    assert cli.main([*base, "--n-timesteps", "256", "--resume"]) == 0
+    info = yaml.safe_load((out / "train_info.json").read_text())
+    assert info["resumed_from"] == 128 and info["timesteps"] == 256
+    assert (out / "model.zip").is_file()
+    assert (out / "checkpoints" / "ppo_256_steps.zip").is_file()
+    with open(out / "episodes.csv") as f:
+        assert sum(1 for _ in f) > first  # appended, not replaced
+    model, _, _ = load_model(out)
+    assert model.num_timesteps == 256
+    # another config is not resumed into this folder, and a folder without checkpoints cannot be
+    capsys.readouterr()
+    assert cli.main([*base, "--seed", "3", "--resume"]) == 2
+    assert "seed differ" in capsys.readouterr().err
+    assert cli.main(["train", str(SMOKE), "--out", str(tmp_path / "new"), "--resume"]) == 2
+    assert "no checkpoint to resume from" in capsys.readouterr().err

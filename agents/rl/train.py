@@ -351,6 +351,41 @@ def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = F
     return (venv, timer) if timed else venv
 
 
+def latest_checkpoint(out: str | os.PathLike[str]) -> tuple[int, Path, Path | None] | None:
+    """``(steps, model zip, VecNormalize pickle or None)`` of the newest checkpoint in
+    ``out/checkpoints`` (None if there is none)."""
+    import re
+
+    found = []
+    for p in (Path(out) / "checkpoints").glob("ppo_*_steps.zip"):
+        m = re.fullmatch(r"ppo_(\d+)_steps\.zip", p.name)
+        if m:
+            found.append((int(m.group(1)), p))
+    if not found:
+        return None
+    steps, zip_path = max(found)
+    norm = zip_path.with_name(f"ppo_vecnormalize_{steps}_steps.pkl")
+    return steps, zip_path, norm if norm.exists() else None
+
+
+def _check_resumable(cfg: Mapping[str, Any], out: Path) -> tuple[int, Path, Path | None]:
+    """The checkpoint a resumed training continues from; ConfigError if ``out`` holds none, or
+    a training of another config (anything but ``n_timesteps`` differing)."""
+    ck = latest_checkpoint(out)
+    if ck is None or not (out / CONFIG_FILE).exists():
+        raise ConfigError(f"--out {out}: no checkpoint to resume from (checkpoints/ppo_*_steps.zip"
+                          " and config.yaml); train without --resume")  # fmt: skip
+    saved = yaml.safe_load((out / CONFIG_FILE).read_text())
+    differ = sorted(k for k in set(saved) | set(cfg)
+                    if k != "n_timesteps" and saved.get(k) != cfg.get(k))  # fmt: skip
+    if differ:
+        raise ConfigError(f"--out {out}: holds a training of another config ({', '.join(differ)} "
+                          "differ); --resume continues the same one")  # fmt: skip
+    if ck[2] is None and cfg["normalize"]:
+        raise ConfigError(f"--out {out}: checkpoint {ck[1].name} has no VecNormalize statistics")
+    return ck
+
+
 def train(
     cfg: Mapping[str, Any],
     out: str | os.PathLike[str],
@@ -358,10 +393,14 @@ def train(
     verbose: int = 1,
     progress_bar: bool = False,
     overwrite: bool = False,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Train PPO as configured into ``out``; returns ``train_info`` (also in train_info.json).
 
-    Raises :class:`ConfigError` if ``out`` holds a previous training, unless ``overwrite``.
+    Raises :class:`ConfigError` if ``out`` holds a previous training, unless ``overwrite``; with
+    ``resume`` the training continues from the newest checkpoint in ``out`` up to
+    ``n_timesteps`` (the model, its optimiser and the VecNormalize statistics are restored; the
+    envs start new episodes, so the result is not bitwise that of an uninterrupted run).
     """
     import stable_baselines3
     import torch
@@ -373,22 +412,30 @@ def train(
     from .callbacks import InitialCheckpointCallback, PhysicsLoggerCallback, TimingCallback
 
     torch.set_num_threads(1)  # the DEM (Numba) has the cores
-    check_out_dir(out, overwrite)
     out = Path(out)
     cfg = dict(cfg)
+    ck = _check_resumable(cfg, out) if resume else None
+    if ck is None:
+        check_out_dir(out, overwrite)
     # Everything is built before a previous training is touched: a failure here leaves it as is.
     venv, timer = make_venv(cfg, timed=True)
-    if cfg["normalize"]:
-        norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
-        venv = VecNormalize(venv, **norm)
-    venv.seed(int(cfg["seed"]))
-
-    model = PPO(
-        cfg["policy"], venv, seed=int(cfg["seed"]), device="cpu", verbose=verbose,
-        policy_kwargs=_policy_kwargs(cfg["policy_kwargs"]), **cfg["hyperparameters"],
-    )  # fmt: skip
+    if ck is not None:
+        if ck[2] is not None:
+            venv = VecNormalize.load(str(ck[2]), venv)
+            venv.training = True
+        venv.seed(int(cfg["seed"]) + ck[0])  # new episodes, not the first run's again
+        model = PPO.load(ck[1], env=venv, device="cpu", verbose=verbose)
+    else:
+        if cfg["normalize"]:
+            norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
+            venv = VecNormalize(venv, **norm)
+        venv.seed(int(cfg["seed"]))
+        model = PPO(
+            cfg["policy"], venv, seed=int(cfg["seed"]), device="cpu", verbose=verbose,
+            policy_kwargs=_policy_kwargs(cfg["policy_kwargs"]), **cfg["hyperparameters"],
+        )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    aside = set_aside(out)
+    aside = set_aside(out) if ck is None else None
     _write_manifest(out)
     with open(out / CONFIG_FILE, "w") as f:
         yaml.safe_dump(cfg, f, sort_keys=False)
@@ -398,8 +445,9 @@ def train(
     timing = TimingCallback(timer)
     callbacks = [physics, timing]
     freq = int(cfg.get("checkpoint_freq") or 0)
-    if freq > 0:
+    if freq > 0 and ck is None:
         callbacks.append(InitialCheckpointCallback(out / "checkpoints", name_prefix="ppo"))
+    if freq > 0:
         callbacks.append(
             CheckpointCallback(
                 save_freq=max(freq // int(cfg["n_envs"]), 1),
@@ -409,9 +457,10 @@ def train(
             )  # fmt: skip
         )
     t0 = time.perf_counter()
+    done = 0 if ck is None else int(model.num_timesteps)
     model.learn(
-        total_timesteps=int(cfg["n_timesteps"]), callback=CallbackList(callbacks),
-        progress_bar=progress_bar,
+        total_timesteps=max(int(cfg["n_timesteps"]) - done, 0), callback=CallbackList(callbacks),
+        progress_bar=progress_bar, reset_num_timesteps=ck is None,
     )  # fmt: skip
     wall = time.perf_counter() - t0
     model.save(out / MODEL_FILE)
@@ -420,7 +469,8 @@ def train(
     info = {
         "wall_time_s": wall,
         "timesteps": int(model.num_timesteps),
-        "steps_per_s": model.num_timesteps / wall if wall > 0 else float("nan"),
+        "resumed_from": done,
+        "steps_per_s": (model.num_timesteps - done) / wall if wall > 0 else float("nan"),
         "episodes": physics.n_episodes,
         "n_envs": int(cfg["n_envs"]),
         "train_packings": list(range(int(cfg["env_kwargs"].get("n_packings", 8)))),
@@ -549,6 +599,9 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--progress-bar", action="store_true", help="SB3's progress bar (rich)")
     p.add_argument("--quiet", action="store_true", help="no SB3 stdout table")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the training in --out from its newest checkpoint up to "
+                        "n_timesteps (the same config)")
     p.add_argument("--overwrite", action="store_true",
                    help="train into an --out that holds a training: its outputs are moved aside "
                         "once the new one is built and deleted once it has finished")
@@ -568,12 +621,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             raw["seed"] = args.seed
         cfg = load_train_config(raw)
         out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
-        check_out_dir(out, args.overwrite)  # before the env and torch set-up, not after
+        if args.resume:
+            _check_resumable(cfg, Path(out))
+        else:
+            check_out_dir(out, args.overwrite)  # before the env and torch set-up, not after
     except (OSError, ConfigError, PresetError, yaml.YAMLError) as exc:
         print(f"undulate train: {exc}", file=sys.stderr)
         return 2
     info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar,
-                 overwrite=args.overwrite)  # fmt: skip
+                 overwrite=args.overwrite, resume=args.resume)  # fmt: skip
     print(
         f"trained {info['timesteps']} steps ({info['episodes']} episodes) in "
         f"{info['wall_time_s']:.1f} s ({info['steps_per_s']:.1f} steps/s); model in {out}"
