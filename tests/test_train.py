@@ -138,7 +138,7 @@ def test_v1_training_and_its_leaderboard_rows(trained: Path, tmp_path: Path) -> 
     from agents.rl.train import task_kwargs, train
 
     cfg = load_train_config(ROOT / "configs" / "ppo" / "v1_schedule_residual.yaml")
-    cfg.update(n_envs=2, n_timesteps=8, checkpoint_freq=0,
+    cfg.update(n_envs=2, n_timesteps=8, checkpoint_freq=4,
                hyperparameters={**cfg["hyperparameters"], "n_steps": 4, "batch_size": 8,
                                 "n_epochs": 1},
                policy_kwargs={**cfg["policy_kwargs"], "net_arch": [8, 8]},
@@ -160,6 +160,10 @@ def test_v1_training_and_its_leaderboard_rows(trained: Path, tmp_path: Path) -> 
     again = lb.evaluate_model(csv_path, tmp_path / "v1", "ppo_residual", packings=[2, 3])
     assert [r["return"] for r in again] == [r["return"] for r in rows]  # deterministic
     assert len(lb.read_rows(csv_path)) == 2  # same policy and packings: replaced, not added
+    # a checkpoint replays with its training's config and its own normalisation statistics
+    _, ck_kwargs, ck_cfg = lb.model_actions(tmp_path / "v1" / "checkpoints" / "ppo_0_steps.zip")
+    assert ck_cfg["env_id"] == "GranularIntruder-v1"
+    assert ck_kwargs["action_mode"] == "schedule_residual"
     with pytest.raises(ValueError, match="GranularIntruder-v0"):
         lb.evaluate_model(csv_path, trained, "ppo_v0", packings=[2])
 

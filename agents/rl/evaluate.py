@@ -74,16 +74,24 @@ def resolve_model(path: str | os.PathLike[str]) -> tuple[Path, Path]:
 
 
 def load_model(path: str | os.PathLike[str]):
-    """(PPO model, training config, VecNormalize or None) of a training directory or zip."""
+    """(PPO model, training config, VecNormalize or None) of a training directory or zip; a
+    checkpoint (``DIR/checkpoints/ppo_N_steps.zip``) comes with the training's config and the
+    checkpoint's own VecNormalize statistics."""
+    import re
+
     from stable_baselines3 import PPO
 
     zip_path, directory = resolve_model(path)
     if not zip_path.exists():
         raise FileNotFoundError(f"{zip_path}: no such model")
+    vn_path = directory / VECNORM_FILE
+    checkpoint = re.fullmatch(r"ppo_(\d+)_steps\.zip", zip_path.name)
+    if checkpoint and directory.name == "checkpoints":
+        vn_path = directory / f"ppo_vecnormalize_{checkpoint.group(1)}_steps.pkl"
+        directory = directory.parent
     cfg_path = directory / CONFIG_FILE
     cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.exists() else {}
     vecnorm = None
-    vn_path = directory / VECNORM_FILE
     if vn_path.exists():
         with open(vn_path, "rb") as f:
             vecnorm = pickle.load(f)  # what VecNormalize.load does, without a venv
