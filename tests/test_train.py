@@ -4,6 +4,7 @@ batched env, save, reload, evaluate against a 2-omega sinusoid grid on held-out 
 from __future__ import annotations
 
 import csv
+import shutil
 from pathlib import Path
 
 import h5py
@@ -191,5 +192,7 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> 
     capsys.readouterr()
     assert cli.main([*base, "--seed", "3", "--resume"]) == 2
     assert "seed differ" in capsys.readouterr().err
-    assert cli.main(["train", str(SMOKE), "--out", str(tmp_path / "new"), "--resume"]) == 2
+    for name in ("checkpoints", "model.zip"):  # a training that kept no checkpoint
+        shutil.rmtree(out / name) if name == "checkpoints" else (out / name).unlink()
+    assert cli.main([*base, "--resume"]) == 2
     assert "no checkpoint to resume from" in capsys.readouterr().err

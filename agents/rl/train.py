@@ -20,7 +20,9 @@ Written to ``--out DIR``: ``model.zip`` (final), ``vecnormalize.pkl`` (normalisa
 ``config.yaml`` (the config as run, with the overrides), ``checkpoints/``, ``tb/`` (TensorBoard:
 SB3's metrics and ``physics/*`` from :class:`agents.rl.callbacks.PhysicsLoggerCallback`),
 ``tb/progress.csv`` (the same scalars), ``episodes.csv`` (one row per finished episode) and
-``train_info.json`` (wall time, steps, versions).
+``train_info.json`` (wall time, steps, versions). ``--resume`` continues an interrupted
+training of the same config from its newest checkpoint (and starts one in an empty ``--out``),
+so rerunning the same command after a kill goes on where the checkpoints left off.
 """
 
 from __future__ import annotations
@@ -368,13 +370,16 @@ def latest_checkpoint(out: str | os.PathLike[str]) -> tuple[int, Path, Path | No
     return steps, zip_path, norm if norm.exists() else None
 
 
-def _check_resumable(cfg: Mapping[str, Any], out: Path) -> tuple[int, Path, Path | None]:
-    """The checkpoint a resumed training continues from; ConfigError if ``out`` holds none, or
-    a training of another config (anything but ``n_timesteps`` differing)."""
+def _check_resumable(cfg: Mapping[str, Any], out: Path) -> tuple[int, Path, Path | None] | None:
+    """The checkpoint a resumed training continues from, or None if ``out`` holds no training
+    yet (it then starts); ConfigError if ``out`` holds a training without a checkpoint, or one
+    of another config (anything but ``n_timesteps`` differing)."""
+    if not any((out / name).exists() for name in OUTPUTS):
+        return None
     ck = latest_checkpoint(out)
     if ck is None or not (out / CONFIG_FILE).exists():
         raise ConfigError(f"--out {out}: no checkpoint to resume from (checkpoints/ppo_*_steps.zip"
-                          " and config.yaml); train without --resume")  # fmt: skip
+                          " and config.yaml); use --overwrite to train again")  # fmt: skip
     saved = yaml.safe_load((out / CONFIG_FILE).read_text())
     differ = sorted(k for k in set(saved) | set(cfg)
                     if k != "n_timesteps" and saved.get(k) != cfg.get(k))  # fmt: skip
@@ -601,7 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no SB3 stdout table")
     p.add_argument("--resume", action="store_true",
                    help="continue the training in --out from its newest checkpoint up to "
-                        "n_timesteps (the same config)")
+                        "n_timesteps (the same config); start it if --out holds none")
     p.add_argument("--overwrite", action="store_true",
                    help="train into an --out that holds a training: its outputs are moved aside "
                         "once the new one is built and deleted once it has finished")
