@@ -159,6 +159,7 @@ FIELD_WRITES = {
     ("agents/rl/evaluate.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
     ("agents/rl/ppo_study.py", "training"): "SB3 VecNormalize's documented eval switch",
     ("agents/rl/ppo_study.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
+    ("agents/rl/train.py", "training"): "SB3 VecNormalize's switch: a resumed training updates it",
     ("benchmarks/throughput.py", "*"): "the benchmark's own result records (Window)",
 }
 
