@@ -132,3 +132,9 @@ def test_schedule_rows_carry_their_parameters() -> None:
         "resting_power": 0.01, "elapsed_steps": 250}).items()}  # fmt: skip
     assert lb._same_schedule(row, s)
     assert not lb._same_schedule(row, Schedule(omega=250.0, amplitude=math.radians(25)))
+
+
+def test_learned_rows_are_described_as_policies() -> None:
+    row = {"family": "learned", "train_seed": 1, "waveform": "", "omega": ""}
+    assert rep.describe_schedule(row) == "closed-loop policy, training seed 1"
+    assert "nan" not in rep.describe_schedule(row)

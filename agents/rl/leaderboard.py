@@ -368,8 +368,11 @@ def model_actions(model_path: str | os.PathLike[str]):
         o = np.asarray(obs, dtype=np.float32)
         if vecnorm is not None:
             o = vecnorm.normalize_obs(o)
-        a, _ = model.predict(o, deterministic=True)
-        return np.asarray(a, dtype=np.float32)
+        # one env at a time: a batched matrix product may round differently with the batch's
+        # size, and the medium amplifies a last-bit change of an action (docs/leaderboard.md),
+        # so a packing's episode must not depend on which packings are evaluated with it
+        rows = [model.predict(o[e : e + 1], deterministic=True)[0][0] for e in range(len(o))]
+        return np.asarray(rows, dtype=np.float32)
 
     return actions, kw, cfg
 

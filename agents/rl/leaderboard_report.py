@@ -188,6 +188,8 @@ def _interval(m: float, lo: float, hi: float) -> str:
 def describe_schedule(r: Mapping[str, Any]) -> str:
     if r["family"] == "constant":
         return "θ = 0"
+    if r["family"] == "learned":  # a closed-loop policy: no schedule parameters to show
+        return f"closed-loop policy, training seed {r.get('train_seed', '?')}"
     w = r.get("waveform", "")
     return (f"{w}, ω = {_f(r, 'omega'):.4g} rad/s, A = {_f(r, 'amplitude_deg'):.3g}°, "
             f"bias = {_f(r, 'bias_deg'):.3g}°")  # fmt: skip
