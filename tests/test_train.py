@@ -196,3 +196,39 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> 
         shutil.rmtree(out / name) if name == "checkpoints" else (out / name).unlink()
     assert cli.main([*base, "--resume"]) == 2
     assert "no checkpoint to resume from" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("name", "policy"), [("v1_residual_s0", "ppo_residual_s0"),
+                                              ("v1_residual_s1", "ppo_residual_s1")])
+def test_committed_models_replay_on_the_leaderboard(name: str, policy: str, tmp_path: Path) -> None:
+    """The models of docs/leaderboard.md are in models/ with their env id, env keywords and
+    normalisation statistics, and replay with the one command models/README.md gives."""
+    from agents.rl import leaderboard as lb
+
+    _, kw, cfg = lb.model_actions(ROOT / "models" / name)
+    assert cfg["env_id"] == "GranularIntruder-v1" and kw["action_mode"] == "schedule_residual"
+    assert cfg["n_timesteps"] == 100_000
+    assert lb.main(["learned", "--model", str(ROOT / "models" / name), "--name", policy,
+                    "--csv", str(tmp_path / "e.csv"), "--packings", "8"]) == 0  # fmt: skip
+    (row,) = lb.read_rows(tmp_path / "e.csv")
+    assert row["family"] == "learned" and int(row["packing"]) == 8
+    assert int(row["train_seed"]) == cfg["seed"]
+    committed = [r for r in lb.read_rows(ROOT / "docs" / "leaderboard_episodes.csv")
+                 if r["policy"] == policy and int(r["packing"]) == 8]  # fmt: skip
+    # bit for bit on the machine that wrote the row; another CPU may round a last bit
+    # differently and the medium amplifies it (~1% per ulp of one action, docs/leaderboard.md),
+    # so across machines the same model is only required to play the same gait
+    assert float(row["return"]) == pytest.approx(float(committed[0]["return"]), rel=0.15)
+
+
+def test_a_learned_episode_does_not_depend_on_its_batch(tmp_path: Path) -> None:
+    """A packing's learned episode is the same alone and batched with another packing: the
+    policy is evaluated one env at a time (a batched matrix product may round differently)."""
+    from agents.rl import leaderboard as lb
+
+    actions, kw, _ = lb.model_actions(ROOT / "models" / "v1_residual_s0")
+    (alone,) = lb.run_episodes(actions, [8], kw)
+    batched = lb.run_episodes(actions, [9, 8], kw)
+    assert [int(s["packing"]) for s in batched] == [9, 8]
+    assert batched[1]["return"] == alone["return"]
+    assert batched[1]["net_progress"] == alone["net_progress"]
