@@ -198,12 +198,26 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> 
     assert "no checkpoint to resume from" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(("name", "policy"), [("v1_residual_s0", "ppo_residual_s0"),
-                                              ("v1_residual_s1", "ppo_residual_s1")])
-def test_committed_models_replay_on_the_leaderboard(name: str, policy: str, tmp_path: Path) -> None:
+COMMITTED_MODELS = sorted(p.name for p in (ROOT / "models").glob("v1_residual_s*"))
+
+
+def test_every_committed_model_is_on_the_leaderboard() -> None:
+    from agents.rl import leaderboard as lb
+
+    assert COMMITTED_MODELS, "models/ holds the leaderboard's learned policies"
+    policies = {r["policy"] for r in lb.read_rows(ROOT / "docs" / "leaderboard_episodes.csv")}
+    for name in COMMITTED_MODELS:
+        assert name.replace("v1_", "ppo_") in policies
+        assert f"`{name}`" in (ROOT / "models" / "README.md").read_text()
+
+
+@pytest.mark.parametrize("name", COMMITTED_MODELS)
+def test_committed_models_replay_on_the_leaderboard(name: str, tmp_path: Path) -> None:
     """The models of docs/leaderboard.md are in models/ with their env id, env keywords and
     normalisation statistics, and replay with the one command models/README.md gives."""
     from agents.rl import leaderboard as lb
+
+    policy = name.replace("v1_", "ppo_")
 
     _, kw, cfg = lb.model_actions(ROOT / "models" / name)
     assert cfg["env_id"] == "GranularIntruder-v1" and kw["action_mode"] == "schedule_residual"
