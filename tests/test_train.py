@@ -218,6 +218,10 @@ def test_committed_models_replay_on_the_leaderboard(name: str, tmp_path: Path) -
     from agents.rl import leaderboard as lb
 
     policy = name.replace("v1_", "ppo_")
+    if int(np.__version__.split(".")[0]) < 2:  # the models were pickled under NumPy 2
+        with pytest.raises(RuntimeError, match=r"saved with NumPy 2.*numpy>=2"):
+            lb.model_actions(ROOT / "models" / name)
+        return
 
     _, kw, cfg = lb.model_actions(ROOT / "models" / name)
     assert cfg["env_id"] == "GranularIntruder-v1" and kw["action_mode"] == "schedule_residual"
@@ -240,9 +244,23 @@ def test_a_learned_episode_does_not_depend_on_its_batch(tmp_path: Path) -> None:
     policy is evaluated one env at a time (a batched matrix product may round differently)."""
     from agents.rl import leaderboard as lb
 
+    if int(np.__version__.split(".")[0]) < 2:
+        pytest.skip("the committed models were pickled under NumPy 2")
     actions, kw, _ = lb.model_actions(ROOT / "models" / "v1_residual_s0")
     (alone,) = lb.run_episodes(actions, [8], kw)
     batched = lb.run_episodes(actions, [9, 8], kw)
     assert [int(s["packing"]) for s in batched] == [9, 8]
     assert batched[1]["return"] == alone["return"]
     assert batched[1]["net_progress"] == alone["net_progress"]
+
+
+def test_a_numpy_2_pickle_under_numpy_1_gets_a_clear_error() -> None:
+    from agents.rl import evaluate as ev
+
+    with pytest.raises(RuntimeError, match=r"m\.zip: saved with NumPy 2.*numpy>=2") as info:
+        with ev._saved_with_numpy_2(Path("m.zip")):
+            raise ModuleNotFoundError("No module named 'numpy._core'", name="numpy._core")
+    assert isinstance(info.value.__cause__, ModuleNotFoundError)
+    with pytest.raises(ModuleNotFoundError):  # any other missing module is not ours to explain
+        with ev._saved_with_numpy_2(Path("m.zip")):
+            raise ModuleNotFoundError("No module named 'gym'", name="gym")

@@ -30,6 +30,7 @@ PPO beats it when the paired per-seed difference of returns has a 95% t interval
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import math
@@ -93,12 +94,27 @@ def load_model(path: str | os.PathLike[str]):
     cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.exists() else {}
     vecnorm = None
     if vn_path.exists():
-        with open(vn_path, "rb") as f:
+        with open(vn_path, "rb") as f, _saved_with_numpy_2(vn_path):
             vecnorm = pickle.load(f)  # what VecNormalize.load does, without a venv
         vecnorm.training = False
         vecnorm.norm_reward = False
-    model = PPO.load(zip_path, device="cpu")
+    with _saved_with_numpy_2(zip_path):
+        model = PPO.load(zip_path, device="cpu")
     return model, cfg, vecnorm
+
+
+@contextlib.contextmanager
+def _saved_with_numpy_2(path: Path):
+    """A clear error for a model pickled under NumPy 2 and read under NumPy 1 (which has no
+    ``numpy._core``: NumPy 2 reads NumPy 1's pickles, not the other way round)."""
+    try:
+        yield
+    except ModuleNotFoundError as e:
+        if not (e.name or "").startswith("numpy._core"):
+            raise
+        raise RuntimeError(
+            f"{path}: saved with NumPy 2, which NumPy {np.__version__} cannot read; install "
+            f"numpy>=2 (pip install 'numpy>=2') to load this model") from e  # fmt: skip
 
 
 # ------------------------------------------------------------------------------ episodes
