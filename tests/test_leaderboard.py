@@ -138,3 +138,25 @@ def test_learned_rows_are_described_as_policies() -> None:
     row = {"family": "learned", "train_seed": 1, "waveform": "", "omega": ""}
     assert rep.describe_schedule(row) == "closed-loop policy, training seed 1"
     assert "nan" not in rep.describe_schedule(row)
+
+
+def test_learned_seeds_are_aggregated_per_method() -> None:
+    rng = np.random.default_rng(3)
+    packs = range(8, 14)
+    base = {p: 0.3 + 0.01 * p for p in packs}
+    rows = [{"policy": "tuned_best", "family": "schedule", "packing": p, "return": base[p]}
+            for p in packs]  # fmt: skip
+    scores = {k: {p: base[p] + 0.02 * k + rng.normal(0, 0.01) for p in packs} for k in range(3)}
+    rows += [{"policy": f"ppo_x_s{k}", "family": "learned", "train_seed": k, "packing": p,
+              "return": v} for k, by in scores.items() for p, v in by.items()]  # fmt: skip
+    rows += [{"policy": "ppo_lonely_s0", "family": "learned", "packing": p, "return": 1.0}
+             for p in packs]  # one seed: no aggregate  # fmt: skip
+    (agg,) = rep.learned_aggregates(rows)
+    assert agg["method"] == "ppo_x" and agg["seeds"] == [0, 1, 2] and agg["n_packings"] == 6
+    everything = [v for by in scores.values() for v in by.values()]
+    assert agg["iqm"] == pytest.approx(stats.trim_mean(everything, 0.25))
+    assert agg["iqm_lo"] <= agg["iqm"] <= agg["iqm_hi"]
+    d = np.array([np.mean([scores[k][p] for k in range(3)]) - base[p] for p in packs])
+    assert agg["diff_best"] == pytest.approx(d.mean())  # about +0.02, the middle seed's shift
+    assert agg["diff_best_ci"] == pytest.approx(S.t_quantile(6) * d.std(ddof=1) / math.sqrt(6))
+    assert "`ppo_x` | 0, 1, 2 |" in rep.learned_table([agg])

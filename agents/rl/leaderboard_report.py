@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -228,6 +229,46 @@ def ranking_table(summary: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def learned_aggregates(rows: Sequence[Mapping[str, Any]], best: str = "tuned_best",
+                       min_seeds: int = 2) -> list[dict[str, Any]]:  # fmt: skip
+    """One dict per learned method with at least ``min_seeds`` training seeds (its policies are
+    named ``<method>_s<seed>``): the IQM over seeds x packings with its stratified bootstrap
+    interval, the mean, and the paired difference of the per-packing seed mean to ``best``."""
+    groups = group(rows)
+    methods: dict[str, dict[int, dict[int, float]]] = {}
+    for name, rs in groups.items():
+        m = re.fullmatch(r"(.+)_s(\d+)", name)
+        if rs[0]["family"] == "learned" and m:
+            methods.setdefault(m.group(1), {})[int(m.group(2))] = per_packing(
+                rs, lambda r: _f(r, "return"))  # fmt: skip
+    ref = per_packing(groups[best], lambda r: _f(r, "return")) if best in groups else {}
+    out = []
+    for method, by_seed in sorted(methods.items()):
+        if len(by_seed) < min_seeds:
+            continue
+        point, lo, hi = stratified_iqm_ci({k: list(v.values()) for k, v in by_seed.items()})
+        packs = sorted(set.intersection(*(set(v) for v in by_seed.values())))
+        seed_mean = {p: float(np.mean([v[p] for v in by_seed.values()])) for p in packs}
+        d = paired(seed_mean, ref) if ref else (math.nan,) * 3
+        out.append({"method": method, "seeds": sorted(by_seed), "n_packings": len(packs),
+                    "iqm": point, "iqm_lo": lo, "iqm_hi": hi,
+                    "mean": float(np.mean([x for v in by_seed.values() for x in v.values()])),
+                    "diff_best": d[0], "diff_best_ci": d[1]})  # fmt: skip
+    return out
+
+
+def learned_table(aggregates: Sequence[Mapping[str, Any]]) -> str:
+    lines = ["| method | training seeds | IQM [95% stratified bootstrap] | mean | "
+             "seed mean vs tuned best (paired) ± 95% CI |", "|---|---|---|---|---|"]  # fmt: skip
+    for a in aggregates:
+        lines.append(
+            f"| `{a['method']}` | {', '.join(str(k) for k in a['seeds'])} | {a['iqm']:.3f} "
+            f"[{a['iqm_lo']:.3f}, {a['iqm_hi']:.3f}] | {a['mean']:.3f} | "
+            f"{_pm(a['diff_best'], a['diff_best_ci'], fmt='+.3f')} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def write_figure(summary: Sequence[Mapping[str, Any]], path: str | os.PathLike[str]) -> Path:
     """Mean return (= progress per energy) against mean velocity, with 95% intervals: the
     sinusoids as a line over omega, the push and the schedules as points."""
@@ -294,6 +335,12 @@ def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
             f"{best['return']:.3f} against {top_sin['return']:.3f}."
         )
         block.append("")
+    aggregates = learned_aggregates(rows)
+    if aggregates:
+        block.append("Learned methods over their training seeds (IQM over seeds x packings; the "
+                     "paired difference is of each packing's mean over the seeds):")  # fmt: skip
+        block.append("")
+        block.append(learned_table(aggregates))
     block.append("Ranking by mean return when the resting cost is halved or doubled "
                  "(each episode's ratio recomputed from its W+ and T):")  # fmt: skip
     block.append("")
@@ -323,5 +370,5 @@ def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
     return text
 
 
-__all__ = ["frontier_excess", "iqm", "paired", "ratio", "stratified_iqm_ci", "summary_table",
-           "write_report"]  # fmt: skip
+__all__ = ["frontier_excess", "iqm", "learned_aggregates", "paired", "ratio", "stratified_iqm_ci",
+           "summary_table", "write_report"]  # fmt: skip
