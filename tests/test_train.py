@@ -209,6 +209,12 @@ def test_every_committed_model_is_on_the_leaderboard() -> None:
     for name in COMMITTED_MODELS:
         assert name.replace("v1_", "ppo_") in policies
         assert f"`{name}`" in (ROOT / "models" / "README.md").read_text()
+    # the held-out learning curve's rows come from checkpoints that are in the repository
+    for r in lb.read_rows(ROOT / "docs" / "leaderboard_learned_checkpoints.csv"):
+        method, steps = r["policy"].rsplit("_at", 1)
+        ck = ROOT / "models" / method.replace("ppo_", "v1_") / "checkpoints"
+        assert (ck / f"ppo_{steps}_steps.zip").exists(), r["policy"]
+        assert (ck / f"ppo_vecnormalize_{steps}_steps.pkl").exists(), r["policy"]
 
 
 @pytest.mark.parametrize("name", COMMITTED_MODELS)
