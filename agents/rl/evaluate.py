@@ -47,7 +47,14 @@ import yaml
 from dem_core.measurement.jam import EPISODE_OUTCOMES, JAMMED, REACHED, TIME_CAP
 from dem_core.support.files import write_text_atomic
 
-from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE, task_kwargs
+from .train import (
+    CONFIG_FILE,
+    MODEL_FILE,
+    VECNORM_FILE,
+    checkpoint_steps,
+    checkpoint_vecnormalize,
+    task_kwargs,
+)
 
 DEFAULT_OMEGAS = (10.0, 30.0, 100.0, 300.0, 1000.0)
 EPISODE_FIELDS = (
@@ -78,17 +85,15 @@ def load_model(path: str | os.PathLike[str]):
     """(PPO model, training config, VecNormalize or None) of a training directory or zip; a
     checkpoint (``DIR/checkpoints/ppo_N_steps.zip``) comes with the training's config and the
     checkpoint's own VecNormalize statistics."""
-    import re
-
     from stable_baselines3 import PPO
 
     zip_path, directory = resolve_model(path)
     if not zip_path.exists():
         raise FileNotFoundError(f"{zip_path}: no such model")
     vn_path = directory / VECNORM_FILE
-    checkpoint = re.fullmatch(r"ppo_(\d+)_steps\.zip", zip_path.name)
-    if checkpoint and directory.name == "checkpoints":
-        vn_path = directory / f"ppo_vecnormalize_{checkpoint.group(1)}_steps.pkl"
+    steps = checkpoint_steps(zip_path)
+    if steps is not None and directory.name == "checkpoints":
+        vn_path = checkpoint_vecnormalize(zip_path, steps)
         directory = directory.parent
     cfg_path = directory / CONFIG_FILE
     cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.exists() else {}

@@ -353,20 +353,28 @@ def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = F
     return (venv, timer) if timed else venv
 
 
+def checkpoint_steps(zip_path: str | os.PathLike[str]) -> int | None:
+    """The env steps of a checkpoint zip (``ppo_N_steps.zip``), None for any other file."""
+    import re
+
+    m = re.fullmatch(r"ppo_(\d+)_steps\.zip", Path(zip_path).name)
+    return int(m.group(1)) if m else None
+
+
+def checkpoint_vecnormalize(zip_path: str | os.PathLike[str], steps: int) -> Path:
+    """The VecNormalize pickle saved beside checkpoint ``zip_path`` (it may not exist)."""
+    return Path(zip_path).with_name(f"ppo_vecnormalize_{steps}_steps.pkl")
+
+
 def latest_checkpoint(out: str | os.PathLike[str]) -> tuple[int, Path, Path | None] | None:
     """``(steps, model zip, VecNormalize pickle or None)`` of the newest checkpoint in
     ``out/checkpoints`` (None if there is none)."""
-    import re
-
-    found = []
-    for p in (Path(out) / "checkpoints").glob("ppo_*_steps.zip"):
-        m = re.fullmatch(r"ppo_(\d+)_steps\.zip", p.name)
-        if m:
-            found.append((int(m.group(1)), p))
+    found = [(n, p) for p in (Path(out) / "checkpoints").glob("ppo_*_steps.zip")
+             if (n := checkpoint_steps(p)) is not None]  # fmt: skip
     if not found:
         return None
     steps, zip_path = max(found)
-    norm = zip_path.with_name(f"ppo_vecnormalize_{steps}_steps.pkl")
+    norm = checkpoint_vecnormalize(zip_path, steps)
     return steps, zip_path, norm if norm.exists() else None
 
 
