@@ -96,7 +96,13 @@ from ..physics.basal import (  # noqa: F401  (the rule indices, re-exported: the
 from ..physics.contact import contact_scales, scaled_contact_force, spring_energy
 from ..physics.drive import DRIVE_F0, drive_force
 from ..physics.neighbors import rebuild_list
-from ..physics.walls import N_WALLS, wall_contact, wall_overlap, wall_spring_energy
+from ..physics.walls import (
+    N_WALLS,
+    scaled_wall_contact,
+    wall_overlap,
+    wall_scales,
+    wall_spring_energy,
+)
 from ..support.jit import njit
 from ..support.jit_cache import guard
 
@@ -143,6 +149,17 @@ PC_DAMP_T = 6
 PC_MU = 7
 PAIR_CONST_SIZE = 8  # one 64-byte cache line per pair
 
+# Per wall candidate q (body near_wall[q]), the factors of its wall contacts that stay fixed
+# (``wall_const[q, WC_*]``), computed with the pair constants by :func:`wall_constants`.
+WC_X_SCALE = 0  # wall_scales(...)
+WC_K_SCALE = 1
+WC_KT_RATIO = 2
+WC_DAMP_N = 3
+WC_DAMP_T = 4
+WC_MU = 5
+WC_BOUND = 6  # overlap bound, max_overlap_ratio x r_i
+WALL_CONST_SIZE = 8
+
 
 @njit
 def pair_scales(r_i, r_j, h_i, h_j, m_i, m_j, fixed_i, fixed_j, E_c, g_ratio, beta):
@@ -185,6 +202,27 @@ def pair_constants(
             pair_const[k, PC_DAMP_N] = damp_n
             pair_const[k, PC_DAMP_T] = damp_t
             pair_const[k, PC_MU] = pair_mu[ki, kj]
+
+
+@njit
+def wall_constants(
+    near_wall, n_near, radius, height, mass, kind, wall_Ec, wall_g, wall_beta, wall_mu,
+    max_overlap_ratio, wall_const,
+):  # fmt: skip
+    """Fill ``wall_const`` (WC_* columns) for the wall candidates ``near_wall[:n_near]``."""
+    for q in range(n_near):
+        i = near_wall[q]
+        ki = kind[i]
+        x_scale, k_scale, kt_ratio, damp_n, damp_t = wall_scales(
+            radius[i], height[i], mass[i], wall_Ec[ki], wall_g[ki], wall_beta[ki]
+        )
+        wall_const[q, WC_X_SCALE] = x_scale
+        wall_const[q, WC_K_SCALE] = k_scale
+        wall_const[q, WC_KT_RATIO] = kt_ratio
+        wall_const[q, WC_DAMP_N] = damp_n
+        wall_const[q, WC_DAMP_T] = damp_t
+        wall_const[q, WC_MU] = wall_mu[ki]
+        wall_const[q, WC_BOUND] = max_overlap_ratio * radius[i]
 
 
 # Per-strip partial sums (one row per strip, padded to 128 bytes so strips do not share a cache
@@ -265,13 +303,23 @@ def _near_wall_bounds(near_wall, n_near, bounds, near_bounds):
 
 @njit
 def list_tables(state, bodies, params, work, bounds, near_bounds):
-    """The tables derived from the neighbour list and the strips: the per-pair constants, the
-    crossing pairs' share slots and each strip's range of wall candidates."""
+    """The tables derived from the neighbour list and the strips: the per-pair and per-wall-
+    candidate constants, the crossing pairs' share slots and each strip's range of wall
+    candidates; and dt / m per body (dt may change between two calls of the kernel)."""
     pair_constants(
         state.nbr_start, state.nbr_j, bodies.radius, bodies.height, bodies.mass, bodies.fixed,
         bodies.kind, params.pair_Ec, params.pair_g, params.pair_beta, params.pair_mu,
         params.max_overlap_ratio, work.pair_const,
     )  # fmt: skip
+    dt_over_mass = work.dt_over_mass
+    for i in range(dt_over_mass.shape[0]):
+        dt_over_mass[i] = params.dt / bodies.mass[i]
+    if params.has_walls:
+        wall_constants(
+            work.near_wall, work.n_near[0], bodies.radius, bodies.height, bodies.mass,
+            bodies.kind, params.wall_Ec, params.wall_g, params.wall_beta, params.wall_mu,
+            params.max_overlap_ratio, work.wall_const,
+        )  # fmt: skip
     classify_pairs(
         state.nbr_start, state.nbr_j, bounds, work.pair_slot, work.in_start, work.in_m,
         work.in_body,
@@ -413,29 +461,28 @@ def wall_contacts(q0, q1, state, bodies, params, work, step, err_i, err_f):
     Returns ``(code, slip, n_contacts, n_sliding)``: OK or WALL_OVERLAP (then ``err_i`` =
     (step, i, wall), ``err_f`` = (overlap, bound)), the Coulomb-slip energy and the counts.
     """
-    near_wall, wall_xi = work.near_wall, state.wall_xi
+    near_wall, wall_xi, wall_const = work.near_wall, state.wall_xi, work.wall_const
     x, y, vx, vy, w = state.x, state.y, state.vx, state.vy, state.omega
-    radius, height, mass, kind = bodies.radius, bodies.height, bodies.mass, bodies.kind
-    wall_Ec, wall_g, wall_beta = params.wall_Ec, params.wall_g, params.wall_beta
-    wall_mu = params.wall_mu
-    box, dt, max_overlap_ratio = params.box, params.dt, params.max_overlap_ratio
+    radius, height, kind = bodies.radius, bodies.height, bodies.kind
+    wall_Ec, wall_g = params.wall_Ec, params.wall_g
+    box, dt = params.box, params.dt
     fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
     slip = 0.0
     n_contacts = 0
     n_sliding = 0
     for q in range(q0, q1):
         i = near_wall[q]
-        ki = kind[i]
         for wall in range(N_WALLS):
             delta = wall_overlap(x[i], y[i], radius[i], box, wall)
             if delta <= 0.0:
                 if wall_xi[i, wall] != 0.0:
+                    ki = kind[i]
                     slip += wall_spring_energy(
                         wall_xi[i, wall], height[i], wall_Ec[ki], wall_g[ki]
                     )
                     wall_xi[i, wall] = 0.0
                 continue
-            bound = max_overlap_ratio * radius[i]
+            bound = wall_const[q, WC_BOUND]
             if delta > bound:
                 err_i[0] = step
                 err_i[1] = i
@@ -443,9 +490,10 @@ def wall_contacts(q0, q1, state, bodies, params, work, step, err_i, err_f):
                 err_f[0] = delta
                 err_f[1] = bound
                 return WALL_OVERLAP, slip, n_contacts, n_sliding
-            nx, ny, c_i, F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = wall_contact(
-                wall, delta, vx[i], vy[i], w[i], wall_xi[i, wall], radius[i], height[i], mass[i],
-                wall_Ec[ki], wall_g[ki], wall_beta[ki], wall_mu[ki], dt,
+            nx, ny, c_i, F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = scaled_wall_contact(
+                wall, delta, vx[i], vy[i], w[i], wall_xi[i, wall], radius[i],
+                wall_const[q, WC_X_SCALE], wall_const[q, WC_K_SCALE], wall_const[q, WC_KT_RATIO],
+                wall_const[q, WC_DAMP_N], wall_const[q, WC_DAMP_T], wall_const[q, WC_MU], dt,
             )  # fmt: skip
             tx = -ny
             ty = nx
@@ -521,6 +569,34 @@ def add_partner_shares(b0, b1, work):
 
 
 @njit
+def state_guards(b0, b1, x, y, vx, vy, w, x_ref, y_ref, half_skin_sq):
+    """``(bad, rebuild)`` of the bodies b0 <= i < b1: some position, velocity or spin is not
+    finite (v - v is 0 for a finite v, NaN otherwise); some body moved more than skin/2 from its
+    position at the last list rebuild."""
+    bad = False
+    rebuild = False
+    for i in range(np.uint64(b0), np.uint64(b1)):
+        residue = (x[i] - x[i]) + (y[i] - y[i]) + (vx[i] - vx[i]) + (vy[i] - vy[i]) + (w[i] - w[i])
+        bad |= residue != 0.0
+        ddx = x[i] - x_ref[i]
+        ddy = y[i] - y_ref[i]
+        rebuild |= ddx * ddx + ddy * ddy > half_skin_sq
+    return bad, rebuild
+
+
+@njit
+def first_nonfinite(b0, b1, x, y, vx, vy, w):
+    """The first body b0 <= i < b1 whose position, velocity or spin is not finite (-1: none)."""
+    for i in range(b0, b1):
+        if not (
+            math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
+            and math.isfinite(vy[i]) and math.isfinite(w[i])
+        ):  # fmt: skip
+            return i
+    return -1
+
+
+@njit
 def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step):
     """Phase (2) of a step for strip ``s``: the post-force fixes and the integration of its bodies.
 
@@ -541,7 +617,7 @@ def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
     gravity, speed_threshold, basal_rule = params.gravity, params.speed_threshold, params.basal_rule
     spin_torque, dt, driven = params.spin_torque, params.dt, params.driven
     half_skin_sq = 0.25 * params.skin * params.skin
-    fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
+    fx, fy, tz, visc, dt_over_mass = work.fx, work.fy, work.tz, work.visc, work.dt_over_mass
     sums = work.part[s]
     err_i = work.strip_err_i[s, 1:]
     err_f = work.strip_err_f[s]
@@ -550,7 +626,6 @@ def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
     normal_damping = 0.0
     tangential_damping = 0.0
     n_held = 0
-    rebuild = False
     code = OK
     for i in range(np.uint64(b0), np.uint64(b1)):
         if fixed[i]:
@@ -569,15 +644,16 @@ def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
         normal_load = m_i * gravity
         speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
         is_held, moves, vnx, vny, vbx, vby, fbx, fby, dissipated = basal_friction(
-            basal_rule, vx[i], vy[i], speed, fx[i], fy[i], ex, ey, m_i, normal_load, mu_s[i],
-            mu_d[i], speed_threshold, dt,
+            basal_rule, vx[i], vy[i], speed, fx[i], fy[i], ex, ey, m_i, dt_over_mass[i],
+            normal_load, mu_s[i], mu_d[i], speed_threshold, dt,
         )  # fmt: skip
         if is_held:
             n_held += 1
             basal += dissipated
         # final_integrate: translation, each force's work booked with (vbx, vby)
         if moves:
-            drive_work += (ex * vbx + ey * vby) * dt
+            if ex != 0.0 or ey != 0.0:  # adding a zero term would leave the sum as it is
+                drive_work += (ex * vbx + ey * vby) * dt
             basal -= (fbx * vbx + fby * vby) * dt
             normal_damping -= (visc[0, i] * vbx + visc[1, i] * vby) * dt
             tangential_damping -= (visc[2, i] * vbx + visc[3, i] * vby) * dt
@@ -588,39 +664,38 @@ def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
         else:
             vx[i] = 0.0
             vy[i] = 0.0
-        # spin, with the optional basal torque
+        # spin, with the optional basal torque (off: no torque term and no basal work, which
+        # keeps two operations off the loop's dependency chains)
         T = tz[i]
-        tb = 0.0
-        spin_held = False
         if spin_torque:
             tb, spin_held = basal_spin_torque(
                 w[i], T, radius[i], normal_load, mu_s[i], mu_d[i], speed_threshold
             )
-        if spin_held:
-            basal += 0.5 * inertia[i] * w[i] * w[i]
-            w[i] = 0.0
+            if spin_held:
+                basal += 0.5 * inertia[i] * w[i] * w[i]
+                w[i] = 0.0
+            else:
+                wn = w[i] + (T + tb) * dt / inertia[i]
+                wb = 0.5 * (w[i] + wn)
+                basal -= tb * wb * dt
+                tangential_damping -= visc[4, i] * wb * dt
+                w[i] = wn
         else:
-            wn = w[i] + (T + tb) * dt / inertia[i]
+            wn = w[i] + T * dt / inertia[i]
             wb = 0.5 * (w[i] + wn)
-            basal -= tb * wb * dt
             tangential_damping -= visc[4, i] * wb * dt
             w[i] = wn
         held[i] = is_held
-        if not (
-            math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(vx[i])
-            and math.isfinite(vy[i]) and math.isfinite(w[i])
-        ):  # fmt: skip
-            code = NONFINITE
-            err_i[0] = step
-            err_i[1] = i
-            err_i[2] = -1
-            err_f[0] = np.nan
-            err_f[1] = np.nan
-            break
-        ddx = x[i] - x_ref[i]
-        ddy = y[i] - y_ref[i]
-        if ddx * ddx + ddy * ddy > half_skin_sq:
-            rebuild = True
+    # The guards in a pass of their own: a branch-free loop over five arrays that LLVM
+    # vectorises, instead of six branches per body inside the update.
+    bad, rebuild = state_guards(b0, b1, x, y, vx, vy, w, x_ref, y_ref, half_skin_sq)
+    if bad:
+        code = NONFINITE
+        err_i[0] = step
+        err_i[1] = first_nonfinite(b0, b1, x, y, vx, vy, w)
+        err_i[2] = -1
+        err_f[0] = np.nan
+        err_f[1] = np.nan
     sums[DRIVE_WORK] = drive_work
     sums[BASAL] = basal
     sums[NORMAL_DAMPING] = normal_damping

@@ -49,6 +49,7 @@ from .integrator import (
     SHARE_SIZE,
     STATS_SIZE,
     TANGENTIAL_DAMPING,
+    WALL_CONST_SIZE,
     WALL_OVERLAP,
     advance,
     advance_threaded,
@@ -155,6 +156,7 @@ class Workspace(NamedTuple):
     r_small_max: np.ndarray  # (1,)
     near_wall: np.ndarray
     n_near: np.ndarray  # (1,): near_wall[:n_near[0]] are the bodies that may touch a wall
+    wall_const: np.ndarray  # (n, WALL_CONST_SIZE): row q, the contact constants of near_wall[q]
     # outputs: last-step counters (STATS_*), error slots, contact forces of the last step
     stats: np.ndarray
     driven_log: np.ndarray  # (DRIVEN_LOG_SIZE,) float64: the driven body's log (DL_*), cumulative
@@ -164,6 +166,7 @@ class Workspace(NamedTuple):
     fy: np.ndarray
     tz: np.ndarray
     visc: np.ndarray
+    dt_over_mass: np.ndarray  # (n,): dt / m per body, set at every call of the kernel
     # strips (their count is part.shape[0]): crossing-pair slots, the slots by partner, the
     # partners' shares, per-strip sums and errors
     pair_slot: np.ndarray
@@ -201,6 +204,7 @@ _WORKSPACE_SHAPES = {
     "r_small_max": (lambda n, c, s: (1,), np.float64),
     "near_wall": (lambda n, c, s: (n,), np.int64),
     "n_near": (lambda n, c, s: (1,), np.int64),
+    "wall_const": (lambda n, c, s: (n, WALL_CONST_SIZE), np.float64),
     "stats": (lambda n, c, s: (STATS_SIZE,), np.int64),
     "driven_log": (lambda n, c, s: (DRIVEN_LOG_SIZE,), np.float64),
     "err_i": (lambda n, c, s: (4,), np.int64),
@@ -209,6 +213,7 @@ _WORKSPACE_SHAPES = {
     "fy": (lambda n, c, s: (n,), np.float64),
     "tz": (lambda n, c, s: (n,), np.float64),
     "visc": (lambda n, c, s: (5, n), np.float64),
+    "dt_over_mass": (lambda n, c, s: (n,), np.float64),
     "pair_slot": (lambda n, c, s: (c,), np.int64),
     "in_start": (lambda n, c, s: (n + 1,), np.int64),
     "in_m": (lambda n, c, s: (c if s > 1 else 0,), np.int64),
@@ -287,8 +292,10 @@ def _bodies_row(b, e):
 def _work_row(k, e):
     return Workspace(
         k.start_b[e], k.nbr_j_b[e], k.nbr_xi_b[e], k.pair_i[e], k.pair_j[e], k.pair_const[e],
-        k.is_large[e], k.r_small_max[e], k.near_wall[e], k.n_near[e], k.stats[e],
+        k.is_large[e], k.r_small_max[e], k.near_wall[e], k.n_near[e],
+        k.wall_const[e], k.stats[e],
         k.driven_log[e], k.err_i[e], k.err_f[e], k.fx[e], k.fy[e], k.tz[e], k.visc[e],
+        k.dt_over_mass[e],
         k.pair_slot[e], k.in_start[e], k.in_m[e], k.in_body[e], k.share[e], k.part[e],
         k.strip_err_i[e], k.strip_err_f[e],
     )  # fmt: skip

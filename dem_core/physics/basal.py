@@ -88,19 +88,19 @@ def coulomb_force(vx, vy, speed, Lx, Ly, normal_load, mu_s, mu_d, speed_threshol
 
 @njit(inline="always")
 def basal_coulomb(
-    vx, vy, speed, Fx, Fy, Lx, Ly, m, normal_load, mu_s, mu_d, speed_threshold, dt
+    vx, vy, speed, Fx, Fy, Lx, Ly, m, dt_over_m, normal_load, mu_s, mu_d, speed_threshold
 ):  # fmt: skip
     """``coulomb``: the friction of :func:`coulomb_force`; a held body stays put, a free one is
     updated. A sliding body whose friction would reverse its velocity is held instead. The load
     L is the whole force (Fx, Fy) under ``coulomb``, the contact and wall forces alone under
-    ``coulomb_before_drive``."""
+    ``coulomb_before_drive``. ``dt_over_m`` is dt / m (the kernel keeps it per body: a division
+    less per body and step)."""
     vnx = vx
     vny = vy
     vbx = 0.0
     vby = 0.0
     fbx, fby, held = coulomb_force(vx, vy, speed, Lx, Ly, normal_load, mu_s, mu_d, speed_threshold)
     if not held:
-        dt_over_m = dt / m
         vnx = vx + (Fx + fbx) * dt_over_m
         vny = vy + (Fy + fby) * dt_over_m
         if (
@@ -118,7 +118,7 @@ def basal_coulomb(
 
 @njit(inline="always")
 def basal_coulomb_before_drive(
-    vx, vy, speed, fx, fy, ex, ey, m, normal_load, mu_s, mu_d, speed_threshold, dt
+    vx, vy, speed, fx, fy, ex, ey, m, dt_over_m, normal_load, mu_s, mu_d, speed_threshold, dt
 ):  # fmt: skip
     """``coulomb_before_drive``: the hold of :func:`basal_coulomb` tested on the contact and
     wall force (fx, fy) alone, the external force (ex, ey) added after it (a basal fix ordered
@@ -126,11 +126,11 @@ def basal_coulomb_before_drive(
     creeps at |F_e| dt / m. Without one (every grain) this is :func:`basal_coulomb`, bit for bit.
     """
     held, moves, vnx, vny, vbx, vby, fbx, fby, dissipated = basal_coulomb(
-        vx, vy, speed, fx + ex, fy + ey, fx, fy, m, normal_load, mu_s, mu_d, speed_threshold, dt
-    )
+        vx, vy, speed, fx + ex, fy + ey, fx, fy, m, dt_over_m, normal_load, mu_s, mu_d,
+        speed_threshold,
+    )  # fmt: skip
     if held and (ex != 0.0 or ey != 0.0):
         # static friction cancels the load it saw; the external force moves the body from rest.
-        dt_over_m = dt / m
         vnx = ex * dt_over_m
         vny = ey * dt_over_m
         dissipated = (ex * vnx + ey * vny) * dt - 0.5 * m * (vnx * vnx + vny * vny - speed * speed)
@@ -204,20 +204,23 @@ def basal_stop_end_of_step(
 
 @njit(inline="always")
 def basal_friction(
-    rule, vx, vy, speed, fx, fy, ex, ey, m, normal_load, mu_s, mu_d, speed_threshold, dt
+    rule, vx, vy, speed, fx, fy, ex, ey, m, dt_over_m, normal_load, mu_s, mu_d, speed_threshold,
+    dt,
 ):  # fmt: skip
     """Basal friction on one body under rule ``rule`` (a BASAL_* index): the contact and wall
-    force (fx, fy), the external force (ex, ey). Returns the tuple of the module docstring."""
+    force (fx, fy), the external force (ex, ey), the mass m and dt / m. Returns the tuple of the
+    module docstring."""
     Fx = fx + ex
     Fy = fy + ey
     if rule == BASAL_COULOMB:
         return basal_coulomb(
-            vx, vy, speed, Fx, Fy, Fx, Fy, m, normal_load, mu_s, mu_d, speed_threshold, dt
+            vx, vy, speed, Fx, Fy, Fx, Fy, m, dt_over_m, normal_load, mu_s, mu_d, speed_threshold
         )
     if rule == BASAL_COULOMB_BEFORE_DRIVE:
         return basal_coulomb_before_drive(
-            vx, vy, speed, fx, fy, ex, ey, m, normal_load, mu_s, mu_d, speed_threshold, dt
-        )
+            vx, vy, speed, fx, fy, ex, ey, m, dt_over_m, normal_load, mu_s, mu_d,
+            speed_threshold, dt,
+        )  # fmt: skip
     if rule == BASAL_STOP:
         return basal_stop(vx, vy, speed, Fx, Fy, m, normal_load, mu_s, mu_d, speed_threshold, dt)
     return basal_stop_end_of_step(

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..support.jit import njit
-from .contact import contact_force, spring_energy, spring_scales
+from .contact import contact_scales, scaled_contact_force, spring_energy, spring_scales
 
 # Wall order: x_lo (normal +x), x_hi (-x), y_lo (+y), y_hi (-y); ``box`` = (x_lo, x_hi, y_lo, y_hi).
 WALL_X_LO = 0
@@ -39,15 +39,21 @@ def wall_overlap(x_i: float, y_i: float, r_i: float, box: np.ndarray, wall: int)
 
 
 @njit(inline="always")
-def wall_contact(wall, delta, vx_i, vy_i, w_i, xi, r_i, h_i, m_i, E_c, g_ratio, beta, mu, dt):
-    """The contact of a body with wall ``wall`` at overlap ``delta`` > 0, over one step.
+def wall_scales(r_i: float, h_i: float, m_i: float, E_c: float, g_ratio: float, beta: float):
+    """:func:`~dem_core.physics.contact.contact_scales` of a body against a flat wall
+    (r_c = r_i, h_m = h_i, m* = m_i): constant while the body touches it, so the kernel computes
+    them once per wall candidate at each neighbour-list rebuild."""
+    return contact_scales(r_i, h_i, m_i, E_c, g_ratio, beta)
 
-    The body's velocity (vx_i, vy_i), spin w_i, spring ``xi`` against this wall, radius, height
-    and mass; the wall table's E_c, G_c/E_c, damping beta and mu for the body's kind. Scalars only:
-    a Numba call with array arguments is costly in a contact loop. Returns ``(nx, ny, c_i, F_n,
-    F_t, xi_new, Fd_n, Fd_t, d_slip, sliding)``: the wall's normal (into the box), the lever arm
-    of the contact point, then :func:`~dem_core.physics.contact.contact_force`'s results.
-    """
+
+@njit(inline="always")
+def scaled_wall_contact(
+    wall, delta, vx_i, vy_i, w_i, xi, r_i, x_scale, k_scale, kt_ratio, damp_n, damp_t, mu, dt
+):  # fmt: skip
+    """The contact of a body with wall ``wall`` at overlap ``delta`` > 0, over one step, with the
+    constants of :func:`wall_scales`. Returns ``(nx, ny, c_i, F_n, F_t, xi_new, Fd_n, Fd_t,
+    d_slip, sliding)``: the wall's normal (into the box), the lever arm of the contact point,
+    then :func:`~dem_core.physics.contact.scaled_contact_force`'s results."""
     nx = WALL_NX[wall]
     ny = WALL_NY[wall]
     tx = -ny
@@ -55,10 +61,26 @@ def wall_contact(wall, delta, vx_i, vy_i, w_i, xi, r_i, h_i, m_i, E_c, g_ratio, 
     c_i = r_i - 0.5 * delta
     v_n = vx_i * nx + vy_i * ny
     u_t = vx_i * tx + vy_i * ty - c_i * w_i
-    F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = contact_force(
-        delta, v_n, u_t, xi, r_i, h_i, m_i, E_c, g_ratio, beta, mu, dt
+    F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding = scaled_contact_force(
+        delta, v_n, u_t, xi, x_scale, k_scale, kt_ratio, damp_n, damp_t, mu, dt
     )
     return nx, ny, c_i, F_n, F_t, xi_new, Fd_n, Fd_t, d_s, sliding
+
+
+@njit(inline="always")
+def wall_contact(wall, delta, vx_i, vy_i, w_i, xi, r_i, h_i, m_i, E_c, g_ratio, beta, mu, dt):
+    """The contact of a body with wall ``wall`` at overlap ``delta`` > 0, over one step.
+
+    The body's velocity (vx_i, vy_i), spin w_i, spring ``xi`` against this wall, radius, height
+    and mass; the wall table's E_c, G_c/E_c, damping beta and mu for the body's kind: Herman's law
+    of :func:`~dem_core.physics.contact.contact_force` against a flat, through
+    :func:`wall_scales` and :func:`scaled_wall_contact` (the kernel's path, bit for bit). Scalars
+    only: a Numba call with array arguments is costly in a contact loop.
+    """
+    x_scale, k_scale, kt_ratio, damp_n, damp_t = wall_scales(r_i, h_i, m_i, E_c, g_ratio, beta)
+    return scaled_wall_contact(
+        wall, delta, vx_i, vy_i, w_i, xi, r_i, x_scale, k_scale, kt_ratio, damp_n, damp_t, mu, dt
+    )
 
 
 @njit
@@ -98,7 +120,9 @@ __all__ = [
     "WALL_Y_HI",
     "WALL_Y_LO",
     "build_wall_candidates",
+    "scaled_wall_contact",
     "wall_contact",
     "wall_overlap",
+    "wall_scales",
     "wall_spring_energy",
 ]
