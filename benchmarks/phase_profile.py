@@ -28,7 +28,6 @@ with [min, max]. Run it on a quiet machine.
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import os
 import statistics
