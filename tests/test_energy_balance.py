@@ -26,12 +26,14 @@ def test_prepared_packing_is_dense_and_at_rest(dense_small):
     assert sim.stats().contacts > sim.system.n  # contact-rich: more contacts than bodies
 
 
+@pytest.mark.parametrize("dt", [3.2e-6, 6.25e-6])  # the paper's dt, and the env's larger option
 @pytest.mark.parametrize("omega", [20.0, 125.0])
-def test_drive_work_balances_energy_change_plus_dissipation(make_packing, dense_small, omega):
+def test_drive_work_balances_energy_change_plus_dissipation(make_packing, dense_small, omega, dt):
     sim = make_packing(0.807, 3, "settled")
+    sim.set_time_step(dt)
     sim.set_drive(F0=1.5, omega=omega, phase=0.0)
     sim.reset_ledger()
-    sim.run(15_000)  # 48 ms of physical time, several drive periods at 125 rad/s
+    sim.run(round(0.048 / dt))  # 48 ms of physical time, several drive periods at 125 rad/s
     e = sim.energy()
     assert e.drive_work > 1e-5  # the drive really did work on the system
     # Every channel is active in this run, so each one is exercised by the balance.

@@ -220,7 +220,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `action_mode` | **str** | `"angle"` | `"angle"`, `"frequency"`, `"amplitude"`, `"schedule"` or `"schedule_residual"` (see Action Space) |
     | `omega_min`, `omega_max` | **float** | `1`, `1000` | frequency range of the `"frequency"` and schedule modes (rad/s) |
     | `omega` | **float** | preset drive ω (100 rad/s) | initial ω (`"frequency"`), fixed ω (`"amplitude"`) |
-    | `frame_skip` | **int** | `625` | DEM steps per env step (625 x 3.2 µs = 2 ms); `env.dt` is the control interval |
+    | `frame_skip` | **int** | 2 ms / `time_step` (625) | DEM steps per env step (625 x 3.2 µs = 2 ms); `env.dt` is the control interval |
+    | `time_step` | **float** | preset's (3.2e-6) | s, the DEM time step of the episodes (the packings stay those prepared at the preset's); e.g. for a time-step convergence check. A larger one changes the contact dynamics: at 6.25e-6 the grain-grain restitution is 1.6-1.8% off the exact contact law's, above the 1% the default is held to, so such episodes are not comparable with the leaderboard's (docs/benchmarks.md) |
     | `reward_mode` | **str** | `"progress_per_energy"` (v1: `"episode_ratio"`) | or `"lagrangian"` (see Rewards) |
     | `progress_per_energy_weight` | **float** | mode default | w_ppe |
     | `forward_reward_weight` | **float** | mode default | w_forward |

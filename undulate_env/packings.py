@@ -60,10 +60,20 @@ def warm_path(spec: TaskSpec, index: int):
     return base.with_name(f"{base.stem}-warm{json_hash(warmup_payload(spec, index))[:16]}.h5")
 
 
+def at_time_step(spec: TaskSpec, packing: Simulation) -> Simulation:
+    """A copy of ``packing`` that steps at the task's ``time_step`` (the packing was prepared at
+    the preset's)."""
+    sim = packing.copy()
+    if sim.system.dt != spec.time_step:
+        sim.set_time_step(spec.time_step)
+    return sim
+
+
 def warm_up(spec: TaskSpec, packing: Simulation) -> Simulation:
     """A copy of ``packing`` driven for ``warmup_time`` by the reference schedule, the paper's
-    sinusoid F = |F0 cos wt| i + F0 sin wt j at omega = ``warmup_omega`` (exact, in the core)."""
-    sim = packing.copy()
+    sinusoid F = |F0 cos wt| i + F0 sin wt j at omega = ``warmup_omega`` (exact, in the core), at
+    the task's time step."""
+    sim = at_time_step(spec, packing)
     sim.set_drive(F0=spec.F0, omega=spec.warmup_omega, phase=0.0)
     sim.run(spec.warmup_steps * spec.frame_skip)
     return sim
@@ -72,12 +82,20 @@ def warm_up(spec: TaskSpec, packing: Simulation) -> Simulation:
 def start_template(spec: TaskSpec, index: int) -> Simulation:
     """The state an episode on packing ``index`` starts from; do not modify it.
 
-    With ``warmup_time`` = 0 the packing at rest (:func:`packing_template`); else the packing
+    With ``warmup_time`` = 0 the packing at rest (:func:`packing_template`, a copy stepping at
+    the task's ``time_step`` if that is not the preset's); else the packing
     after the warm-up (:func:`warm_up`), built once, saved atomically beside the packing (a
     snapshot with its key and checksum, rebuilt when unreadable or stale) and kept in memory.
     """
     if spec.warmup_steps == 0:
-        return packing_template(spec, index)
+        packing = packing_template(spec, index)
+        if packing.system.dt == spec.time_step:
+            return packing
+        key = f"{cache_path(spec.config, spec.packing_fraction, index, cache_dir=spec.cache_dir)}"
+        key += f"@dt={spec.time_step!r}"
+        if key not in _TEMPLATES:
+            _TEMPLATES[key] = at_time_step(spec, packing)
+        return _TEMPLATES[key]
     path = warm_path(spec, index)
     key = str(path)
     sim = _TEMPLATES.get(key)

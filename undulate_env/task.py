@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from dem_core.configuration.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
+from dem_core.configuration.timestep import check_time_step
 from dem_core.preparation.cache import resolve_packing_fraction
 from dem_core.support.schema import check_arguments
 
@@ -41,6 +42,8 @@ ENERGY_MEASURES = ("dissipated", "drive_work")
 RESTING_SPEED_FACTOR = 1.0
 #: Episode length used by the registration (control intervals; 500 x 2 ms = 1 s physical time).
 DEFAULT_MAX_EPISODE_STEPS = 500
+#: The control interval an env step lasts by default (s): ``frame_skip`` defaults to it / dt.
+CONTROL_INTERVAL = 2e-3
 #: Number of contact-force sectors in the observation.
 N_SECTORS = 8
 
@@ -62,7 +65,7 @@ class TaskSpec:
     omega_min: float = 1.0
     omega_max: float = 1000.0
     omega: float | None = None
-    frame_skip: int = 625
+    frame_skip: int | None = None
     reward_mode: str = "progress_per_energy"
     progress_per_energy_weight: float | None = None
     forward_reward_weight: float | None = None
@@ -87,6 +90,7 @@ class TaskSpec:
     schedule_waveform: str = "triangle"
     residual_schedule: Mapping[str, Any] | None = None
     residual_scale: float = 0.25
+    time_step: float | None = None
     #: The preset with ``config_overrides`` and ``basal_rule`` applied (resolved, not an argument).
     config: SimulationConfig = field(init=False, repr=False, compare=False)
 
@@ -111,6 +115,20 @@ class TaskSpec:
             raise ValueError("preset: needs a box and an intruder")
         resolved("config", cfg)
         resolved("basal_rule", cfg.basal_friction.rule)
+        # The episode's DEM time step; the packings stay those of the preset's time step.
+        if self.time_step is None:
+            resolved("time_step", float(cfg.time_step))
+        else:
+            check_time_step(dataclasses.replace(cfg, time_step=float(self.time_step)))
+        if self.frame_skip is None:
+            steps = CONTROL_INTERVAL / self.time_step
+            if abs(steps - round(steps)) > 1e-6 * steps:
+                raise ValueError(
+                    f"frame_skip: got None with time_step = {self.time_step:g} s, which does not "
+                    f"divide the {CONTROL_INTERVAL * 1e3:g} ms control interval; give frame_skip "
+                    "(DEM steps per env step, an integer >= 1)"
+                )
+            resolved("frame_skip", int(round(steps)))
         resolved("packing_fraction", float(resolve_packing_fraction(cfg, self.packing_fraction)))
         if self.F0 is None:
             if not cfg.drive.F0 > 0:
@@ -190,10 +208,6 @@ class TaskSpec:
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
     # -------------------------------------------------------------- derived quantities
-    @property
-    def time_step(self) -> float:
-        return float(self.config.time_step)
-
     @property
     def control_interval(self) -> float:
         """Physical time per env step, s (``frame_skip`` x dt)."""
@@ -298,6 +312,7 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "warmup_omega": {"lo": 0.0},
     "schedule_waveform": {"choices": WAVEFORMS},
     "residual_scale": _POSITIVE,
+    "time_step": _POSITIVE,
 }
 
 
@@ -309,6 +324,7 @@ def resolve_spec(**kwargs: Any) -> TaskSpec:
 __all__ = [
     "ACTION_MODES",
     "ARGUMENT_RULES",
+    "CONTROL_INTERVAL",
     "DEFAULT_MAX_EPISODE_STEPS",
     "ENERGY_MEASURES",
     "N_SECTORS",

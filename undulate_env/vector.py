@@ -189,7 +189,8 @@ class GranularIntruderVectorEnv(VectorEnv):
         self._state = _stacked(StateArrays, template.state, N, self.capacity)
         self._bodies = _stacked(BodyArrays, template.system.bodies, N)
         self._work = allocate_workspace(n, self.capacity, 1, n_envs=N)
-        self._params = Parameters.of(self._system0)
+        # every row steps at the task's time step (the packings keep the preset's)
+        self._params = Parameters.of(self._system0)._replace(dt=self.task.time_step)
         self._codes = np.zeros(N, dtype=np.int64)
         self._done = np.zeros(N, dtype=np.int64)
         self.sims: list[BatchRow] = [self._make_view(e, template) for e in range(N)]
