@@ -92,6 +92,14 @@ def kind_of(annotation: Any) -> Kind | None:
     return next((m for m in metadata if isinstance(m, Kind)), None)
 
 
+#: The type factories below are memoised on their arguments (``typed``: 0 and 0.0 are kept apart,
+#: as their messages differ): a call site may build its type at each call, ``Integer(1, n)``, and
+#: get the same object back, so :func:`adapter`'s cache holds one adapter per distinct type
+#: instead of one per call.
+_factory = functools.lru_cache(maxsize=None, typed=True)
+
+
+@_factory
 def Number(  # noqa: N802 (a type factory, named like a type)
     lo: float | None = None,
     hi: float | None = None,
@@ -144,6 +152,7 @@ def check_integer(value: Any, lo: int | None = None, hi: int | None = None) -> i
     return value
 
 
+@_factory
 def Integer(lo: int | None = None, hi: int | None = None, *, optional: bool = False) -> Any:  # noqa: N802
     """An integer in [lo, hi] (``optional``: or None)."""
 
@@ -178,8 +187,11 @@ def one_of(values: Iterable[Any]) -> str:
 
 def Choice(values: Sequence[str], *, optional: bool = False) -> Any:  # noqa: N802
     """One of ``values`` (the tuple itself, e.g. :data:`dem_core.physics.basal.BASAL_RULES`)."""
-    values = tuple(values)
+    return _choice(tuple(values), optional)
 
+
+@_factory
+def _choice(values: tuple[str, ...], optional: bool) -> Any:
     def check(value: Any) -> str | None:
         if value is None and optional:
             return None
@@ -236,6 +248,7 @@ def _check_mapping(value: Any) -> dict[str, Any]:
 AnyMapping = Annotated[dict[str, Any], BeforeValidator(_check_mapping)]
 
 
+@_factory
 def List(item: Any, *, min_length: int = 1, scalar: bool = False) -> Any:  # noqa: N802
     """A list (or tuple) of ``item``, at least ``min_length`` long. A scalar is not a list, but
     with ``scalar`` one bare item stands for a list of one (``F0: 0.8`` as ``F0: [0.8]``)."""

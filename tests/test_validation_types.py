@@ -1,0 +1,97 @@
+"""Validation types are built once: a call that checks its arguments (``Simulation.run``,
+``strips``, ``set_external_force``, the envs' ``reset`` and ``step``) finds its pydantic adapter in
+the cache instead of building a new type and adapter, so long runs neither slow down nor grow in
+memory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem_core.configuration.config import BASAL_RULES
+from dem_core.physics.basal import check_basal_rule
+from dem_core.support import schema
+from dem_core.support.schema import Choice, Integer, List, Number
+from tests.test_benchmark_inputs import tiny_sim
+from undulate_env.granular_intruder import GranularIntruderEnv
+from undulate_env.vector import GranularIntruderVectorEnv
+
+
+def adapters() -> int:
+    return schema.adapter.cache_info().currsize
+
+
+def rss_mb() -> float | None:
+    """The resident set size of this process (Linux), or None where /proc is missing."""
+    status = Path("/proc/self/status")
+    if not status.exists():
+        return None
+    for line in status.read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return None
+
+
+def test_factories_return_the_same_type_for_the_same_arguments() -> None:
+    assert Integer(1, 7) is Integer(1, 7)
+    assert Number(0.0, optional=True) is Number(0.0, optional=True)
+    assert Choice(BASAL_RULES) is Choice(list(BASAL_RULES))
+    assert List(Integer(0, optional=True)) is List(Integer(0, optional=True))
+    assert Integer(1, 7) is not Integer(1, 8)
+    assert Number(0) is not Number(0.0)  # typed: each keeps its own words in messages
+    check_basal_rule("coulomb")
+    before = adapters()
+    for rule in BASAL_RULES * 50:
+        check_basal_rule(rule)
+    assert adapters() == before
+
+
+def test_simulation_calls_build_no_types() -> None:
+    sim = tiny_sim()
+    sim.run(1)
+    sim.strips = 2
+    sim.set_external_force(1, 0.0, 0.0)
+    before = adapters()
+    for i in range(1000):
+        sim.run(1)
+        sim.strips = 1 + i % 3
+        sim.set_external_force(1 + i % 5, 0.0, 0.0)
+    assert adapters() == before
+
+
+def test_env_steps_and_resets_keep_the_cache_and_memory_flat(tmp_path) -> None:
+    env = GranularIntruderEnv(n_packings=1, frame_skip=1, cache_dir=str(tmp_path))
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def steps(n: int) -> None:
+        for i in range(n):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated or i % 500 == 499:
+                env.reset(seed=i)
+
+    steps(500)  # warm: first-call allocations are not growth
+    before, rss_before = adapters(), rss_mb()
+    steps(5000)
+    assert adapters() == before
+    if rss_before is not None:  # 5000 per-step adapters took about 45 MB
+        assert rss_mb() - rss_before < 8.0
+
+    vec = GranularIntruderVectorEnv(num_envs=2, n_packings=1, frame_skip=1, cache_dir=str(tmp_path))
+    vec.reset(seed=0)
+    vec.reset(seed=[1, None])
+    before = adapters()
+    for i in range(20):
+        vec.reset(seed=i)
+        vec.reset(seed=[i, None])
+    assert adapters() == before
+    vec.close()
+
+
+@pytest.mark.parametrize("bad", [0, 21, 2.5])
+def test_memoised_types_still_name_the_range(bad) -> None:
+    sim = tiny_sim()
+    with pytest.raises(ValueError, match=r"strips: got .*; must be an integer in \[1, 20\]"):
+        sim.strips = bad
