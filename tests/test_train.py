@@ -198,6 +198,43 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> 
     assert "no checkpoint to resume from" in capsys.readouterr().err
 
 
+def _column(path: Path, key: str) -> list[float]:
+    with open(path) as f:
+        return [float(r[key]) for r in csv.DictReader(f)]
+
+
+def test_resume_keeps_what_was_logged_before_its_checkpoint(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    progress, episodes = out / "tb" / "progress.csv", out / "episodes.csv"
+    base = ["train", str(SMOKE), "--out", str(out), "--quiet", "--n-timesteps"]
+    assert cli.main([*base, "128"]) == 0
+    first = yaml.safe_load((out / "train_info.json").read_text())
+    logged = progress.read_text()
+    assert _column(progress, "time/total_timesteps") == [128.0]
+    # resuming a finished training changes nothing it logged, and its totals stay
+    assert cli.main([*base, "128", "--resume"]) == 0
+    assert progress.read_text() == logged
+    info = yaml.safe_load((out / "train_info.json").read_text())
+    assert info["timesteps"] == 128 and info["episodes"] == first["episodes"] > 0
+    assert info["wall_time_s"] >= first["wall_time_s"] and len(info["segments"]) == 2
+    # a training killed after logging step 256 but before its checkpoint: resumed from 128, the
+    # rows past 128 are logged once, by the resumed segment, after the first segment's rows
+    assert cli.main([*base, "256", "--resume"]) == 0
+    for name in ("model.zip", "checkpoints/ppo_256_steps.zip",
+                 "checkpoints/ppo_vecnormalize_256_steps.pkl"):  # fmt: skip
+        (out / name).unlink()
+    assert cli.main([*base, "256", "--resume"]) == 0
+    assert _column(progress, "time/total_timesteps") == [128.0, 256.0]
+    steps = _column(episodes, "timesteps")
+    assert steps == sorted(steps) and steps[-1] <= 256
+    assert len([t for t in steps if t <= 128]) == first["episodes"]
+    info = yaml.safe_load((out / "train_info.json").read_text())
+    assert info["timesteps"] == 256 and info["episodes"] == len(steps)
+    assert [(s["resumed_from"], s["timesteps"]) for s in info["segments"]] == [
+        (0, 128), (128, 128), (128, 256)]  # fmt: skip
+    assert info["wall_time_s"] == pytest.approx(sum(s["wall_time_s"] for s in info["segments"]))
+
+
 COMMITTED_MODELS = sorted(p.name for p in (ROOT / "models").glob("v1_residual_s*"))
 
 

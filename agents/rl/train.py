@@ -20,9 +20,11 @@ Written to ``--out DIR``: ``model.zip`` (final), ``vecnormalize.pkl`` (normalisa
 ``config.yaml`` (the config as run, with the overrides), ``checkpoints/``, ``tb/`` (TensorBoard:
 SB3's metrics and ``physics/*`` from :class:`agents.rl.callbacks.PhysicsLoggerCallback`),
 ``tb/progress.csv`` (the same scalars), ``episodes.csv`` (one row per finished episode) and
-``train_info.json`` (wall time, steps, versions). ``--resume`` continues an interrupted
-training of the same config from its newest checkpoint (and starts one in an empty ``--out``),
-so rerunning the same command after a kill goes on where the checkpoints left off.
+``train_info.json`` (wall time, steps, versions; totals over the training's segments, each
+listed). ``--resume`` continues an interrupted training of the same config from its newest
+checkpoint (and starts one in an empty ``--out``), so rerunning the same command after a kill goes
+on where the checkpoints left off; the CSV logs keep their rows up to that checkpoint and go on
+from it.
 """
 
 from __future__ import annotations
@@ -419,10 +421,12 @@ def train(
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
-    from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from dem_core.support.files import write_text_atomic
+
     from .callbacks import InitialCheckpointCallback, PhysicsLoggerCallback, TimingCallback
+    from .training_logs import continue_logs, make_logger, previous_segments, training_info
 
     torch.set_num_threads(1)  # the DEM (Numba) has the cores
     out = Path(out)
@@ -452,8 +456,11 @@ def train(
     _write_manifest(out)
     with open(out / CONFIG_FILE, "w") as f:
         yaml.safe_dump(cfg, f, sort_keys=False)
-    formats = ["stdout", "csv", "tensorboard"] if verbose else ["csv", "tensorboard"]
-    model.set_logger(configure(str(out / "tb"), formats))
+    done = 0 if ck is None else int(model.num_timesteps)
+    if ck is not None:  # the logs go on from the checkpoint: rows after it are logged again
+        continue_logs(out, done)
+    earlier = previous_segments(out, done) if ck is not None else []
+    model.set_logger(make_logger(out / "tb", verbose))
     physics = PhysicsLoggerCallback(out / "episodes.csv")
     timing = TimingCallback(timer)
     callbacks = [physics, timing]
@@ -470,7 +477,6 @@ def train(
             )  # fmt: skip
         )
     t0 = time.perf_counter()
-    done = 0 if ck is None else int(model.num_timesteps)
     model.learn(
         total_timesteps=max(int(cfg["n_timesteps"]) - done, 0), callback=CallbackList(callbacks),
         progress_bar=progress_bar, reset_num_timesteps=ck is None,
@@ -479,22 +485,17 @@ def train(
     model.save(out / MODEL_FILE)
     if cfg["normalize"]:
         venv.save(str(out / VECNORM_FILE))
-    info = {
-        "wall_time_s": wall,
-        "timesteps": int(model.num_timesteps),
-        "resumed_from": done,
-        "steps_per_s": (model.num_timesteps - done) / wall if wall > 0 else float("nan"),
-        "episodes": physics.n_episodes,
+    segment = {"resumed_from": done, "timesteps": int(model.num_timesteps), "wall_time_s": wall,
+               "episodes": physics.n_episodes, **timing.summary()}  # fmt: skip
+    info = training_info(out, segment, earlier, {
         "n_envs": int(cfg["n_envs"]),
         "train_packings": list(range(int(cfg["env_kwargs"].get("n_packings", 8)))),
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
         "torch_threads": int(torch.get_num_threads()),
         "numba_threads": _numba_threads(),
-        **timing.summary(),
-    }
-    with open(out / "train_info.json", "w") as f:
-        json.dump(info, f, indent=2)
+    })  # fmt: skip
+    write_text_atomic(out / "train_info.json", json.dumps(info, indent=2))
     venv.close()
     plot_learning_curves(out)
     drop_aside(aside)
