@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import errno
 import importlib
 import os
 import sys
@@ -440,7 +439,7 @@ def _dispatch(argv: list[str]) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from dem_core.support.files import write_error_line, write_errors_as_exceptions
+    from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
 
     argv = list(sys.argv[1:] if argv is None else argv)
     write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
@@ -452,14 +451,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     except OSError as exc:
-        if exc.errno not in _WRITE_ERRNOS and "write" not in str(exc).lower():
+        if not is_write_error(exc) and "write" not in str(exc).lower():
             raise
         print(f"undulate: a write failed: {write_error_line(exc)}", file=sys.stderr)
         return 1
 
-
-#: errnos of a write that cannot go on (full disk, size limit, quota, read-only filesystem).
-_WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS}
 
 
 if __name__ == "__main__":

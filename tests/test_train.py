@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import csv
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -195,7 +197,7 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> 
     for name in ("checkpoints", "model.zip"):  # a training that kept no checkpoint
         shutil.rmtree(out / name) if name == "checkpoints" else (out / name).unlink()
     assert cli.main([*base, "--resume"]) == 2
-    assert "no checkpoint to resume from" in capsys.readouterr().err
+    assert "no intact checkpoint to resume from" in capsys.readouterr().err
 
 
 def _column(path: Path, key: str) -> list[float]:
@@ -233,6 +235,42 @@ def test_resume_keeps_what_was_logged_before_its_checkpoint(tmp_path: Path) -> N
     assert [(s["resumed_from"], s["timesteps"]) for s in info["segments"]] == [
         (0, 128), (128, 128), (128, 256)]  # fmt: skip
     assert info["wall_time_s"] == pytest.approx(sum(s["wall_time_s"] for s in info["segments"]))
+
+
+def test_a_full_disk_leaves_intact_checkpoints_and_resume_passes_over_torn_ones(
+    tmp_path: Path, capsys
+) -> None:
+    out, ck = tmp_path / "run", tmp_path / "run" / "checkpoints"
+    base = ["train", str(SMOKE), "--out", str(out), "--quiet", "--n-timesteps"]
+    assert cli.main([*base, "128"]) == 0  # checkpoints 0 and 128; the packings are cached
+    # under a 20 kB file-size limit the 25 kB checkpoint of step 256 cannot be written
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000)); "
+            "from agents import cli; sys.exit(cli.main(sys.argv[1:]))")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", code, *base, "256", "--resume"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    assert "ppo_256_steps.zip: File too large" in proc.stderr
+    assert "nothing partial was left" in proc.stderr and "--resume" in proc.stderr
+    assert "ppo_128_steps.zip" in proc.stderr and "Traceback" not in proc.stderr
+    assert sorted(p.name for p in ck.glob("*.zip")) == ["ppo_0_steps.zip", "ppo_128_steps.zip"]
+    assert not list(ck.glob(".*"))  # no temporary file left either
+    # a torn newest checkpoint with its statistics beside it (as an older version left on a
+    # full disk): --resume goes on from the newest intact one and names the torn file
+    (ck / "ppo_384_steps.zip").write_bytes((ck / "ppo_128_steps.zip").read_bytes()[:9000])
+    shutil.copy(ck / "ppo_vecnormalize_128_steps.pkl", ck / "ppo_vecnormalize_384_steps.pkl")
+    capsys.readouterr()
+    assert cli.main([*base, "256", "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "passed over torn checkpoint file(s)" in err and "ppo_384_steps.zip" in err
+    assert "resuming from" in err and "ppo_128_steps.zip" in err
+    model, _, _ = load_model(out)
+    assert model.num_timesteps == 256
+    # with every checkpoint torn, the refusal names them
+    for p in ck.glob("*.zip"):
+        p.write_bytes(b"PK")
+    assert cli.main([*base, "512", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "no intact checkpoint to resume from" in err and "ppo_256_steps.zip" in err
 
 
 COMMITTED_MODELS = sorted(p.name for p in (ROOT / "models").glob("v1_residual_s*"))

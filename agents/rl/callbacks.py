@@ -22,6 +22,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from dem_core.measurement.jam import EPISODE_OUTCOMES as OUTCOMES
 
+from .checkpoints import save_checkpoint
+
 #: episode_summary key -> logged name (under ``physics/``).
 LOGGED = {
     "net_progress": "progress_m",
@@ -96,25 +98,25 @@ class PhysicsLoggerCallback(BaseCallback):
 __all__ = ["LOGGED", "OUTCOMES", "PhysicsLoggerCallback"]
 
 
-class InitialCheckpointCallback(BaseCallback):
-    """Save the untrained model (and VecNormalize) as ``{prefix}_0_steps`` before the first step,
-    named as SB3's :class:`CheckpointCallback` names its checkpoints, so that the initial policy
-    of a run is evaluated like any other checkpoint."""
+class CheckpointCallback(BaseCallback):
+    """A checkpoint every ``save_freq`` calls (env steps / n_envs), named as SB3's own checkpoint
+    callback names them and written atomically (:func:`agents.rl.checkpoints.save_checkpoint`);
+    with ``initial`` also the untrained model, ``ppo_0_steps``, before the first step, so that
+    the initial policy of a run is evaluated like any other checkpoint."""
 
-    def __init__(self, save_path: str | os.PathLike[str], name_prefix: str = "ppo"):
+    def __init__(self, save_freq: int, save_path: str | os.PathLike[str], initial: bool = False):
         super().__init__(0)
+        self.save_freq = max(int(save_freq), 1)
         self.save_path = Path(save_path)
-        self.name_prefix = name_prefix
+        self.initial = initial
 
     def _on_training_start(self) -> None:
-        self.save_path.mkdir(parents=True, exist_ok=True)
-        t = int(self.num_timesteps)
-        self.model.save(self.save_path / f"{self.name_prefix}_{t}_steps.zip")
-        norm = self.model.get_vec_normalize_env()
-        if norm is not None:
-            norm.save(str(self.save_path / f"{self.name_prefix}_vecnormalize_{t}_steps.pkl"))
+        if self.initial:
+            save_checkpoint(self.model, self.save_path, int(self.num_timesteps))
 
     def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            save_checkpoint(self.model, self.save_path, int(self.num_timesteps))
         return True
 
 
@@ -194,4 +196,4 @@ def timed_vec_env(venv):
     return TimedVecEnv(venv)
 
 
-__all__ += ["InitialCheckpointCallback", "TimingCallback", "timed_vec_env"]
+__all__ += ["CheckpointCallback", "TimingCallback", "timed_vec_env"]

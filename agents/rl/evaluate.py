@@ -47,14 +47,8 @@ import yaml
 from dem_core.measurement.jam import EPISODE_OUTCOMES, JAMMED, REACHED, TIME_CAP
 from dem_core.support.files import write_text_atomic
 
-from .train import (
-    CONFIG_FILE,
-    MODEL_FILE,
-    VECNORM_FILE,
-    checkpoint_steps,
-    checkpoint_vecnormalize,
-    task_kwargs,
-)
+from .checkpoints import checkpoint_steps, checkpoint_vecnormalize
+from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE, task_kwargs
 
 DEFAULT_OMEGAS = (10.0, 30.0, 100.0, 300.0, 1000.0)
 EPISODE_FIELDS = (

@@ -57,6 +57,14 @@ from dem_core.support.schema import (
     validate,
 )
 
+from .checkpoints import (
+    Checkpoint,
+    find_checkpoint,
+    latest_checkpoint,
+    save_model,
+    save_vecnormalize,
+)
+
 #: The registered tasks a config may train on (``env_id``): each brings its keyword defaults and
 #: episode limit (``undulate_env.V1_DEFAULTS``; ``env_kwargs`` override them).
 ENV_IDS = ("GranularIntruder-v0", "GranularIntruder-v1")
@@ -355,50 +363,29 @@ def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = F
     return (venv, timer) if timed else venv
 
 
-def checkpoint_steps(zip_path: str | os.PathLike[str]) -> int | None:
-    """The env steps of a checkpoint zip (``ppo_N_steps.zip``), None for any other file."""
-    import re
-
-    m = re.fullmatch(r"ppo_(\d+)_steps\.zip", Path(zip_path).name)
-    return int(m.group(1)) if m else None
-
-
-def checkpoint_vecnormalize(zip_path: str | os.PathLike[str], steps: int) -> Path:
-    """The VecNormalize pickle saved beside checkpoint ``zip_path`` (it may not exist)."""
-    return Path(zip_path).with_name(f"ppo_vecnormalize_{steps}_steps.pkl")
-
-
-def latest_checkpoint(out: str | os.PathLike[str]) -> tuple[int, Path, Path | None] | None:
-    """``(steps, model zip, VecNormalize pickle or None)`` of the newest checkpoint in
-    ``out/checkpoints`` (None if there is none)."""
-    found = [(n, p) for p in (Path(out) / "checkpoints").glob("ppo_*_steps.zip")
-             if (n := checkpoint_steps(p)) is not None]  # fmt: skip
-    if not found:
-        return None
-    steps, zip_path = max(found)
-    norm = checkpoint_vecnormalize(zip_path, steps)
-    return steps, zip_path, norm if norm.exists() else None
-
-
-def _check_resumable(cfg: Mapping[str, Any], out: Path) -> tuple[int, Path, Path | None] | None:
-    """The checkpoint a resumed training continues from, or None if ``out`` holds no training
-    yet (it then starts); ConfigError if ``out`` holds a training without a checkpoint, or one
-    of another config (anything but ``n_timesteps`` differing)."""
+def _check_resumable(
+    cfg: Mapping[str, Any], out: Path
+) -> tuple[Checkpoint | None, list[Path]]:
+    """The checkpoint a resumed training continues from (None if ``out`` holds no training yet:
+    it then starts) and the torn checkpoint files passed over to find it; ConfigError if ``out``
+    holds a training without an intact checkpoint, or one of another config (anything but
+    ``n_timesteps`` differing)."""
     if not any((out / name).exists() for name in OUTPUTS):
-        return None
-    ck = latest_checkpoint(out)
+        return None, []
+    ck, skipped = find_checkpoint(out, need_vecnormalize=bool(cfg["normalize"]))
     if ck is None or not (out / CONFIG_FILE).exists():
-        raise ConfigError(f"--out {out}: no checkpoint to resume from (checkpoints/ppo_*_steps.zip"
-                          " and config.yaml); use --overwrite to train again")  # fmt: skip
+        need = " with its ppo_vecnormalize_*_steps.pkl" if cfg["normalize"] else ""
+        torn = f"; torn or incomplete: {', '.join(map(str, skipped))}" if skipped else ""
+        raise ConfigError(f"--out {out}: no intact checkpoint to resume from (checkpoints/"
+                          f"ppo_*_steps.zip{need}, and config.yaml){torn}; use --overwrite to "
+                          "train again")  # fmt: skip
     saved = yaml.safe_load((out / CONFIG_FILE).read_text())
     differ = sorted(k for k in set(saved) | set(cfg)
                     if k != "n_timesteps" and saved.get(k) != cfg.get(k))  # fmt: skip
     if differ:
         raise ConfigError(f"--out {out}: holds a training of another config ({', '.join(differ)} "
                           "differ); --resume continues the same one")  # fmt: skip
-    if ck[2] is None and cfg["normalize"]:
-        raise ConfigError(f"--out {out}: checkpoint {ck[1].name} has no VecNormalize statistics")
-    return ck
+    return ck, skipped
 
 
 def train(
@@ -420,28 +407,31 @@ def train(
     import stable_baselines3
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
     from dem_core.support.files import write_text_atomic
 
-    from .callbacks import InitialCheckpointCallback, PhysicsLoggerCallback, TimingCallback
+    from .callbacks import CheckpointCallback, PhysicsLoggerCallback, TimingCallback
     from .training_logs import continue_logs, make_logger, previous_segments, training_info
 
     torch.set_num_threads(1)  # the DEM (Numba) has the cores
     out = Path(out)
     cfg = dict(cfg)
-    ck = _check_resumable(cfg, out) if resume else None
+    ck, skipped = _check_resumable(cfg, out) if resume else (None, [])
+    if ck is not None and skipped:
+        print(f"undulate train: passed over torn checkpoint file(s) {', '.join(map(str, skipped))}"
+              f"; resuming from {ck.model}", file=sys.stderr)  # fmt: skip
     if ck is None:
         check_out_dir(out, overwrite)
     # Everything is built before a previous training is touched: a failure here leaves it as is.
     venv, timer = make_venv(cfg, timed=True)
     if ck is not None:
-        if ck[2] is not None:
-            venv = VecNormalize.load(str(ck[2]), venv)
+        if ck.vecnormalize is not None:
+            venv = VecNormalize.load(str(ck.vecnormalize), venv)
             venv.training = True
-        venv.seed(int(cfg["seed"]) + ck[0])  # new episodes, not the first run's again
-        model = PPO.load(ck[1], env=venv, device="cpu", verbose=verbose)
+        venv.seed(int(cfg["seed"]) + ck.steps)  # new episodes, not the first run's again
+        model = PPO.load(ck.model, env=venv, device="cpu", verbose=verbose)
     else:
         if cfg["normalize"]:
             norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
@@ -465,26 +455,24 @@ def train(
     timing = TimingCallback(timer)
     callbacks = [physics, timing]
     freq = int(cfg.get("checkpoint_freq") or 0)
-    if freq > 0 and ck is None:
-        callbacks.append(InitialCheckpointCallback(out / "checkpoints", name_prefix="ppo"))
-    if freq > 0:
-        callbacks.append(
-            CheckpointCallback(
-                save_freq=max(freq // int(cfg["n_envs"]), 1),
-                save_path=str(out / "checkpoints"),
-                name_prefix="ppo",
-                save_vecnormalize=bool(cfg["normalize"]),
-            )  # fmt: skip
-        )
+    if freq > 0:  # the untrained model too, as ppo_0_steps, when the training starts
+        callbacks.append(CheckpointCallback(max(freq // int(cfg["n_envs"]), 1),
+                                            out / "checkpoints", initial=ck is None))  # fmt: skip
     t0 = time.perf_counter()
-    model.learn(
-        total_timesteps=max(int(cfg["n_timesteps"]) - done, 0), callback=CallbackList(callbacks),
-        progress_bar=progress_bar, reset_num_timesteps=ck is None,
-    )  # fmt: skip
+    try:
+        model.learn(
+            total_timesteps=max(int(cfg["n_timesteps"]) - done, 0),
+            callback=CallbackList(callbacks), progress_bar=progress_bar,
+            reset_num_timesteps=ck is None,
+        )  # fmt: skip
+    except OSError as exc:
+        if exc.filename is None:  # SB3's logs and episodes.csv: say which training it was
+            raise OSError(exc.errno, exc.strerror or str(exc), str(out)) from exc
+        raise
     wall = time.perf_counter() - t0
-    model.save(out / MODEL_FILE)
     if cfg["normalize"]:
-        venv.save(str(out / VECNORM_FILE))
+        save_vecnormalize(venv, out / VECNORM_FILE)
+    save_model(model, out / MODEL_FILE)
     segment = {"resumed_from": done, "timesteps": int(model.num_timesteps), "wall_time_s": wall,
                "episodes": physics.n_episodes, **timing.summary()}  # fmt: skip
     info = training_info(out, segment, earlier, {
@@ -636,14 +624,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         cfg = load_train_config(raw)
         out = args.out or os.path.join("runs", "ppo", Path(args.config).stem)
         if args.resume:
-            _check_resumable(cfg, Path(out))
+            _check_resumable(cfg, Path(out))  # its errors before the env and torch set-up
         else:
             check_out_dir(out, args.overwrite)  # before the env and torch set-up, not after
     except (OSError, ConfigError, PresetError, yaml.YAMLError) as exc:
         print(f"undulate train: {exc}", file=sys.stderr)
         return 2
-    info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar,
-                 overwrite=args.overwrite, resume=args.resume)  # fmt: skip
+    try:
+        info = train(cfg, out, verbose=0 if args.quiet else 1, progress_bar=args.progress_bar,
+                     overwrite=args.overwrite, resume=args.resume)  # fmt: skip
+    except OSError as exc:
+        from dem_core.support.files import is_write_error, write_error_line
+
+        if not is_write_error(exc):
+            raise
+        ck = latest_checkpoint(out)
+        kept = (f"; the checkpoints in {out} are intact: rerun with --resume to go on from the "
+                f"newest, {ck.model.name}" if ck is not None else "")  # fmt: skip
+        print(f"undulate train: a write failed: {write_error_line(exc)}{kept}", file=sys.stderr)
+        return 1
     print(
         f"trained {info['timesteps']} steps ({info['episodes']} episodes) in "
         f"{info['wall_time_s']:.1f} s ({info['steps_per_s']:.1f} steps/s); model in {out}"

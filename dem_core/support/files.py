@@ -107,6 +107,11 @@ def discard(tmp: PathLike | None) -> None:
             os.unlink(tmp)
 
 
+class AtomicWriteError(OSError):
+    """A failed atomic write: its ``filename`` is the target, and nothing partial is under it
+    (the previous file, if any, is as it was)."""
+
+
 @contextlib.contextmanager
 def atomic_path(path: PathLike) -> Iterator[Path]:
     """Yield a temporary path to write ``path`` through; commit it on a clean exit.
@@ -122,7 +127,7 @@ def atomic_path(path: PathLike) -> Iterator[Path]:
         discard(tmp)
         if exc.filename is None or exc.filename == str(tmp):  # name the file the user asked for
             reason = exc.strerror or (str(exc).splitlines() or [type(exc).__name__])[0]
-            raise OSError(exc.errno, reason, str(path)) from exc
+            raise AtomicWriteError(exc.errno, reason, str(path)) from exc
         raise
     except BaseException:
         discard(tmp)
@@ -166,13 +171,28 @@ def write_errors_as_exceptions() -> None:
             signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 
 
+#: errnos of a write that cannot go on (full disk, size limit, quota, read-only filesystem).
+WRITE_ERRNOS = frozenset(
+    {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS}
+)
+
+
+def is_write_error(exc: OSError) -> bool:
+    """Whether ``exc`` is a write that cannot go on (a full disk, a size limit, a read-only
+    filesystem) rather than, say, a missing input file."""
+    return exc.errno in WRITE_ERRNOS or isinstance(exc, AtomicWriteError)
+
+
 def write_error_line(exc: OSError) -> str:
-    """One line for a failed write: the path and the reason (a full disk, a size limit, ...)."""
+    """One line for a failed write: the path and the reason (a full disk, a size limit, ...);
+    for an atomic write (:class:`AtomicWriteError`), that nothing partial was left."""
     path = exc.filename or ""
     text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     reason = exc.strerror or text
     if exc.errno in (errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", -1)):
-        reason += " (disk full or file-size limit; nothing partial was left under the name)"
+        reason += " (disk full or file-size limit"
+        reason += "; nothing partial was left under the name)" if isinstance(
+            exc, AtomicWriteError) else ")"  # fmt: skip
     return f"{path}: {reason}" if path else reason
 
 
@@ -229,6 +249,8 @@ def clean_temp_files(directory: PathLike, max_age_s: float = STALE_TEMP_AGE_S) -
 
 __all__ = [
     "STALE_TEMP_AGE_S",
+    "WRITE_ERRNOS",
+    "AtomicWriteError",
     "TempName",
     "atomic_path",
     "clean_temp_files",
@@ -240,6 +262,7 @@ __all__ = [
     "fsync_file",
     "hostname",
     "is_stale_temp",
+    "is_write_error",
     "parse_temp_name",
     "temp_path",
     "write_bytes_atomic",
