@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -281,7 +282,8 @@ def test_basal_study_before_drive_points_have_intervals_over_packings(
 ) -> None:
     """The coulomb_before_drive part: one row per point with its packings, CIs, figures; the
     first rules' tables are not touched when only its runs exist."""
-    from agents.sweeps.basal_study import basal_study
+    from agents.common.outputs import ReplaceError
+    from agents.sweeps.basal_study import basal_study, main
 
     runs = tmp_path / "runs"
     run_sweep(sweep_from_dict(tiny(basal_rules=["coulomb_before_drive"], seeds=[0, 1],
@@ -303,6 +305,22 @@ def test_basal_study_before_drive_points_have_intervals_over_packings(
         assert (docs / "figures" / "basal" / f"{name}.png").stat().st_size > 5_000
     with pytest.raises(SystemExit, match="no finished runs"):
         basal_study(tmp_path / "empty", docs, plots_only=True)
+    # one run of another folder would leave 1 run row and no point: every table is refused
+    # before anything is written
+    other = tmp_path / "other" / "bd_contrast"
+    other.mkdir(parents=True)
+    shutil.copy(next((runs / "bd_contrast").glob("*.h5")), other)
+    before = {p: p.read_bytes() for p in docs.rglob("*") if p.is_file()}
+    assert main(["--plots-only", "--runs", str(tmp_path / "other"), "--docs", str(docs)]) == 2
+    assert {p: p.read_bytes() for p in docs.rglob("*") if p.is_file()} == before
+    # the points table is guarded on its own too: a committed table of two points is not
+    # replaced by the one point of this run
+    (docs / "basal_bd_runs.csv").unlink()
+    lines = (docs / "basal_bd_points.csv").read_text().splitlines(keepends=True)
+    (docs / "basal_bd_points.csv").write_text("".join([*lines, lines[-1]]))
+    with pytest.raises(ReplaceError, match=r"basal_bd_points.csv: would be replaced by 1 row"):
+        basal_study(tmp_path / "other", docs, plots_only=True)
+    assert not (docs / "basal_bd_runs.csv").exists()
 
 
 def test_wilson_and_t_intervals() -> None:

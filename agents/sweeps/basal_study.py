@@ -31,7 +31,7 @@ from dem_core.preparation.cache import cached_packing
 
 from ..common.cli_args import OneLineParser, integer
 from ..common.figures import subplots
-from ..common.outputs import ReplaceError, refuse_fewer_rows
+from ..common.outputs import ReplaceError, data_rows, refuse_fewer_rows
 from . import basal_before_drive as BD
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
 from .run import SUMMARY_COLUMNS, load_run, validate_run_file
@@ -376,21 +376,32 @@ def basal_study(
     rows = _rows(runs)
     if not rows:
         raise SystemExit(f"basal-study: no finished runs under {runs}: nothing written")
-    n_legacy = sum(1 for r in rows if r["sweep"] not in BD.SWEEPS)
-    if n_legacy:  # the committed table is never replaced by fewer rows (checked before drawing)
-        refuse_fewer_rows(docs / "basal_study_summary.csv", n_legacy)
-    docs.mkdir(parents=True, exist_ok=True)
+    # each part's tables and figures are written only from its own runs, never emptied, and no
+    # committed table is replaced by fewer rows: every table is checked before anything is drawn
     for r in rows:
         r["dt"] = _run_dt(runs / r["sweep"] / str(r["file"]))
-    # each part's tables and figures are written only from its own runs, never emptied
     legacy = [r for r in rows if r["sweep"] not in BD.SWEEPS]
     before_drive = [r for r in rows if r["sweep"] in BD.SWEEPS]
+    if legacy:
+        refuse_fewer_rows(docs / "basal_study_summary.csv", len(legacy))
+    points: list[dict[str, Any]] = []
+    if before_drive:
+        refuse_fewer_rows(docs / "basal_bd_runs.csv", len(before_drive))
+        BD.add_energy_shares(before_drive, runs)
+        points = BD.point_table(before_drive)
+        if data_rows(docs / "basal_bd_points.csv") or points:
+            refuse_fewer_rows(docs / "basal_bd_points.csv", len(points))
+    table: list[dict[str, Any]] = []
+    if legacy:
+        phis = sorted({r["packing_fraction"] for r in legacy})
+        table = packing_table(phis, packing_preset, cache_dir, packing_protocol)
+        refuse_fewer_rows(docs / "basal_packings.csv", len(table))
+    docs.mkdir(parents=True, exist_ok=True)
     written = []
     if legacy:
-        written += _legacy_outputs(legacy, runs, docs, figures, packing_preset, packing_protocol,
-                                   cache_dir)  # fmt: skip
+        written += _legacy_outputs(legacy, table, runs, docs, figures)
     if before_drive:
-        written += _before_drive_outputs(before_drive, runs, docs, figures)
+        written += _before_drive_outputs(before_drive, points, runs, docs, figures)
     for p in written:
         print(f"wrote {p}")
     return rows
@@ -410,12 +421,11 @@ def _write_text(path: Path, text: str) -> Path:
     return path
 
 
-def _legacy_outputs(rows, runs, docs, figures, packing_preset, packing_protocol, cache_dir):
-    """The first three rules' tables and figures (the study's sweeps before bd_*)."""
+def _legacy_outputs(rows, table, runs, docs, figures):
+    """The first three rules' tables and figures (the study's sweeps before bd_*), with the
+    packings' ``table`` (:func:`packing_table`)."""
     columns = ["sweep", *SUMMARY_COLUMNS, "dt"]
     written = [_write_csv(docs / "basal_study_summary.csv", rows, columns)]
-    phis = sorted({r["packing_fraction"] for r in rows} or {0.76, 0.807})
-    table = packing_table(phis, packing_preset, cache_dir, packing_protocol)
     written.append(_write_csv(docs / "basal_packings.csv", table,
                               [k for k in table[0] if k != "ratios"]))  # fmt: skip
     written += [
@@ -431,10 +441,9 @@ def _legacy_outputs(rows, runs, docs, figures, packing_preset, packing_protocol,
     return written
 
 
-def _before_drive_outputs(rows, runs, docs, figures):
-    """``coulomb_before_drive``: every run, the per-point statistics over packings, figures."""
-    BD.add_energy_shares(rows, runs)
-    points = BD.point_table(rows)
+def _before_drive_outputs(rows, points, runs, docs, figures):
+    """``coulomb_before_drive``: every run (with its energy shares), the per-point statistics
+    over packings (:func:`~agents.sweeps.basal_before_drive.point_table`), figures."""
     return [
         _write_csv(docs / "basal_bd_runs.csv", rows,
                    ["sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share"]),
