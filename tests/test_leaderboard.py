@@ -5,6 +5,8 @@ LocalCluster), the held-out evaluation, and the report's statistics against scip
 from __future__ import annotations
 
 import math
+import shutil
+from pathlib import Path
 
 import numpy as np
 import optuna
@@ -17,6 +19,7 @@ from agents.rl import leaderboard_report as rep
 from undulate_env import Schedule
 
 FAST = {"max_episode_steps": 2}
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_search_resumes_and_reevaluates_cut_trials(tmp_path) -> None:
@@ -73,7 +76,8 @@ def test_evaluate_and_report(tmp_path) -> None:
     tune_dir = tmp_path / "tune"
     lb.tune(tune_dir, trials=2, packings=[0], workers=0, env_kwargs=FAST, verbose=False)
     csv_path = tmp_path / "episodes.csv"
-    lb.evaluate(csv_path, tune_dir, packings=(0, 1), env_kwargs=FAST, verbose=False)
+    held_out = {**FAST, "n_packings": 2}  # trained on packings 0 and 1
+    lb.evaluate(csv_path, tune_dir, packings=(2, 3), env_kwargs=held_out, verbose=False)
     rows = lb.read_rows(csv_path)
     entries = lb.leaderboard_entries(tune_dir)
     assert len(rows) == 2 * len(entries)
@@ -87,8 +91,10 @@ def test_evaluate_and_report(tmp_path) -> None:
         assert rep.ratio(r) == pytest.approx(float(r["return"]), rel=1e-9, abs=1e-12)
     # resumed: nothing to do, the file is unchanged
     before = csv_path.read_text()
-    lb.evaluate(csv_path, tune_dir, packings=(0, 1), env_kwargs=FAST, verbose=False)
+    lb.evaluate(csv_path, tune_dir, packings=(2, 3), env_kwargs=held_out, verbose=False)
     assert csv_path.read_text() == before
+    with pytest.raises(ValueError, match=r"--packings: got 1; packings 0-1 are the task's"):
+        lb.evaluate(csv_path, tune_dir, packings=(1, 2), env_kwargs=held_out, verbose=False)
 
     md = tmp_path / "leaderboard.md"
     md.write_text("# Leaderboard\n\nprose kept\n\n<!-- tables -->\n<!-- /tables -->\n\nend\n")
@@ -160,3 +166,46 @@ def test_learned_seeds_are_aggregated_per_method() -> None:
     assert agg["diff_best"] == pytest.approx(d.mean())  # about +0.02, the middle seed's shift
     assert agg["diff_best_ci"] == pytest.approx(S.t_quantile(6) * d.std(ddof=1) / math.sqrt(6))
     assert "`ppo_x` | 0, 1, 2 |" in rep.learned_table([agg])
+
+
+def test_report_never_shrinks_the_committed_leaderboard(tmp_path, capsys) -> None:
+    """A report of fewer episodes or policies than the tables it would replace is refused before
+    anything is drawn; the committed episodes give the committed tables' counts again."""
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    md = docs / "leaderboard.md"
+    shutil.copy(ROOT / "docs" / "leaderboard.md", md)
+    committed = ROOT / "docs" / "leaderboard_episodes.csv"
+    one = tmp_path / "one.csv"
+    one.write_text("".join(committed.read_text().splitlines(keepends=True)[:2]))
+    before = md.read_text()
+    assert lb.main(["report", "--csv", str(one), "--out", str(md)]) == 2
+    err = capsys.readouterr().err
+    assert "its tables hold 336 episodes of 21 policies; the report would hold 1 of 1" in err
+    assert md.read_text() == before and not (docs / "figures").exists()
+    assert lb.main(["report", "--csv", str(committed), "--out", str(md)]) == 0
+    assert "; 336 episodes." in md.read_text() and (docs / "figures" / "leaderboard.png").is_file()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["report", "--csv", "{tmp}/none.csv"], "--csv {tmp}/none.csv: no such file"),
+        (["report", "--csv", "{tmp}/empty.csv"], "no episode rows"),
+        (["report", "--csv", "{tmp}/garbage.csv"], "not a leaderboard episodes file (no column"),
+        (["learned", "--model", "{tmp}/none", "--name", "x", "--csv", "{tmp}/e.csv"],
+         "{tmp}/none: no such model"),
+        (["evaluate", "--tune", "{tmp}/none", "--csv", "{tmp}/e.csv"], "no finished trial"),
+    ],
+)  # fmt: skip
+def test_leaderboard_errors_are_one_line(tmp_path, capsys, args, message) -> None:
+    (tmp_path / "empty.csv").write_text("")
+    (tmp_path / "garbage.csv").write_text("a,b\n1,2\n")
+    argv = [a.format(tmp=tmp_path) for a in args]
+    if argv[0] == "report":
+        argv += ["--out", str(tmp_path / "leaderboard.md")]
+    assert lb.main(argv) == 2
+    err = capsys.readouterr().err
+    assert message.format(tmp=tmp_path) in err and "Traceback" not in err
+    assert err.startswith(f"python -m agents.rl.leaderboard {argv[0]}: ")
+    assert not (tmp_path / "leaderboard.md").exists()

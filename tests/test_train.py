@@ -163,6 +163,10 @@ def test_v1_training_and_its_leaderboard_rows(trained: Path, tmp_path: Path) -> 
     again = lb.evaluate_model(csv_path, tmp_path / "v1", "ppo_residual", packings=[2, 3])
     assert [r["return"] for r in again] == [r["return"] for r in rows]  # deterministic
     assert len(lb.read_rows(csv_path)) == 2  # same policy and packings: replaced, not added
+    # a training packing (smoke trains on 0 and 1) is never scored as held out
+    with pytest.raises(ValueError, match=r"--packings: got 1; packings 0-1 are .*training"):
+        lb.evaluate_model(csv_path, tmp_path / "v1", "ppo_residual", packings=[1, 2])
+    assert len(lb.read_rows(csv_path)) == 2
     # a checkpoint replays with its training's config and its own normalisation statistics
     _, ck_kwargs, ck_cfg = lb.model_actions(tmp_path / "v1" / "checkpoints" / "ppo_0_steps.zip")
     assert ck_cfg["env_id"] == "GranularIntruder-v1"

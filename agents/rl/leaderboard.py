@@ -330,6 +330,8 @@ def evaluate(
 ) -> None:  # fmt: skip
     """Every entry of :func:`leaderboard_entries` on ``packings``; skips complete entries
     (``env_kwargs``, tests only, go to ``gym.make_vec``; the leaderboard uses the defaults)."""
+    n_train = int((env_kwargs or {}).get("n_packings", HELD_OUT[0]))
+    check_held_out(packings, n_train, "the task's training packings")
     have = {_key(r): r for r in read_rows(csv_path)}
     for policy, family, sched in leaderboard_entries(tune_dir):
         # a row counts if it is of this schedule (a longer search may change the tuned best)
@@ -377,6 +379,29 @@ def model_actions(model_path: str | os.PathLike[str]):
     return actions, kw, cfg
 
 
+def check_held_out(packings: Sequence[int], n_train: int, whose: str) -> None:
+    """ValueError unless every packing is held out (>= ``n_train``: packings 0 .. n_train - 1
+    are ``whose``), so that a score on the leaderboard is never one on a training packing."""
+    seen = [int(p) for p in packings if int(p) < n_train]
+    if seen:
+        raise ValueError(
+            f"--packings: got {seen[0]}; packings 0-{n_train - 1} are {whose}, the leaderboard "
+            f"scores held-out packings only (>= {n_train})"
+        )
+
+
+def _training_packings(cfg: Mapping[str, Any]) -> int:
+    """How many packings a trained model's config trained on (0 .. n - 1)."""
+    import dataclasses
+
+    from undulate_env.task import TaskSpec
+
+    from .train import task_kwargs
+
+    default = next(f.default for f in dataclasses.fields(TaskSpec) if f.name == "n_packings")
+    return int(task_kwargs(cfg).get("n_packings", default))
+
+
 def evaluate_model(
     csv_path: str | os.PathLike[str], model_path: str | os.PathLike[str], policy: str, *,
     packings: Sequence[int] = HELD_OUT, env_kwargs: Mapping[str, Any] | None = None,
@@ -384,6 +409,7 @@ def evaluate_model(
     """A trained model's deterministic episodes on ``packings``, as leaderboard rows of family
     ``learned`` (``train_seed`` = the training seed), added to the CSV; returns the rows."""
     actions, kw, cfg = model_actions(model_path)
+    check_held_out(packings, _training_packings(cfg), f"{model_path}'s training packings")
     summaries = run_episodes(actions, packings, {**kw, **(env_kwargs or {})})
     rows = [episode_row(policy, "learned", None, s, train_seed=int(cfg.get("seed", 0)))
             for s in summaries]  # fmt: skip
@@ -421,7 +447,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
+
+    from ..common.outputs import ReplaceError
+
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
+    prog = f"python -m agents.rl.leaderboard {args.command}"
+    try:
+        return _run(args)
+    except OSError as exc:
+        if is_write_error(exc):
+            print(f"{prog}: a write failed: {write_error_line(exc)}", file=sys.stderr)
+            return 1
+        if not isinstance(exc, (FileNotFoundError, NotADirectoryError, IsADirectoryError)):
+            raise
+        print(f"{prog}: {exc.filename + ': ' if exc.filename else ''}"
+              f"{exc.strerror or exc}", file=sys.stderr)  # fmt: skip
+        return 2
+    except (ReplaceError, ValueError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "tune":
         best = tune(args.out, trials=args.trials, packings=args.packings, workers=args.workers,
                     scheduler=args.scheduler, seed=args.seed)  # fmt: skip

@@ -30,8 +30,9 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from dem_core.support.files import write_text_atomic
+from dem_core.support.files import atomic_path, write_text_atomic
 
+from ..common.outputs import ReplaceError
 from ..common.stats import mean_ci
 from .leaderboard import read_rows
 from .ppo_report import frontier_ppe, lower_hull
@@ -301,18 +302,56 @@ def write_figure(summary: Sequence[Mapping[str, Any]], path: str | os.PathLike[s
     fig.tight_layout()
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, format=p.suffix.lstrip(".") or "png")
     return p
+
+
+#: The columns the report reads from each episode row.
+REPORT_FIELDS = ("policy", "family", "train_seed", "packing", "return", "mean_velocity",
+                 "progress_per_energy", "outcome", "net_progress", "episode_time",
+                 "total_positive_work", "resting_power", "F0")  # fmt: skip
+_EPISODES = re.compile(r"; (\d+) episodes\.")
+_POLICY_ROW = re.compile(r"^\| \d+ \| `", re.MULTILINE)
+
+
+def refuse_smaller_report(out: Path, n_episodes: int, n_policies: int) -> None:
+    """Refuse (:class:`~agents.common.outputs.ReplaceError`) to replace the tables of ``out`` by
+    tables of fewer episodes or fewer policies (checked before the figure is drawn)."""
+    if not out.is_file():
+        return
+    text = out.read_text()
+    start, end = text.find("<!-- tables"), text.find("<!-- /tables -->")
+    block = text[start:end] if 0 <= start < end else ""
+    m = _EPISODES.search(block)
+    old_episodes = int(m.group(1)) if m else 0
+    old_policies = len(_POLICY_ROW.findall(block))  # the summary's rows: | rank | `policy` |
+    if n_episodes < old_episodes or n_policies < old_policies:
+        raise ReplaceError(
+            f"{out}: its tables hold {old_episodes} episodes of {old_policies} policies; the "
+            f"report would hold {n_episodes} of {n_policies}; refusing (its figure would lose "
+            "points too): give another --out for a partial report"
+        )
 
 
 def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
                  tune_dir: str | os.PathLike[str] | None = None) -> str:  # fmt: skip
     """The tables of docs/leaderboard.md between its ``<!-- tables -->`` markers (the rest of
     the file, the prose, is kept); returns the generated block."""
+    if not Path(csv_path).is_file():
+        raise FileNotFoundError(f"--csv {csv_path}: no such file")
     rows = read_rows(csv_path)
     if not rows:
-        raise FileNotFoundError(f"{csv_path}: no episode rows")
-    summary = summary_table(rows)
+        raise ValueError(f"--csv {csv_path}: no episode rows")
+    missing = [k for k in REPORT_FIELDS if k not in rows[0]]
+    if missing:
+        raise ValueError(f"--csv {csv_path}: not a leaderboard episodes file (no column "
+                         f"{', '.join(missing)})")  # fmt: skip
+    try:
+        summary = summary_table(rows)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"--csv {csv_path}: a value that is not a number ({exc})") from None
+    refuse_smaller_report(Path(out), len(rows), len(summary))
     best = next((s for s in summary if s["policy"] == "tuned_best"), None)
     sins = [s for s in summary if s["family"] == "sinusoid"]
     top_sin = max(sins, key=lambda s: s["return"]) if sins else None
@@ -370,5 +409,7 @@ def write_report(csv_path: str | os.PathLike[str], out: str | os.PathLike[str],
     return text
 
 
-__all__ = ["frontier_excess", "iqm", "learned_aggregates", "paired", "ratio", "stratified_iqm_ci",
-           "summary_table", "write_report"]  # fmt: skip
+__all__ = [
+    "frontier_excess", "iqm", "learned_aggregates", "paired", "ratio", "refuse_smaller_report",
+    "stratified_iqm_ci", "summary_table", "write_report",
+]  # fmt: skip
