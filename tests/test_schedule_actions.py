@@ -120,3 +120,32 @@ def test_vector_env_takes_schedule_actions() -> None:
     with pytest.raises(ValueError, match=r"expected shape \(2, 3\)"):
         envs.step(np.zeros((2, 1), dtype=np.float32))
     envs.close()
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"only_omega": True}, r"residual_schedule\.amplitude: missing required key"),
+        ({"amplitud": 0.3}, r"residual_schedule\.amplitud: unknown key; accepted keys: omega"),
+        ({"bias": 1.0}, r"residual_schedule\.bias: got 1\.0; must be in the search box"),
+        ({"phase": 0.5}, r"residual_schedule\.phase: got 0\.5; must be 0"),
+        ({"waveform": "saw"}, r"residual_schedule\.waveform = 'saw'"),
+    ],
+)
+def test_a_residual_base_is_checked_key_by_key(change, message) -> None:
+    from undulate_env.task import TaskSpec
+
+    base = {"omega": 300.0} if change.pop("only_omega", False) else {**BASE.as_dict(), **change}
+    with pytest.raises(ValueError, match=message):
+        TaskSpec(action_mode="schedule_residual", residual_schedule=base)
+
+
+def test_a_misspelt_residual_key_in_a_training_file_is_named() -> None:
+    from agents.rl.train import ConfigError, _set, load_train_config
+
+    raw = {"env_id": "GranularIntruder-v1",
+           "env_kwargs": {"action_mode": "schedule_residual", "residual_schedule": BASE.as_dict()}}
+    load_train_config(raw)
+    _set(raw, "env_kwargs.residual_schedule.amplitud=0.3")
+    with pytest.raises(ConfigError, match=r"env_kwargs\.residual_schedule\.amplitud: unknown key"):
+        load_train_config(raw)

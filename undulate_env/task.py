@@ -164,10 +164,17 @@ class TaskSpec:
             if base is None:
                 raise ValueError("residual_schedule: required with action_mode 'schedule_residual'"
                                  " (a Schedule or its dict: omega, amplitude, bias, waveform)")
-            base = base if isinstance(base, Schedule) else Schedule.from_dict(base)
+            base = base if isinstance(base, Schedule) else _residual_base(base)
             if not omega_min <= base.omega <= omega_max:
                 raise ValueError(f"residual_schedule.omega: got {base.omega!r}; must be in "
                                  f"[omega_min, omega_max] = [{omega_min:g}, {omega_max:g}]")
+            lo, hi = self.schedule_bounds["bias"]
+            if not lo <= base.bias <= hi:  # outside, the smallest action would jump into the box
+                raise ValueError(f"residual_schedule.bias: got {base.bias!r}; must be in the "
+                                 f"search box [{lo:.6g}, {hi:.6g}] rad")  # fmt: skip
+            if base.phase != 0.0:  # the residual schedules are the family's, of phase 0
+                raise ValueError(f"residual_schedule.phase: got {base.phase!r}; must be 0 (a "
+                                 "corrected schedule starts from phase 0)")  # fmt: skip
             resolved("schedule_waveform", base.waveform)
         resolved("residual_schedule", base)
 
@@ -299,6 +306,34 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "schedule_waveform": {"choices": WAVEFORMS},
     "residual_scale": _POSITIVE,
 }
+
+
+#: The keys of a ``residual_schedule`` mapping: each is required but the phase (0 if given).
+RESIDUAL_KEYS = ("omega", "amplitude", "bias", "waveform")
+
+
+def _residual_base(value: Any) -> Any:
+    """The Schedule of a ``residual_schedule`` mapping: every key of :data:`RESIDUAL_KEYS`
+    given (a base of only an omega would silently be the constant push), no other but
+    ``phase``; a ValueError naming the key otherwise."""
+    from .schedules import Schedule
+
+    if not isinstance(value, Mapping):
+        raise ValueError(f"residual_schedule: got {value!r}; must be a Schedule or a mapping of "
+                         f"{', '.join(RESIDUAL_KEYS)}")  # fmt: skip
+    accepted = (*RESIDUAL_KEYS, "phase")
+    for key in value:
+        if key not in accepted:
+            raise ValueError(f"residual_schedule.{key}: unknown key; accepted keys: "
+                             f"{', '.join(accepted)}")  # fmt: skip
+    for key in RESIDUAL_KEYS:
+        if key not in value:
+            raise ValueError(f"residual_schedule.{key}: missing required key (the base schedule "
+                             f"needs each of {', '.join(RESIDUAL_KEYS)})")  # fmt: skip
+    try:
+        return Schedule.from_dict(value)
+    except ValueError as exc:
+        raise ValueError(f"residual_schedule.{exc}") from None
 
 
 def resolve_spec(**kwargs: Any) -> TaskSpec:
