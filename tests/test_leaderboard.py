@@ -209,3 +209,19 @@ def test_leaderboard_errors_are_one_line(tmp_path, capsys, args, message) -> Non
     assert message.format(tmp=tmp_path) in err and "Traceback" not in err
     assert err.startswith(f"python -m agents.rl.leaderboard {argv[0]}: ")
     assert not (tmp_path / "leaderboard.md").exists()
+
+
+def test_a_resumed_search_draws_what_the_uninterrupted_one_draws(tmp_path) -> None:
+    def params(out):
+        rows = lb.read_rows(out / "trials.csv")
+        return {int(r["trial"]): [float(r[k]) for k in ("u_omega", "u_amplitude", "u_bias")]
+                for r in rows}  # fmt: skip
+
+    kw = {"packings": [0], "workers": 0, "env_kwargs": FAST, "verbose": False, "seed": 5}
+    lb.tune(tmp_path / "whole", trials=5, **kw)
+    lb.tune(tmp_path / "parts", trials=2, **kw)
+    lb.tune(tmp_path / "parts", trials=5, **kw)
+    whole = params(tmp_path / "whole")
+    assert sorted(whole) == [0, 1, 2, 3, 4] and params(tmp_path / "parts") == whole
+    with pytest.raises(ValueError, match=r"--seed: got 6; the search in .* with seed 5"):
+        lb.tune(tmp_path / "parts", trials=6, **{**kw, "seed": 6})

@@ -11,9 +11,11 @@
 A, bias, waveform) with optuna's CMA-ES sampler on training packings, maximising the mean
 episode return of ``GranularIntruder-v1`` with its keyword defaults (the return is the episode's
 progress per energy). Trials are evaluated on the sweep engine's executors (local processes by
-default, a Dask scheduler with ``--scheduler``); the study lives in an SQLite file and every
-finished episode in ``trials.csv``, so a killed search resumes: finished trials are kept, trials
-cut short are re-evaluated with the same parameters.
+default, a Dask scheduler with ``--scheduler``); the study lives in an SQLite file, its
+sampler's state in ``sampler.pkl`` and every finished episode in ``trials.csv``, so a killed
+search resumes as the same seed's uninterrupted search goes on: finished trials are kept, trials
+cut short are re-evaluated with the same parameters, the next trials drawn as they would have
+been.
 
 ``evaluate`` replays the constant push, the paper's sinusoids, the tuned best and a few
 hand-picked schedules on held-out packings (one row per episode, appended atomically, resumed
@@ -35,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from dem_core.support.files import write_text_atomic
+from dem_core.support.files import write_bytes_atomic, write_text_atomic
 
 from ..common.outputs import replace_rows
 from .ppo_study import read_rows
@@ -197,10 +199,16 @@ def tune(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     # start at the centre of the box's omega/bias and a moderate swing; sigma0 covers the box
     x0 = {"u_omega": 0.7, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5}
-    sampler = optuna.samplers.CmaEsSampler(x0=x0, sigma0=0.25, seed=seed, n_startup_trials=0,
-                                         warn_independent_sampling=False)
+    sampler = _load_sampler(out / SAMPLER_FILE, seed) or optuna.samplers.CmaEsSampler(
+        x0=x0, sigma0=0.25, seed=seed, n_startup_trials=0, warn_independent_sampling=False)
     study = optuna.create_study(study_name="schedules", storage=storage, direction="maximize",
                                 sampler=sampler, load_if_exists=True)  # fmt: skip
+    started = study.user_attrs.get("seed")
+    if started is None:
+        study.set_user_attr("seed", int(seed))
+    elif int(started) != int(seed):
+        raise ValueError(f"--seed: got {seed}; the search in {out} was started with seed "
+                         f"{started} (give that seed to resume it, or a new --out)")  # fmt: skip
     rows = read_rows(trials_csv)
     have: dict[int, list[dict[str, str]]] = {}
     for r in rows:
@@ -245,6 +253,7 @@ def tune(
             for _ in range(min(batch, trials - n_done)):
                 t = study.ask({k: dist for k in x0})
                 asked.append(t)
+            _save_sampler(out / SAMPLER_FILE, study.sampler, seed)  # its state after these asks
             futs = [ex.submit(_evaluate_trial, t.number, dict(t.params), packings, ekw)
                     for t in asked]  # fmt: skip
             for f in futs:
@@ -256,6 +265,33 @@ def tune(
 
     write_text_atomic(out / "best.json", json.dumps(res, indent=2) + "\n")
     return res
+
+
+#: The search's sampler, pickled after every ask (optuna's documented way to resume a study
+#: with its sampler's state): a resumed search draws what the uninterrupted one would have.
+SAMPLER_FILE = "sampler.pkl"
+
+
+def _save_sampler(path: Path, sampler: Any, seed: int) -> None:
+    import pickle
+
+    write_bytes_atomic(path, pickle.dumps({"seed": int(seed), "sampler": sampler}))
+
+
+def _load_sampler(path: Path, seed: int) -> Any:
+    """The sampler saved in ``path`` by a search of ``seed`` (None if there is none)."""
+    import pickle
+
+    if not path.is_file():
+        return None
+    try:
+        saved = pickle.loads(path.read_bytes())
+    except Exception as exc:  # a torn or foreign file: the search cannot go on as it was
+        raise ValueError(f"{path}: unreadable ({type(exc).__name__}); delete it to resume "
+                         "with a fresh sampler (the trials will then differ)") from None
+    if not isinstance(saved, dict) or saved.get("seed") != int(seed):
+        return None  # another seed: the study's own check names it
+    return saved["sampler"]
 
 
 def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
