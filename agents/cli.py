@@ -5,7 +5,7 @@
     undulate run --preset small --phi 0.807 --omega 125 --F0 0.8 --time-cap 0.3 --out run.h5
     undulate omega0 [--preset paper] [--overlap 0]
     undulate presets                              (the bundled presets, sweeps and PPO configs)
-    undulate schema {config,sweep,train,packing-protocol,env} [--out FILE]   (JSON Schema)
+    undulate schema {config,sweep,train,packing-protocol,env} [--out FILE [--overwrite]]
     undulate --version
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.rl.train /
     agents.rl.evaluate) undulate reproduce [--only NAME ...]          (the reproduction report;
@@ -305,6 +305,12 @@ def schemas() -> dict[str, Any]:
 def _schema(args: argparse.Namespace) -> int:
     import json
 
+    if args.out is not None:
+        try:
+            check_output_file(Path(args.out), args.overwrite)
+        except ValueError as exc:
+            print(f"undulate schema: {exc}", file=sys.stderr)
+            return 2
     text = json.dumps(schemas()[args.kind](), indent=2) + "\n"
     if args.out is None:
         sys.stdout.write(text)
@@ -423,6 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("kind", choices=("config", "sweep", "train", "packing-protocol", "env"),
                    help="which input: config, sweep, train, packing-protocol, env (keywords)")
     s.add_argument("--out", default=None, help="write it to this file (default: stdout)")
+    s.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     s.set_defaults(func=_schema)
 
     for name, module in _DELEGATED.items():

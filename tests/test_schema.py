@@ -323,6 +323,16 @@ def test_json_schemas_are_exported_and_accept_the_bundled_files(tmp_path) -> Non
         assert schema.get("additionalProperties") is False
     config = json.loads((tmp_path / "config.json").read_text())
     assert set(config["required"]) >= {"time_step", "drive", "packings"}
+    # a file is replaced only with --overwrite; a folder or an unwritable place is one line
+    mine = tmp_path / "mine.json"
+    mine.write_text("my notes\n")
+    assert main(["schema", "config", "--out", str(mine)]) == 2
+    assert mine.read_text() == "my notes\n"
+    assert main(["schema", "config", "--out", str(mine), "--overwrite"]) == 0
+    assert json.loads(mine.read_text()) == config
+    assert main(["schema", "config", "--out", str(tmp_path)]) == 2
+    (tmp_path / "file").write_text("")
+    assert main(["schema", "config", "--out", str(tmp_path / "file" / "x.json")]) == 2
 
 
 # ------------------------------------------------------------------------------ a full disk
@@ -412,7 +422,7 @@ def test_a_closed_pipe_is_not_a_traceback() -> None:
 
 def test_the_committed_schemas_are_current() -> None:
     # docs/schemas/*.schema.json are for editors (e.g. a yaml-language-server `$schema` line);
-    # regenerate with `undulate schema KIND --out docs/schemas/KIND.schema.json`
+    # regenerate with `undulate schema KIND --out docs/schemas/KIND.schema.json --overwrite`
     for kind, make in schemas().items():
         if kind == "env":  # keywords, not a file: not committed
             continue
