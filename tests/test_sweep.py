@@ -333,3 +333,13 @@ def test_wilson_and_t_intervals() -> None:
     assert (p, lo) == (0.0, 0.0) and hi == pytest.approx(z2 / (3 + z2), rel=1e-12)
     m, lo, hi = mean_interval([1.0, 2.0, 3.0])
     assert m == 2.0 and hi - m == pytest.approx(4.302653 / math.sqrt(3), rel=1e-6)
+
+
+def test_a_sweep_without_results_is_not_summarised_as_the_paper(tiny) -> None:
+    """Every packing failed: no row says which domain it was; the sweep's own specs do."""
+    from agents.sweeps.sweep import format_summary
+
+    sweep = sweep_from_dict(tiny())
+    text = format_summary([], sweep, 100.0, [], expected=2, failed=2, reduced=True)
+    assert "0 of 2 runs (2 failed)" in text and "REDUCED DOMAIN" in text
+    assert "paper domain" not in text and "0 of 0" not in text and "no run finished" in text

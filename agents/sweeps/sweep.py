@@ -64,6 +64,7 @@ from .run import (
     code_version,
     execute,
     is_failed,
+    is_reduced_domain,
     validate_run_file,
 )
 
@@ -370,7 +371,10 @@ def run_sweep(
     rows = [done[s.run_id] for s in specs if s.run_id in done]
     mm = natural_frequency(specs[0].config())
     peaks = velocity_peaks(rows)
-    table = format_summary(rows, sweep, mm.omega_0, peaks)
+    cfg = specs[0].config()
+    reduced = any(is_reduced_domain(cfg, phi) for phi in {s.packing_fraction for s in specs})
+    table = format_summary(rows, sweep, mm.omega_0, peaks, expected=len(specs),
+                           failed=len(failed), reduced=reduced)  # fmt: skip
     _write_csv(out / "summary.csv", rows)
     write_text_atomic(out / "summary.txt", table + "\n")
     echo(table)
@@ -520,16 +524,37 @@ _TABLE = (
 
 
 def format_summary(
-    rows: Sequence[Mapping[str, Any]], sweep: Sweep, omega_0: float, peaks: Sequence[Mapping]
+    rows: Sequence[Mapping[str, Any]],
+    sweep: Sweep,
+    omega_0: float,
+    peaks: Sequence[Mapping],
+    *,
+    expected: int | None = None,
+    failed: int = 0,
+    reduced: bool | None = None,
 ) -> str:
-    """The printed summary: honesty labels, one line per run, the peaks beside omega_0."""
+    """The printed summary: honesty labels, one line per run, the peaks beside omega_0.
+
+    ``expected``: the sweep's runs (when some have no row, e.g. their packing failed);
+    ``failed``: how many failed; ``reduced``: whether the sweep's domain is reduced (by default
+    read from the rows, which a sweep without any finished run does not have).
+    """
     buf = io.StringIO()
-    reduced = any(r.get("reduced_domain") for r in rows)
+    if reduced is None:
+        reduced = any(r.get("reduced_domain") for r in rows)
     capped = sum(bool(r.get("time_capped")) for r in rows)
-    buf.write(f"sweep {sweep.name!r}, preset {sweep.preset!r}: {len(rows)} runs\n")
+    count = f"{len(rows)} runs"
+    if (expected is not None and expected != len(rows)) or failed:
+        total = len(rows) if expected is None else expected
+        count = f"{len(rows)} of {total} runs ({failed} failed)"
+    buf.write(f"sweep {sweep.name!r}, preset {sweep.preset!r}: {count}\n")
+    domain = ("REDUCED DOMAIN (not the paper's 0.4 m x 0.4 m box / Table III counts); "
+              if reduced else "paper domain; ")  # fmt: skip
+    if not rows:
+        buf.write(domain + f"time cap {sweep.time_cap:g} s physical: no run finished\n")
+        return buf.getvalue().rstrip("\n")
     buf.write(
-        ("REDUCED DOMAIN (not the paper's 0.4 m x 0.4 m box / Table III counts); " if reduced
-         else "paper domain; ")
+        domain
         + f"time cap {sweep.time_cap:g} s physical: {capped} of {len(rows)} runs ended by the cap"
         + (" (not finished: not the paper's configuration)" if capped else "")
         + "\n"
