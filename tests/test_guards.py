@@ -214,3 +214,26 @@ def test_split_run_is_bitwise_identical():
     nudged.state.x[10] = np.nextafter(nudged.state.x[10], np.inf)
     nudged.run(2000)
     assert np.count_nonzero(nudged.state.x != whole.state.x) > 10
+
+
+@pytest.mark.parametrize(
+    ("name", "bad", "requirement"),
+    [
+        ("dt", -1e-6, "must be > 0"),
+        ("dt", float("nan"), "must be"),
+        ("skin", 0.0, "must be > 0"),
+        ("max_overlap_ratio", 2.0, "must be"),
+        ("gravity", -9.81, "must be >= 0"),
+    ],
+)
+def test_a_system_constant_written_out_of_range_is_refused(name, bad, requirement):
+    """A System is plain data: a value written into it after it was built is checked by the
+    next run, before any step (a negative dt would run backwards)."""
+    from tests.test_benchmark_inputs import tiny_sim
+
+    sim = tiny_sim()
+    x0 = sim.state.x.copy()
+    setattr(sim.system, name, bad)
+    with pytest.raises(ValueError, match=rf"system\.{name}: got .*; {requirement}"):
+        sim.run(5)
+    assert sim.state.step == 0 and np.array_equal(sim.state.x, x0)

@@ -33,6 +33,7 @@ from ..physics.basal import basal_rule_index
 from ..support.jit import njit
 from ..support.jit_cache import guard
 from ..support.notices import announce_compile
+from ..support.schema import Number, validate
 from .integrator import (
     BASAL,
     COULOMB_SLIP,
@@ -128,16 +129,29 @@ class Parameters(NamedTuple):
 
     @classmethod
     def of(cls, system) -> Parameters:
-        """The parameters of a :class:`~dem_core.configuration.system.System` (its rule name
-        validated)."""
+        """The parameters of a :class:`~dem_core.configuration.system.System`, each scalar
+        checked against its range (a value written into the System after it was built, e.g. a
+        negative ``dt``, would otherwise run: backwards) and the rule name validated."""
         c = system.contacts
+        scalars = {name: validate(tp, getattr(system, name), ValueError, f"system.{name}")
+                   for name, tp in _SYSTEM_SCALARS.items()}  # fmt: skip
         return cls(
             c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
-            c.wall_mu, system.box is not None, box_array(system.box), float(system.dt),
-            float(system.gravity), float(system.speed_threshold),
+            c.wall_mu, system.box is not None, box_array(system.box), scalars["dt"],
+            scalars["gravity"], scalars["speed_threshold"],
             basal_rule_index(system.basal_rule, "system.basal_rule"), bool(system.spin_torque),
-            float(system.max_overlap_ratio), float(system.skin), int(system.intruder),
+            scalars["max_overlap_ratio"], scalars["skin"], int(system.intruder),
         )  # fmt: skip
+
+
+#: The ranges of a System's scalar constants (those of the config they come from).
+_SYSTEM_SCALARS = {
+    "dt": Number(0.0, lo_open=True),
+    "gravity": Number(0.0),
+    "speed_threshold": Number(0.0),
+    "max_overlap_ratio": Number(0.0, 1.0, lo_open=True),
+    "skin": Number(0.0, lo_open=True),
+}
 
 
 class Workspace(NamedTuple):
