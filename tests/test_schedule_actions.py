@@ -149,3 +149,17 @@ def test_a_misspelt_residual_key_in_a_training_file_is_named() -> None:
     _set(raw, "env_kwargs.residual_schedule.amplitud=0.3")
     with pytest.raises(ConfigError, match=r"env_kwargs\.residual_schedule\.amplitud: unknown key"):
         load_train_config(raw)
+
+
+@pytest.mark.parametrize(
+    ("keyword", "value", "message"),
+    [
+        ("frame_skip", 10**9, r"frame_skip: got 1000000000; must be an integer in \[1, 100000\]"),
+        ("warmup_time", 1e6, r"warmup_time: got 1000000\.0; must be"),
+    ],
+)
+def test_hours_of_work_by_arithmetic_are_refused(keyword, value, message) -> None:
+    from undulate_env.task import TaskSpec
+
+    with pytest.raises(ValueError, match=message):
+        TaskSpec(**{keyword: value})

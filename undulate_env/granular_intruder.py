@@ -220,7 +220,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `action_mode` | **str** | `"angle"` | `"angle"`, `"frequency"`, `"amplitude"`, `"schedule"` or `"schedule_residual"` (see Action Space) |
     | `omega_min`, `omega_max` | **float** | `1`, `1000` | frequency range of the `"frequency"` and schedule modes (rad/s) |
     | `omega` | **float** | preset drive ω (100 rad/s) | initial ω (`"frequency"`), fixed ω (`"amplitude"`) |
-    | `frame_skip` | **int** | `625` | DEM steps per env step (625 x 3.2 µs = 2 ms); `env.dt` is the control interval |
+    | `frame_skip` | **int** | `625` | DEM steps per env step (625 x 3.2 µs = 2 ms; at most 100000); `env.dt` is the control interval |
     | `reward_mode` | **str** | `"progress_per_energy"` (v1: `"episode_ratio"`) | or `"lagrangian"` (see Rewards) |
     | `progress_per_energy_weight` | **float** | mode default | w_ppe |
     | `forward_reward_weight` | **float** | mode default | w_forward |
@@ -245,7 +245,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `schedule_waveform` | **str** | `"triangle"` | `"sine"`, `"triangle"` or `"square"`: the waveform of `"schedule"` mode |
     | `residual_schedule` | **dict** | `None` | the base schedule of `"schedule_residual"` mode (omega, amplitude, bias, waveform) |
     | `residual_scale` | **float** | `0.25` | the residual's step in the unit box per unit action |
-    | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State) |
+    | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State; at most 5 s) |
     | `warmup_omega` | **float** | preset drive ω (100 rad/s) | rad/s, the reference sinusoid of the warm-up |
     | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"`, `"coulomb_before_drive"` (the hold tested before the drive is added; docs/model.md) |
 

@@ -278,6 +278,12 @@ class TaskSpec:
 
 
 _POSITIVE = {"lo": 0.0, "lo_open": True}
+#: The largest ``frame_skip``: 1e5 DEM steps (0.32 s at the presets' 3.2 us) per env step, a
+#: whole episode's worth; beyond, one step is minutes of work and the agent controls nothing.
+MAX_FRAME_SKIP = 100_000
+#: The longest warm-up, s (25 x v1's 0.2 s): the warm-up is simulated once per packing, and
+#: longer ones are hours of work before the first episode.
+MAX_WARMUP_TIME = 5.0
 #: Ranges and choices of the task keywords; their types come from TaskSpec's annotations
 #: (dem_core.support.schema.check_arguments), so a keyword added there is type-checked at once.
 ARGUMENT_RULES: dict[str, dict[str, Any]] = {
@@ -286,7 +292,7 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "omega_min": _POSITIVE,
     "omega_max": _POSITIVE,
     "omega": {"lo": 0.0},
-    "frame_skip": {"lo": 1},
+    "frame_skip": {"lo": 1, "hi": MAX_FRAME_SKIP},
     "reward_mode": {"choices": REWARD_MODES},
     "dissipation_floor": _POSITIVE,
     "velocity_scale": _POSITIVE,
@@ -301,7 +307,7 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
     "energy_measure": {"choices": ENERGY_MEASURES},
     "resting_power": {"lo": 0.0},
-    "warmup_time": {"lo": 0.0},
+    "warmup_time": {"lo": 0.0, "hi": MAX_WARMUP_TIME},
     "warmup_omega": {"lo": 0.0},
     "schedule_waveform": {"choices": WAVEFORMS},
     "residual_scale": _POSITIVE,
@@ -346,6 +352,8 @@ __all__ = [
     "ARGUMENT_RULES",
     "DEFAULT_MAX_EPISODE_STEPS",
     "ENERGY_MEASURES",
+    "MAX_FRAME_SKIP",
+    "MAX_WARMUP_TIME",
     "N_SECTORS",
     "REWARD_DEFAULTS",
     "REWARD_MODES",
