@@ -260,7 +260,9 @@ def test_intruder_outside_box(raw: dict[str, Any]) -> None:
     _raises(bad, "intruder.target_x", "box.length_x/2 - radius")
     bad = copy.deepcopy(raw)
     bad["intruder"]["target_x"] = -0.16
-    _raises(bad, "intruder.target_x", "must differ from intruder.start[0]")
+    _raises(bad, "intruder.target_x", "must be > intruder.start[0]")
+    bad["intruder"]["target_x"] = -0.17  # behind the start: the drive never gets there
+    _raises(bad, "intruder.target_x", "must be > intruder.start[0] = -0.16 (the drive pushes")
 
 
 def test_unknown_material_reference(raw: dict[str, Any]) -> None:

@@ -237,3 +237,14 @@ def test_a_system_constant_written_out_of_range_is_refused(name, bad, requiremen
     with pytest.raises(ValueError, match=rf"system\.{name}: got .*; {requirement}"):
         sim.run(5)
     assert sim.state.step == 0 and np.array_equal(sim.state.x, x0)
+
+
+def test_set_drive_takes_the_ranges_of_the_config():
+    from tests.test_benchmark_inputs import tiny_sim
+
+    sim = tiny_sim()
+    with pytest.raises(ValueError, match=r"set_drive: omega: got -100\.0; must be >= 0"):
+        sim.set_drive(omega=-100.0)
+    with pytest.raises(ValueError, match=r"set_drive: F0: got -0\.8; must be >= 0"):
+        sim.set_drive(F0=-0.8)
+    assert sim.drive_omega == 100.0 and sim.drive_amplitude == 0.8

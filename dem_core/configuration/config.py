@@ -346,9 +346,12 @@ def _validate(raw: Any) -> SimulationConfig:
             intruder.target_x,
             f"must satisfy |target_x| <= box.length_x/2 - radius = {half_x:g}",
         )
-    if intruder.target_x == x0:
+    if intruder.target_x <= x0:  # the drive's x component |F0 cos wt| never pulls back
         raise _fail(
-            "intruder.target_x", intruder.target_x, f"must differ from intruder.start[0] = {x0:g}"
+            "intruder.target_x",
+            intruder.target_x,
+            f"must be > intruder.start[0] = {x0:g} (the drive pushes towards +x only; a target "
+            "behind the start is never reached)",
         )
 
     for phi, packing in cfg.packings.items():

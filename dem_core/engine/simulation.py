@@ -322,10 +322,11 @@ class Simulation:
         """
         if self.system.intruder < 0:
             raise ValueError("set_drive: this system has no intruder (System.intruder = -1)")
-        # A negative amplitude is the same force as a phase shift of pi; every other entry point
-        # (configs, sweeps, the CLI, the env) rejects it, so it is refused here too.
+        # A negative amplitude is the same force as a phase shift of pi, a negative omega the
+        # same sinusoid run backwards; every other entry point (configs, sweeps, the CLI, the
+        # env) rejects both, so they are refused here too.
         F0 = validate(_OPTIONAL_NON_NEGATIVE, F0, ValueError, "set_drive: F0")
-        omega = validate(_OPTIONAL_FINITE, omega, ValueError, "set_drive: omega")
+        omega = validate(_OPTIONAL_NON_NEGATIVE, omega, ValueError, "set_drive: omega")
         phase = validate(_OPTIONAL_FINITE, phase, ValueError, "set_drive: phase")
         d = self.state.drive
         current = self.drive_phase()
