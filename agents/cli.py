@@ -231,11 +231,12 @@ def _run(args: argparse.Namespace) -> int:
             initial_speed=args.initial_speed,
         )  # fmt: skip
         spec.config()
-        from dem_core.preparation.cache import resolve_packing_fraction
+        from dem_core.preparation.cache import check_cache_dir, resolve_packing_fraction
 
         resolve_packing_fraction(spec.config(), spec.packing_fraction)
         out = Path(args.out or f"{spec.run_id}.h5")
         check_output_file(out, args.overwrite)
+        check_cache_dir(args.cache_dir)
     except (ValueError, TypeError) as exc:
         print(f"undulate run: {exc}", file=sys.stderr)
         return 2

@@ -284,6 +284,28 @@ def test_plot_of_a_sweep_whose_runs_all_failed_says_so(tmp_path, cache, capsys) 
     assert "no sweep.yaml" in capsys.readouterr().err
 
 
+def test_a_file_where_a_folder_goes_is_one_line(tmp_path, cache, capsys) -> None:
+    """sweep --out, plot --figures, the packing cache: a file there is named before any work."""
+    afile = tmp_path / "afile"
+    afile.write_text("mine\n")
+    cfg = _sweep_file(tmp_path, omegas=[125])
+    base = ["--workers", "0", "--no-progress"]
+    assert main(["sweep", str(cfg), "--out", str(afile), "--cache-dir", cache, *base]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+    out = tmp_path / "out"
+    assert main(["sweep", str(cfg), "--out", str(out), "--cache-dir", str(afile), *base]) == 2
+    assert f"packing cache {afile}: exists and is not a directory" in capsys.readouterr().err
+    assert not out.exists() or not list(out.glob("*.h5"))
+    assert main(["run", "--phi", "0.807", "--time-cap", "0.002", "--cache-dir", str(afile),
+                 "--out", str(tmp_path / "x.h5"), "--no-progress"]) == 2  # fmt: skip
+    assert f"packing cache {afile}: exists" in capsys.readouterr().err
+    assert main(["sweep", str(cfg), "--out", str(out), "--cache-dir", cache, *base]) == 0
+    capsys.readouterr()
+    assert main(["plot", str(out), "--figures", str(afile)]) == 1
+    assert f"--figures {afile}: exists and is not a directory" in capsys.readouterr().err
+    assert afile.read_text() == "mine\n"
+
+
 # ------------------------------------------------------------------------------ temp files
 def test_temp_cleanup_never_judges_another_hosts_pid(tmp_path) -> None:
     from dem_core.support.files import temp_path

@@ -418,7 +418,12 @@ def plot_sweep(
     # the titles say what was left out (honesty_label reads the list's note)
     runs = _Runs(runs, loaded.note() if loaded.failed or loaded.missing else "")
     out = Path(figures) if figures is not None else Path(directory) / "figures"
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise PlotError(f"--figures {out}: exists and is not a directory (figures go in a folder)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PlotError(f"--figures {out}: cannot be created ({exc.strerror or exc})") from None
     try:
         omega_0 = natural_frequency(json_config(runs[0])).omega_0
     except Exception:  # a run without a loadable config: no omega_0 line

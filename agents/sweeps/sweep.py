@@ -45,7 +45,7 @@ from pydantic import BaseModel, create_model
 from dem_core.configuration.config import BASAL_RULES
 from dem_core.configuration.presets import PresetError, resolve
 from dem_core.measurement.minimum_model import natural_frequency
-from dem_core.preparation.cache import cache_path, cached_packing
+from dem_core.preparation.cache import cache_path, cached_packing, check_cache_dir
 from dem_core.support.files import clean_temp_files, write_errors_as_exceptions, write_text_atomic
 from dem_core.support.schema import (
     STRICT,
@@ -326,6 +326,7 @@ def run_sweep(
     out = Path(out_dir)
     specs = sweep.specs(cache_dir)
     check_sweep_dir(sweep, out, overwrite)
+    check_cache_dir(cache_dir)  # a file there: one line now, not a failure per packing later
     n_workers = sweep.workers if workers is None else workers
     failed: list[tuple[str, str]] = []
     with contextlib.ExitStack() as stack:
@@ -398,7 +399,10 @@ def _settings(d: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def check_sweep_dir(sweep: Sweep, out: Path, overwrite: bool = False) -> None:
-    """Raise :class:`SweepError` if ``out`` already holds a sweep with other settings."""
+    """Raise :class:`SweepError` if ``out`` is a file or already holds a sweep with other
+    settings."""
+    if out.exists() and not out.is_dir():
+        raise SweepError(f"--out {out}: exists and is not a directory (a sweep writes a folder)")
     path = out / SWEEP_FILE
     if overwrite or not path.exists():
         return

@@ -103,6 +103,22 @@ def default_cache_dir() -> Path:
     return Path.home() / ".cache" / "undulate" / "packings"
 
 
+def check_cache_dir(cache_dir: str | os.PathLike[str] | None = None) -> Path:
+    """The packing cache folder (``cache_dir``, else :func:`default_cache_dir`), created if
+    missing; a ValueError naming it if it is a file or cannot be created (checked before a
+    packing is prepared, not after minutes of work)."""
+    root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"packing cache {root}: exists and is not a directory (give a folder: "
+                         f"--cache-dir or ${CACHE_DIR_ENV})")  # fmt: skip
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise ValueError(f"packing cache {root}: cannot be created ({reason})") from None
+    return root
+
+
 def _config(config: Any) -> SimulationConfig:
     return config if isinstance(config, SimulationConfig) else load_config(config)
 
@@ -233,6 +249,7 @@ def cached_packing(
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()
+    check_cache_dir(path.parent)
     shown = None
     if progress is None:  # say what the wait is for (seconds to a minute), once per packing
         shown = PreparationProgress(f"{cfg.name} phi = {phi:g} seed {seed}", path)
@@ -378,6 +395,7 @@ def paper_system(
 __all__ = [
     "paper_system",
     "CACHE_DIR_ENV",
+    "check_cache_dir",
     "DEFAULT_PROTOCOL",
     "KEY_SECTIONS",
     "PACKING_ALGORITHM_VERSION",
