@@ -5,7 +5,7 @@
     undulate run --preset small --phi 0.807 --omega 125 --F0 0.8 --time-cap 0.3 --out run.h5
     undulate omega0 [--preset paper] [--overlap 0]
     undulate presets                              (the bundled presets, sweeps and PPO configs)
-    undulate schema {config,sweep,train,packing-protocol,env} [--out FILE]   (JSON Schema)
+    undulate schema {config,sweep,train,packing-protocol,env} [--out FILE [--overwrite]]
     undulate --version
     undulate train ... / undulate evaluate ...     (PPO; provided by agents.rl.train /
     agents.rl.evaluate) undulate reproduce [--only NAME ...]          (the reproduction report;
@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import errno
 import importlib
 import os
 import sys
@@ -232,11 +231,12 @@ def _run(args: argparse.Namespace) -> int:
             initial_speed=args.initial_speed,
         )  # fmt: skip
         spec.config()
-        from dem_core.preparation.cache import resolve_packing_fraction
+        from dem_core.preparation.cache import check_cache_dir, resolve_packing_fraction
 
         resolve_packing_fraction(spec.config(), spec.packing_fraction)
         out = Path(args.out or f"{spec.run_id}.h5")
         check_output_file(out, args.overwrite)
+        check_cache_dir(args.cache_dir)
     except (ValueError, TypeError) as exc:
         print(f"undulate run: {exc}", file=sys.stderr)
         return 2
@@ -306,6 +306,12 @@ def schemas() -> dict[str, Any]:
 def _schema(args: argparse.Namespace) -> int:
     import json
 
+    if args.out is not None:
+        try:
+            check_output_file(Path(args.out), args.overwrite)
+        except ValueError as exc:
+            print(f"undulate schema: {exc}", file=sys.stderr)
+            return 2
     text = json.dumps(schemas()[args.kind](), indent=2) + "\n"
     if args.out is None:
         sys.stdout.write(text)
@@ -424,6 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("kind", choices=("config", "sweep", "train", "packing-protocol", "env"),
                    help="which input: config, sweep, train, packing-protocol, env (keywords)")
     s.add_argument("--out", default=None, help="write it to this file (default: stdout)")
+    s.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     s.set_defaults(func=_schema)
 
     for name, module in _DELEGATED.items():
@@ -440,7 +447,7 @@ def _dispatch(argv: list[str]) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from dem_core.support.files import write_error_line, write_errors_as_exceptions
+    from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
 
     argv = list(sys.argv[1:] if argv is None else argv)
     write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
@@ -452,14 +459,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
     except OSError as exc:
-        if exc.errno not in _WRITE_ERRNOS and "write" not in str(exc).lower():
+        if not is_write_error(exc) and "write" not in str(exc).lower():
             raise
         print(f"undulate: a write failed: {write_error_line(exc)}", file=sys.stderr)
         return 1
 
-
-#: errnos of a write that cannot go on (full disk, size limit, quota, read-only filesystem).
-_WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS}
 
 
 if __name__ == "__main__":

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import csv
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -161,6 +163,10 @@ def test_v1_training_and_its_leaderboard_rows(trained: Path, tmp_path: Path) -> 
     again = lb.evaluate_model(csv_path, tmp_path / "v1", "ppo_residual", packings=[2, 3])
     assert [r["return"] for r in again] == [r["return"] for r in rows]  # deterministic
     assert len(lb.read_rows(csv_path)) == 2  # same policy and packings: replaced, not added
+    # a training packing (smoke trains on 0 and 1) is never scored as held out
+    with pytest.raises(ValueError, match=r"--packings: got 1; packings 0-1 are .*training"):
+        lb.evaluate_model(csv_path, tmp_path / "v1", "ppo_residual", packings=[1, 2])
+    assert len(lb.read_rows(csv_path)) == 2
     # a checkpoint replays with its training's config and its own normalisation statistics
     _, ck_kwargs, ck_cfg = lb.model_actions(tmp_path / "v1" / "checkpoints" / "ppo_0_steps.zip")
     assert ck_cfg["env_id"] == "GranularIntruder-v1"
@@ -195,7 +201,80 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> 
     for name in ("checkpoints", "model.zip"):  # a training that kept no checkpoint
         shutil.rmtree(out / name) if name == "checkpoints" else (out / name).unlink()
     assert cli.main([*base, "--resume"]) == 2
-    assert "no checkpoint to resume from" in capsys.readouterr().err
+    assert "no intact checkpoint to resume from" in capsys.readouterr().err
+
+
+def _column(path: Path, key: str) -> list[float]:
+    with open(path) as f:
+        return [float(r[key]) for r in csv.DictReader(f)]
+
+
+def test_resume_keeps_what_was_logged_before_its_checkpoint(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    progress, episodes = out / "tb" / "progress.csv", out / "episodes.csv"
+    base = ["train", str(SMOKE), "--out", str(out), "--quiet", "--n-timesteps"]
+    assert cli.main([*base, "128"]) == 0
+    first = yaml.safe_load((out / "train_info.json").read_text())
+    logged = progress.read_text()
+    assert _column(progress, "time/total_timesteps") == [128.0]
+    # resuming a finished training changes nothing it logged, and its totals stay
+    assert cli.main([*base, "128", "--resume"]) == 0
+    assert progress.read_text() == logged
+    info = yaml.safe_load((out / "train_info.json").read_text())
+    assert info["timesteps"] == 128 and info["episodes"] == first["episodes"] > 0
+    assert info["wall_time_s"] >= first["wall_time_s"] and len(info["segments"]) == 2
+    # a training killed after logging step 256 but before its checkpoint: resumed from 128, the
+    # rows past 128 are logged once, by the resumed segment, after the first segment's rows
+    assert cli.main([*base, "256", "--resume"]) == 0
+    for name in ("model.zip", "checkpoints/ppo_256_steps.zip",
+                 "checkpoints/ppo_vecnormalize_256_steps.pkl"):  # fmt: skip
+        (out / name).unlink()
+    assert cli.main([*base, "256", "--resume"]) == 0
+    assert _column(progress, "time/total_timesteps") == [128.0, 256.0]
+    steps = _column(episodes, "timesteps")
+    assert steps == sorted(steps) and steps[-1] <= 256
+    assert len([t for t in steps if t <= 128]) == first["episodes"]
+    info = yaml.safe_load((out / "train_info.json").read_text())
+    assert info["timesteps"] == 256 and info["episodes"] == len(steps)
+    assert [(s["resumed_from"], s["timesteps"]) for s in info["segments"]] == [
+        (0, 128), (128, 128), (128, 256)]  # fmt: skip
+    assert info["wall_time_s"] == pytest.approx(sum(s["wall_time_s"] for s in info["segments"]))
+
+
+def test_a_full_disk_leaves_intact_checkpoints_and_resume_passes_over_torn_ones(
+    tmp_path: Path, capsys
+) -> None:
+    out, ck = tmp_path / "run", tmp_path / "run" / "checkpoints"
+    base = ["train", str(SMOKE), "--out", str(out), "--quiet", "--n-timesteps"]
+    assert cli.main([*base, "128"]) == 0  # checkpoints 0 and 128; the packings are cached
+    # under a 20 kB file-size limit the 25 kB checkpoint of step 256 cannot be written
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000)); "
+            "from agents import cli; sys.exit(cli.main(sys.argv[1:]))")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", code, *base, "256", "--resume"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 1, proc.stderr
+    assert "ppo_256_steps.zip: File too large" in proc.stderr
+    assert "nothing partial was left" in proc.stderr and "--resume" in proc.stderr
+    assert "ppo_128_steps.zip" in proc.stderr and "Traceback" not in proc.stderr
+    assert sorted(p.name for p in ck.glob("*.zip")) == ["ppo_0_steps.zip", "ppo_128_steps.zip"]
+    assert not list(ck.glob(".*"))  # no temporary file left either
+    # a torn newest checkpoint with its statistics beside it (as an older version left on a
+    # full disk): --resume goes on from the newest intact one and names the torn file
+    (ck / "ppo_384_steps.zip").write_bytes((ck / "ppo_128_steps.zip").read_bytes()[:9000])
+    shutil.copy(ck / "ppo_vecnormalize_128_steps.pkl", ck / "ppo_vecnormalize_384_steps.pkl")
+    capsys.readouterr()
+    assert cli.main([*base, "256", "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "passed over torn checkpoint file(s)" in err and "ppo_384_steps.zip" in err
+    assert "resuming from" in err and "ppo_128_steps.zip" in err
+    model, _, _ = load_model(out)
+    assert model.num_timesteps == 256
+    # with every checkpoint torn, the refusal names them
+    for p in ck.glob("*.zip"):
+        p.write_bytes(b"PK")
+    assert cli.main([*base, "512", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "no intact checkpoint to resume from" in err and "ppo_256_steps.zip" in err
 
 
 COMMITTED_MODELS = sorted(p.name for p in (ROOT / "models").glob("v1_residual_s*"))

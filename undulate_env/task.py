@@ -128,6 +128,12 @@ class TaskSpec:
                     f"divide the {CONTROL_INTERVAL * 1e3:g} ms control interval; give frame_skip "
                     "(DEM steps per env step, an integer >= 1)"
                 )
+            if round(steps) > MAX_FRAME_SKIP:
+                raise ValueError(
+                    f"time_step: got {self.time_step:g} s; with frame_skip None it must be >= "
+                    f"{CONTROL_INTERVAL / MAX_FRAME_SKIP:g} s (at most {MAX_FRAME_SKIP} DEM "
+                    "steps per 2 ms env step)"
+                )
             resolved("frame_skip", int(round(steps)))
         resolved("packing_fraction", float(resolve_packing_fraction(cfg, self.packing_fraction)))
         if self.F0 is None:
@@ -182,10 +188,17 @@ class TaskSpec:
             if base is None:
                 raise ValueError("residual_schedule: required with action_mode 'schedule_residual'"
                                  " (a Schedule or its dict: omega, amplitude, bias, waveform)")
-            base = base if isinstance(base, Schedule) else Schedule.from_dict(base)
+            base = base if isinstance(base, Schedule) else _residual_base(base)
             if not omega_min <= base.omega <= omega_max:
                 raise ValueError(f"residual_schedule.omega: got {base.omega!r}; must be in "
                                  f"[omega_min, omega_max] = [{omega_min:g}, {omega_max:g}]")
+            lo, hi = self.schedule_bounds["bias"]
+            if not lo <= base.bias <= hi:  # outside, the smallest action would jump into the box
+                raise ValueError(f"residual_schedule.bias: got {base.bias!r}; must be in the "
+                                 f"search box [{lo:.6g}, {hi:.6g}] rad")  # fmt: skip
+            if base.phase != 0.0:  # the residual schedules are the family's, of phase 0
+                raise ValueError(f"residual_schedule.phase: got {base.phase!r}; must be 0 (a "
+                                 "corrected schedule starts from phase 0)")  # fmt: skip
             resolved("schedule_waveform", base.waveform)
         resolved("residual_schedule", base)
 
@@ -285,6 +298,12 @@ class TaskSpec:
 
 
 _POSITIVE = {"lo": 0.0, "lo_open": True}
+#: The largest ``frame_skip``: 1e5 DEM steps (0.32 s at the presets' 3.2 us) per env step, a
+#: whole episode's worth; beyond, one step is minutes of work and the agent controls nothing.
+MAX_FRAME_SKIP = 100_000
+#: The longest warm-up, s (25 x v1's 0.2 s): the warm-up is simulated once per packing, and
+#: longer ones are hours of work before the first episode.
+MAX_WARMUP_TIME = 5.0
 #: Ranges and choices of the task keywords; their types come from TaskSpec's annotations
 #: (dem_core.support.schema.check_arguments), so a keyword added there is type-checked at once.
 ARGUMENT_RULES: dict[str, dict[str, Any]] = {
@@ -293,7 +312,7 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "omega_min": _POSITIVE,
     "omega_max": _POSITIVE,
     "omega": {"lo": 0.0},
-    "frame_skip": {"lo": 1},
+    "frame_skip": {"lo": 1, "hi": MAX_FRAME_SKIP},
     "reward_mode": {"choices": REWARD_MODES},
     "dissipation_floor": _POSITIVE,
     "velocity_scale": _POSITIVE,
@@ -308,12 +327,40 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
     "energy_measure": {"choices": ENERGY_MEASURES},
     "resting_power": {"lo": 0.0},
-    "warmup_time": {"lo": 0.0},
+    "warmup_time": {"lo": 0.0, "hi": MAX_WARMUP_TIME},
     "warmup_omega": {"lo": 0.0},
     "schedule_waveform": {"choices": WAVEFORMS},
     "residual_scale": _POSITIVE,
     "time_step": _POSITIVE,
 }
+
+
+#: The keys of a ``residual_schedule`` mapping: each is required but the phase (0 if given).
+RESIDUAL_KEYS = ("omega", "amplitude", "bias", "waveform")
+
+
+def _residual_base(value: Any) -> Any:
+    """The Schedule of a ``residual_schedule`` mapping: every key of :data:`RESIDUAL_KEYS`
+    given (a base of only an omega would silently be the constant push), no other but
+    ``phase``; a ValueError naming the key otherwise."""
+    from .schedules import Schedule
+
+    if not isinstance(value, Mapping):
+        raise ValueError(f"residual_schedule: got {value!r}; must be a Schedule or a mapping of "
+                         f"{', '.join(RESIDUAL_KEYS)}")  # fmt: skip
+    accepted = (*RESIDUAL_KEYS, "phase")
+    for key in value:
+        if key not in accepted:
+            raise ValueError(f"residual_schedule.{key}: unknown key; accepted keys: "
+                             f"{', '.join(accepted)}")  # fmt: skip
+    for key in RESIDUAL_KEYS:
+        if key not in value:
+            raise ValueError(f"residual_schedule.{key}: missing required key (the base schedule "
+                             f"needs each of {', '.join(RESIDUAL_KEYS)})")  # fmt: skip
+    try:
+        return Schedule.from_dict(value)
+    except ValueError as exc:
+        raise ValueError(f"residual_schedule.{exc}") from None
 
 
 def resolve_spec(**kwargs: Any) -> TaskSpec:
@@ -327,6 +374,8 @@ __all__ = [
     "CONTROL_INTERVAL",
     "DEFAULT_MAX_EPISODE_STEPS",
     "ENERGY_MEASURES",
+    "MAX_FRAME_SKIP",
+    "MAX_WARMUP_TIME",
     "N_SECTORS",
     "REWARD_DEFAULTS",
     "REWARD_MODES",

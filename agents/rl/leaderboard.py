@@ -11,9 +11,11 @@
 A, bias, waveform) with optuna's CMA-ES sampler on training packings, maximising the mean
 episode return of ``GranularIntruder-v1`` with its keyword defaults (the return is the episode's
 progress per energy). Trials are evaluated on the sweep engine's executors (local processes by
-default, a Dask scheduler with ``--scheduler``); the study lives in an SQLite file and every
-finished episode in ``trials.csv``, so a killed search resumes: finished trials are kept, trials
-cut short are re-evaluated with the same parameters.
+default, a Dask scheduler with ``--scheduler``); the study lives in an SQLite file, its
+sampler's state in ``sampler.pkl`` and every finished episode in ``trials.csv``, so a killed
+search resumes as the same seed's uninterrupted search goes on: finished trials are kept, trials
+cut short are re-evaluated with the same parameters, the next trials drawn as they would have
+been.
 
 ``evaluate`` replays the constant push, the paper's sinusoids, the tuned best and a few
 hand-picked schedules on held-out packings (one row per episode, appended atomically, resumed
@@ -35,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from dem_core.support.files import write_text_atomic
+from dem_core.support.files import write_bytes_atomic, write_text_atomic
 
 from ..common.outputs import replace_rows
 from .ppo_study import read_rows
@@ -197,10 +199,16 @@ def tune(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     # start at the centre of the box's omega/bias and a moderate swing; sigma0 covers the box
     x0 = {"u_omega": 0.7, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5}
-    sampler = optuna.samplers.CmaEsSampler(x0=x0, sigma0=0.25, seed=seed, n_startup_trials=0,
-                                         warn_independent_sampling=False)
+    sampler = _load_sampler(out / SAMPLER_FILE, seed) or optuna.samplers.CmaEsSampler(
+        x0=x0, sigma0=0.25, seed=seed, n_startup_trials=0, warn_independent_sampling=False)
     study = optuna.create_study(study_name="schedules", storage=storage, direction="maximize",
                                 sampler=sampler, load_if_exists=True)  # fmt: skip
+    started = study.user_attrs.get("seed")
+    if started is None:
+        study.set_user_attr("seed", int(seed))
+    elif int(started) != int(seed):
+        raise ValueError(f"--seed: got {seed}; the search in {out} was started with seed "
+                         f"{started} (give that seed to resume it, or a new --out)")  # fmt: skip
     rows = read_rows(trials_csv)
     have: dict[int, list[dict[str, str]]] = {}
     for r in rows:
@@ -245,6 +253,7 @@ def tune(
             for _ in range(min(batch, trials - n_done)):
                 t = study.ask({k: dist for k in x0})
                 asked.append(t)
+            _save_sampler(out / SAMPLER_FILE, study.sampler, seed)  # its state after these asks
             futs = [ex.submit(_evaluate_trial, t.number, dict(t.params), packings, ekw)
                     for t in asked]  # fmt: skip
             for f in futs:
@@ -256,6 +265,33 @@ def tune(
 
     write_text_atomic(out / "best.json", json.dumps(res, indent=2) + "\n")
     return res
+
+
+#: The search's sampler, pickled after every ask (optuna's documented way to resume a study
+#: with its sampler's state): a resumed search draws what the uninterrupted one would have.
+SAMPLER_FILE = "sampler.pkl"
+
+
+def _save_sampler(path: Path, sampler: Any, seed: int) -> None:
+    import pickle
+
+    write_bytes_atomic(path, pickle.dumps({"seed": int(seed), "sampler": sampler}))
+
+
+def _load_sampler(path: Path, seed: int) -> Any:
+    """The sampler saved in ``path`` by a search of ``seed`` (None if there is none)."""
+    import pickle
+
+    if not path.is_file():
+        return None
+    try:
+        saved = pickle.loads(path.read_bytes())
+    except Exception as exc:  # a torn or foreign file: the search cannot go on as it was
+        raise ValueError(f"{path}: unreadable ({type(exc).__name__}); delete it to resume "
+                         "with a fresh sampler (the trials will then differ)") from None
+    if not isinstance(saved, dict) or saved.get("seed") != int(seed):
+        return None  # another seed: the study's own check names it
+    return saved["sampler"]
 
 
 def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
@@ -330,6 +366,8 @@ def evaluate(
 ) -> None:  # fmt: skip
     """Every entry of :func:`leaderboard_entries` on ``packings``; skips complete entries
     (``env_kwargs``, tests only, go to ``gym.make_vec``; the leaderboard uses the defaults)."""
+    n_train = int((env_kwargs or {}).get("n_packings", HELD_OUT[0]))
+    check_held_out(packings, n_train, "the task's training packings")
     have = {_key(r): r for r in read_rows(csv_path)}
     for policy, family, sched in leaderboard_entries(tune_dir):
         # a row counts if it is of this schedule (a longer search may change the tuned best)
@@ -377,6 +415,29 @@ def model_actions(model_path: str | os.PathLike[str]):
     return actions, kw, cfg
 
 
+def check_held_out(packings: Sequence[int], n_train: int, whose: str) -> None:
+    """ValueError unless every packing is held out (>= ``n_train``: packings 0 .. n_train - 1
+    are ``whose``), so that a score on the leaderboard is never one on a training packing."""
+    seen = [int(p) for p in packings if int(p) < n_train]
+    if seen:
+        raise ValueError(
+            f"--packings: got {seen[0]}; packings 0-{n_train - 1} are {whose}, the leaderboard "
+            f"scores held-out packings only (>= {n_train})"
+        )
+
+
+def _training_packings(cfg: Mapping[str, Any]) -> int:
+    """How many packings a trained model's config trained on (0 .. n - 1)."""
+    import dataclasses
+
+    from undulate_env.task import TaskSpec
+
+    from .train import task_kwargs
+
+    default = next(f.default for f in dataclasses.fields(TaskSpec) if f.name == "n_packings")
+    return int(task_kwargs(cfg).get("n_packings", default))
+
+
 def evaluate_model(
     csv_path: str | os.PathLike[str], model_path: str | os.PathLike[str], policy: str, *,
     packings: Sequence[int] = HELD_OUT, env_kwargs: Mapping[str, Any] | None = None,
@@ -384,6 +445,7 @@ def evaluate_model(
     """A trained model's deterministic episodes on ``packings``, as leaderboard rows of family
     ``learned`` (``train_seed`` = the training seed), added to the CSV; returns the rows."""
     actions, kw, cfg = model_actions(model_path)
+    check_held_out(packings, _training_packings(cfg), f"{model_path}'s training packings")
     summaries = run_episodes(actions, packings, {**kw, **(env_kwargs or {})})
     rows = [episode_row(policy, "learned", None, s, train_seed=int(cfg.get("seed", 0)))
             for s in summaries]  # fmt: skip
@@ -421,7 +483,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
+
+    from ..common.outputs import ReplaceError
+
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
+    prog = f"python -m agents.rl.leaderboard {args.command}"
+    try:
+        return _run(args)
+    except OSError as exc:
+        if is_write_error(exc):
+            print(f"{prog}: a write failed: {write_error_line(exc)}", file=sys.stderr)
+            return 1
+        if not isinstance(exc, (FileNotFoundError, NotADirectoryError, IsADirectoryError)):
+            raise
+        print(f"{prog}: {exc.filename + ': ' if exc.filename else ''}"
+              f"{exc.strerror or exc}", file=sys.stderr)  # fmt: skip
+        return 2
+    except (ReplaceError, ValueError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "tune":
         best = tune(args.out, trials=args.trials, packings=args.packings, workers=args.workers,
                     scheduler=args.scheduler, seed=args.seed)  # fmt: skip
