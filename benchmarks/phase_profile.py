@@ -19,8 +19,9 @@ packing at phi = 0.807, 8416 bodies, the paper's drive F0 = 0.8 N, omega = 100 r
 - ``other``: ``step`` minus the phases above (the drive's trigonometry, the step's sums and
   the driven body's log).
 
-Then the env: the wall time of ``env.step`` against that of its kernel call, for the single env
-and ``gym.make_vec(..., num_envs=N)`` (2 threads), so the env's own work (observation kernels,
+Then the env: the wall time of ``env.step`` and of the kernel call inside it (timed within each
+step; no episode ends within a window), for the single env and
+``gym.make_vec(..., num_envs=N)`` (all threads), so the env's own work (observation kernels,
 reward, info, Python) is visible. Each figure is the median of ``--rounds`` interleaved rounds,
 with [min, max]. Run it on a quiet machine.
 """
@@ -152,47 +153,47 @@ def kernel_phases(base: dem_core.Simulation, steps: int) -> dict[str, float]:
 
 
 def env_round(num_envs: int | None, env_steps: int) -> dict[str, float]:
-    """ms per env step of the whole ``step`` and of its kernel call, one round."""
+    """ms per env step of the whole ``step`` and of the kernel call inside it, one round (the
+    kernel call is timed inside each step, so the split does not drift with the machine)."""
+    kernel = [0.0]
+
+    def timed(call):
+        def wrapper(*args, **kwargs):
+            t = time.perf_counter()
+            out = call(*args, **kwargs)
+            kernel[0] += time.perf_counter() - t
+            return out
+
+        return wrapper
+
     if num_envs is None:
         env = gym.make("GranularIntruder-v1")
         env.reset(seed=0)
         env.action_space.seed(0)
         env.step(env.action_space.sample())
-        sim = env.unwrapped.sim
-        frame_skip = env.unwrapped.task.frame_skip
-        t0 = time.perf_counter()
-        for _ in range(env_steps):
-            env.step(env.action_space.sample())
-        total = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        for _ in range(env_steps):
-            sim.run(frame_skip)
-        kernel = time.perf_counter() - t0
-        env.close()
+        sim = env.unwrapped.sim  # the env steps this object until the next reset
+        sim.run = timed(sim.run)
         n_envs = 1
     else:
-        envs = gym.make_vec("GranularIntruder-v1", num_envs=num_envs)
-        envs.reset(seed=0)
-        envs.action_space.seed(0)
-        envs.step(envs.action_space.sample())
-        active = np.ones(num_envs, dtype=np.bool_)
-        t0 = time.perf_counter()
-        for _ in range(env_steps):
-            envs.step(envs.action_space.sample())
-        total = time.perf_counter() - t0
-        inner = envs.unwrapped if hasattr(envs, "unwrapped") else envs
-        t0 = time.perf_counter()
-        for _ in range(env_steps):
-            inner._advance(active)
-        kernel = time.perf_counter() - t0
-        envs.close()
+        env = gym.make_vec("GranularIntruder-v1", num_envs=num_envs)
+        env.reset(seed=0)
+        env.action_space.seed(0)
+        env.step(env.action_space.sample())
+        inner = env.unwrapped if hasattr(env, "unwrapped") else env
+        inner._advance = timed(inner._advance)
         n_envs = num_envs
+    kernel[0] = 0.0
+    t0 = time.perf_counter()
+    for _ in range(env_steps):
+        env.step(env.action_space.sample())
+    total = time.perf_counter() - t0
+    env.close()
     return {
         "env_steps_per_s": n_envs * env_steps / total,
         "step_ms": 1e3 * total / env_steps,
-        "kernel_ms": 1e3 * kernel / env_steps,
-        "env_own_ms": 1e3 * (total - kernel) / env_steps,
-        "env_own_share": (total - kernel) / total,
+        "kernel_ms": 1e3 * kernel[0] / env_steps,
+        "env_own_ms": 1e3 * (total - kernel[0]) / env_steps,
+        "env_own_share": (total - kernel[0]) / total,
     }
 
 
@@ -217,7 +218,7 @@ def main() -> None:
     for base in bases.values():  # compile every loop first
         kernel_phases(base, 50)
     kernel: dict[str, list[dict]] = {name: [] for name in bases}
-    for r in range(args.rounds):
+    for r in range(args.rounds if bases else 0):
         names = list(bases)
         for name in names[r % len(names) :] + names[: r % len(names)]:
             kernel[name].append(kernel_phases(bases[name], args.steps))
