@@ -211,10 +211,51 @@ def summary_table(row: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def checkpoint_dir_for(out: Path) -> Path:
+    """The default checkpoint folder of a run file: ``run.h5`` -> ``run.checkpoints``."""
+    return out.with_suffix(".checkpoints")
+
+
+class _StopFlag:
+    """SIGTERM / SIGINT ask the run to stop at its next checkpoint opportunity (a checkpoint is
+    written first); a second SIGINT interrupts at once, as usual."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old: dict[int, Any] = {}
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def _handle(self, signum, frame) -> None:
+        import signal
+
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("undulate run: stopping at the next step boundary, after a checkpoint (again: "
+              "Ctrl-C to stop at once)", file=sys.stderr)  # fmt: skip
+
+    def __enter__(self) -> _StopFlag:
+        import signal
+
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            with contextlib.suppress(ValueError):  # not the main thread: no handler
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
 def _run(args: argparse.Namespace) -> int:
     import json
 
-    from .sweeps.run import RunSpec, execute
+    from .sweeps.checkpoint import CheckpointError, Checkpointing
+    from .sweeps.run import RunInterrupted, RunSpec, execute, validate_run_file
 
     try:
         try:
@@ -229,20 +270,51 @@ def _run(args: argparse.Namespace) -> int:
             jam_window=args.jam_window, jam_min_progress=args.jam_min_progress,
             packing_protocol=protocol, cache_dir=args.cache_dir,
             basal_rule=args.basal_rule, packing_basal_rule=args.packing_basal_rule,
-            initial_speed=args.initial_speed,
+            initial_speed=args.initial_speed, sample_every=args.sample_every,
+            contact_every=args.contact_every,
         )  # fmt: skip
         spec.config()
         from dem_core.preparation.cache import resolve_packing_fraction
 
         resolve_packing_fraction(spec.config(), spec.packing_fraction)
         out = Path(args.out or f"{spec.run_id}.h5")
+        if args.resume and args.no_checkpoint:
+            raise ValueError("--resume: needs checkpoints; drop --no-checkpoint")
+        if args.resume and not args.overwrite and out.exists():
+            row = validate_run_file(out, spec)
+            if row is not None:  # resuming a run that has finished: nothing left to do
+                print(summary_table(row))
+                print(f"undulate run: {out} is already finished (--resume had nothing to do)",
+                      file=sys.stderr)  # fmt: skip
+                return 1 if row.get("outcome") == "error" else 0
         check_output_file(out, args.overwrite)
+        checkpoint = None
+        if not args.no_checkpoint:
+            explicit = args.checkpoint_every is not None or args.checkpoint_minutes is not None
+            checkpoint = Checkpointing(
+                directory=str(Path(args.checkpoint_dir) if args.checkpoint_dir
+                              else checkpoint_dir_for(out)),
+                every=args.checkpoint_every,
+                minutes=(args.checkpoint_minutes if args.checkpoint_minutes is not None
+                         else None if args.checkpoint_every is not None else 10.0),
+                # asked for: keep the final state, so a longer cap can continue from it
+                final=True if explicit else None,
+            )  # fmt: skip
     except (ValueError, TypeError) as exc:
         print(f"undulate run: {exc}", file=sys.stderr)
         return 2
     bars = None if args.no_progress else _Bars()
     try:
-        row = execute(spec, out, progress=bars)
+        with _StopFlag() as stop:
+            row = execute(spec, out, progress=bars, checkpoint=checkpoint, resume=args.resume,
+                          should_stop=stop)  # fmt: skip
+    except CheckpointError as exc:
+        print(f"undulate run: {exc}", file=sys.stderr)
+        return 2
+    except RunInterrupted as exc:
+        print(f"undulate run: {exc}; continue with the same command and --resume",
+              file=sys.stderr)  # fmt: skip
+        return 3
     finally:
         if bars is not None:
             bars.close()
@@ -406,9 +478,38 @@ def build_parser() -> argparse.ArgumentParser:
         "--initial-speed", type=number(unit="m/s"), default=0.0,
         help="the intruder's initial velocity along +x, m/s (default 0: released from rest)",
     )  # fmt: skip
+    s.add_argument(
+        "--sample-every", type=integer(1), default=125,
+        help="steps between samples of the intruder (default 125 = 0.4 ms at dt = 3.2e-6 s)",
+    )  # fmt: skip
+    s.add_argument(
+        "--contact-every", type=integer(1), default=375,
+        help="steps between samples of the near-intruder observables (default 375 = 1.2 ms; "
+        "each costs about a kernel step of the whole system)",
+    )  # fmt: skip
     s.add_argument("--out", default=None, help="HDF5 file (default: <run_id>.h5)")
     s.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     s.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    s.add_argument(
+        "--checkpoint-every", type=number(0, lo_open=True, unit="s"), default=None,
+        help="write a checkpoint every this much physical time, s (default: by wall time only)",
+    )  # fmt: skip
+    s.add_argument(
+        "--checkpoint-minutes", type=number(0, lo_open=True, unit="min"), default=None,
+        help="write a checkpoint every this many wall-clock minutes (default 10; with "
+        "--checkpoint-every alone: by physical time only)",
+    )  # fmt: skip
+    s.add_argument(
+        "--checkpoint-dir", default=None,
+        help="checkpoint folder (default: --out with the suffix .checkpoints); runs that differ "
+        "only in --time-cap can share one, so a longer cap continues a shorter run",
+    )  # fmt: skip
+    s.add_argument("--no-checkpoint", action="store_true", help="write no checkpoints")
+    s.add_argument(
+        "--resume", action="store_true",
+        help="continue from the newest intact checkpoint in the checkpoint folder (from the "
+        "start if it has none); refused if it was made with other settings",
+    )  # fmt: skip
     s.set_defaults(func=_run)
 
     s = sub.add_parser("omega0", help="the minimum model's natural frequency (paper Sec. IV D; "

@@ -63,6 +63,16 @@ class Policy:
     def describe(self) -> dict[str, Any]:
         return {"policy": self.name, "F0": self.F0}
 
+    def state(self) -> dict[str, Any]:
+        """What the policy remembers during a run (JSON-able), for a run checkpoint; the drive
+        itself lives in the simulation's state."""
+        return {"t_start": self.t_start}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Take up a run where :meth:`state` left it (instead of :meth:`reset`, which would set
+        the drive afresh)."""
+        self.t_start = float(state["t_start"])
+
     # ---------------------------------------------------------------- through the env
     def phase_at(self, t: float) -> float:
         """Drive phase theta at time t since the start."""
@@ -216,6 +226,14 @@ class AfterJamPolicy(Policy):
             self.switch(sim)
             return True
         return False
+
+    def state(self) -> dict[str, Any]:
+        return {**super().state(), "switch_time": self.switch_time}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        super().restore(state)
+        t = state.get("switch_time")
+        self.switch_time = None if t is None else float(t)
 
     def begin_episode(self) -> None:
         super().begin_episode()

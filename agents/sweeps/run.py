@@ -28,9 +28,9 @@ import dataclasses
 import datetime as _dt
 import functools
 import json
-import math
 import os
 import re
+import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -56,6 +56,7 @@ from dem_core.support.files import write_hdf5_atomic
 from dem_core.support.hashing import content_hash, json_hash, to_json
 from dem_core.support.schema import check_arguments
 
+from . import checkpoint as ckpt
 from . import metrics as M
 from .policies import CONSTANT, POLICIES, make_policy
 
@@ -247,6 +248,9 @@ def execute(
     out_path: str | os.PathLike[str] | None,
     *,
     progress: Progress | None = None,
+    checkpoint: ckpt.Checkpointing | Mapping[str, Any] | None = None,
+    resume: bool = False,
+    should_stop: Callable[[], bool] | None = None,
 ) -> dict:
     """Run ``spec``; write its HDF5 file to ``out_path`` (None: don't write). Returns the summary.
 
@@ -254,24 +258,43 @@ def execute(
     still written with the message in its ``error`` attribute and summary column, so that the
     reason is kept. Callers must treat such a run as failed: ``undulate run`` exits non-zero, a
     sweep counts it as failed and recomputes it on its next pass.
+
+    ``checkpoint`` (:class:`agents.sweeps.checkpoint.Checkpointing`, or its fields as a mapping):
+    write checkpoints while the run goes; with ``resume`` the run continues from the newest
+    intact checkpoint in that folder (from the start if it holds none), with the same bits as a
+    run that was never interrupted. :class:`~agents.sweeps.checkpoint.CheckpointError` if the
+    folder's checkpoints were made with other settings. ``should_stop()`` is asked at each
+    checkpoint opportunity; when it returns True a checkpoint is written and
+    :class:`RunInterrupted` raised (a graceful stop, e.g. on SIGTERM).
     """
     spec = spec if isinstance(spec, RunSpec) else RunSpec.from_dict(spec)
+    ck = None if checkpoint is None else ckpt.Checkpointing.of(checkpoint)
+    if resume and ck is None:
+        raise ValueError("execute: resume=True needs a checkpoint folder (checkpoint=...)")
     cfg = spec.config()
     packing_cfg = spec.packing_config()
     phi = spec.packing_fraction
+    cap_steps = ckpt.steps_of(spec.time_cap, cfg.time_step)
+    identity = spec.identity()
+    start = ckpt.latest(ck.directory, identity, cap_steps) if resume and ck else None
     t_wall0 = time.perf_counter()
-    prep = None if progress is None else functools.partial(progress, "packing")
-    sim = cached_packing(
-        packing_cfg, phi, spec.seed, spec.protocol(), spec.cache_dir, progress=prep
-    )
-    packing_wall = time.perf_counter() - t_wall0
+    if start is None:
+        prep = None if progress is None else functools.partial(progress, "packing")
+        sim = cached_packing(
+            packing_cfg, phi, spec.seed, spec.protocol(), spec.cache_dir, progress=prep
+        )
+        packing_wall = time.perf_counter() - t_wall0
+        # the packing may have been prepared under another rule or time step (it is at rest, at
+        # step 0)
+        sim.set_basal_rule(spec.basal_rule)
+        sim.set_time_step(cfg.time_step)
+        if spec.initial_speed != 0.0:
+            sim.state.vx[sim.system.intruder] = spec.initial_speed
+            sim.reset_ledger()  # the balance counts from the launched state
+    else:
+        sim = start.sim  # rule and time step are the run's: they are part of the snapshot
+        packing_wall = float(start.scalars["packing_wall_time_s"])
     system = sim.system
-    # the packing may have been prepared under another rule or time step (it is at rest, at step 0)
-    sim.set_basal_rule(spec.basal_rule)
-    sim.set_time_step(cfg.time_step)
-    if spec.initial_speed != 0.0:
-        sim.state.vx[system.intruder] = spec.initial_speed
-        sim.reset_ledger()  # the balance counts from the launched state
     dt = system.dt
     i = system.intruder
     b = system.bodies
@@ -283,16 +306,23 @@ def execute(
     )  # fmt: skip
 
     policy = make_policy(spec.policy, spec.omega, spec.F0)
-    policy.reset(sim)
-    step0 = sim.state.step
-    t0 = sim.time
-    x0 = sim.intruder_position[0]
-    jam = M.JamDetector(spec.jam_window, spec.jam_min_progress, 1.0 if target_x >= x0 else -1.0)
-    jam.reset(t0, x0)
-    cap_steps = int(math.ceil(spec.time_cap / dt - 1e-9))
-
     intr: dict[str, list] = {k: [] for k in (*_INTRUDER_SERIES, "step", "held")}
     cont: dict[str, list] = {k: [] for k in (*_CONTACT_SERIES, "step", "sectors")}
+    if start is None:
+        policy.reset(sim)
+        step0 = sim.state.step
+        t0 = sim.time
+        x0 = sim.intruder_position[0]
+    else:
+        sc = start.scalars
+        policy.restore(sc["policy"])  # not reset: that would set the drive's phase afresh
+        step0, t0, x0 = int(sc["step0"]), float(sc["t0"]), float(sc["x0"])
+        _restore_series(intr, cont, start)
+    jam = M.JamDetector(spec.jam_window, spec.jam_min_progress, 1.0 if target_x >= x0 else -1.0)
+    jam.reset(t0, x0)
+    if start is not None:
+        for name, value in start.scalars["jam"].items():
+            setattr(jam, name, value)
 
     def sample_intruder() -> None:
         x, y = sim.intruder_position
@@ -322,15 +352,78 @@ def execute(
         cont["local_packing_fraction"].append(float(phi_local))
         cont["Z"].append(float(obs.coordination_number(sim, c, Z_RADIUS * d_int, forces=f)))
 
-    outcome = M.TIME_CAP
-    error = ""
-    sample_intruder()
-    sample_contacts()
-    sim.reset_driven_log()  # the kernel's per-step log of the intruder covers the run alone
+    def check_intruder() -> str | None:
+        """The outcome the last intruder sample ends the run with, None to go on."""
+        t, x = intr["time"][-1], intr["x"][-1]
+        if M.reached_target(x0, x, target_x):
+            return M.REACHED
+        if jam.update(t, x):
+            if policy.stop_on_jam or not policy.on_jam(sim):
+                return M.JAMMED
+            jam.reset(t, x)  # the policy reacted (after-jam switch): a fresh window
+        return None
+
+    def at_step(k: int) -> str | None:
+        """Everything the run does at step k (on the sampling grids); an outcome, or None."""
+        if k % spec.control_steps == 0:
+            policy.control(sim)
+        if k % spec.contact_every == 0:
+            sample_contacts()
+        if k % spec.sample_every == 0:
+            sample_intruder()
+            return check_intruder()
+        return None
+
+    wall_before = 0.0 if start is None else float(start.scalars["wall_time_s"])
+    resumes = [] if start is None else [*start.scalars["resumes"], {
+        "step": start.k, "code_version": code_version(),
+        "from_code_version": start.scalars.get("code_version", "")}]  # fmt: skip
+    if start is not None and resumes[-1]["from_code_version"] != resumes[-1]["code_version"]:
+        print(f"undulate: resuming a checkpoint of code {resumes[-1]['from_code_version']} with "
+              f"code {resumes[-1]['code_version']}: the result is the same bits only if the "
+              "kernel did not change between them", file=sys.stderr)  # fmt: skip
     t_run0 = time.perf_counter()
+    every_steps = None if ck is None else ck.every_steps(dt)
+    written: list[int] = []
+    last_wall = time.perf_counter()
+
+    def save(k: int) -> None:
+        nonlocal last_wall
+        assert ck is not None
+        scalars = {
+            "step0": step0, "t0": t0, "x0": x0, "policy": policy.state(),
+            "jam": {"t_anchor": jam.t_anchor, "x_anchor": jam.x_anchor, "jammed": jam.jammed,
+                    "jammed_at": jam.jammed_at},
+            "wall_time_s": wall_before + (time.perf_counter() - t_run0),
+            "packing_wall_time_s": packing_wall, "resumes": resumes,
+            "code_version": code_version(), "time_cap": float(spec.time_cap),
+        }  # fmt: skip
+        ckpt.write(ck.directory, sim, k, identity, _series_arrays(intr),
+                   _contact_arrays(cont), sim.workspace.driven_log, scalars)  # fmt: skip
+        written.append(k)
+        ckpt.prune(ck.directory, ck.keep)
+        last_wall = time.perf_counter()
+
+    def due(k: int, k_last: int) -> bool:
+        assert ck is not None
+        if every_steps is not None and k // every_steps > k_last // every_steps:
+            return True
+        return ck.minutes is not None and time.perf_counter() - last_wall >= 60.0 * ck.minutes
+
+    error = ""
+    if start is None:
+        sample_intruder()
+        sample_contacts()
+        sim.reset_driven_log()  # the kernel's per-step log of the intruder covers the run alone
+    else:
+        sim.workspace.driven_log[:] = start.driven_log
+    k = sim.state.step - step0
+    k_last = k  # the step of the last checkpoint (or of the start)
+    if progress is not None and start is not None:
+        progress("run", k * dt, cap_steps * dt)
+    outcome: str | None = None
     try:
-        while True:
-            k = sim.state.step - step0
+        while k < cap_steps:
             nxt = min(
                 (k // spec.sample_every + 1) * spec.sample_every,
                 (k // spec.contact_every + 1) * spec.contact_every,
@@ -341,32 +434,32 @@ def execute(
             k = nxt
             if progress is not None:
                 progress("run", k * dt, cap_steps * dt)
-            if k % spec.control_steps == 0:
-                policy.control(sim)
-            if k % spec.contact_every == 0:
-                sample_contacts()
-            if k % spec.sample_every == 0 or k >= cap_steps:
-                sample_intruder()
-                t, x = intr["time"][-1], intr["x"][-1]
-                if M.reached_target(x0, x, target_x):
-                    outcome = M.REACHED
-                    break
-                if jam.update(t, x):
-                    if policy.stop_on_jam or not policy.on_jam(sim):
-                        outcome = M.JAMMED
-                        break
-                    jam.reset(t, x)  # the policy reacted (after-jam switch): a fresh window
-            if k >= cap_steps:
-                outcome = M.TIME_CAP
+            outcome = at_step(k)
+            if outcome is not None:
                 break
+            if ck is not None and k < cap_steps:
+                stop = should_stop is not None and should_stop()
+                if stop or due(k, k_last):
+                    save(k)
+                    k_last = k
+                if stop:
+                    raise RunInterrupted(k, Path(ck.directory))
+        if outcome is None:  # the time cap
+            # the state a longer cap would continue from (before the cap's own sample)
+            in_use = bool(written) or start is not None  # "auto": this run checkpoints anyway
+            if ck is not None and (ck.final or (ck.final is None and in_use)):
+                if not (start is not None and start.k == k):
+                    save(k)
+            if k % spec.sample_every != 0:  # the cap fell between two samples: one more
+                sample_intruder()
+                outcome = check_intruder()
+            outcome = outcome or M.TIME_CAP
     except SimulationError as exc:
         outcome, error = M.ERROR, str(exc)
-    run_wall = time.perf_counter() - t_run0
+    run_wall = wall_before + (time.perf_counter() - t_run0)
     steps = sim.state.step - step0
 
-    series = {k: np.asarray(v, dtype=np.float64) for k, v in intr.items() if k not in ("step",)}
-    series["step"] = np.asarray(intr["step"], dtype=np.int64)
-    series["held"] = np.asarray(intr["held"], dtype=np.uint8)
+    series = _series_arrays(intr)
     contacts = _contact_arrays(cont)
     met = M.run_metrics(*(series[k] for k in _INTRUDER_SERIES))
     counts, edges = M.speed_histogram(M.speed(series["vx"], series["vy"]), spec.histogram_bins)
@@ -442,6 +535,8 @@ def execute(
         "packing_wall_time_s": packing_wall,
         "wall_time_s": run_wall,
         "particle_steps_per_s": system.n * steps / run_wall if run_wall > 0 else float("nan"),
+        # where the run was resumed from checkpoints (and with which code): provenance only
+        "resumes_json": to_json(resumes),
     }
     final = {
         "x": sim.state.x.copy(),
@@ -457,7 +552,36 @@ def execute(
             out_path,
             lambda f: _write(f, attrs, met, energy, series, contacts, counts, edges, final),
         )
+    if ck is not None and (written or start is not None):
+        ckpt.prune(ck.directory, 1)  # the newest: a longer cap continues from it
     return summary_row(attrs, met, out_path)
+
+
+class RunInterrupted(RuntimeError):
+    """A run stopped on request (``should_stop``) after writing a checkpoint at ``step``."""
+
+    def __init__(self, step: int, directory: Path):
+        super().__init__(f"stopped at step {step}; checkpoint written to {directory}")
+        self.step = step
+        self.directory = directory
+
+
+def _series_arrays(intr: dict[str, list]) -> dict[str, np.ndarray]:
+    series = {k: np.asarray(v, dtype=np.float64) for k, v in intr.items() if k != "step"}
+    series["step"] = np.asarray(intr["step"], dtype=np.int64)
+    series["held"] = np.asarray(intr["held"], dtype=np.uint8)
+    return series
+
+
+def _restore_series(intr: dict[str, list], cont: dict[str, list], start: ckpt.Loaded) -> None:
+    """Put a checkpoint's series back into the run's lists, as the run itself built them (Python
+    floats and ints, bools, one sector array per sample): the same bits come out at the end."""
+    for key in intr:
+        a = start.intruder[key]
+        intr[key] = [bool(v) for v in a] if key == "held" else a.tolist()
+    for key in cont:
+        a = start.contacts[key]
+        cont[key] = [row.copy() for row in a] if key == "sectors" else a.tolist()
 
 
 def _or_nan(v: float | None) -> float:
@@ -658,6 +782,7 @@ __all__ = [
     "SECTOR_RADIUS",
     "SUMMARY_COLUMNS",
     "Z_RADIUS",
+    "RunInterrupted",
     "RunSpec",
     "code_version",
     "execute",

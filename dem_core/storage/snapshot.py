@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -62,12 +62,21 @@ def _state_payload(state: State) -> tuple[dict[str, np.ndarray], dict[str, Any]]
 
 
 # ------------------------------------------------------------------------------ snapshots
-def save_snapshot(sim: Simulation, path: PathLike, attrs: Mapping[str, Any] | None = None) -> None:
+def save_snapshot(
+    sim: Simulation,
+    path: PathLike,
+    attrs: Mapping[str, Any] | None = None,
+    *,
+    extra: Callable[[h5py.File], None] | None = None,
+) -> None:
     """Write the complete System and State of ``sim`` to ``path`` (atomically).
 
     ``attrs`` are extra root attributes (str, numbers, numeric arrays; mappings are stored as
     JSON). The neighbour list is stored truncated to its live pairs, with its capacity, so that
-    :func:`load_snapshot` rebuilds the exact same arrays.
+    :func:`load_snapshot` rebuilds the exact same arrays. ``extra(f)``, if given, writes further
+    groups into the same file inside the same atomic write (a run checkpoint stores its sampled
+    series beside the simulation this way, so the two can never come from different moments);
+    they must not use the names ``system`` and ``state``, and :func:`read_snapshot` ignores them.
     """
     attrs = dict(attrs or {})
     clash = RESERVED_ATTRS & set(attrs)
@@ -104,6 +113,8 @@ def save_snapshot(sim: Simulation, path: PathLike, attrs: Mapping[str, Any] | No
         write_scalars(s, st_scalars, dict.fromkeys(st_scalars, float))
         # Diagnostics of the last step (not part of the physics; restored best-effort).
         s.attrs["last_stats_json"] = to_json(stats)
+        if extra is not None:
+            extra(f)
 
     write_hdf5_atomic(path, writer)
 
