@@ -69,7 +69,7 @@ def _sweep(args: argparse.Namespace) -> int:
         result = run_sweep(
             sweep, args.out, scheduler=args.scheduler, workers=args.workers,
             cache_dir=args.cache_dir, progress=not args.no_progress, overwrite=args.overwrite,
-            connect_timeout=args.connect_timeout,
+            connect_timeout=args.connect_timeout, extend=args.extend,
         )  # fmt: skip
     except (SweepError, ValueError) as exc:
         print(f"undulate sweep: {exc}", file=sys.stderr)
@@ -433,6 +433,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--overwrite", action="store_true",
                    help="allow OUT to hold a sweep with other settings: its sweep.yaml is "
                         "replaced (runs it no longer names are kept but not used)")
+    s.add_argument("--extend", action="store_true",
+                   help="allow OUT to hold the same sweep with another time cap (--time-cap): "
+                        "each run continues from the state its shorter run kept at its cap "
+                        "(checkpoint: {final: true} in the sweep file) instead of the start")
     s.set_defaults(func=_sweep)
 
     s = sub.add_parser("plot", help="draw the paper's figures of one sweep directory")

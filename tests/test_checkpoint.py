@@ -259,3 +259,29 @@ def test_cli_resume_without_checkpoints_is_refused(tmp_path, capsys) -> None:
                  "--no-checkpoint"])  # fmt: skip
     assert code == 2
     assert "--no-checkpoint" in capsys.readouterr().err
+
+
+def test_a_sweep_extends_to_a_longer_cap_from_its_runs_final_states(
+    quick_protocol_overrides, tmp_path, capsys
+) -> None:
+    from agents.sweeps.sweep import SweepError, run_sweep, sweep_from_dict
+
+    def sweep(cap: float):
+        return sweep_from_dict({
+            "preset": "small", "packing_fractions": [0.8], "omegas": [125], "F0": [0.8],
+            "basal_rules": ["stop"], "time_cap": cap, "packing_protocol": quick_protocol_overrides,
+            "checkpoint": {"final": True, "minutes": None}, "workers": 0,
+        })  # fmt: skip
+
+    quiet = {"progress": False, "echo": lambda s: None}
+    out, fresh = tmp_path / "out", tmp_path / "fresh"
+    run_sweep(sweep(0.02), out, **quiet)
+    with pytest.raises(SweepError, match="--extend"):  # a longer cap is asked for explicitly
+        run_sweep(sweep(0.03), out, **quiet)
+    result = run_sweep(sweep(0.03), out, extend=True, **quiet)
+    assert result.computed == 1 and not result.failed
+    run_sweep(sweep(0.03), fresh, **quiet)
+    (spec,) = sweep(0.03).specs()
+    assert resumes(out / spec.filename)[0]["step"] == ckpt.steps_of(0.02, DT)
+    assert not resumes(fresh / spec.filename)
+    assert_same_run(fresh / spec.filename, out / spec.filename)

@@ -161,6 +161,14 @@ class RunSpec:
         )
 
     @property
+    def lineage_id(self) -> str:
+        """Like :attr:`run_id`, with a hash of the settings without the time cap: the name of
+        the checkpoint folder that runs differing only in their cap share
+        (:mod:`agents.sweeps.checkpoint`)."""
+        head = self.run_id.rsplit("_", 1)[0]
+        return f"{head}_{ckpt.lineage_key(self.identity())[:8]}"
+
+    @property
     def filename(self) -> str:
         return f"{self.run_id}.h5"
 

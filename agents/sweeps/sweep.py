@@ -72,7 +72,10 @@ _SCALARS = (
     "time_cap", "sample_every", "contact_every", "control_steps", "histogram_bins",
     "packing_basal_rule", "packing_time_step", "initial_speed",
 )  # fmt: skip
-_KEYS = ("name", "preset", *_AXES, *_SCALARS, "jam", "overrides", "packing_protocol", "workers")
+_KEYS = (
+    "name", "preset", *_AXES, *_SCALARS, "jam", "overrides", "packing_protocol", "workers",
+    "checkpoint",
+)  # fmt: skip
 
 
 class SweepError(ValueError):
@@ -105,6 +108,12 @@ class Sweep:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     packing_protocol: Mapping[str, Any] = field(default_factory=dict)
     workers: int = 2
+    #: checkpoints of each run (agents.sweeps.checkpoint.Checkpointing): physical time (s) and
+    #: wall-clock minutes between them, and whether each run keeps its state at the time cap so
+    #: that the sweep can be extended to a longer cap (None: only runs that checkpointed anyway)
+    checkpoint_every: float | None = None
+    checkpoint_minutes: float | None = 10.0
+    checkpoint_final: bool | None = None
 
     def specs(self, cache_dir: str | None = None) -> list[RunSpec]:
         """The grid as run specs, in a deterministic order (rule, phi, F0, policy, omega, seed)."""
@@ -136,7 +145,19 @@ class Sweep:
             "overrides": dict(self.overrides),
             "packing_protocol": dict(self.packing_protocol),
             "workers": self.workers,
+            "checkpoint": {"every": self.checkpoint_every, "minutes": self.checkpoint_minutes,
+                           "final": self.checkpoint_final},  # fmt: skip
         }
+
+    def checkpointing(self, out: Path, spec: RunSpec) -> dict[str, Any]:
+        """The :class:`~agents.sweeps.checkpoint.Checkpointing` of one run, as a mapping (it
+        travels to the workers): its folder is keyed by the run's settings without the time cap,
+        so that the same point with a longer cap continues from it."""
+        return {
+            "directory": str(out / CHECKPOINT_DIR / spec.lineage_id),
+            "every": self.checkpoint_every, "minutes": self.checkpoint_minutes,
+            "final": self.checkpoint_final,
+        }  # fmt: skip
 
 
 #: Ranges and choices of the sweep file's keys; their types are :class:`Sweep`'s annotations.
@@ -167,26 +188,42 @@ class Jam(Strict):
     min_progress: Number(0.0) = 1.0e-4  # type: ignore[valid-type]
 
 
+class Checkpoint(Strict):
+    """Checkpoints of each run: every ``every`` s of physical time and/or ``minutes`` of wall
+    time (null: not by that clock); ``final``: keep each run's state at its time cap."""
+
+    every: Number(0.0, lo_open=True, optional=True) = None  # type: ignore[valid-type]
+    minutes: Number(0.0, lo_open=True, optional=True) = 10.0  # type: ignore[valid-type]
+    final: bool | None = None
+
+
 @functools.cache
 def sweep_file_model() -> type[BaseModel]:
     """The schema of a sweep file: :class:`Sweep`'s fields (``jam`` as one mapping)."""
     fields = dataclass_fields(Sweep, _RULES)
-    fields = {k: v for k, v in fields.items() if not k.startswith("jam_")}
+    fields = {
+        k: v for k, v in fields.items() if not k.startswith(("jam_", "checkpoint_"))
+    }
     fields["name"] = (field_type(str | None), None)
     for key in _REQUIRED:
         fields[key] = (fields[key][0], ...)
     fields["packing_protocol"] = (AnyMapping, {})
     fields["overrides"] = (AnyMapping, {})
     fields["jam"] = (Jam, Jam())
+    fields["checkpoint"] = (Checkpoint, Checkpoint())
     return create_model("SweepFile", __config__=STRICT, **fields)
 
 
 def sweep_from_dict(raw: Mapping[str, Any], name: str = "sweep") -> Sweep:
     """Validate a sweep mapping (see ``configs/sweeps/quick.yaml``) against its schema."""
     checked = validate(sweep_file_model(), raw, SweepError)
-    kw = {k: getattr(checked, k) for k in checked.model_fields_set if k != "jam"}
+    kw = {k: getattr(checked, k) for k in checked.model_fields_set
+          if k not in ("jam", "checkpoint")}  # fmt: skip
     kw["name"] = checked.name or name
     kw["jam_window"], kw["jam_min_progress"] = checked.jam.window, checked.jam.min_progress
+    ck = checked.checkpoint
+    kw["checkpoint_every"], kw["checkpoint_minutes"] = ck.every, ck.minutes
+    kw["checkpoint_final"] = ck.final
     sweep = Sweep(**kw)
     try:
         specs = sweep.specs()
@@ -312,6 +349,7 @@ def run_sweep(
     echo: Callable[[str], None] = print,
     overwrite: bool = False,
     connect_timeout: float = 30.0,
+    extend: bool = False,
 ) -> SweepResult:
     """Run (or resume) ``sweep`` into ``out_dir``; return the rows and the printed summary.
 
@@ -320,11 +358,17 @@ def run_sweep(
     replaced; files of runs it no longer names stay but are not read by the summary or
     ``undulate plot``). A run that blew up (outcome ``error``) is counted in ``failed`` with its
     reason, and recomputed by the next pass; its file is kept beside as ``<name>.h5.failed``.
+
+    Each run checkpoints into ``out_dir/checkpoints/<lineage id>/`` (``sweep.checkpoint_*``) and
+    a rerun continues an unfinished run from its newest checkpoint, with the same bits. With
+    ``extend`` the sweep may differ from the folder's in its time cap alone (``sweep.yaml`` is
+    replaced): each run continues from the state its shorter-capped run kept at its cap
+    (``checkpoint.final``), or from its newest checkpoint, instead of from the start.
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
     specs = sweep.specs(cache_dir)
-    check_sweep_dir(sweep, out, overwrite)
+    check_sweep_dir(sweep, out, overwrite, extend)
     n_workers = sweep.workers if workers is None else workers
     failed: list[tuple[str, str]] = []
     with contextlib.ExitStack() as stack:
@@ -333,6 +377,10 @@ def run_sweep(
         out.mkdir(parents=True, exist_ok=True)
         for p in clean_temp_files(out):
             echo(f"removed stale temporary file {p.name}")
+        ck_root = out / CHECKPOINT_DIR
+        for d in sorted(ck_root.iterdir()) if ck_root.is_dir() else ():
+            for p in clean_temp_files(d) if d.is_dir() else ():
+                echo(f"removed stale temporary file {d.name}/{p.name}")
         write_text_atomic(out / SWEEP_FILE, _sweep_yaml(sweep))
         done, todo = _scan(specs, out, echo)
         skipped = len(done)
@@ -343,7 +391,11 @@ def run_sweep(
         )
         if todo:
             _prepare_packings(ex, todo, echo)
-        futures = {ex.submit(execute, s.to_dict(), str(out / s.filename)): s for s in todo}
+        futures = {
+            ex.submit(execute, s.to_dict(), str(out / s.filename),
+                      checkpoint=sweep.checkpointing(out, s), resume=True): s
+            for s in todo
+        }  # fmt: skip
         bar = _bar(len(specs), skipped, progress)
         try:
             for fut in cf.as_completed(futures):
@@ -382,19 +434,25 @@ def run_sweep(
 
 
 SWEEP_FILE = "sweep.yaml"
+CHECKPOINT_DIR = "checkpoints"
 
 
 def _sweep_yaml(sweep: Sweep) -> str:
     return yaml.safe_dump(sweep.as_dict(), sort_keys=False)
 
 
-def _settings(d: Mapping[str, Any]) -> dict[str, Any]:
-    """What makes two sweeps the same: everything but the worker count (it changes no result)."""
-    return {k: v for k, v in d.items() if k != "workers"}
+def _settings(d: Mapping[str, Any], extend: bool = False) -> dict[str, Any]:
+    """What makes two sweeps the same: everything but the worker count and the checkpoints (they
+    change no result), and with ``extend`` the time cap."""
+    ignored = {"workers", "checkpoint", *(("time_cap",) if extend else ())}
+    return {k: v for k, v in d.items() if k not in ignored}
 
 
-def check_sweep_dir(sweep: Sweep, out: Path, overwrite: bool = False) -> None:
-    """Raise :class:`SweepError` if ``out`` already holds a sweep with other settings."""
+def check_sweep_dir(
+    sweep: Sweep, out: Path, overwrite: bool = False, extend: bool = False
+) -> None:
+    """Raise :class:`SweepError` if ``out`` already holds a sweep with other settings (with
+    ``extend``, a sweep that differs in its time cap alone is accepted)."""
     path = out / SWEEP_FILE
     if overwrite or not path.exists():
         return
@@ -404,12 +462,14 @@ def check_sweep_dir(sweep: Sweep, out: Path, overwrite: bool = False) -> None:
         raise SweepError(
             f"{path}: unreadable ({exc}); pass --overwrite to replace it, or use a new --out"
         ) from None
-    a, b = _settings(old.as_dict()), _settings(sweep.as_dict())
+    a, b = _settings(old.as_dict(), extend), _settings(sweep.as_dict(), extend)
     if a != b:
         diff = ", ".join(f"{k}: {a.get(k)!r} -> {b.get(k)!r}" for k in b if a.get(k) != b.get(k))
+        hint = "; --extend accepts a change of time_cap alone" if not extend else ""
         raise SweepError(
             f"{out} holds another sweep ({diff}); use a new --out, or pass --overwrite to "
             "replace its sweep.yaml (its other runs are then kept but not summarised or plotted)"
+            + hint
         )
 
 
