@@ -8,6 +8,11 @@ byte, and every root attribute except those that record when and how fast the ru
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import h5py
@@ -18,6 +23,7 @@ from agents.cli import main
 from agents.sweeps import checkpoint as ckpt
 from agents.sweeps.run import RunInterrupted, RunSpec, execute
 
+ROOT = Path(__file__).resolve().parent.parent
 DT = 3.2e-6  # the small preset's time step
 #: Root attributes that say when and how fast a run went, or how often it was resumed.
 TIMING = {"created", "wall_time_s", "particle_steps_per_s", "packing_wall_time_s", "resumes_json"}
@@ -285,3 +291,29 @@ def test_a_sweep_extends_to_a_longer_cap_from_its_runs_final_states(
     assert resumes(out / spec.filename)[0]["step"] == ckpt.steps_of(0.02, DT)
     assert not resumes(fresh / spec.filename)
     assert_same_run(fresh / spec.filename, out / spec.filename)
+
+
+def test_cli_killed_with_sigkill_resumes_bitwise(spec, tmp_path) -> None:
+    longer = RunSpec(**{**spec.to_dict(), "time_cap": 0.2})
+    whole = tmp_path / "whole.h5"
+    execute(longer, whole)
+    cut = tmp_path / "cut.h5"
+    folder = tmp_path / "cut.checkpoints"
+    cmd = [sys.executable, "-m", "agents.cli", *_cli(longer, cut, "--checkpoint-every", "0.01")]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not ckpt.checkpoints(folder) and time.monotonic() < deadline:
+            assert proc.poll() is None, "the run ended before it could be killed"
+            time.sleep(0.01)
+        assert proc.poll() is None, "the run ended before it could be killed"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # as a crash or the end of a session would
+        proc.wait()
+    assert not cut.exists()
+    newest = ckpt.checkpoints(folder)[0][0]
+    assert main(_cli(longer, cut, "--checkpoint-every", "0.01", "--resume")) == 0
+    assert [r["step"] for r in resumes(cut)] == [newest]
+    assert_same_run(whole, cut)

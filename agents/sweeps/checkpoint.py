@@ -3,9 +3,10 @@ interruption and a finished one can be extended to a longer time cap.
 
 A checkpoint is one HDF5 file, ``ckpt-<step>.h5`` in the run's checkpoint folder, written
 atomically: a complete :mod:`dem_core.storage.snapshot` of the simulation (``/system``,
-``/state``: it loads with :func:`dem_core.load_snapshot`) plus a group ``/run`` with everything the
-run itself has accumulated at that step: the intruder and near-intruder series sampled so far,
-the kernel's per-step log of the intruder, the jam detector and the policy. The run's
+``/state``: it loads with :func:`dem_core.storage.io.load_snapshot`) plus a group ``/run`` with
+everything the run itself has accumulated at that step: the intruder and near-intruder series
+sampled so far, the kernel's per-step log of the intruder, the jam detector and the policy. The
+run's
 settings are stored with it (``spec_json``) and each part carries a SHA-256 of its content, so a
 damaged file is detected and skipped, never resumed from.
 

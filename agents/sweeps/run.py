@@ -52,7 +52,7 @@ from dem_core.measurement import observables as obs
 from dem_core.preparation.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
 from dem_core.preparation.packing import PackingProtocol
 from dem_core.storage import h5md
-from dem_core.support.files import write_hdf5_atomic
+from dem_core.support.files import clean_temp_files, write_hdf5_atomic
 from dem_core.support.hashing import content_hash, json_hash, to_json
 from dem_core.support.schema import check_arguments
 
@@ -284,6 +284,8 @@ def execute(
     phi = spec.packing_fraction
     cap_steps = ckpt.steps_of(spec.time_cap, cfg.time_step)
     identity = spec.identity()
+    if ck is not None and Path(ck.directory).is_dir():
+        clean_temp_files(ck.directory)  # a checkpoint half-written by a process that died
     start = ckpt.latest(ck.directory, identity, cap_steps) if resume and ck else None
     t_wall0 = time.perf_counter()
     if start is None:
