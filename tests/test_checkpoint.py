@@ -226,6 +226,10 @@ def test_cli_resume(spec, tmp_path, capsys) -> None:
     whole = tmp_path / "whole.h5"
     assert main(_cli(spec, whole, "--no-checkpoint")) == 0
     assert not (tmp_path / "whole.checkpoints").exists()
+    # by default (every 10 wall-clock minutes) a short run leaves no checkpoint folder behind
+    assert main(_cli(spec, tmp_path / "default.h5")) == 0
+    assert not (tmp_path / "default.checkpoints").exists()
+    assert_same_run(whole, tmp_path / "default.h5")
     cut = tmp_path / "cut.h5"
     ck = ckpt.Checkpointing(directory=str(tmp_path / "cut.checkpoints"), every=0.01, minutes=None)
     with pytest.raises(Killed):  # the CLI's default folder, as if an earlier command died

@@ -2,7 +2,7 @@
 interruption and a finished one can be extended to a longer time cap.
 
 A checkpoint is one HDF5 file, ``ckpt-<step>.h5`` in the run's checkpoint folder, written
-atomically: a complete :mod:`dem_core.storage.snapshot` of the simulation (``/system``,
+atomically: a complete :mod:`dem_core.storage.io` snapshot of the simulation (``/system``,
 ``/state``: it loads with :func:`dem_core.storage.io.load_snapshot`) plus a group ``/run`` with
 everything the run itself has accumulated at that step: the intruder and near-intruder series
 sampled so far, the kernel's per-step log of the intruder, the jam detector and the policy. The
@@ -34,9 +34,9 @@ from typing import Any
 import h5py
 import numpy as np
 
+from dem_core import Simulation
 from dem_core.configuration.config import ConfigError
-from dem_core.engine.simulation import Simulation
-from dem_core.storage.snapshot import SnapshotError, read_snapshot, save_snapshot
+from dem_core.storage.io import SnapshotError, read_snapshot, save_snapshot
 from dem_core.support.hashing import content_hash, json_hash, to_json
 from dem_core.support.schema import check_arguments
 

@@ -331,8 +331,7 @@ def execute(
     jam = M.JamDetector(spec.jam_window, spec.jam_min_progress, 1.0 if target_x >= x0 else -1.0)
     jam.reset(t0, x0)
     if start is not None:
-        for name, value in start.scalars["jam"].items():
-            setattr(jam, name, value)
+        jam.restore(start.scalars["jam"])
 
     def sample_intruder() -> None:
         x, y = sim.intruder_position
@@ -402,14 +401,13 @@ def execute(
         assert ck is not None
         scalars = {
             "step0": step0, "t0": t0, "x0": x0, "policy": policy.state(),
-            "jam": {"t_anchor": jam.t_anchor, "x_anchor": jam.x_anchor, "jammed": jam.jammed,
-                    "jammed_at": jam.jammed_at},
+            "jam": jam.state(),
             "wall_time_s": wall_before + (time.perf_counter() - t_run0),
             "packing_wall_time_s": packing_wall, "resumes": resumes,
             "code_version": code_version(), "time_cap": float(spec.time_cap),
         }  # fmt: skip
         ckpt.write(ck.directory, sim, k, identity, _series_arrays(intr),
-                   _contact_arrays(cont), sim.workspace.driven_log, scalars)  # fmt: skip
+                   _contact_arrays(cont), sim.workspace.driven_log.copy(), scalars)  # fmt: skip
         written.append(k)
         ckpt.prune(ck.directory, ck.keep)
         last_wall = time.perf_counter()
@@ -426,6 +424,7 @@ def execute(
         sample_contacts()
         sim.reset_driven_log()  # the kernel's per-step log of the intruder covers the run alone
     else:
+        # the kernel's raw log, bit for bit
         sim.workspace.driven_log[:] = start.driven_log
     k = sim.state.step - step0
     k_last = k  # the step of the last checkpoint (or of the start)

@@ -70,6 +70,18 @@ class JamDetector:
         self.t_anchor, self.x_anchor = t, float(x)
         self.jammed, self.jammed_at = False, None
 
+    def state(self) -> dict:
+        """The detector's memory (JSON-able), for a run checkpoint."""
+        return {"t_anchor": self.t_anchor, "x_anchor": self.x_anchor, "jammed": self.jammed,
+                "jammed_at": self.jammed_at}  # fmt: skip
+
+    def restore(self, state: dict) -> None:
+        """Take up where :meth:`state` left off."""
+        self.t_anchor, self.x_anchor = float(state["t_anchor"]), float(state["x_anchor"])
+        self.jammed = bool(state["jammed"])
+        at = state["jammed_at"]
+        self.jammed_at = None if at is None else float(at)
+
     def update(self, t: float, x: float) -> bool:
         """Feed one sample; whether the intruder is jammed now.
 
