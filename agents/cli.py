@@ -146,7 +146,9 @@ _MEANINGS: dict[str, tuple[str, str]] = {
     "preset": ("", "preset or config file"), "packing_fraction": ("-", "packing fraction phi"),
     "omega": ("rad/s", "drive angular frequency"), "F0": ("N", "drive amplitude"),
     "seed": ("", "packing seed"), "policy": ("", "forcing policy"),
-    "basal_rule": ("", "basal friction rule"), "packing_basal_rule": ("", "rule of the packing"),
+    "basal_rule": ("", "basal friction rule"),
+    "intruder_basal_rule": ("", "the intruder's basal friction rule"),
+    "packing_basal_rule": ("", "rule of the packing"),
     "initial_speed": ("m/s", "intruder's initial velocity along +x"),
     "outcome": ("", "reached x_f, jammed, time_cap or error"),
     "reduced_domain": ("", "not the paper's box (a reduced domain)"),
@@ -270,6 +272,7 @@ def _run(args: argparse.Namespace) -> int:
             jam_window=args.jam_window, jam_min_progress=args.jam_min_progress,
             packing_protocol=protocol, cache_dir=args.cache_dir,
             basal_rule=args.basal_rule, packing_basal_rule=args.packing_basal_rule,
+            intruder_basal_rule=args.intruder_basal_rule,
             initial_speed=args.initial_speed, sample_every=args.sample_every,
             contact_every=args.contact_every,
         )  # fmt: skip
@@ -473,6 +476,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="basal friction rule: coulomb (default, dt-independent), stop (the paper's sentence "
         "as written), stop_end_of_step, coulomb_before_drive (the hold tested before the drive "
         "is added); described in `python -m pydoc dem_core.engine.integrator`",
+    )  # fmt: skip
+    s.add_argument(
+        "--intruder-basal-rule", default=None, choices=BASAL_RULES,
+        help="the intruder's own basal rule (default: --basal-rule for every body), e.g. "
+        "--basal-rule stop --intruder-basal-rule coulomb",
     )  # fmt: skip
     s.add_argument(
         "--packing-basal-rule", default=None, choices=BASAL_RULES,

@@ -288,6 +288,8 @@ class EpisodeLogic:
             "n_clipped_actions": int(self.n_clipped),
             "elapsed_steps": int(self.elapsed_steps),
             "basal_rule": self.spec.config.basal_friction.rule,
+            "intruder_basal_rule": self.spec.config.basal_friction.intruder_rule
+            or self.spec.config.basal_friction.rule,
         }
 
 

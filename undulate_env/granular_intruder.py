@@ -248,6 +248,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State) |
     | `warmup_omega` | **float** | preset drive ω (100 rad/s) | rad/s, the reference sinusoid of the warm-up |
     | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"`, `"coulomb_before_drive"` (the hold tested before the drive is added; docs/model.md) |
+    | `intruder_basal_rule` | **str** | `None` (the basal rule for every body) | the intruder's own basal rule, one of the same names: e.g. grains under `"stop"` and the intruder under `"coulomb"` |
 
     ## Vector env
     `gym.make_vec("GranularIntruder-v1", num_envs=N)` gives `undulate_env.vector.

@@ -80,6 +80,7 @@ class TaskSpec:
     cache_dir: str | None = None
     target_x: float | None = None
     basal_rule: str | None = None
+    intruder_basal_rule: str | None = None
     energy_measure: str = "dissipated"
     resting_power: float | None = None
     warmup_time: float = 0.0
@@ -107,10 +108,14 @@ class TaskSpec:
             cfg = dataclasses.replace(
                 cfg, basal_friction=dataclasses.replace(cfg.basal_friction, rule=self.basal_rule)
             )
+        if self.intruder_basal_rule is not None:  # the intruder's own rule, packings too
+            cfg = dataclasses.replace(cfg, basal_friction=dataclasses.replace(
+                cfg.basal_friction, intruder_rule=self.intruder_basal_rule))  # fmt: skip
         if cfg.box is None or cfg.intruder is None:
             raise ValueError("preset: needs a box and an intruder")
         resolved("config", cfg)
         resolved("basal_rule", cfg.basal_friction.rule)
+        resolved("intruder_basal_rule", cfg.basal_friction.intruder_rule)
         resolved("packing_fraction", float(resolve_packing_fraction(cfg, self.packing_fraction)))
         if self.F0 is None:
             if not cfg.drive.F0 > 0:
@@ -291,6 +296,7 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "max_episode_steps": {"lo": 1},
     "cache_dir": {"path": True},
     "basal_rule": {"choices": BASAL_RULES},
+    "intruder_basal_rule": {"choices": BASAL_RULES},
     "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
     "energy_measure": {"choices": ENERGY_MEASURES},
     "resting_power": {"lo": 0.0},

@@ -54,6 +54,8 @@ OPTION_OF = {
     "jam_window": "--jam-window", "jam_min_progress": "--jam-min-progress",
     "packing_protocol": "--packing-protocol", "basal_rule": "--basal-rule",
     "packing_basal_rule": "--packing-basal-rule", "initial_speed": "--initial-speed",
+    "intruder_basal_rule": "--intruder-basal-rule", "sample_every": "--sample-every",
+    "contact_every": "--contact-every",
 }  # fmt: skip
 
 

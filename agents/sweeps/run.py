@@ -74,6 +74,7 @@ _LATER_FIELDS: dict[str, Any] = {
     "packing_basal_rule": None,
     "packing_time_step": None,
     "initial_speed": 0.0,
+    "intruder_basal_rule": None,
 }
 
 _INTRUDER_SERIES = ("time", "x", "y", "vx", "vy", "fhx", "fhy", "fcx", "fcy", "frx", "fry")
@@ -113,6 +114,8 @@ class RunSpec:
     packing_basal_rule: str | None = None
     packing_time_step: float | None = None
     initial_speed: float = 0.0
+    #: the intruder's own basal rule (None: ``basal_rule`` for every body)
+    intruder_basal_rule: str | None = None
 
     def __post_init__(self) -> None:
         # Checked here, before any packing is built, so that a bad value fails in milliseconds
@@ -155,6 +158,8 @@ class RunSpec:
         """Deterministic readable id: preset, phi, F0, omega, policy, seed, a hash of the rest."""
         preset = re.sub(r"[^A-Za-z0-9.-]+", "_", Path(self.preset).stem)
         rule = "" if self.basal_rule == "coulomb" else f"_{self.basal_rule}"
+        if self.intruder_basal_rule is not None:
+            rule += f"_int-{self.intruder_basal_rule}"
         return (
             f"{preset}_phi{self.packing_fraction:g}_F{self.F0:g}_w{self.omega:g}_"
             f"{self.policy}{rule}_s{self.seed}_{self.key[:8]}"
@@ -173,17 +178,20 @@ class RunSpec:
         return f"{self.run_id}.h5"
 
     def config(self) -> SimulationConfig:
-        """The run's configuration: the preset, its overrides and the basal rule."""
+        """The run's configuration: the preset, its overrides and the basal rules."""
         overrides = copy.deepcopy(dict(self.overrides))
-        basal = {**overrides.get("basal_friction", {}), "rule": self.basal_rule}
+        basal = {**overrides.get("basal_friction", {}), "rule": self.basal_rule,
+                 "intruder_rule": self.intruder_basal_rule}  # fmt: skip
         overrides["basal_friction"] = basal
         return load_config(self.preset, overrides)
 
     def packing_config(self) -> SimulationConfig:
         """The configuration the packing is prepared (and cached) under."""
         cfg = self.config()
-        if self.packing_basal_rule is not None:
-            basal = dataclasses.replace(cfg.basal_friction, rule=self.packing_basal_rule)
+        if self.packing_basal_rule is not None:  # one rule for every body of the preparation
+            basal = dataclasses.replace(
+                cfg.basal_friction, rule=self.packing_basal_rule, intruder_rule=None
+            )
             cfg = dataclasses.replace(cfg, basal_friction=basal)
         if self.packing_time_step is not None:
             from dem_core.configuration.timestep import check_time_step
@@ -214,6 +222,7 @@ _RUN_RULES: dict[str, dict[str, Any]] = {
     "histogram_bins": {"lo": 1},
     "cache_dir": {"path": True},
     "basal_rule": {"choices": BASAL_RULES},
+    "intruder_basal_rule": {"choices": BASAL_RULES},
     "packing_basal_rule": {"choices": BASAL_RULES},
     "packing_time_step": {"lo": 0.0, "lo_open": True},
 }
@@ -234,14 +243,23 @@ def is_reduced_domain(cfg: SimulationConfig, packing_fraction: float) -> bool:
 
 
 def label(
-    reduced_domain: bool, time_capped: bool, time_cap: float, basal_rule: str = "coulomb"
+    reduced_domain: bool,
+    time_capped: bool,
+    time_cap: float,
+    basal_rule: str = "coulomb",
+    intruder_basal_rule: str | None = None,
 ) -> str:
     """Human-readable honesty label of a run."""
     parts = ["reduced domain (not the paper's box)" if reduced_domain else "paper domain"]
     if time_capped:
         parts.append(f"time-capped at {time_cap:g} s (did not finish)")
-    dt_note = "" if basal_rule == "coulomb" else " (dt-dependent)"
-    parts.append(f"basal rule {basal_rule}{dt_note}")
+    rules = (basal_rule,) if intruder_basal_rule is None else (basal_rule, intruder_basal_rule)
+    dt_note = "" if all(r == "coulomb" for r in rules) else " (dt-dependent)"
+    if intruder_basal_rule is None:
+        parts.append(f"basal rule {basal_rule}{dt_note}")
+    else:
+        parts.append(f"basal rule {basal_rule} (grains), {intruder_basal_rule} (intruder)"
+                     f"{dt_note}")  # fmt: skip
     return ", ".join(parts)
 
 
@@ -296,7 +314,7 @@ def execute(
         packing_wall = time.perf_counter() - t_wall0
         # the packing may have been prepared under another rule or time step (it is at rest, at
         # step 0)
-        sim.set_basal_rule(spec.basal_rule)
+        sim.set_basal_rule(spec.basal_rule, spec.intruder_basal_rule)
         sim.set_time_step(cfg.time_step)
         if spec.initial_speed != 0.0:
             sim.state.vx[sim.system.intruder] = spec.initial_speed
@@ -312,7 +330,7 @@ def execute(
     target_x = float(cfg.intruder.target_x)
     basal = (
         float(b.mass[i]), system.gravity, float(b.basal_static[i]), float(b.basal_dynamic[i]),
-        system.speed_threshold, system.basal_rule,
+        system.speed_threshold, system.basal_rule_of_intruder,
     )  # fmt: skip
 
     policy = make_policy(spec.policy, spec.omega, spec.F0)
@@ -511,6 +529,7 @@ def execute(
         "seed": int(spec.seed),
         "policy": spec.policy,
         "basal_rule": spec.basal_rule,
+        "intruder_basal_rule": spec.intruder_basal_rule or spec.basal_rule,
         "packing_basal_rule": spec.packing_basal_rule or spec.basal_rule,
         "packing_time_step": float(spec.packing_time_step or cfg.time_step),
         "initial_speed": float(spec.initial_speed),
@@ -521,7 +540,7 @@ def execute(
         "time_cap": float(spec.time_cap),
         "time_capped": bool(capped),
         "paper_configuration": bool(not reduced and not capped and outcome != M.ERROR),
-        "label": label(reduced, capped, spec.time_cap, spec.basal_rule),
+        "label": label(reduced, capped, spec.time_cap, spec.basal_rule, spec.intruder_basal_rule),
         "box": [cfg.box.length_x, cfg.box.length_y],
         "_system_box": system.box,  # the walls, for the H5MD box (not a root attribute)
         "n_bodies": int(system.n),
@@ -721,7 +740,7 @@ def _read_parts(f: h5py.File) -> dict[str, dict[str, Any]]:
 # ------------------------------------------------------------------------------ reading
 SUMMARY_COLUMNS = (
     "run_id", "preset", "packing_fraction", "omega", "F0", "seed", "policy", "basal_rule",
-    "packing_basal_rule", "initial_speed", "outcome",
+    "intruder_basal_rule", "packing_basal_rule", "initial_speed", "outcome",
     "reduced_domain", "time_cap", "time_capped", "delta_s", "delta_s_path", "delta_x", "delta_t",
     "mean_velocity", "mean_velocity_path", "first_breakout_time", "unheld_fraction",
     "max_speed_per_step", "fast_sample_fraction", "n_bursts", "mean_burst_duration",

@@ -67,7 +67,10 @@ from .run import (
     validate_run_file,
 )
 
-_AXES = ("packing_fractions", "omegas", "F0", "seeds", "policies", "basal_rules")
+_AXES = (
+    "packing_fractions", "omegas", "F0", "seeds", "policies", "basal_rules",
+    "intruder_basal_rules",
+)  # fmt: skip
 _SCALARS = (
     "time_cap", "sample_every", "contact_every", "control_steps", "histogram_bins",
     "packing_basal_rule", "packing_time_step", "initial_speed",
@@ -95,6 +98,8 @@ class Sweep:
     policies: tuple[str, ...] = ("sinusoid",)
     #: basal rules (docs/model.md): an axis, so one sweep can put the rules side by side
     basal_rules: tuple[str, ...] = ("coulomb",)
+    #: the intruder's own rules, an axis too (not given: the run's basal rule for every body)
+    intruder_basal_rules: tuple[str, ...] = ()
     time_cap: float = 0.3
     sample_every: int = 125
     contact_every: int = 375
@@ -116,11 +121,12 @@ class Sweep:
     checkpoint_final: bool | None = None
 
     def specs(self, cache_dir: str | None = None) -> list[RunSpec]:
-        """The grid as run specs, in a deterministic order (rule, phi, F0, policy, omega, seed)."""
+        """The grid as run specs, in a deterministic order (rule, intruder rule, phi, F0, policy,
+        omega, seed)."""
         out: dict[str, RunSpec] = {}
-        for rule, phi, F0, policy, omega, seed in itertools.product(
-            self.basal_rules, self.packing_fractions, self.F0, self.policies, self.omegas,
-            self.seeds,
+        for rule, irule, phi, F0, policy, omega, seed in itertools.product(
+            self.basal_rules, self.intruder_basal_rules or (None,), self.packing_fractions, self.F0,
+            self.policies, self.omegas, self.seeds,
         ):  # fmt: skip
             spec = RunSpec(
                 packing_fraction=phi, omega=omega, F0=F0,
@@ -131,6 +137,7 @@ class Sweep:
                 overrides=dict(self.overrides), packing_protocol=dict(self.packing_protocol),
                 cache_dir=cache_dir, basal_rule=rule, packing_basal_rule=self.packing_basal_rule,
                 packing_time_step=self.packing_time_step, initial_speed=self.initial_speed,
+                intruder_basal_rule=irule,
             )  # fmt: skip
             out.setdefault(spec.run_id, spec)  # constant-angle runs ignore omega: one each
         return list(out.values())
@@ -139,7 +146,8 @@ class Sweep:
         return {
             "name": self.name,
             "preset": self.preset,
-            **{k: list(getattr(self, k)) for k in _AXES},
+            # an axis left empty is not given (the intruder's rules: one rule for every body)
+            **{k: list(getattr(self, k)) for k in _AXES if getattr(self, k)},
             **{k: getattr(self, k) for k in _SCALARS},
             "jam": {"window": self.jam_window, "min_progress": self.jam_min_progress},
             "overrides": dict(self.overrides),
@@ -168,6 +176,7 @@ _RULES: dict[str, dict[str, Any]] = {
     "seeds": {"lo": 0},
     "policies": {"choices": POLICIES},
     "basal_rules": {"choices": BASAL_RULES},
+    "intruder_basal_rules": {"choices": BASAL_RULES},
     "time_cap": {"lo": 0.0, "lo_open": True},
     "sample_every": {"lo": 1},
     "contact_every": {"lo": 1},

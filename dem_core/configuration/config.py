@@ -62,6 +62,7 @@ Count = Integer(0)
 PoissonRatio = Number(-1.0, 0.5, lo_open=True)
 Restitution = Number(0.0, 1.0, lo_open=True)
 Rule = Choice(BASAL_RULES)
+OptionalRule = Choice(BASAL_RULES, optional=True)
 
 
 def _non_empty(what: str) -> BeforeValidator:
@@ -149,6 +150,10 @@ class BasalFrictionConfig:
     gravity: NonNegative  # m/s^2
     spin_torque: Flag = False  # optional basal Coulomb torque (2/3) mu_d N r; off in the paper
     rule: Rule = "coulomb"  # one of BASAL_RULES
+    #: the intruder's own rule (None: ``rule``, one rule for every body). The paper's sentence
+    #: can then act on the grains while the intruder, for which its Table II gives a dynamic
+    #: coefficient only, keeps a Coulomb contact with the plate.
+    intruder_rule: OptionalRule = None
 
 
 @dataclass(frozen=True)
@@ -509,6 +514,9 @@ def config_to_dict(cfg: SimulationConfig) -> dict[str, Any]:
             "gravity": cfg.basal_friction.gravity,
             "spin_torque": cfg.basal_friction.spin_torque,
             "rule": cfg.basal_friction.rule,
+            # only when set: a config with one rule for every body keeps its dict (and hashes)
+            **({"intruder_rule": cfg.basal_friction.intruder_rule}
+               if cfg.basal_friction.intruder_rule is not None else {}),
         },
         "drive": {"F0": cfg.drive.F0, "omega": cfg.drive.omega},
         "time_step": cfg.time_step,

@@ -148,6 +148,8 @@ class System:
     speed_threshold: float = 5.0e-4
     spin_torque: bool = False
     basal_rule: str = "coulomb"  # a name in physics.basal.BASAL_RULES
+    #: the rule of the intruder kind's bodies (None: ``basal_rule``, one rule for every body)
+    intruder_basal_rule: str | None = None
     max_overlap_ratio: float = 0.4
     skin: float = 5.0e-4
     intruder: int = -1  # index of the driven body, -1 if none
@@ -158,6 +160,11 @@ class System:
     @property
     def n(self) -> int:
         return self.bodies.n
+
+    @property
+    def basal_rule_of_intruder(self) -> str:
+        """The basal rule the intruder kind's bodies run under."""
+        return self.basal_rule if self.intruder_basal_rule is None else self.intruder_basal_rule
 
     def with_(self, **changes) -> System:
         return replace(self, **changes)
@@ -229,6 +236,7 @@ def system_from_config(
         speed_threshold=bf.speed_threshold,
         spin_torque=bf.spin_torque,
         basal_rule=bf.rule,
+        intruder_basal_rule=bf.intruder_rule,
         max_overlap_ratio=cfg.numerics.max_overlap_ratio,
         skin=cfg.numerics.neighbor_skin,
         intruder=intruder,

@@ -23,7 +23,8 @@ cap |d xi|. The balance then closes up to the elastic energy error of the symple
 bounded oscillation of order dt F.v / 2 (its modified energy is conserved), with no drift.
 
 Basal friction (docs/model.md §4), after all in-plane forces F are known, with N = m g, by
-``basal_rule``:
+``basal_rule`` (the intruder kind's bodies by ``intruder_basal_rule``, which is the same rule
+unless the system sets one of its own):
 
 ``coulomb`` (BASAL_COULOMB, the default; independent of dt):
   |v| > v'            -> F += -mu_d N v/|v|                      (sliding)
@@ -85,6 +86,7 @@ import math
 import numba
 import numpy as np
 
+from ..configuration.system import INTRUDER as KIND_INTRUDER
 from ..physics.basal import (  # noqa: F401  (the rule indices, re-exported: the kernel's basal_rule)
     BASAL_COULOMB,
     BASAL_COULOMB_BEFORE_DRIVE,
@@ -538,7 +540,9 @@ def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
     x_ref, y_ref, ext_fx, ext_fy = state.x_ref, state.y_ref, state.ext_fx, state.ext_fy
     radius, mass, inertia, fixed = bodies.radius, bodies.mass, bodies.inertia, bodies.fixed
     mu_s, mu_d = bodies.basal_static, bodies.basal_dynamic
-    gravity, speed_threshold, basal_rule = params.gravity, params.speed_threshold, params.basal_rule
+    gravity, speed_threshold = params.gravity, params.speed_threshold
+    grain_rule, intruder_rule = params.basal_rule, params.intruder_basal_rule
+    kind = bodies.kind
     spin_torque, dt, driven = params.spin_torque, params.dt, params.driven
     half_skin_sq = 0.25 * params.skin * params.skin
     fx, fy, tz, visc = work.fx, work.fy, work.tz, work.visc
@@ -568,6 +572,7 @@ def strip_update(s, bounds, state, bodies, params, work, drive_x, drive_y, step)
         m_i = mass[i]
         normal_load = m_i * gravity
         speed = math.sqrt(vx[i] * vx[i] + vy[i] * vy[i])
+        basal_rule = intruder_rule if kind[i] == KIND_INTRUDER else grain_rule
         is_held, moves, vnx, vny, vbx, vby, fbx, fby, dissipated = basal_friction(
             basal_rule, vx[i], vy[i], speed, fx[i], fy[i], ex, ey, m_i, normal_load, mu_s[i],
             mu_d[i], speed_threshold, dt,

@@ -121,6 +121,7 @@ class Parameters(NamedTuple):
     gravity: float
     speed_threshold: float
     basal_rule: int  # index in basal.BASAL_RULES (integrator.BASAL_*)
+    intruder_basal_rule: int  # the same for the intruder kind's bodies (= basal_rule if unset)
     spin_torque: bool
     max_overlap_ratio: float
     skin: float
@@ -135,7 +136,9 @@ class Parameters(NamedTuple):
             c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
             c.wall_mu, system.box is not None, box_array(system.box), float(system.dt),
             float(system.gravity), float(system.speed_threshold),
-            basal_rule_index(system.basal_rule, "system.basal_rule"), bool(system.spin_torque),
+            basal_rule_index(system.basal_rule, "system.basal_rule"),
+            basal_rule_index(system.basal_rule_of_intruder, "system.intruder_basal_rule"),
+            bool(system.spin_torque),
             float(system.max_overlap_ratio), float(system.skin), int(system.intruder),
         )  # fmt: skip
 

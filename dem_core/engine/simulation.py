@@ -202,6 +202,8 @@ class Simulation:
         if not (math.isfinite(s.dt) and s.dt > 0):
             raise ValueError(f"dt = {s.dt!r}: must be finite and > 0")
         check_basal_rule(s.basal_rule, "system.basal_rule")
+        if s.intruder_basal_rule is not None:
+            check_basal_rule(s.intruder_basal_rule, "system.intruder_basal_rule")
         for name in ("x", "y", "vx", "vy", "omega"):
             a = getattr(st, name)
             if not np.all(np.isfinite(a)):
@@ -342,9 +344,14 @@ class Simulation:
         fx, fy = drive_force(self.state.drive, self.state.step, self.system.dt)
         return float(fx), float(fy)
 
-    def set_basal_rule(self, rule: str) -> None:
-        """Run the next steps under basal rule ``rule`` (a name in ``BASAL_RULES``)."""
-        self.system.basal_rule = check_basal_rule(rule, "basal_rule")
+    def set_basal_rule(self, rule: str, intruder_rule: str | None = None) -> None:
+        """Run the next steps under basal rule ``rule`` (a name in ``BASAL_RULES``), the intruder
+        kind's bodies under ``intruder_rule`` (None: ``rule`` too)."""
+        rule = check_basal_rule(rule, "basal_rule")
+        if intruder_rule is not None:
+            intruder_rule = check_basal_rule(intruder_rule, "intruder_basal_rule")
+        self.system.basal_rule = rule
+        self.system.intruder_basal_rule = intruder_rule
 
     def set_time_step(self, dt: float) -> None:
         """Run the next steps with time step ``dt`` (s). The drive's phase continues from the

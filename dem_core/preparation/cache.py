@@ -128,10 +128,17 @@ def key_payload(
     full = config_to_dict(cfg)
     config = {name: full[name] for name in KEY_SECTIONS}
     # rules that prepare the same packing bit for bit share it (no drive acts in a preparation)
+    bf = cfg.basal_friction
     config["basal_friction"] = {
         **config["basal_friction"],
-        "rule": preparation_rule(cfg.basal_friction.rule),
+        "rule": preparation_rule(bf.rule),
     }
+    # the intruder's own rule, where it prepares another packing than the grains' rule
+    config["basal_friction"].pop("intruder_rule", None)
+    if bf.intruder_rule is not None and preparation_rule(bf.intruder_rule) != preparation_rule(
+        bf.rule
+    ):
+        config["basal_friction"]["intruder_rule"] = preparation_rule(bf.intruder_rule)
     # The radii are concatenated in species order before the seeded shuffle, so the order of the
     # species matters although canonical JSON sorts mapping keys.
     config["species_order"] = list(cfg.grains.species)
@@ -229,7 +236,8 @@ def cached_packing(
         else:
             logger.debug("packing cache: hit %s", path)
             sim.system.metadata["config"] = cfg.name
-            sim.set_basal_rule(cfg.basal_friction.rule)  # it may have been built under a twin
+            # it may have been built under a twin
+            sim.set_basal_rule(cfg.basal_friction.rule, cfg.basal_friction.intruder_rule)
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()

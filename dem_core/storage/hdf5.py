@@ -46,6 +46,7 @@ _SYSTEM_SCALARS = (
     "speed_threshold",
     "spin_torque",
     "basal_rule",
+    "intruder_basal_rule",
     "max_overlap_ratio",
     "skin",
     "intruder",
@@ -108,6 +109,9 @@ def system_payload(system: System) -> tuple[dict[str, np.ndarray], dict[str, Any
         "speed_threshold": float(system.speed_threshold),
         "spin_torque": bool(system.spin_torque),
         "basal_rule": str(system.basal_rule),
+        # only when set, so that a one-rule system's snapshot (and its checksum) is as before
+        **({"intruder_basal_rule": str(system.intruder_basal_rule)}
+           if system.intruder_basal_rule is not None else {}),
         "max_overlap_ratio": float(system.max_overlap_ratio),
         "skin": float(system.skin),
         "intruder": int(system.intruder),
@@ -154,11 +158,15 @@ def write_scalars(group: h5py.Group, scalars: Mapping[str, Any], types: Mapping[
 
 #: Scalars added after files were first written, with the value every older file was made under.
 SCALAR_DEFAULTS: dict[str, Any] = {"basal_rule": "coulomb"}
+#: Scalars written only when set: absent, they are left out (their field takes its default).
+OPTIONAL_SCALARS = frozenset({"intruder_basal_rule"})
 
 
 def read_scalars(group: h5py.Group, names: dict[str, type]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, kind in names.items():
+        if name in OPTIONAL_SCALARS and name not in group.attrs:
+            continue
         if name in SCALAR_DEFAULTS and name not in group.attrs:
             out[name] = SCALAR_DEFAULTS[name]
         elif kind is object:
@@ -174,6 +182,7 @@ SYSTEM_SCALAR_TYPES: dict[str, type] = {
     "speed_threshold": float,
     "spin_torque": bool,
     "basal_rule": str,
+    "intruder_basal_rule": str,
     "max_overlap_ratio": float,
     "skin": float,
     "intruder": int,
@@ -215,6 +224,7 @@ def read_system_parts(group: h5py.Group) -> tuple[System, dict[str, np.ndarray],
         speed_threshold=scalars["speed_threshold"],
         spin_torque=scalars["spin_torque"],
         basal_rule=scalars["basal_rule"],
+        intruder_basal_rule=scalars.get("intruder_basal_rule"),
         max_overlap_ratio=scalars["max_overlap_ratio"],
         skin=scalars["skin"],
         intruder=scalars["intruder"],
