@@ -160,6 +160,12 @@ def test_a_finished_run_extends_to_a_longer_cap_bitwise(spec, tmp_path) -> None:
     execute(spec, short, checkpoint=ck)
     cap = ckpt.steps_of(spec.time_cap, DT)
     assert [k for k, _ in ckpt.checkpoints(ck.directory)] == [cap]
+    # the same cap again from its final state (as if its file were lost): only the cap's own
+    # sample is redone
+    again = tmp_path / "short_again.h5"
+    execute(spec, again, checkpoint=ck, resume=True)
+    assert resumes(again)[0]["step"] == cap
+    assert_same_run(short, again)
     extended = tmp_path / "extended.h5"
     execute(longer, extended, checkpoint=ck, resume=True)
     assert resumes(extended)[0]["step"] == cap  # the first 0.0301 s were not recomputed
@@ -185,6 +191,11 @@ def test_a_damaged_newest_checkpoint_is_skipped(spec, tmp_path, capsys) -> None:
     assert "skipped" in capsys.readouterr().err
     assert resumes(cut)[0]["step"] == 3125  # the older, intact one
     assert_same_run(whole, cut)
+    # every checkpoint damaged: refused, rather than starting the whole run again unasked
+    (only,) = ckpt.checkpoints(ck.directory)
+    only[1].write_bytes(only[1].read_bytes()[:2000])  # truncated
+    with pytest.raises(ckpt.CheckpointError, match="none of the 1 checkpoint"):
+        execute(spec, tmp_path / "again.h5", checkpoint=ck, resume=True)
 
 
 def test_resume_with_other_settings_is_refused_and_names_them(spec, tmp_path) -> None:
@@ -319,5 +330,36 @@ def test_cli_killed_with_sigkill_resumes_bitwise(spec, tmp_path) -> None:
     assert not cut.exists()
     newest = ckpt.checkpoints(folder)[0][0]
     assert main(_cli(longer, cut, "--checkpoint-every", "0.01", "--resume")) == 0
+    assert [r["step"] for r in resumes(cut)] == [newest]
+    assert_same_run(whole, cut)
+
+
+def test_cli_sigterm_checkpoints_exits_3_and_resumes_bitwise(spec, tmp_path) -> None:
+    longer = RunSpec(**{**spec.to_dict(), "time_cap": 0.2})
+    whole = tmp_path / "whole.h5"
+    execute(longer, whole)
+    cut = tmp_path / "cut.h5"
+    folder = tmp_path / "cut.checkpoints"
+    cmd = [sys.executable, "-m", "agents.cli", *_cli(longer, cut, "--checkpoint-every", "0.05")]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not ckpt.checkpoints(folder) and time.monotonic() < deadline:  # the run is going
+            assert proc.poll() is None, "the run ended before it could be stopped"
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 3, err
+    assert "--resume" in err.decode()
+    assert not cut.exists()
+    newest = ckpt.checkpoints(folder)[0][0]  # written at the first step boundary after SIGTERM
+    assert f"stopped at step {newest}" in err.decode()
+    assert main(_cli(longer, cut, "--checkpoint-every", "0.05", "--resume")) == 0
     assert [r["step"] for r in resumes(cut)] == [newest]
     assert_same_run(whole, cut)

@@ -246,16 +246,20 @@ def latest(
 
     Damaged files are skipped with a warning (``warn(line)``, default stderr). Raises
     :class:`CheckpointError` if the newest intact checkpoint was made with other settings (it
-    names them), or if every checkpoint lies beyond the cap (a shorter cap than one already run:
-    the run's result is then the one of that shorter cap, computed afresh).
+    names them), if every checkpoint lies beyond the cap (a shorter cap than one already run:
+    the run's result is then the one of that shorter cap, computed afresh), or if there are
+    checkpoints and none of them can be read (rather than silently starting hours of work again).
     """
     warn = warn or (lambda line: print(line, file=sys.stderr))
     beyond: int | None = None
-    for k, path in checkpoints(directory):
+    found = checkpoints(directory)
+    unreadable = 0
+    for k, path in found:
         try:
             loaded = read(path)
         except SnapshotError as exc:
             warn(f"checkpoint {path.name}: skipped: {exc}")
+            unreadable += 1
             continue
         diff = differences(loaded.spec, spec_identity)
         if diff:
@@ -269,6 +273,11 @@ def latest(
             beyond = k if beyond is None else beyond
             continue
         return loaded
+    if found and unreadable == len(found):
+        raise CheckpointError(
+            f"--resume: none of the {len(found)} checkpoint(s) in {directory} can be read (see "
+            "the lines above); move them away to start this run from the beginning"
+        )
     if beyond is not None:
         raise CheckpointError(
             f"--resume: every checkpoint in {directory} lies beyond this run's time cap (the "
