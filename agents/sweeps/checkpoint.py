@@ -83,7 +83,7 @@ class Checkpointing:
     final: bool | None = None
 
     def __post_init__(self) -> None:
-        for name, value in check_arguments(self, _RULES, ConfigError, "checkpoint: ").items():
+        for name, value in check_arguments(self, _RULES, ConfigError, "checkpoint").items():
             object.__setattr__(self, name, value)
 
     @classmethod
