@@ -36,3 +36,4 @@ jam:
   window: 2.0                       # s: jammed if x has not advanced by min_progress in this time
   min_progress: 1.0e-4              # m (0.1 mm: 5e-5 m/s, below the paper's slowest <V>)
 workers: 2
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

@@ -17,3 +17,4 @@ F0: [0.8]
 omegas: [20]
 time_cap: 1.0
 jam: {window: 1.0, min_progress: 1.0e-5}
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

@@ -18,3 +18,4 @@ time_cap: 0.5
 jam: {window: 0.5, min_progress: 1.0e-5}
 overrides: {time_step: 1.6e-6}
 packing_time_step: 3.2e-6
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

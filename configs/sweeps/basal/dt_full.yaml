@@ -15,3 +15,4 @@ omegas: [125]
 basal_rules: [stop, stop_end_of_step, coulomb]
 time_cap: 0.5
 jam: {window: 0.5, min_progress: 1.0e-5}
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

@@ -17,3 +17,4 @@ packing_time_step: 3.2e-6
 sample_every: 1250
 contact_every: 6250
 control_steps: 1250
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

@@ -16,3 +16,4 @@ omegas: [10, 125, 1000]
 basal_rules: [stop]
 time_cap: 1.0
 jam: {window: 1.0, min_progress: 1.0e-5}
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

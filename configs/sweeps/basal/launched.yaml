@@ -16,3 +16,4 @@ basal_rules: [stop]
 initial_speed: 0.01
 time_cap: 0.5
 jam: {window: 0.5, min_progress: 1.0e-5}
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

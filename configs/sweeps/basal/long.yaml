@@ -15,3 +15,4 @@ omegas: [125]
 basal_rules: [stop]
 time_cap: 10.0
 jam: {window: 2.0, min_progress: 1.0e-5}
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

@@ -16,3 +16,4 @@ omegas: [1000]
 basal_rules: [stop]
 time_cap: 0.3
 jam: {window: 0.3, min_progress: 1.0e-5}
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

@@ -18,3 +18,4 @@ jam:
   window: 0.2                 # s
   min_progress: 2.0e-5        # m: < 0.1 mm/s over 0.2 s counts as jammed
 workers: 1
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap

@@ -16,3 +16,4 @@ jam:
   window: 0.1                 # s: a jam is declared when x advanced < 20 um in 0.1 s
   min_progress: 2.0e-5
 workers: 1
+checkpoint: {every: 0.1, minutes: 10, final: true}   # resumable mid-run; --extend continues to a longer cap
