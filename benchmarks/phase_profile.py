@@ -48,7 +48,9 @@ import dem_core  # noqa: E402
 import undulate_env  # noqa: E402, F401  (registration)
 from dem_core.engine import integrator as ig  # noqa: E402
 from dem_core.engine.kernel import BodyArrays, StateArrays  # noqa: E402
+from dem_core.engine.kernel import advance_batch as kernel_advance_batch  # noqa: E402
 from dem_core.support.jit import njit  # noqa: E402
+from undulate_env import vector  # noqa: E402
 
 
 @njit
@@ -179,13 +181,15 @@ def env_round(num_envs: int | None, env_steps: int) -> dict[str, float]:
         env.reset(seed=0)
         env.action_space.seed(0)
         env.step(env.action_space.sample())
-        inner = env.unwrapped if hasattr(env, "unwrapped") else env
-        inner._advance = timed(inner._advance)
+        vector.advance_batch = timed(kernel_advance_batch)  # the batched kernel call of a step
         n_envs = num_envs
     kernel[0] = 0.0
     t0 = time.perf_counter()
-    for _ in range(env_steps):
-        env.step(env.action_space.sample())
+    try:
+        for _ in range(env_steps):
+            env.step(env.action_space.sample())
+    finally:
+        vector.advance_batch = kernel_advance_batch
     total = time.perf_counter() - t0
     env.close()
     return {

@@ -25,8 +25,8 @@ def test_default_time_step_and_frame_skip_are_the_presets() -> None:
 def test_a_time_step_keeps_the_control_interval_and_the_packings() -> None:
     base = gym.make("GranularIntruder-v1", max_episode_steps=3)
     other = gym.make("GranularIntruder-v1", max_episode_steps=3, time_step=LARGER)
-    _, info_b = base.reset(seed=9)
-    _, info_o = other.reset(seed=9)
+    base.reset(seed=9, options={"packing": 1})
+    other.reset(seed=9, options={"packing": 1})
     ub, uo = base.unwrapped, other.unwrapped
     assert uo.task.frame_skip == 320
     assert uo.dt == pytest.approx(ub.dt, rel=1e-12)  # the same 2 ms control interval
@@ -35,7 +35,6 @@ def test_a_time_step_keeps_the_control_interval_and_the_packings() -> None:
     assert uo.task.config == ub.task.config
     assert packing_template(uo.task, 1) is packing_template(ub.task, 1)
     assert packing_template(uo.task, 1).system.dt == 3.2e-6
-    assert uo._episode.packing_seed == ub._episode.packing_seed == 1
     start = uo.sim.time
     other.step(np.array([0.0], dtype=np.float32))
     assert uo.sim.time - start == pytest.approx(CONTROL_INTERVAL, rel=1e-12)

@@ -161,6 +161,9 @@ FIELD_WRITES = {
     ("agents/rl/ppo_study.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
     ("agents/rl/train.py", "training"): "SB3 VecNormalize's switch: a resumed training updates it",
     ("benchmarks/throughput.py", "*"): "the benchmark's own result records (Window)",
+    ("benchmarks/phase_profile.py", "run"): "a timing wrapper on the profiled env's own sim",
+    ("benchmarks/phase_profile.py", "advance_batch"): "a timing wrapper on the vector env's "
+    "kernel call, put back after the timed window",
 }
 
 
