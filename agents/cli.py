@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from dem_core.configuration.config import BASAL_RULES
+from dem_core.support.schema import MAX_SEED
 
 from .common.cli_args import OneLineParser, integer, number
 
@@ -382,7 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="drive angular frequency, rad/s (default 125)")
     s.add_argument("--F0", type=number(0, unit="N"), default=0.8,
                    help="drive amplitude, N (default 0.8)")
-    s.add_argument("--seed", type=integer(0), default=0, help="packing seed (default 0)")
+    s.add_argument("--seed", type=integer(0, MAX_SEED), default=0,
+                   help="packing seed (default 0)")
     s.add_argument("--policy", default="sinusoid", choices=("sinusoid", "constant", "after_jam"),
                    help="forcing policy (default sinusoid: the paper's Eq. 3)")
     s.add_argument("--time-cap", type=number(0, lo_open=True, unit="s"), default=0.3,

@@ -3,6 +3,7 @@ value of each kind, for every input; and the hostile-user cases they were writte
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import json
@@ -428,3 +429,23 @@ def test_the_committed_schemas_are_current() -> None:
             continue
         committed = json.loads((ROOT / "docs" / "schemas" / f"{kind}.schema.json").read_text())
         assert committed == json.loads(json.dumps(make())), f"regenerate docs/schemas/{kind}"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "smoke", "--set", "n_envs=1", "--set", "hyperparameters.n_steps=1"],
+         "hyperparameters.n_steps: n_steps x n_envs = 1 x 1; must be > 1"),
+        (["train", "smoke", "--set", "hyperparameters.batch_size=1"],
+         "hyperparameters.batch_size: got 1; must be > 1 with normalize_advantage"),
+        (["train", "smoke", "--seed", str(2**63)], "--seed: got '9223372036854775808'; must be"),
+        (["train", "smoke", "--set", f"seed={2**64}"], "seed: got 18446744073709551616; must be"),
+        (["run", "--seed", str(2**64)], "--seed: got '18446744073709551616'; must be an integer"),
+    ],
+)  # fmt: skip
+def test_what_sb3_or_numpy_would_crash_on_is_one_line(tmp_path, capsys, argv, message) -> None:
+    with contextlib.suppress(SystemExit):  # argparse's own errors exit
+        assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()

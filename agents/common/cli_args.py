@@ -46,16 +46,19 @@ def number(
     return parse
 
 
-def integer(lo: int | None = 0) -> Callable[[str], int]:
-    """An argparse ``type``: an integer >= lo."""
-    need = "an integer" + ("" if lo is None else f" >= {lo}")
+def integer(lo: int | None = 0, hi: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type``: an integer >= lo (and <= hi)."""
+    if hi is not None:
+        need = f"an integer in [{lo}, {hi}]" if lo is not None else f"an integer <= {hi}"
+    else:
+        need = "an integer" + ("" if lo is None else f" >= {lo}")
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"got {text!r}; must be {need}") from None
-        if lo is not None and value < lo:
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
             raise argparse.ArgumentTypeError(f"got {text!r}; must be {need}")
         return value
 

@@ -455,6 +455,8 @@ def evaluate_model(
 
 # ------------------------------------------------------------------------------ CLI
 def build_parser() -> argparse.ArgumentParser:
+    from dem_core.support.schema import MAX_SEED
+
     from ..common.cli_args import OneLineParser, integer
 
     p = OneLineParser(prog="python -m agents.rl.leaderboard", description=__doc__.splitlines()[0])
@@ -465,7 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--packings", type=integer(0), nargs="+", default=list(TRAIN_PACKINGS))
     t.add_argument("--workers", type=integer(0), default=1)
     t.add_argument("--scheduler", default=None, help="address of a Dask scheduler")
-    t.add_argument("--seed", type=integer(0), default=0)
+    t.add_argument("--seed", type=integer(0, MAX_SEED), default=0)
     e = sub.add_parser("evaluate", help="the leaderboard's episodes on held-out packings")
     e.add_argument("--tune", default=None, help="a tune --out directory")
     e.add_argument("--csv", required=True)

@@ -45,6 +45,7 @@ from pydantic import BeforeValidator, Discriminator, Tag
 from dem_core.configuration.presets import PresetError, names, resolve
 from dem_core.measurement.jam import EPISODE_OUTCOMES, REACHED
 from dem_core.support.schema import (
+    MAX_SEED,
     AnyMapping,
     Choice,
     Flag,
@@ -161,7 +162,7 @@ class TrainConfig(Strict):
     """A training file (``configs/ppo/*.yaml``), after its ``--set`` overrides."""
 
     env_id: Choice(ENV_IDS) = "GranularIntruder-v0"  # type: ignore[valid-type]
-    seed: Integer(0) = 0  # type: ignore[valid-type]
+    seed: Integer(0, MAX_SEED) = 0  # type: ignore[valid-type]
     n_envs: Integer(1) = 8  # type: ignore[valid-type]
     n_timesteps: Integer(1) = 10_000  # type: ignore[valid-type]
     policy: Choice(("MlpPolicy",)) = "MlpPolicy"  # type: ignore[valid-type]
@@ -185,6 +186,16 @@ def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{path}: got {shown(raw)}; the config must be a mapping")
     checked = validate(TrainConfig, raw, ConfigError)
+    hp = checked.hyperparameters
+    if hp.normalize_advantage:  # PPO normalises the advantages over a rollout and a minibatch
+        if hp.n_steps * checked.n_envs < 2:
+            raise ConfigError(
+                f"hyperparameters.n_steps: n_steps x n_envs = {hp.n_steps} x {checked.n_envs}; "
+                "must be > 1 with normalize_advantage"
+            )
+        if hp.batch_size < 2:
+            raise ConfigError(f"hyperparameters.batch_size: got {hp.batch_size}; must be > 1 "
+                              "with normalize_advantage")  # fmt: skip
     cfg = {**DEFAULTS, **{k: v for k, v in raw.items()}}
     for key in ("seed", "n_envs", "n_timesteps", "checkpoint_freq", "frame_stack", "env_id",
                 "policy", "env_kwargs"):  # fmt: skip
@@ -594,7 +605,7 @@ def build_parser() -> argparse.ArgumentParser:
                    + ", ".join(names("train")))
     p.add_argument("--out", default=None, help="output directory (default: runs/ppo/<config>)")
     p.add_argument("--n-timesteps", type=integer(1), default=None, help="override n_timesteps")
-    p.add_argument("--seed", type=integer(0), default=None, help="override seed")
+    p.add_argument("--seed", type=integer(0, MAX_SEED), default=None, help="override seed")
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a config entry, e.g. env_kwargs.max_episode_steps=100",

@@ -54,7 +54,7 @@ from dem_core.preparation.packing import PackingProtocol
 from dem_core.storage import h5md
 from dem_core.support.files import write_hdf5_atomic
 from dem_core.support.hashing import content_hash, json_hash, to_json
-from dem_core.support.schema import check_arguments
+from dem_core.support.schema import MAX_SEED, check_arguments
 
 from . import metrics as M
 from .policies import CONSTANT, POLICIES, make_policy
@@ -193,7 +193,7 @@ _RUN_RULES: dict[str, dict[str, Any]] = {
     "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
     "omega": {"lo": 0.0},
     "F0": {"lo": 0.0},
-    "seed": {"lo": 0},
+    "seed": {"lo": 0, "hi": MAX_SEED},
     "preset": {},
     "policy": {"choices": POLICIES},
     "time_cap": {"lo": 0.0, "lo_open": True},

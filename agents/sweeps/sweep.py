@@ -48,6 +48,7 @@ from dem_core.measurement.minimum_model import natural_frequency
 from dem_core.preparation.cache import cache_path, cached_packing, check_cache_dir
 from dem_core.support.files import clean_temp_files, write_errors_as_exceptions, write_text_atomic
 from dem_core.support.schema import (
+    MAX_SEED,
     STRICT,
     AnyMapping,
     Number,
@@ -145,7 +146,7 @@ _RULES: dict[str, dict[str, Any]] = {
     "packing_fractions": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
     "omegas": {"lo": 0.0},
     "F0": {"lo": 0.0},
-    "seeds": {"lo": 0},
+    "seeds": {"lo": 0, "hi": MAX_SEED},
     "policies": {"choices": POLICIES},
     "basal_rules": {"choices": BASAL_RULES},
     "time_cap": {"lo": 0.0, "lo_open": True},

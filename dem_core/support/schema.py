@@ -128,6 +128,10 @@ def Number(  # noqa: N802 (a type factory, named like a type)
     return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
 
 
+#: The largest random seed: what numpy's legacy generator, and SB3 and optuna through it, accept.
+MAX_SEED = 2**32 - 1
+
+
 def integer_requirement(lo: int | None = None, hi: int | None = None) -> str:
     """``"must be an integer >= 1"`` and the like (``"a non-negative integer"`` for lo = 0)."""
     if lo == 0 and hi is None:
@@ -528,6 +532,7 @@ def check_arguments(
 
 
 __all__ = [
+    "MAX_SEED",
     "STRICT",
     "AnyMapping",
     "Choice",
