@@ -181,3 +181,13 @@ def test_final_model_is_evaluated_when_shorter_than_checkpoint_freq(tmp_path: Pa
     out = tmp_path / "eval.csv"
     st.evaluate_run(tmp_path / "run", out, "ppo", packings=(2,), verbose=False)
     assert {r["checkpoint"] for r in st.read_rows(out)} == {"0", "64"}
+
+
+def test_a_missing_run_folder_is_one_line(tmp_path, capsys) -> None:
+    from agents.rl.ppo_study import main
+
+    out = tmp_path / "episodes.csv"
+    assert main(["checkpoints", str(tmp_path / "nope"), "--label", "x", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("python -m agents.rl.ppo_study checkpoints: ") and "nope" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1 and not out.exists()

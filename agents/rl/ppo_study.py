@@ -17,6 +17,7 @@ Held-out packings are 8 .. 23 (training uses 0 .. 7, the env's ``n_packings = 8`
 
 from __future__ import annotations
 
+import argparse
 import csv
 import math
 import os
@@ -482,6 +483,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     tr.add_argument("--packing-fraction", type=number(0.0, lo_open=True, hi=1.0), default=0.80)
     tr.add_argument("--packings", type=integer(0), nargs="+", default=[0])
     args = p.parse_args(argv)
+    from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
+
+    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
+    prog = f"python -m agents.rl.ppo_study {args.cmd}"
+    try:
+        return _run(args)
+    except OSError as exc:
+        if is_write_error(exc):
+            print(f"{prog}: a write failed: {write_error_line(exc)}", file=sys.stderr)
+            return 1
+        if not isinstance(exc, (FileNotFoundError, NotADirectoryError)):
+            raise
+        print(f"{prog}: {exc.filename + ': ' if exc.filename else ''}{exc.strerror or exc}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    except ValueError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.cmd == "transfer":
         evaluate_transfer(args.run_dirs, args.out, preset=args.preset,
                           packing_fraction=args.packing_fraction, packings=args.packings)
