@@ -73,10 +73,15 @@ def main() -> None:
     for v in args.variants:
         name, strips, threads = v.split(":")
         if name not in bases:
-            try:  # the grouped layout, or an older version's flat one
-                io = importlib.import_module(name + ".storage.io")
-            except ModuleNotFoundError:
-                io = importlib.import_module(name + ".io")
+            io = None  # the snapshot module of this layout, or of an older version's
+            for module in (".storage.snapshot", ".storage.io", ".io"):
+                try:
+                    io = importlib.import_module(name + module)
+                    break
+                except ModuleNotFoundError:
+                    continue
+            if io is None:
+                raise SystemExit(f"{name}: no snapshot module (storage.snapshot or io)")
             bases[name] = io.load_snapshot(snapshot)
         specs.append((v, name, int(strips), int(threads)))
 

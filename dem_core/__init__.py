@@ -61,7 +61,7 @@ LAYERS = (
     ("configuration", ("presets", "timestep", "config", "system")),
     ("engine", ("integrator", "kernel", "energy", "simulation", "builders")),
     ("measurement", ("observables", "jam", "minimum_model")),
-    ("storage", ("h5md", "hdf5", "snapshot", "trajectory", "io")),
+    ("storage", ("h5md", "hdf5", "snapshot", "trajectory")),
     ("preparation", ("packing", "cache")),
 )  # fmt: skip
 
@@ -73,7 +73,7 @@ PUBLIC_MODULES = (
     "dem_core.support.files",  # atomic file writes
     "dem_core.storage.h5md",  # the H5MD layout of run and trajectory files
     "dem_core.support.hashing",  # content hashes (run and cache keys)
-    "dem_core.storage.io",  # snapshots (save_snapshot, read_snapshot, SnapshotError)
+    "dem_core.storage.snapshot",  # snapshots (save_snapshot, read_snapshot, SnapshotError)
     "dem_core.measurement.jam",  # how a run ends: outcomes, the jam detector
     "dem_core.support.jit",  # compilation flags and cache guard, for kernels built on the core
     "dem_core.engine.kernel",  # the bundles, batch entry point, return codes, ledger slots

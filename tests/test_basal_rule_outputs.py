@@ -12,7 +12,7 @@ import dem_core as dc
 from agents.sweeps.run import RunSpec, execute, load_run
 from agents.sweeps.sweep import SweepError, sweep_from_dict
 from dem_core.preparation.cache import cache_path, cached_packing, packing_key
-from dem_core.storage.io import load_snapshot, save_snapshot
+from dem_core.storage.snapshot import load_snapshot, save_snapshot
 
 
 def test_snapshot_round_trip_keeps_the_rule(tmp_path: Path) -> None:

@@ -26,7 +26,7 @@ from dem_core.preparation.cache import (
     packing_quality,
 )
 from dem_core.preparation.packing import PackingProtocol
-from dem_core.storage.io import snapshot_attrs
+from dem_core.storage.snapshot import snapshot_attrs
 
 
 @pytest.fixture

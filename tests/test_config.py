@@ -15,7 +15,6 @@ from dem_core.configuration.config import (
     ConfigError,
     SimulationConfig,
     config_to_dict,
-    implied_packing_fraction,
     load_config,
     preset_path,
 )
@@ -87,6 +86,16 @@ def test_paper_preset_has_table_values() -> None:
         assert cfg.packings[phi].counts == {"small": n_small, "large": n_large}
     assert abs(implied_packing_fraction(cfg, 0.807) - 0.807) < 1e-3
     assert (cfg.numerics.neighbor_skin, cfg.numerics.max_overlap_ratio) == (5.0e-4, 0.4)
+
+
+def implied_packing_fraction(cfg, phi: float) -> float:
+    """The packing fraction the counts of ``cfg.packings[phi]`` imply, the intruder's disk
+    included: (sum_s N_s pi (d_s/2)^2 + pi (d_int/2)^2) / (Lx Ly)."""
+    counts = cfg.packings[phi].counts
+    species = cfg.grains.species
+    disks = sum(n * math.pi * (species[s].diameter / 2.0) ** 2 for s, n in counts.items())
+    disks += math.pi * (cfg.intruder.diameter / 2.0) ** 2
+    return disks / (cfg.box.length_x * cfg.box.length_y)
 
 
 def test_small_preset_loads() -> None:
@@ -300,6 +309,3 @@ def test_packing_fraction_not_in_table(raw: dict[str, Any]) -> None:
     _raises(raw, "packing_fraction", "0.808", "must be one of the packings keys", "0.807")
 
 
-def test_implied_packing_fraction_unknown_key() -> None:
-    with pytest.raises(ConfigError, match="must be one of"):
-        implied_packing_fraction(load_config("paper"), 0.5)

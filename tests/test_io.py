@@ -1,5 +1,5 @@
-"""HDF5 snapshots and trajectories (dem_core.storage.io): exact restart, round trips, atomic
-writes."""
+"""HDF5 snapshots and trajectories (dem_core.storage.snapshot and .trajectory): exact restart,
+round trips, atomic writes."""
 
 from __future__ import annotations
 
@@ -16,17 +16,15 @@ from dem_core.configuration.config import load_config
 from dem_core.configuration.system import Bodies, ContactTable, System
 from dem_core.engine.builders import two_disks
 from dem_core.engine.simulation import Simulation, State
-from dem_core.storage.io import (
-    LEDGER_COLUMNS,
+from dem_core.storage.snapshot import (
     SNAPSHOT_FORMAT,
     SNAPSHOT_VERSION,
     SnapshotError,
-    TrajectoryWriter,
     load_snapshot,
     read_snapshot,
-    read_trajectory,
     save_snapshot,
 )
+from dem_core.storage.trajectory import LEDGER_COLUMNS, TrajectoryWriter, read_trajectory
 from dem_core.support.files import write_hdf5_atomic as write_atomic
 
 COMPARED = ("x", "y", "vx", "vy", "omega", "ledger")

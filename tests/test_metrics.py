@@ -18,6 +18,7 @@ from agents.sweeps.policies import (
 from dem_core.configuration.system import INTRUDER
 from dem_core.engine.builders import disk_on_plate
 from dem_core.measurement.minimum_model import herman_contact_stiffness, natural_frequency, omega_0
+from tests.oracles import resultant_force, stop_index
 
 
 # ------------------------------------------------------------------------------ displacement
@@ -108,7 +109,7 @@ def test_basal_force_holds_a_slow_body_under_a_small_load() -> None:
     bx, by, held = M.basal_force(0.01, -0.02, 0.0, 1e-4, **BASAL)
     assert held
     assert (bx, by) == pytest.approx((-0.01, 0.02))
-    fx, fy = M.resultant_force(0.01, 0.0, 0.0, -0.02, 0.0, 0.0, **BASAL)
+    fx, fy = resultant_force(0.01, 0.0, 0.0, -0.02, 0.0, 0.0, **BASAL)
     assert (fx, fy) == pytest.approx((0.0, 0.0))
 
 
@@ -117,7 +118,7 @@ def test_basal_force_breaking_loose_opposes_the_load() -> None:
     bx, by, held = M.basal_force(0.0, 0.8, 0.0, 0.0, **BASAL)
     assert not held
     assert (bx, by) == pytest.approx((0.0, -0.7 * N))
-    fx, fy = M.resultant_force(0.0, 0.8, 0.0, 0.0, 0.0, 0.0, **BASAL)
+    fx, fy = resultant_force(0.0, 0.8, 0.0, 0.0, 0.0, 0.0, **BASAL)
     assert (fx, fy) == pytest.approx((0.0, 0.8 - 0.7 * N))
 
 
@@ -135,7 +136,7 @@ def test_speed_histogram_counts_every_sample() -> None:
 def test_jam_declared_one_window_after_the_last_progress() -> None:
     t = np.arange(0.0, 2.0, 0.001)
     x = np.where(t < 0.5, 0.01 * t, 0.005)  # moves, then stops at t = 0.5
-    k, outcome = M.stop_index(t, x, target_x=1.0, window=0.2, min_progress=1e-4)
+    k, outcome = stop_index(t, x, target_x=1.0, window=0.2, min_progress=1e-4)
     assert outcome == M.JAMMED
     # the last anchor is the last sample that advanced 1e-4 m past the previous one (t <= 0.5)
     assert 0.69 <= t[k] <= 0.70 + 1e-9
@@ -144,7 +145,7 @@ def test_jam_declared_one_window_after_the_last_progress() -> None:
 def test_slow_steady_progress_is_not_a_jam() -> None:
     t = np.arange(0.0, 5.0, 0.01)
     x = 1e-4 * t  # 1e-4 m/s: 1e-4 m per second
-    k, outcome = M.stop_index(t, x, target_x=1.0, window=1.5, min_progress=1e-4, time_cap=4.0)
+    k, outcome = stop_index(t, x, target_x=1.0, window=1.5, min_progress=1e-4, time_cap=4.0)
     assert outcome == M.TIME_CAP
     assert t[k] == pytest.approx(4.0)
 
@@ -152,7 +153,7 @@ def test_slow_steady_progress_is_not_a_jam() -> None:
 def test_target_reached_at_the_first_crossing() -> None:
     t = np.linspace(0.0, 1.0, 1001)
     x = -0.04 + 0.1 * t
-    k, outcome = M.stop_index(t, x, target_x=0.04, window=0.1, min_progress=1e-5)
+    k, outcome = stop_index(t, x, target_x=0.04, window=0.1, min_progress=1e-5)
     assert outcome == M.REACHED
     assert t[k] == pytest.approx(0.8)
     assert M.reached_target(0.0, -0.2, -0.1) and not M.reached_target(0.0, -0.05, -0.1)
@@ -161,7 +162,7 @@ def test_target_reached_at_the_first_crossing() -> None:
 def test_backward_motion_is_no_progress() -> None:
     t = np.arange(0.0, 1.0, 0.01)
     x = -0.001 * t  # moving away from the target
-    _, outcome = M.stop_index(t, x, target_x=0.04, window=0.3, min_progress=1e-5)
+    _, outcome = stop_index(t, x, target_x=0.04, window=0.3, min_progress=1e-5)
     assert outcome == M.JAMMED
 
 

@@ -10,7 +10,7 @@ import json
 import math
 import typing
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import pytest
 import yaml
@@ -32,10 +32,20 @@ from dem_core.configuration.config import (
     load_config,
 )
 from dem_core.preparation.packing import PackingProtocol
-from dem_core.support.schema import Kind, arguments_model, kind_of
+from dem_core.support.schema import Kind, arguments_model
 from undulate_env.task import ARGUMENT_RULES, TaskSpec
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def kind_of(annotation: Any) -> Kind | None:
+    """The :class:`Kind` of a constrained type (or of a pydantic field's metadata list)."""
+    metadata = (
+        annotation
+        if isinstance(annotation, list)
+        else (typing.get_args(annotation)[1:] if typing.get_origin(annotation) is Annotated else ())
+    )
+    return next((m for m in metadata if isinstance(m, Kind)), None)
 
 
 def bad_values(kind: Kind) -> list[Any]:

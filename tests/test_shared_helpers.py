@@ -73,7 +73,8 @@ def test_one_code_version_everywhere() -> None:
 
     v = dem_core.code_version()
     assert v.startswith(dem_core.__version__)
-    assert run.code_version() == v  # run files, sweeps and snapshots write the same string
+    # one function writes it into run files, sweeps and snapshots (test_io reads it back)
+    assert run.code_version is dem_core.code_version
 
 
 # ------------------------------------------------------------------------------ hashes

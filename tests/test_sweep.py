@@ -23,6 +23,7 @@ from agents.sweeps.sweep import SweepError, clean_temp_files, load_sweep, run_sw
 from dem_core.preparation.cache import cached_packing
 from dem_core.preparation.packing import PackingProtocol
 from dem_core.support.files import hostname
+from tests.oracles import stop_index
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -113,7 +114,7 @@ def test_run_file_is_complete_labelled_and_consistent(
     assert s["fhx"] == pytest.approx(np.abs(0.8 * np.cos(125.0 * s["time"])), abs=1e-12)
     assert s["fhy"] == pytest.approx(0.8 * np.sin(125.0 * s["time"]), abs=1e-12)
     # the metrics are those of the stored series, and the stop rule agrees with the loop
-    k, outcome = M.stop_index(s["time"], s["x"], a["target_x"], spec.jam_window,
+    k, outcome = stop_index(s["time"], s["x"], a["target_x"], spec.jam_window,
                               spec.jam_min_progress, spec.time_cap)  # fmt: skip
     assert (k, outcome) == (s["time"].size - 1, a["outcome"])
     m = M.run_metrics(*(s[c] for c in ("time", "x", "y", "vx", "vy", "fhx", "fhy", "fcx", "fcy",

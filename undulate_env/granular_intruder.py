@@ -26,13 +26,7 @@ from dem_core.support.schema import Flag, Integer, validate
 from .episode import EpisodeLogic, validate_action
 from .observation import observe
 from .packings import choose_packing, packing_template, perturb, start_template
-from .task import (
-    ACTION_MODES,
-    DEFAULT_MAX_EPISODE_STEPS,
-    REWARD_MODES,
-    TaskSpec,
-    resolve_spec,
-)
+from .task import ACTION_MODES, DEFAULT_MAX_EPISODE_STEPS, REWARD_MODES, TaskSpec
 
 
 class GranularIntruderEnv(gym.Env, EzPickle):
@@ -403,6 +397,5 @@ __all__ = [
     "TaskSpec",
     "observe",
     "packing_template",
-    "resolve_spec",
     "validate_action",
 ]

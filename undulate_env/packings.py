@@ -12,7 +12,7 @@ import numpy as np
 
 from dem_core import Simulation
 from dem_core.preparation.cache import cache_path, cached_packing, packing_key, physics_source_hash
-from dem_core.storage.io import SnapshotError, read_snapshot, save_snapshot
+from dem_core.storage.snapshot import SnapshotError, read_snapshot, save_snapshot
 from dem_core.support.hashing import json_hash, to_json
 from dem_core.support.schema import Integer, shown, validate
 

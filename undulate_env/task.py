@@ -342,11 +342,6 @@ def _residual_base(value: Any) -> Any:
         raise ValueError(f"residual_schedule.{exc}") from None
 
 
-def resolve_spec(**kwargs: Any) -> TaskSpec:
-    """``TaskSpec(**kwargs)`` (the name the env modules used before TaskSpec validated itself)."""
-    return TaskSpec(**kwargs)
-
-
 __all__ = [
     "ACTION_MODES",
     "ARGUMENT_RULES",
@@ -359,5 +354,4 @@ __all__ = [
     "REWARD_MODES",
     "SCHEDULE_MODES",
     "TaskSpec",
-    "resolve_spec",
 ]

@@ -103,19 +103,6 @@ def burst_statistics(t, speed, threshold: float) -> dict[str, float]:
     }
 
 
-def resultant_force(
-    fhx, fhy, fcx, fcy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold,
-    basal_rule: str = "coulomb",
-):  # fmt: skip
-    """F_res = F_h + F_c + F_b on the intruder (zero while ``coulomb`` basal friction holds it)."""
-    fx = _arr(fhx) + _arr(fcx)
-    fy = _arr(fhy) + _arr(fcy)
-    bx, by, _ = basal_force(
-        fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule, fhx, fhy
-    )
-    return fx + bx, fy + by
-
-
 def powers(t, vx, vy, fhx, fhy, frx, fry) -> dict[str, float]:
     """<W_applied>, <W_res>, <W_diss> (W) from the drive and resultant forces."""
     w_app = time_average(t, power_series(fhx, fhy, vx, vy))
@@ -136,28 +123,6 @@ def speed_histogram(v, bins: int = 50, vmax: float | None = None) -> tuple[np.nd
         top = 1.0
     counts, edges = np.histogram(v, bins=bins, range=(0.0, top))
     return counts.astype(np.int64), edges
-
-
-def stop_index(
-    t, x, target_x: float, window: float, min_progress: float, time_cap: float | None = None
-) -> tuple[int, str]:
-    """(index of the sample at which a run stops, outcome), as the run loop decides it.
-
-    Checked at each sample in order: target reached, then jam, then the time cap (t - t_0 >= cap).
-    A series that never stops returns its last index with outcome ``time_cap``.
-    """
-    t, x = _arr(t), _arr(x)
-    x0 = float(x[0])
-    det = JamDetector(window, min_progress, 1.0 if target_x >= x0 else -1.0)
-    det.reset(t[0], x0)
-    for k in range(t.size):
-        if reached_target(x0, x[k], target_x):
-            return k, REACHED
-        if k > 0 and det.update(t[k], x[k]):
-            return k, JAMMED
-        if time_cap is not None and t[k] - t[0] >= time_cap - 1e-12:
-            return k, TIME_CAP
-    return t.size - 1, TIME_CAP
 
 
 def run_metrics(
@@ -245,10 +210,8 @@ __all__ = [
     "power_series",
     "powers",
     "reached_target",
-    "resultant_force",
     "run_metrics",
     "speed",
     "speed_histogram",
-    "stop_index",
     "time_average",
 ]

@@ -97,11 +97,6 @@ def load_sweep_runs(directory: str | os.PathLike[str]) -> SweepRuns:
     return SweepRuns(runs, len(specs), missing, failed)
 
 
-def load_runs(directory: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The usable runs of the sweep in ``directory`` (see :func:`load_sweep_runs`)."""
-    return load_sweep_runs(directory).runs
-
-
 def _a(run, key):
     return run["attrs"][key]
 
@@ -478,7 +473,6 @@ __all__ = [
     "SweepRuns",
     "honesty_label",
     "json_config",
-    "load_runs",
     "load_sweep_runs",
     "plot_sweep",
     "seed_stats",

@@ -269,24 +269,6 @@ def _find_packing_key(packings: Mapping[float, PackingCount], phi: float) -> flo
     return None
 
 
-def implied_packing_fraction(cfg: SimulationConfig, phi_key: float) -> float:
-    """Packing fraction implied by the counts of ``cfg.packings[phi_key]``.
-
-    ``(sum_s N_s pi (d_s/2)^2 + pi (d_int/2)^2) / (Lx Ly)``: the intruder's area counts.
-    ``phi_key`` is matched against the keys of ``cfg.packings`` with tolerance 1e-9.
-    """
-    key = _find_packing_key(cfg.packings, float(phi_key))
-    if key is None:
-        raise ConfigError(f"packings: got {phi_key!r}; must be one of {sorted(cfg.packings)}")
-    return _implied_fraction(
-        cfg.packings[key].counts,
-        cfg.grains.species,
-        cfg.intruder.diameter,
-        cfg.box.length_x,
-        cfg.box.length_y,
-    )
-
-
 def _validate(raw: Any) -> SimulationConfig:
     cfg: SimulationConfig = validate(SimulationConfig, _mapping(raw, ""), ConfigError)
     # Cross-field checks (what the field types cannot say alone).

@@ -141,12 +141,6 @@ def missing_units(group: h5py.Group, counts: frozenset[str] = frozenset()) -> li
     return out
 
 
-def read_value(group: h5py.Group, name: str) -> np.ndarray:
-    """The data of element ``name``: its ``value`` if time-dependent, else the dataset."""
-    obj = group[name]
-    return obj["value"][()] if isinstance(obj, h5py.Group) else obj[()]
-
-
 __all__ = [
     "AUTHOR_ENV",
     "CREATOR",
@@ -155,7 +149,6 @@ __all__ = [
     "author",
     "is_h5md",
     "missing_units",
-    "read_value",
     "set_unit",
     "write_box",
     "write_fixed",

@@ -93,7 +93,7 @@ def system_payload(system: System) -> tuple[dict[str, np.ndarray], dict[str, Any
     unknown = set(field_names(System)) - _SYSTEM_HANDLED
     if unknown:
         raise TypeError(
-            f"dem_core.storage.io does not know how to store System field(s) {sorted(unknown)}"
+            f"snapshots do not know how to store System field(s) {sorted(unknown)}"
         )
     arrays: dict[str, np.ndarray] = {}
     for name in field_names(Bodies):

@@ -82,16 +82,6 @@ class Kind:
     scalar: bool = False  # a list that also takes one bare item
 
 
-def kind_of(annotation: Any) -> Kind | None:
-    """The :class:`Kind` of a constrained type (or of a pydantic field's metadata list)."""
-    metadata = (
-        annotation
-        if isinstance(annotation, list)
-        else (typing.get_args(annotation)[1:] if typing.get_origin(annotation) is Annotated else ())
-    )
-    return next((m for m in metadata if isinstance(m, Kind)), None)
-
-
 #: The type factories below are memoised on their arguments (``typed``: 0 and 0.0 are kept apart,
 #: as their messages differ): a call site may build its type at each call, ``Integer(1, n)``, and
 #: get the same object back, so :func:`adapter`'s cache holds one adapter per distinct type
@@ -558,7 +548,6 @@ __all__ = [
     "field_type",
     "integer_requirement",
     "invalid",
-    "kind_of",
     "json_schema",
     "one_of",
     "shown",
