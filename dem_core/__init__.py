@@ -37,6 +37,7 @@ modules are the core's inside, which the environment and the agents do not impor
 """
 
 from .configuration.config import ConfigError, SimulationConfig, load_config
+from .configuration.disks import disk_mass
 from .configuration.system import (
     GRAIN,
     INTRUDER,
@@ -58,7 +59,7 @@ LAYERS = (
     ("support", ("errors", "files", "hashing", "jit", "jit_cache", "validation", "schema",
                  "notices", "version")),
     ("physics", ("contact", "walls", "basal", "drive", "neighbors")),
-    ("configuration", ("presets", "timestep", "config", "system")),
+    ("configuration", ("disks", "presets", "timestep", "config", "system")),
     ("engine", ("integrator", "kernel", "energy", "simulation", "builders")),
     ("measurement", ("observables", "jam", "minimum_model")),
     ("storage", ("h5md", "hdf5", "snapshot", "trajectory")),
@@ -105,6 +106,7 @@ __all__ = [
     "State",
     "System",
     "disk_against_wall",
+    "disk_mass",
     "disk_on_plate",
     "__version__",
     "code_version",

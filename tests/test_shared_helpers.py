@@ -158,3 +158,24 @@ def test_simulation_copy_is_exact_and_independent() -> None:
     assert sim.stats() == twin.stats()
     twin.state.x[0] += 1e-3
     assert sim.state.x[0] != twin.state.x[0]
+
+
+# ------------------------------------------------------------------------------ one home each
+def test_each_formula_has_one_home() -> None:
+    """The disk mass, Herman's stiffness and the frequency mode's log map: every user gets the
+    value of the one function (bit for bit), not a copy of the formula."""
+    from dem_core import disk_mass, load_config
+    from dem_core.measurement.minimum_model import herman_contact_stiffness, natural_frequency
+    from dem_core.physics.contact import normal_stiffness
+    from undulate_env.schedules import action_of_omega, omega_of_action
+    from undulate_env.task import TaskSpec
+
+    cfg = load_config("small")
+    intr = cfg.intruder
+    m_int = disk_mass(cfg.materials[intr.material].density, 0.5 * intr.diameter, intr.height)
+    assert TaskSpec().intruder_mass == m_int == natural_frequency(cfg).m_int
+    assert herman_contact_stiffness(2.0e9, 1e-3, 2e-3, 1e-6) == normal_stiffness(
+        1e-6, 2e-3, 1e-3, 2.0e9)
+    for a in (-1.0, -0.3, 0.0, 0.7, 1.0):
+        assert action_of_omega(omega_of_action(a, 1.0, 1000.0), 1.0, 1000.0) == pytest.approx(
+            a, abs=1e-12)

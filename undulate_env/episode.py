@@ -21,7 +21,13 @@ from dem_core.engine.kernel import (
 from dem_core.measurement.jam import JAMMED, REACHED, TIME_CAP, JamDetector
 
 from .observation import observe
-from .schedules import HALF_PI, Schedule, schedule_from_vector, vector_from_schedule
+from .schedules import (
+    HALF_PI,
+    Schedule,
+    omega_of_action,
+    schedule_from_vector,
+    vector_from_schedule,
+)
 from .task import SCHEDULE_MODES, TaskSpec
 
 _DISSIPATION = slice(BASAL, COULOMB_SLIP + 1)
@@ -104,7 +110,7 @@ class EpisodeLogic:
         if spec.action_mode == "angle":
             sim.set_drive(F0=spec.F0, omega=0.0, phase=0.5 * math.pi * a)
         elif spec.action_mode == "frequency":
-            omega = spec.omega_min * (spec.omega_max / spec.omega_min) ** (0.5 * (a + 1.0))
+            omega = omega_of_action(a, spec.omega_min, spec.omega_max)
             if omega != sim.drive_omega:
                 sim.set_drive(omega=omega)  # the phase carries on: the force does not jump
         else:

@@ -12,10 +12,16 @@ import numpy as np
 
 from dem_core import Simulation
 from dem_core.engine.kernel import BodyArrays, StateArrays
-from dem_core.measurement.observables import circle_box_area, neighbourhood_kernel
+from dem_core.measurement.observables import (
+    NEAR_RADIUS,
+    Z_RADIUS,
+    circle_box_area,
+    neighbourhood_kernel,
+)
 from dem_core.support.jit import guard, njit
 
-from .task import N_SECTORS, SCHEDULE_MODES, TaskSpec
+from .schedules import action_of_omega
+from .task import N_OBSERVATION_SECTORS, SCHEDULE_MODES, TaskSpec
 
 
 class ObservationScales(NamedTuple):
@@ -39,7 +45,7 @@ class ObservationScales(NamedTuple):
             not spec.exclude_current_positions_from_observation, spec.x_start, spec.target_x,
             spec.half_width_y, spec.velocity_scale, spec.action_mode != "angle",
             spec.packing_fraction, spec.packing_fraction_scale, spec.intruder_diameter, spec.F0,
-            N_SECTORS,
+            N_OBSERVATION_SECTORS,
         )  # fmt: skip
 
 
@@ -57,11 +63,11 @@ def observation_kernel(state, bodies, params, is_large, r_small_max, scales, pha
     intruder = params.driven
     cx = x[intruder]
     cy = y[intruder]
-    r_phi = 2.5 * d_int
+    r_phi = NEAR_RADIUS * d_int
     area = circle_box_area(cx, cy, r_phi, box[0], box[1], box[2], box[3])
     phi, z, nc, sectors = neighbourhood_kernel(
-        state, bodies, params, is_large, r_small_max, cx, cy, r_phi, area, 2.0 * d_int,
-        2.5 * d_int, n_sectors,
+        state, bodies, params, is_large, r_small_max, cx, cy, r_phi, area, Z_RADIUS * d_int,
+        NEAR_RADIUS * d_int, n_sectors,
     )  # fmt: skip
     size = 1 + 2 + 2 + 1 + 1 + n_sectors + (1 if include_x else 0) + (1 if has_extra else 0)
     out = np.empty(size, dtype=np.float32)
@@ -102,9 +108,7 @@ def observe(
         extra = (schedule_argument % (2.0 * math.pi)) / math.pi - 1.0
     elif spec.action_mode == "frequency":
         omega = max(sim.drive_omega, spec.omega_min)
-        extra = 2.0 * math.log(omega / spec.omega_min) / math.log(
-            spec.omega_max / spec.omega_min
-        ) - 1.0
+        extra = action_of_omega(omega, spec.omega_min, spec.omega_max)
     elif spec.action_mode == "amplitude":
         extra = sim.drive_amplitude / spec.F0
     else:

@@ -137,6 +137,18 @@ SEARCH_BOUNDS = {
 }
 
 
+def omega_of_action(a: float, omega_min: float, omega_max: float) -> float:
+    """The ``"frequency"``-mode omega of an action a in [-1, 1]: log-linear from omega_min
+    (a = -1) to omega_max (a = 1). The one home of the frequency mode's log map (its inverse,
+    :func:`action_of_omega`, is what the observation shows and what a constant omega is)."""
+    return omega_min * (omega_max / omega_min) ** (0.5 * (a + 1.0))
+
+
+def action_of_omega(omega: float, omega_min: float, omega_max: float) -> float:
+    """The action in [-1, 1] of ``omega`` under :func:`omega_of_action` (omega in the range)."""
+    return 2.0 * math.log(omega / omega_min) / math.log(omega_max / omega_min) - 1.0
+
+
 def schedule_from_vector(
     u: Sequence[float], waveform: str, bounds: Mapping[str, tuple[float, float]] = SEARCH_BOUNDS
 ) -> Schedule:
@@ -169,5 +181,6 @@ def vector_from_schedule(
     return np.clip(u, 0.0, 1.0)
 
 
-__all__ = ["HALF_PI", "SEARCH_BOUNDS", "WAVEFORMS", "Schedule", "schedule_from_vector",
-           "vector_from_schedule", "waveform_value"]  # fmt: skip
+__all__ = ["HALF_PI", "SEARCH_BOUNDS", "WAVEFORMS", "Schedule", "action_of_omega",
+           "omega_of_action", "schedule_from_vector", "vector_from_schedule",
+           "waveform_value"]  # fmt: skip

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from dem_core import disk_mass
 from dem_core.configuration.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
 from dem_core.preparation.cache import resolve_packing_fraction
 from dem_core.support.schema import check_arguments
@@ -41,8 +42,9 @@ ENERGY_MEASURES = ("dissipated", "drive_work")
 RESTING_SPEED_FACTOR = 1.0
 #: Episode length used by the registration (control intervals; 500 x 2 ms = 1 s physical time).
 DEFAULT_MAX_EPISODE_STEPS = 500
-#: Number of contact-force sectors in the observation.
-N_SECTORS = 8
+#: Number of contact-force sectors in the observation (the run files' have
+#: ``dem_core.measurement.observables.N_SECTORS``, 16).
+N_OBSERVATION_SECTORS = 8
 
 
 @dataclass(frozen=True)
@@ -228,7 +230,7 @@ class TaskSpec:
         """m_int = density x pi (d_int/2)^2 x height, kg."""
         cfg = self.config
         rho = cfg.materials[cfg.intruder.material].density
-        return float(rho * math.pi * (0.5 * cfg.intruder.diameter) ** 2 * cfg.intruder.height)
+        return float(disk_mass(rho, 0.5 * cfg.intruder.diameter, cfg.intruder.height))
 
     @property
     def reference_resting_power(self) -> float:
@@ -262,7 +264,7 @@ class TaskSpec:
             "drive": self.drive_size,
             "packing_fraction": 1,
             "coordination_number": 1,
-            "force_sectors": N_SECTORS,
+            "force_sectors": N_OBSERVATION_SECTORS,
         }
 
     @property
@@ -349,7 +351,7 @@ __all__ = [
     "ENERGY_MEASURES",
     "MAX_FRAME_SKIP",
     "MAX_WARMUP_TIME",
-    "N_SECTORS",
+    "N_OBSERVATION_SECTORS",
     "REWARD_DEFAULTS",
     "REWARD_MODES",
     "SCHEDULE_MODES",

@@ -181,8 +181,9 @@ def constant_actor(value: float) -> Actor:
 
 def omega_action(omega: float, omega_min: float = 1.0, omega_max: float = 1000.0) -> float:
     """The frequency-mode action a in [-1, 1] of a constant omega (the env's log map)."""
-    w = min(max(float(omega), omega_min), omega_max)
-    return 2.0 * math.log(w / omega_min) / math.log(omega_max / omega_min) - 1.0
+    from undulate_env.schedules import action_of_omega
+
+    return action_of_omega(min(max(float(omega), omega_min), omega_max), omega_min, omega_max)
 
 
 def ppo_actor(model, vecnorm, deterministic: bool = True, seed: int = 0) -> Actor:

@@ -42,6 +42,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BeforeValidator, Discriminator, Tag
 
+from dem_core.configuration.config import ConfigError  # the package's one input error
 from dem_core.configuration.presets import PresetError, names, resolve
 from dem_core.measurement.jam import EPISODE_OUTCOMES, REACHED
 from dem_core.support.schema import (
@@ -85,10 +86,6 @@ DEFAULTS: dict[str, Any] = {
     "policy_kwargs": {},
     "env_kwargs": {},
 }
-
-
-class ConfigError(ValueError):
-    pass
 
 
 _POSITIVE = Number(0.0, lo_open=True)

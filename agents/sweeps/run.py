@@ -62,9 +62,9 @@ from .policies import CONSTANT, POLICIES, make_policy
 RUN_FORMAT = "undulate-run"
 RUN_FORMAT_VERSION = 2  # 2: H5MD 1.1 layout; 1 (no /h5md group) is still read
 
-#: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV D, Fig. 9).
-SECTOR_RADIUS = 2.5
-Z_RADIUS = 2.0
+#: Radii of the near-intruder observables, in intruder diameters (the core's, one home).
+SECTOR_RADIUS = obs.NEAR_RADIUS
+Z_RADIUS = obs.Z_RADIUS
 N_SECTORS = obs.N_SECTORS  # the core's sector count of the near-intruder observables
 
 #: RunSpec fields added after run files were first written, with the value all those runs had.

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..physics.contact import damping_beta, effective_modulus, effective_shear_modulus
 from .config import SimulationConfig
+from .disks import disk_mass
 
 GRAIN = 0
 INTRUDER = 1
@@ -69,7 +70,7 @@ class Bodies:
         density = full(density)
         if np.any(radius <= 0) or np.any(height <= 0) or np.any(density <= 0):
             raise ValueError("bodies: radius, height and density must be > 0")
-        mass = density * np.pi * radius**2 * height
+        mass = disk_mass(density, radius, height)
         return cls(
             radius=radius,
             height=height,

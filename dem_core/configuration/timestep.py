@@ -25,8 +25,9 @@ import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ..physics.contact import HERMAN_C, HERMAN_E, effective_modulus
+from ..physics.contact import effective_modulus, normal_stiffness
 from ..support.errors import ConfigError
+from .disks import disk_mass
 
 if TYPE_CHECKING:  # a config is read, not built: no import of configuration.config at run time
     from .config import SimulationConfig
@@ -68,8 +69,8 @@ def time_scales(cfg: SimulationConfig) -> TimeScales:
     r_grain = 0.5 * min(s.diameter for s in cfg.grains.species.values())
     r_int = 0.5 * cfg.intruder.diameter
     h_g, h_i = cfg.grains.height, cfg.intruder.height
-    m_grain = grain.density * math.pi * r_grain**2 * h_g
-    m_int = intr.density * math.pi * r_int**2 * h_i
+    m_grain = disk_mass(grain.density, r_grain, h_g)
+    m_int = disk_mass(intr.density, r_int, h_i)
     rayleigh = {
         f"grain ({cfg.grains.material}, d = {2e3 * r_grain:g} mm)": rayleigh_time(
             r_grain, grain.density, grain.youngs_modulus, grain.poisson_ratio
@@ -84,15 +85,18 @@ def time_scales(cfg: SimulationConfig) -> TimeScales:
             a.youngs_modulus, a.poisson_ratio, b.youngs_modulus, b.poisson_ratio
         )
 
-    f0 = HERMAN_C / HERMAN_E  # Herman's f(0): the stiffness of a light contact
     pairs = {  # name: (E_c, h_m, m*)
         "grain-grain": (e_c(grain, grain), h_g, 0.5 * m_grain),
         "grain-intruder": (e_c(grain, intr), min(h_g, h_i), m_grain * m_int / (m_grain + m_int)),
         "grain-wall": (e_c(grain, wall), h_g, m_grain),
         "intruder-wall": (e_c(intr, wall), h_i, m_int),
     }
+    # a light contact's duration pi sqrt(m* / k0), k0 the kernel's Herman stiffness at zero
+    # overlap (where the contact radius drops out), evaluated in Python: a config loads without
+    # compiling anything
+    k0 = getattr(normal_stiffness, "py_func", normal_stiffness)
     contact = {
-        name: math.pi * math.sqrt(m / (math.pi * E * h * f0)) for name, (E, h, m) in pairs.items()
+        name: math.pi * math.sqrt(m / k0(0.0, 1.0, h, E)) for name, (E, h, m) in pairs.items()
     }
     body = min(rayleigh, key=rayleigh.get)
     pair = min(contact, key=contact.get)

@@ -22,7 +22,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from ..configuration.config import SimulationConfig, load_config
-from ..physics.contact import effective_modulus, herman_f
+from ..configuration.disks import disk_mass
+from ..physics.contact import effective_modulus, normal_stiffness
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ def herman_contact_stiffness(E_c: float, h_m: float, r_c: float, overlap: float 
     """Herman's secant stiffness pi E_c h_m f(overlap r_c / (2 h_m^2)), N/m."""
     if overlap < 0:
         raise ValueError(f"overlap = {overlap!r}: must be >= 0")
-    return math.pi * E_c * h_m * float(herman_f(overlap * r_c / (2.0 * h_m * h_m)))
+    return float(normal_stiffness(overlap, r_c, h_m, E_c))  # the kernel's contact law
 
 
 def natural_frequency(
@@ -82,7 +83,7 @@ def natural_frequency(
     k_eff = n_chains * k_contact * d_g / (chain_length_grains * d_g)
     intr = cfg.intruder
     rho = cfg.materials[intr.material].density
-    m_int = rho * math.pi * (0.5 * intr.diameter) ** 2 * intr.height
+    m_int = disk_mass(rho, 0.5 * intr.diameter, intr.height)
     omega_0 = math.sqrt(k_eff / m_int)
     return MinimumModel(
         omega_0=omega_0,

@@ -49,6 +49,11 @@ from ..support.jit_cache import guard
 
 #: Angular sectors of :func:`contact_force_sectors` (the run metrics' force sectors, Fig. 9).
 N_SECTORS = 16
+#: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV D, Fig. 9): the
+#: local packing fraction, the grain contacts and the force sectors within ``NEAR_RADIUS``, the
+#: coordination number within ``Z_RADIUS``. Runs and the env's observation both use them.
+NEAR_RADIUS = 2.5
+Z_RADIUS = 2.0
 
 #: ``ContactForces.j`` codes of the four lateral walls.
 WALL_X_LO = -1
@@ -514,7 +519,9 @@ def intruder_diameter(sim: Simulation) -> float:
 
 
 __all__ = [
+    "NEAR_RADIUS",
     "N_SECTORS",
+    "Z_RADIUS",
     "WALL_X_HI",
     "WALL_X_LO",
     "WALL_Y_HI",
