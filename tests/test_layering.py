@@ -161,7 +161,30 @@ FIELD_WRITES = {
     ("agents/rl/ppo_study.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
     ("agents/rl/train.py", "training"): "SB3 VecNormalize's switch: a resumed training updates it",
     ("benchmarks/throughput.py", "*"): "the benchmark's own result records (Window)",
+    ("undulate_env/packings.py", "sim.state.vx"): "the reset noise, in place: a batch row's view",
+    ("undulate_env/packings.py", "sim.state.vy"): "the reset noise, in place: a batch row's view",
+    ("agents/sweeps/run.py", "sim.state.vx"): "a run's initial speed, set before its first step",
 }
+#: dem_core's writes on other objects (its own data: a simulation's System and State, a
+#: preparation's system under construction), each on purpose: every other write is flagged.
+DEM_CORE_FIELD_WRITES = {
+    ("dem_core/engine/simulation.py", "basal_rule"): "set_basal_rule: the setter of its System",
+    ("dem_core/engine/simulation.py", "dt"): "set_time_step: the setter of its System",
+    ("dem_core/engine/simulation.py", "initial_mechanical"): "its State's energy reference",
+    ("dem_core/preparation/packing.py", "contacts"): "the preparation's own system, as it grows",
+    ("dem_core/preparation/packing.py", "initial_mechanical"): "the prepared state's reference",
+    ("dem_core/preparation/packing.py", "system.bodies.radius"): "the grains as they grow",
+    ("dem_core/preparation/packing.py", "system.bodies.fixed"): "the intruder held while packing",
+    ("dem_core/preparation/packing.py", "sim.state.nbr_xi"): "springs reset after the growth",
+    ("dem_core/preparation/packing.py", "sim.state.wall_xi"): "springs reset after the growth",
+    ("dem_core/preparation/cache.py", "sim.system.metadata"): "the loaded packing's label",
+    ("dem_core/storage/snapshot.py", "x"): "a loaded state's positions, bit for bit",
+    ("dem_core/storage/snapshot.py", "y"): "a loaded state's positions, bit for bit",
+    ("dem_core/support/jit.py", "THREADING_LAYER_PRIORITY"): "Numba's documented setting",
+}
+#: Fields of the project's data objects: a write into their arrays (``sim.state.vx[i] = ...``)
+#: is a write into another object.
+DATA_PARTS = {"state", "system", "bodies", "contacts"}
 
 
 def _imports(tree: ast.AST) -> list[tuple[int, str]]:
@@ -242,11 +265,32 @@ def string_access_violations(rel: str, source: str) -> list[str]:
     return bad
 
 
-def field_write_violations(rel: str, source: str) -> list[str]:
+def _chain(node: ast.AST) -> tuple[ast.AST, list[str]]:
+    """The root of an attribute chain (``sim`` of ``sim.state.vx``) and its attributes."""
+    attrs = []
+    while isinstance(node, ast.Attribute):
+        attrs.append(node.attr)
+        node = node.value
+    return node, attrs[::-1]
+
+
+def field_write_violations(
+    rel: str, source: str, listed_writes: dict | None = None
+) -> list[str]:
     """Writes to another object's fields: ``obj.attr = ...`` with obj not self/cls (or through
-    self, ``self.part.attr = ...``), unless a public setter or listed."""
+    self, ``self.part.attr = ...``), into the arrays of another object's data
+    (``sim.state.vx[i] = ...``), or by ``object.__setattr__(obj, ...)``, unless a public setter
+    or listed (``listed_writes``, by default :data:`FIELD_WRITES`)."""
+    listed_writes = FIELD_WRITES if listed_writes is None else listed_writes
     bad = []
     for node in ast.walk(ast.parse(source)):
+        if (
+            isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "__setattr__" and isinstance(node.func.value, ast.Name)
+            and node.func.value.id == "object" and node.args
+            and not (isinstance(node.args[0], ast.Name) and node.args[0].id in ("self", "cls"))
+        ):  # fmt: skip
+            bad.append(f"{rel}:{node.lineno}: writes through {ast.unparse(node.func)}")
         if isinstance(node, ast.Assign):
             targets = node.targets
         elif isinstance(node, (ast.AugAssign, ast.AnnAssign)):
@@ -255,15 +299,79 @@ def field_write_violations(rel: str, source: str) -> list[str]:
             continue
         for target in targets:
             for t in ast.walk(target):
+                if isinstance(t, ast.Subscript) and isinstance(t.ctx, ast.Store):
+                    root, attrs = _chain(t.value)
+                    theirs = not (isinstance(root, ast.Name) and root.id in ("self", "cls"))
+                    name = ast.unparse(t.value)
+                    if theirs and DATA_PARTS & set(attrs) and (rel, name) not in listed_writes:
+                        bad.append(f"{rel}:{node.lineno}: writes into {name}")
+                    continue
                 if not (isinstance(t, ast.Attribute) and isinstance(t.ctx, ast.Store)):
                     continue
                 own = isinstance(t.value, ast.Name) and t.value.id in ("self", "cls")
                 dunder = t.attr.startswith("__") and t.attr.endswith("__")
-                listed = (rel, t.attr) in FIELD_WRITES or (rel, "*") in FIELD_WRITES
+                listed = (rel, t.attr) in listed_writes or (rel, "*") in listed_writes
                 if own or dunder or t.attr in PUBLIC_SETTERS or listed:
                     continue
                 bad.append(f"{rel}:{node.lineno}: writes {ast.unparse(t)}")
     return bad
+
+
+def string_import_violations(rel: str, source: str, public: set[str] | None = None) -> list[str]:
+    """Modules imported by a string (``importlib.import_module("...")``, ``__import__``): a
+    private one anywhere; with ``public`` (the upper floors) an inner dem_core module too."""
+    bad = []
+    for node in ast.walk(ast.parse(source)):
+        if not (isinstance(node, ast.Call) and node.args):
+            continue
+        func = node.func
+        named = (isinstance(func, ast.Attribute) and func.attr == "import_module") or (
+            isinstance(func, ast.Name) and func.id in ("import_module", "__import__"))
+        arg = node.args[0]
+        if not (named and isinstance(arg, ast.Constant) and isinstance(arg.value, str)):
+            continue
+        module = arg.value
+        if any(_private(p) for p in module.split(".")) and _is_project(module, 0):
+            bad.append(f"{rel}:{node.lineno}: imports the private module {module} by string")
+        elif public is not None and module.split(".")[0] == "dem_core" and _is_module_file(
+                module) and module not in public | FACADE_EXCEPTIONS.get(rel, set()):
+            bad.append(f"{rel}:{node.lineno}: imports the inner module {module} by string")
+    return bad
+
+
+def package_attribute_violations(rel: str, source: str, public: set[str]) -> list[str]:
+    """Inner dem_core modules reached as attributes of a package (``dem_core.engine.integrator``
+    after ``import dem_core``, ``engine.integrator`` after ``from dem_core import engine``)."""
+    tree = ast.parse(source)
+    roots: dict[str, str] = {}  # local name -> the dem_core package it is
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] == "dem_core":
+                    roots[a.asname or "dem_core"] = a.name if a.asname else "dem_core"
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            if node.module.split(".")[0] != "dem_core":
+                continue
+            for a in node.names:
+                dotted = f"{node.module}.{a.name}"
+                if (ROOT / Path(*dotted.split("."))).is_dir():  # a part, not a module
+                    roots[a.asname or a.name] = dotted
+    allowed = public | FACADE_EXCEPTIONS.get(rel, set())
+    bad: dict[tuple[int, str], str] = {}
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Attribute):
+            continue
+        root, attrs = _chain(node)
+        if not (isinstance(root, ast.Name) and root.id in roots):
+            continue
+        parts = [*roots[root.id].split("."), *attrs]
+        for k in range(2, len(parts) + 1):
+            module = ".".join(parts[:k])
+            if _is_module_file(module):
+                if module not in allowed:
+                    bad[(node.lineno, module)] = f"{rel}:{node.lineno}: reaches {module}"
+                break
+    return sorted(bad.values())
 
 
 def third_party_private_violations(path: Path, source: str) -> list[str]:
@@ -455,6 +563,41 @@ def test_upper_floors_write_only_their_own_fields(package: str) -> None:
     assert not bad, "writes to another object's fields:\n" + "\n".join(bad)
 
 
+def test_dem_core_writes_only_its_listed_fields() -> None:
+    bad = [
+        v for path in _files("dem_core")
+        for v in field_write_violations(path.relative_to(ROOT).as_posix(), path.read_text(),
+                                        DEM_CORE_FIELD_WRITES)
+    ]  # fmt: skip
+    assert not bad, "dem_core writes to another object's fields:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_modules_imported_by_string_are_public(package: str) -> None:
+    import dem_core
+
+    public = set(dem_core.PUBLIC_MODULES) if package in ("undulate_env", "agents") else None
+    bad = [
+        v for path in _files(package)
+        for v in string_import_violations(path.relative_to(ROOT).as_posix(), path.read_text(),
+                                          public)
+    ]  # fmt: skip
+    assert not bad, "modules imported by a string:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize("package", ["undulate_env", "agents"])
+def test_upper_floors_reach_no_inner_module_through_a_package(package: str) -> None:
+    import dem_core
+
+    public = set(dem_core.PUBLIC_MODULES)
+    bad = [
+        v for path in _files(package)
+        for v in package_attribute_violations(path.relative_to(ROOT).as_posix(),
+                                              path.read_text(), public)
+    ]  # fmt: skip
+    assert not bad, "inner modules reached as package attributes:\n" + "\n".join(bad)
+
+
 @pytest.mark.parametrize("package", ["undulate_env", "agents"])
 def test_no_private_names_of_third_party_base_classes(package: str) -> None:
     bad = [v for path in _files(package) for v in third_party_private_violations(path,
@@ -478,16 +621,31 @@ def test_no_private_names_of_third_party_base_classes(package: str) -> None:
         ("writes", "agents/x.py", "system.dt = 1e-6\n"),
         ("writes", "agents/x.py", "sim.system.basal_rule = 'stop'\n"),
         ("writes", "undulate_env/x.py", "class A:\n    def f(self):\n        self.ep.n = 3\n"),
+        ("writes", "agents/x.py", "sim.state.vx[3] = 0.1\n"),
+        ("writes", "agents/x.py", "env.sim.system.bodies.radius[:] *= 2\n"),
+        ("writes", "agents/x.py", "object.__setattr__(spec, 'F0', 2.0)\n"),
+        ("writes", "dem_core/engine/x.py", "sim.system.dt = -1e-6\n"),
+        ("by_string", "agents/x.py", "import importlib\nimportlib.import_module('dem_core.engine"
+         ".integrator')\n"),
+        ("by_string", "benchmarks/x.py", "__import__('dem_core.support._x')\n"),
+        ("package", "agents/x.py", "import dem_core\ndem_core.engine.integrator.OK\n"),
+        ("package", "agents/x.py", "import dem_core as dc\nk = dc.physics.contact\n"),
+        ("package", "agents/x.py", "from dem_core import engine\nengine.integrator.advance\n"),
     ],
 )
 def test_the_architecture_checks_catch(check: str, rel: str, code: str) -> None:
     import dem_core
 
+    public = set(dem_core.PUBLIC_MODULES)
+    upper = rel.split("/")[0] in ("undulate_env", "agents")
     found = {
         "direction": lambda: import_direction_violations(rel, code),
-        "facade": lambda: facade_violations(rel, code, set(dem_core.PUBLIC_MODULES)),
+        "facade": lambda: facade_violations(rel, code, public),
         "strings": lambda: string_access_violations(rel, code),
-        "writes": lambda: field_write_violations(rel, code),
+        "writes": lambda: field_write_violations(
+            rel, code, DEM_CORE_FIELD_WRITES if rel.startswith("dem_core") else None),
+        "by_string": lambda: string_import_violations(rel, code, public if upper else None),
+        "package": lambda: package_attribute_violations(rel, code, public),
     }[check]()
     assert found
 
@@ -505,6 +663,15 @@ def test_the_architecture_checks_allow_public_use() -> None:
     assert import_direction_violations("agents/x.py", code) == []
     assert string_access_violations("agents/x.py", code) == []
     assert field_write_violations("agents/x.py", code) == []
+    more = (
+        "import dem_core\nimport importlib\nfrom dem_core import measurement\n"
+        "dem_core.measurement.observables.N_SECTORS\nmeasurement.observables.NEAR_RADIUS\n"
+        "dem_core.Simulation\nimportlib.import_module('dem_core.engine.kernel')\n"
+        "out[3] = 1.0\nf.attrs['x'] = 1\nobject.__setattr__(self, 'x', 1)\n"
+    )
+    assert package_attribute_violations("agents/x.py", more, public) == []
+    assert string_import_violations("agents/x.py", more, public) == []
+    assert field_write_violations("agents/x.py", more) == []
 
 
 def test_the_third_party_check_catches_a_base_class_private(tmp_path, monkeypatch) -> None:
