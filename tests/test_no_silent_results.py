@@ -75,7 +75,7 @@ def _sweep_file(tmp_path: Path, **kw) -> Path:
         (["--F0", "-1"], "--F0", ">= 0"),
         (["--omega", "nan"], "--omega", "finite"),
         (["--omega", "-5"], "--omega", ">= 0"),
-        (["--seed", "-3"], "--seed", ">= 0"),
+        (["--seed", "-3"], "--seed", "in [0, 4294967295]"),
         (["--time-cap", "0"], "--time-cap", "> 0"),
     ],
 )
