@@ -24,6 +24,7 @@ bundles: this module is the kernel's public face, :mod:`dem_core.engine.integrat
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numba
@@ -133,8 +134,12 @@ class Parameters(NamedTuple):
         checked against its range (a value written into the System after it was built, e.g. a
         negative ``dt``, would otherwise run: backwards) and the rule name validated."""
         c = system.contacts
-        scalars = {name: validate(tp, getattr(system, name), ValueError, f"system.{name}")
-                   for name, tp in _SYSTEM_SCALARS.items()}  # fmt: skip
+        scalars = {}
+        for name, (tp, fine) in _SYSTEM_SCALARS.items():
+            value = getattr(system, name)
+            if not (type(value) is float and math.isfinite(value) and fine(value)):
+                value = validate(tp, value, ValueError, f"system.{name}")  # the one-line error
+            scalars[name] = float(value)
         return cls(
             c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
             c.wall_mu, system.box is not None, box_array(system.box), scalars["dt"],
@@ -144,13 +149,14 @@ class Parameters(NamedTuple):
         )  # fmt: skip
 
 
-#: The ranges of a System's scalar constants (those of the config they come from).
+#: The ranges of a System's scalar constants (those of the config they come from): the type
+#: that words the error, and the same test on a plain float (each run checks them: fast).
 _SYSTEM_SCALARS = {
-    "dt": Number(0.0, lo_open=True),
-    "gravity": Number(0.0),
-    "speed_threshold": Number(0.0),
-    "max_overlap_ratio": Number(0.0, 1.0, lo_open=True),
-    "skin": Number(0.0, lo_open=True),
+    "dt": (Number(0.0, lo_open=True), lambda v: v > 0.0),
+    "gravity": (Number(0.0), lambda v: v >= 0.0),
+    "speed_threshold": (Number(0.0), lambda v: v >= 0.0),
+    "max_overlap_ratio": (Number(0.0, 1.0, lo_open=True), lambda v: 0.0 < v <= 1.0),
+    "skin": (Number(0.0, lo_open=True), lambda v: v > 0.0),
 }
 
 
