@@ -37,6 +37,7 @@ modules are the core's inside, which the environment and the agents do not impor
 """
 
 from .configuration.config import ConfigError, SimulationConfig, load_config
+from .configuration.disks import disk_mass
 from .configuration.system import (
     GRAIN,
     INTRUDER,
@@ -58,10 +59,10 @@ LAYERS = (
     ("support", ("errors", "files", "hashing", "jit", "jit_cache", "validation", "schema",
                  "notices", "version")),
     ("physics", ("contact", "walls", "basal", "drive", "neighbors")),
-    ("configuration", ("presets", "timestep", "config", "system")),
+    ("configuration", ("disks", "presets", "timestep", "config", "system")),
     ("engine", ("integrator", "kernel", "energy", "simulation", "builders")),
     ("measurement", ("observables", "jam", "minimum_model")),
-    ("storage", ("h5md", "hdf5", "snapshot", "trajectory", "io")),
+    ("storage", ("h5md", "hdf5", "snapshot", "trajectory")),
     ("preparation", ("packing", "cache")),
 )  # fmt: skip
 
@@ -73,7 +74,7 @@ PUBLIC_MODULES = (
     "dem_core.support.files",  # atomic file writes
     "dem_core.storage.h5md",  # the H5MD layout of run and trajectory files
     "dem_core.support.hashing",  # content hashes (run and cache keys)
-    "dem_core.storage.io",  # snapshots (save_snapshot, read_snapshot, SnapshotError)
+    "dem_core.storage.snapshot",  # snapshots (save_snapshot, read_snapshot, SnapshotError)
     "dem_core.measurement.jam",  # how a run ends: outcomes, the jam detector
     "dem_core.support.jit",  # compilation flags and cache guard, for kernels built on the core
     "dem_core.engine.kernel",  # the bundles, batch entry point, return codes, ledger slots
@@ -105,6 +106,7 @@ __all__ = [
     "State",
     "System",
     "disk_against_wall",
+    "disk_mass",
     "disk_on_plate",
     "__version__",
     "code_version",

@@ -26,7 +26,7 @@ import pytest
 
 import dem_core as dc
 from dem_core.configuration.config import config_to_dict, load_config
-from dem_core.storage.io import load_snapshot, save_snapshot
+from dem_core.storage.snapshot import load_snapshot, save_snapshot
 
 G = 9.81
 V_THRESHOLD = 5e-4

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from dem_core import disk_mass
 from dem_core.configuration.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
 from dem_core.configuration.timestep import check_time_step
 from dem_core.preparation.cache import resolve_packing_fraction
@@ -44,8 +45,9 @@ RESTING_SPEED_FACTOR = 1.0
 DEFAULT_MAX_EPISODE_STEPS = 500
 #: The control interval an env step lasts by default (s): ``frame_skip`` defaults to it / dt.
 CONTROL_INTERVAL = 2e-3
-#: Number of contact-force sectors in the observation.
-N_SECTORS = 8
+#: Number of contact-force sectors in the observation (the run files' have
+#: ``dem_core.measurement.observables.N_SECTORS``, 16).
+N_OBSERVATION_SECTORS = 8
 
 
 @dataclass(frozen=True)
@@ -253,7 +255,7 @@ class TaskSpec:
         """m_int = density x pi (d_int/2)^2 x height, kg."""
         cfg = self.config
         rho = cfg.materials[cfg.intruder.material].density
-        return float(rho * math.pi * (0.5 * cfg.intruder.diameter) ** 2 * cfg.intruder.height)
+        return float(disk_mass(rho, 0.5 * cfg.intruder.diameter, cfg.intruder.height))
 
     @property
     def reference_resting_power(self) -> float:
@@ -287,7 +289,7 @@ class TaskSpec:
             "drive": self.drive_size,
             "packing_fraction": 1,
             "coordination_number": 1,
-            "force_sectors": N_SECTORS,
+            "force_sectors": N_OBSERVATION_SECTORS,
         }
 
     @property
@@ -369,11 +371,6 @@ def _residual_base(value: Any) -> Any:
         raise ValueError(f"residual_schedule.{exc}") from None
 
 
-def resolve_spec(**kwargs: Any) -> TaskSpec:
-    """``TaskSpec(**kwargs)`` (the name the env modules used before TaskSpec validated itself)."""
-    return TaskSpec(**kwargs)
-
-
 __all__ = [
     "ACTION_MODES",
     "ARGUMENT_RULES",
@@ -382,10 +379,9 @@ __all__ = [
     "ENERGY_MEASURES",
     "MAX_FRAME_SKIP",
     "MAX_WARMUP_TIME",
-    "N_SECTORS",
+    "N_OBSERVATION_SECTORS",
     "REWARD_DEFAULTS",
     "REWARD_MODES",
     "SCHEDULE_MODES",
     "TaskSpec",
-    "resolve_spec",
 ]

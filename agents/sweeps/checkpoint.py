@@ -2,8 +2,8 @@
 interruption and a finished one can be extended to a longer time cap.
 
 A checkpoint is one HDF5 file, ``ckpt-<step>.h5`` in the run's checkpoint folder, written
-atomically: a complete :mod:`dem_core.storage.io` snapshot of the simulation (``/system``,
-``/state``: it loads with :func:`dem_core.storage.io.load_snapshot`) plus a group ``/run`` with
+atomically: a complete :mod:`dem_core.storage.snapshot` snapshot of the simulation (``/system``,
+``/state``: it loads with :func:`dem_core.storage.snapshot.load_snapshot`) plus a group ``/run`` with
 everything the run itself has accumulated at that step: the intruder and near-intruder series
 sampled so far, the kernel's per-step log of the intruder, the jam detector and the policy. The
 run's
@@ -36,7 +36,7 @@ import numpy as np
 
 from dem_core import Simulation
 from dem_core.configuration.config import ConfigError
-from dem_core.storage.io import SnapshotError, read_snapshot, save_snapshot
+from dem_core.storage.snapshot import SnapshotError, read_snapshot, save_snapshot
 from dem_core.support.hashing import content_hash, json_hash, to_json
 from dem_core.support.schema import check_arguments
 

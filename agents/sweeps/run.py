@@ -54,7 +54,7 @@ from dem_core.preparation.packing import PackingProtocol
 from dem_core.storage import h5md
 from dem_core.support.files import clean_temp_files, write_hdf5_atomic
 from dem_core.support.hashing import content_hash, json_hash, to_json
-from dem_core.support.schema import check_arguments
+from dem_core.support.schema import MAX_SEED, check_arguments
 
 from . import checkpoint as ckpt
 from . import metrics as M
@@ -63,9 +63,9 @@ from .policies import CONSTANT, POLICIES, make_policy
 RUN_FORMAT = "undulate-run"
 RUN_FORMAT_VERSION = 2  # 2: H5MD 1.1 layout; 1 (no /h5md group) is still read
 
-#: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV D, Fig. 9).
-SECTOR_RADIUS = 2.5
-Z_RADIUS = 2.0
+#: Radii of the near-intruder observables, in intruder diameters (the core's, one home).
+SECTOR_RADIUS = obs.NEAR_RADIUS
+Z_RADIUS = obs.Z_RADIUS
 N_SECTORS = obs.N_SECTORS  # the core's sector count of the near-intruder observables
 
 #: RunSpec fields added after run files were first written, with the value all those runs had.
@@ -210,7 +210,7 @@ _RUN_RULES: dict[str, dict[str, Any]] = {
     "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
     "omega": {"lo": 0.0},
     "F0": {"lo": 0.0},
-    "seed": {"lo": 0},
+    "seed": {"lo": 0, "hi": MAX_SEED},
     "preset": {},
     "policy": {"choices": POLICIES},
     "time_cap": {"lo": 0.0, "lo_open": True},

@@ -82,16 +82,6 @@ class Kind:
     scalar: bool = False  # a list that also takes one bare item
 
 
-def kind_of(annotation: Any) -> Kind | None:
-    """The :class:`Kind` of a constrained type (or of a pydantic field's metadata list)."""
-    metadata = (
-        annotation
-        if isinstance(annotation, list)
-        else (typing.get_args(annotation)[1:] if typing.get_origin(annotation) is Annotated else ())
-    )
-    return next((m for m in metadata if isinstance(m, Kind)), None)
-
-
 #: The type factories below are memoised on their arguments (``typed``: 0 and 0.0 are kept apart,
 #: as their messages differ): a call site may build its type at each call, ``Integer(1, n)``, and
 #: get the same object back, so :func:`adapter`'s cache holds one adapter per distinct type
@@ -126,6 +116,10 @@ def Number(  # noqa: N802 (a type factory, named like a type)
     base = Annotated[(float, *bounds)] if bounds else float
     kind = Kind("number", lo, hi, lo_open, hi_open, optional)
     return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
+
+
+#: The largest random seed: what numpy's legacy generator, and SB3 and optuna through it, accept.
+MAX_SEED = 2**32 - 1
 
 
 def integer_requirement(lo: int | None = None, hi: int | None = None) -> str:
@@ -528,6 +522,7 @@ def check_arguments(
 
 
 __all__ = [
+    "MAX_SEED",
     "STRICT",
     "AnyMapping",
     "Choice",
@@ -553,7 +548,6 @@ __all__ = [
     "field_type",
     "integer_requirement",
     "invalid",
-    "kind_of",
     "json_schema",
     "one_of",
     "shown",
