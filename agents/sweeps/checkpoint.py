@@ -3,12 +3,11 @@ interruption and a finished one can be extended to a longer time cap.
 
 A checkpoint is one HDF5 file, ``ckpt-<step>.h5`` in the run's checkpoint folder, written
 atomically: a complete :mod:`dem_core.storage.snapshot` snapshot of the simulation (``/system``,
-``/state``: it loads with :func:`dem_core.storage.snapshot.load_snapshot`) plus a group ``/run`` with
-everything the run itself has accumulated at that step: the intruder and near-intruder series
+``/state``: it loads with :func:`dem_core.storage.snapshot.load_snapshot`) plus a group ``/run``
+with everything the run itself has accumulated at that step: the intruder and near-intruder series
 sampled so far, the kernel's per-step log of the intruder, the jam detector and the policy. The
-run's
-settings are stored with it (``spec_json``) and each part carries a SHA-256 of its content, so a
-damaged file is detected and skipped, never resumed from.
+run's settings are stored with it (``spec_json``) and each part carries a SHA-256 of its content,
+so a damaged file is detected and skipped, never resumed from.
 
 A checkpoint is taken at step k once everything the run does at k (control, samples, jam test)
 is done, and before the extra intruder sample a run takes when its time cap falls between two
