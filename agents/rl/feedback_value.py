@@ -1,0 +1,285 @@
+"""What feedback is worth on GranularIntruder-v1: the oracle and the dither probe of
+:mod:`agents.rl.oracle` around the leaderboard's tuned best, on validation packings.
+
+    python -m agents.rl.feedback_value run --out runs/feedback_value [--packings 8 ... 23]
+                                           [--policies tuned_best oracle_h8_k5 ...]
+    python -m agents.rl.feedback_value collect --out runs/feedback_value
+    python -m agents.rl.feedback_value report
+
+``run`` plays every policy of :data:`POLICIES` (or those named) on every packing, packing by
+packing, one JSON file per finished episode under ``OUT/<policy>/``, written atomically: a
+killed run resumes and plays only the episodes it has no file for. ``collect`` writes
+``docs/feedback_value_episodes.csv`` (one row per episode) and
+``docs/feedback_value_probes.csv`` (one row per probe of the dither test); ``report`` writes
+``docs/feedback_value.md`` from those two files.
+
+Everything runs on the registered task (``gym.make("GranularIntruder-v1")``, keyword defaults,
+``n_packings`` widened to reach the packing numbers), in its ``"angle"`` mode, the bar being
+the leaderboard's tuned best (``docs/leaderboard_search/best.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dem_core.support.files import write_text_atomic
+
+from .oracle import (
+    Branch,
+    Correction,
+    default_corrections,
+    dither_episode,
+    null_corrections,
+    oracle_episode,
+)
+
+ENV_ID = "GranularIntruder-v1"
+#: Validation packings (the test packings 100-163 are never used here).
+VALIDATION = tuple(range(8, 24))
+ROOT = Path(__file__).resolve().parents[2]
+BEST_JSON = ROOT / "docs" / "leaderboard_search" / "best.json"
+EPISODES_CSV = ROOT / "docs" / "feedback_value_episodes.csv"
+PROBES_CSV = ROOT / "docs" / "feedback_value_probes.csv"
+REPORT_MD = ROOT / "docs" / "feedback_value.md"
+BAR = "tuned_best"
+#: The dither test: antithetic pairs of these corrections, every 10 intervals, for 10.
+DITHERS = {"bias": Correction(bias=math.radians(5.0)), "swing": Correction(swing=0.15)}
+PROBE = "dither_probe"
+PROBE_EVERY = 10
+PROBE_HORIZON = 10
+
+
+def wide_corrections() -> tuple[Correction, ...]:
+    """Nine candidates: the bar, bias +-15 and +-30 deg, swing x 0.5, x 1.5, x 2 (clipped to
+    90 deg) and the push along the bias (swing x 0)."""
+    b15, b30 = math.radians(15.0), math.radians(30.0)
+    return (Correction(), Correction(bias=b15), Correction(bias=-b15), Correction(bias=b30),
+            Correction(bias=-b30), Correction(swing=0.5), Correction(swing=-0.5),
+            Correction(swing=1.0), Correction(swing=-1.0))  # fmt: skip
+
+
+#: name -> (corrections, horizon, commit); the bar is the oracle with nothing to choose.
+POLICIES: dict[str, tuple[tuple[Correction, ...], int, int]] = {
+    BAR: ((Correction(),), 1, 1),
+    "oracle_h8_k5": (default_corrections(), 8, 8),
+    "oracle_null_h8_k5": (null_corrections(5), 8, 8),
+    PROBE: ((), PROBE_HORIZON, PROBE_EVERY),
+    "oracle_h25_k5": (default_corrections(), 25, 25),
+    "oracle_h8_k9": (wide_corrections(), 8, 8),
+}
+
+
+def bar_schedule(path: str | os.PathLike[str] = BEST_JSON):
+    """The leaderboard's tuned best (its ``schedule`` in ``best.json``)."""
+    from undulate_env import Schedule
+
+    return Schedule.from_dict(json.loads(Path(path).read_text())["schedule"])
+
+
+def make_start(packing: int) -> tuple[Branch, Any]:
+    """A branch at the start of the v1 episode on ``packing``, and the env's task."""
+    import gymnasium as gym
+
+    import undulate_env  # noqa: F401  (registers the ids)
+
+    env = gym.make(ENV_ID, n_packings=max(8, int(packing) + 1))
+    try:
+        obs, _ = env.reset(seed=int(packing))
+        max_steps = int(env.spec.max_episode_steps)
+        return Branch.from_env(env, obs), (env.unwrapped.task, max_steps)
+    finally:
+        env.close()
+
+
+def play(policy: str, packing: int) -> dict[str, Any]:
+    """One episode of ``policy`` (a name of :data:`POLICIES`) on ``packing``: its record."""
+    corrections, horizon, commit = POLICIES[policy]
+    base = bar_schedule()
+    start, (task, max_steps) = make_start(packing)
+    if policy == PROBE:
+        rec = dither_episode(start, base, list(DITHERS.values()), every=commit, horizon=horizon,
+                             max_steps=max_steps)  # fmt: skip
+    else:
+        rec = oracle_episode(start, base, corrections, horizon=horizon, commit=commit,
+                             max_steps=max_steps)  # fmt: skip
+    rec.update(policy=policy, packing=int(packing), env_id=ENV_ID, horizon=horizon,
+               commit=commit, n_candidates=len(corrections),
+               corrections=[c.label() for c in corrections], F0=task.F0,
+               intruder_diameter=task.intruder_diameter, omega=base.omega,
+               dt=task.control_interval, dithers=list(DITHERS))  # fmt: skip
+    return rec
+
+
+def episode_path(out: str | os.PathLike[str], policy: str, packing: int) -> Path:
+    return Path(out) / policy / f"packing_{int(packing)}.json"
+
+
+def run(out: str | os.PathLike[str], packings: Sequence[int] = VALIDATION,
+        policies: Sequence[str] | None = None, verbose: bool = True) -> int:  # fmt: skip
+    """Every (policy, packing) without a file, packing by packing within each phase (the bar,
+    the oracle and its null control first); returns the number of episodes played."""
+    names = list(POLICIES) if policies is None else list(policies)
+    unknown = [n for n in names if n not in POLICIES]
+    if unknown:
+        raise ValueError(f"policies: unknown {unknown}; known {list(POLICIES)}")
+    bad = [p for p in packings if 100 <= int(p) <= 163]
+    if bad:
+        raise ValueError(f"packings {bad}: 100-163 are the held-out test set")
+    phases = [[n for n in names if n in (BAR, "oracle_h8_k5", "oracle_null_h8_k5")]]
+    phases += [[n] for n in names if n not in phases[0]]
+    played = 0
+    for phase in phases:
+        for p in packings:
+            for name in phase:
+                path = episode_path(out, name, p)
+                if path.exists():
+                    continue
+                t0 = time.perf_counter()
+                rec = play(name, int(p))
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_text_atomic(path, json.dumps(rec) + "\n")
+                played += 1
+                if verbose:
+                    print(f"{name} packing {p}: return {rec['return']:.4f}, "
+                          f"{rec['sim_steps']} env steps, {time.perf_counter() - t0:.0f} s",
+                          flush=True)  # fmt: skip
+    return played
+
+
+# ------------------------------------------------------------------------------ collect
+EPISODE_FIELDS = (
+    "env_id", "policy", "packing", "return", "mean_velocity", "progress_per_energy",
+    "net_progress", "total_positive_work", "total_charged_energy", "episode_time",
+    "elapsed_steps", "outcome", "basal_rule", "horizon", "commit", "n_candidates",
+    "corrections", "chosen_counts", "sim_steps", "sim_steps_per_step", "wall_s",
+)  # fmt: skip
+PROBE_HORIZONS = (5, 10)
+
+
+def read_records(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Every episode record under ``out``, in (policy order, packing) order."""
+    recs = []
+    for name in POLICIES:
+        d = Path(out) / name
+        if d.is_dir():
+            recs += [json.loads(f.read_text()) for f in d.glob("packing_*.json")]
+    order = {n: i for i, n in enumerate(POLICIES)}
+    return sorted(recs, key=lambda r: (order[r["policy"]], int(r["packing"])))
+
+
+def episode_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One CSV row per oracle or bar episode (the probe's base episode is the bar's)."""
+    rows = []
+    for r in records:
+        if r["policy"] == PROBE:
+            continue
+        counts = np.bincount([d["chosen"] for d in r.get("decisions", [])],
+                             minlength=r["n_candidates"])  # fmt: skip
+        rows.append({
+            **{k: r.get(k, "") for k in EPISODE_FIELDS},
+            "corrections": " ".join(r["corrections"]),
+            "chosen_counts": " ".join(str(int(c)) for c in counts),
+            "sim_steps_per_step": r["sim_steps"] / max(int(r["elapsed_steps"]), 1),
+        })  # fmt: skip
+    return rows
+
+
+def probe_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One CSV row per probe: the observation at the branch point, the waveform's argument
+    there, and the running ratios after 5 and 10 intervals of the base and of every dither."""
+    rows = []
+    for r in records:
+        if r["policy"] != PROBE:
+            continue
+        for pr in r["probes"]:
+            k = int(pr["step"])
+            row: dict[str, Any] = {
+                "env_id": r["env_id"], "packing": r["packing"], "step": k,
+                "phase": (r["omega"] * k * r["dt"]) % (2.0 * math.pi),
+                "ratio_before": pr["ratio_before"], "energy_before": pr["energy_before"],
+                "energy_after": pr["energy_after"], "F0": r["F0"],
+                "intruder_diameter": r["intruder_diameter"],
+            }  # fmt: skip
+            row.update({f"obs_{i}": v for i, v in enumerate(pr["obs"])})
+            for h in PROBE_HORIZONS:
+                base = pr["base"]
+                row[f"base_h{h}"] = base[h - 1] if len(base) >= h else ""
+                for j, name in enumerate(r["dithers"]):
+                    for key in ("plus", "minus"):
+                        seq = pr[key][j]
+                        row[f"{name}_{key}_h{h}"] = seq[h - 1] if len(seq) >= h else ""
+            rows.append(row)
+    return rows
+
+
+def write_csv(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -> None:
+    import csv
+    import io
+
+    if not rows:
+        raise ValueError(f"{path}: no rows")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    for row in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    write_text_atomic(path, buf.getvalue())
+
+
+def collect(out: str | os.PathLike[str], episodes_csv: str | os.PathLike[str] = EPISODES_CSV,
+            probes_csv: str | os.PathLike[str] = PROBES_CSV) -> None:  # fmt: skip
+    recs = read_records(out)
+    write_csv(episodes_csv, episode_rows(recs))
+    probes = probe_rows(recs)
+    if probes:
+        write_csv(probes_csv, probes)
+
+
+# ------------------------------------------------------------------------------ CLI
+def build_parser() -> argparse.ArgumentParser:
+    from ..common.cli_args import OneLineParser, integer
+
+    p = OneLineParser(prog="python -m agents.rl.feedback_value",
+                      description=__doc__.splitlines()[0])  # fmt: skip
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="play the oracle, its controls and the probe")
+    r.add_argument("--out", required=True)
+    r.add_argument("--packings", type=integer(0), nargs="+", default=list(VALIDATION))
+    r.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES))
+    c = sub.add_parser("collect", help="the episode and probe CSVs from a run directory")
+    c.add_argument("--out", required=True)
+    c.add_argument("--episodes-csv", default=str(EPISODES_CSV))
+    c.add_argument("--probes-csv", default=str(PROBES_CSV))
+    m = sub.add_parser("report", help="docs/feedback_value.md from the CSVs")
+    m.add_argument("--episodes-csv", default=str(EPISODES_CSV))
+    m.add_argument("--probes-csv", default=str(PROBES_CSV))
+    m.add_argument("--md", default=str(REPORT_MD))
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.command == "run":
+        n = run(args.out, args.packings, args.policies)
+        print(f"{n} episodes played")
+    elif args.command == "collect":
+        collect(args.out, args.episodes_csv, args.probes_csv)
+    else:
+        from .feedback_report import write_report
+
+        write_report(args.episodes_csv, args.probes_csv, args.md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
