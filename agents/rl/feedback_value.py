@@ -27,6 +27,7 @@ import os
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -50,6 +51,7 @@ ROOT = Path(__file__).resolve().parents[2]
 BEST_JSON = ROOT / "docs" / "leaderboard_search" / "best.json"
 EPISODES_CSV = ROOT / "docs" / "feedback_value_episodes.csv"
 PROBES_CSV = ROOT / "docs" / "feedback_value_probes.csv"
+DECISIONS_CSV = ROOT / "docs" / "feedback_value_decisions.csv"
 REPORT_MD = ROOT / "docs" / "feedback_value.md"
 BAR = "tuned_best"
 #: The dither test: antithetic pairs of these corrections, every 10 intervals, for 10.
@@ -68,14 +70,26 @@ def wide_corrections() -> tuple[Correction, ...]:
             Correction(swing=1.0), Correction(swing=-1.0))  # fmt: skip
 
 
-#: name -> (corrections, horizon, commit); the bar is the oracle with nothing to choose.
-POLICIES: dict[str, tuple[tuple[Correction, ...], int, int]] = {
-    BAR: ((Correction(),), 1, 1),
-    "oracle_h8_k5": (default_corrections(), 8, 8),
-    "oracle_null_h8_k5": (null_corrections(5), 8, 8),
-    PROBE: ((), PROBE_HORIZON, PROBE_EVERY),
-    "oracle_h25_k5": (default_corrections(), 25, 25),
-    "oracle_h8_k9": (wide_corrections(), 8, 8),
+@dataclass(frozen=True)
+class PolicySpec:
+    """A policy of this study: candidate corrections, horizon, commit and pick rule
+    (:func:`agents.rl.oracle.oracle_episode`; the probe's are the dither test's)."""
+
+    corrections: tuple[Correction, ...]
+    horizon: int
+    commit: int
+    pick: str = "best"
+
+
+#: The policies in the order they are run; the bar is the oracle with nothing to choose.
+POLICIES: dict[str, PolicySpec] = {
+    BAR: PolicySpec((Correction(),), 1, 1),
+    "oracle_h8_k5": PolicySpec(default_corrections(), 8, 8),
+    "oracle_null_h8_k5": PolicySpec(null_corrections(5), 8, 8),
+    PROBE: PolicySpec((), PROBE_HORIZON, PROBE_EVERY),
+    "oracle_h25_k5": PolicySpec(default_corrections(), 25, 25),
+    "oracle_h8_k9": PolicySpec(wide_corrections(), 8, 8),
+    "random_h8_k5": PolicySpec(default_corrections(), 8, 8, pick="random"),
 }
 
 
@@ -103,7 +117,8 @@ def make_start(packing: int) -> tuple[Branch, Any]:
 
 def play(policy: str, packing: int) -> dict[str, Any]:
     """One episode of ``policy`` (a name of :data:`POLICIES`) on ``packing``: its record."""
-    corrections, horizon, commit = POLICIES[policy]
+    spec = POLICIES[policy]
+    corrections, horizon, commit = spec.corrections, spec.horizon, spec.commit
     base = bar_schedule()
     start, (task, max_steps) = make_start(packing)
     if policy == PROBE:
@@ -111,9 +126,9 @@ def play(policy: str, packing: int) -> dict[str, Any]:
                              max_steps=max_steps)  # fmt: skip
     else:
         rec = oracle_episode(start, base, corrections, horizon=horizon, commit=commit,
-                             max_steps=max_steps)  # fmt: skip
+                             max_steps=max_steps, pick=spec.pick, seed=int(packing))  # fmt: skip
     rec.update(policy=policy, packing=int(packing), env_id=ENV_ID, horizon=horizon,
-               commit=commit, n_candidates=len(corrections),
+               commit=commit, n_candidates=len(corrections), pick=spec.pick,
                corrections=[c.label() for c in corrections], F0=task.F0,
                intruder_diameter=task.intruder_diameter, omega=base.omega,
                dt=task.control_interval, dithers=list(DITHERS))  # fmt: skip
@@ -222,6 +237,31 @@ def probe_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def decision_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One CSV row per decision of an oracle (``pick="best"``): the observation, the
+    schedule's phase, the running ratio before and every candidate's after the horizon, the
+    candidate kept, and the episode's mean charged power (to scale a ratio to an energy)."""
+    rows = []
+    for r in records:
+        if r["policy"] == PROBE or r.get("pick", "best") != "best" or r["n_candidates"] < 2:
+            continue
+        power = float(r["total_charged_energy"]) / float(r["episode_time"])
+        for d in r["decisions"]:
+            k = int(d["step"])
+            row: dict[str, Any] = {
+                "env_id": r["env_id"], "policy": r["policy"], "packing": r["packing"],
+                "step": k, "horizon_steps": min(int(r["horizon"]), int(r["max_steps"]) - k),
+                "phase": (r["omega"] * k * r["dt"]) % (2.0 * math.pi), "dt": r["dt"],
+                "ratio_before": d["ratio_before"], "chosen": d["chosen"],
+                "mean_charged_power": power, "F0": r["F0"],
+                "intruder_diameter": r["intruder_diameter"],
+            }  # fmt: skip
+            row.update({f"obs_{i}": v for i, v in enumerate(d["obs"])})
+            row.update({f"ratio_{j}": v for j, v in enumerate(d["ratios"])})
+            rows.append(row)
+    return rows
+
+
 def write_csv(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -> None:
     import csv
     import io
@@ -237,12 +277,20 @@ def write_csv(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -
 
 
 def collect(out: str | os.PathLike[str], episodes_csv: str | os.PathLike[str] = EPISODES_CSV,
-            probes_csv: str | os.PathLike[str] = PROBES_CSV) -> None:  # fmt: skip
+            probes_csv: str | os.PathLike[str] = PROBES_CSV,
+            decisions_csv: str | os.PathLike[str] = DECISIONS_CSV) -> None:  # fmt: skip
+    """The CSVs from the episode files under ``out``."""
     recs = read_records(out)
     write_csv(episodes_csv, episode_rows(recs))
-    probes = probe_rows(recs)
-    if probes:
-        write_csv(probes_csv, probes)
+    for path, rows in ((probes_csv, probe_rows(recs)), (decisions_csv, decision_rows(recs))):
+        if rows:
+            write_csv(path, _uniform(rows))
+
+
+def _uniform(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows with the union of their keys (blank where a row has none), in first-seen order."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    return [{k: r.get(k, "") for k in keys} for r in rows]
 
 
 # ------------------------------------------------------------------------------ CLI
@@ -260,9 +308,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", required=True)
     c.add_argument("--episodes-csv", default=str(EPISODES_CSV))
     c.add_argument("--probes-csv", default=str(PROBES_CSV))
+    c.add_argument("--decisions-csv", default=str(DECISIONS_CSV))
     m = sub.add_parser("report", help="docs/feedback_value.md from the CSVs")
     m.add_argument("--episodes-csv", default=str(EPISODES_CSV))
     m.add_argument("--probes-csv", default=str(PROBES_CSV))
+    m.add_argument("--decisions-csv", default=str(DECISIONS_CSV))
     m.add_argument("--md", default=str(REPORT_MD))
     return p
 
@@ -273,11 +323,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         n = run(args.out, args.packings, args.policies)
         print(f"{n} episodes played")
     elif args.command == "collect":
-        collect(args.out, args.episodes_csv, args.probes_csv)
+        collect(args.out, args.episodes_csv, args.probes_csv, args.decisions_csv)
     else:
         from .feedback_report import write_report
 
-        write_report(args.episodes_csv, args.probes_csv, args.md)
+        write_report(args.episodes_csv, args.probes_csv, args.md, args.decisions_csv)
     return 0
 
 

@@ -164,18 +164,23 @@ def episode_record(branch: Branch, max_steps: int) -> dict[str, Any]:
 
 def oracle_episode(
     start: Branch, base: Schedule, corrections: Sequence[Correction], *, horizon: int,
-    commit: int | None = None, max_steps: int,
+    commit: int | None = None, max_steps: int, pick: str = "best", seed: int = 0,
 ) -> dict[str, Any]:  # fmt: skip
     """One oracle episode from ``start`` (not modified): every ``commit`` intervals (default the
     horizon) the candidate of ``corrections`` with the highest running ratio after ``horizon``
     intervals (cut at ``max_steps``) is kept; with the single correction ``Correction()`` the
     episode is the base schedule's. Returns the episode's record, with ``decisions`` (one per
     decision point: step, observation, every candidate's ratio, the chosen index),
-    ``sim_steps`` (env steps simulated) and ``wall_s``."""
+    ``sim_steps`` (env steps simulated) and ``wall_s``.
+
+    ``pick="random"`` is the oracle's blind control: at each decision a candidate drawn
+    uniformly (NumPy generator of ``seed``) is played for the horizon, nothing else simulated."""
     if not corrections:
         raise ValueError("corrections: need at least one")
     if horizon < 1:
         raise ValueError(f"horizon: got {horizon!r}; must be >= 1")
+    if pick not in ("best", "random"):
+        raise ValueError(f"pick: got {pick!r}; must be 'best' or 'random'")
     commit = horizon if commit is None else int(commit)
     if not 1 <= commit <= horizon:
         raise ValueError(f"commit: got {commit!r}; must be in [1, horizon = {horizon}]")
@@ -185,13 +190,19 @@ def oracle_episode(
     state = start.copy()
     decisions: list[dict[str, Any]] = []
     sim_steps = 0
+    rng = np.random.default_rng(seed)
     while state.steps < max_steps and not state.done:
         k = state.steps
         h = min(horizon, max_steps - k)
         c = min(commit, h)
-        if len(scheds) == 1:  # nothing to choose: play on
-            ratios, _ = _run(state, scheds[0], c, dt)
+        if len(scheds) == 1 or pick == "random":  # nothing to choose: play on
+            j = int(rng.integers(len(scheds))) if len(scheds) > 1 else 0
+            obs, before = state.obs.tolist(), state.running_ratio
+            ratios, _ = _run(state, scheds[j], c, dt)
             sim_steps += len(ratios)
+            if len(scheds) > 1:
+                decisions.append({"step": k, "obs": obs, "ratio_before": before,
+                                  "ratios": [], "chosen": j})  # fmt: skip
             continue
         finals, kept = [], []
         for s in scheds:

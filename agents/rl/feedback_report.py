@@ -1,0 +1,500 @@
+"""``docs/feedback_value.md``: the oracle's paired gain over the bar, its controls and cost, and
+the dither probe's information test, from the CSVs of :mod:`agents.rl.feedback_value`.
+
+The information test regresses, per probe and dither direction, the antithetic outcome
+
+    y = (R+ - R-) E / (F0 d_int)
+
+(R+- the running ratio ``horizon`` intervals after the branch point with the dither +-d, E the
+bar's charged energy then; to first order (dx+ - dx-)/d_int - R (dE+ - dE-)/(F0 d_int), the
+Dinkelbach form of the ratio's change, in intruder diameters) on what a policy sees at the
+branch point, by ridge regressions on standardised features, cross-validated leaving one
+packing out. The open-loop features (the schedule's phase and the time) are a control: what they
+predict, an open-loop schedule can use too; feedback is worth what the observation adds to them.
+Intervals are percentile bootstraps over packings (the unit of replication) of the
+out-of-sample predictions.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dem_core.support.files import write_text_atomic
+
+from ..common.stats import mean_ci
+
+BAR = "tuned_best"
+#: The gain on v1 below which training should move to a task with more headroom.
+DECISION_GAIN = 0.02
+N_OBS = 15
+#: Names of GranularIntruder-v1's angle-mode observation (the env's docstring).
+OBS_NAMES = ("y", "v_x", "v_y", "cos_theta", "sin_theta", "phi_loc", "Z",
+             *(f"sector_{i}" for i in range(8)))  # fmt: skip
+RIDGE_ALPHA = 1.0
+N_BOOT = 2000
+
+
+def read_csv(path: str | os.PathLike[str]) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+# ------------------------------------------------------------------------------ paired gains
+def paired_gains(rows: Sequence[Mapping[str, str]], policy: str,
+                 reference: str = BAR) -> dict[int, float]:  # fmt: skip
+    """Per packing, return of ``policy`` minus that of ``reference`` (packings with both)."""
+    by = {(r["policy"], int(r["packing"])): float(r["return"]) for r in rows}
+    return {p: v - by[(reference, p)] for (name, p), v in sorted(by.items())
+            if name == policy and (reference, p) in by}  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ regression
+def ridge_fit(x: np.ndarray, y: np.ndarray, alpha: float = RIDGE_ALPHA):
+    """A ridge regression on standardised columns (intercept not penalised): a predictor."""
+    mu = x.mean(axis=0)
+    sd = x.std(axis=0)
+    sd = np.where(sd > 0, sd, 1.0)
+    z = (x - mu) / sd
+    ym = y.mean()
+    n_feat = z.shape[1]
+    coef = np.linalg.solve(z.T @ z + alpha * np.eye(n_feat), z.T @ (y - ym)) if n_feat else None
+
+    def predict(xn: np.ndarray) -> np.ndarray:
+        if coef is None:
+            return np.full(len(xn), ym)
+        return ym + ((xn - mu) / sd) @ coef
+
+    return predict
+
+
+def cv_predictions(x: np.ndarray, y: np.ndarray, groups: np.ndarray,
+                   alpha: float = RIDGE_ALPHA) -> np.ndarray:  # fmt: skip
+    """Out-of-sample predictions, leaving one group (packing) out at a time."""
+    out = np.empty_like(y, dtype=float)
+    for g in np.unique(groups):
+        test = groups == g
+        out[test] = ridge_fit(x[~test], y[~test], alpha)(x[test])
+    return out
+
+
+def r2(y: np.ndarray, pred: np.ndarray) -> float:
+    """1 - SSE / SST (SST about y's mean): below 0 when the prediction is worse than a constant."""
+    sst = float(((y - y.mean()) ** 2).sum())
+    return 1.0 - float(((y - pred) ** 2).sum()) / sst if sst > 0 else float("nan")
+
+
+def _corr(a: np.ndarray, b: np.ndarray) -> float:
+    if a.std() == 0 or b.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def bootstrap_by_group(groups: np.ndarray, stat, n_boot: int = N_BOOT, seed: int = 0,
+                       level: float = 0.95) -> tuple[float, float]:  # fmt: skip
+    """Percentile interval of ``stat(index)`` over resamples of whole groups."""
+    rng = np.random.default_rng(seed)
+    ids = np.unique(groups)
+    members = [np.flatnonzero(groups == g) for g in ids]
+    vals = []
+    for _ in range(n_boot):
+        pick = rng.integers(0, len(ids), len(ids))
+        v = stat(np.concatenate([members[i] for i in pick]))
+        if math.isfinite(v):
+            vals.append(v)
+    lo, hi = np.quantile(vals, [0.5 - level / 2, 0.5 + level / 2]) if vals else (np.nan,) * 2
+    return float(lo), float(hi)
+
+
+def open_loop_features(phase: np.ndarray, t_frac: np.ndarray) -> np.ndarray:
+    """What an open-loop schedule knows: its phase (two harmonics) and the time."""
+    return np.column_stack([np.sin(phase), np.cos(phase), np.sin(2 * phase), np.cos(2 * phase),
+                            t_frac])  # fmt: skip
+
+
+def information_test(
+    obs: np.ndarray, open_loop: np.ndarray, y: np.ndarray, groups: np.ndarray,
+    gain_plus: np.ndarray | None = None, gain_minus: np.ndarray | None = None,
+) -> dict[str, Any]:  # fmt: skip
+    """Cross-validated fits of ``y`` on nothing, the open-loop features, the observation and
+    both; per model the out-of-sample R^2 and correlation with bootstrap intervals, the share of
+    signs right, and (given the per-probe gains of the +d and -d branches over the bar) the mean
+    gain of taking the predicted direction against a coin flip and against the clairvoyant pick."""
+    models = {"constant": np.zeros((len(y), 0)), "open loop": open_loop, "observation": obs,
+              "observation + open loop": np.column_stack([obs, open_loop])}  # fmt: skip
+    preds = {name: cv_predictions(x, y, groups) for name, x in models.items()}
+    out: dict[str, Any] = {"n": int(len(y)), "n_groups": int(len(np.unique(groups))),
+                           "models": {}}  # fmt: skip
+    for name, pr in preds.items():
+        res = {
+            "r2": r2(y, pr),
+            "r2_ci": bootstrap_by_group(groups, lambda i, pr=pr: r2(y[i], pr[i])),
+            "corr": _corr(pr, y),
+            "corr_ci": bootstrap_by_group(groups, lambda i, pr=pr: _corr(pr[i], y[i])),
+            "sign_right": float(np.mean(np.sign(pr) == np.sign(y))),
+        }
+        if gain_plus is not None and gain_minus is not None:
+            take = np.where(pr > 0, gain_plus, gain_minus)
+            coin = 0.5 * (gain_plus + gain_minus)
+            res["gain_vs_coin"] = float(np.mean(take - coin))
+            res["gain_vs_coin_ci"] = bootstrap_by_group(
+                groups, lambda i, t=take, c=coin: float(np.mean(t[i] - c[i])))
+        out["models"][name] = res
+    a, b = preds["observation + open loop"], preds["open loop"]
+    out["r2_added"] = r2(y, a) - r2(y, b)
+    out["r2_added_ci"] = bootstrap_by_group(groups, lambda i: r2(y[i], a[i]) - r2(y[i], b[i]))
+    if gain_plus is not None and gain_minus is not None:
+        best = np.maximum(np.maximum(gain_plus, gain_minus), 0.0)
+        out["clairvoyant_vs_coin"] = float(np.mean(best - 0.5 * (gain_plus + gain_minus)))
+    return out
+
+
+def probe_arrays(rows: Sequence[Mapping[str, str]], dither: str,
+                 horizon: int) -> dict[str, np.ndarray]:  # fmt: skip
+    """The regression's arrays from the probe rows, for one dither direction and horizon."""
+    keep = [r for r in rows if r.get(f"{dither}_plus_h{horizon}", "") not in ("", None)]
+    f = lambda k: np.array([float(r[k]) for r in keep])  # noqa: E731
+    scale = f("energy_after") / (f("F0") * f("intruder_diameter"))
+    plus, minus, base = f(f"{dither}_plus_h{horizon}"), f(f"{dither}_minus_h{horizon}"), \
+        f(f"base_h{horizon}")  # fmt: skip
+    steps = f("step")
+    return {
+        "obs": np.column_stack([f(f"obs_{i}") for i in range(N_OBS)]),
+        "open_loop": open_loop_features(f("phase"), steps / max(steps.max(), 1.0)),
+        "y": (plus - minus) * scale,
+        "gain_plus": (plus - base) * scale,
+        "gain_minus": (minus - base) * scale,
+        "groups": np.array([int(r["packing"]) for r in keep]),
+    }
+
+
+def decision_arrays(rows: Sequence[Mapping[str, str]], policy: str) -> dict[str, np.ndarray]:
+    """From an oracle's decision rows: per decision and candidate j >= 1 its gain over the bar
+    (candidate 0) after the horizon, y_j = (R_j - R_0) E / (F0 d_int) with E ~ the episode's
+    mean charged power x the time at the horizon's end; the features; the packings."""
+    keep = [r for r in rows if r["policy"] == policy]
+    if not keep:
+        raise ValueError(f"no decisions of {policy!r}")
+    k = max(int(c.split("_")[1]) for c in keep[0] if c.startswith("ratio_") and c[6:].isdigit())
+    f = lambda key: np.array([float(r[key]) for r in keep])  # noqa: E731
+    t_end = (f("step") + f("horizon_steps")) * f("dt")
+    scale = f("mean_charged_power") * t_end / (f("F0") * f("intruder_diameter"))
+    r0 = f("ratio_0")
+    y = np.column_stack([(f(f"ratio_{j}") - r0) * scale for j in range(1, k + 1)])
+    steps = f("step")
+    return {"y": y, "obs": np.column_stack([f(f"obs_{i}") for i in range(N_OBS)]),
+            "open_loop": open_loop_features(f("phase"), steps / max(steps.max(), 1.0)),
+            "groups": np.array([int(r["packing"]) for r in keep])}  # fmt: skip
+
+
+def pick_test(y: np.ndarray, features: Mapping[str, np.ndarray],
+              groups: np.ndarray) -> dict[str, Any]:  # fmt: skip
+    """Could a policy have made the oracle's choices? Per decision, ``y[:, j]`` is candidate
+    j+1's gain over the bar (candidate 0, gain 0). Realised mean gain per decision, with
+    packing-bootstrap intervals, of: the clairvoyant pick (the oracle's), the best fixed
+    candidate (chosen on the other packings), and picks by the predicted gains of ridge
+    regressions on each feature set (out of sample, leaving one packing out)."""
+    n, m = y.shape
+    full = np.column_stack([np.zeros(n), y])
+    picks: dict[str, np.ndarray] = {"clairvoyant": full.max(axis=1)}
+    fixed = np.empty(n)
+    for g in np.unique(groups):
+        test = groups == g
+        j = int(np.argmax(np.r_[0.0, y[~test].mean(axis=0)]))
+        fixed[test] = full[test, j]
+    picks["best fixed candidate"] = fixed
+    r2s: dict[str, list[float]] = {}
+    for name, x in features.items():
+        pred = np.column_stack([np.zeros(n)] + [cv_predictions(x, y[:, j], groups)
+                                                for j in range(m)])  # fmt: skip
+        picks[f"predicted from {name}"] = full[np.arange(n), np.argmax(pred, axis=1)]
+        r2s[name] = [r2(y[:, j], pred[:, j + 1]) for j in range(m)]
+    out: dict[str, Any] = {"n": n, "picks": {}, "r2": r2s}
+    for name, g in picks.items():
+        out["picks"][name] = (float(g.mean()),
+                              bootstrap_by_group(groups, lambda i, g=g: float(g[i].mean())))
+    names = [f"predicted from {k}" for k in features]
+    if len(names) == 2:
+        a, b = picks[names[1]], picks[names[0]]
+        out["added"] = (float((a - b).mean()),
+                        bootstrap_by_group(groups, lambda i: float((a[i] - b[i]).mean())))
+    return out
+
+
+# ------------------------------------------------------------------------------ report
+def _fmt_ci(m: float, half: float, nd: int = 3) -> str:
+    if not math.isfinite(half):
+        return f"{m:+.{nd}f}"
+    return f"{m:+.{nd}f} ± {half:.{nd}f}"
+
+
+def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.PathLike[str],
+                 md: str | os.PathLike[str],
+                 decisions_csv: str | os.PathLike[str] | None = None) -> str:  # fmt: skip
+    """Write the report; returns its text."""
+    rows = read_csv(episodes_csv)
+    probes = read_csv(probes_csv) if Path(probes_csv).exists() else []
+    decisions = read_csv(decisions_csv) if decisions_csv and Path(decisions_csv).exists() else []
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    bar = {int(r["packing"]): r for r in rows if r["policy"] == BAR}
+    if not bar:
+        raise ValueError(f"{episodes_csv}: no {BAR} rows")
+    oracles = [p for p in policies if p.startswith(("oracle", "random"))]
+    first = rows[0]
+    lines = ["# The value of feedback on GranularIntruder-v1", ""]
+    n_bar = len(bar)
+    packs = sorted(bar)
+    lines += [
+        "How much could a controller that reacts within an episode gain over the best open-loop",
+        "schedule? This page measures an upper bound (a clairvoyant oracle that simulates the",
+        "future before each choice) and a test of whether what a policy observes predicts which",
+        "correction helps.",
+        "",
+        f"**Domain.** `{first['env_id']}` with its keyword defaults, the **small preset** (a",
+        "reduced 120 mm x 80 mm box at φ = 0.80, about 490 grains, not the paper's 400 mm box),",
+        f"basal rule `{first['basal_rule']}`, episodes of {first['elapsed_steps']} control",
+        "intervals of 2 ms (0.5 s, the time cap) after the task's 0.2 s warm-up, "
+        f"{n_bar} validation packings ({packs[0]}-{packs[-1]}). The score is the episode's",
+        "return, its progress per energy F0 Δx / (W+ + P0 T). The bar is the leaderboard's",
+        "`tuned_best` (a triangle wave, `docs/leaderboard_search/best.json`), played in",
+        "`\"angle\"` mode.",
+        "",
+        "## The oracle",
+        "",
+        "`agents.rl.oracle.oracle_episode` plays the bar and, every *h* control intervals, copies",
+        "the whole episode (the DEM state and the env's bookkeeping), plays each of *K* candidate",
+        "corrections of the bar on its own copy for the next *h* intervals, and keeps the copy",
+        "whose running ratio R_t = F0 (x_t - x_0) / (W+_t + P0 t), the episode's return so far, is",
+        "the highest (the bar itself is candidate 0 and wins ties; the last horizon is cut at the",
+        "time cap, where R is the return). A correction adds a bias to the schedule's and",
+        "multiplies its swing, with its phase and ω unchanged, held over the horizon. The kept",
+        "copy *is* the episode, so the oracle simulates K env steps per real one; it is",
+        "deterministic (the first maximum of deterministic simulations). Candidates:",
+        "",
+        "* `oracle_h*_k5`: the bar, bias ± 15°, swing x 0.5 and x 1.5;",
+        "* `oracle_h8_k9`: the bar, bias ± 15° and ± 30°, swing x 0.5, x 1.5, x 2 (clipped to",
+        "  90°) and x 0 (a push along the bias);",
+        "* `oracle_null_h8_k5`: the bar and four biases of ± 1e-5 and ± 2e-5 rad, physically the",
+        "  same schedule. Chaos makes each copy a different future (a one-ulp change of an action",
+        "  changes a return by about 1%, `docs/leaderboard.md`), so this oracle's gain is what",
+        "  picking the luckiest of K futures gives with no real choice at all: the part of any",
+        "  oracle's gain that no policy can get.",
+        "",
+        "A policy cannot see the future, so the oracle's gain bounds from above what these",
+        "corrections can earn by reacting; the null control says how much of that bound is the",
+        "pick of chaos.",
+        "",
+        "`random_h8_k5` is the blind control: the same five candidates, one drawn at random",
+        "every 8 intervals (seeded by the packing), nothing else simulated; its gain says what",
+        "the corrections do when nobody chooses.",
+        "",
+        "| policy | packings | return (mean ± 95% t) | gain over the bar (paired) "
+        "| gain over the null oracle (paired) | env steps simulated per step | s per episode "
+        "| corrections kept (% of decisions, in candidate order) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    null = "oracle_null_h8_k5"
+    summary: dict[str, tuple[float, float, int]] = {}
+    for p in [BAR, *oracles]:
+        rs = [r for r in rows if r["policy"] == p]
+        m, h, n = mean_ci([float(r["return"]) for r in rs])
+        g = paired_gains(rows, p) if p != BAR else {}
+        gm, gh, gn = mean_ci(list(g.values())) if g else (float("nan"),) * 3
+        summary[p] = (gm, gh, int(gn) if g else 0)
+        gnull = paired_gains(rows, p, null) if p not in (BAR, null) else {}
+        nm, nh, _ = mean_ci(list(gnull.values())) if gnull else (float("nan"),) * 3
+        cost = np.mean([float(r["sim_steps_per_step"]) for r in rs])
+        wall = np.mean([float(r["wall_s"]) for r in rs])
+        counts = np.sum([[int(c) for c in r["chosen_counts"].split()] for r in rs], axis=0)
+        kept = ("" if p == BAR else
+                " / ".join(f"{100 * c / counts.sum():.0f}" for c in counts))  # fmt: skip
+        lines.append(
+            f"| `{p}` | {n} | {m:.3f} ± {h:.3f} | "
+            f"{'' if p == BAR else _fmt_ci(gm, gh)} | "
+            f"{'' if not gnull else _fmt_ci(nm, nh)} | {cost:.1f} | {wall:.0f} | {kept} |"
+        )  # fmt: skip
+    lines += [""]
+    lines += _per_packing_table(rows, [BAR, *oracles])
+    # the bar's row against the leaderboard's
+    lb = ROOT_DOCS / "leaderboard_episodes.csv"
+    if lb.exists():
+        ref = {int(r["packing"]): float(r["return"]) for r in read_csv(lb)
+               if r["policy"] == BAR}  # fmt: skip
+        common = [p for p in packs if p in ref]
+        if common:
+            dev = max(abs(float(bar[p]["return"]) - ref[p]) for p in common)
+            lines += ["", f"The bar's episodes here (the single env, stepped on copies) and the "
+                      f"leaderboard's `{BAR}` rows (the batched vector env) differ by at most "
+                      f"{dev:.1e} in return on the {len(common)} packings they share."]  # fmt: skip
+    lines += ["", "## Could a policy have made the oracle's choices?", ""]
+    lines += _decision_section(decisions, [p for p in oracles if p.startswith("oracle")])
+    lines += ["", "## The information test: small dithers", ""]
+    lines += _information_section(probes)
+    lines += ["", "## What it means", ""]
+    lines += _meaning(summary, oracles, null)
+    total_s = sum(float(r["wall_s"]) for r in rows)
+    lines += [
+        "", "## Cost and how to regenerate", "",
+        f"The episodes of the table took {total_s / 3600:.2f} core-hours in all (one core each, "
+        "on a shared 2-core machine, so wall times are upper bounds); the probe's episodes are "
+        "in the information test's line above. Each episode is a JSON file written atomically, "
+        "so a killed run resumes where it stopped:",
+        "",
+        "    NUMBA_NUM_THREADS=1 python -m agents.rl.feedback_value run --out runs/feedback_value",
+        "    python -m agents.rl.feedback_value collect --out runs/feedback_value",
+        "    python -m agents.rl.feedback_value report",
+        "",
+        "One row per episode: `docs/feedback_value_episodes.csv` (policy, packing, return, "
+        "velocity, energies, horizon, candidates, how often each was kept, env steps simulated, "
+        "seconds); one row per probe: `docs/feedback_value_probes.csv` (the observation at the "
+        "branch point, the schedule's phase, the running ratios of the bar and of each dither "
+        "after 5 and 10 intervals).",
+        "",
+    ]  # fmt: skip
+    text = "\n".join(lines)
+    write_text_atomic(md, text)
+    return text
+
+
+ROOT_DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def _per_packing_table(rows: Sequence[Mapping[str, str]], policies: Sequence[str]) -> list[str]:
+    by = {(r["policy"], int(r["packing"])): float(r["return"]) for r in rows}
+    packs = sorted({p for (n, p) in by if n == BAR})
+    head = "| packing | " + " | ".join(f"`{p}`" for p in policies) + " |"
+    out = ["Per packing (returns):", "", head, "|---" * (len(policies) + 1) + "|"]
+    for k in packs:
+        cells = [f"{by[(p, k)]:.3f}" if (p, k) in by else "" for p in policies]
+        out.append(f"| {k} | " + " | ".join(cells) + " |")
+    return out
+
+
+def _information_section(probes: Sequence[Mapping[str, str]]) -> list[str]:
+    if not probes:
+        return ["(no probe rows yet)"]
+    n_pack = len({r["packing"] for r in probes})
+    out = [
+        "`agents.rl.oracle.dither_episode` plays the bar and every 10 control intervals branches",
+        "two antithetic pairs of small corrections: bias ± 5° and swing x (1 ± 0.15), each held",
+        "for 10 intervals (about 1.2 periods of the bar). Per probe and direction the outcome is",
+        "y = (R+ - R-) E / (F0 d_int), the change of the running ratio R between the + and the -",
+        "branch, scaled by the bar's charged energy E then (to first order the change of",
+        "progress minus R x energy, in intruder diameters). y is regressed on what a policy",
+        "sees at the branch point (the env's 15 observations) by ridge regression (standardised",
+        f"features, α = {RIDGE_ALPHA:g}), out of sample: fitted on {n_pack - 1} packings, scored",
+        "on the one left out, in turn. The open-loop features (the bar's phase, two harmonics,",
+        "and the time) are the control: what they predict, a schedule could exploit without",
+        "feedback. Intervals: 95% percentile bootstrap over packings. \"Gain vs coin\" is the",
+        "mean y-scaled gain of taking the predicted sign of the dither over choosing it at",
+        "random; the clairvoyant pick of the better of +, - and the bar gains the last column's",
+        "figure against the same coin.",
+        "",
+        "| direction | horizon | probes | model | out-of-sample R² | correlation | signs right "
+        "| gain vs coin | clairvoyant vs coin |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    added = []
+    for dither in ("bias", "swing"):
+        for h in (10, 5):
+            a = probe_arrays(probes, dither, h)
+            if len(a["y"]) < 10:
+                continue
+            res = information_test(a["obs"], a["open_loop"], a["y"], a["groups"],
+                                   a["gain_plus"], a["gain_minus"])  # fmt: skip
+            for name, m in res["models"].items():
+                lo, hi = m["r2_ci"]
+                clo, chi = m["corr_ci"]
+                glo, ghi = m["gain_vs_coin_ci"]
+                out.append(
+                    f"| {dither} | {h} | {res['n']} | {name} | {m['r2']:+.3f} [{lo:+.3f}, "
+                    f"{hi:+.3f}] | {m['corr']:+.3f} [{clo:+.3f}, {chi:+.3f}] | "
+                    f"{100 * m['sign_right']:.0f}% | {m['gain_vs_coin']:+.4f} [{glo:+.4f}, "
+                    f"{ghi:+.4f}] | {res['clairvoyant_vs_coin']:+.4f} |"
+                )  # fmt: skip
+            lo, hi = res["r2_added_ci"]
+            added.append(f"* {dither}, horizon {h}: the observation adds {res['r2_added']:+.3f} "
+                         f"[{lo:+.3f}, {hi:+.3f}] to the open-loop features' out-of-sample R².")
+    return [*out, "", "What the observation adds beyond the open-loop features:", "", *added]
+
+
+def _decision_section(decisions: Sequence[Mapping[str, str]],
+                      oracles: Sequence[str]) -> list[str]:  # fmt: skip
+    names = [p for p in oracles if any(r["policy"] == p for r in decisions)]
+    names = [p for p in names if "null" not in p]
+    if not names:
+        return ["(no oracle decisions yet)"]
+    out = [
+        "At each of its decisions the oracle has simulated every candidate from the same state:",
+        "per decision and candidate, its gain over the bar after the horizon,",
+        "y = (R_j - R_bar) E / (F0 d_int), with E the charged energy by then (estimated as the",
+        "episode's mean power times the time; to first order the candidate's extra progress",
+        "minus R times its extra energy, in intruder diameters). A policy that sees only the",
+        "observation would pick the candidate of highest *predicted* gain. Below, the mean",
+        "realised gain per decision of: the oracle's clairvoyant pick; the best fixed candidate",
+        "(an open-loop change of the schedule, chosen on the other packings); and picks by",
+        "ridge regressions of each candidate's gain on the open-loop features (the phase, two",
+        "harmonics, and the time) or on these plus the env's 15 observations, fitted leaving",
+        "the packing out. 95% percentile bootstrap over packings.",
+        "",
+        "| oracle | decisions | clairvoyant | best fixed candidate | predicted, open loop "
+        "| predicted, observation + open loop | observation's addition |",
+        "|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    r2_lines = []
+    for p in names:
+        a = decision_arrays(decisions, p)
+        feats = {"open loop": a["open_loop"],
+                 "observation + open loop": np.column_stack([a["obs"], a["open_loop"]])}
+        res = pick_test(a["y"], feats, a["groups"])
+        cell = lambda v: f"{v[0]:+.4f} [{v[1][0]:+.4f}, {v[1][1]:+.4f}]"  # noqa: E731
+        pk = res["picks"]
+        out.append(f"| `{p}` | {res['n']} | {cell(pk['clairvoyant'])} | "
+                   f"{cell(pk['best fixed candidate'])} | {cell(pk['predicted from open loop'])}"
+                   f" | {cell(pk['predicted from observation + open loop'])} | "
+                   f"{cell(res['added'])} |")  # fmt: skip
+        r2_lines.append(f"* `{p}`: " + "; ".join(
+            f"candidate {j + 1}: {a:+.3f} (open loop {b:+.3f})" for j, (a, b) in enumerate(
+                zip(res["r2"]["observation + open loop"], res["r2"]["open loop"], strict=True))))
+    return [*out, "", "Out-of-sample R² of each candidate's gain on the observation and the "
+            "open-loop features (on the open-loop features alone):", "", *r2_lines]
+
+
+def _meaning(summary: Mapping[str, tuple[float, float, int]], oracles: Sequence[str],
+             null: str) -> list[str]:  # fmt: skip
+    real = [p for p in oracles if p != null and summary[p][2] >= 2]
+    if not real:
+        return ["(no oracle with two packings yet)"]
+    best = max(real, key=lambda p: summary[p][0])
+    m, h, n = summary[best]
+    out = [f"The largest paired gain of a real oracle is `{best}`'s, {m:+.3f} ± {h:.3f} "
+           f"(95% t, {n} packings)."]  # fmt: skip
+    if m + h < DECISION_GAIN:
+        verdict = (f"Its whole interval lies below {DECISION_GAIN}: even a clairvoyant "
+                   "controller with these corrections gains less than the 0.02 a learner would "
+                   "have to show, so training should move to a task where the medium changes "
+                   "between episodes.")
+    elif m - h > DECISION_GAIN:
+        verdict = f"Its whole interval lies above {DECISION_GAIN}: there is room for feedback."
+    elif m < DECISION_GAIN:
+        verdict = (f"Its mean is below {DECISION_GAIN}, and its interval reaches above: the "
+                   "bound is not decided, but it is most likely below the gain a learner would "
+                   "have to show.")
+    else:
+        verdict = f"Its mean is above {DECISION_GAIN}, and its interval reaches below."
+    out.append(verdict)
+    if null in summary and summary[null][2] >= 2:
+        nm, nh, nn = summary[null]
+        out.append(f"The null oracle, with no real choice, gains {nm:+.3f} ± {nh:.3f} ({nn} "
+                   "packings): that much of any oracle's gain is the pick of a lucky future, "
+                   "out of reach of a policy.")
+    return out
+
+
+__all__ = ["information_test", "paired_gains", "probe_arrays", "ridge_fit", "write_report"]
