@@ -108,6 +108,20 @@ def test_commit_shorter_than_the_horizon_and_the_random_pick(bar, played) -> Non
         oracle_episode(start, bar, two, horizon=2, commit=3, max_steps=6)
 
 
+def test_rollout_never_does_worse_than_the_bar(bar, played) -> None:
+    start, rewards, env_ratios, _, _ = played
+    cands = default_corrections()[:3]
+    rec = oracle_episode(start, bar, cands, horizon=6, commit=2, hold=2, max_steps=6)
+    ds = rec["decisions"]
+    assert [d["step"] for d in ds] == [0, 2, 4]
+    assert ds[0]["ratios"][0] == env_ratios[5]  # the bar's whole episode is candidate 0
+    for d, nxt in zip(ds, ds[1:], strict=False):
+        # the kept branch's future under the bar is the next decision's candidate 0
+        assert nxt["ratios"][0] == d["ratios"][d["chosen"]] >= d["ratios"][0]
+    assert rec["return"] >= rewards[:6].sum()
+    assert rec["sim_steps"] == 3 * (6 + 4 + 2)
+
+
 def test_corrections(bar) -> None:
     assert Correction().apply(bar) is bar
     wide = Correction(swing=5.0).apply(bar)

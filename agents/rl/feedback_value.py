@@ -79,6 +79,7 @@ class PolicySpec:
     horizon: int
     commit: int
     pick: str = "best"
+    hold: int | None = None
 
 
 #: The policies in the order they are run; the bar is the oracle with nothing to choose.
@@ -90,7 +91,14 @@ POLICIES: dict[str, PolicySpec] = {
     "oracle_h25_k5": PolicySpec(default_corrections(), 25, 25),
     "oracle_h8_k9": PolicySpec(wide_corrections(), 8, 8),
     "random_h8_k5": PolicySpec(default_corrections(), 8, 8, pick="random"),
+    # rollouts of the bar to the time cap (250 intervals): a decision every 50
+    "oracle_r50_k5": PolicySpec(default_corrections(), 250, 50, hold=50),
+    "oracle_null_r50_k5": PolicySpec(null_corrections(5), 250, 50, hold=50),
 }
+
+
+#: Policies run together, packing by packing (the paired comparisons come in whole packings).
+GROUPS = ((BAR, "oracle_h8_k5", "oracle_null_h8_k5"), ("oracle_r50_k5", "oracle_null_r50_k5"))
 
 
 def bar_schedule(path: str | os.PathLike[str] = BEST_JSON):
@@ -126,9 +134,10 @@ def play(policy: str, packing: int) -> dict[str, Any]:
                              max_steps=max_steps)  # fmt: skip
     else:
         rec = oracle_episode(start, base, corrections, horizon=horizon, commit=commit,
-                             max_steps=max_steps, pick=spec.pick, seed=int(packing))  # fmt: skip
+                             max_steps=max_steps, pick=spec.pick, seed=int(packing),
+                             hold=spec.hold)  # fmt: skip
     rec.update(policy=policy, packing=int(packing), env_id=ENV_ID, horizon=horizon,
-               commit=commit, n_candidates=len(corrections), pick=spec.pick,
+               commit=commit, n_candidates=len(corrections), pick=spec.pick, hold=spec.hold,
                corrections=[c.label() for c in corrections], F0=task.F0,
                intruder_diameter=task.intruder_diameter, omega=base.omega,
                dt=task.control_interval, dithers=list(DITHERS))  # fmt: skip
@@ -141,8 +150,9 @@ def episode_path(out: str | os.PathLike[str], policy: str, packing: int) -> Path
 
 def run(out: str | os.PathLike[str], packings: Sequence[int] = VALIDATION,
         policies: Sequence[str] | None = None, verbose: bool = True) -> int:  # fmt: skip
-    """Every (policy, packing) without a file, packing by packing within each phase (the bar,
-    the oracle and its null control first); returns the number of episodes played."""
+    """Every (policy, packing) without a file, packing by packing within each phase (a phase is
+    a policy, or a group of :data:`GROUPS`, in the order of ``policies``); returns the number of
+    episodes played."""
     names = list(POLICIES) if policies is None else list(policies)
     unknown = [n for n in names if n not in POLICIES]
     if unknown:
@@ -150,8 +160,11 @@ def run(out: str | os.PathLike[str], packings: Sequence[int] = VALIDATION,
     bad = [p for p in packings if 100 <= int(p) <= 163]
     if bad:
         raise ValueError(f"packings {bad}: 100-163 are the held-out test set")
-    phases = [[n for n in names if n in (BAR, "oracle_h8_k5", "oracle_null_h8_k5")]]
-    phases += [[n] for n in names if n not in phases[0]]
+    phases: list[list[str]] = []
+    for n in names:  # a group's policies run packing by packing together
+        group = next((g for g in GROUPS if n in g), (n,))
+        if not any(n in ph for ph in phases):
+            phases.append([m for m in names if m in group])
     played = 0
     for phase in phases:
         for p in packings:

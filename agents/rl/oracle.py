@@ -140,15 +140,18 @@ def schedule_action(schedule: Schedule, k: int, dt: float) -> float:
 
 
 def _run(branch: Branch, schedule: Schedule, n: int, dt: float,
-         snapshot_at: int | None = None) -> tuple[list[float], Branch | None]:  # fmt: skip
-    """Step ``branch`` up to ``n`` intervals of ``schedule`` (stops at termination); the
-    running ratio after each, and a copy taken after ``snapshot_at`` intervals."""
+         snapshot_at: int | None = None, then: Schedule | None = None,
+         switch_at: int | None = None) -> tuple[list[float], Branch | None]:  # fmt: skip
+    """Step ``branch`` up to ``n`` intervals of ``schedule`` (``then`` from interval
+    ``switch_at`` on; stops at termination); the running ratio after each, and a copy taken
+    after ``snapshot_at`` intervals."""
     ratios: list[float] = []
     snap = None
     for j in range(n):
         if branch.done:
             break
-        branch.step(schedule_action(schedule, branch.steps, dt))
+        s = then if then is not None and switch_at is not None and j >= switch_at else schedule
+        branch.step(schedule_action(s, branch.steps, dt))
         ratios.append(branch.running_ratio)
         if snapshot_at is not None and j + 1 == snapshot_at:
             snap = branch.copy()
@@ -165,6 +168,7 @@ def episode_record(branch: Branch, max_steps: int) -> dict[str, Any]:
 def oracle_episode(
     start: Branch, base: Schedule, corrections: Sequence[Correction], *, horizon: int,
     commit: int | None = None, max_steps: int, pick: str = "best", seed: int = 0,
+    hold: int | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """One oracle episode from ``start`` (not modified): every ``commit`` intervals (default the
     horizon) the candidate of ``corrections`` with the highest running ratio after ``horizon``
@@ -172,6 +176,13 @@ def oracle_episode(
     episode is the base schedule's. Returns the episode's record, with ``decisions`` (one per
     decision point: step, observation, every candidate's ratio, the chosen index),
     ``sim_steps`` (env steps simulated) and ``wall_s``.
+
+    ``hold`` (default: the horizon): a candidate's correction is held for ``hold``
+    intervals, then the base schedule plays to the horizon's end. With ``horizon=max_steps``
+    and ``commit=hold`` this is a rollout of the base schedule (Bertsekas): every candidate is
+    scored by the episode's final return with the bar played after its correction, and as the
+    bar's continuation is candidate 0 of the next decision, the kept return never decreases
+    from one decision to the next: the oracle's return is at least the bar's.
 
     ``pick="random"`` is the oracle's blind control: at each decision a candidate drawn
     uniformly (NumPy generator of ``seed``) is played for the horizon, nothing else simulated."""
@@ -184,6 +195,10 @@ def oracle_episode(
     commit = horizon if commit is None else int(commit)
     if not 1 <= commit <= horizon:
         raise ValueError(f"commit: got {commit!r}; must be in [1, horizon = {horizon}]")
+    hold = horizon if hold is None else int(hold)
+    if not commit <= hold <= horizon:
+        raise ValueError(f"hold: got {hold!r}; must be in [commit = {commit}, horizon = "
+                         f"{horizon}]")  # fmt: skip
     t0 = time.perf_counter()
     dt = start.task.control_interval
     scheds = [c.apply(base) for c in corrections]
@@ -207,7 +222,8 @@ def oracle_episode(
         finals, kept = [], []
         for s in scheds:
             b = state.copy()
-            ratios, snap = _run(b, s, h, dt, snapshot_at=c if c < h else None)
+            ratios, snap = _run(b, s, h, dt, snapshot_at=c if c < h else None, then=base,
+                                switch_at=hold)  # fmt: skip
             sim_steps += len(ratios)
             finals.append(ratios[-1] if ratios else b.running_ratio)
             kept.append(snap if snap is not None else b)
