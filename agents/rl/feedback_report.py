@@ -245,7 +245,8 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
     bar = {int(r["packing"]): r for r in rows if r["policy"] == BAR}
     if not bar:
         raise ValueError(f"{episodes_csv}: no {BAR} rows")
-    oracles = [p for p in policies if p.startswith(("oracle", "random"))]
+    oracles = [p for p in policies if p.startswith(("oracle", "random", "fixed"))]
+    probe_eps = [r for r in rows if r["policy"] == "dither_probe"]
     first = rows[0]
     lines = ["# The value of feedback on GranularIntruder-v1", ""]
     n_bar = len(bar)
@@ -277,43 +278,59 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         "copy *is* the episode, so the oracle simulates K env steps per real one; it is",
         "deterministic (the first maximum of deterministic simulations). Candidates:",
         "",
-        "* `oracle_h*_k5`: the bar, bias ± 15°, swing x 0.5 and x 1.5;",
-        "* `oracle_h8_k9`: the bar, bias ± 15° and ± 30°, swing x 0.5, x 1.5, x 2 (clipped to",
-        "  90°) and x 0 (a push along the bias);",
-        "* `oracle_null_h8_k5`: the bar and four biases of ± 1e-5 and ± 2e-5 rad, physically the",
-        "  same schedule. Chaos makes each copy a different future (a one-ulp change of an action",
-        "  changes a return by about 1%, `docs/leaderboard.md`), so this oracle's gain is what",
-        "  picking the luckiest of K futures gives with no real choice at all: the part of any",
-        "  oracle's gain that no policy can get.",
+        "* `oracle_h8_k5`, `oracle_h25_k5`: greedy over the next 8 or 25 intervals (16 or",
+        "  50 ms; the bar's period is 8.4 intervals); candidates: the bar, bias ± 15°, swing",
+        "  x 1.5 and x 0.5. Cost: K = 5 env steps simulated per real one.",
+        "* `oracle_h8_k9`: the same over 8 intervals with nine candidates: the bar, bias ± 15°",
+        "  and ± 30°, swing x 1.5, x 0.5, x 2 (clipped to 90°) and x 0 (a push along the",
+        "  bias).",
+        "* `oracle_r50_k5`: not greedy. Every 50 intervals each of the five candidates is held",
+        "  for 50 intervals and then the bar plays to the time cap; the candidate with the",
+        "  highest *final return* is kept (a rollout of the bar). The bar's own continuation is",
+        "  candidate 0 of the next decision, so the kept return never falls from one decision to",
+        "  the next, and the episode's return is at least the bar's on every packing. Cost:",
+        "  K x (the intervals left) per decision, 15 env steps per real one.",
+        "* `oracle_null_h8_k5`, `oracle_null_r50_k5`: the same rules, with the bar and four",
+        "  biases of ± 1e-5 and ± 2e-5 rad as candidates, physically the same schedule. Chaos",
+        "  makes each copy a different future (a one-ulp change of an action changes a return by",
+        "  about 1%, `docs/leaderboard.md`), so these oracles gain what picking the luckiest of",
+        "  five futures gives with no real choice at all: a part of any oracle's gain that no",
+        "  policy can get.",
         "",
-        "A policy cannot see the future, so the oracle's gain bounds from above what these",
-        "corrections can earn by reacting; the null control says how much of that bound is the",
+        "A policy cannot see the future, so an oracle's gain bounds from above what its",
+        "corrections can earn by reacting; the null controls say how much of that bound is the",
         "pick of chaos.",
         "",
-        "`random_h8_k5` is the blind control: the same five candidates, one drawn at random",
-        "every 8 intervals (seeded by the packing), nothing else simulated; its gain says what",
-        "the corrections do when nobody chooses.",
+        "Two controls without a choice: `random_h8_k5` draws one of the same five candidates",
+        "at random every 8 intervals (seeded by the packing) and simulates nothing else; its",
+        "gain says what the corrections do when nobody chooses. `fixed_swing_x0.5` and",
+        "`fixed_swing_x1.5` play the bar with its swing halved or increased by half for the",
+        "whole episode: the open-loop schedules a greedy oracle would drift to if it kept one",
+        "candidate.",
         "",
         "| policy | packings | return (mean ± 95% t) | gain over the bar (paired) "
-        "| gain over the null oracle (paired) | env steps simulated per step | s per episode "
+        "| gain over its null control (paired) | env steps simulated per step | s per episode "
         "| corrections kept (% of decisions, in candidate order) |",
         "|---|---|---|---|---|---|---|---|",
     ]  # fmt: skip
-    null = "oracle_null_h8_k5"
-    summary: dict[str, tuple[float, float, int]] = {}
+    summary: dict[str, dict[str, Any]] = {}
     for p in [BAR, *oracles]:
         rs = [r for r in rows if r["policy"] == p]
         m, h, n = mean_ci([float(r["return"]) for r in rs])
         g = paired_gains(rows, p) if p != BAR else {}
         gm, gh, gn = mean_ci(list(g.values())) if g else (float("nan"),) * 3
-        summary[p] = (gm, gh, int(gn) if g else 0)
-        gnull = paired_gains(rows, p, null) if p not in (BAR, null) else {}
-        nm, nh, _ = mean_ci(list(gnull.values())) if gnull else (float("nan"),) * 3
+        null = null_of(p)
+        gnull = (paired_gains(rows, p, null) if p.startswith("oracle") and null != p
+                 else {})  # fmt: skip
+        nm, nh, nn = mean_ci(list(gnull.values())) if gnull else (float("nan"),) * 3
         cost = np.mean([float(r["sim_steps_per_step"]) for r in rs])
         wall = np.mean([float(r["wall_s"]) for r in rs])
         counts = np.sum([[int(c) for c in r["chosen_counts"].split()] for r in rs], axis=0)
+        summary[p] = {"gain": (gm, gh, int(gn) if g else 0),
+                      "net": (nm, nh, int(nn) if gnull else 0), "null": null,
+                      "kept": counts, "corrections": rs[0]["corrections"].split()}  # fmt: skip
         kept = ("" if p == BAR else
-                " / ".join(f"{100 * c / counts.sum():.0f}" for c in counts))  # fmt: skip
+                " / ".join(f"{100 * c / max(counts.sum(), 1):.0f}" for c in counts))  # fmt: skip
         lines.append(
             f"| `{p}` | {n} | {m:.3f} ± {h:.3f} | "
             f"{'' if p == BAR else _fmt_ci(gm, gh)} | "
@@ -332,19 +349,30 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
             lines += ["", f"The bar's episodes here (the single env, stepped on copies) and the "
                       f"leaderboard's `{BAR}` rows (the batched vector env) differ by at most "
                       f"{dev:.1e} in return on the {len(common)} packings they share."]  # fmt: skip
+    findings: dict[str, Any] = {}
     lines += ["", "## Could a policy have made the oracle's choices?", ""]
-    lines += _decision_section(decisions, [p for p in oracles if p.startswith("oracle")])
+    lines += _decision_section(decisions, [p for p in oracles if p.startswith("oracle")],
+                               findings)  # fmt: skip
     lines += ["", "## The information test: small dithers", ""]
-    lines += _information_section(probes)
+    lines += _information_section(probes, findings)
+    both = [int(r["packing"]) for r in probe_eps if int(r["packing"]) in bar]
+    if both:
+        dev = max(abs(float(r["return"]) - float(bar[int(r["packing"])]["return"]))
+                  for r in probe_eps if int(r["packing"]) in bar)  # fmt: skip
+        lines += ["", f"The probed episodes are the bar's own: their returns differ from "
+                  f"`{BAR}`'s by at most {dev:.1e} on the {len(both)} packings of both "
+                  f"(cost: {np.mean([float(r['sim_steps_per_step']) for r in probe_eps]):.1f} "
+                  "env steps simulated per real one)."]  # fmt: skip
     lines += ["", "## What it means", ""]
-    lines += _meaning(summary, oracles, null)
+    lines += _meaning(summary, findings)
     total_s = sum(float(r["wall_s"]) for r in rows)
+    probe_s = sum(float(r["wall_s"]) for r in probe_eps)
     lines += [
         "", "## Cost and how to regenerate", "",
-        f"The episodes of the table took {total_s / 3600:.2f} core-hours in all (one core each, "
-        "on a shared 2-core machine, so wall times are upper bounds); the probe's episodes are "
-        "in the information test's line above. Each episode is a JSON file written atomically, "
-        "so a killed run resumes where it stopped:",
+        f"All the episodes here took {total_s / 3600:.2f} core-hours (the dither probe "
+        f"{probe_s / 3600:.2f} of them; one core each, on a shared 2-core machine, so the wall "
+        "times are upper bounds). Each episode is a JSON file written atomically, so a killed "
+        "run resumes where it stopped:",
         "",
         "    NUMBA_NUM_THREADS=1 python -m agents.rl.feedback_value run --out runs/feedback_value",
         "    python -m agents.rl.feedback_value collect --out runs/feedback_value",
@@ -376,7 +404,13 @@ def _per_packing_table(rows: Sequence[Mapping[str, str]], policies: Sequence[str
     return out
 
 
-def _information_section(probes: Sequence[Mapping[str, str]]) -> list[str]:
+def null_of(policy: str) -> str:
+    """The null control of an oracle: the same decision rule, candidates that are the bar."""
+    return "oracle_null_r50_k5" if "_r50" in policy else "oracle_null_h8_k5"
+
+
+def _information_section(probes: Sequence[Mapping[str, str]],
+                         findings: dict[str, Any]) -> list[str]:  # fmt: skip
     if not probes:
         return ["(no probe rows yet)"]
     n_pack = len({r["packing"] for r in probes})
@@ -419,13 +453,14 @@ def _information_section(probes: Sequence[Mapping[str, str]]) -> list[str]:
                     f"{ghi:+.4f}] | {res['clairvoyant_vs_coin']:+.4f} |"
                 )  # fmt: skip
             lo, hi = res["r2_added_ci"]
+            findings.setdefault("dither_added", []).append((dither, h, res["r2_added"], lo, hi))
             added.append(f"* {dither}, horizon {h}: the observation adds {res['r2_added']:+.3f} "
                          f"[{lo:+.3f}, {hi:+.3f}] to the open-loop features' out-of-sample R².")
     return [*out, "", "What the observation adds beyond the open-loop features:", "", *added]
 
 
-def _decision_section(decisions: Sequence[Mapping[str, str]],
-                      oracles: Sequence[str]) -> list[str]:  # fmt: skip
+def _decision_section(decisions: Sequence[Mapping[str, str]], oracles: Sequence[str],
+                      findings: dict[str, Any]) -> list[str]:  # fmt: skip
     names = [p for p in oracles if any(r["policy"] == p for r in decisions)]
     names = [p for p in names if "null" not in p]
     if not names:
@@ -455,6 +490,7 @@ def _decision_section(decisions: Sequence[Mapping[str, str]],
         res = pick_test(a["y"], feats, a["groups"])
         cell = lambda v: f"{v[0]:+.4f} [{v[1][0]:+.4f}, {v[1][1]:+.4f}]"  # noqa: E731
         pk = res["picks"]
+        findings.setdefault("pick", {})[p] = res
         out.append(f"| `{p}` | {res['n']} | {cell(pk['clairvoyant'])} | "
                    f"{cell(pk['best fixed candidate'])} | {cell(pk['predicted from open loop'])}"
                    f" | {cell(pk['predicted from observation + open loop'])} | "
@@ -466,35 +502,71 @@ def _decision_section(decisions: Sequence[Mapping[str, str]],
             "open-loop features (on the open-loop features alone):", "", *r2_lines]
 
 
-def _meaning(summary: Mapping[str, tuple[float, float, int]], oracles: Sequence[str],
-             null: str) -> list[str]:  # fmt: skip
-    real = [p for p in oracles if p != null and summary[p][2] >= 2]
+def _meaning(summary: Mapping[str, Mapping[str, Any]], findings: Mapping[str, Any]) -> list[str]:
+    real = [p for p, v in summary.items() if p.startswith("oracle") and "null" not in p
+            and v["gain"][2] >= 2]  # fmt: skip
     if not real:
         return ["(no oracle with two packings yet)"]
-    best = max(real, key=lambda p: summary[p][0])
-    m, h, n = summary[best]
-    out = [f"The largest paired gain of a real oracle is `{best}`'s, {m:+.3f} ± {h:.3f} "
-           f"(95% t, {n} packings)."]  # fmt: skip
-    if m + h < DECISION_GAIN:
-        verdict = (f"Its whole interval lies below {DECISION_GAIN}: even a clairvoyant "
-                   "controller with these corrections gains less than the 0.02 a learner would "
-                   "have to show, so training should move to a task where the medium changes "
-                   "between episodes.")
-    elif m - h > DECISION_GAIN:
-        verdict = f"Its whole interval lies above {DECISION_GAIN}: there is room for feedback."
-    elif m < DECISION_GAIN:
-        verdict = (f"Its mean is below {DECISION_GAIN}, and its interval reaches above: the "
-                   "bound is not decided, but it is most likely below the gain a learner would "
-                   "have to show.")
-    else:
-        verdict = f"Its mean is above {DECISION_GAIN}, and its interval reaches below."
-    out.append(verdict)
-    if null in summary and summary[null][2] >= 2:
-        nm, nh, nn = summary[null]
-        out.append(f"The null oracle, with no real choice, gains {nm:+.3f} ± {nh:.3f} ({nn} "
-                   "packings): that much of any oracle's gain is the pick of a lucky future, "
-                   "out of reach of a policy.")
+    out: list[str] = []
+    best = max(real, key=lambda p: summary[p]["gain"][0])
+    m, h, n = summary[best]["gain"]
+    out.append(f"* **The bound.** The largest paired gain over the bar is `{best}`'s, "
+               f"{m:+.3f} ± {h:.3f} (95% t, {n} packings). " + _against(m, h))  # fmt: skip
+    for p in real:
+        nm, nh, nn = summary[p]["net"]
+        if nn >= 2:
+            out.append(f"* **Net of chaos.** `{p}` against its null control "
+                       f"`{summary[p]['null']}` (the same rule choosing among copies of the "
+                       f"bar): {nm:+.3f} ± {nh:.3f} ({nn} packings). " + _against(nm, nh))
+    for p in real:
+        counts = np.asarray(summary[p]["kept"], dtype=float)
+        res = findings.get("pick", {}).get(p)
+        if counts.sum() > 0 and res is not None:
+            j = int(np.argmax(counts))
+            fm = res["picks"]["best fixed candidate"][0]
+            cm = res["picks"]["clairvoyant"][0]
+            kept = describe(summary[p]["corrections"][j])
+            out.append(f"* **What `{p}` chooses.** It keeps {kept}"
+                       f" at {100 * counts[j] / counts.sum():.0f}% of its decisions; per "
+                       f"decision, the best fixed candidate (chosen on the other packings) "
+                       f"earns {fm:+.4f} of the clairvoyant pick's {cm:+.4f}.")  # fmt: skip
+    for p, res in findings.get("pick", {}).items():
+        am, (alo, ahi) = res["added"]
+        cm = res["picks"]["clairvoyant"][0]
+        out.append(f"* **Choosing from the observation** (`{p}`'s decisions): the observation "
+                   f"adds {am:+.4f} [{alo:+.4f}, {ahi:+.4f}] per decision to picks from the "
+                   f"open-loop features, against {cm:+.4f} for the clairvoyant pick.")
+    dith = findings.get("dither_added", [])
+    if dith:
+        top = max(dith, key=lambda d: d[2])
+        out.append(f"* **Small dithers.** The best the observation adds to the open-loop "
+                   f"features' out-of-sample R² is {top[2]:+.3f} [{top[3]:+.3f}, "
+                   f"{top[4]:+.3f}] ({top[0]}, horizon {top[1]}); "
+                   + ("every interval includes zero: no sign that what the env shows predicts "
+                      "which way to correct." if all(d[3] <= 0 for d in dith) else
+                      "some interval excludes zero."))  # fmt: skip
     return out
+
+
+def describe(label: str) -> str:
+    """A correction's label (``b+15deg_s+0``) in words: "the bar", "bias +15°", "swing x 0.5"."""
+    b, sw = label.split("_")
+    bias, swing = float(b[1:].replace("deg", "")), float(sw[1:])
+    parts = []
+    if bias != 0.0:
+        parts.append(f"bias {bias:+g}°")
+    if swing != 0.0:
+        parts.append(f"swing x {1 + swing:g}")
+    return " and ".join(parts) if parts else "the bar"
+
+
+def _against(m: float, h: float) -> str:
+    """Where a gain's interval lies against the gain a learner would have to show."""
+    if m + h < DECISION_GAIN:
+        return f"Its whole interval lies below {DECISION_GAIN}."
+    if m - h > DECISION_GAIN:
+        return f"Its whole interval lies above {DECISION_GAIN}."
+    return f"Its interval contains {DECISION_GAIN}."
 
 
 __all__ = ["information_test", "paired_gains", "probe_arrays", "ridge_fit", "write_report"]

@@ -91,6 +91,9 @@ POLICIES: dict[str, PolicySpec] = {
     "oracle_h25_k5": PolicySpec(default_corrections(), 25, 25),
     "oracle_h8_k9": PolicySpec(wide_corrections(), 8, 8),
     "random_h8_k5": PolicySpec(default_corrections(), 8, 8, pick="random"),
+    # open-loop controls: the bar with one correction for the whole episode
+    "fixed_swing_x0.5": PolicySpec((Correction(swing=-0.5),), 1, 1),
+    "fixed_swing_x1.5": PolicySpec((Correction(swing=0.5),), 1, 1),
     # rollouts of the bar to the time cap (250 intervals): a decision every 50
     "oracle_r50_k5": PolicySpec(default_corrections(), 250, 50, hold=50),
     "oracle_null_r50_k5": PolicySpec(null_corrections(5), 250, 50, hold=50),
@@ -98,7 +101,8 @@ POLICIES: dict[str, PolicySpec] = {
 
 
 #: Policies run together, packing by packing (the paired comparisons come in whole packings).
-GROUPS = ((BAR, "oracle_h8_k5", "oracle_null_h8_k5"), ("oracle_r50_k5", "oracle_null_r50_k5"))
+GROUPS = ((BAR, "oracle_h8_k5", "oracle_null_h8_k5", "fixed_swing_x0.5"),
+          ("oracle_r50_k5", "oracle_null_r50_k5"))
 
 
 def bar_schedule(path: str | os.PathLike[str] = BEST_JSON):
@@ -206,13 +210,11 @@ def read_records(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
 
 
 def episode_rows(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One CSV row per oracle or bar episode (the probe's base episode is the bar's)."""
+    """One CSV row per episode (the dither probe's is the bar's episode, probed on branches)."""
     rows = []
     for r in records:
-        if r["policy"] == PROBE:
-            continue
         counts = np.bincount([d["chosen"] for d in r.get("decisions", [])],
-                             minlength=r["n_candidates"])  # fmt: skip
+                             minlength=r["n_candidates"]).astype(int)  # fmt: skip
         rows.append({
             **{k: r.get(k, "") for k in EPISODE_FIELDS},
             "corrections": " ".join(r["corrections"]),
