@@ -284,18 +284,18 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         "* `oracle_h8_k9`: the same over 8 intervals with nine candidates: the bar, bias ± 15°",
         "  and ± 30°, swing x 1.5, x 0.5, x 2 (clipped to 90°) and x 0 (a push along the",
         "  bias).",
-        "* `oracle_r50_k5`: not greedy. Every 50 intervals each of the five candidates is held",
-        "  for 50 intervals and then the bar plays to the time cap; the candidate with the",
-        "  highest *final return* is kept (a rollout of the bar). The bar's own continuation is",
-        "  candidate 0 of the next decision, so the kept return never falls from one decision to",
-        "  the next, and the episode's return is at least the bar's on every packing. Cost:",
-        "  K x (the intervals left) per decision, 15 env steps per real one.",
-        "* `oracle_null_h8_k5`, `oracle_null_r50_k5`: the same rules, with the bar and four",
-        "  biases of ± 1e-5 and ± 2e-5 rad as candidates, physically the same schedule. Chaos",
-        "  makes each copy a different future (a one-ulp change of an action changes a return by",
-        "  about 1%, `docs/leaderboard.md`), so these oracles gain what picking the luckiest of",
-        "  five futures gives with no real choice at all: a part of any oracle's gain that no",
-        "  policy can get.",
+        "* `oracle_r50_k3`: not greedy. Every 50 intervals each of three candidates (the bar,",
+        "  swing x 1.5, swing x 0.5) is held for 50 intervals and then the bar plays to the time",
+        "  cap; the candidate with the highest *final return* is kept (a rollout of the bar).",
+        "  The bar's own continuation is candidate 0 of the next decision, so the kept return",
+        "  never falls from one decision to the next, and the episode's return is at least the",
+        "  bar's on every packing. Cost: K x (the intervals left) per decision, 9 env steps per",
+        "  real one.",
+        "* `oracle_null_h8_k5`, `oracle_null_r50_k3`: the same rules, with the bar and biases of",
+        "  ± 1e-5 (and ± 2e-5) rad as candidates, physically the same schedule. Chaos makes each",
+        "  copy a different future (a one-ulp change of an action changes a return by about 1%,",
+        "  `docs/leaderboard.md`), so these oracles gain what picking the luckiest of K futures",
+        "  gives with no real choice at all: a part of any oracle's gain that no policy can get.",
         "",
         "A policy cannot see the future, so an oracle's gain bounds from above what its",
         "corrections can earn by reacting; the null controls say how much of that bound is the",
@@ -337,6 +337,12 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
             f"{'' if not gnull else _fmt_ci(nm, nh)} | {cost:.1f} | {wall:.0f} | {kept} |"
         )  # fmt: skip
     lines += [""]
+    fig = Path(md).parent / "figures" / "feedback_value_gains.png"
+    if gains_figure(rows, [p for p in oracles if p in summary and summary[p]["gain"][2]], fig):
+        rel = os.path.relpath(fig, Path(md).parent)
+        lines += [f"![Paired gain over the bar per packing]({rel})", "",
+                  "*Each policy's return minus the bar's, per packing (dots), with the mean and "
+                  "its 95% t interval (bar).*", ""]  # fmt: skip
     lines += _per_packing_table(rows, [BAR, *oracles])
     # the bar's row against the leaderboard's
     lb = ROOT_DOCS / "leaderboard_episodes.csv"
@@ -404,9 +410,36 @@ def _per_packing_table(rows: Sequence[Mapping[str, str]], policies: Sequence[str
     return out
 
 
+def gains_figure(rows: Sequence[Mapping[str, str]], policies: Sequence[str],
+                 path: str | os.PathLike[str]) -> bool:  # fmt: skip
+    """A dot plot of the paired gains over the bar (per packing, mean and 95% t interval);
+    False when there is nothing to plot."""
+    if not policies:
+        return False
+    from ..common.figures import subplots
+
+    fig, ax = subplots(figsize=(7.0, 0.45 * len(policies) + 1.2))
+    for i, p in enumerate(policies):
+        g = np.array(list(paired_gains(rows, p).values()))
+        m, h, _ = mean_ci(list(g))
+        ax.plot(g, np.full(len(g), i) + np.linspace(-0.15, 0.15, len(g)), "o", ms=3,
+                color="0.55")  # fmt: skip
+        ax.errorbar([m], [i], xerr=[[h if math.isfinite(h) else 0.0]] * 2, fmt="s",
+                    color="C0" if p.startswith("oracle") else "C1", capsize=3)  # fmt: skip
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.axvline(DECISION_GAIN, color="C3", lw=0.8, ls="--")
+    ax.set_yticks(range(len(policies)), policies)
+    ax.invert_yaxis()
+    ax.set_xlabel("return minus the bar's (tuned_best), same packing")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return True
+
+
 def null_of(policy: str) -> str:
     """The null control of an oracle: the same decision rule, candidates that are the bar."""
-    return "oracle_null_r50_k5" if "_r50" in policy else "oracle_null_h8_k5"
+    return "oracle_null_r50_k3" if "_r50" in policy else "oracle_null_h8_k5"
 
 
 def _information_section(probes: Sequence[Mapping[str, str]],

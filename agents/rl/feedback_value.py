@@ -61,6 +61,11 @@ PROBE_EVERY = 10
 PROBE_HORIZON = 10
 
 
+def swing_corrections(swing: float = 0.5) -> tuple[Correction, ...]:
+    """The bar, its swing x (1 + ``swing``) (harder) and x (1 - ``swing``) (straighter)."""
+    return (Correction(), Correction(swing=swing), Correction(swing=-swing))
+
+
 def wide_corrections() -> tuple[Correction, ...]:
     """Nine candidates: the bar, bias +-15 and +-30 deg, swing x 0.5, x 1.5, x 2 (clipped to
     90 deg) and the push along the bias (swing x 0)."""
@@ -94,15 +99,15 @@ POLICIES: dict[str, PolicySpec] = {
     # open-loop controls: the bar with one correction for the whole episode
     "fixed_swing_x0.5": PolicySpec((Correction(swing=-0.5),), 1, 1),
     "fixed_swing_x1.5": PolicySpec((Correction(swing=0.5),), 1, 1),
-    # rollouts of the bar to the time cap (250 intervals): a decision every 50
-    "oracle_r50_k5": PolicySpec(default_corrections(), 250, 50, hold=50),
-    "oracle_null_r50_k5": PolicySpec(null_corrections(5), 250, 50, hold=50),
+    # rollouts of the bar to the time cap (250 intervals): a decision every 50, on the swing
+    "oracle_r50_k3": PolicySpec(swing_corrections(), 250, 50, hold=50),
+    "oracle_null_r50_k3": PolicySpec(null_corrections(3), 250, 50, hold=50),
 }
 
 
 #: Policies run together, packing by packing (the paired comparisons come in whole packings).
 GROUPS = ((BAR, "oracle_h8_k5", "oracle_null_h8_k5", "fixed_swing_x0.5"),
-          ("oracle_r50_k5", "oracle_null_r50_k5"))
+          ("oracle_r50_k3", "oracle_null_r50_k3"))
 
 
 def bar_schedule(path: str | os.PathLike[str] = BEST_JSON):
