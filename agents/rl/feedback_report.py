@@ -329,7 +329,7 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         summary[p] = {"gain": (gm, gh, int(gn) if g else 0),
                       "net": (nm, nh, int(nn) if gnull else 0), "null": null,
                       "kept": counts, "corrections": rs[0]["corrections"].split()}  # fmt: skip
-        kept = ("" if p == BAR else
+        kept = ("" if p == BAR or counts.sum() == 0 else
                 " / ".join(f"{100 * c / max(counts.sum(), 1):.0f}" for c in counts))  # fmt: skip
         lines.append(
             f"| `{p}` | {n} | {m:.3f} ± {h:.3f} | "
