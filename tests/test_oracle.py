@@ -166,3 +166,14 @@ def test_information_test_finds_a_planted_signal_and_not_noise() -> None:
     assert picks["clairvoyant"][0] >= picks["predicted from observation + open loop"][0]
     assert picks["predicted from observation + open loop"][0] > 0.3
     assert abs(picks["best fixed candidate"][0]) < 0.2 and pk["added"][1][0] > 0.2
+
+
+def test_report_names_corrections_and_pairs_by_packing() -> None:
+    assert fr.describe(Correction().label()) == "the bar"
+    assert fr.describe(Correction(swing=-0.5).label()) == "swing x 0.5"
+    assert fr.describe(Correction(bias=math.radians(15.0)).label()) == "bias +15°"
+    rows = [{"policy": "tuned_best", "packing": "8", "return": "0.3"},
+            {"policy": "tuned_best", "packing": "9", "return": "0.2"},
+            {"policy": "oracle_x", "packing": "9", "return": "0.25"},
+            {"policy": "oracle_x", "packing": "10", "return": "0.9"}]  # fmt: skip
+    assert fr.paired_gains(rows, "oracle_x") == {9: pytest.approx(0.05)}

@@ -341,8 +341,10 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
     if gains_figure(rows, [p for p in oracles if p in summary and summary[p]["gain"][2]], fig):
         rel = os.path.relpath(fig, Path(md).parent)
         lines += [f"![Paired gain over the bar per packing]({rel})", "",
-                  "*Each policy's return minus the bar's, per packing (dots), with the mean and "
-                  "its 95% t interval (bar).*", ""]  # fmt: skip
+                  "*Each policy's return minus the bar's, per packing (grey dots), with the "
+                  "mean and its 95% t interval (oracles blue, controls orange); the dashed line "
+                  f"is the gain of {DECISION_GAIN} a learner would have to show.*",
+                  ""]  # fmt: skip
     lines += _per_packing_table(rows, [BAR, *oracles])
     # the bar's row against the leaderboard's
     lb = ROOT_DOCS / "leaderboard_episodes.csv"
