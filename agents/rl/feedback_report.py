@@ -577,9 +577,24 @@ def _meaning(summary: Mapping[str, Mapping[str, Any]], findings: Mapping[str, An
         out.append(f"* **Small dithers.** The best the observation adds to the open-loop "
                    f"features' out-of-sample R² is {top[2]:+.3f} [{top[3]:+.3f}, "
                    f"{top[4]:+.3f}] ({top[0]}, horizon {top[1]}); "
-                   + ("every interval includes zero: no sign that what the env shows predicts "
-                      "which way to correct." if all(d[3] <= 0 for d in dith) else
-                      "some interval excludes zero."))  # fmt: skip
+                   + ("no interval lies above zero: no sign that what the env shows predicts "
+                      "which way to correct beyond what the schedule's phase and the time "
+                      "predict (the observation holds the drive's direction, cos θ and sin θ, "
+                      "so alone it predicts part of what the phase does)."
+                      if all(d[3] <= 0 for d in dith) else
+                      "an interval lies above zero: the observation predicts part of which way "
+                      "to correct beyond the schedule's phase."))  # fmt: skip
+    nets = [summary[p]["net"] for p in real if summary[p]["net"][2] >= 2]
+    no_info = all(d[3] <= 0 for d in dith) and all(
+        r["added"][1][1] <= 1e-4 for r in findings.get("pick", {}).values())
+    if m < DECISION_GAIN and all(nm < DECISION_GAIN for nm, _, _ in nets) and no_info:
+        out.append(f"* **So.** Every oracle's mean gain over the bar, and its gain net of its "
+                   f"null control, is below {DECISION_GAIN} (the widest interval reaches "
+                   f"{m + h:+.3f}), and nothing a policy sees predicts the corrections that "
+                   "help: on this task the room for a closed loop over the tuned schedule is "
+                   "not distinguishable from the pick of a lucky chaotic future, and a learner "
+                   "is better trained on a task where the best gait changes with a condition "
+                   "of the medium that the policy can only infer.")
     return out
 
 
