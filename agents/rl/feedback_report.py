@@ -181,7 +181,8 @@ def decision_arrays(rows: Sequence[Mapping[str, str]], policy: str) -> dict[str,
     keep = [r for r in rows if r["policy"] == policy]
     if not keep:
         raise ValueError(f"no decisions of {policy!r}")
-    k = max(int(c.split("_")[1]) for c in keep[0] if c.startswith("ratio_") and c[6:].isdigit())
+    k = max(int(c[6:]) for c, v in keep[0].items()
+            if c.startswith("ratio_") and c[6:].isdigit() and v != "")  # fmt: skip
     f = lambda key: np.array([float(r[key]) for r in keep])  # noqa: E731
     t_end = (f("step") + f("horizon_steps")) * f("dt")
     scale = f("mean_charged_power") * t_end / (f("F0") * f("intruder_diameter"))
@@ -278,35 +279,17 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         "copy *is* the episode, so the oracle simulates K env steps per real one; it is",
         "deterministic (the first maximum of deterministic simulations). Candidates:",
         "",
-        "* `oracle_h8_k5`, `oracle_h25_k5`: greedy over the next 8 or 25 intervals (16 or",
-        "  50 ms; the bar's period is 8.4 intervals); candidates: the bar, bias ± 15°, swing",
-        "  x 1.5 and x 0.5. Cost: K = 5 env steps simulated per real one.",
-        "* `oracle_h8_k9`: the same over 8 intervals with nine candidates: the bar, bias ± 15°",
-        "  and ± 30°, swing x 1.5, x 0.5, x 2 (clipped to 90°) and x 0 (a push along the",
-        "  bias).",
-        "* `oracle_r50_k3`: not greedy. Every 50 intervals each of three candidates (the bar,",
-        "  swing x 1.5, swing x 0.5) is held for 50 intervals and then the bar plays to the time",
-        "  cap; the candidate with the highest *final return* is kept (a rollout of the bar).",
-        "  The bar's own continuation is candidate 0 of the next decision, so the kept return",
-        "  never falls from one decision to the next, and the episode's return is at least the",
-        "  bar's on every packing. Cost: K x (the intervals left) per decision, 9 env steps per",
-        "  real one.",
-        "* `oracle_null_h8_k5`, `oracle_null_r50_k3`: the same rules, with the bar and biases of",
-        "  ± 1e-5 (and ± 2e-5) rad as candidates, physically the same schedule. Chaos makes each",
-        "  copy a different future (a one-ulp change of an action changes a return by about 1%,",
-        "  `docs/leaderboard.md`), so these oracles gain what picking the luckiest of K futures",
-        "  gives with no real choice at all: a part of any oracle's gain that no policy can get.",
+    ]  # fmt: skip
+    present = set(policies)
+    for names, text in POLICY_TEXT:
+        shown = [n for n in names if n in present]
+        if shown:
+            lines += _wrap("* " + ", ".join(f"`{n}`" for n in shown) + ": " + text, "  ")
+    lines += [
         "",
         "A policy cannot see the future, so an oracle's gain bounds from above what its",
         "corrections can earn by reacting; the null controls say how much of that bound is the",
         "pick of chaos.",
-        "",
-        "Two controls without a choice: `random_h8_k5` draws one of the same five candidates",
-        "at random every 8 intervals (seeded by the packing) and simulates nothing else; its",
-        "gain says what the corrections do when nobody chooses. `fixed_swing_x0.5` and",
-        "`fixed_swing_x1.5` play the bar with its swing halved or increased by half for the",
-        "whole episode: the open-loop schedules a greedy oracle would drift to if it kept one",
-        "candidate.",
         "",
         "| policy | packings | return (mean ± 95% t) | gain over the bar (paired) "
         "| gain over its null control (paired) | env steps simulated per step | s per episode "
@@ -412,6 +395,45 @@ def _per_packing_table(rows: Sequence[Mapping[str, str]], policies: Sequence[str
     return out
 
 
+#: What each policy is (shown for the policies in the table).
+POLICY_TEXT = (
+    (("oracle_h8_k5",),
+     "greedy over the next 8 intervals (16 ms; the bar's period is 8.4 intervals); "
+     "candidates: the bar, bias ± 15°, swing x 1.5 and x 0.5. Cost: K = 5 env steps "
+     "simulated per real one."),
+    (("oracle_h25_k5",), "the same, greedy over the next 25 intervals (50 ms)."),
+    (("oracle_h8_k9",),
+     "the same over 8 intervals with nine candidates: the bar, bias ± 15° and ± 30°, swing "
+     "x 1.5, x 0.5, x 2 (clipped to 90°) and x 0 (a push along the bias)."),
+    (("oracle_r50_k3",),
+     "not greedy. Every 50 intervals each of three candidates (the bar, swing x 1.5, swing "
+     "x 0.5) is held for 50 intervals and then the bar plays to the time cap; the candidate "
+     "with the highest *final return* is kept (a rollout of the bar). The bar's own "
+     "continuation is candidate 0 of the next decision, so the kept return never falls from "
+     "one decision to the next, and the episode's return is at least the bar's on every "
+     "packing. Cost: K x (the intervals left) per decision, 9 env steps per real one."),
+    (("oracle_null_h8_k5", "oracle_null_r50_k3"),
+     "the same rules, with the bar and biases of ± 1e-5 (and ± 2e-5) rad as candidates, "
+     "physically the same schedule. Chaos makes each copy a different future (a one-ulp "
+     "change of an action changes a return by about 1%, `docs/leaderboard.md`), so these "
+     "oracles gain what picking the luckiest of K futures gives with no real choice at all: "
+     "a part of any oracle's gain that no policy can get."),
+    (("random_h8_k5",),
+     "a control without a choice: one of the five candidates of `oracle_h8_k5` drawn at "
+     "random every 8 intervals (seeded by the packing), nothing else simulated; what the "
+     "corrections do when nobody chooses."),
+    (("fixed_swing_x0.5", "fixed_swing_x1.5"),
+     "open-loop controls: the bar with its swing halved (or increased by half) for the whole "
+     "episode, the schedule a greedy oracle drifts to if it keeps one candidate."),
+)
+
+
+def _wrap(text: str, indent: str) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(text, 92, subsequent_indent=indent, break_on_hyphens=False)
+
+
 def gains_figure(rows: Sequence[Mapping[str, str]], policies: Sequence[str],
                  path: str | os.PathLike[str]) -> bool:  # fmt: skip
     """A dot plot of the paired gains over the bar (per packing, mean and 95% t interval);
@@ -497,9 +519,10 @@ def _information_section(probes: Sequence[Mapping[str, str]],
 def _decision_section(decisions: Sequence[Mapping[str, str]], oracles: Sequence[str],
                       findings: dict[str, Any]) -> list[str]:  # fmt: skip
     names = [p for p in oracles if any(r["policy"] == p for r in decisions)]
-    names = [p for p in names if "null" not in p]
+    names = [p for p in names if "null" not in p
+             and len({r["packing"] for r in decisions if r["policy"] == p}) >= 3]
     if not names:
-        return ["(no oracle decisions yet)"]
+        return ["(no oracle with decisions on three packings yet)"]
     out = [
         "At each of its decisions the oracle has simulated every candidate from the same state:",
         "per decision and candidate, its gain over the bar after the horizon,",
@@ -589,7 +612,7 @@ def _meaning(summary: Mapping[str, Mapping[str, Any]], findings: Mapping[str, An
         r["added"][1][1] <= 1e-4 for r in findings.get("pick", {}).values())
     if m < DECISION_GAIN and all(nm < DECISION_GAIN for nm, _, _ in nets) and no_info:
         out.append(f"* **So.** Every oracle's mean gain over the bar, and its gain net of its "
-                   f"null control, is below {DECISION_GAIN} (the widest interval reaches "
+                   f"null control, is below {DECISION_GAIN} (the largest one's interval reaches "
                    f"{m + h:+.3f}), and nothing a policy sees predicts the corrections that "
                    "help: on this task the room for a closed loop over the tuned schedule is "
                    "not distinguishable from the pick of a lucky chaotic future, and a learner "
