@@ -258,14 +258,16 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         "future before each choice) and a test of whether what a policy observes predicts which",
         "correction helps.",
         "",
-        f"**Domain.** `{first['env_id']}` with its keyword defaults, the **small preset** (a",
-        "reduced 120 mm x 80 mm box at φ = 0.80, about 490 grains, not the paper's 400 mm box),",
-        f"basal rule `{first['basal_rule']}`, episodes of {first['elapsed_steps']} control",
-        "intervals of 2 ms (0.5 s, the time cap) after the task's 0.2 s warm-up, "
-        f"{n_bar} validation packings ({packs[0]}-{packs[-1]}). The score is the episode's",
-        "return, its progress per energy F0 Δx / (W+ + P0 T). The bar is the leaderboard's",
-        "`tuned_best` (a triangle wave, `docs/leaderboard_search/best.json`), played in",
-        "`\"angle\"` mode.",
+        *_wrap(
+            f"**Domain.** `{first['env_id']}` with its keyword defaults: the **small preset** "
+            "(a reduced 120 mm x 80 mm box at φ = 0.80, about 490 grains, not the paper's "
+            f"400 mm box), basal rule `{first['basal_rule']}`, episodes of "
+            f"{first['elapsed_steps']} control intervals of 2 ms (0.5 s, the time cap) after the "
+            f"task's 0.2 s warm-up, on {n_bar} validation packings ({packs[0]}-{packs[-1]}; the "
+            "test packings are never used here). The score is the episode's return, its "
+            "progress per energy F0 Δx / (W+ + P0 T). The bar is the leaderboard's `tuned_best` "
+            "(a triangle wave, `docs/leaderboard_search/best.json`), played in `\"angle\"` mode. "
+            "All runs use one thread (`NUMBA_NUM_THREADS=1`).", ""),
         "",
         "## The oracle",
         "",
