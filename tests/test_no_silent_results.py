@@ -330,14 +330,14 @@ def test_gym_make_max_episode_steps_gives_the_summary_at_truncation() -> None:
 # ------------------------------------------------------------------------------ help, version
 def test_version_and_help_on_every_option(capsys) -> None:
     from agents.common.cli_args import undocumented_options
-    from agents.rl import evaluate, train
+    from agents.rl import evaluate, feedback_value, train
     from agents.sweeps import reproduce
 
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0 and capsys.readouterr().out.startswith("undulate ")
     for parser in (build_parser(), train.build_parser(), evaluate.build_parser(),
-                   reproduce.build_parser()):  # fmt: skip
+                   reproduce.build_parser(), feedback_value.build_parser()):  # fmt: skip
         assert undocumented_options(parser) == [], parser.prog
 
 

@@ -321,19 +321,23 @@ def build_parser() -> argparse.ArgumentParser:
                       description=__doc__.splitlines()[0])  # fmt: skip
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="play the oracle, its controls and the probe")
-    r.add_argument("--out", required=True)
-    r.add_argument("--packings", type=integer(0), nargs="+", default=list(VALIDATION))
-    r.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES))
+    r.add_argument("--out", required=True, help="folder of the episode files (resumed)")
+    r.add_argument("--packings", type=integer(0), nargs="+", default=list(VALIDATION),
+                   help="packing numbers (default: the validation packings 8-23)")
+    r.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
+                   help="policies to play, in this order (default: all)")
     c = sub.add_parser("collect", help="the episode and probe CSVs from a run directory")
-    c.add_argument("--out", required=True)
-    c.add_argument("--episodes-csv", default=str(EPISODES_CSV))
-    c.add_argument("--probes-csv", default=str(PROBES_CSV))
-    c.add_argument("--decisions-csv", default=str(DECISIONS_CSV))
+    c.add_argument("--out", required=True, help="the run's folder of episode files")
+    c.add_argument("--episodes-csv", default=str(EPISODES_CSV), help="one row per episode")
+    c.add_argument("--probes-csv", default=str(PROBES_CSV), help="one row per dither probe")
+    c.add_argument("--decisions-csv", default=str(DECISIONS_CSV),
+                   help="one row per oracle decision")
     m = sub.add_parser("report", help="docs/feedback_value.md from the CSVs")
-    m.add_argument("--episodes-csv", default=str(EPISODES_CSV))
-    m.add_argument("--probes-csv", default=str(PROBES_CSV))
-    m.add_argument("--decisions-csv", default=str(DECISIONS_CSV))
-    m.add_argument("--md", default=str(REPORT_MD))
+    m.add_argument("--episodes-csv", default=str(EPISODES_CSV), help="one row per episode")
+    m.add_argument("--probes-csv", default=str(PROBES_CSV), help="one row per dither probe")
+    m.add_argument("--decisions-csv", default=str(DECISIONS_CSV),
+                   help="one row per oracle decision")
+    m.add_argument("--md", default=str(REPORT_MD), help="the report to write")
     return p
 
 
