@@ -358,14 +358,17 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
                   "env steps simulated per real one)."]  # fmt: skip
     lines += ["", "## What it means", ""]
     lines += _meaning(summary, findings)
-    total_s = sum(float(r["wall_s"]) for r in rows)
-    probe_s = sum(float(r["wall_s"]) for r in probe_eps)
+    steps = np.array([float(r["sim_steps"]) for r in rows])
+    rate = float(np.median([float(r["wall_s"]) / float(r["sim_steps"]) for r in rows]))
+    total_s = float(steps.sum()) * rate
+    probe_s = sum(float(r["sim_steps"]) for r in probe_eps) * rate
     lines += [
         "", "## Cost and how to regenerate", "",
-        f"All the episodes here took {total_s / 3600:.2f} core-hours (the dither probe "
-        f"{probe_s / 3600:.2f} of them; one core each, on a shared 2-core machine, so the wall "
-        "times are upper bounds). Each episode is a JSON file written atomically, so a killed "
-        "run resumes where it stopped:",
+        f"The episodes here simulated {int(steps.sum()):,} env steps in all, at a median "
+        f"{1000 * rate:.0f} s per 1000 env steps (one thread, on a shared 2-core machine): "
+        f"about {total_s / 3600:.1f} core-hours, the dither probe {probe_s / 3600:.1f} of them. "
+        "Each episode is a JSON file written atomically, so a killed run resumes where it "
+        "stopped:",
         "",
         "    NUMBA_NUM_THREADS=1 python -m agents.rl.feedback_value run --out runs/feedback_value",
         "    python -m agents.rl.feedback_value collect --out runs/feedback_value",
@@ -375,7 +378,9 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         "velocity, energies, horizon, candidates, how often each was kept, env steps simulated, "
         "seconds); one row per probe: `docs/feedback_value_probes.csv` (the observation at the "
         "branch point, the schedule's phase, the running ratios of the bar and of each dither "
-        "after 5 and 10 intervals).",
+        "after 5 and 10 intervals); one row per oracle decision: "
+        "`docs/feedback_value_decisions.csv` (the observation, the phase, every candidate's "
+        "running ratio at the horizon's end, the one kept).",
         "",
     ]  # fmt: skip
     text = "\n".join(lines)
@@ -612,14 +617,18 @@ def _meaning(summary: Mapping[str, Mapping[str, Any]], findings: Mapping[str, An
     nets = [summary[p]["net"] for p in real if summary[p]["net"][2] >= 2]
     no_info = all(d[3] <= 0 for d in dith) and all(
         r["added"][1][1] <= 1e-4 for r in findings.get("pick", {}).values())
-    if m < DECISION_GAIN and all(nm < DECISION_GAIN for nm, _, _ in nets) and no_info:
-        out.append(f"* **So.** Every oracle's mean gain over the bar, and its gain net of its "
-                   f"null control, is below {DECISION_GAIN} (the largest one's interval reaches "
-                   f"{m + h:+.3f}), and nothing a policy sees predicts the corrections that "
-                   "help: on this task the room for a closed loop over the tuned schedule is "
-                   "not distinguishable from the pick of a lucky chaotic future, and a learner "
-                   "is better trained on a task where the best gait changes with a condition "
-                   "of the medium that the policy can only infer.")
+    if nets and all(nm < DECISION_GAIN for nm, _, _ in nets) and no_info:
+        head = (f"Every oracle's mean gain over the bar is below {DECISION_GAIN}"
+                if m < DECISION_GAIN else
+                f"The largest oracle gain, {m:+.3f}, is within {DECISION_GAIN} of what its "
+                "null control gains")
+        out.append(f"* **So.** {head}; every oracle's gain net of its null control is below "
+                   f"{DECISION_GAIN} in the mean, and nothing a policy sees predicts the "
+                   "corrections that help. On this task the room for a closed loop over the "
+                   "tuned schedule is not distinguishable from the pick of a lucky chaotic "
+                   "future, which no policy can make, and a learner is better trained on a "
+                   "task where the best gait changes with a condition of the medium that the "
+                   "policy can only infer.")
     return out
 
 
