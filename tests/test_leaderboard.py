@@ -225,3 +225,30 @@ def test_a_resumed_search_draws_what_the_uninterrupted_one_draws(tmp_path) -> No
     assert sorted(whole) == [0, 1, 2, 3, 4] and params(tmp_path / "parts") == whole
     with pytest.raises(ValueError, match=r"--seed: got 6; the search in .* with seed 5"):
         lb.tune(tmp_path / "parts", trials=6, **{**kw, "seed": 6})
+
+
+def test_a_search_over_conditions_scores_the_mean_over_every_medium(tmp_path) -> None:
+    """With ``conditions`` each trial plays every packing under every condition (one row each,
+    keyed by packing fraction) and its value is the mean of all of them; the rows of one medium
+    are that medium's own episodes."""
+    QUICK = {**FAST, "warmup_time": 0.0}  # from rest: no warm-up to build per medium
+    conds = [{"packing_fraction": 0.79}, {"packing_fraction": 0.80}]
+    out = tmp_path / "mixture"
+    best = lb.tune(out, trials=2, packings=[0], workers=0, env_kwargs=QUICK, verbose=False,
+                   conditions=conds)  # fmt: skip
+    rows = lb.read_rows(out / "trials.csv")
+    assert sorted((int(r["trial"]), float(r["packing_fraction"])) for r in rows) == [
+        (0, 0.79), (0, 0.80), (1, 0.79), (1, 0.80)]
+    by_trial: dict[int, list[float]] = {}
+    for r in rows:
+        by_trial.setdefault(int(r["trial"]), []).append(float(r["return"]))
+    assert best["value"] == pytest.approx(max(np.mean(v) for v in by_trial.values()))
+    sched = lb.trial_schedule(best["params"])
+    alone = lb.run_schedules([sched], [0], {**QUICK, "packing_fraction": 0.79})[0]
+    mine = [r for r in rows if int(r["trial"]) == best["number"]
+            and float(r["packing_fraction"]) == 0.79]  # fmt: skip
+    assert float(mine[0]["return"]) == alone["return"]
+    # a finished search resumed asks for nothing more and keeps its rows
+    lb.tune(out, trials=2, packings=[0], workers=0, env_kwargs=QUICK, verbose=False,
+            conditions=conds)  # fmt: skip
+    assert lb.read_rows(out / "trials.csv") == rows

@@ -3,7 +3,8 @@ SB3 VecEnv adapter, on the :mod:`dem_core` DEM engine.
 
 ``import undulate_env`` registers ``GranularIntruder-v1`` (the task to use) and
 ``GranularIntruder-v0`` (kept unchanged for reproducibility; also reachable without the import as
-``gym.make("undulate_env:GranularIntruder-v1")``):
+``gym.make("undulate_env:GranularIntruder-v1")``), and ``GranularIntruderUnknownMedium-v0``
+(v1 in a medium drawn per episode and not observed, :mod:`undulate_env.unknown_medium`):
 
     env = gym.make("GranularIntruder-v1")                       # single env, TimeLimit 250 steps
     envs = gym.make_vec("GranularIntruder-v1", num_envs=8)      # one Numba call steps all 8
@@ -20,9 +21,13 @@ from gymnasium.envs.registration import register, registry
 
 from .granular_intruder import DEFAULT_MAX_EPISODE_STEPS, EpisodeSummary, GranularIntruderEnv
 from .schedules import WAVEFORMS, Schedule, schedule_from_vector
+from .unknown_medium import PACKING_FRACTIONS as UNKNOWN_MEDIUM_PACKING_FRACTIONS
+from .unknown_medium import UnknownMediumEnv
 
 ENV_ID_V0 = "GranularIntruder-v0"
 ENV_ID = "GranularIntruder-v1"
+#: v1 in a medium drawn per episode and not observed (undulate_env.unknown_medium).
+UNKNOWN_MEDIUM_ENV_ID = "GranularIntruderUnknownMedium-v0"
 #: Episode length of GranularIntruder-v1 (control intervals; 250 x 2 ms = 0.5 s after the
 #: 0.2 s warm-up: >= 3 periods of any omega >= 40 rad/s).
 V1_MAX_EPISODE_STEPS = 250
@@ -45,16 +50,27 @@ for _id, _kwargs, _steps in (
             max_episode_steps=_steps,
             kwargs=dict(_kwargs),
         )
+if UNKNOWN_MEDIUM_ENV_ID not in registry:
+    # no vector entry point: the media's grain counts differ, so make_vec builds a sync env
+    register(
+        id=UNKNOWN_MEDIUM_ENV_ID,
+        entry_point="undulate_env.unknown_medium:UnknownMediumEnv",
+        max_episode_steps=V1_MAX_EPISODE_STEPS,
+        kwargs=dict(V1_DEFAULTS),
+    )
 
 __all__ = [
     "DEFAULT_MAX_EPISODE_STEPS",
     "ENV_ID",
     "ENV_ID_V0",
     "V1_DEFAULTS",
+    "UNKNOWN_MEDIUM_ENV_ID",
+    "UNKNOWN_MEDIUM_PACKING_FRACTIONS",
     "V1_MAX_EPISODE_STEPS",
     "WAVEFORMS",
     "EpisodeSummary",
     "GranularIntruderEnv",
     "Schedule",
+    "UnknownMediumEnv",
     "schedule_from_vector",
 ]

@@ -88,13 +88,14 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | 3       | cos θ of the drive (the force direction in `"angle"` mode)           | none                                     |                       |
     | 4       | sin θ of the drive                                                   | none                                     |                       |
     | 5*      | `"frequency"`: current ω; `"amplitude"`: current \|F\|; schedule modes: the waveform's argument ωt + phase | 2 log(ω/ω_min)/log(ω_max/ω_min) - 1; \|F\|/F0; (arg mod 2π)/π - 1 |                  |
-    | 5 (6)   | local packing fraction within 2.5 d_int of the intruder              | (φ_loc - φ) / `packing_fraction_scale`   |                       |
+    | 5 (6)   | local packing fraction within 2.5 d_int of the intruder              | (φ_loc - φ_ref) / `packing_fraction_scale` |                       |
     | 6 (7)   | coordination number Z of the grains within 2 d_int                   | Z / 6                                    |                       |
     | 7-14 (8-15) | summed \|F\| of grain-grain contacts within 2.5 d_int, 8 sectors of 45° by the angle of the contact point about the intruder, sector 0 centred on +x (ahead), counter-clockwise | / F0 | N |
 
     (*) absent in `"angle"` mode; indices in parentheses are those of the other modes.
     φ_loc is the exact area of the disks (intruder included) inside the circle divided by the
-    part of the circle inside the box; φ is the preset's nominal packing fraction. Z counts
+    part of the circle inside the box; φ_ref is `packing_fraction_reference`, by default the
+    task's nominal packing fraction φ. Z counts
     grain-grain and grain-intruder contacts. The sectors follow the paper's Fig. 10(a).
     `env.unwrapped.observation_structure` gives the size of each block. Regardless of
     `exclude_current_positions_from_observation`, the position is in `info["x_position"]` and
@@ -222,7 +223,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `energy_cost_weight` | **float** | mode default | w_energy |
     | `dissipation_floor` | **float** | `1e-3` | E_floor in units of F0 d_int |
     | `velocity_scale` | **float** | `0.1` | m/s, velocity normalisation of the observation |
-    | `packing_fraction_scale` | **float** | `0.02` | normalisation of φ_loc - φ |
+    | `packing_fraction_scale` | **float** | `0.02` | normalisation of φ_loc - φ_ref |
+    | `packing_fraction_reference` | **float** | `packing_fraction` | φ_ref, the reference of the observed local packing fraction (fixed across media in `GranularIntruderUnknownMedium-v0`) |
     | `n_packings` | **int** | `8` | number of cached packings (seeds 0..n-1) |
     | `reset_noise_scale` | **float** | `0` | m/s, uniform velocity perturbation at reset |
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |

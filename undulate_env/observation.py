@@ -33,7 +33,7 @@ class ObservationScales(NamedTuple):
     half_ly: float  # y is observed as y / (Ly / 2)
     v_scale: float
     has_extra: bool  # the action mode's drive parameter (frequency or amplitude) is observed
-    phi_nominal: float  # phi_local is observed as (phi - phi_nominal) / phi_scale
+    phi_reference: float  # phi_local is observed as (phi - phi_reference) / phi_scale
     phi_scale: float
     d_int: float  # the intruder's diameter: the neighbourhood radii are multiples of it
     F0: float  # the sector forces are observed in units of F0
@@ -44,7 +44,8 @@ class ObservationScales(NamedTuple):
         return cls(
             not spec.exclude_current_positions_from_observation, spec.x_start, spec.target_x,
             spec.half_width_y, spec.velocity_scale, spec.action_mode != "angle",
-            spec.packing_fraction, spec.packing_fraction_scale, spec.intruder_diameter, spec.F0,
+            spec.packing_fraction_reference, spec.packing_fraction_scale, spec.intruder_diameter,
+            spec.F0,
             N_OBSERVATION_SECTORS,
         )  # fmt: skip
 
@@ -57,7 +58,7 @@ def observation_kernel(state, bodies, params, is_large, r_small_max, scales, pha
     :class:`ObservationScales`; ``phase``, ``extra``: the drive's phase and the observed drive
     parameter of the action mode.
     """
-    (include_x, x_start, target_x, half_ly, v_scale, has_extra, phi_nominal, phi_scale, d_int,
+    (include_x, x_start, target_x, half_ly, v_scale, has_extra, phi_reference, phi_scale, d_int,
      F0, n_sectors) = scales  # fmt: skip
     x, y, vx, vy, box = state.x, state.y, state.vx, state.vy, params.box
     intruder = params.driven
@@ -84,7 +85,7 @@ def observation_kernel(state, bodies, params, is_large, r_small_max, scales, pha
     if has_extra:
         out[m] = extra
         m += 1
-    out[m] = (phi - phi_nominal) / phi_scale
+    out[m] = (phi - phi_reference) / phi_scale
     out[m + 1] = z / 6.0
     m += 2
     for s in range(n_sectors):

@@ -75,6 +75,7 @@ class TaskSpec:
     dissipation_floor: float = 1e-3
     velocity_scale: float = 0.1
     packing_fraction_scale: float = 0.02
+    packing_fraction_reference: float | None = None
     n_packings: int = 8
     reset_noise_scale: float = 0.0
     jam_window: float = 0.2
@@ -143,6 +144,8 @@ class TaskSpec:
             resolved("frame_skip", int(round(steps)))
         resolved("intruder_basal_rule", cfg.basal_friction.intruder_rule)
         resolved("packing_fraction", float(resolve_packing_fraction(cfg, self.packing_fraction)))
+        if self.packing_fraction_reference is None:  # the observed phi_local is relative to it
+            resolved("packing_fraction_reference", self.packing_fraction)
         if self.F0 is None:
             if not cfg.drive.F0 > 0:
                 raise ValueError(f"F0: got None; the preset's drive.F0 = {cfg.drive.F0!r}, not > 0")
@@ -324,6 +327,7 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "dissipation_floor": _POSITIVE,
     "velocity_scale": _POSITIVE,
     "packing_fraction_scale": _POSITIVE,
+    "packing_fraction_reference": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
     "n_packings": {"lo": 1},
     "reset_noise_scale": {"lo": 0.0},
     "jam_window": _POSITIVE,

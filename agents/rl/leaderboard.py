@@ -96,7 +96,7 @@ def run_episodes(
 ) -> list[dict[str, Any]]:  # fmt: skip
     """One episode on each of ``packings``, all stepped in one batched vector env, the actions
     of step k given by ``actions(task, k, observations)``; the episode summaries, each with its
-    ``return`` (the sum of the rewards), ``packing`` and ``F0``."""
+    ``return`` (the sum of the rewards), ``packing``, ``F0`` and ``packing_fraction``."""
     import gymnasium as gym
 
     import undulate_env  # noqa: F401  (registers the ids)
@@ -121,7 +121,7 @@ def run_episodes(
                 summ = {k: (v[e].item() if hasattr(v[e], "item") else v[e])
                         for k, v in info["episode_summary"].items() if not k.startswith("_")}
                 out[e] = {**summ, "return": float(returns[e]), "packing": int(packings[e]),
-                          "F0": task.F0}  # fmt: skip
+                          "F0": task.F0, "packing_fraction": task.packing_fraction}  # fmt: skip
                 done[e] = True
             k += 1  # a finished env is autoreset and stepped on; its new episode is ignored
         return [o for o in out if o is not None]
@@ -165,28 +165,39 @@ def trial_schedule(params: Mapping[str, float]):
 
 
 def _evaluate_trial(number: int, params: dict[str, float], packings: list[int],
-                    env_kwargs: dict[str, Any] | None = None) -> dict:  # fmt: skip
-    """Worker task: one trial's episodes (the return per packing)."""
+                    env_kwargs: dict[str, Any] | None = None,
+                    conditions: Sequence[Mapping[str, Any]] = ({},)) -> dict:  # fmt: skip
+    """Worker task: one trial's episodes (the return per condition and packing)."""
     sched = trial_schedule(params)
     t0 = time.perf_counter()
-    summaries = run_schedules([sched] * len(packings), packings, env_kwargs)
+    summaries = []
+    for cond in conditions:  # one batch per condition: its packings share a body count
+        kw = {**(env_kwargs or {}), **cond}
+        summaries += run_schedules([sched] * len(packings), packings, kw)
     return {"number": number, "params": params, "summaries": summaries,
             "wall": time.perf_counter() - t0}  # fmt: skip
 
 
-TRIAL_FIELDS = ("trial", *ROW_FIELDS, "u_omega", "u_amplitude", "u_bias", "u_waveform", "wall_s")
+TRIAL_FIELDS = ("trial", *ROW_FIELDS, "u_omega", "u_amplitude", "u_bias", "u_waveform", "wall_s",
+                "packing_fraction")  # fmt: skip
 
 
 def tune(
     out: str | os.PathLike[str], *, trials: int = 24, packings: Sequence[int] = TRAIN_PACKINGS,
     workers: int = 1, scheduler: str | None = None, seed: int = 0, verbose: bool = True,
     env_kwargs: Mapping[str, Any] | None = None,
+    conditions: Sequence[Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:  # fmt: skip
     """CMA-ES search of the schedule family (optuna); resumable. Returns the best trial.
 
-    ``env_kwargs`` (tests only) are passed to ``gym.make_vec``; the leaderboard's search uses
-    the registered defaults."""
+    ``env_kwargs`` are passed to ``gym.make_vec`` (the leaderboard's search uses the registered
+    defaults). With ``conditions`` (a list of further env keywords, e.g. one packing fraction
+    each) every trial plays each packing under each condition and scores the mean return over
+    all of them: the search for one schedule robust to a mixture of media."""
     ekw = dict(env_kwargs or {})
+    conds = [dict(c) for c in (conditions or [{}])]
+    if not conds:
+        raise ValueError("conditions: need at least one (None: the env keywords alone)")
     import optuna
 
     from ..sweeps.sweep import make_executor
@@ -223,7 +234,8 @@ def tune(
         rs = []
         for s in res["summaries"]:
             row = episode_row(f"trial_{num}", "schedule", sched, s)
-            rs.append({**row, "trial": num, **params, "wall_s": res["wall"]})
+            rs.append({**row, "trial": num, **params, "wall_s": res["wall"],
+                       "packing_fraction": s.get("packing_fraction", "")})  # fmt: skip
         append_trial_rows(trials_csv, rs)
         value = float(np.mean([s["return"] for s in res["summaries"]]))
         study.tell(num, value)
@@ -237,10 +249,11 @@ def tune(
         for t in running:
             params = {k: float(v) for k, v in t.params.items()}
             got = have.get(t.number, [])
-            if len(got) >= len(packings):
+            if len(got) >= len(packings) * len(conds):
                 study.tell(t.number, float(np.mean([float(r["return"]) for r in got])))
             else:
-                pending.append(ex.submit(_evaluate_trial, t.number, params, packings, ekw))
+                pending.append(ex.submit(_evaluate_trial, t.number, params, packings, ekw,
+                                         conds))  # fmt: skip
         for f in pending:
             record(f.result())
         batch = max(1, int(workers))
@@ -254,7 +267,7 @@ def tune(
                 t = study.ask({k: dist for k in x0})
                 asked.append(t)
             _save_sampler(out / SAMPLER_FILE, study.sampler, seed)  # its state after these asks
-            futs = [ex.submit(_evaluate_trial, t.number, dict(t.params), packings, ekw)
+            futs = [ex.submit(_evaluate_trial, t.number, dict(t.params), packings, ekw, conds)
                     for t in asked]  # fmt: skip
             for f in futs:
                 record(f.result())
@@ -297,7 +310,8 @@ def _load_sampler(path: Path, seed: int) -> Any:
 def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
     """Add per-packing trial rows to the CSV (same trial and packing: replaced)."""
     replace_rows(path, read_rows(path), rows, TRIAL_FIELDS,
-                 lambda r: (str(r["trial"]), str(r["packing"])))  # fmt: skip
+                 lambda r: (str(r["trial"]), str(r.get("packing_fraction") or ""),
+                            str(r["packing"])))  # fmt: skip
 
 
 def tuned_entries(tune_dir: str | os.PathLike[str]) -> list[tuple[str, Any]]:

@@ -1,0 +1,315 @@
+"""The headroom of the unknown-medium task: what knowing the medium is worth to an open loop.
+
+    python -m agents.rl.medium_headroom search --out runs/medium_headroom [--trials 40]
+    python -m agents.rl.medium_headroom evaluate --out runs/medium_headroom
+    python -m agents.rl.medium_headroom report
+
+On ``GranularIntruderUnknownMedium-v0`` each episode draws the packing fraction from
+:data:`undulate_env.UNKNOWN_MEDIUM_PACKING_FRACTIONS`, and the policy does not see it. An
+open-loop schedule must then be one schedule for every medium. ``search`` runs the
+leaderboard's CMA-ES search of the schedule family (:func:`agents.rl.leaderboard.tune`) once
+per packing fraction (``OUT/phi_<phi>/``: a schedule tuned for that medium, as if it were
+known) and once on the mixture (``OUT/mixture/``: every trial plays each training packing under
+each packing fraction and scores the mean). Every search has the same number of trials, and the
+mixture's trials play more episodes, so the comparison favours the robust schedule.
+``evaluate`` replays every tuned schedule, the constant push and the paper's sinusoid under each
+packing fraction on the validation packings (one row per episode, appended atomically and
+resumed by key). ``report`` writes the headroom: per packing fraction, the paired gain of the
+schedule tuned for it over the robust one, and pooled over the mixture.
+
+An episode of the unknown-medium task under packing fraction phi is the episode of
+``GranularIntruder-v1`` with ``packing_fraction=phi`` (its observation aside, which the open
+loop ignores; a test checks the returns are equal), so the episodes run on v1 with that keyword.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..common.outputs import replace_rows
+from ..common.stats import mean_ci
+from .leaderboard import (
+    ROW_FIELDS,
+    episode_row,
+    run_schedules,
+    trial_schedule,
+    tune,
+)
+from .ppo_study import read_rows
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV_ID = "GranularIntruder-v1"
+TASK_ID = "GranularIntruderUnknownMedium-v0"
+TRAIN_PACKINGS = (0, 1, 2, 3)
+#: Validation packings (the test packings 100-163 are never used here).
+VALIDATION = tuple(range(8, 24))
+EPISODES_CSV = ROOT / "docs" / "unknown_medium_headroom_episodes.csv"
+SEARCH_DIR = ROOT / "docs" / "unknown_medium_search"
+REPORT_MD = ROOT / "docs" / "unknown_medium_headroom.md"
+MIXTURE = "mixture"
+FIELDS = (*ROW_FIELDS, "packing_fraction")
+KEY = ("policy", "packing_fraction", "packing")
+
+
+def conditions() -> tuple[float, ...]:
+    """The task's packing fractions (the registered keyword)."""
+    from undulate_env import UNKNOWN_MEDIUM_PACKING_FRACTIONS
+
+    return tuple(float(p) for p in UNKNOWN_MEDIUM_PACKING_FRACTIONS)
+
+
+def condition_dir(out: Path, phi: float | None) -> Path:
+    """Where the search for ``phi`` (None: the mixture) lives."""
+    return out / (MIXTURE if phi is None else f"phi_{phi:g}")
+
+
+def search(out: str | Path, *, trials: int = 40, packings: Sequence[int] = TRAIN_PACKINGS,
+           seed: int = 0, verbose: bool = True) -> dict[str, dict[str, Any]]:  # fmt: skip
+    """Every search (per packing fraction, then the mixture), each resumable; the best trials."""
+    out = Path(out)
+    best: dict[str, dict[str, Any]] = {}
+    phis = conditions()
+    for phi in (*phis, None):
+        where = condition_dir(out, phi)
+        if verbose:
+            print(f"search {where.name}: {trials} trials on packings {list(packings)}", flush=True)
+        if phi is None:
+            res = tune(where, trials=trials, packings=packings, workers=0, seed=seed,
+                       verbose=verbose, conditions=[{"packing_fraction": p} for p in phis])
+        else:
+            res = tune(where, trials=trials, packings=packings, workers=0, seed=seed,
+                       verbose=verbose, env_kwargs={"packing_fraction": phi})  # fmt: skip
+        best[where.name] = res
+    return best
+
+
+def tuned_schedules(out: str | Path) -> list[tuple[str, Any]]:
+    """``(policy, schedule)`` of every finished search: ``tuned_phi_<phi>`` and
+    ``tuned_mixture``."""
+    import json
+
+    found = []
+    for phi in (*conditions(), None):
+        f = condition_dir(Path(out), phi) / "best.json"
+        if f.is_file():
+            params = json.loads(f.read_text())["params"]
+            found.append((f"tuned_{f.parent.name}", trial_schedule(params)))
+    return found
+
+
+def reference_schedules() -> list[tuple[str, str, Any]]:
+    """``(policy, family, schedule)`` of the untuned references: the push, the paper's sinusoid."""
+    from undulate_env.schedules import Schedule
+
+    return [("constant_push", "constant", Schedule.constant_push()),
+            ("sinusoid_100", "sinusoid", Schedule.paper_sinusoid(100.0))]  # fmt: skip
+
+
+def _key(row: Mapping[str, Any]) -> tuple[str, ...]:
+    return (str(row["policy"]), f"{float(row['packing_fraction']):g}", str(int(row["packing"])))
+
+
+def evaluate(out: str | Path, *, packings: Sequence[int] = VALIDATION,
+             csv: str | Path = EPISODES_CSV, verbose: bool = True) -> int:  # fmt: skip
+    """Replay the tuned and reference schedules under each packing fraction on ``packings``;
+    rows appended to ``csv`` (resumed by key). Returns the number of new rows."""
+    entries = [(p, "schedule", s) for p, s in tuned_schedules(out)] + reference_schedules()
+    have = {_key(r) for r in read_rows(csv)}
+    new = 0
+    for phi in conditions():
+        for policy, family, sched in entries:
+            todo = [k for k in packings if (policy, f"{phi:g}", str(int(k))) not in have]
+            if not todo:
+                continue
+            summaries = run_schedules([sched] * len(todo), todo, {"packing_fraction": phi})
+            rows = [{**episode_row(policy, family, sched, s), "packing_fraction": phi}
+                    for s in summaries]  # fmt: skip
+            replace_rows(csv, read_rows(csv), rows, FIELDS, _key)
+            new += len(rows)
+            if verbose:
+                mean = float(np.mean([r["return"] for r in rows]))
+                print(f"phi {phi:g} {policy}: {len(rows)} episodes, mean return {mean:.4f}",
+                      flush=True)  # fmt: skip
+    return new
+
+
+# ------------------------------------------------------------------------------ report
+FIGURE = ROOT / "docs" / "figures" / "unknown_medium_headroom.png"
+
+
+def _returns(rows: Sequence[Mapping[str, Any]], policy: str, phi: float) -> dict[int, float]:
+    return {int(r["packing"]): float(r["return"]) for r in rows
+            if r["policy"] == policy and math.isclose(float(r["packing_fraction"]), phi)}
+
+
+def paired_gain(rows: Sequence[Mapping[str, Any]], a: Sequence[tuple[str, float]],
+                b: Sequence[tuple[str, float]]) -> tuple[float, float, int]:  # fmt: skip
+    """``(mean, half-width, n)`` of the paired difference of ``a``'s returns minus ``b``'s:
+    ``a[i] = (policy, phi)`` is compared with ``b[i]`` on the packings both played, and the
+    pairs of every i pooled (the units are the (medium, packing) episodes)."""
+    diffs = []
+    for (pa, phi_a), (pb, phi_b) in zip(a, b, strict=True):
+        ra, rb = _returns(rows, pa, phi_a), _returns(rows, pb, phi_b)
+        diffs += [ra[k] - rb[k] for k in sorted(set(ra) & set(rb))]
+    return mean_ci(diffs)
+
+
+def headroom(rows: Sequence[Mapping[str, Any]], phis: Sequence[float]) -> list[dict[str, Any]]:
+    """Per medium and pooled: the gain of the schedule tuned for the medium (a clairvoyant
+    open loop) over the one tuned on the mixture (the robust open loop)."""
+    out = []
+    for phi in phis:
+        m, h, n = paired_gain(rows, [(f"tuned_phi_{phi:g}", phi)], [("tuned_mixture", phi)])
+        out.append({"medium": f"phi = {phi:g}", "gain": m, "half": h, "n": n})
+    m, h, n = paired_gain(rows, [(f"tuned_phi_{p:g}", p) for p in phis],
+                          [("tuned_mixture", p) for p in phis])  # fmt: skip
+    out.append({"medium": "mixture (pooled)", "gain": m, "half": h, "n": n})
+    return out
+
+
+def _pm(m: float, h: float, digits: int = 3) -> str:
+    if not math.isfinite(m):
+        return "-"
+    return f"{m:+.{digits}f} ± {h:.{digits}f}" if math.isfinite(h) else f"{m:+.{digits}f}"
+
+
+def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
+           search_dir: str | Path = SEARCH_DIR, figure: str | Path = FIGURE) -> str:  # fmt: skip
+    """Write the headroom report (Markdown with its figure) from the episodes CSV and the
+    searches' best trials; return the Markdown."""
+    import json
+
+    from ..common.figures import subplots
+
+    rows = read_rows(csv)
+    if not rows:
+        raise ValueError(f"{csv}: no episodes; run `python -m agents.rl.medium_headroom "
+                         "evaluate` first")  # fmt: skip
+    phis = conditions()
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    lines = ["# The unknown-medium task: what knowing the medium is worth to an open loop", ""]
+    lines += [
+        f"`{TASK_ID}` plays `GranularIntruder-v1` in a medium drawn per episode from the packing "
+        f"fractions {', '.join(f'{p:g}' for p in phis)} (small preset, a reduced domain), and the "
+        "policy is not told which. Each schedule below was found by the same CMA-ES search of "
+        "the open-loop family (waveform, ω, swing, bias; `python -m agents.rl.medium_headroom "
+        "search`), with the same number of trials, on training packings 0-3: `tuned_phi_<φ>` "
+        "for one medium, as if the medium were known, and `tuned_mixture` on all three (each of "
+        "its trials plays every training packing in every medium and scores the mean). The "
+        "table replays them, with the constant push and the paper's sinusoid at 100 rad/s, on "
+        "validation packings (never the test packings 100-163). Returns are the episode's "
+        "progress per energy; intervals are 95% Student t over packings.", "",
+        "## Headroom of a medium-aware open loop", "",
+        "The gain of the schedule tuned for the episode's medium over the robust schedule tuned "
+        "on the mixture, paired per packing. This is what an open loop that knew the medium "
+        "would gain; a closed loop must infer the medium from what it senses to approach it.",
+        "", "| medium | gain over `tuned_mixture` | pairs |", "|---|---|---|",
+    ]
+    for h in headroom(rows, phis):
+        lines.append(f"| {h['medium']} | {_pm(h['gain'], h['half'])} | {h['n']} |")
+    lines += ["", "## Every schedule in every medium", "",
+              "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
+              "| policy | schedule | " + " | ".join(f"φ = {p:g}" for p in phis) + " |",
+              "|---|---|" + "---|" * len(phis)]  # fmt: skip
+    for pol in policies:
+        mine = [r for r in rows if r["policy"] == pol]
+        label = _schedule_label(mine[0])
+        cells = []
+        for phi in phis:
+            sel = [r for r in mine if math.isclose(float(r["packing_fraction"]), phi)]
+            m, h, n = mean_ci([float(r["return"]) for r in sel])
+            v = mean_ci([1e3 * float(r["mean_velocity"]) for r in sel])[0]
+            cells.append("-" if n == 0 else f"{m:.3f} ± {h:.3f} ({v:.1f})")
+        lines.append(f"| `{pol}` | {label} | " + " | ".join(cells) + " |")
+    lines += ["", "## The searches", "", "| search | best trial | schedule | training return |",
+              "|---|---|---|---|"]  # fmt: skip
+    for phi in (*phis, None):
+        f = condition_dir(Path(search_dir), phi) / "best.json"
+        if f.is_file():
+            best = json.loads(f.read_text())
+            sched = trial_schedule(best["params"])
+            lines.append(f"| {f.parent.name} | {best['number']} | {sched.label()} | "
+                         f"{best['value']:.4f} |")  # fmt: skip
+    fig, ax = subplots(figsize=(7.5, 3.6))
+    width = 0.8 / max(1, len(policies))
+    for i, pol in enumerate(policies):
+        ms, hs = [], []
+        for phi in phis:
+            m, h, _ = mean_ci([float(r["return"]) for r in rows if r["policy"] == pol
+                               and math.isclose(float(r["packing_fraction"]), phi)])  # fmt: skip
+            ms.append(m)
+            hs.append(h if math.isfinite(h) else 0.0)
+        xs = np.arange(len(phis)) + (i - 0.5 * (len(policies) - 1)) * width
+        ax.bar(xs, ms, width, yerr=hs, capsize=2, label=pol)
+    ax.set_xticks(np.arange(len(phis)), [f"φ = {p:g}" for p in phis])
+    ax.set_ylabel("validation return (progress per energy)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    Path(figure).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(figure, dpi=110)
+    rel = Path(figure).relative_to(Path(out_md).parent) if Path(figure).is_relative_to(
+        Path(out_md).parent) else Path(figure)
+    lines += ["", f"![returns by medium]({rel.as_posix()})", ""]
+    text = "\n".join(lines) + "\n"
+    from dem_core.support.files import write_text_atomic
+
+    write_text_atomic(out_md, text)
+    return text
+
+
+def _schedule_label(row: Mapping[str, Any]) -> str:
+    if row.get("family") == "constant":
+        return "constant push"
+    amp, bias = float(row["amplitude_deg"]), float(row["bias_deg"])
+    return f"{row['waveform']}, ω = {float(row['omega']):.0f} rad/s, A = {amp:.1f}°, " \
+           f"bias = {bias:.1f}°"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m agents.rl.medium_headroom",
+                                description=__doc__.split("\n\n")[0])  # fmt: skip
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("search", help="the CMA-ES searches (per packing fraction, mixture)")
+    s.add_argument("--out", type=Path, required=True)
+    s.add_argument("--trials", type=int, default=40)
+    s.add_argument("--packings", type=int, nargs="+", default=list(TRAIN_PACKINGS))
+    s.add_argument("--seed", type=int, default=0)
+    e = sub.add_parser("evaluate", help="replay the schedules on validation packings")
+    e.add_argument("--out", type=Path, required=True)
+    e.add_argument("--packings", type=int, nargs="+", default=list(VALIDATION))
+    e.add_argument("--csv", type=Path, default=EPISODES_CSV)
+    r = sub.add_parser("report", help="write the headroom report from the episodes CSV")
+    r.add_argument("--csv", type=Path, default=EPISODES_CSV)
+    r.add_argument("--out", type=Path, default=REPORT_MD)
+    r.add_argument("--search", type=Path, default=SEARCH_DIR)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "search":
+        best = search(args.out, trials=args.trials, packings=args.packings, seed=args.seed)
+        for name, res in best.items():
+            print(f"{name}: trial {res['number']} mean training return {res['value']:.4f}")
+        return 0
+    if args.command == "evaluate":
+        if any(k >= 100 for k in args.packings):
+            print("--packings: 100 and above are the test set; validate on 8-99", file=sys.stderr)
+            return 2
+        evaluate(args.out, packings=args.packings, csv=args.csv)
+        return 0
+    report(args.csv, args.out, args.search)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

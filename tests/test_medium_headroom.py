@@ -1,0 +1,57 @@
+"""The headroom report of the unknown-medium task (agents.rl.medium_headroom): the paired gain
+of the medium's own schedule over the robust one, per medium and pooled, against scipy's t
+interval, and the report written with its figure from an episodes CSV."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from agents.rl import medium_headroom as mh
+
+
+def _rows(rng):
+    rows = []
+    for phi in mh.conditions():
+        for k in range(8, 14):
+            base = rng.normal(0.4, 0.05)
+            for pol, shift in (("tuned_mixture", 0.0), (f"tuned_phi_{phi:g}", 0.02 + 0.01 * k),
+                               ("constant_push", -0.1)):  # fmt: skip
+                rows.append({"policy": pol, "family": "schedule", "packing": k,
+                             "packing_fraction": phi, "return": base + shift,
+                             "mean_velocity": 0.05, "waveform": "triangle", "omega": 300.0,
+                             "amplitude_deg": 30.0, "bias_deg": 0.0})  # fmt: skip
+    return rows
+
+
+def test_the_headroom_is_the_paired_t_interval_per_medium_and_pooled():
+    rows = _rows(np.random.default_rng(0))
+    out = mh.headroom(rows, mh.conditions())
+    diffs = np.array([0.02 + 0.01 * k for k in range(8, 14)])
+    ci = stats.t.interval(0.95, len(diffs) - 1, loc=diffs.mean(), scale=stats.sem(diffs))
+    for h in out[:-1]:
+        assert h["n"] == 6 and h["gain"] == pytest.approx(diffs.mean())
+        assert h["gain"] - h["half"] == pytest.approx(ci[0])
+    pooled = np.tile(diffs, 3)
+    assert out[-1]["n"] == 18 and out[-1]["gain"] == pytest.approx(pooled.mean())
+    lo = stats.t.interval(0.95, 17, loc=pooled.mean(), scale=stats.sem(pooled))[0]
+    assert out[-1]["gain"] - out[-1]["half"] == pytest.approx(lo)
+
+
+def test_the_report_is_written_with_its_figure(tmp_path):
+    rows = _rows(np.random.default_rng(1))
+    path = tmp_path / "episodes.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    text = mh.report(path, tmp_path / "report.md", tmp_path / "no-search",
+                     tmp_path / "fig" / "headroom.png")  # fmt: skip
+    assert (tmp_path / "fig" / "headroom.png").stat().st_size > 1000
+    assert "![returns by medium](fig/headroom.png)" in text
+    assert "| mixture (pooled) | +0.125 ± " in text
+    with pytest.raises(ValueError, match="no episodes"):
+        mh.report(tmp_path / "missing.csv", tmp_path / "r.md", tmp_path, tmp_path / "f.png")
