@@ -177,3 +177,21 @@ def test_report_names_corrections_and_pairs_by_packing() -> None:
             {"policy": "oracle_x", "packing": "9", "return": "0.25"},
             {"policy": "oracle_x", "packing": "10", "return": "0.9"}]  # fmt: skip
     assert fr.paired_gains(rows, "oracle_x") == {9: pytest.approx(0.05)}
+
+
+def test_a_branch_of_the_unknown_medium_task_reproduces_its_episode(bar) -> None:
+    """The oracle's start on the unknown-medium task is the episode its env's reset(seed=k)
+    draws (medium and packing), and the bar played from it is that env's own rollout."""
+    from agents.rl.feedback_value import make_start
+
+    env = gym.make("GranularIntruderUnknownMedium-v0")
+    obs, info = env.reset(seed=1)
+    rewards = []
+    for k in range(STEPS):
+        obs, r, _, _, _ = env.step(np.array([bar.action_at_step(k, env.unwrapped.dt)],
+                                            dtype=np.float32))  # fmt: skip
+        rewards.append(r)
+    start, (task, max_steps) = make_start(1, "GranularIntruderUnknownMedium-v0")
+    assert task.packing_fraction == info["packing_fraction"] and max_steps == 250
+    rec = oracle_episode(start, bar, [Correction()], horizon=4, max_steps=STEPS)
+    assert rec["return"] == sum(rewards)  # in order, as the oracle sums

@@ -110,20 +110,37 @@ GROUPS = ((BAR, "oracle_h8_k5", "oracle_null_h8_k5", "fixed_swing_x0.5"),
           ("oracle_r50_k3", "oracle_null_r50_k3"))
 
 
+#: The tasks of this study: the env id and the bar's ``best.json`` (a search's best trial).
+#: On the unknown-medium task the bar is the schedule tuned on the mixture of media, and the
+#: medium of packing k is the one ``reset(seed=k)`` draws.
+TASKS = {
+    "v1": (ENV_ID, BEST_JSON),
+    "unknown_medium": ("GranularIntruderUnknownMedium-v0",
+                       ROOT / "docs" / "unknown_medium_search" / "mixture" / "best.json"),
+}  # fmt: skip
+
+
 def bar_schedule(path: str | os.PathLike[str] = BEST_JSON):
-    """The leaderboard's tuned best (its ``schedule`` in ``best.json``)."""
+    """The bar: a search's best schedule (``schedule`` in its ``best.json``; the search's
+    ``params`` if that file holds no schedule)."""
     from undulate_env import Schedule
 
-    return Schedule.from_dict(json.loads(Path(path).read_text())["schedule"])
+    from .leaderboard import trial_schedule
+
+    best = json.loads(Path(path).read_text())
+    if "schedule" in best:
+        return Schedule.from_dict(best["schedule"])
+    return trial_schedule(best["params"])
 
 
-def make_start(packing: int) -> tuple[Branch, Any]:
-    """A branch at the start of the v1 episode on ``packing``, and the env's task."""
+def make_start(packing: int, env_id: str = ENV_ID) -> tuple[Branch, Any]:
+    """A branch at the start of the episode ``reset(seed=packing)`` of ``env_id``, and the env's
+    task."""
     import gymnasium as gym
 
     import undulate_env  # noqa: F401  (registers the ids)
 
-    env = gym.make(ENV_ID, n_packings=max(8, int(packing) + 1))
+    env = gym.make(env_id, n_packings=max(8, int(packing) + 1))
     try:
         obs, _ = env.reset(seed=int(packing))
         max_steps = int(env.spec.max_episode_steps)
@@ -132,12 +149,14 @@ def make_start(packing: int) -> tuple[Branch, Any]:
         env.close()
 
 
-def play(policy: str, packing: int) -> dict[str, Any]:
-    """One episode of ``policy`` (a name of :data:`POLICIES`) on ``packing``: its record."""
+def play(policy: str, packing: int, task_name: str = "v1") -> dict[str, Any]:
+    """One episode of ``policy`` (a name of :data:`POLICIES`) on ``packing`` of the task
+    ``task_name`` (a key of :data:`TASKS`): its record."""
     spec = POLICIES[policy]
     corrections, horizon, commit = spec.corrections, spec.horizon, spec.commit
-    base = bar_schedule()
-    start, (task, max_steps) = make_start(packing)
+    env_id, best = TASKS[task_name]
+    base = bar_schedule(best)
+    start, (task, max_steps) = make_start(packing, env_id)
     if policy == PROBE:
         rec = dither_episode(start, base, list(DITHERS.values()), every=commit, horizon=horizon,
                              max_steps=max_steps)  # fmt: skip
@@ -145,7 +164,8 @@ def play(policy: str, packing: int) -> dict[str, Any]:
         rec = oracle_episode(start, base, corrections, horizon=horizon, commit=commit,
                              max_steps=max_steps, pick=spec.pick, seed=int(packing),
                              hold=spec.hold)  # fmt: skip
-    rec.update(policy=policy, packing=int(packing), env_id=ENV_ID, horizon=horizon,
+    rec.update(policy=policy, packing=int(packing), env_id=env_id, horizon=horizon,
+               packing_fraction=task.packing_fraction,
                commit=commit, n_candidates=len(corrections), pick=spec.pick, hold=spec.hold,
                corrections=[c.label() for c in corrections], F0=task.F0,
                intruder_diameter=task.intruder_diameter, omega=base.omega,
@@ -158,10 +178,13 @@ def episode_path(out: str | os.PathLike[str], policy: str, packing: int) -> Path
 
 
 def run(out: str | os.PathLike[str], packings: Sequence[int] = VALIDATION,
-        policies: Sequence[str] | None = None, verbose: bool = True) -> int:  # fmt: skip
+        policies: Sequence[str] | None = None, verbose: bool = True,
+        task_name: str = "v1") -> int:  # fmt: skip
     """Every (policy, packing) without a file, packing by packing within each phase (a phase is
     a policy, or a group of :data:`GROUPS`, in the order of ``policies``); returns the number of
-    episodes played."""
+    episodes played. One ``out`` folder holds one task's episodes."""
+    if task_name not in TASKS:
+        raise ValueError(f"task: got {task_name!r}; must be one of {list(TASKS)}")
     names = list(POLICIES) if policies is None else list(policies)
     unknown = [n for n in names if n not in POLICIES]
     if unknown:
@@ -182,7 +205,7 @@ def run(out: str | os.PathLike[str], packings: Sequence[int] = VALIDATION,
                 if path.exists():
                     continue
                 t0 = time.perf_counter()
-                rec = play(name, int(p))
+                rec = play(name, int(p), task_name)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 write_text_atomic(path, json.dumps(rec) + "\n")
                 played += 1
@@ -195,10 +218,10 @@ def run(out: str | os.PathLike[str], packings: Sequence[int] = VALIDATION,
 
 # ------------------------------------------------------------------------------ collect
 EPISODE_FIELDS = (
-    "env_id", "policy", "packing", "return", "mean_velocity", "progress_per_energy",
-    "net_progress", "total_positive_work", "total_charged_energy", "episode_time",
-    "elapsed_steps", "outcome", "basal_rule", "horizon", "commit", "n_candidates",
-    "corrections", "chosen_counts", "sim_steps", "sim_steps_per_step", "wall_s",
+    "env_id", "policy", "packing", "packing_fraction", "return", "mean_velocity",
+    "progress_per_energy", "net_progress", "total_positive_work", "total_charged_energy",
+    "episode_time", "elapsed_steps", "outcome", "basal_rule", "horizon", "commit",
+    "n_candidates", "corrections", "chosen_counts", "sim_steps", "sim_steps_per_step", "wall_s",
 )  # fmt: skip
 PROBE_HORIZONS = (5, 10)
 
@@ -326,6 +349,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="packing numbers (default: the validation packings 8-23)")
     r.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
                    help="policies to play, in this order (default: all)")
+    r.add_argument("--task", default="v1", choices=list(TASKS),
+                   help="v1 (bar: the leaderboard's tuned best) or unknown_medium (bar: the "
+                        "schedule tuned on the mixture of media)")  # fmt: skip
     c = sub.add_parser("collect", help="the episode and probe CSVs from a run directory")
     c.add_argument("--out", required=True, help="the run's folder of episode files")
     c.add_argument("--episodes-csv", default=str(EPISODES_CSV), help="one row per episode")
@@ -344,7 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     if args.command == "run":
-        n = run(args.out, args.packings, args.policies)
+        n = run(args.out, args.packings, args.policies, task_name=args.task)
         print(f"{n} episodes played")
     elif args.command == "collect":
         collect(args.out, args.episodes_csv, args.probes_csv, args.decisions_csv)
