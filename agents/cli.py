@@ -276,10 +276,11 @@ def _run(args: argparse.Namespace) -> int:
             initial_speed=args.initial_speed, sample_every=args.sample_every,
             contact_every=args.contact_every,
         )  # fmt: skip
-        spec.config()
-        from dem_core.preparation.cache import check_cache_dir, resolve_packing_fraction
+        # the preset, its overrides, the rules and the packing fraction, resolved and checked
+        # once (execute uses the same scenario)
+        cache_root = spec.scenario.cache_path.parent
+        from dem_core.preparation.cache import check_cache_dir
 
-        resolve_packing_fraction(spec.config(), spec.packing_fraction)
         out = Path(args.out or f"{spec.run_id}.h5")
         if args.resume and args.no_checkpoint:
             raise ValueError("--resume: needs checkpoints; drop --no-checkpoint")
@@ -291,7 +292,7 @@ def _run(args: argparse.Namespace) -> int:
                       file=sys.stderr)  # fmt: skip
                 return 1 if row.get("outcome") == "error" else 0
         check_output_file(out, args.overwrite)
-        check_cache_dir(args.cache_dir)
+        check_cache_dir(cache_root)
         checkpoint = None
         if not args.no_checkpoint:
             explicit = args.checkpoint_every is not None or args.checkpoint_minutes is not None

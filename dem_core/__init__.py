@@ -18,7 +18,8 @@ The code is grouped in seven parts, one subpackage each, listed in their order o
     list).
 ``configuration``
     What a simulation is made of: ``presets`` (the shipped files by name), ``timestep`` (the step
-    against the contact and Rayleigh times), ``config`` (a validated configuration), ``system``
+    against the contact and Rayleigh times), ``config`` (a validated configuration), ``scenario``
+    (a preset, its overrides, the packing and the rules resolved once for a run), ``system``
     (the bodies and contact tables of a configuration).
 ``engine``
     The time step and the simulator: ``integrator`` (one step as a fixed sequence of phases:
@@ -59,7 +60,7 @@ LAYERS = (
     ("support", ("errors", "files", "hashing", "jit", "jit_cache", "validation", "schema",
                  "notices", "version")),
     ("physics", ("contact", "walls", "basal", "drive", "neighbors")),
-    ("configuration", ("disks", "presets", "timestep", "config", "system")),
+    ("configuration", ("disks", "presets", "timestep", "config", "scenario", "system")),
     ("engine", ("integrator", "kernel", "energy", "simulation", "builders")),
     ("measurement", ("observables", "jam", "minimum_model")),
     ("storage", ("h5md", "hdf5", "snapshot", "trajectory")),
@@ -71,6 +72,7 @@ PUBLIC_MODULES = (
     "dem_core.physics.basal",  # the basal friction force law (basal_force), the rules' names
     "dem_core.preparation.cache",  # prepared packings on disk (cached_packing, cache_path)
     "dem_core.configuration.config",  # presets and their validation
+    "dem_core.configuration.scenario",  # a run's starting point, resolved once (Scenario)
     "dem_core.support.files",  # atomic file writes
     "dem_core.storage.h5md",  # the H5MD layout of run and trajectory files
     "dem_core.support.hashing",  # content hashes (run and cache keys)

@@ -171,10 +171,6 @@ FIELD_WRITES = {
 #: dem_core's writes on other objects (its own data: a simulation's System and State, a
 #: preparation's system under construction), each on purpose: every other write is flagged.
 DEM_CORE_FIELD_WRITES = {
-    ("dem_core/engine/simulation.py", "basal_rule"): "set_basal_rule: the setter of its System",
-    ("dem_core/engine/simulation.py", "intruder_basal_rule"): "set_basal_rule(intruder=...): the "
-    "setter of its System",
-    ("dem_core/engine/simulation.py", "dt"): "set_time_step: the setter of its System",
     ("dem_core/engine/simulation.py", "initial_mechanical"): "its State's energy reference",
     ("dem_core/preparation/packing.py", "contacts"): "the preparation's own system, as it grows",
     ("dem_core/preparation/packing.py", "initial_mechanical"): "the prepared state's reference",

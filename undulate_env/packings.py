@@ -11,7 +11,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from dem_core import Simulation
-from dem_core.preparation.cache import cache_path, cached_packing, packing_key, physics_source_hash
+from dem_core.preparation.cache import cached_packing, physics_source_hash
 from dem_core.storage.snapshot import SnapshotError, read_snapshot, save_snapshot
 from dem_core.support.hashing import json_hash, to_json
 from dem_core.support.schema import Integer, shown, validate
@@ -31,10 +31,11 @@ def packing_template(spec: TaskSpec, index: int) -> Simulation:
     and kept in memory for the life of the process, so a reset copies arrays instead of reading a
     file.
     """
-    key = str(cache_path(spec.config, spec.packing_fraction, index, cache_dir=spec.cache_dir))
+    scenario = spec.scenario(index)
+    key = str(scenario.cache_path)
     sim = _TEMPLATES.get(key)
     if sim is None:
-        sim = cached_packing(spec.config, spec.packing_fraction, index, cache_dir=spec.cache_dir)
+        sim = cached_packing(scenario)
         if sim.system.intruder < 0 or sim.system.box is None:
             raise ValueError(f"packing {key}: needs an intruder and walls")
         _TEMPLATES[key] = sim
@@ -45,7 +46,7 @@ def warmup_payload(spec: TaskSpec, index: int) -> dict:
     """What a warm start depends on: the packing's key, the reference schedule, its duration."""
     return {
         "warmup_version": WARMUP_VERSION,
-        "packing_key": packing_key(spec.config, spec.packing_fraction, index),
+        "packing_key": spec.scenario(index).packing_key,
         "physics_source": physics_source_hash(),
         "F0": spec.F0,
         "omega": spec.warmup_omega,
@@ -56,7 +57,7 @@ def warmup_payload(spec: TaskSpec, index: int) -> dict:
 
 def warm_path(spec: TaskSpec, index: int):
     """``<packing file stem>-warm<key16>.h5`` beside the packing."""
-    base = cache_path(spec.config, spec.packing_fraction, index, cache_dir=spec.cache_dir)
+    base = spec.scenario(index).cache_path
     return base.with_name(f"{base.stem}-warm{json_hash(warmup_payload(spec, index))[:16]}.h5")
 
 
@@ -91,8 +92,7 @@ def start_template(spec: TaskSpec, index: int) -> Simulation:
         packing = packing_template(spec, index)
         if packing.system.dt == spec.time_step:
             return packing
-        key = f"{cache_path(spec.config, spec.packing_fraction, index, cache_dir=spec.cache_dir)}"
-        key += f"@dt={spec.time_step!r}"
+        key = f"{spec.scenario(index).cache_path}@dt={spec.time_step!r}"
         if key not in _TEMPLATES:
             _TEMPLATES[key] = at_time_step(spec, packing)
         return _TEMPLATES[key]

@@ -19,9 +19,10 @@ import numpy as np
 from gymnasium import spaces
 
 from dem_core import disk_mass
-from dem_core.configuration.config import BASAL_RULES, ConfigError, SimulationConfig, load_config
+from dem_core.configuration.config import BASAL_RULES, ConfigError, SimulationConfig
+from dem_core.configuration.scenario import Scenario, run_configs
 from dem_core.configuration.timestep import check_time_step
-from dem_core.preparation.cache import resolve_packing_fraction
+from dem_core.preparation.cache import resolve_packing_fraction, resolve_scenario
 from dem_core.support.schema import check_arguments
 
 from .schedules import WAVEFORMS
@@ -96,6 +97,8 @@ class TaskSpec:
     time_step: float | None = None
     #: The preset with ``config_overrides`` and ``basal_rule`` applied (resolved, not an argument).
     config: SimulationConfig = field(init=False, repr=False, compare=False)
+    #: The packings' scenarios by index, each resolved on first use (:meth:`scenario`).
+    _scenarios: dict[int, Scenario] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         def resolved(name: str, value: Any) -> None:
@@ -104,19 +107,12 @@ class TaskSpec:
         # types, ranges and choices of every keyword: the annotations and ARGUMENT_RULES
         for name, value in check_arguments(self, ARGUMENT_RULES, ConfigError).items():
             resolved(name, value)
-        if isinstance(self.preset, SimulationConfig):
-            cfg = self.preset
-            if self.config_overrides:
-                raise ValueError("config_overrides: only with a preset name, path or mapping")
-        else:
-            cfg = load_config(self.preset, self.config_overrides)
-        if self.basal_rule is not None:  # packings are then prepared (and cached) under it too
-            cfg = dataclasses.replace(
-                cfg, basal_friction=dataclasses.replace(cfg.basal_friction, rule=self.basal_rule)
-            )
-        if self.intruder_basal_rule is not None:  # the intruder's own rule, packings too
-            cfg = dataclasses.replace(cfg, basal_friction=dataclasses.replace(
-                cfg.basal_friction, intruder_rule=self.intruder_basal_rule))  # fmt: skip
+        # the preset, its overrides and the rules given (packings are then prepared and cached
+        # under them too), loaded and checked once
+        rules = {key: value for key, value in (("rule", self.basal_rule),
+                 ("intruder_rule", self.intruder_basal_rule)) if value is not None}  # fmt: skip
+        cfg, _ = run_configs(self.preset, self.config_overrides, rules=rules)
+        resolved("_scenarios", {})
         if cfg.box is None or cfg.intruder is None:
             raise ValueError("preset: needs a box and an intruder")
         resolved("config", cfg)
@@ -209,6 +205,16 @@ class TaskSpec:
             resolved("schedule_waveform", base.waveform)
         resolved("residual_schedule", base)
 
+    def scenario(self, index: int) -> Scenario:
+        """The scenario of packing number ``index`` (its seed): the task's configuration, the
+        packing fraction and the packing's cache key and file, resolved once per task."""
+        found = self._scenarios.get(index)
+        if found is None:
+            found = resolve_scenario(self.config, packing_fraction=self.packing_fraction,
+                                     seed=index, cache_dir=self.cache_dir)  # fmt: skip
+            self._scenarios[index] = found
+        return found
+
     @property
     def schedule_bounds(self) -> dict[str, tuple[float, float]]:
         """The box of the schedule modes' parameters: omega in [omega_min, omega_max] (log
@@ -224,7 +230,7 @@ class TaskSpec:
 
     @classmethod
     def argument_names(cls) -> tuple[str, ...]:
-        """The task keywords (every field but the resolved :attr:`config`)."""
+        """The task keywords (every field but the resolved :attr:`config` and scenarios)."""
         return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
     # -------------------------------------------------------------- derived quantities

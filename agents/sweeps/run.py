@@ -23,7 +23,6 @@ attributes.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import datetime as _dt
 import functools
@@ -46,10 +45,10 @@ from dem_core.configuration.config import (
     ConfigError,
     SimulationConfig,
     config_to_dict,
-    load_config,
 )
+from dem_core.configuration.scenario import Scenario, is_reduced_domain
 from dem_core.measurement import observables as obs
-from dem_core.preparation.cache import DEFAULT_PROTOCOL, cache_path, cached_packing
+from dem_core.preparation.cache import DEFAULT_PROTOCOL, cached_packing, resolve_scenario
 from dem_core.preparation.packing import PackingProtocol
 from dem_core.storage import h5md
 from dem_core.support.files import clean_temp_files, write_hdf5_atomic
@@ -177,28 +176,26 @@ class RunSpec:
     def filename(self) -> str:
         return f"{self.run_id}.h5"
 
+    @functools.cached_property
+    def scenario(self) -> Scenario:
+        """The run's :class:`~dem_core.configuration.scenario.Scenario`: the preset with its
+        overrides and basal rules, the packing it starts from (its rule and time step), resolved
+        and checked once, when first asked for."""
+        return resolve_scenario(
+            self.preset, self.overrides, packing_fraction=self.packing_fraction, seed=self.seed,
+            protocol=self.protocol(),
+            rules={"rule": self.basal_rule, "intruder_rule": self.intruder_basal_rule},
+            packing_basal_rule=self.packing_basal_rule,
+            packing_time_step=self.packing_time_step, cache_dir=self.cache_dir,
+        )  # fmt: skip
+
     def config(self) -> SimulationConfig:
         """The run's configuration: the preset, its overrides and the basal rules."""
-        overrides = copy.deepcopy(dict(self.overrides))
-        basal = {**overrides.get("basal_friction", {}), "rule": self.basal_rule,
-                 "intruder_rule": self.intruder_basal_rule}  # fmt: skip
-        overrides["basal_friction"] = basal
-        return load_config(self.preset, overrides)
+        return self.scenario.config
 
     def packing_config(self) -> SimulationConfig:
         """The configuration the packing is prepared (and cached) under."""
-        cfg = self.config()
-        if self.packing_basal_rule is not None:  # one rule for every body of the preparation
-            basal = dataclasses.replace(
-                cfg.basal_friction, rule=self.packing_basal_rule, intruder_rule=None
-            )
-            cfg = dataclasses.replace(cfg, basal_friction=basal)
-        if self.packing_time_step is not None:
-            from dem_core.configuration.timestep import check_time_step
-
-            cfg = dataclasses.replace(cfg, time_step=float(self.packing_time_step))
-            check_time_step(cfg, "packing_time_step")  # the same check as the run's time_step
-        return cfg
+        return self.scenario.packing_config
 
     def protocol(self) -> PackingProtocol:
         return PackingProtocol.from_overrides(self.packing_protocol, DEFAULT_PROTOCOL)
@@ -229,19 +226,6 @@ _RUN_RULES: dict[str, dict[str, Any]] = {
 
 
 # ------------------------------------------------------------------------------ labels
-def is_reduced_domain(cfg: SimulationConfig, packing_fraction: float) -> bool:
-    """True unless box, intruder start/target and grain counts are the paper's (Table III)."""
-    paper = load_config("paper")
-    if (cfg.box.length_x, cfg.box.length_y) != (paper.box.length_x, paper.box.length_y):
-        return True
-    ci, pi = cfg.intruder, paper.intruder
-    if (ci.start, ci.target_x) != (pi.start, pi.target_x):
-        return True
-    ours = next((p for k, p in cfg.packings.items() if abs(k - packing_fraction) < 1e-9), None)
-    theirs = next((p for k, p in paper.packings.items() if abs(k - packing_fraction) < 1e-9), None)
-    return ours is None or theirs is None or dict(ours.counts) != dict(theirs.counts)
-
-
 def label(
     reduced_domain: bool,
     time_capped: bool,
@@ -297,9 +281,9 @@ def execute(
     ck = None if checkpoint is None else ckpt.Checkpointing.of(checkpoint)
     if resume and ck is None:
         raise ValueError("execute: resume=True needs a checkpoint folder (checkpoint=...)")
-    cfg = spec.config()
-    packing_cfg = spec.packing_config()
-    phi = spec.packing_fraction
+    scenario = spec.scenario  # the preset loaded and every setting checked, once
+    cfg = scenario.config
+    phi = scenario.packing_fraction
     cap_steps = ckpt.steps_of(spec.time_cap, cfg.time_step)
     identity = spec.identity()
     if ck is not None and Path(ck.directory).is_dir():
@@ -308,14 +292,12 @@ def execute(
     t_wall0 = time.perf_counter()
     if start is None:
         prep = None if progress is None else functools.partial(progress, "packing")
-        sim = cached_packing(
-            packing_cfg, phi, spec.seed, spec.protocol(), spec.cache_dir, progress=prep
-        )
+        sim = cached_packing(scenario, progress=prep)
         packing_wall = time.perf_counter() - t_wall0
         # the packing may have been prepared under another rule or time step (it is at rest, at
-        # step 0)
-        sim.set_basal_rule(spec.basal_rule, spec.intruder_basal_rule)
-        sim.set_time_step(cfg.time_step)
+        # step 0): the run's rules and dt, each a new System (scenario's, checked there)
+        sim.set_basal_rule(scenario.basal_rule, scenario.intruder_basal_rule)
+        sim.set_time_step(scenario.time_step)
         if spec.initial_speed != 0.0:
             sim.state.vx[sim.system.intruder] = spec.initial_speed
             sim.reset_ledger()  # the balance counts from the launched state
@@ -509,7 +491,7 @@ def execute(
     else:
         met.update(mean_grain_contacts=np.nan, mean_local_packing_fraction=np.nan, mean_Z=np.nan)
 
-    reduced = is_reduced_domain(cfg, phi)
+    reduced = scenario.reduced_domain
     capped = outcome == M.TIME_CAP
     attrs: dict[str, Any] = {
         "format": RUN_FORMAT,
@@ -557,9 +539,7 @@ def execute(
         "jam_min_progress": spec.jam_min_progress,
         "sector_radius": SECTOR_RADIUS * d_int,
         "z_radius": Z_RADIUS * d_int,
-        "packing_cache_file": cache_path(
-            packing_cfg, phi, spec.seed, spec.protocol(), spec.cache_dir
-        ).name,
+        "packing_cache_file": scenario.cache_path.name,
         "packing_wall_time_s": packing_wall,
         "wall_time_s": run_wall,
         "particle_steps_per_s": system.n * steps / run_wall if run_wall > 0 else float("nan"),

@@ -42,10 +42,11 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, create_model
 
-from dem_core.configuration.config import BASAL_RULES
+from dem_core.configuration.config import BASAL_RULES, match_packing_fraction
 from dem_core.configuration.presets import PresetError, resolve
+from dem_core.configuration.scenario import run_configs
 from dem_core.measurement.minimum_model import natural_frequency
-from dem_core.preparation.cache import cache_path, cached_packing, check_cache_dir
+from dem_core.preparation.cache import cached_packing, check_cache_dir
 from dem_core.support.files import clean_temp_files, write_errors_as_exceptions, write_text_atomic
 from dem_core.support.schema import (
     MAX_SEED,
@@ -237,14 +238,19 @@ def sweep_from_dict(raw: Mapping[str, Any], name: str = "sweep") -> Sweep:
     kw["checkpoint_final"] = ck.final
     sweep = Sweep(**kw)
     try:
-        specs = sweep.specs()
-        specs[0].protocol()  # the packing protocol's fields
-        specs[0].config()  # the preset and its overrides load and validate
-        for spec in specs:
-            spec.packing_config()  # packing_time_step against the contacts, like time_step
-        for phi in sweep.packing_fractions:
-            if not any(abs(phi - k) < 1e-9 for k in specs[0].config().packings):
-                raise SweepError(f"packing_fractions: {phi} is not in the preset's packings table")
+        sweep.specs()[0].protocol()  # the packing protocol's fields
+        # the preset with its overrides, once per pair of rules (the packing's time step against
+        # the contacts too); each packing fraction against its table
+        for rule, irule in itertools.product(sweep.basal_rules,
+                                             sweep.intruder_basal_rules or (None,)):
+            cfg, _ = run_configs(sweep.preset, sweep.overrides,
+                                 rules={"rule": rule, "intruder_rule": irule},
+                                 packing_basal_rule=sweep.packing_basal_rule,
+                                 packing_time_step=sweep.packing_time_step)  # fmt: skip
+            for phi in sweep.packing_fractions:
+                if match_packing_fraction(cfg.packings, phi, missing=None) is None:
+                    raise SweepError(
+                        f"packing_fractions: {phi} is not in the preset's packings table")
     except SweepError:
         raise
     except ValueError as exc:
@@ -293,7 +299,7 @@ class InlineExecutor(cf.Executor):
 
 def _prepare(spec: dict[str, Any]) -> str:
     s = RunSpec.from_dict(spec)
-    cached_packing(s.packing_config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir)
+    cached_packing(s.scenario)
     return f"phi={s.packing_fraction:g} seed={s.seed}"
 
 
@@ -432,9 +438,9 @@ def run_sweep(
             if bar is not None:
                 bar.close()
     rows = [done[s.run_id] for s in specs if s.run_id in done]
-    mm = natural_frequency(specs[0].config())
-    peaks = velocity_peaks(rows)
     cfg = specs[0].config()
+    mm = natural_frequency(cfg)
+    peaks = velocity_peaks(rows)
     reduced = any(is_reduced_domain(cfg, phi) for phi in {s.packing_fraction for s in specs})
     table = format_summary(rows, sweep, mm.omega_0, peaks, expected=len(specs),
                            failed=len(failed), reduced=reduced)  # fmt: skip
@@ -535,9 +541,7 @@ def _prepare_packings(ex: cf.Executor, todo: Sequence[RunSpec], echo) -> None:
     """Build the missing packings first, one task each, so that no two runs build the same one."""
     need: dict[str, RunSpec] = {}
     for s in todo:
-        path = cache_path(
-            s.packing_config(), s.packing_fraction, s.seed, s.protocol(), s.cache_dir
-        )
+        path = s.scenario.cache_path
         if not path.exists():
             need.setdefault(str(path), s)
     if not need:

@@ -267,11 +267,27 @@ def _implied_fraction(
     return area / (length_x * length_y)
 
 
-def _find_packing_key(packings: Mapping[float, PackingCount], phi: float) -> float | None:
+_RAISE: Any = object()
+
+
+def match_packing_fraction(
+    packings: Mapping[float, Any], packing_fraction: float, *, missing: Any = _RAISE
+) -> Any:
+    """The key of ``packings`` within :data:`PACKING_KEY_TOLERANCE` of ``packing_fraction``.
+
+    The one place a packing fraction is matched against a packings table (Table III). Without a
+    match: ``missing`` if given, else a :class:`ConfigError` naming ``packing_fraction`` and
+    the keys.
+    """
     for key in packings:
-        if abs(key - phi) <= PACKING_KEY_TOLERANCE:
+        if abs(key - float(packing_fraction)) <= PACKING_KEY_TOLERANCE:
             return key
-    return None
+    if missing is not _RAISE:
+        return missing
+    raise ConfigError(
+        f"packing_fraction: got {packing_fraction!r}; must be one of "
+        f"{sorted(packings)} (the config's packings table)"
+    )
 
 
 def _validate(raw: Any) -> SimulationConfig:
@@ -358,7 +374,7 @@ def _validate(raw: Any) -> SimulationConfig:
                 f"{PACKING_CONSISTENCY_TOLERANCE:g} of the key"
             )
 
-    key = _find_packing_key(cfg.packings, cfg.packing_fraction)
+    key = match_packing_fraction(cfg.packings, cfg.packing_fraction, missing=None)
     if key is None:
         raise _fail(
             "packing_fraction",

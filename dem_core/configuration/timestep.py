@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ..physics.contact import effective_modulus, normal_stiffness
 from ..support.errors import ConfigError
@@ -130,13 +130,67 @@ def check_time_step(cfg: SimulationConfig, name: str = "time_step") -> TimeScale
     return ts
 
 
+def system_contact_time(system: Any) -> tuple[float, str]:
+    """The shortest light-contact duration of a built system's body kinds (s) and its pair.
+
+    The same t_c = pi sqrt(m* / k0) as :func:`time_scales`, from the system's own tables: each
+    kind's smallest body, every pair of the kinds present and each kind against the walls (if
+    any). A system carries no Rayleigh time (its materials are folded into the tables).
+    """
+    import numpy as np
+
+    b, c = system.bodies, system.contacts
+    names = tuple(system.kind_names)
+    smallest = {}
+    for kind in np.unique(b.kind):
+        of_kind = np.flatnonzero(b.kind == kind)
+        i = int(of_kind[np.argmin(b.radius[of_kind])])
+        smallest[int(kind)] = (float(b.mass[i]), float(b.height[i]))
+    k0 = getattr(normal_stiffness, "py_func", normal_stiffness)
+
+    def name(k: int) -> str:
+        return names[k] if k < len(names) else f"kind {k}"
+
+    times = {}
+    kinds = sorted(smallest)
+    for n, a in enumerate(kinds):
+        ma, ha = smallest[a]
+        for bk in kinds[n:]:
+            mb, hb = smallest[bk]
+            m = ma * mb / (ma + mb)
+            times[f"{name(a)}-{name(bk)}"] = math.pi * math.sqrt(
+                m / k0(0.0, 1.0, min(ha, hb), float(c.pair_Ec[a, bk])))
+        if system.box is not None:
+            times[f"{name(a)}-wall"] = math.pi * math.sqrt(
+                ma / k0(0.0, 1.0, ha, float(c.wall_Ec[a])))
+    pair = min(times, key=times.get)
+    return times[pair], pair
+
+
+def check_system_time_step(system: Any, dt: Any, name: str = "dt") -> float:
+    """``dt`` as a float if it is finite, > 0 and resolves the contacts of ``system`` (at
+    least :data:`MIN_STEPS_PER_CONTACT` steps per contact, the bound :func:`check_time_step`
+    holds a configuration to); else a ``ValueError`` naming ``name`` and the accepted range."""
+    contact, pair = system_contact_time(system)
+    limit = contact / MIN_STEPS_PER_CONTACT
+    value = float(dt) if isinstance(dt, (int, float)) and not isinstance(dt, bool) else None
+    if value is None or not (math.isfinite(value) and 0.0 < value <= limit):
+        raise ValueError(
+            f"{name}: got {dt!r}; must be a finite time step in (0, {limit:.3g}] s (at least "
+            f"{MIN_STEPS_PER_CONTACT:g} steps per contact of {contact:.3g} s, {pair})"
+        )
+    return value
+
+
 __all__ = [
     "ERROR_RAYLEIGH_FRACTION",
     "MIN_STEPS_PER_CONTACT",
     "RAYLEIGH_FRACTION",
     "TimeScales",
     "TimeStepWarning",
+    "check_system_time_step",
     "check_time_step",
     "rayleigh_time",
+    "system_contact_time",
     "time_scales",
 ]

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import copy as _copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
 
 from ..configuration.system import System
+from ..configuration.timestep import check_system_time_step
 from ..physics.basal import check_basal_rule
 from ..physics.drive import (
     DRIVE_F0,
@@ -351,18 +352,20 @@ class Simulation:
         rule = check_basal_rule(rule, "basal_rule")
         if intruder_rule is not None:
             intruder_rule = check_basal_rule(intruder_rule, "intruder_basal_rule")
-        self.system.basal_rule = rule
-        self.system.intruder_basal_rule = intruder_rule
+        # a new System (the kernel reads its parameters from it at each run): a System is
+        # constant, and a template another simulation shares is left as it was
+        self.system = replace(self.system, basal_rule=rule, intruder_basal_rule=intruder_rule)
 
     def set_time_step(self, dt: float) -> None:
         """Run the next steps with time step ``dt`` (s). The drive's phase continues from the
-        current step (it is re-anchored there), so the force does not jump."""
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt = {dt!r}: must be finite and > 0")
+        current step (it is re-anchored there), so the force does not jump. ``dt`` must be
+        finite, > 0 and resolve the system's contacts (the bound a configuration's
+        ``time_step`` is held to); a ``ValueError`` naming ``dt`` and the range otherwise."""
+        dt = check_system_time_step(self.system, dt, "set_time_step: dt")
         d = self.state.drive
         d[DRIVE_PHASE_REF] = self.drive_phase()
         d[DRIVE_STEP_REF] = self.state.step
-        self.system.dt = float(dt)
+        self.system = replace(self.system, dt=dt)  # a new System, as in set_basal_rule
 
     def set_external_force(self, body: int, fx: float, fy: float) -> None:
         """A constant force (N) on one body's centre, applied every step until changed."""

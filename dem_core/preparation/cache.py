@@ -24,19 +24,26 @@ import math
 import os
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..configuration.config import (
-    PACKING_KEY_TOLERANCE,
     ConfigError,
     SimulationConfig,
     config_to_dict,
     load_config,
+    match_packing_fraction,
     preparation_rule,
+)
+from ..configuration.scenario import (
+    PresetSource,
+    Scenario,
+    is_reduced_domain,
+    run_configs,
+    source_name,
 )
 from ..configuration.system import GRAIN
 from ..engine.simulation import Simulation
@@ -127,13 +134,39 @@ def resolve_packing_fraction(cfg: SimulationConfig, packing_fraction: float | No
     """The key of ``cfg.packings`` matching ``packing_fraction`` (None: the config's default)."""
     if packing_fraction is None:
         return cfg.packing_fraction
-    for key in cfg.packings:
-        if abs(key - float(packing_fraction)) <= PACKING_KEY_TOLERANCE:
-            return key
-    raise ConfigError(
-        f"packing_fraction: got {packing_fraction!r}; must be one of "
-        f"{sorted(cfg.packings)} (the config's packings table)"
-    )
+    return match_packing_fraction(cfg.packings, packing_fraction)
+
+
+def resolve_scenario(
+    preset: PresetSource,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    packing_fraction: float | None = None,
+    seed: int = 0,
+    protocol: PackingProtocol = DEFAULT_PROTOCOL,
+    rules: Mapping[str, str | None] | None = None,
+    packing_basal_rule: str | None = None,
+    packing_time_step: float | None = None,
+    cache_dir: str | os.PathLike[str] | None = None,
+) -> Scenario:
+    """The :class:`~dem_core.configuration.scenario.Scenario` of a run, resolved once.
+
+    The preset and ``overrides`` are loaded and validated with the run's basal ``rules``
+    (:func:`~dem_core.configuration.scenario.run_configs`), the packing fraction matched against
+    the table (None: the config's default), and the packing's cache key and file computed from
+    the packing's configuration, ``seed`` and ``protocol``.
+    """
+    cfg, packing = run_configs(preset, overrides, rules=rules,
+                               packing_basal_rule=packing_basal_rule,
+                               packing_time_step=packing_time_step)  # fmt: skip
+    phi = resolve_packing_fraction(cfg, packing_fraction)
+    key = packing_key(packing, phi, seed, protocol)
+    return Scenario(
+        preset=source_name(preset), config=cfg, packing_config=packing, packing_fraction=phi,
+        seed=int(seed), protocol=protocol, packing_key=key,
+        cache_path=_cache_file(packing, phi, seed, key, cache_dir),
+        reduced_domain=is_reduced_domain(cfg, phi),
+    )  # fmt: skip
 
 
 def key_payload(
@@ -195,7 +228,12 @@ def cache_path(
     """Where :func:`cached_packing` keeps a packing: ``{preset}-phi{phi}-seed{seed}-{key16}.h5``."""
     cfg = _config(config)
     phi = resolve_packing_fraction(cfg, packing_fraction)
-    key = packing_key(cfg, phi, seed, protocol)
+    return _cache_file(cfg, phi, seed, packing_key(cfg, phi, seed, protocol), cache_dir)
+
+
+def _cache_file(
+    cfg: SimulationConfig, phi: float, seed: int, key: str, cache_dir: Any
+) -> Path:
     root = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
     return root / f"{_safe(cfg.name)}-phi{phi}-seed{int(seed)}-{key[:16]}.h5"
 
@@ -221,8 +259,8 @@ def _verify(path: Path, key: str) -> Simulation:
 
 def cached_packing(
     config: Any,
-    packing_fraction: float | None,
-    seed: int,
+    packing_fraction: float | None = None,
+    seed: int = 0,
     protocol: PackingProtocol = DEFAULT_PROTOCOL,
     cache_dir: str | os.PathLike[str] | None = None,
     progress: Callable[[float, float], None] | None = None,
@@ -235,11 +273,19 @@ def cached_packing(
     A valid entry is loaded (milliseconds); a missing one is built and saved; an invalid one
     (unreadable, corrupt, stale key, checksum mismatch) is logged as a warning, deleted, rebuilt
     and saved again. The returned Simulation is the same, bit for bit, either way.
+
+    ``config`` may be a :class:`~dem_core.configuration.scenario.Scenario`: its packing (the
+    packing configuration, fraction, seed, protocol, key and file, resolved once) is used and the
+    other arguments but ``progress`` are ignored.
     """
-    cfg = _config(config)
-    phi = resolve_packing_fraction(cfg, packing_fraction)
-    key = packing_key(cfg, phi, seed, protocol)
-    path = cache_path(cfg, phi, seed, protocol, cache_dir)
+    if isinstance(config, Scenario):
+        cfg, phi, seed = config.packing_config, config.packing_fraction, config.seed
+        protocol, key, path = config.protocol, config.packing_key, config.cache_path
+    else:
+        cfg = _config(config)
+        phi = resolve_packing_fraction(cfg, packing_fraction)
+        key = packing_key(cfg, phi, seed, protocol)
+        path = _cache_file(cfg, phi, seed, key, cache_dir)
     if path.exists():
         try:
             sim = _verify(path, key)
@@ -414,5 +460,6 @@ __all__ = [
     "packing_key",
     "packing_quality",
     "resolve_packing_fraction",
+    "resolve_scenario",
     "state_checksum",
 ]

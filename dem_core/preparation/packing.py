@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..configuration.config import ConfigError, SimulationConfig, load_config
+from ..configuration.config import SimulationConfig, load_config, match_packing_fraction
 from ..configuration.system import GRAIN, INTRUDER, system_from_config
 from ..engine.simulation import Simulation
 from ..physics.contact import damping_beta
@@ -144,13 +144,7 @@ def spatial_order(x: np.ndarray, y: np.ndarray, column_width: float, x_lo: float
 def _packing_key(cfg: SimulationConfig, packing_fraction: float | None) -> float:
     if packing_fraction is None:
         return cfg.packing_fraction
-    for key in cfg.packings:
-        if abs(key - packing_fraction) < 1e-9:
-            return key
-    raise ConfigError(
-        f"packing_fraction: got {packing_fraction!r}; must be one of "
-        f"{sorted(cfg.packings)} (the config's packings table)"
-    )
+    return match_packing_fraction(cfg.packings, packing_fraction)
 
 
 def prepare_packing(
