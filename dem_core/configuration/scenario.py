@@ -48,7 +48,11 @@ class Scenario:
     protocol: PackingProtocol
     packing_key: str  # the packing cache's key (dem_core.preparation.cache)
     cache_path: Path  # the packing's file in the cache
-    reduced_domain: bool  # not the paper's box, intruder and Table III counts
+
+    @functools.cached_property
+    def reduced_domain(self) -> bool:
+        """Not the paper's box, intruder and Table III counts (computed on first use)."""
+        return is_reduced_domain(self.config, self.packing_fraction)
 
     @property
     def counts(self) -> dict[str, int]:

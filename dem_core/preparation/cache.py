@@ -41,7 +41,6 @@ from ..configuration.config import (
 from ..configuration.scenario import (
     PresetSource,
     Scenario,
-    is_reduced_domain,
     run_configs,
     source_name,
 )
@@ -165,7 +164,6 @@ def resolve_scenario(
         preset=source_name(preset), config=cfg, packing_config=packing, packing_fraction=phi,
         seed=int(seed), protocol=protocol, packing_key=key,
         cache_path=_cache_file(packing, phi, seed, key, cache_dir),
-        reduced_domain=is_reduced_domain(cfg, phi),
     )  # fmt: skip
 
 
