@@ -532,7 +532,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     s.set_defaults(func=_run)
 
-    s = sub.add_parser("omega0", help="the minimum model's natural frequency (paper Sec. IV D; "
+    s = sub.add_parser("omega0", help="the minimum model's natural frequency (paper Sec. IV E; "
                        "`python -m pydoc dem_core.measurement.minimum_model`)")
     s.add_argument("--preset", default="paper", help="preset name or config YAML (default paper)")
     s.add_argument("--overlap", type=number(0, unit="m"), default=0.0,

@@ -95,7 +95,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     (*) absent in `"angle"` mode; indices in parentheses are those of the other modes.
     φ_loc is the exact area of the disks (intruder included) inside the circle divided by the
     part of the circle inside the box; φ is the preset's nominal packing fraction. Z counts
-    grain-grain and grain-intruder contacts. The sectors follow the paper's Fig. 10(a).
+    grain-grain and grain-intruder contacts. The sectors follow the paper's Fig. 7(a).
     `env.unwrapped.observation_structure` gives the size of each block. Regardless of
     `exclude_current_positions_from_observation`, the position is in `info["x_position"]` and
     `info["y_position"]`.

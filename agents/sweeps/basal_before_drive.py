@@ -3,8 +3,8 @@
 Every point of the grid (phi, omega, F0, dt) is run on several packings (seeds); this module
 reduces the runs of ``configs/sweeps/basal/bd_*.yaml`` to one row per point with 95% confidence
 intervals over packings (Student's t for means, Wilson's interval for the fraction of packings
-whose intruder broke out), and draws them as the paper draws its Figs. 4 and 5. All runs are the
-paper's box, time-capped (the cap is in every row).
+whose intruder broke out), and draws them as the paper draws its Figs. 2(e, f) and 3. All runs
+are the paper's box, time-capped (the cap is in every row).
 """
 
 from __future__ import annotations
@@ -41,7 +41,8 @@ def _num(r: Mapping[str, Any], key: str) -> float:
 
 def add_energy_shares(rows: Sequence[dict[str, Any]], runs: Path) -> None:
     """Add each run's ``drive_work`` (J) and ``basal_share`` (basal / all dissipation, from the
-    run file's ledger; the paper's Fig. 10 share) to its row, in place."""
+    run file's ledger; the share the paper's Sec. IV A and conclusions discuss, of which it
+    draws no figure) to its row, in place."""
     import h5py
 
     for r in rows:
@@ -92,11 +93,14 @@ def _fmt(p: Mapping[str, Any], key: str, digits: int = 2) -> str:
         return "-"
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return f"{m:.{digits}g}"
+    if hi - lo <= 1e-12 * abs(m):  # packings that agree to round-off: one deterministic value
+        return f"{m:.{digits}g} (identical)"
     return f"{m:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
 
 
 def markdown_table(points: Sequence[Mapping[str, Any]]) -> str:
-    """The per-point table of docs/reproduction.md: mean [95% CI] over packings."""
+    """The per-point table of docs/reproduction.md: mean [95% CI] over packings; packings whose
+    values agree to round-off give one value, "(identical)", not an interval."""
     head = ("| phi | omega (rad/s) | F0 (N) | dt (s) | packings | outcomes "
             "| broke out (Wilson 95%) | first breakout (s, median) | <V> (m/s) | path <V> (m/s) "
             "| steps not held | samples above v' | max speed per step (m/s) | drag x (N) "
@@ -162,7 +166,7 @@ def plot_contrast(points: Sequence[Mapping[str, Any]], path: Path, save) -> Path
 
 
 def plot_v_vs_omega(points: Sequence[Mapping[str, Any]], path: Path, save) -> Path:
-    """The paper's Fig. 4(e, f): <V>(omega) below and above phi = 0.806, with CIs."""
+    """The paper's Fig. 2(e, f): <V>(omega) below and above phi = 0.806, with CIs."""
     fig, axes = subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for ax, high in zip(axes, (False, True), strict=True):
         sel = [p for p in points if (p["packing_fraction"] > 0.806) == high and p["F0"] == 0.8
@@ -190,7 +194,7 @@ def plot_v_vs_omega(points: Sequence[Mapping[str, Any]], path: Path, save) -> Pa
 
 
 def plot_bursts(rows, runs: Path, path: Path, save) -> Path:
-    """The paper's Fig. 5: |V|(t) and its histogram at phi = 0.76 and 0.807, F0 0.8 N, omega 20."""
+    """The paper's Fig. 3: |V|(t) and its histogram at phi = 0.76 and 0.807, F0 0.8 N, omega 20."""
     fig, axes = subplots(2, 2, figsize=(11, 6))
     for col, phi in enumerate((0.76, 0.807)):
         picks = sorted((r for r in rows if r.get("basal_rule") == RULE
@@ -217,7 +221,7 @@ def plot_bursts(rows, runs: Path, path: Path, save) -> Path:
         axes[1, col].set_xlabel("|V| (m/s)")
         axes[1, col].set_ylabel("samples")
     fig.suptitle("coulomb_before_drive, paper's box, F0 = 0.8 N, omega = 20 rad/s, 1 s cap "
-                 "(the paper's Fig. 5)", fontsize=9)  # fmt: skip
+                 "(the paper's Fig. 3)", fontsize=9)  # fmt: skip
     return save(fig, path)
 
 

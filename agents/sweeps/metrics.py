@@ -9,7 +9,7 @@ Definitions (t: sample times; x, y, vx, vy: the intruder; forces in N, sampled a
   jam is declared at the end of that window), or the time cap.
 * <V> = Delta S / Delta t, with the net Delta S (``mean_velocity_path`` uses the path length).
 * |V| = sqrt(vx^2 + vy^2), the instantaneous speed series, and its histogram.
-* Powers (paper Sec. IV C): W_applied = F_h . u, W_res = F_res . u, W_diss = W_res - W_applied,
+* Powers (paper Sec. IV D): W_applied = F_h . u, W_res = F_res . u, W_diss = W_res - W_applied,
   where F_res = F_h + F_c + F_b is the resultant force on the intruder: drive F_h, contact force
   F_c (grains and lateral walls), and basal friction F_b by the run's rule (docs/model.md §4)
   evaluated at the sample (held intruder: F_res = 0). So W_diss = (F_c + F_b) . u, the power of
@@ -87,7 +87,7 @@ def burst_statistics(t, speed, threshold: float) -> dict[str, float]:
 
     ``fast_sample_fraction``: the fraction of samples above it; ``n_bursts`` and
     ``mean_burst_duration`` (s, a burst of k samples lasting k sample intervals) describe the
-    intermittent motion of the paper's Fig. 5. The first sample (the start) is not counted.
+    intermittent motion of the paper's Fig. 3. The first sample (the start) is not counted.
     """
     t, fast = _arr(t)[1:], _arr(speed)[1:] > threshold
     if t.size == 0:

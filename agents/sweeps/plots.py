@@ -10,13 +10,13 @@ The per-run figures (velocity, trajectories, contacts) draw single runs, each la
 seed. Into ``figures/`` it writes:
 
 * ``displacement.png``: Delta S, Delta t and <V> vs omega, low (phi < 0.806) and high
-  (phi >= 0.806) packing-fraction panels (paper Fig. 3), omega_0 of the minimum model marked;
-* ``powers.png``: <W_applied>, <W_res> and -<W_diss> vs omega (paper Fig. 7);
+  (phi >= 0.806) packing-fraction panels (paper Fig. 2), omega_0 of the minimum model marked;
+* ``powers.png``: <W_applied>, <W_res> and -<W_diss> vs omega (paper Fig. 9);
 * ``drag.png``: -<F_drag,x> vs omega (paper Fig. 6);
-* ``velocity.png``: |V| series and histograms at the lowest and highest phi (paper Fig. 4);
-* ``trajectories.png``: intruder paths, one panel per phi (paper Fig. 5);
+* ``velocity.png``: |V| series and histograms at the lowest and highest phi (paper Fig. 3);
+* ``trajectories.png``: intruder paths, one panel per phi (paper Fig. 4);
 * ``contacts.png``: contact-force sectors, grain-grain contacts, local packing fraction and Z
-  near the intruder (paper Fig. 9).
+  near the intruder (paper Fig. 7).
 
 Markers give the outcome (filled circle: reached x_f; open triangle: stopped by the time cap;
 cross: jammed), and every figure's title says whether the runs are on a reduced domain and
@@ -345,7 +345,7 @@ def plot_trajectories(runs, path: Path) -> Path:
 
 
 def plot_contacts(runs, path: Path) -> Path:
-    """Near-intruder contacts (paper Fig. 9): sectors, contact counts, local phi and Z."""
+    """Near-intruder contacts (paper Fig. 7): sectors, contact counts, local phi and Z."""
     phis = sorted({float(_a(r, "packing_fraction")) for r in runs})
     top = [r for r in runs if float(_a(r, "packing_fraction")) == phis[-1]]
     picks = []

@@ -1,4 +1,4 @@
-# The paper's sweep (Carvalho & Franklin, PRE 113, 055422 (2026), Figs. 3, 6, 7): every Table III
+# The paper's sweep (Carvalho & Franklin, PRE 113, 055422 (2026), Figs. 2, 6, 9): every Table III
 # packing fraction, omega from 1 to 1000 rad/s, F0 = 0.8 and 1.5 N, on the `paper` preset
 # (0.4 m x 0.4 m box, intruder from x = -160 mm to x_f = +160 mm, 7925-8447 bodies).
 #

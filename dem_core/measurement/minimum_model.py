@@ -1,4 +1,4 @@
-"""The paper's minimum model of the optimal frequency (docs/model.md §12, paper Sec. IV D).
+"""The paper's minimum model of the optimal frequency (docs/model.md §12, paper Sec. IV E).
 
 The packing is taken as ``N_fc`` force chains in parallel between the intruder and the walls, each
 a series of ``L_fc / d_g`` grain-grain contacts of Herman stiffness ``k_contact``:

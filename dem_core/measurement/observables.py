@@ -47,9 +47,10 @@ from ..physics.walls import N_WALLS, wall_contact, wall_overlap
 from ..support.jit import njit
 from ..support.jit_cache import guard
 
-#: Angular sectors of :func:`contact_force_sectors` (the run metrics' force sectors, Fig. 9).
+#: Angular sectors of :func:`contact_force_sectors` (the run metrics' force sectors, the paper's
+#: Fig. 7(a)).
 N_SECTORS = 16
-#: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV D, Fig. 9): the
+#: Radii of the near-intruder observables, in intruder diameters (paper Sec. IV C, Fig. 7): the
 #: local packing fraction, the grain contacts and the force sectors within ``NEAR_RADIUS``, the
 #: coordination number within ``Z_RADIUS``. Runs and the env's observation both use them.
 NEAR_RADIUS = 2.5

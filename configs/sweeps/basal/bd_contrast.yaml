@@ -1,11 +1,11 @@
 # Basal-rule study, the Coulomb hold tested before the drive (coulomb_before_drive): the paper's
-# central contrast in the PAPER'S BOX, F0 = 0.8 N, omega = 20 rad/s (the paper's Fig. 5), from
+# central contrast in the PAPER'S BOX, F0 = 0.8 N, omega = 20 rad/s (the paper's Fig. 3), from
 # rest, at the Table III packing fractions on both sides of 0.806; 3 packings each.
 # TIME-CAPPED at 1 s of physical time (312,500 steps of 7925-8447 bodies).
 name: basal_bd_contrast
 preset: paper
 policies: [sinusoid]
-sample_every: 625             # 2 ms: the intruder series (bursts, the paper's Fig. 5)
+sample_every: 625             # 2 ms: the intruder series (bursts, the paper's Fig. 3)
 contact_every: 15625          # 50 ms: contacts, drag and Z (the observables cost ~a kernel step each)
 control_steps: 625
 workers: 1

@@ -3,7 +3,7 @@
 name: basal_bd_force
 preset: paper
 policies: [sinusoid]
-sample_every: 625             # 2 ms: the intruder series (bursts, the paper's Fig. 5)
+sample_every: 625             # 2 ms: the intruder series (bursts, the paper's Fig. 3)
 contact_every: 15625          # 50 ms: contacts, drag and Z (the observables cost ~a kernel step each)
 control_steps: 625
 workers: 1

@@ -1,5 +1,6 @@
 # Reproduction (issue 7), PAPER PRESET at high packing fraction: the paper's 0.4 m x 0.4 m box,
-# 8416 bodies at phi = 0.807, F0 = 1.5 N (the paper's Fig. 5a-c case), omega across the peak.
+# 8416 bodies at phi = 0.807, F0 = 1.5 N (the paper's Figs. 4(c) and 7(a-c) case), omega across
+# the peak.
 # TIME-CAPPED at 0.4 s of physical time (125,000 steps), far shorter than a full transit at low
 # omega: <V> is Delta S / Delta t over the capped window, and every output says so.
 # Measured: ~90-110 s wall per run on one core.

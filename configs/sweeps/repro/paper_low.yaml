@@ -1,5 +1,5 @@
 # Reproduction (issue 7), PAPER PRESET at low packing fraction: phi = 0.76 (7925 bodies),
-# F0 = 0.8 N (the paper's Figs. 4a, 5d case at omega = 20). TIME-CAPPED at 0.4 s of physical
+# F0 = 0.8 N (the paper's Figs. 3(a, c) and 7(d) case at omega = 20). TIME-CAPPED at 0.4 s of physical
 # time: the paper's low-phi transits last ~10^3 s, so these runs measure the early-time <V> only.
 name: repro_paper_low
 preset: paper
