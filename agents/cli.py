@@ -191,7 +191,8 @@ def _readable_unit(unit: str | None) -> str:
 
 
 def summary_table(row: dict[str, Any]) -> str:
-    """The run summary as a table: name (the summary.csv column), value, unit, meaning."""
+    """The run summary as a table: name (the summary.csv column), value, unit, meaning; then one
+    line naming the basal rule that ran and where to read how it compares with the paper."""
     from .sweeps.metrics import METRIC_UNITS
 
     head = f"run {row.get('run_id', '')} -> {row.get('file') or '(not written)'}"
@@ -210,6 +211,10 @@ def summary_table(row: dict[str, Any]) -> str:
         else:
             text = str(value) if value != "" else "-"
         lines.append(f"{key:<28} {text:>16}  {unit:<6} {meaning}".rstrip())
+    if row.get("basal_rule"):
+        from .sweeps.verdict import rule_line
+
+        lines.append(rule_line(str(row["basal_rule"]), row.get("intruder_basal_rule") or None))
     return "\n".join(lines)
 
 

@@ -1,5 +1,6 @@
 """First use says what it is doing: the cold compile and a packing's preparation get a line on
-stderr, a warm start says nothing; `undulate run` prints its summary as a table with units."""
+stderr, a warm start says nothing; `undulate run` prints its summary as a table with units, then
+the basal rule that ran and where to read how it compares with the paper."""
 
 from __future__ import annotations
 
@@ -68,7 +69,9 @@ def test_run_summary_is_a_table_with_units(tmp_path, capsys, quick_protocol_over
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("run small_phi0.807") and lines[0].count("one.h5") == 1
     assert lines[1].split() == ["name", "value", "unit", "meaning"]
-    rows = {ln.split()[0]: ln.split()[1:] for ln in lines[2:]}
+    assert lines[-1].startswith("basal rule: coulomb (grains and intruder); how each rule "
+                                "compares with the paper: docs/reproduction.md")
+    rows = {ln.split()[0]: ln.split()[1:] for ln in lines[2:-1]}
     assert rows["mean_velocity"][1] == "m/s" and rows["F0"][:2] == ["0.8", "N"]
     assert rows["W_applied"][1] == "W" and rows["delta_t"][:2] == ["0.002", "s"]
     assert rows["reduced_domain"][0] == "yes"

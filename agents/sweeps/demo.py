@@ -1,7 +1,8 @@
 """`make demo`: the paper's forcing on the small preset, a short run, HDF5 + a figure.
 
 This is a reduced domain (the `small` preset, 0.12 m x 0.08 m, ~500 grains) and a short physical
-time; it is not the paper's configuration. It prints the intruder's progress and the energy balance.
+time; it is not the paper's configuration. It prints the basal rule that ran (and where to read how
+it compares with the paper), the intruder's progress and the energy balance.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import numpy as np
 from dem_core import load_config
 from dem_core.preparation.cache import paper_system
 from dem_core.storage.trajectory import TrajectoryWriter, read_trajectory
+
+from .verdict import rule_line
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -43,6 +46,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{sim.system.n} bodies, phi = {phi}); prepared in {prep:.1f} s"
     )
     print(f"drive |F0 cos wt| i + F0 sin wt j with F0 = {F0} N, omega = {omega} rad/s")
+    print(rule_line(sim.system.basal_rule, sim.system.basal_rule_of_intruder))
 
     sample_every = 125  # 0.4 ms at dt = 3.2e-6 s
     n_samples = int(round(args.time / (sim.system.dt * sample_every)))

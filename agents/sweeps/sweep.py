@@ -606,12 +606,16 @@ def format_summary(
     failed: int = 0,
     reduced: bool | None = None,
 ) -> str:
-    """The printed summary: honesty labels, one line per run, the peaks beside omega_0.
+    """The printed summary: honesty labels, one line per run, the peaks beside omega_0 (a low-phi
+    peak above 10 rad/s marked as the reverse of the paper), and per basal rule one line naming
+    it and where to read how it compares with the paper.
 
     ``expected``: the sweep's runs (when some have no row, e.g. their packing failed);
     ``failed``: how many failed; ``reduced``: whether the sweep's domain is reduced (by default
     read from the rows, which a sweep without any finished run does not have).
     """
+    from .verdict import low_phi_peak_note, rule_line
+
     buf = io.StringIO()
     if reduced is None:
         reduced = any(r.get("reduced_domain") for r in rows)
@@ -643,12 +647,19 @@ def format_summary(
         f"(small-overlap Herman k_contact, N_fc = 2, L_fc = 50 d_g)\n"
     )
     for p in peaks:
+        note = (low_phi_peak_note(p["packing_fraction"], p["omega_peak"], p["basal_rule"])
+                if p["n_omegas"] > 1 else "")  # fmt: skip
         buf.write(
             f"  phi = {p['packing_fraction']:g}, F0 = {p['F0']:g} N, {p['policy']}, "
             f"{p['basal_rule']} rule: <V> peaks at "
             f"omega = {p['omega_peak']:g} rad/s (<V> = {p['mean_velocity_peak']:.3g} m/s, "
-            f"{p['n_omegas']} omegas; omega_peak / omega_0 = {p['omega_peak'] / omega_0:.2f})\n"
+            f"{p['n_omegas']} omegas; omega_peak / omega_0 = {p['omega_peak'] / omega_0:.2f})"
+            f"{note}\n"
         )
+    for grain, intruder in sorted({(r.get("basal_rule") or "coulomb",
+                                    r.get("intruder_basal_rule") or None) for r in rows},
+                                  key=lambda gi: (gi[0], gi[1] or "")):  # fmt: skip
+        buf.write(rule_line(grain, intruder) + "\n")
     return buf.getvalue().rstrip("\n")
 
 

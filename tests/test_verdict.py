@@ -1,0 +1,132 @@
+"""The verdict table of docs/reproduction.md is the one generated from the committed run tables;
+identical packings are one value; a rule per body kind gets its own column once it has runs; and
+`undulate run`, the demo and a sweep summary name the basal rule and where to read how it compares
+with the paper."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+from pathlib import Path
+
+import pytest
+
+from agents.sweeps import verdict as V
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+
+def test_the_committed_table_is_generated_from_the_run_tables() -> None:
+    assert V.committed_table(DOCS / "reproduction.md") == V.verdict_table(DOCS), (
+        "docs/reproduction.md's verdict table is stale: python -m agents.sweeps.verdict --write")
+
+
+def test_every_finding_has_a_row_and_every_rule_with_runs_a_column() -> None:
+    table = V.verdict_table(DOCS).splitlines()
+    assert [ln.split(" | ")[0] for ln in table[2:]] == [f"| F{i}" for i in range(1, 14)]
+    head = table[0]
+    for rule in ("`coulomb`", "`stop`", "`coulomb_before_drive`"):
+        assert rule in head
+    assert all(ln.count(" | ") == head.count(" | ") for ln in table[2:])  # no stray pipes
+
+
+def test_identical_packings_are_one_value_not_an_interval() -> None:
+    x = 0.00029306551382157574
+    assert V.stat([x, x, x]) == "0.00029 (3 packings, identical)"
+    assert V.stat([x, x * (1 + 2e-16)]) == "0.00029 (2 packings, identical)"  # round-off
+    assert V.stat([1.0, 2.0, 3.0]) == "2 [-0.48, 4.5]"  # mean [95% t-interval]
+    assert V.stat([0.5]) == "0.5" and V.stat([float("nan")]) == "-"
+
+
+def test_identical_packings_in_the_per_point_table() -> None:
+    from agents.sweeps.basal_before_drive import _fmt
+
+    p = {"v": 2.93e-4, "v_lo": 2.93e-4, "v_hi": 2.93e-4, "w": 1.0, "w_lo": 0.5, "w_hi": 1.5}
+    assert _fmt(p, "v") == "0.00029 (identical)" and _fmt(p, "w") == "1 [0.5, 1.5]"
+
+
+def test_the_held_creep_is_the_formula() -> None:
+    """coulomb_before_drive at phi = 0.76: every packing's x-progress is the drive's own
+    (1/T) sum |F0 cos w t_k| dt^2/m, whatever the packing (the 'by construction' of the table)."""
+    rows = [r for r in V.load_rows(DOCS) if r["column"][1] == "coulomb_before_drive"
+            and r["packing_fraction"] == 0.76 and r["dt"] == V.DT]  # fmt: skip
+    assert len(rows) == 3
+    predicted = V.held_creep_x(0.8, 20.0, 1.0)
+    for r in rows:
+        assert r["delta_x"] / r["time_cap"] == pytest.approx(predicted, rel=1e-9)
+
+
+def test_a_pairing_with_runs_gets_its_column(tmp_path: Path) -> None:
+    for name in V.SOURCES:
+        if (DOCS / name).is_file():
+            shutil.copy(DOCS / name, tmp_path / name)
+    with (DOCS / "basal_bd_runs.csv").open(newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["sweep"] == "bd_contrast"]
+    fields = [*rows[0], "intruder_basal_rule"]
+    with (tmp_path / "basal_pair_runs.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        for r in rows:  # stand-in rows: the same numbers, labelled as the pairing
+            w.writerow({**r, "basal_rule": "stop", "intruder_basal_rule": "coulomb_before_drive"})
+    table = V.verdict_table(tmp_path)
+    head = table.splitlines()[0]
+    assert "`stop` grains, `coulomb_before_drive` intruder" in head
+    assert "`stop` grains, `coulomb` intruder" not in head  # no runs, no column
+    f2 = table.splitlines()[3].split(" | ")
+    assert "**reproduced**" in f2[-1] and "broke out" in f2[-1]
+    assert "not run" in table  # cells without runs say so
+
+
+def test_rule_line_and_the_low_phi_peak_note() -> None:
+    line = V.rule_line("stop", "coulomb")
+    assert line.startswith("basal rule: stop (grains), coulomb (intruder);")
+    assert "docs/reproduction.md" in line and "Every finding under every basal rule" in line
+    assert V.rule_line("coulomb").startswith("basal rule: coulomb (grains and intruder);")
+    note = V.low_phi_peak_note(0.76, 1000.0, "coulomb")
+    assert "reverse of the paper under the coulomb rule" in note and V.COMPARISON in note
+    assert V.low_phi_peak_note(0.76, 10.0, "stop") == ""
+    assert V.low_phi_peak_note(0.807, 1000.0, "coulomb") == ""
+
+
+def test_the_sweep_summary_marks_the_reversed_low_phi_peak() -> None:
+    from agents.sweeps.sweep import format_summary, sweep_from_dict, velocity_peaks
+
+    sweep = sweep_from_dict({"name": "quick", "preset": "small", "packing_fractions": [0.76, 0.807],
+                             "omegas": [10, 1000], "F0": [0.8], "time_cap": 0.3})
+    rows = [{"packing_fraction": phi, "F0": 0.8, "omega": w, "policy": "sinusoid",
+             "basal_rule": "coulomb", "seed": 0, "outcome": "time_cap", "mean_velocity": v,
+             "reduced_domain": True, "time_capped": True}
+            for phi, w, v in ((0.76, 10.0, 0.2), (0.76, 1000.0, 0.336), (0.807, 10.0, 0.01),
+                              (0.807, 250.0, 0.03))]  # fmt: skip
+    text = format_summary(rows, sweep, 143.8, velocity_peaks(rows)).splitlines()
+    low = next(ln for ln in text if "phi = 0.76," in ln)
+    high = next(ln for ln in text if "phi = 0.807," in ln)
+    assert "omega = 1000 rad/s (<V> = 0.336 m/s" in low and "the reverse of the paper" in low
+    assert "reverse" not in high
+    assert text[-1] == V.rule_line("coulomb")
+
+
+def test_the_run_summary_names_the_rules() -> None:
+    from agents.cli import summary_table
+
+    table = summary_table({"run_id": "r", "basal_rule": "stop",
+                           "intruder_basal_rule": "coulomb_before_drive", "mean_velocity": 1.0})
+    assert table.splitlines()[-1] == V.rule_line("stop", "coulomb_before_drive")
+    assert "basal rule" not in summary_table({"run_id": "r"})  # a row that names none
+
+
+def test_the_demo_prints_the_rule_line(tmp_path, capsys, monkeypatch, quick_protocol) -> None:
+    from agents.sweeps import demo
+    from dem_core.preparation.cache import cached_packing
+
+    def quick_system(cfg, packing_fraction, seed):
+        sim = cached_packing(cfg, packing_fraction, seed, quick_protocol, tmp_path / "cache")
+        sim.set_drive(F0=cfg.drive.F0, omega=cfg.drive.omega, phase=0.0)
+        return sim
+
+    monkeypatch.setattr(demo, "paper_system", quick_system)
+    monkeypatch.setattr(demo, "_plot", lambda *a, **k: None)
+    demo.main(["--time", "0.001", "--out", str(tmp_path / "out")])
+    out = capsys.readouterr().out.splitlines()
+    assert V.rule_line("coulomb") in out
