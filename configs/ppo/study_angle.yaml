@@ -1,4 +1,4 @@
-# Issue 13 study, "angle" mode (small preset, a reduced 120 x 80 mm domain, not the paper's box).
+# PPO study, "angle" mode (small preset, a reduced 120 x 80 mm domain, not the paper's box).
 # Lagrangian reward r = dx / d_int - 0.1 E_diss / (F0 d_int) (the light energy cost of
 # small_angle_lagrangian_light.yaml). Changes against the older configs, from the diagnosis in
 # docs/ppo.md: frame_stack 2 (the policy sees its last two observations, hence the direction in

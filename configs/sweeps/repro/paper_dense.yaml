@@ -1,4 +1,4 @@
-# Reproduction (issue 7), PAPER PRESET at the densest Table III packing, phi = 0.81 (8447 bodies),
+# Reproduction, PAPER PRESET at the densest Table III packing, phi = 0.81 (8447 bodies),
 # F0 = 0.8 N: does a constant force jam here, and does the oscillation help, if it does not jam
 # at 0.807 in our model? TIME-CAPPED at 0.4 s of physical time.
 name: repro_paper_dense

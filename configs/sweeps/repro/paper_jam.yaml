@@ -1,4 +1,4 @@
-# Reproduction (issue 7), PAPER PRESET, phi = 0.807, F0 = 0.8 N: the threshold in omega, a constant
+# Reproduction, PAPER PRESET, phi = 0.807, F0 = 0.8 N: the threshold in omega, a constant
 # force that jams, and the paper's "after jam" protocol (constant force until the jam, then the
 # oscillation). TIME-CAPPED at 0.4 s of physical time.
 name: repro_paper_jam

@@ -1,4 +1,4 @@
-# Reproduction (issue 7), PAPER PRESET, complete transits: phi = 0.807, F0 = 0.8 N, the paper's
+# Reproduction, PAPER PRESET, complete transits: phi = 0.807, F0 = 0.8 N, the paper's
 # box and counts. Capped at 2 s of physical time, which every run is expected to need less than
 # (in the 0.4 s runs of paper_jam.yaml the intruder advanced ~0.3 m/s at omega = 20), so the
 # results are the paper's observables: Delta S and Delta t to x_f = +160 mm (or a jam).

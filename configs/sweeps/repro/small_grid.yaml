@@ -1,4 +1,4 @@
-# Reproduction (issue 7), REDUCED DOMAIN: the `small` preset (0.12 m x 0.08 m box, ~460-500
+# Reproduction, REDUCED DOMAIN: the `small` preset (0.12 m x 0.08 m box, ~460-500
 # bodies, intruder from x = -40 mm to x_f = +40 mm), NOT the paper's 0.4 m x 0.4 m system, over
 # every packing fraction of configs/small.yaml, the paper's omega range and both forces.
 # TIME-CAPPED at 0.5 s of physical time (156,250 steps); runs that reach x_f end earlier.
