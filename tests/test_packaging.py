@@ -219,16 +219,12 @@ def test_lowest_dependency_versions_pass_the_tests_that_use_them(tmp_path) -> No
         [py, "-m", "pytest", "-q", "-x", "-m", "not slow", "-p", "no:cacheprovider",
          "tests/test_env.py", "tests/test_train.py", "tests/test_h5md.py",
          "tests/test_presets.py", "tests/test_cache.py", "tests/test_cli.py",
-         "tests/test_schema.py",
+         "tests/test_schema.py", "tests/test_validation_types.py",
          "tests/test_sweep.py::test_dask_local_cluster_runs_two_tiny_runs",
          # the committed JSON Schema files are rendered by the newest pydantic; 2.6 renders the
-         # same schema in other words (a $ref wrapped in allOf, no additionalProperties: true)
-         "--deselect", "tests/test_schema.py::test_the_committed_schemas_are_current",
-         # and 2.6 leaves a required field whose annotated type is shared with a defaulted one
-         # (config.time_step, Positive) out of the schema's "required" list, although its
-         # validation still refuses a config without it
-         "--deselect",
-         "tests/test_schema.py::test_json_schemas_are_exported_and_accept_the_bundled_files"],
+         # same schema in other words (a $ref wrapped in allOf, no additionalProperties: true, no
+         # dataclass descriptions or propertyNames) with the same "required" lists and defaults
+         "--deselect", "tests/test_schema.py::test_the_committed_schemas_are_current"],
         cwd=ROOT, env=env, capture_output=True, text=True, timeout=2400,
     )  # fmt: skip
     assert res.returncode == 0, res.stdout[-4000:] + res.stderr[-2000:]

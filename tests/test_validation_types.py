@@ -5,15 +5,18 @@ memory."""
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic.fields import FieldInfo
 
 from dem_core.configuration.config import BASAL_RULES
 from dem_core.physics.basal import check_basal_rule
 from dem_core.support import schema
-from dem_core.support.schema import Choice, Integer, List, Number
+from dem_core.support.schema import Choice, Integer, List, Name, Number, json_schema
 from tests.test_benchmark_inputs import tiny_sim
 from undulate_env.granular_intruder import GranularIntruderEnv
 from undulate_env.vector import GranularIntruderVectorEnv
@@ -95,3 +98,45 @@ def test_memoised_types_still_name_the_range(bad) -> None:
     sim = tiny_sim()
     with pytest.raises(ValueError, match=r"strips: got .*; must be an integer in \[1, 20\]"):
         sim.strips = bad
+
+
+def _metadata(tp: object) -> list[object]:
+    """Every ``Annotated`` metadata item under ``tp`` (through unions and nesting)."""
+    found = []
+    if typing.get_origin(tp) is typing.Annotated:
+        found += list(tp.__metadata__)
+    for arg in typing.get_args(tp):
+        found += _metadata(arg)
+    return found
+
+
+def test_shared_types_hold_no_field_info() -> None:
+    """pydantic < 2.7 writes a field's default into a ``FieldInfo`` found in its type's metadata,
+    so a memoised type holding one turns a required field into an optional one in the JSON
+    Schema once any field of that type has a default."""
+    for tp in (Number(0.0, lo_open=True), Number(0.0, 1.0, optional=True), Integer(1, 7),
+               Name, List(Number(0.0))):  # fmt: skip
+        assert not [m for m in _metadata(tp) if isinstance(m, FieldInfo)], tp
+
+
+@dataclasses.dataclass(frozen=True)
+class _Defaulted:
+    skin: Number(0.0, lo_open=True) = 5.0e-4  # type: ignore[valid-type]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Required:
+    dt: Number(0.0, lo_open=True)  # type: ignore[valid-type]
+    count: Integer(1, 7)  # type: ignore[valid-type]
+    tail: Integer(1, 7) = 3  # type: ignore[valid-type]
+
+
+def test_a_type_shared_with_a_defaulted_field_stays_required_in_the_json_schema() -> None:
+    json_schema(_Defaulted)  # the defaulted field's schema first, as a module import would
+    schema = json_schema(_Required)
+    assert schema["required"] == ["dt", "count"]
+    assert schema["properties"]["dt"]["exclusiveMinimum"] == 0.0
+    assert "default" not in schema["properties"]["dt"]
+    assert schema["properties"]["tail"]["default"] == 3
+    count, tail = (schema["properties"][k] for k in ("count", "tail"))
+    assert count | {"default": 3, "title": "Tail"} == tail

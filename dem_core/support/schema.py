@@ -82,6 +82,30 @@ class Kind:
     scalar: bool = False  # a list that also takes one bare item
 
 
+@dataclasses.dataclass(frozen=True)
+class JsonSchemaExtra:
+    """Keys added to a type's JSON Schema (``{"exclusiveMinimum": 0.0}``), with no effect on
+    validation: the type's own check says what is accepted, in this module's words.
+
+    Used instead of ``Field(gt=...)`` in the shared types below because pydantic before 2.7
+    copies a ``FieldInfo`` in ``Annotated`` metadata shallowly and writes a field's default into
+    the shared original: a memoised type used by a defaulted field then renders every later
+    field of that type as optional (and with that default) in the JSON Schema. A frozen marker
+    holds nothing a field can write into.
+    """
+
+    items: tuple[tuple[str, Any], ...]
+
+    def __get_pydantic_json_schema__(self, core_schema: Any, handler: Any) -> dict[str, Any]:
+        schema = handler(core_schema)
+        schema.update(self.items)
+        return schema
+
+
+def _json(**items: Any) -> JsonSchemaExtra:
+    return JsonSchemaExtra(tuple(items.items()))
+
+
 #: The type factories below are memoised on their arguments (``typed``: 0 and 0.0 are kept apart,
 #: as their messages differ): a call site may build its type at each call, ``Integer(1, n)``, and
 #: get the same object back, so :func:`adapter`'s cache holds one adapter per distinct type
@@ -108,12 +132,12 @@ def Number(  # noqa: N802 (a type factory, named like a type)
             raise invalid(problem)
         return number
 
-    bounds: list[Any] = []
+    bounds: dict[str, float] = {}
     if lo is not None:
-        bounds.append(Field(gt=lo) if lo_open else Field(ge=lo))
+        bounds["exclusiveMinimum" if lo_open else "minimum"] = lo
     if hi is not None:
-        bounds.append(Field(lt=hi) if hi_open else Field(le=hi))
-    base = Annotated[(float, *bounds)] if bounds else float
+        bounds["exclusiveMaximum" if hi_open else "maximum"] = hi
+    base = Annotated[float, _json(**bounds)] if bounds else float
     kind = Kind("number", lo, hi, lo_open, hi_open, optional)
     return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
 
@@ -158,9 +182,9 @@ def Integer(lo: int | None = None, hi: int | None = None, *, optional: bool = Fa
         except Invalid as exc:
             raise invalid(str(exc)) from None
 
-    bounds = [Field(ge=lo)] if lo is not None else []
-    bounds += [Field(le=hi)] if hi is not None else []
-    base = Annotated[(int, *bounds)] if bounds else int
+    bounds = {"minimum": lo} if lo is not None else {}
+    bounds |= {"maximum": hi} if hi is not None else {}
+    base = Annotated[int, _json(**bounds)] if bounds else int
     kind = Kind("integer", lo, hi, optional=optional)
     return Annotated[(base | None) if optional else base, BeforeValidator(check), kind]
 
@@ -205,7 +229,7 @@ def _check_name(value: Any) -> str:
 
 
 #: A non-empty string.
-Name = Annotated[str, Field(min_length=1), BeforeValidator(_check_name), Kind("name")]
+Name = Annotated[str, _json(minLength=1), BeforeValidator(_check_name), Kind("name")]
 
 
 def _check_text(value: Any) -> str:
@@ -259,10 +283,9 @@ def List(item: Any, *, min_length: int = 1, scalar: bool = False) -> Any:  # noq
             raise invalid(need)
         return tuple(value)
 
-    extra = Field(json_schema_extra={"minItems": min_length})  # MinLen would report twice
     return Annotated[
         tuple[item, ...],
-        extra,
+        _json(minItems=min_length),  # MinLen would report twice
         BeforeValidator(check),
         Kind("list", lo=min_length, item=item, scalar=scalar),
     ]
@@ -529,6 +552,7 @@ __all__ = [
     "Flag",
     "Integer",
     "Invalid",
+    "JsonSchemaExtra",
     "KeyProblem",
     "Kind",
     "List",
