@@ -19,9 +19,13 @@ demo: $(STAMP)
 	$(PY) -m agents.cli sweep quick --out demo_output/quick
 	$(PY) -m agents.cli plot demo_output/quick
 
+# Two pytest-xdist workers (TEST_WORKERS=0 runs in one process; more help on bigger machines). Each
+# test file stays on one worker (--dist loadfile), so its module fixtures (packings) are built once.
+TEST_WORKERS ?= 2
+
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -m "not slow" -n $(TEST_WORKERS) --dist loadfile
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
