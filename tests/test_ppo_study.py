@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from agents.rl import ppo_report as rep
+from agents.rl import ppo_stats
 from agents.rl import ppo_study as st
 from agents.rl.train import load_train_config, train
 
@@ -50,13 +51,14 @@ def test_omega_action_and_spectral_peak() -> None:
 
 def test_frontier_is_the_time_sharing_hull() -> None:
     # (v, P): the middle point lies above the chord of its neighbours, so mixing beats it
-    hull = rep.lower_hull([(1.0, 1.0), (2.0, 3.5), (3.0, 5.0), (0.5, 2.0)])
+    hull = ppo_stats.lower_hull([(1.0, 1.0), (2.0, 3.5), (3.0, 5.0), (0.5, 2.0)])
     assert hull == [(1.0, 1.0), (3.0, 5.0)]
     F0 = 1.0
-    assert rep.frontier_ppe(hull, 2.0, F0) == pytest.approx(2.0 / 3.0)  # P = 3 at v = 2
-    assert rep.frontier_ppe(hull, 0.1, F0) == pytest.approx(1.0)  # below: the slowest point's
-    assert rep.frontier_ppe(hull, 9.0, F0) == pytest.approx(3.0 / 5.0)  # above: the fastest's
-    assert rep.mean_ci([1.0, 2.0, 3.0])[1] == pytest.approx(4.302653 / math.sqrt(3.0), rel=1e-6)
+    assert ppo_stats.frontier_ppe(hull, 2.0, F0) == pytest.approx(2.0 / 3.0)  # P = 3 at v = 2
+    assert ppo_stats.frontier_ppe(hull, 0.1, F0) == pytest.approx(1.0)  # below: the slowest point's
+    assert ppo_stats.frontier_ppe(hull, 9.0, F0) == pytest.approx(3.0 / 5.0)  # above: the fastest's
+    half_width = ppo_stats.mean_ci([1.0, 2.0, 3.0])[1]
+    assert half_width == pytest.approx(4.302653 / math.sqrt(3.0), rel=1e-6)
 
 
 def test_batched_rollout_rows_and_resume(tmp_path: Path) -> None:

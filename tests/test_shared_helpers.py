@@ -179,3 +179,49 @@ def test_each_formula_has_one_home() -> None:
     for a in (-1.0, -0.3, 0.0, 0.7, 1.0):
         assert action_of_omega(omega_of_action(a, 1.0, 1000.0), 1.0, 1000.0) == pytest.approx(
             a, abs=1e-12)
+
+
+# ------------------------------------------------------------------------------ agents.common
+def test_one_line_errors_of_the_report_commands(capsys) -> None:
+    """The wrapper the leaderboard, PPO study and report commands share: a failed write exits 1
+    naming the file, a missing or wrong-kind path or an expected error exits 2, one line each;
+    anything else propagates."""
+    import errno
+
+    from agents.common.cli_args import run_with_one_line_errors
+
+    def raising(exc: Exception):
+        def run() -> int:
+            raise exc
+
+        return run
+
+    assert run_with_one_line_errors("cmd", lambda: 0) == 0
+    full = OSError(errno.ENOSPC, "No space left on device", "out/table.csv")
+    assert run_with_one_line_errors("cmd", raising(full)) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cmd: a write failed: ") and "out/table.csv" in err
+    assert err.count("\n") == 1
+    for exc in (FileNotFoundError(errno.ENOENT, "No such file or directory", "in.csv"),
+                IsADirectoryError(errno.EISDIR, "Is a directory", "docs"),
+                NotADirectoryError(errno.ENOTDIR, "Not a directory", "f/x")):  # fmt: skip
+        assert run_with_one_line_errors("cmd", raising(exc)) == 2
+        assert capsys.readouterr().err == f"cmd: {exc.filename}: {exc.strerror}\n"
+    assert run_with_one_line_errors("cmd", raising(ValueError("--csv: empty"))) == 2
+    assert capsys.readouterr().err == "cmd: --csv: empty\n"
+    with pytest.raises(PermissionError):  # not a path given wrong: the system's, with its trace
+        run_with_one_line_errors("cmd", raising(PermissionError(errno.EACCES, "denied", "x")))
+    with pytest.raises(KeyError):
+        run_with_one_line_errors("cmd", raising(KeyError("bug")), (ValueError,))
+
+
+def test_csv_rows_are_read_and_appended_by_key(tmp_path: Path) -> None:
+    from agents.common.outputs import append_rows, read_rows
+
+    path = tmp_path / "sub" / "rows.csv"
+    assert read_rows(path) == []
+    fields = ("name", "value")
+    append_rows(path, [{"name": "a", "value": 1}, {"name": "b", "value": None}], fields,
+                lambda r: r["name"])  # fmt: skip
+    append_rows(path, [{"name": "a", "value": 3}], fields, lambda r: r["name"])
+    assert read_rows(path) == [{"name": "b", "value": ""}, {"name": "a", "value": "3"}]

@@ -11,6 +11,7 @@ import sys
 from collections.abc import Callable
 from typing import NoReturn
 
+from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
 from dem_core.support.validation import parse_number
 
 
@@ -79,4 +80,43 @@ def undocumented_options(parser: argparse.ArgumentParser) -> list[str]:
     return missing
 
 
-__all__ = ["OneLineParser", "integer", "number", "undocumented_options"]
+#: The OSErrors of a path given on the command line that is missing or of the wrong kind: one line
+#: and exit 2, as a bad option; any other OSError is a bug or the system's and propagates.
+PATH_ERRORS = (FileNotFoundError, NotADirectoryError, IsADirectoryError)
+
+
+def run_with_one_line_errors(
+    prog: str, run: Callable[[], int], expected: tuple[type[Exception], ...] = (ValueError,)
+) -> int:
+    """``run()``, its failures as one line on stderr, ``prog: message``, instead of a traceback.
+
+    A failed write (a full disk, a size limit, a read-only place: :func:`is_write_error`) exits 1
+    naming the file; a missing or wrong-kind path (:data:`PATH_ERRORS`) and the ``expected``
+    errors (a bad value found while working) exit 2. A file-size limit is made an error at the
+    write that hits it, so that it is reported too instead of killing the process.
+    """
+    write_errors_as_exceptions()
+    try:
+        return run()
+    except OSError as exc:
+        if is_write_error(exc):
+            print(f"{prog}: a write failed: {write_error_line(exc)}", file=sys.stderr)
+            return 1
+        if not isinstance(exc, PATH_ERRORS):
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{prog}: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except expected as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+
+
+__all__ = [
+    "PATH_ERRORS",
+    "OneLineParser",
+    "integer",
+    "number",
+    "run_with_one_line_errors",
+    "undocumented_options",
+]

@@ -1,4 +1,9 @@
-"""Guards of the report commands: committed tables and figures are never replaced by less.
+"""The CSV tables of the studies and the guards of the report commands: committed tables and
+figures are never replaced by less.
+
+:func:`read_rows`, :func:`append_rows` and :func:`replace_rows` read and rewrite a study's CSV
+(atomically, a row keyed like an old one replacing it), for the evaluation, search and report
+commands alike.
 
 ``undulate basal-study --plots-only`` or ``undulate reproduce --plots-only`` pointed at a missing
 or empty run folder would otherwise redraw every committed figure with empty panels and rewrite
@@ -19,6 +24,15 @@ from dem_core.support.files import write_text_atomic
 
 class ReplaceError(ValueError):
     """A report would replace committed outputs with fewer rows or empty panels."""
+
+
+def read_rows(path: str | os.PathLike[str]) -> list[dict[str, str]]:
+    """The rows of the CSV at ``path`` as dicts of strings ([] if it does not exist)."""
+    p = Path(path)
+    if not p.exists():
+        return []
+    with open(p, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
 
 
 def data_rows(path: Path) -> int:
@@ -69,4 +83,23 @@ def replace_rows(
     write_text_atomic(path, buf.getvalue())
 
 
-__all__ = ["ReplaceError", "data_rows", "refuse_fewer_rows", "replace_rows", "require_runs"]
+def append_rows(
+    path: str | os.PathLike[str],
+    rows: Sequence[Mapping[str, Any]],
+    fields: Sequence[str],
+    key: Callable[[Mapping[str, Any]], Any],
+) -> None:
+    """Add ``rows`` to the CSV at ``path`` (rewritten atomically; a row with the ``key`` of an
+    old one replaces it)."""
+    replace_rows(path, read_rows(path), rows, fields, key)
+
+
+__all__ = [
+    "ReplaceError",
+    "append_rows",
+    "data_rows",
+    "read_rows",
+    "refuse_fewer_rows",
+    "replace_rows",
+    "require_runs",
+]

@@ -39,8 +39,8 @@ import numpy as np
 
 from dem_core.support.files import write_bytes_atomic, write_text_atomic
 
-from ..common.outputs import replace_rows
-from .ppo_study import read_rows
+from ..common.outputs import append_rows as append_table_rows
+from ..common.outputs import read_rows
 
 ENV_ID = "GranularIntruder-v1"
 #: Training packings of the registered task are 0 .. 7 (n_packings = 8); held out from 8.
@@ -67,7 +67,7 @@ def _key(row: Mapping[str, Any]) -> tuple[str, ...]:
 def append_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]],
                 fields: Sequence[str] = ROW_FIELDS) -> None:  # fmt: skip
     """Add ``rows`` to the CSV (rewritten atomically; a row with the same key is replaced)."""
-    replace_rows(path, read_rows(path), rows, fields, _key)
+    append_table_rows(path, rows, fields, _key)
 
 
 # ------------------------------------------------------------------------------ rollouts
@@ -296,8 +296,7 @@ def _load_sampler(path: Path, seed: int) -> Any:
 
 def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
     """Add per-packing trial rows to the CSV (same trial and packing: replaced)."""
-    replace_rows(path, read_rows(path), rows, TRIAL_FIELDS,
-                 lambda r: (str(r["trial"]), str(r["packing"])))  # fmt: skip
+    append_table_rows(path, rows, TRIAL_FIELDS, lambda r: (str(r["trial"]), str(r["packing"])))
 
 
 def tuned_entries(tune_dir: str | os.PathLike[str]) -> list[tuple[str, Any]]:
@@ -485,27 +484,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
-
+    from ..common.cli_args import run_with_one_line_errors
     from ..common.outputs import ReplaceError
 
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
-    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
     prog = f"python -m agents.rl.leaderboard {args.command}"
-    try:
-        return _run(args)
-    except OSError as exc:
-        if is_write_error(exc):
-            print(f"{prog}: a write failed: {write_error_line(exc)}", file=sys.stderr)
-            return 1
-        if not isinstance(exc, (FileNotFoundError, NotADirectoryError, IsADirectoryError)):
-            raise
-        print(f"{prog}: {exc.filename + ': ' if exc.filename else ''}"
-              f"{exc.strerror or exc}", file=sys.stderr)  # fmt: skip
-        return 2
-    except (ReplaceError, ValueError) as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
-        return 2
+    return run_with_one_line_errors(prog, lambda: _run(args), (ReplaceError, ValueError))
 
 
 def _run(args: argparse.Namespace) -> int:

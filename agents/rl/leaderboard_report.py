@@ -32,10 +32,9 @@ from scipy import stats
 
 from dem_core.support.files import atomic_path, write_text_atomic
 
-from ..common.outputs import ReplaceError
+from ..common.outputs import ReplaceError, read_rows
 from ..common.stats import mean_ci
-from .leaderboard import read_rows
-from .ppo_report import frontier_ppe, lower_hull
+from .ppo_stats import frontier_ppe, lower_hull
 
 
 # ------------------------------------------------------------------------------ statistics

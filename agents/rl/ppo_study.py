@@ -18,7 +18,6 @@ Held-out packings are 8 .. 23 (training uses 0 .. 7, the env's ``n_packings = 8`
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 import sys
@@ -28,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from ..common.outputs import replace_rows
+from ..common.outputs import append_rows as append_table_rows
+from ..common.outputs import read_rows
 
 #: The sinusoid grid of the Pareto figure (rad/s; 144 ~ omega_0 of the paper).
 OMEGAS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 144.0, 200.0, 300.0, 500.0, 1000.0)
@@ -49,14 +49,6 @@ Actor = Callable[[np.ndarray], np.ndarray]
 
 
 # ------------------------------------------------------------------------------ CSV
-def read_rows(path: str | os.PathLike[str]) -> list[dict[str, str]]:
-    p = Path(path)
-    if not p.exists():
-        return []
-    with open(p, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def _key(row: Mapping[str, Any]) -> tuple[str, ...]:
     return tuple(_norm(row.get(k)) for k in KEY_FIELDS)
 
@@ -75,7 +67,7 @@ def _norm(v: Any) -> str:
 
 def append_rows(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]]) -> None:
     """Add ``rows`` to the CSV at ``path`` (rewritten atomically; same key: replaced)."""
-    replace_rows(path, read_rows(path), rows, ROW_FIELDS, _key)
+    append_table_rows(path, rows, ROW_FIELDS, _key)
 
 
 def done_keys(path: str | os.PathLike[str]) -> set[tuple[str, ...]]:
@@ -484,24 +476,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     tr.add_argument("--packing-fraction", type=number(0.0, lo_open=True, hi=1.0), default=0.80)
     tr.add_argument("--packings", type=integer(0), nargs="+", default=[0])
     args = p.parse_args(argv)
-    from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
+    from ..common.cli_args import run_with_one_line_errors
 
-    write_errors_as_exceptions()  # a size limit: an error with the path, not a killed process
-    prog = f"python -m agents.rl.ppo_study {args.cmd}"
-    try:
-        return _run(args)
-    except OSError as exc:
-        if is_write_error(exc):
-            print(f"{prog}: a write failed: {write_error_line(exc)}", file=sys.stderr)
-            return 1
-        if not isinstance(exc, (FileNotFoundError, NotADirectoryError)):
-            raise
-        print(f"{prog}: {exc.filename + ': ' if exc.filename else ''}{exc.strerror or exc}",
-              file=sys.stderr)  # fmt: skip
-        return 2
-    except ValueError as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
-        return 2
+    return run_with_one_line_errors(f"python -m agents.rl.ppo_study {args.cmd}", lambda: _run(args))
 
 
 def _run(args: argparse.Namespace) -> int:
