@@ -10,7 +10,7 @@ packing at phi = 0.807, 8416 bodies, the paper's drive F0 = 0.8 N, omega = 100 r
 - ``step``: the whole kernel (:func:`dem_core.engine.integrator.advance`), every phase;
 - ``pair_contacts`` and ``wall_contacts``: the force loops alone, repeated on a frozen state (the
   forces are recomputed from the same positions; only the springs' elongations move);
-- ``forces``: :func:`~dem_core.engine.integrator.strip_forces` (zeroing, pairs, walls);
+- ``forces``: :func:`~dem_core.engine.forces.strip_forces` (zeroing, pairs, walls);
 - ``update``: :func:`~dem_core.engine.integrator.strip_update` alone (partner shares, drive,
   basal friction, integration, ledger, guards), on a copy of the state that it moves under the
   last forces;
@@ -46,7 +46,9 @@ import numpy as np  # noqa: E402
 
 import dem_core  # noqa: E402
 import undulate_env  # noqa: E402, F401  (registration)
+from dem_core.engine import forces as fo  # noqa: E402
 from dem_core.engine import integrator as ig  # noqa: E402
+from dem_core.engine import layout  # noqa: E402
 from dem_core.engine.kernel import BodyArrays, StateArrays  # noqa: E402
 from dem_core.engine.kernel import advance_batch as kernel_advance_batch  # noqa: E402
 from dem_core.support.jit import njit  # noqa: E402
@@ -57,38 +59,38 @@ from undulate_env import vector  # noqa: E402
 def _loop_pairs(state, bodies, work, dt, n):
     b1 = np.uint64(state.x.shape[0])
     for s in range(n):
-        ig.pair_contacts(np.uint64(0), b1, state, bodies, work, dt, s, work.err_i, work.err_f)
+        fo.pair_contacts(np.uint64(0), b1, state, bodies, work, dt, s, work.err_i, work.err_f)
 
 
 @njit
 def _loop_walls(state, bodies, params, work, n):
     for s in range(n):
-        ig.wall_contacts(0, work.n_near[0], state, bodies, params, work, s, work.err_i, work.err_f)
+        fo.wall_contacts(0, work.n_near[0], state, bodies, params, work, s, work.err_i, work.err_f)
 
 
 @njit
 def _loop_forces(state, bodies, params, work, n):
-    bounds = ig.strip_bounds(state.x.shape[0], 1)
+    bounds = fo.strip_bounds(state.x.shape[0], 1)
     near_bounds = np.zeros(2, dtype=np.int64)
-    ig.list_tables(state, bodies, params, work, bounds, near_bounds)
+    fo.list_tables(state, bodies, params, work, bounds, near_bounds)
     for s in range(n):
-        ig.strip_forces(0, bounds, near_bounds, state, bodies, params, work, s)
+        fo.strip_forces(0, bounds, near_bounds, state, bodies, params, work, s)
 
 
 @njit
 def _loop_update(state, bodies, params, work, n):
-    bounds = ig.strip_bounds(state.x.shape[0], 1)
+    bounds = fo.strip_bounds(state.x.shape[0], 1)
     for s in range(n):
         ig.strip_update(0, bounds, state, bodies, params, work, 0.5, 0.1, s)
 
 
 @njit
 def _loop_rebuild(state, bodies, params, work, n):
-    bounds = ig.strip_bounds(state.x.shape[0], 1)
+    bounds = fo.strip_bounds(state.x.shape[0], 1)
     near_bounds = np.zeros(2, dtype=np.int64)
     for _ in range(n):
-        ig.rebuild_neighbour_list(state, bodies, params, work)
-        ig.list_tables(state, bodies, params, work, bounds, near_bounds)
+        fo.rebuild_neighbour_list(state, bodies, params, work)
+        fo.list_tables(state, bodies, params, work, bounds, near_bounds)
 
 
 def small_system() -> dem_core.Simulation:
@@ -118,11 +120,11 @@ def kernel_phases(base: dem_core.Simulation, steps: int) -> dict[str, float]:
     out: dict[str, float] = {}
 
     sim = base.copy()
-    r0 = int(sim.workspace.stats[ig.N_REBUILDS])
+    r0 = int(sim.workspace.stats[layout.N_REBUILDS])
     t0 = time.perf_counter()
     sim.run(steps)
     out["step"] = (time.perf_counter() - t0) * scale
-    rebuilds_per_step = (int(sim.workspace.stats[ig.N_REBUILDS]) - r0) / steps
+    rebuilds_per_step = (int(sim.workspace.stats[layout.N_REBUILDS]) - r0) / steps
 
     def bundles(s):
         return StateArrays.of(s.state), BodyArrays.of(s.system.bodies), s.parameters(), s.workspace

@@ -21,9 +21,11 @@ The code is grouped in seven parts, one subpackage each, listed in their order o
     against the contact and Rayleigh times), ``config`` (a validated configuration), ``system``
     (the bodies and contact tables of a configuration).
 ``engine``
-    The time step and the simulator: ``integrator`` (one step as a fixed sequence of phases:
-    neighbour list, forces, drive, basal rule, integration), ``kernel`` (its bundles and entry
-    points), ``energy``, ``simulation`` (:class:`Simulation`), ``builders`` (small set-ups).
+    The time step and the simulator: ``layout`` (the kernel arrays' slots and return codes),
+    ``forces`` (a step's force phase: contact loops and their tables), ``integrator`` (one step
+    as a fixed sequence of phases: neighbour list, forces, drive, basal rule, integration),
+    ``kernel`` (its bundles and entry points), ``energy``, ``simulation`` (:class:`Simulation`),
+    ``builders`` (small set-ups).
 ``measurement``
     What is measured on a running simulation: ``observables`` (contact forces, the near-intruder
     observables), ``jam`` (how a run ends), ``minimum_model`` (the natural frequency omega_0).
@@ -60,7 +62,7 @@ LAYERS = (
                  "notices", "version")),
     ("physics", ("contact", "walls", "basal", "drive", "neighbors")),
     ("configuration", ("disks", "presets", "timestep", "config", "system")),
-    ("engine", ("integrator", "kernel", "energy", "simulation", "builders")),
+    ("engine", ("layout", "forces", "integrator", "kernel", "energy", "simulation", "builders")),
     ("measurement", ("observables", "jam", "minimum_model")),
     ("storage", ("h5md", "hdf5", "snapshot", "trajectory")),
     ("preparation", ("packing", "cache")),

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 
 from dem_core.configuration.system import Bodies
-from dem_core.engine.integrator import OK
 from dem_core.engine.kernel import (
     BodyArrays,
     Parameters,
@@ -16,6 +15,7 @@ from dem_core.engine.kernel import (
     allocate_workspace,
     resize_workspace,
 )
+from dem_core.engine.layout import OK
 from dem_core.engine.simulation import State
 
 

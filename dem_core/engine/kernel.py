@@ -35,7 +35,8 @@ from ..support.jit import njit
 from ..support.jit_cache import guard
 from ..support.notices import announce_compile
 from ..support.schema import Number, validate
-from .integrator import (
+from .integrator import advance, advance_threaded
+from .layout import (
     BASAL,
     COULOMB_SLIP,
     DRIVE_WORK,
@@ -53,8 +54,6 @@ from .integrator import (
     TANGENTIAL_DAMPING,
     WALL_CONST_SIZE,
     WALL_OVERLAP,
-    advance,
-    advance_threaded,
 )
 
 

@@ -33,9 +33,9 @@ from ..physics.drive import (
 from ..physics.neighbors import classify_large, grow, initial_capacity
 from ..physics.walls import build_wall_candidates
 from ..support.schema import Integer, Number, validate
-from . import integrator as _k
+from . import layout as _k
 from .energy import EnergyReport, elastic_energy, kinetic_energy
-from .integrator import rebuild_neighbour_list
+from .forces import rebuild_neighbour_list
 from .kernel import (
     BodyArrays,
     Parameters,
@@ -82,7 +82,7 @@ class State:
     nbr_xi: np.ndarray
     x_ref: np.ndarray  # positions at the last rebuild
     y_ref: np.ndarray
-    ledger: np.ndarray  # cumulative energies, see integrator.LEDGER slots
+    ledger: np.ndarray  # cumulative energies, see layout's ledger slots
     # forcing
     ext_fx: np.ndarray
     ext_fy: np.ndarray

@@ -28,7 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..configuration.system import GRAIN
-from ..engine.integrator import (
+from ..engine.forces import pair_constants
+from ..engine.kernel import BodyArrays, StateArrays
+from ..engine.layout import (
     PAIR_CONST_SIZE,
     PC_DAMP_N,
     PC_DAMP_T,
@@ -37,11 +39,9 @@ from ..engine.integrator import (
     PC_MU,
     PC_R_SUM,
     PC_X_SCALE,
-    pair_constants,
 )
-from ..engine.kernel import BodyArrays, StateArrays
 from ..engine.simulation import Simulation
-from ..physics.contact import scaled_contact_force
+from ..physics.contact import pair_kinematics, scaled_contact_force
 from ..physics.neighbors import grow, rebuild_list
 from ..physics.walls import N_WALLS, wall_contact, wall_overlap
 from ..support.jit import njit
@@ -146,9 +146,9 @@ def _write_row(ci, cj, out, m, i, j, F_n, F_t, nx, ny, delta, px, py):
 def contacts_kernel(state, bodies, params, start, nbr_j, nbr_xi):
     """Rows (i, j, fx, fy, fn, ft, overlap, px, py) of every touching pair and wall contact.
 
-    The force loop of :func:`dem_core.engine.integrator.advance`, read-only: ``state``, ``bodies``,
-    ``params`` are the kernel bundles, (``start``, ``nbr_j``, ``nbr_xi``) the neighbour list to
-    use (:func:`current_list`); the walls are :func:`dem_core.physics.walls.wall_contact`'s.
+    The force loop of :func:`dem_core.engine.forces.pair_contacts`, read-only: ``state``,
+    ``bodies``, ``params`` are the kernel bundles, (``start``, ``nbr_j``, ``nbr_xi``) the neighbour
+    list to use (:func:`current_list`); the walls are :func:`dem_core.physics.walls.wall_contact`'s.
     """
     x, y, vx, vy, w = state.x, state.y, state.vx, state.vy, state.omega
     radius, height, mass, kind, fixed = (
@@ -177,17 +177,9 @@ def contacts_kernel(state, bodies, params, start, nbr_j, nbr_xi):
                 continue
             d = math.sqrt(d2)
             delta = r_sum - d
-            inv_d = 1.0 / d  # as advance computes it, bit for bit
-            nx = dx * inv_d
-            ny = dy * inv_d
-            tx = -ny
-            ty = nx
-            dvx = vx[i] - vx[j]
-            dvy = vy[i] - vy[j]
-            c_i = radius[i] - 0.5 * delta
-            c_j = radius[j] - 0.5 * delta
-            v_n = dvx * nx + dvy * ny
-            u_t = dvx * tx + dvy * ty - (c_i * w[i] + c_j * w[j])
+            nx, ny, _tx, _ty, c_i, _c_j, v_n, u_t = pair_kinematics(  # as advance, bit for bit
+                dx, dy, d, delta, radius[i], radius[j], vx[i], vy[i], w[i], vx[j], vy[j], w[j]
+            )
             F_n, F_t, _xi, _fdn, _fdt, _ds, _sl = scaled_contact_force(
                 delta, v_n, u_t, nbr_xi[k], pc[k, PC_X_SCALE], pc[k, PC_K_SCALE],
                 pc[k, PC_KT_RATIO], pc[k, PC_DAMP_N], pc[k, PC_DAMP_T], pc[k, PC_MU], dt,

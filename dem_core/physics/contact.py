@@ -184,6 +184,31 @@ def spring_energy(xi: float, kt_ratio: float, k_scale: float) -> float:
 
 
 @njit
+def pair_kinematics(dx, dy, d, delta, r_i, r_j, vx_i, vy_i, w_i, vx_j, vy_j, w_j):
+    """The contact frame and relative velocity of two touching disks i and j.
+
+    ``(dx, dy)`` is x_i - x_j, ``d`` its length and ``delta`` the overlap. Returns ``(nx, ny, tx,
+    ty, c_i, c_j, v_n, u_t)``: the unit normal n (from j to i) and tangent t = (-n_y, n_x), the
+    distances c = r - delta/2 from each centre to the contact point, the normal relative velocity
+    v_n = (v_i - v_j).n and the tangential velocity of the contact point u_t = (v_i - v_j).t -
+    (c_i w_i + c_j w_j). The one home of these formulas for the force loop and the observables, so
+    that both compute them in the same order, bit for bit. Scalars only (see ``pair_scales``).
+    """
+    inv_d = 1.0 / d
+    nx = dx * inv_d
+    ny = dy * inv_d
+    tx = -ny
+    ty = nx
+    dvx = vx_i - vx_j
+    dvy = vy_i - vy_j
+    c_i = r_i - 0.5 * delta
+    c_j = r_j - 0.5 * delta
+    v_n = dvx * nx + dvy * ny
+    u_t = dvx * tx + dvy * ty - (c_i * w_i + c_j * w_j)
+    return nx, ny, tx, ty, c_i, c_j, v_n, u_t
+
+
+@njit
 def scaled_contact_force(
     delta: float,
     v_n: float,

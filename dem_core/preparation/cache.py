@@ -53,7 +53,8 @@ PACKING_ALGORITHM_VERSION = 3
 #: Modules whose code determines a prepared packing bit for bit.
 PHYSICS_SOURCES = (
     "support/jit.py", "physics/contact.py", "physics/basal.py", "physics/walls.py",
-    "physics/drive.py", "engine/integrator.py", "engine/kernel.py", "physics/neighbors.py",
+    "physics/drive.py", "engine/integrator.py", "engine/forces.py", "engine/layout.py",
+    "engine/kernel.py", "physics/neighbors.py",
     "preparation/packing.py", "engine/simulation.py", "configuration/system.py",
 )  # fmt: skip
 

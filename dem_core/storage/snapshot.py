@@ -22,7 +22,7 @@ import h5py
 import numpy as np
 
 from ..configuration.system import System
-from ..engine import integrator as _k
+from ..engine import layout as _k
 from ..engine.simulation import Simulation, State, init_state
 from ..support.files import write_hdf5_atomic
 from ..support.hashing import content_hash, to_json

@@ -20,7 +20,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from ..engine import integrator as _k
+from ..engine import layout as _k
 from ..engine.simulation import Simulation
 from ..support.files import commit, discard, temp_path
 from ..support.hashing import to_json
