@@ -133,6 +133,34 @@ def test_wall_overlap_guard_names_body():
     assert "x_hi" in str(info.value) and f"step {info.value.step}" in str(info.value)
 
 
+@pytest.mark.parametrize(
+    ("kind", "field", "bad"),
+    [(INTRUDER, "vx", math.nan), (GRAIN, "omega", math.inf), (GRAIN, "y", -math.inf)],
+)
+def test_a_blow_up_names_the_body_its_kind_field_value_and_step(kind, field, bad):
+    """A non-finite value that appears in a running state (as a blow-up would make one) stops
+    the run with the body's index and kind, the field and its value, and the step and time."""
+    from tests.test_benchmark_inputs import tiny_sim
+
+    sim = tiny_sim()  # body 0 is the intruder, 1..19 grains
+    sim.run(50)
+    kinds = sim.system.bodies.kind
+    body = int(np.flatnonzero(kinds == kind)[-1])  # the last: a lower body would be named first
+    getattr(sim.state, field)[body] = bad
+    step = sim.state.step
+    with pytest.raises(dc.SimulationError) as info:
+        sim.run(20)
+    err = info.value
+    name = "intruder" if kind == INTRUDER else "grain"
+    message = str(err)
+    assert err.bodies == (body,) and err.step == step
+    assert err.field == ("x" if field == "vx" else field)  # x += dt vx: x is named first
+    assert f"at step {step} (t = {step * sim.system.dt:.6g} s)" in message
+    assert f"body {body} ({name}) has " in message
+    assert f"{field} = {bad!r}" in message
+    assert math.isnan(err.value) if math.isnan(bad) else err.value == bad
+
+
 # ------------------------------------------------------------------------------------------------
 # Determinism
 # ------------------------------------------------------------------------------------------------

@@ -57,11 +57,20 @@ _COUNT = Integer(0)
 class SimulationError(RuntimeError):
     """The simulation left its domain of validity (NaN/inf, or an overlap beyond the bound)."""
 
-    def __init__(self, message: str, *, step: int, bodies: tuple[int, ...], value: float):
+    def __init__(
+        self,
+        message: str,
+        *,
+        step: int,
+        bodies: tuple[int, ...],
+        value: float,
+        field: str | None = None,
+    ):
         super().__init__(message)
         self.step = step
         self.bodies = bodies
         self.value = value
+        self.field = field  # the non-finite state field ("x", "vy", "omega", ...), if that
 
 
 @dataclass
@@ -400,12 +409,7 @@ class Simulation:
         value, bound = (float(v) for v in self._work.err_f)
         st = self.state
         if code == _k.NONFINITE:
-            raise SimulationError(
-                f"non-finite state at step {step} (t = {step * self.system.dt:.6g} s): body {i} "
-                f"x = ({float(st.x[i])!r}, {float(st.y[i])!r}), v = ({float(st.vx[i])!r}, "
-                f"{float(st.vy[i])!r}), omega = {float(st.omega[i])!r}",
-                step=step, bodies=(i,), value=value,
-            )  # fmt: skip
+            self._raise_non_finite(step, i)
         if code == _k.PAIR_OVERLAP:
             raise SimulationError(
                 f"overlap {value:.4g} m between bodies {i} and {j} at step {step} "
@@ -423,6 +427,25 @@ class Simulation:
                 step=step, bodies=(i,), value=value,
             )  # fmt: skip
         raise RuntimeError(f"advance returned unknown code {code}")
+
+    def _raise_non_finite(self, step: int, i: int) -> None:
+        """The :class:`SimulationError` of body ``i`` found non-finite after step ``step``: its
+        index and kind, each non-finite field with its value, and its whole state."""
+        st = self.state
+        fields = {"x": st.x[i], "y": st.y[i], "vx": st.vx[i], "vy": st.vy[i], "omega": st.omega[i]}
+        bad = {name: float(v) for name, v in fields.items() if not math.isfinite(v)}
+        # (none only if the state was written to after the kernel returned)
+        field, value = next(iter(bad.items()), (None, math.nan))
+        kinds = self.system.kind_names
+        k = int(self.system.bodies.kind[i])
+        kind = kinds[k] if 0 <= k < len(kinds) else f"kind {k}"
+        which = ", ".join(f"{name} = {v!r}" for name, v in bad.items()) or "no field now"
+        raise SimulationError(
+            f"non-finite state at step {step} (t = {step * self.system.dt:.6g} s): body {i} "
+            f"({kind}) has {which}; its state x = ({float(st.x[i])!r}, {float(st.y[i])!r}), "
+            f"v = ({float(st.vx[i])!r}, {float(st.vy[i])!r}), omega = {float(st.omega[i])!r}",
+            step=step, bodies=(i,), value=value, field=field,
+        )  # fmt: skip
 
     def stats(self) -> StepStats:
         """Contact, sliding and hold counts of the last step; rebuilds since this object exists."""
