@@ -235,6 +235,36 @@ def _fmt_ci(m: float, half: float, nd: int = 3) -> str:
     return f"{m:+.{nd}f} ± {half:.{nd}f}"
 
 
+def _unknown_medium_section(docs: Path) -> list[str]:
+    """The headroom of the unknown-medium task, from its episodes CSV beside the report (none
+    if that file is absent)."""
+    from .medium_headroom import conditions, headroom
+
+    path = docs / "unknown_medium_headroom_episodes.csv"
+    if not path.exists():
+        return []
+    rows = read_csv(path)
+    h = {r["medium"]: r for r in headroom(rows, conditions())}
+    pooled = h["mixture (pooled)"]
+    per = "; ".join(f"{k} {_pm(v['gain'], v['half'])}" for k, v in h.items()
+                    if k != "mixture (pooled)")  # fmt: skip
+    return ["", "## On the unknown-medium task", "", *_wrap(
+        "`GranularIntruderUnknownMedium-v0` draws the packing fraction per episode (0.79, 0.80, "
+        "0.805) without telling the policy, so that an open loop cannot be tuned to the medium. "
+        "Its headroom, measured before any oracle or training: a schedule tuned for the "
+        "episode's medium (as if it were known) gains "
+        f"{_pm(pooled['gain'], pooled['half'])} over one schedule tuned on the mixture with "
+        f"the same search budget ({pooled['n']} paired validation episodes; per medium: "
+        f"{per}). Details, every schedule in every medium and the searches: "
+        "[unknown_medium_headroom.md](unknown_medium_headroom.md). The oracle of this page on "
+        "that task (`python -m agents.rl.feedback_value run --task unknown_medium`, the bar "
+        "being the mixture's schedule) is the next measurement.", "")]
+
+
+def _pm(m: float, h: float) -> str:
+    return f"{m:+.3f} ± {h:.3f}"
+
+
 def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.PathLike[str],
                  md: str | os.PathLike[str],
                  decisions_csv: str | os.PathLike[str] | None = None) -> str:  # fmt: skip
@@ -358,6 +388,7 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
                   "env steps simulated per real one)."]  # fmt: skip
     lines += ["", "## What it means", ""]
     lines += _meaning(summary, findings)
+    lines += _unknown_medium_section(Path(md).parent)
     steps = np.array([float(r["sim_steps"]) for r in rows])
     rate = float(np.median([float(r["wall_s"]) / float(r["sim_steps"]) for r in rows]))
     total_s = float(steps.sum()) * rate

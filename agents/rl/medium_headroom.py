@@ -228,15 +228,24 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
             v = mean_ci([1e3 * float(r["mean_velocity"]) for r in sel])[0]
             cells.append("-" if n == 0 else f"{m:.3f} ± {h:.3f} ({v:.1f})")
         lines.append(f"| `{pol}` | {label} | " + " | ".join(cells) + " |")
-    lines += ["", "## The searches", "", "| search | best trial | schedule | training return |",
-              "|---|---|---|---|"]  # fmt: skip
+    lines += ["", "## The searches", "",
+              "Each search is resumable and can be extended: `python -m agents.rl.medium_headroom "
+              "search --out docs/unknown_medium_search --trials N` continues the same CMA-ES "
+              "studies. A search's best "
+              "trial is picked on 4 training packings, so its training return is biased upward; "
+              "with this budget the pick is noisy, which is why the schedule tuned at 0.805 can "
+              "score below the mixture's there.", "",
+              "| search | trials | episodes | best trial | schedule | training return |",
+              "|---|---|---|---|---|---|"]  # fmt: skip
     for phi in (*phis, None):
         f = condition_dir(Path(search_dir), phi) / "best.json"
         if f.is_file():
             best = json.loads(f.read_text())
             sched = trial_schedule(best["params"])
-            lines.append(f"| {f.parent.name} | {best['number']} | {sched.label()} | "
-                         f"{best['value']:.4f} |")  # fmt: skip
+            trials = read_rows(f.parent / "trials.csv")
+            n_trials = len({r["trial"] for r in trials})
+            lines.append(f"| {f.parent.name} | {n_trials} | {len(trials)} | {best['number']} | "
+                         f"{sched.label()} | {best['value']:.4f} |")  # fmt: skip
     fig, ax = subplots(figsize=(7.5, 3.6))
     width = 0.8 / max(1, len(policies))
     for i, pol in enumerate(policies):
