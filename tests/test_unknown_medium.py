@@ -96,6 +96,10 @@ def test_bad_arguments_are_refused_by_name(kwargs, match):
 
 def test_a_medium_outside_the_set_is_refused_at_reset():
     env = UnknownMediumEnv(packing_fractions=(0.80,), **FAST)
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=-1)
+    with pytest.raises(ValueError, match="options: got"):
+        env.reset(seed=0, options=[("packing", 0)])
     with pytest.raises(ValueError, match=r"options\['packing_fraction'\]: got 0.79"):
         env.reset(seed=0, options={"packing_fraction": 0.79})
 

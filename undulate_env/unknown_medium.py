@@ -11,6 +11,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.utils import EzPickle
 
+from dem_core.support.schema import Integer, shown, validate
+
 from .granular_intruder import GranularIntruderEnv
 from .task import TaskSpec
 
@@ -127,9 +129,10 @@ class UnknownMediumEnv(gym.Env, EzPickle):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        seed = validate(Integer(0, optional=True), seed, ValueError, "seed")
         super().reset(seed=seed)
         if options is not None and not isinstance(options, Mapping):
-            raise ValueError(f"options: got {options!r}; must be a mapping or None")
+            raise ValueError(f"options: got {shown(options)}; must be a mapping or None")
         opts = dict(options or {})
         phi = opts.pop("packing_fraction", None)
         if phi is None:

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..common.outputs import replace_rows
+from ..common.outputs import append_rows, read_rows
 from ..common.stats import mean_ci
 from .leaderboard import (
     ROW_FIELDS,
@@ -42,7 +42,6 @@ from .leaderboard import (
     trial_schedule,
     tune,
 )
-from .ppo_study import read_rows
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV_ID = "GranularIntruder-v1"
@@ -131,7 +130,7 @@ def evaluate(out: str | Path, *, packings: Sequence[int] = VALIDATION,
             summaries = run_schedules([sched] * len(todo), todo, {"packing_fraction": phi})
             rows = [{**episode_row(policy, family, sched, s), "packing_fraction": phi}
                     for s in summaries]  # fmt: skip
-            replace_rows(csv, read_rows(csv), rows, FIELDS, _key)
+            append_rows(csv, rows, FIELDS, _key)
             new += len(rows)
             if verbose:
                 mean = float(np.mean([r["return"] for r in rows]))
