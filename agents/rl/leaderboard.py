@@ -32,6 +32,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -164,22 +165,51 @@ def trial_schedule(params: Mapping[str, float]):
     )
 
 
+@dataclass(frozen=True)
+class SearchFamily:
+    """What :func:`tune` searches: a point of the unit box (``x0``'s keys, each in [0, 1]) ->
+    a policy, and how that policy plays a batch of episodes. Its functions are module-level
+    (they travel to the sweep engine's worker processes by name)."""
+
+    name: str  # the optuna study's name
+    x0: Mapping[str, float]  # where the search starts
+    policy: Callable[[Mapping[str, float]], Any]  # params -> policy (label(), as_dict())
+    play: Callable[[Any, list[int], dict[str, Any]], list[dict[str, Any]]]  # summaries
+
+
+def _play_schedule(sched: Any, packings: list[int], env_kwargs: dict[str, Any]) -> list[dict]:
+    return run_schedules([sched] * len(packings), packings, env_kwargs)
+
+
+#: The open-loop schedule family of :mod:`undulate_env.schedules` (the leaderboard's search):
+#: it starts at the centre of the box's omega/bias and a moderate swing.
+SCHEDULE_FAMILY = SearchFamily(
+    name="schedules",
+    x0={"u_omega": 0.7, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5},
+    policy=trial_schedule, play=_play_schedule,
+)  # fmt: skip
+
+
 def _evaluate_trial(number: int, params: dict[str, float], packings: list[int],
                     env_kwargs: dict[str, Any] | None = None,
-                    conditions: Sequence[Mapping[str, Any]] = ({},)) -> dict:  # fmt: skip
+                    conditions: Sequence[Mapping[str, Any]] = ({},),
+                    family: SearchFamily = SCHEDULE_FAMILY) -> dict:  # fmt: skip
     """Worker task: one trial's episodes (the return per condition and packing)."""
-    sched = trial_schedule(params)
+    policy = family.policy(params)
     t0 = time.perf_counter()
     summaries = []
     for cond in conditions:  # one batch per condition: its packings share a body count
-        kw = {**(env_kwargs or {}), **cond}
-        summaries += run_schedules([sched] * len(packings), packings, kw)
+        summaries += family.play(policy, packings, {**(env_kwargs or {}), **cond})
     return {"number": number, "params": params, "summaries": summaries,
             "wall": time.perf_counter() - t0}  # fmt: skip
 
 
-TRIAL_FIELDS = ("trial", *ROW_FIELDS, "u_omega", "u_amplitude", "u_bias", "u_waveform", "wall_s",
-                "packing_fraction")  # fmt: skip
+def trial_fields(family: SearchFamily = SCHEDULE_FAMILY) -> tuple[str, ...]:
+    """The columns of a search's ``trials.csv``."""
+    return ("trial", *ROW_FIELDS, *family.x0, "wall_s", "packing_fraction")
+
+
+TRIAL_FIELDS = trial_fields()
 
 
 def tune(
@@ -187,13 +217,16 @@ def tune(
     workers: int = 1, scheduler: str | None = None, seed: int = 0, verbose: bool = True,
     env_kwargs: Mapping[str, Any] | None = None,
     conditions: Sequence[Mapping[str, Any]] | None = None,
+    family: SearchFamily = SCHEDULE_FAMILY, x0: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:  # fmt: skip
-    """CMA-ES search of the schedule family (optuna); resumable. Returns the best trial.
+    """CMA-ES search of a policy family (optuna; default the schedules); resumable. Returns the
+    best trial.
 
     ``env_kwargs`` are passed to ``gym.make_vec`` (the leaderboard's search uses the registered
     defaults). With ``conditions`` (a list of further env keywords, e.g. one packing fraction
     each) every trial plays each packing under each condition and scores the mean return over
-    all of them: the search for one schedule robust to a mixture of media."""
+    all of them: the search for one schedule robust to a mixture of media. ``x0`` (default the
+    family's) is where the search starts."""
     ekw = dict(env_kwargs or {})
     conds = [dict(c) for c in (conditions or [{}])]
     if not conds:
@@ -208,11 +241,13 @@ def tune(
     trials_csv = out / "trials.csv"
     storage = f"sqlite:///{(out / 'study.db').resolve()}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    # start at the centre of the box's omega/bias and a moderate swing; sigma0 covers the box
-    x0 = {"u_omega": 0.7, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5}
+    x0 = dict(family.x0 if x0 is None else x0)
+    if set(x0) != set(family.x0):
+        raise ValueError(f"x0: needs the keys {sorted(family.x0)}, got {sorted(x0)}")
+    fields = trial_fields(family)
     sampler = _load_sampler(out / SAMPLER_FILE, seed) or optuna.samplers.CmaEsSampler(
         x0=x0, sigma0=0.25, seed=seed, n_startup_trials=0, warn_independent_sampling=False)
-    study = optuna.create_study(study_name="schedules", storage=storage, direction="maximize",
+    study = optuna.create_study(study_name=family.name, storage=storage, direction="maximize",
                                 sampler=sampler, load_if_exists=True)  # fmt: skip
     started = study.user_attrs.get("seed")
     if started is None:
@@ -230,13 +265,13 @@ def tune(
 
     def record(res: dict) -> None:
         num, params = res["number"], res["params"]
-        sched = trial_schedule(params)
+        sched = family.policy(params)
         rs = []
         for s in res["summaries"]:
             row = episode_row(f"trial_{num}", "schedule", sched, s)
             rs.append({**row, "trial": num, **params, "wall_s": res["wall"],
                        "packing_fraction": s.get("packing_fraction", "")})  # fmt: skip
-        append_trial_rows(trials_csv, rs)
+        append_trial_rows(trials_csv, rs, fields)
         value = float(np.mean([s["return"] for s in res["summaries"]]))
         study.tell(num, value)
         if verbose:
@@ -253,7 +288,7 @@ def tune(
                 study.tell(t.number, float(np.mean([float(r["return"]) for r in got])))
             else:
                 pending.append(ex.submit(_evaluate_trial, t.number, params, packings, ekw,
-                                         conds))  # fmt: skip
+                                         conds, family))  # fmt: skip
         for f in pending:
             record(f.result())
         batch = max(1, int(workers))
@@ -267,13 +302,13 @@ def tune(
                 t = study.ask({k: dist for k in x0})
                 asked.append(t)
             _save_sampler(out / SAMPLER_FILE, study.sampler, seed)  # its state after these asks
-            futs = [ex.submit(_evaluate_trial, t.number, dict(t.params), packings, ekw, conds)
-                    for t in asked]  # fmt: skip
+            futs = [ex.submit(_evaluate_trial, t.number, dict(t.params), packings, ekw, conds,
+                              family) for t in asked]  # fmt: skip
             for f in futs:
                 record(f.result())
     best = study.best_trial
     res = {"number": best.number, "value": best.value, "params": dict(best.params),
-           "schedule": trial_schedule(best.params).as_dict()}  # fmt: skip
+           "schedule": family.policy(best.params).as_dict()}  # fmt: skip
     import json
 
     write_text_atomic(out / "best.json", json.dumps(res, indent=2) + "\n")
@@ -307,9 +342,10 @@ def _load_sampler(path: Path, seed: int) -> Any:
     return saved["sampler"]
 
 
-def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+def append_trial_rows(path: Path, rows: Sequence[Mapping[str, Any]],
+                      fields: Sequence[str] = TRIAL_FIELDS) -> None:  # fmt: skip
     """Add per-packing trial rows to the CSV (same trial and packing: replaced)."""
-    append_table_rows(path, rows, TRIAL_FIELDS,
+    append_table_rows(path, rows, fields,
                       lambda r: (str(r["trial"]), str(r.get("packing_fraction") or ""),
                                  str(r["packing"])))  # fmt: skip
 

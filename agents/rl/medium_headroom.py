@@ -111,7 +111,8 @@ def reference_schedules() -> list[tuple[str, str, Any]]:
             ("sinusoid_100", "sinusoid", Schedule.paper_sinusoid(100.0))]  # fmt: skip
 
 
-def _key(row: Mapping[str, Any]) -> tuple[str, ...]:
+def row_key(row: Mapping[str, Any]) -> tuple[str, ...]:
+    """An episode row's key: (policy, packing fraction, packing)."""
     return (str(row["policy"]), f"{float(row['packing_fraction']):g}", str(int(row["packing"])))
 
 
@@ -120,7 +121,7 @@ def evaluate(out: str | Path, *, packings: Sequence[int] = VALIDATION,
     """Replay the tuned and reference schedules under each packing fraction on ``packings``;
     rows appended to ``csv`` (resumed by key). Returns the number of new rows."""
     entries = [(p, "schedule", s) for p, s in tuned_schedules(out)] + reference_schedules()
-    have = {_key(r) for r in read_rows(csv)}
+    have = {row_key(r) for r in read_rows(csv)}
     new = 0
     for phi in conditions():
         for policy, family, sched in entries:
@@ -130,7 +131,7 @@ def evaluate(out: str | Path, *, packings: Sequence[int] = VALIDATION,
             summaries = run_schedules([sched] * len(todo), todo, {"packing_fraction": phi})
             rows = [{**episode_row(policy, family, sched, s), "packing_fraction": phi}
                     for s in summaries]  # fmt: skip
-            append_rows(csv, rows, FIELDS, _key)
+            append_rows(csv, rows, FIELDS, row_key)
             new += len(rows)
             if verbose:
                 mean = float(np.mean([r["return"] for r in rows]))
