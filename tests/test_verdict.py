@@ -130,3 +130,20 @@ def test_the_demo_prints_the_rule_line(tmp_path, capsys, monkeypatch, quick_prot
     demo.main(["--time", "0.001", "--out", str(tmp_path / "out")])
     out = capsys.readouterr().out.splitlines()
     assert V.rule_line("coulomb") in out
+
+
+def test_the_long_hold_windows_say_when_a_held_packing_broke_out() -> None:
+    win = [{"packing_fraction": 0.8, "seed": 0, "time_cap": 10.0, "outcome": "reached_target",
+            "first_breakout_time": 3.63, "delta_t": 4.2},
+           {"packing_fraction": 0.8, "seed": 2, "time_cap": 10.0, "outcome": "time_cap",
+            "first_breakout_time": float("nan"), "delta_t": 10.0},
+           {"packing_fraction": 0.805, "seed": 0, "time_cap": 10.0, "outcome": "reached_target",
+            "first_breakout_time": 0.1, "delta_t": 0.93}]  # fmt: skip
+    text = V._long_hold_text(win)
+    assert "0.8 (packing 0): first breakout at 3.6 s, x_f at 4.2 s" in text
+    assert "0.8 (packing 2): no breakout;" in text
+    assert "1 of 3 held past 1 s" in text
+    assert "held past" not in V._long_hold_text(win[1:])  # no late breakout, no such claim
+    # the committed windows are read from their run files
+    got = V.long_hold_windows(ROOT / "docs")
+    assert got and all(w["time_cap"] >= 10.0 for w in got)

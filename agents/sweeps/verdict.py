@@ -6,8 +6,9 @@ rule, generated from the committed run tables.
 Reads ``DOCS/reproduction_summary.csv`` (the first reproduction, ``coulomb``),
 ``DOCS/basal_study_summary.csv`` (``coulomb``, ``stop``, ``stop_end_of_step``),
 ``DOCS/basal_bd_runs.csv`` (``coulomb_before_drive``), ``DOCS/basal_pair_runs.csv`` when present
-(a rule per body kind) and the newest checkpoint of the long ``stop`` window under
-``DOCS/long_runs/stop_0807/``. One column per rule (or grain / intruder pairing) that has runs.
+(a rule per body kind), the newest checkpoint of the long ``stop`` window under
+``DOCS/long_runs/stop_0807/`` and the run files of the long ``coulomb_before_drive`` windows
+(``DOCS/long_runs/cbd_*/run.h5``). One column per rule (or grain / intruder pairing) that has runs.
 Each cell gives the measured numbers: a value alone is one packing; ``m [lo, hi]`` is the mean and
 its 95% Student-t interval over packings (:mod:`agents.common.stats`); runs whose values agree to
 round-off are one deterministic value, "(n packings, identical)". Where the rule itself fixes the
@@ -76,6 +77,8 @@ DT = 3.2e-6  # s, the paper's time step
 TRANSIT = 0.32  # m, x_f - x_i in the paper's box
 LOW, HIGH = 0.76, 0.807  # the paper's two showcase packing fractions (its Figs. 3, 5, 7, 8)
 LONG_STOP = Path("long_runs") / "stop_0807"
+#: The long `coulomb_before_drive` windows (docs/long_runs.md): one run file per folder.
+LONG_HOLD = "long_runs/cbd_*/run.h5"
 #: The time-step checks (0.5 s at phi = 0.76): in a column only when it has no other runs.
 DT_CHECKS = ("dt_full", "dt_half", "bd_dt_half")
 
@@ -260,6 +263,45 @@ def long_stop_window(docs: str | Path) -> dict[str, float] | None:
     }  # fmt: skip
 
 
+def long_hold_windows(docs: str | Path) -> list[dict[str, Any]]:
+    """The long `coulomb_before_drive` windows (docs/long_runs.md), one dict per run file:
+    packing fraction, seed, time cap, first breakout time (nan: none), outcome and duration."""
+    from .run import load_run
+
+    out = []
+    for path in sorted(glob.glob(str(Path(docs) / LONG_HOLD))):
+        run = load_run(path)
+        a, m = run["attrs"], run["metrics"]
+        if a.get("basal_rule") != "coulomb_before_drive" or a.get("intruder_basal_rule") not in (
+                None, "coulomb_before_drive"):  # fmt: skip
+            continue
+        out.append({"packing_fraction": float(a["packing_fraction"]), "seed": int(a["seed"]),
+                    "time_cap": float(a["time_cap"]), "outcome": str(a["outcome"]),
+                    "first_breakout_time": float(m["first_breakout_time"]),
+                    "delta_t": float(m["delta_t"])})  # fmt: skip
+    return sorted(out, key=lambda w: (w["packing_fraction"], w["seed"]))
+
+
+def _long_hold_text(windows: Sequence[Mapping[str, Any]]) -> str:
+    """One phrase for the long windows: when each broke out and whether it reached x_f."""
+    parts = []
+    for w in windows:
+        tb = w["first_breakout_time"]
+        text = (f"{w['packing_fraction']:g} (packing {w['seed']}): "
+                + (f"first breakout at {_g(tb)} s" if math.isfinite(tb) else "no breakout"))
+        if w["outcome"] == "reached_target":
+            text += f", x_f at {_g(w['delta_t'])} s"
+        parts.append(text)
+    caps = sorted({w["time_cap"] for w in windows})
+    text = (f"{'/'.join(f'{c:g}' for c in caps)} s windows from rest, omega 20 "
+            f"(docs/long_runs.md): " + "; ".join(parts))
+    late = [w for w in windows if w["first_breakout_time"] > 1.0]  # nan compares False
+    if late:
+        text += (f" ({len(late)} of {len(windows)} held past 1 s and then broke out: a 1 s "
+                 "window's 'held' can be a delay)")  # fmt: skip
+    return text
+
+
 def held_creep_x(F0: float, omega: float, time_cap: float, dt: float = DT) -> float:
     """The x-speed of an intruder held at every step under `coulomb_before_drive` and moved from
     rest by the drive alone: (1/T) sum over steps of |F0 cos(omega t_k)| dt^2 / m."""
@@ -359,6 +401,8 @@ def f2(col, rows, ctx) -> str:
     if col[1] == "coulomb_before_drive" and _held(low):
         parts.append("the slow side is the held creep, so the ratio scales as 1/dt, "
                      "by construction")
+    if col == ("coulomb_before_drive", "coulomb_before_drive") and ctx.get("long_hold"):
+        parts.append(_long_hold_text(ctx["long_hold"]))
     return _join(parts)
 
 
@@ -600,6 +644,7 @@ def context(docs: str | Path, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
     ctx: dict[str, Any] = {
         "stop_creep_x": creep["creep_x"], "F_leave": creep["F_leave"], "omega_0": omega_0("paper"),
         "long": long_stop_window(docs),
+        "long_hold": long_hold_windows(docs),
         # from the run files, one packing per run (the study's text in docs/reproduction.md)
         "coulomb_bursts": "CV of |V| 0.30 at 0.807 against 0.15 at 0.76 (omega 20, 0.4 s, "
                           "from the series): more intermittent at high phi, never at rest",
