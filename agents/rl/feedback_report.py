@@ -236,8 +236,8 @@ def _fmt_ci(m: float, half: float, nd: int = 3) -> str:
 
 
 def _unknown_medium_section(docs: Path) -> list[str]:
-    """The headroom of the unknown-medium task, from its episodes CSV beside the report (none
-    if that file is absent)."""
+    """The unknown-medium task: its headroom, the oracle and the closed-loop rule, from the
+    episodes CSVs beside the report (nothing for a file that is absent)."""
     from .medium_headroom import conditions, headroom
 
     path = docs / "unknown_medium_headroom_episodes.csv"
@@ -248,7 +248,7 @@ def _unknown_medium_section(docs: Path) -> list[str]:
     pooled = h["mixture (pooled)"]
     per = "; ".join(f"{k} {_pm(v['gain'], v['half'])}" for k, v in h.items()
                     if k != "mixture (pooled)")  # fmt: skip
-    return ["", "## On the unknown-medium task", "", *_wrap(
+    lines = ["", "## On the unknown-medium task", "", *_wrap(
         "`GranularIntruderUnknownMedium-v0` draws the packing fraction per episode (0.79, 0.80, "
         "0.805) without telling the policy, so that an open loop cannot be tuned to the medium. "
         "Its headroom, measured before any oracle or training: a schedule tuned for the "
@@ -256,9 +256,79 @@ def _unknown_medium_section(docs: Path) -> list[str]:
         f"{_pm(pooled['gain'], pooled['half'])} over one schedule tuned on the mixture with "
         f"the same search budget ({pooled['n']} paired validation episodes; per medium: "
         f"{per}). Details, every schedule in every medium and the searches: "
-        "[unknown_medium_headroom.md](unknown_medium_headroom.md). The oracle of this page on "
-        "that task (`python -m agents.rl.feedback_value run --task unknown_medium`, the bar "
-        "being the mixture's schedule) is the next measurement.", "")]
+        "[unknown_medium_headroom.md](unknown_medium_headroom.md).", "")]
+    lines += _unknown_medium_oracle(docs / "feedback_value_unknown_medium_episodes.csv", rows)
+    lines += _unknown_medium_rule(rows)
+    return lines
+
+
+def _unknown_medium_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]]) -> list[str]:
+    """The oracle on the unknown-medium task against the mixture's schedule (its bar)."""
+    if not path.exists():
+        return []
+    rows = read_csv(path)
+    oracles = [p for p in dict.fromkeys(r["policy"] for r in rows) if p.startswith("oracle_r")]
+    main = [p for p in oracles if not p.startswith("oracle_null")]
+    if not main:
+        return []
+    p = main[0]
+    null = null_of(p)
+    g = paired_gains(rows, p)
+    gn = paired_gains(rows, null) if null != p else {}
+    net = paired_gains(rows, p, null) if gn else {}
+    gm, gh, n = mean_ci(list(g.values()))
+    medium = {int(r["packing"]): float(r["packing_fraction"]) for r in rows if r["policy"] == BAR}
+    counts = ", ".join(f"{sum(1 for k in g if medium.get(k) == phi)} at {phi:g}"
+                       for phi in sorted(set(medium.values())))  # fmt: skip
+    text = (f"**The oracle on this task.** `{p}` (the rule of the oracle above), with the "
+            "mixture's schedule as the bar (`tuned_best` in "
+            "`docs/feedback_value_unknown_medium_episodes.csv`), on "
+            f"{n} validation packings, each in the medium that `reset(seed=k)` draws ({counts}):"
+            f" gain over the bar {_fmt_ci(gm, gh)}")  # fmt: skip
+    if gn:
+        nm, nh, _ = mean_ci(list(gn.values()))
+        em, eh, en = mean_ci(list(net.values()))
+        text += (f"; its null control `{null}` (the same branching, the candidate kept at "
+                 f"random) {_fmt_ci(nm, nh)}; the oracle net of its null {_fmt_ci(em, eh)} "
+                 f"({en} pairs)")  # fmt: skip
+    text += "."
+    ref = {(float(r["packing_fraction"]), int(r["packing"])): float(r["return"])
+           for r in headroom_rows if r["policy"] == "tuned_mixture"}  # fmt: skip
+    bar = {(medium[int(r["packing"])], int(r["packing"])): float(r["return"])
+           for r in rows if r["policy"] == BAR}  # fmt: skip
+    common = [k for k in bar if k in ref]
+    if common:
+        dev = max(abs(bar[k] - ref[k]) for k in common)
+        text += (f" The bar's episodes equal the headroom study's `tuned_mixture` episodes in "
+                 f"the same medium to {dev:.1e} in return ({len(common)} shared).")  # fmt: skip
+    return [*_wrap(text, ""), ""]
+
+
+def _unknown_medium_rule(rows: Sequence[Mapping[str, str]]) -> list[str]:
+    """The wider open loop and the closed-loop rule against the robust open loop."""
+    from .medium_bars import gain_over_robust
+
+    texts = {
+        "harmonics": "**A wider open loop** (`harmonics` in `agents.rl.medium_bars`: a bias "
+                     "and three harmonics of one frequency, seven parameters)",
+        "feedback_rule": "**A closed-loop rule with six gains** (`feedback_rule` in "
+                         "`agents.rl.medium_bars`: the triangle wave plus a swing boost when "
+                         "the intruder slows and a steer by the load imbalance of its two "
+                         "flanks; its zero gains are the open loop)",
+    }
+    lines: list[str] = []
+    for bar, head in texts.items():
+        if not any(r["policy"] == bar for r in rows):
+            continue
+        g = gain_over_robust(rows, bar)
+        m, h, n = g.pop("pooled")
+        per = "; ".join(f"{phi} {_fmt_ci(*v[:2])}" for phi, v in g.items())
+        text = (f"{head}, tuned by the same CMA-ES search on the mixture, started from the "
+                f"robust schedule: its paired gain over the robust schedule is {_fmt_ci(m, h)} "
+                f"({n} validation episodes; per medium: {per}); its parameters: "
+                f"`docs/unknown_medium_search/{bar}/best.json`.")  # fmt: skip
+        lines += [*_wrap(text, ""), ""]
+    return lines
 
 
 def _pm(m: float, h: float) -> str:

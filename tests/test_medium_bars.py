@@ -1,6 +1,7 @@
-"""The closed-loop bar (agents.rl.feedback_rule): its law checked by hand on observations, the
-zero-gain rule playing exactly the open-loop triangle's episodes, the box map, and the
-leaderboard's search running on it (resumable trials of the six gains)."""
+"""The bars of the unknown-medium task (agents.rl.medium_bars): the closed-loop rule's law checked
+by hand on observations, the zero-gain rule playing exactly the open-loop triangle's episodes, the
+harmonic schedule against the triangle's Fourier series, the box maps, and the leaderboard's
+search running on each bar (resumable trials)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import numpy as np
 import pytest
 
 from agents.common.outputs import read_rows
-from agents.rl import feedback_rule as fr
 from agents.rl import leaderboard as lb
+from agents.rl import medium_bars as mb
 from undulate_env import Schedule
 
 FAST = {"max_episode_steps": 3}
@@ -27,7 +28,7 @@ def _obs(vx: float, up: float, down: float, n: int = 15) -> np.ndarray:
 
 
 def test_the_law_by_hand():
-    rule = fr.FeedbackRule(omega=100.0, amplitude=0.3, bias=0.05, swing_boost=0.4,
+    rule = mb.FeedbackRule(omega=100.0, amplitude=0.3, bias=0.05, swing_boost=0.4,
                            slow_speed=0.04, lateral_gain=-0.2)  # fmt: skip
     dt = 0.002
     for k, vx, up, down in ((0, 0.0, 1.0, 3.0), (7, 0.01, 2.0, 0.0), (30, 0.08, 1.0, 1.0)):
@@ -46,14 +47,14 @@ def test_the_law_by_hand():
 
 def test_gains_out_of_the_box_are_refused_by_name():
     with pytest.raises(ValueError, match="slow_speed"):
-        fr.FeedbackRule(omega=100.0, amplitude=0.3, slow_speed=0.0)
+        mb.FeedbackRule(omega=100.0, amplitude=0.3, slow_speed=0.0)
     with pytest.raises(ValueError, match="lateral_gain"):
-        fr.FeedbackRule(omega=100.0, amplitude=0.3, lateral_gain=float("nan"))
+        mb.FeedbackRule(omega=100.0, amplitude=0.3, lateral_gain=float("nan"))
 
 
 def test_the_box_map_round_trips_a_triangle_with_zero_gains():
     s = Schedule(omega=403.3, amplitude=0.4468, bias=0.0018, waveform="triangle")
-    rule = fr.rule_from_params(fr.params_of_schedule(s))
+    rule = mb.rule_from_params(mb.BARS["feedback_rule"].start(s.omega, s.amplitude, s.bias))
     assert rule.omega == pytest.approx(s.omega) and rule.amplitude == pytest.approx(s.amplitude)
     assert rule.bias == pytest.approx(s.bias, abs=1e-12)
     assert rule.swing_boost == 0.0 and rule.lateral_gain == pytest.approx(0.0, abs=1e-12)
@@ -61,36 +62,58 @@ def test_the_box_map_round_trips_a_triangle_with_zero_gains():
 
 def test_with_zero_gains_the_rule_plays_the_open_loop_triangle_exactly():
     s = Schedule(omega=300.0, amplitude=0.45, bias=0.0, waveform="triangle")
-    rule = fr.FeedbackRule(omega=300.0, amplitude=0.45)
+    rule = mb.FeedbackRule(omega=300.0, amplitude=0.45)
     kw = {**FAST, "max_episode_steps": 12}
     a = lb.run_schedules([s, s], [0, 1], kw)
-    b = fr.play_rule(rule, [0, 1], kw)
+    b = mb.play_rule(rule, [0, 1], kw)
     assert [x["return"] for x in a] == [y["return"] for y in b]
     # a live boost changes the episode (the observation is read)
-    c = fr.play_rule(fr.FeedbackRule(omega=300.0, amplitude=0.45, swing_boost=1.0,
+    c = mb.play_rule(mb.FeedbackRule(omega=300.0, amplitude=0.45, swing_boost=1.0,
                                      slow_speed=0.2), [0, 1], kw)  # fmt: skip
     assert [x["return"] for x in a] != [y["return"] for y in c]
 
 
-def test_the_search_tunes_the_six_gains_over_the_media_and_resumes(tmp_path):
-    out = tmp_path / "rule"
-    conds = fr.task_conditions()[:2]
+@pytest.mark.parametrize("bar", sorted(mb.BARS))
+def test_the_search_tunes_a_bar_over_the_media_and_resumes(tmp_path, bar):
+    out = tmp_path / bar
+    conds = mb.task_conditions()[:2]
+    b = mb.BARS[bar]
     kw = {"packings": [0], "workers": 0, "env_kwargs": FAST, "verbose": False,
-          "conditions": conds, "family": fr.RULE_FAMILY}  # fmt: skip
+          "conditions": conds, "family": b.family}  # fmt: skip
     lb.tune(out, trials=2, **kw)
     best = lb.tune(out, trials=3, **kw)
     rows = read_rows(out / "trials.csv")
     assert sorted({int(r["trial"]) for r in rows}) == [0, 1, 2] and len(rows) == 3 * len(conds)
-    assert {f"u_{g}" for g in fr.RULE_BOUNDS} <= set(rows[0])
-    assert set(best["schedule"]) >= set(fr.RULE_BOUNDS)
-    fr.FeedbackRule.from_dict(best["schedule"])  # the best is a valid rule
+    assert set(b.family.x0) <= set(rows[0])
+    b.kind.from_dict(best["schedule"])  # the best is a valid member of the family
     with pytest.raises(ValueError, match="x0"):
         lb.tune(tmp_path / "bad", trials=1, x0={"u_omega": 0.5}, **kw)
 
 
-def test_evaluate_refuses_the_test_packings(tmp_path):
+def test_the_harmonics_start_at_the_triangles_fourier_series():
+    tri = Schedule(omega=300.0, amplitude=0.45, bias=0.02, waveform="triangle")
+    h = mb.HarmonicSchedule.of_triangle(300.0, 0.45, 0.02)
+    t = np.linspace(0.0, 2 * math.pi / 300.0, 401)
+    # the series cut after the third harmonic misses (8/pi^2) sum_{n >= 5, odd} 1/n^2 of A,
+    # 1 - (8/pi^2)(1 + 1/9) = 0.0994, at the peaks
+    err = np.max(np.abs(h.angle(t) - tri.angle(t)))
+    assert err == pytest.approx((1 - 8 / math.pi**2 * (1 + 1 / 9)) * 0.45, rel=1e-3)
+    back = mb.harmonics_from_params(mb.params_of_harmonics(h))
+    for name in mb.HARMONIC_BOUNDS:
+        assert getattr(back, name) == pytest.approx(getattr(h, name), abs=1e-12)
+    # played in the env, a harmonic schedule is its angle at each interval's midpoint
+    kw = {**FAST, "max_episode_steps": 6}
+    a = mb.play_harmonics(h, [0], kw)[0]["return"]
+    assert math.isfinite(a)
+    with pytest.raises(ValueError, match="a2"):
+        mb.HarmonicSchedule(omega=300.0, a2=2.0)
+
+
+def test_evaluate_refuses_the_test_packings_and_unknown_bars(tmp_path):
     with pytest.raises(ValueError, match="100-163"):
-        fr.evaluate(tmp_path, packings=[8, 100], csv=tmp_path / "e.csv")
+        mb.evaluate("feedback_rule", tmp_path, packings=[8, 100], csv=tmp_path / "e.csv")
+    with pytest.raises(ValueError, match="bar"):
+        mb.evaluate("bogus", tmp_path, csv=tmp_path / "e.csv")
 
 
 def test_the_gain_pairs_rows_by_medium_and_packing():
@@ -99,9 +122,9 @@ def test_the_gain_pairs_rows_by_medium_and_packing():
         for k in range(8, 12):
             rows.append({"policy": "tuned_mixture", "packing_fraction": phi, "packing": k,
                          "return": 0.3 + 0.01 * k})  # fmt: skip
-            rows.append({"policy": fr.POLICY, "packing_fraction": phi, "packing": k,
+            rows.append({"policy": "feedback_rule", "packing_fraction": phi, "packing": k,
                          "return": 0.3 + 0.01 * k + (0.02 if phi == 0.79 else 0.0)})  # fmt: skip
-    g = fr.gain_over_bar(rows)
+    g = mb.gain_over_robust(rows, "feedback_rule")
     assert g["0.79"][0] == pytest.approx(0.02) and g["0.79"][2] == 4
     assert g["0.8"][0] == pytest.approx(0.0, abs=1e-12)
     assert g["pooled"][0] == pytest.approx(0.02 / 3) and g["pooled"][2] == 12

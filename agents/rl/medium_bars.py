@@ -1,0 +1,405 @@
+"""Bars a learner must clear on the unknown-medium task: a wider open loop and a closed-loop rule.
+
+    python -m agents.rl.medium_bars search --bar feedback_rule [--trials 24] [--start BEST.json]
+    python -m agents.rl.medium_bars evaluate --bar feedback_rule
+    python -m agents.rl.medium_bars report
+
+On ``GranularIntruderUnknownMedium-v0`` the robust open loop (one schedule tuned on the mixture
+of media, :mod:`agents.rl.medium_headroom`) is not the only thing a learner has to beat. Two
+further bars, each a small family tuned with the leaderboard's CMA-ES search
+(:func:`agents.rl.leaderboard.tune`) on the training packings under every packing fraction of
+the task, the same design and budget as the robust open loop's search, started from that
+search's best schedule:
+
+* ``harmonics`` (:class:`HarmonicSchedule`, seven parameters): a wider open loop, the force
+  direction as a bias plus three harmonics,
+
+      theta(t) = clip(bias + a1 sin(omega t) + a2 sin(2 omega t + p2) + a3 sin(3 omega t + p3)),
+
+  clipped to [-pi/2, pi/2]. Its start is the triangle's Fourier series cut after the third
+  harmonic (a1 = 8A/pi^2, a3 = a1/9, p3 = pi).
+* ``feedback_rule`` (:class:`FeedbackRule`, six gains): a closed loop that reads the
+  observation,
+
+      theta_k = clip(bias + lateral_gain L_k + A_k w(omega t_k), -pi/2, pi/2),
+      A_k = clip(amplitude + swing_boost max(0, 1 - v_x / slow_speed), 0, pi/2),
+      L_k = (S_+ - S_-) / (S_+ + S_- + 1e-9),
+
+  with w the triangle wave, t_k the midpoint of control interval k, v_x the intruder's observed
+  velocity along x, and S_+ and S_- the observed grain-grain contact forces in the three sectors
+  on the +y and the -y side of the intruder (sectors 1-3 and 5-7 of the eight; 0 is ahead). The
+  swing grows when the intruder slows ("push straight while moving, swing hard when stuck"); the
+  lateral term steers by the imbalance of the load on the two flanks (its sign is tuned). With
+  ``swing_boost = lateral_gain = 0`` the rule is the open-loop triangle, so the family contains
+  the robust open loop.
+
+``evaluate`` replays a bar's best on the validation packings under each packing fraction; its
+rows go to the headroom study's episodes CSV (policy = the bar's name, keyed like that study's
+rows, so the two pair by medium and packing), and ``report`` prints each bar's paired gain over
+the robust open loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..common.outputs import append_rows, read_rows
+from .leaderboard import SearchFamily, episode_row, run_episodes, tune
+
+ROOT = Path(__file__).resolve().parents[2]
+SEARCH_ROOT = ROOT / "docs" / "unknown_medium_search"
+EPISODES_CSV = ROOT / "docs" / "unknown_medium_headroom_episodes.csv"
+ROBUST = "tuned_mixture"  # the robust open loop's rows in the headroom study
+TRAIN_PACKINGS = (0, 1, 2, 3)
+VALIDATION = tuple(range(8, 24))
+HALF_PI = 0.5 * math.pi
+
+
+def _from_box(u: float, lo: float, hi: float, log: bool = False) -> float:
+    u = min(max(float(u), 0.0), 1.0)
+    if log:
+        return math.exp(math.log(lo) + u * (math.log(hi) - math.log(lo)))
+    return lo + u * (hi - lo)
+
+
+def _to_box(v: float, lo: float, hi: float, log: bool = False) -> float:
+    u = ((math.log(v) - math.log(lo)) / (math.log(hi) - math.log(lo)) if log
+         else (v - lo) / (hi - lo))  # fmt: skip
+    return float(min(max(u, 0.0), 1.0))
+
+
+def _check_box(obj: Any, bounds: Mapping[str, tuple[float, float]]) -> None:
+    for name, (lo, hi) in bounds.items():
+        v = float(getattr(obj, name))
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise ValueError(f"{name} = {v!r}: must be a finite number in [{lo:g}, {hi:g}]")
+
+
+# ------------------------------------------------------------------------------ harmonics
+#: The harmonic family's box (omega on a log scale; phases in rad).
+HARMONIC_BOUNDS = {
+    "omega": (40.0, 500.0),
+    "bias": (-math.pi / 6.0, math.pi / 6.0),
+    "a1": (0.0, HALF_PI),
+    "a2": (0.0, math.pi / 4.0),
+    "p2": (0.0, 2.0 * math.pi),
+    "a3": (0.0, math.pi / 4.0),
+    "p3": (0.0, 2.0 * math.pi),
+}
+
+
+@dataclass(frozen=True)
+class HarmonicSchedule:
+    """theta(t) = clip(bias + a1 sin(w t) + a2 sin(2 w t + p2) + a3 sin(3 w t + p3)); rad."""
+
+    omega: float
+    bias: float = 0.0
+    a1: float = 0.0
+    a2: float = 0.0
+    p2: float = 0.0
+    a3: float = 0.0
+    p3: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_box(self, HARMONIC_BOUNDS)
+
+    # the leaderboard's episode rows read these four
+    waveform = "harmonics"
+
+    @property
+    def amplitude(self) -> float:
+        return self.a1
+
+    def angle(self, t: float | np.ndarray) -> np.ndarray:
+        """theta (rad) at times t."""
+        wt = self.omega * np.asarray(t, dtype=np.float64)
+        th = (self.bias + self.a1 * np.sin(wt) + self.a2 * np.sin(2 * wt + self.p2)
+              + self.a3 * np.sin(3 * wt + self.p3))  # fmt: skip
+        return np.clip(th, -HALF_PI, HALF_PI)
+
+    @classmethod
+    def of_triangle(cls, omega: float, amplitude: float, bias: float = 0.0) -> HarmonicSchedule:
+        """The triangle wave's Fourier series cut after its third harmonic."""
+        a1 = 8.0 * amplitude / math.pi**2
+        return cls(omega=omega, bias=bias, a1=a1, a3=a1 / 9.0, p3=math.pi)
+
+    def label(self) -> str:
+        return (f"harmonics_w{self.omega:.4g}_b{math.degrees(self.bias):.3g}"
+                f"_a{math.degrees(self.a1):.3g}/{math.degrees(self.a2):.3g}"
+                f"/{math.degrees(self.a3):.3g}")  # fmt: skip
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> HarmonicSchedule:
+        return cls(**{k: d[k] for k in HARMONIC_BOUNDS if k in d})
+
+
+def harmonics_from_params(params: Mapping[str, float]) -> HarmonicSchedule:
+    """The schedule at ``u_<name>`` in [0, 1] (clipped) for every name of the box."""
+    return HarmonicSchedule(**{n: _from_box(params[f"u_{n}"], lo, hi, n == "omega")
+                               for n, (lo, hi) in HARMONIC_BOUNDS.items()})  # fmt: skip
+
+
+def params_of_harmonics(s: HarmonicSchedule) -> dict[str, float]:
+    return {f"u_{n}": _to_box(getattr(s, n), lo, hi, n == "omega")
+            for n, (lo, hi) in HARMONIC_BOUNDS.items()}  # fmt: skip
+
+
+def play_harmonics(s: HarmonicSchedule, packings: list[int],
+                   env_kwargs: dict[str, Any]) -> list[dict[str, Any]]:  # fmt: skip
+    """One episode of ``s`` on each of ``packings``, sampled at each interval's midpoint."""
+
+    def actions(task, k: int, obs: np.ndarray) -> np.ndarray:
+        _need_angle(task)
+        th = s.angle((k + 0.5) * task.control_interval)
+        return np.full((len(obs), 1), th / HALF_PI, dtype=np.float32)
+
+    return run_episodes(actions, packings, env_kwargs)
+
+
+# ------------------------------------------------------------------------------ feedback rule
+#: The rule's box (omega and slow_speed on a log scale).
+RULE_BOUNDS = {
+    "omega": (40.0, 500.0),  # rad/s, as the schedules' box
+    "amplitude": (0.0, HALF_PI),
+    "bias": (-math.pi / 6.0, math.pi / 6.0),
+    "swing_boost": (0.0, HALF_PI),
+    "slow_speed": (0.005, 0.2),  # m/s
+    "lateral_gain": (-math.pi / 6.0, math.pi / 6.0),
+}
+RULE_LOG = ("omega", "slow_speed")
+#: The flank sectors of the observation's eight (sector 0 centred on +x, counter-clockwise).
+UPPER_SECTORS = (1, 2, 3)
+LOWER_SECTORS = (5, 6, 7)
+
+
+@dataclass(frozen=True)
+class FeedbackRule:
+    """The rule of the module docstring; angles in rad, omega in rad/s, slow_speed in m/s."""
+
+    omega: float
+    amplitude: float
+    bias: float = 0.0
+    swing_boost: float = 0.0
+    slow_speed: float = 0.05
+    lateral_gain: float = 0.0
+    waveform: str = "triangle"  # read by the leaderboard's episode rows
+
+    def __post_init__(self) -> None:
+        _check_box(self, RULE_BOUNDS)
+
+    def angles(self, k: int, obs: np.ndarray, control_interval: float,
+               velocity_scale: float, offset: int = 0) -> np.ndarray:  # fmt: skip
+        """theta (rad) for control interval k of every env, from their observations (rows of
+        the ``"angle"`` mode's observation; ``offset`` 1 when x is part of it)."""
+        from undulate_env.schedules import waveform_value
+
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        vx = obs[:, offset + 1] * velocity_scale
+        sectors = obs[:, offset + 7 : offset + 15]
+        up = sectors[:, list(UPPER_SECTORS)].sum(axis=1)
+        down = sectors[:, list(LOWER_SECTORS)].sum(axis=1)
+        lateral = (up - down) / (up + down + 1e-9)
+        slow = np.maximum(0.0, 1.0 - vx / self.slow_speed)
+        swing = np.clip(self.amplitude + self.swing_boost * slow, 0.0, HALF_PI)
+        w = waveform_value(self.waveform, self.omega * (k + 0.5) * control_interval)
+        return np.clip(self.bias + self.lateral_gain * lateral + swing * w, -HALF_PI, HALF_PI)
+
+    def label(self) -> str:
+        return (f"rule_w{self.omega:.4g}_A{math.degrees(self.amplitude):.3g}"
+                f"_b{math.degrees(self.bias):.3g}_boost{math.degrees(self.swing_boost):.3g}"
+                f"_v{self.slow_speed:.3g}_lat{math.degrees(self.lateral_gain):.3g}")  # fmt: skip
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> FeedbackRule:
+        return cls(**{k: d[k] for k in (*RULE_BOUNDS, "waveform") if k in d})
+
+
+def rule_from_params(params: Mapping[str, float]) -> FeedbackRule:
+    """The rule at ``u_<gain>`` in [0, 1] (clipped) for every gain of :data:`RULE_BOUNDS`."""
+    return FeedbackRule(**{n: _from_box(params[f"u_{n}"], lo, hi, n in RULE_LOG)
+                           for n, (lo, hi) in RULE_BOUNDS.items()})  # fmt: skip
+
+
+def params_of_rule(rule: FeedbackRule) -> dict[str, float]:
+    return {f"u_{n}": _to_box(getattr(rule, n), lo, hi, n in RULE_LOG)
+            for n, (lo, hi) in RULE_BOUNDS.items()}  # fmt: skip
+
+
+def play_rule(rule: FeedbackRule, packings: list[int],
+              env_kwargs: dict[str, Any]) -> list[dict[str, Any]]:  # fmt: skip
+    """One episode of ``rule`` on each of ``packings`` (one batched vector env); the summaries."""
+
+    def actions(task, k: int, obs: np.ndarray) -> np.ndarray:
+        _need_angle(task)
+        offset = 0 if task.exclude_current_positions_from_observation else 1
+        th = rule.angles(k, obs, task.control_interval, task.velocity_scale, offset)
+        return (th / HALF_PI).astype(np.float32)[:, None]
+
+    return run_episodes(actions, packings, env_kwargs)
+
+
+def _need_angle(task: Any) -> None:
+    if task.action_mode != "angle":
+        raise ValueError(f"action_mode = {task.action_mode!r}: the bars need 'angle'")
+
+
+# ------------------------------------------------------------------------------ the bars
+@dataclass(frozen=True)
+class Bar:
+    """A bar: its search family, its type, and its start from a triangle schedule."""
+
+    family: SearchFamily
+    kind: type
+    start: Any  # (omega, amplitude, bias) of a triangle -> the box point where the search starts
+
+
+def _rule_start(omega: float, amplitude: float, bias: float) -> dict[str, float]:
+    return params_of_rule(FeedbackRule(omega=omega, amplitude=amplitude, bias=bias))
+
+
+def _harmonics_start(omega: float, amplitude: float, bias: float) -> dict[str, float]:
+    return params_of_harmonics(HarmonicSchedule.of_triangle(omega, amplitude, bias))
+
+
+BARS = {
+    "feedback_rule": Bar(
+        SearchFamily(name="feedback_rule", x0=_rule_start(300.0, 0.45, 0.0),
+                     policy=rule_from_params, play=play_rule),
+        FeedbackRule, _rule_start),
+    "harmonics": Bar(
+        SearchFamily(name="harmonics", x0=_harmonics_start(300.0, 0.45, 0.0),
+                     policy=harmonics_from_params, play=play_harmonics),
+        HarmonicSchedule, _harmonics_start),
+}  # fmt: skip
+
+
+def _bar(name: str) -> Bar:
+    if name not in BARS:
+        raise ValueError(f"bar = {name!r}: must be one of {sorted(BARS)}")
+    return BARS[name]
+
+
+def task_conditions() -> list[dict[str, Any]]:
+    """The v1 keywords of each medium of the unknown-medium task (its observation reference)."""
+    from undulate_env import UNKNOWN_MEDIUM_PACKING_FRACTIONS
+    from undulate_env.unknown_medium import PACKING_FRACTION_REFERENCE
+
+    return [{"packing_fraction": float(p), "packing_fraction_reference": PACKING_FRACTION_REFERENCE}
+            for p in UNKNOWN_MEDIUM_PACKING_FRACTIONS]  # fmt: skip
+
+
+def search(bar: str, out: str | Path | None = None, *, trials: int = 24,
+           start: str | Path | None = None, packings: Sequence[int] = TRAIN_PACKINGS,
+           seed: int = 0, verbose: bool = True) -> dict[str, Any]:  # fmt: skip
+    """Tune ``bar`` on the mixture of media (resumable; default folder
+    ``docs/unknown_medium_search/<bar>``); ``start``: a schedule search's ``best.json`` whose
+    triangle is the starting point."""
+    b = _bar(bar)
+    x0 = None
+    if start is not None:
+        from undulate_env.schedules import Schedule
+
+        sched = Schedule.from_dict(json.loads(Path(start).read_text())["schedule"])
+        if sched.waveform != "triangle":
+            raise ValueError(f"{start}: the bars start from a triangle, got {sched.waveform}")
+        x0 = b.start(sched.omega, sched.amplitude, sched.bias)
+    return tune(SEARCH_ROOT / bar if out is None else out, trials=trials, packings=packings,
+                workers=0, seed=seed, verbose=verbose, conditions=task_conditions(),
+                family=b.family, x0=x0)  # fmt: skip
+
+
+def evaluate(bar: str, search_dir: str | Path | None = None, *,
+             packings: Sequence[int] = VALIDATION, csv: str | Path = EPISODES_CSV,
+             verbose: bool = True) -> int:  # fmt: skip
+    """Replay ``bar``'s best under each medium on ``packings`` (resumed by key); the number of
+    episodes played."""
+    from .medium_headroom import FIELDS, row_key
+
+    b = _bar(bar)
+    if any(int(p) >= 100 for p in packings):
+        raise ValueError("packings: 100-163 are the test packings; validation is 8-23")
+    where = Path(SEARCH_ROOT / bar if search_dir is None else search_dir)
+    policy = b.kind.from_dict(json.loads((where / "best.json").read_text())["schedule"])
+    have = {row_key(r) for r in read_rows(csv)}
+    played = 0
+    for cond in task_conditions():
+        phi = cond["packing_fraction"]
+        todo = [int(p) for p in packings if (bar, f"{phi:g}", str(int(p))) not in have]
+        if not todo:
+            continue
+        summaries = b.family.play(policy, todo, cond)
+        rows = [{**episode_row(bar, bar, policy, s), "packing_fraction": phi} for s in summaries]
+        append_rows(csv, rows, FIELDS, row_key)
+        played += len(rows)
+        if verbose:
+            m = np.mean([r["return"] for r in rows])
+            print(f"{bar} phi = {phi:g}: mean return {m:.4f} on {len(rows)} packings", flush=True)
+    return played
+
+
+def gain_over_robust(rows: Sequence[Mapping[str, Any]],
+                     policy: str) -> dict[str, tuple[float, float, int]]:  # fmt: skip
+    """``{medium: (mean, 95% t half-width, pairs)}`` of ``policy``'s paired gain over the
+    robust open loop, per packing fraction and ``"pooled"``."""
+    from .medium_headroom import conditions, paired_gain
+
+    phis = conditions()
+    out = {f"{p:g}": paired_gain(rows, [(policy, p)], [(ROBUST, p)]) for p in phis}
+    out["pooled"] = paired_gain(rows, [(policy, p) for p in phis], [(ROBUST, p) for p in phis])
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m agents.rl.medium_bars",
+                                description=__doc__.split("\n\n")[1].strip())  # fmt: skip
+    sub = p.add_subparsers(dest="cmd", required=True)
+    s = sub.add_parser("search", help="tune a bar on the mixture of media")
+    s.add_argument("--bar", required=True, choices=sorted(BARS))
+    s.add_argument("--out", default=None, help="default docs/unknown_medium_search/<bar>")
+    s.add_argument("--trials", type=int, default=24)
+    s.add_argument("--start", default=None, help="a schedule search's best.json (a triangle)")
+    s.add_argument("--seed", type=int, default=0)
+    e = sub.add_parser("evaluate", help="replay a bar's best on the validation packings")
+    e.add_argument("--bar", required=True, choices=sorted(BARS))
+    e.add_argument("--search", default=None, help="default docs/unknown_medium_search/<bar>")
+    e.add_argument("--csv", default=str(EPISODES_CSV))
+    e.add_argument("--packings", type=int, nargs="+", default=list(VALIDATION))
+    r = sub.add_parser("report", help="each bar's paired gain over the robust open loop")
+    r.add_argument("--csv", default=str(EPISODES_CSV))
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.cmd == "search":
+        best = search(args.bar, args.out, trials=args.trials, start=args.start, seed=args.seed)
+        print(json.dumps(best, indent=2))
+    elif args.cmd == "evaluate":
+        evaluate(args.bar, args.search, packings=args.packings, csv=args.csv)
+    else:
+        rows = read_rows(args.csv)
+        for bar in BARS:
+            if not any(r["policy"] == bar for r in rows):
+                continue
+            for phi, (m, h, n) in gain_over_robust(rows, bar).items():
+                print(f"{bar} {phi:>7}: {m:+.4f} +- {h:.4f} ({n} pairs)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
