@@ -111,3 +111,40 @@ def test_make_vec_steps_a_sync_vector_env_of_mixed_media():
     obs, rew, term, trunc, info = envs.step(np.zeros((2, 1), dtype=np.float32))
     assert np.isfinite(rew).all()
     envs.close()
+
+
+def test_sb3_trains_on_the_task_through_a_vec_env_of_single_envs(tmp_path):
+    """Real SB3 training on the unknown-medium id: the envs are stepped in turn (DummyVecEnv),
+    every episode's summary reaches the training's episode log, and a resume continues."""
+    import csv
+
+    import yaml
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents import cli
+    from undulate_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(2, UNKNOWN_MEDIUM_ENV_ID, max_episode_steps=3, n_packings=2)
+    assert isinstance(venv, DummyVecEnv)
+    venv.seed(0)
+    venv.reset()
+    for _ in range(3):
+        _, _, dones, infos = venv.step(np.zeros((2, 1), dtype=np.float32))
+    assert dones.all() and all("episode_summary" in i for i in infos)  # TimeLimit's last step
+    venv.close()
+    cfg = {"seed": 0, "env_id": UNKNOWN_MEDIUM_ENV_ID, "n_envs": 2, "n_timesteps": 64,
+           "checkpoint_freq": 32, "hyperparameters": {"n_steps": 32, "batch_size": 32,
+                                                      "n_epochs": 1},
+           "policy_kwargs": {"net_arch": [8]},
+           "env_kwargs": {"action_mode": "angle", "n_packings": 2, "max_episode_steps": 8}}
+    path = tmp_path / "um.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = tmp_path / "out"
+    assert cli.main(["train", str(path), "--out", str(out), "--quiet"]) == 0
+    with open(out / "episodes.csv") as f:
+        eps = list(csv.DictReader(f))
+    assert len(eps) == 64 // 8 and {int(e["packing_seed"]) for e in eps} <= {0, 1}
+    cfg["n_timesteps"] = 128
+    path.write_text(yaml.safe_dump(cfg))
+    assert cli.main(["train", str(path), "--out", str(out), "--quiet", "--resume"]) == 0
+    assert yaml.safe_load((out / "config.yaml").read_text())["env_id"] == UNKNOWN_MEDIUM_ENV_ID

@@ -22,6 +22,7 @@ honour ``indices`` for both, and refuse to set a shared attribute for only some 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import gymnasium as gym
@@ -34,6 +35,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
+from .granular_intruder import EpisodeSummary
 from .vector import GranularIntruderVectorEnv
 
 
@@ -233,12 +235,25 @@ class GranularIntruderSB3VecEnv(VecEnv):
         return list(self.venv.render())
 
 
+def _single_env(env_id: str, env_kwargs: dict[str, Any]) -> gym.Env:
+    """One env of ``env_id`` whose every last step carries the episode summary (also when
+    ``gym.make``'s TimeLimit ends it), as the batched env's do."""
+    return EpisodeSummary(gym.make(env_id, **env_kwargs))
+
+
 def make_sb3_vec_env(num_envs: int = 1, env_id: str = "GranularIntruder-v0",
-                     **env_kwargs: Any) -> GranularIntruderSB3VecEnv:  # fmt: skip
-    """``gym.make_vec(env_id, num_envs, ...)`` (episode limit and keyword defaults from the
-    registration; ``"GranularIntruder-v1"`` for the v1 task) wrapped for SB3."""
+                     **env_kwargs: Any) -> VecEnv:  # fmt: skip
+    """The SB3 vector env of ``num_envs`` envs of ``env_id`` (episode limit and keyword
+    defaults from the registration; ``"GranularIntruder-v1"`` for the v1 task): the batched
+    vector env wrapped for SB3 where the id has one, else SB3's ``DummyVecEnv`` of single envs
+    stepped in turn (``GranularIntruderUnknownMedium-v0``, whose media have different grain
+    counts and so cannot share one batch)."""
     import undulate_env  # noqa: F401  (registration)
 
+    if gym.spec(env_id).vector_entry_point is None:
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        return DummyVecEnv([partial(_single_env, env_id, env_kwargs) for _ in range(num_envs)])
     venv = gym.make_vec(
         env_id,
         num_envs=num_envs,

@@ -68,8 +68,9 @@ from .checkpoints import (
 )
 
 #: The registered tasks a config may train on (``env_id``): each brings its keyword defaults and
-#: episode limit (``undulate_env.V1_DEFAULTS``; ``env_kwargs`` override them).
-ENV_IDS = ("GranularIntruder-v0", "GranularIntruder-v1")
+#: episode limit (``undulate_env.V1_DEFAULTS``; ``env_kwargs`` override them). The unknown-medium
+#: task has no batched vector env: its envs are stepped in turn (SB3's ``DummyVecEnv``).
+ENV_IDS = ("GranularIntruder-v0", "GranularIntruder-v1", "GranularIntruderUnknownMedium-v0")
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.yaml"
