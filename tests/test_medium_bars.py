@@ -128,3 +128,46 @@ def test_the_gain_pairs_rows_by_medium_and_packing():
     assert g["0.79"][0] == pytest.approx(0.02) and g["0.79"][2] == 4
     assert g["0.8"][0] == pytest.approx(0.0, abs=1e-12)
     assert g["pooled"][0] == pytest.approx(0.02 / 3) and g["pooled"][2] == 12
+
+
+def test_the_feedback_report_section_pairs_the_oracle_and_the_bars(tmp_path):
+    """The unknown-medium section of docs/feedback_value.md from synthetic CSVs: the oracle's
+    gain over the bar and its null, the bars' gains over the robust open loop."""
+    import csv
+
+    from agents.common.stats import mean_ci
+    from agents.rl import feedback_report as fb
+
+    rng = np.random.default_rng(1)
+    head, oracle = [], []
+    for phi in (0.79, 0.8, 0.805):
+        for k in range(8, 14):
+            base = rng.normal(0.4, 0.05)
+            for pol, shift in (("tuned_mixture", 0.0), (f"tuned_phi_{phi:g}", 0.01),
+                               ("harmonics", 0.003 * k), ("feedback_rule", -0.01)):  # fmt: skip
+                head.append({"policy": pol, "packing_fraction": phi, "packing": k,
+                             "return": base + shift})  # fmt: skip
+    for k in range(8, 14):
+        phi = (0.79, 0.8, 0.805)[k % 3]
+        bar = next(r["return"] for r in head if r["policy"] == "tuned_mixture"
+                   and r["packing_fraction"] == phi and r["packing"] == k)  # fmt: skip
+        for pol, shift in (("tuned_best", 0.0), ("oracle_r50_k3", 0.05 + 0.01 * k),
+                           ("oracle_null_r50_k3", 0.05)):  # fmt: skip
+            oracle.append({"policy": pol, "packing": k, "packing_fraction": phi,
+                           "return": bar + shift})  # fmt: skip
+    for name, rows in (("unknown_medium_headroom_episodes.csv", head),
+                       ("feedback_value_unknown_medium_episodes.csv", oracle)):  # fmt: skip
+        with open(tmp_path / name, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    text = " ".join(fb._unknown_medium_section(tmp_path))
+    gains = [0.05 + 0.01 * k for k in range(8, 14)]
+    m, h, _ = mean_ci(gains)
+    assert f"gain over the bar +{m:.3f} ± {h:.3f}" in text
+    assert "to 0.0e+00 in return (6 shared)" in text  # the bar is the robust schedule's episode
+    m, h, _ = mean_ci([0.01 * k for k in range(8, 14)])
+    assert f"oracle net of its null +{m:.3f} ± {h:.3f} (6 pairs)" in text
+    m, h, _ = mean_ci([0.003 * k for k in range(8, 14)] * 3)
+    assert "wider open loop" in text.lower() and f"is +{m:.3f} ± {h:.3f} (18 validation" in text
+    assert "closed-loop rule with six gains" in text and "is -0.010" in text

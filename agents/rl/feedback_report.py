@@ -256,7 +256,7 @@ def _unknown_medium_section(docs: Path) -> list[str]:
         f"{_pm(pooled['gain'], pooled['half'])} over one schedule tuned on the mixture with "
         f"the same search budget ({pooled['n']} paired validation episodes; per medium: "
         f"{per}). Details, every schedule in every medium and the searches: "
-        "[unknown_medium_headroom.md](unknown_medium_headroom.md).", "")]
+        "[unknown_medium_headroom.md](unknown_medium_headroom.md).", ""), ""]
     lines += _unknown_medium_oracle(docs / "feedback_value_unknown_medium_episodes.csv", rows)
     lines += _unknown_medium_rule(rows)
     return lines
@@ -288,9 +288,12 @@ def _unknown_medium_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]
     if gn:
         nm, nh, _ = mean_ci(list(gn.values()))
         em, eh, en = mean_ci(list(net.values()))
-        text += (f"; its null control `{null}` (the same branching, the candidate kept at "
-                 f"random) {_fmt_ci(nm, nh)}; the oracle net of its null {_fmt_ci(em, eh)} "
-                 f"({en} pairs)")  # fmt: skip
+        text += (f"; its null control `{null}` (the same rollouts among physically identical "
+                 f"candidates) {_fmt_ci(nm, nh)}; the oracle net of its null "
+                 f"{_fmt_ci(em, eh)} ({en} pairs)")  # fmt: skip
+        if math.isfinite(eh) and em - eh <= 0.0 <= em + eh:
+            text += (". The oracle's gain is then what picking the luckiest of its "
+                     "futures gives: its real corrections add nothing measurable to that")
     text += "."
     ref = {(float(r["packing_fraction"]), int(r["packing"])): float(r["return"])
            for r in headroom_rows if r["policy"] == "tuned_mixture"}  # fmt: skip
