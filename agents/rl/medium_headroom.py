@@ -117,13 +117,17 @@ def row_key(row: Mapping[str, Any]) -> tuple[str, ...]:
 
 
 def evaluate(out: str | Path, *, packings: Sequence[int] = VALIDATION,
-             csv: str | Path = EPISODES_CSV, verbose: bool = True) -> int:  # fmt: skip
-    """Replay the tuned and reference schedules under each packing fraction on ``packings``;
-    rows appended to ``csv`` (resumed by key). Returns the number of new rows."""
+             csv: str | Path = EPISODES_CSV, verbose: bool = True,
+             phis: Sequence[float] | None = None) -> int:  # fmt: skip
+    """Replay the tuned and reference schedules under each packing fraction (``phis``, default
+    the task's) on ``packings``; rows appended to ``csv`` (resumed by key). Returns the number
+    of new rows."""
+    if any(int(k) >= 100 for k in packings):
+        raise ValueError("packings: 100-163 are the test packings; validation is 8-23")
     entries = [(p, "schedule", s) for p, s in tuned_schedules(out)] + reference_schedules()
     have = {row_key(r) for r in read_rows(csv)}
     new = 0
-    for phi in conditions():
+    for phi in conditions() if phis is None else [float(p) for p in phis]:
         for policy, family, sched in entries:
             todo = [k for k in packings if (policy, f"{phi:g}", str(int(k))) not in have]
             if not todo:
@@ -294,6 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", type=Path, required=True)
     e.add_argument("--packings", type=int, nargs="+", default=list(VALIDATION))
     e.add_argument("--csv", type=Path, default=EPISODES_CSV)
+    e.add_argument("--phis", type=float, nargs="+", default=None,
+                   help="packing fractions to play (default: the task's)")
     r = sub.add_parser("report", help="write the headroom report from the episodes CSV")
     r.add_argument("--csv", type=Path, default=EPISODES_CSV)
     r.add_argument("--out", type=Path, default=REPORT_MD)
@@ -312,7 +318,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if any(k >= 100 for k in args.packings):
             print("--packings: 100 and above are the test set; validate on 8-99", file=sys.stderr)
             return 2
-        evaluate(args.out, packings=args.packings, csv=args.csv)
+        evaluate(args.out, packings=args.packings, csv=args.csv, phis=args.phis)
         return 0
     report(args.csv, args.out, args.search)
     print(f"wrote {args.out}")
