@@ -55,3 +55,23 @@ def test_the_report_is_written_with_its_figure(tmp_path):
     assert "| mixture (pooled) | +0.125 ± " in text
     with pytest.raises(ValueError, match="no episodes"):
         mh.report(tmp_path / "missing.csv", tmp_path / "r.md", tmp_path, tmp_path / "f.png")
+
+
+def test_the_report_shows_the_bars_paired_with_the_robust_schedule(tmp_path):
+    rows = _rows(np.random.default_rng(2))
+    for r in [r for r in rows if r["policy"] == "tuned_mixture"]:
+        rows.append({**r, "policy": "feedback_rule", "family": "feedback_rule",
+                     "return": r["return"] + 0.004 * (r["packing"] - 8)})  # fmt: skip
+    path = tmp_path / "episodes.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    text = mh.report(path, tmp_path / "report.md", tmp_path / "no-search",
+                     tmp_path / "fig" / "headroom.png")  # fmt: skip
+    d = np.tile(0.004 * np.arange(6), 3)
+    half = stats.t.ppf(0.975, d.size - 1) * stats.sem(d)
+    assert "## Bars a learner must clear" in text
+    assert f"| `feedback_rule` | +{d.mean():.3f} ± {half:.3f} |" in text
+    assert "closed-loop rule on a triangle" in text
+    assert "| `harmonics` |" not in text  # a bar without rows has no row

@@ -218,6 +218,7 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
     ]
     for h in headroom(rows, phis):
         lines.append(f"| {h['medium']} | {_pm(h['gain'], h['half'])} | {h['n']} |")
+    lines += _bars_section(rows, Path(search_dir))
     lines += ["", "## Every schedule in every medium", "",
               "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
               "| policy | schedule | " + " | ".join(f"φ = {p:g}" for p in phis) + " |",
@@ -277,9 +278,51 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
     return text
 
 
+def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[str]:
+    """The further bars (:mod:`agents.rl.medium_bars`) against the robust schedule."""
+    import json
+
+    from .medium_bars import BARS, gain_over_robust
+
+    present = [b for b in BARS if any(r["policy"] == b for r in rows)]
+    if not present:
+        return []
+    lines = ["", "## Bars a learner must clear", "",
+             "Two further families, each tuned by the same CMA-ES search on the mixture "
+             "(training packings 0-3 in every medium) with as many trials as the robust "
+             "schedule's, started from the robust schedule (`python -m agents.rl.medium_bars`): "
+             "`harmonics`, a wider open loop (a bias and three harmonics of one frequency, seven "
+             "parameters), and `feedback_rule`, a closed loop with six gains (the triangle wave "
+             "with a swing boost when the intruder's observed speed falls below a threshold and a "
+             "steer by the load imbalance between its two flanks; with zero gains it is the open "
+             "loop). The gain is paired per medium and packing with `tuned_mixture`.", "",
+             "| bar | gain over `tuned_mixture`, pooled | " +
+             " | ".join(f"φ = {p:g}" for p in conditions()) + " | pairs | search |",
+             "|---|---|" + "---|" * len(conditions()) + "---|---|"]  # fmt: skip
+    for bar in present:
+        g = gain_over_robust(rows, bar)
+        m, h, n = g.pop("pooled")
+        best = search_dir / bar / "best.json"
+        found = ""
+        if best.is_file():
+            b = json.loads(best.read_text())
+            n_trials = len({r["trial"] for r in read_rows(best.parent / "trials.csv")})
+            found = f"{n_trials} trials, best {b['number']} ({b['value']:.4f} training)"
+        lines.append(f"| `{bar}` | {_pm(m, h)} | " + " | ".join(_pm(*v[:2]) for v in g.values())
+                     + f" | {n} | {found} |")  # fmt: skip
+    return lines
+
+
 def _schedule_label(row: Mapping[str, Any]) -> str:
     if row.get("family") == "constant":
         return "constant push"
+    if row.get("family") == "feedback_rule":
+        return (f"closed-loop rule on a triangle, ω = {float(row['omega']):.0f} rad/s, "
+                f"A = {float(row['amplitude_deg']):.1f}° (+ boost), "
+                f"bias = {float(row['bias_deg']):.1f}°")  # fmt: skip
+    if row.get("family") == "harmonics":
+        return (f"bias and 3 harmonics, ω = {float(row['omega']):.0f} rad/s, "
+                f"a1 = {float(row['amplitude_deg']):.1f}°, bias = {float(row['bias_deg']):.1f}°")
     amp, bias = float(row["amplitude_deg"]), float(row["bias_deg"])
     return f"{row['waveform']}, ω = {float(row['omega']):.0f} rad/s, A = {amp:.1f}°, " \
            f"bias = {bias:.1f}°"
