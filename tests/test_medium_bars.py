@@ -171,3 +171,26 @@ def test_the_feedback_report_section_pairs_the_oracle_and_the_bars(tmp_path):
     m, h, _ = mean_ci([0.003 * k for k in range(8, 14)] * 3)
     assert "wider open loop" in text.lower() and f"is +{m:.3f} ± {h:.3f} (18 validation" in text
     assert "closed-loop rule with six gains" in text and "is -0.010" in text
+
+
+def test_the_gains_bar_plays_its_start_first_and_needs_one(tmp_path):
+    """``feedback_gains``: the three gains on the start's open loop; trial 0 is the start
+    itself (zero gains), so its return is the open-loop triangle's."""
+    import json
+
+    s = Schedule(omega=350.0, amplitude=0.4, bias=0.01, waveform="triangle")
+    start = tmp_path / "best.json"
+    start.write_text(json.dumps({"schedule": s.as_dict()}))
+    with pytest.raises(ValueError, match="--start"):
+        mb.search("feedback_gains", tmp_path / "none", trials=1)
+    cond = mb.task_conditions()[1]
+    out = tmp_path / "gains"
+    best = lb.tune(out, trials=2, packings=[0], workers=0, env_kwargs=FAST, verbose=False,
+                   conditions=[cond], family=mb._gains_family(s.omega, s.amplitude, s.bias),
+                   x0=mb._gains_start(s.omega, s.amplitude, s.bias), try_start=True)  # fmt: skip
+    rows = read_rows(out / "trials.csv")
+    first = [r for r in rows if int(r["trial"]) == 0]
+    want = lb.run_schedules([s], [0], {**FAST, **cond})[0]["return"]
+    assert float(first[0]["return"]) == pytest.approx(want, rel=0, abs=0)
+    rule = mb.FeedbackRule.from_dict(best["schedule"])
+    assert (rule.omega, rule.amplitude, rule.bias) == (s.omega, s.amplitude, s.bias)

@@ -318,6 +318,9 @@ def _unknown_medium_rule(rows: Sequence[Mapping[str, str]]) -> list[str]:
                          "`agents.rl.medium_bars`: the triangle wave plus a swing boost when "
                          "the intruder slows and a steer by the load imbalance of its two "
                          "flanks; its zero gains are the open loop)",
+        "feedback_gains": "**The rule's three feedback gains alone** (`feedback_gains`: the "
+                          "swing boost and the flank steer on the robust schedule itself, "
+                          "which is the search's first trial)",
     }
     lines: list[str] = []
     for bar, head in texts.items():

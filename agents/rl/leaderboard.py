@@ -218,6 +218,7 @@ def tune(
     env_kwargs: Mapping[str, Any] | None = None,
     conditions: Sequence[Mapping[str, Any]] | None = None,
     family: SearchFamily = SCHEDULE_FAMILY, x0: Mapping[str, float] | None = None,
+    try_start: bool = False,
 ) -> dict[str, Any]:  # fmt: skip
     """CMA-ES search of a policy family (optuna; default the schedules); resumable. Returns the
     best trial.
@@ -226,7 +227,7 @@ def tune(
     defaults). With ``conditions`` (a list of further env keywords, e.g. one packing fraction
     each) every trial plays each packing under each condition and scores the mean return over
     all of them: the search for one schedule robust to a mixture of media. ``x0`` (default the
-    family's) is where the search starts."""
+    family's) is where the search starts; with ``try_start`` it is also played as trial 0."""
     ekw = dict(env_kwargs or {})
     conds = [dict(c) for c in (conditions or [{}])]
     if not conds:
@@ -252,6 +253,8 @@ def tune(
     started = study.user_attrs.get("seed")
     if started is None:
         study.set_user_attr("seed", int(seed))
+        if try_start:  # the start itself is trial 0, so the best is never below it
+            study.enqueue_trial(x0)
     elif int(started) != int(seed):
         raise ValueError(f"--seed: got {seed}; the search in {out} was started with seed "
                          f"{started} (give that seed to resume it, or a new --out)")  # fmt: skip

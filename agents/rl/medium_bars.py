@@ -33,6 +33,10 @@ search's best schedule:
   ``swing_boost = lateral_gain = 0`` the rule is the open-loop triangle, so the family contains
   the robust open loop.
 
+* ``feedback_gains`` (three gains): the rule's ``swing_boost``, ``slow_speed`` and
+  ``lateral_gain`` alone, on the robust open loop itself, which is the search's trial 0: what
+  the two sensed corrections add to the schedule a learner starts from.
+
 ``evaluate`` replays a bar's best on the validation packings under each packing fraction; its
 rows go to the headroom study's episodes CSV (policy = the bar's name, keyed like that study's
 rows, so the two pair by medium and packing), and ``report`` prints each bar's paired gain over
@@ -266,6 +270,33 @@ class Bar:
     family: SearchFamily
     kind: type
     start: Any  # (omega, amplitude, bias) of a triangle -> the box point where the search starts
+    on_start: bool = False  # the family is built on the start's open loop (it must be given)
+
+
+#: The feedback gains alone: the rule on a fixed open loop.
+GAINS = ("swing_boost", "slow_speed", "lateral_gain")
+
+
+def gains_rule(params: Mapping[str, float], omega: float, amplitude: float,
+               bias: float) -> FeedbackRule:  # fmt: skip
+    """The rule on the open-loop triangle (omega, amplitude, bias) with the gains at
+    ``u_<gain>`` in [0, 1] for the gains of :data:`GAINS`."""
+    return FeedbackRule(omega=omega, amplitude=amplitude, bias=bias,
+                        **{n: _from_box(params[f"u_{n}"], *RULE_BOUNDS[n], n in RULE_LOG)
+                           for n in GAINS})  # fmt: skip
+
+
+def _gains_start(omega: float, amplitude: float, bias: float) -> dict[str, float]:
+    p = params_of_rule(FeedbackRule(omega=omega, amplitude=amplitude, bias=bias))
+    return {f"u_{n}": p[f"u_{n}"] for n in GAINS}
+
+
+def _gains_family(omega: float, amplitude: float, bias: float) -> SearchFamily:
+    from functools import partial
+
+    return SearchFamily(name="feedback_gains", x0=_gains_start(omega, amplitude, bias),
+                        policy=partial(gains_rule, omega=omega, amplitude=amplitude, bias=bias),
+                        play=play_rule)  # fmt: skip
 
 
 def _rule_start(omega: float, amplitude: float, bias: float) -> dict[str, float]:
@@ -285,6 +316,9 @@ BARS = {
         SearchFamily(name="harmonics", x0=_harmonics_start(300.0, 0.45, 0.0),
                      policy=harmonics_from_params, play=play_harmonics),
         HarmonicSchedule, _harmonics_start),
+    # the three feedback gains on the robust open loop, which is trial 0 of the search
+    "feedback_gains": Bar(_gains_family(300.0, 0.45, 0.0), FeedbackRule, _gains_start,
+                          on_start=True),
 }  # fmt: skip
 
 
@@ -311,6 +345,7 @@ def search(bar: str, out: str | Path | None = None, *, trials: int = 24,
     triangle is the starting point."""
     b = _bar(bar)
     x0 = None
+    family = b.family
     if start is not None:
         from undulate_env.schedules import Schedule
 
@@ -318,9 +353,13 @@ def search(bar: str, out: str | Path | None = None, *, trials: int = 24,
         if sched.waveform != "triangle":
             raise ValueError(f"{start}: the bars start from a triangle, got {sched.waveform}")
         x0 = b.start(sched.omega, sched.amplitude, sched.bias)
+        if b.on_start:
+            family = _gains_family(sched.omega, sched.amplitude, sched.bias)
+    elif b.on_start:
+        raise ValueError(f"bar = {bar!r}: give --start (the open loop its gains act on)")
     return tune(SEARCH_ROOT / bar if out is None else out, trials=trials, packings=packings,
                 workers=0, seed=seed, verbose=verbose, conditions=task_conditions(),
-                family=b.family, x0=x0)  # fmt: skip
+                family=family, x0=x0, try_start=b.on_start)  # fmt: skip
 
 
 def evaluate(bar: str, search_dir: str | Path | None = None, *,

@@ -295,7 +295,10 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
              "parameters), and `feedback_rule`, a closed loop with six gains (the triangle wave "
              "with a swing boost when the intruder's observed speed falls below a threshold and a "
              "steer by the load imbalance between its two flanks; with zero gains it is the open "
-             "loop). The gain is paired per medium and packing with `tuned_mixture`.", "",
+             "loop); `feedback_gains`, the rule's three feedback gains alone on the robust "
+             "schedule itself (the search's first trial, so its best is never below the start on the "
+             "training packings). The gain is paired per medium and packing with "
+             "`tuned_mixture`.", "",
              "| bar | gain over `tuned_mixture`, pooled | " +
              " | ".join(f"φ = {p:g}" for p in conditions()) + " | pairs | search |",
              "|---|---|" + "---|" * len(conditions()) + "---|---|"]  # fmt: skip
@@ -316,7 +319,7 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
 def _schedule_label(row: Mapping[str, Any]) -> str:
     if row.get("family") == "constant":
         return "constant push"
-    if row.get("family") == "feedback_rule":
+    if row.get("family") in ("feedback_rule", "feedback_gains"):
         return (f"closed-loop rule on a triangle, ω = {float(row['omega']):.0f} rad/s, "
                 f"A = {float(row['amplitude_deg']):.1f}° (+ boost), "
                 f"bias = {float(row['bias_deg']):.1f}°")  # fmt: skip
