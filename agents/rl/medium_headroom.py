@@ -296,8 +296,8 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
              "with a swing boost when the intruder's observed speed falls below a threshold and a "
              "steer by the load imbalance between its two flanks; with zero gains it is the open "
              "loop); `feedback_gains`, the rule's three feedback gains alone on the robust "
-             "schedule itself (the search's first trial, so its best is never below the start on the "
-             "training packings). The gain is paired per medium and packing with "
+             "schedule itself (the search's first trial, so its best is never below the start on "
+             "the training packings). The gain is paired per medium and packing with "
              "`tuned_mixture`.", "",
              "| bar | gain over `tuned_mixture`, pooled | " +
              " | ".join(f"φ = {p:g}" for p in conditions()) + " | pairs | search |",
