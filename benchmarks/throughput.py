@@ -72,6 +72,11 @@ basal friction, the energy ledger, the overlap/NaN guards. ``OMP_WAIT_POLICY`` i
 from the peers), and so is the threading layer. The runs with the strips on 1 thread and on all
 threads must end in the same state bit for bit (``all_threads_same_state``).
 
+This module runs the protocol (the packing, our variants, the JIT probe, the peers' windows, the
+rounds, ``main``); the peers' inputs and engine runs are in ``benchmarks/peers.py``, a window's
+record and the machine's conditions in ``benchmarks/windows.py``, the aggregation of the rounds
+and the table in ``benchmarks/throughput_report.py``.
+
 Same in our model and in the peers' inputs:
 - the bodies (positions, radii, masses: the data-file densities are converted so that each
   engine's own mass rule gives our m = rho pi r^2 h), two body types (grain, intruder), the box
@@ -116,13 +121,11 @@ import os
 import platform
 import shlex
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
 import textwrap
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -133,6 +136,15 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks import peers  # noqa: E402
+from benchmarks.throughput_report import OURS, PEER_KEYS, aggregate, markdown_table  # noqa: E402
+from benchmarks.windows import (  # noqa: E402
+    Window,
+    cpu_model,
+    cpu_window,
+    load_average,
+    proc_stat,
+    usable_cpus,
+)
 
 F0, OMEGA = 0.8, 100.0  # the paper's forcing (Eq. 3)
 # Index strips of the threaded runs (Simulation.strips): one per thread. On the paper system and
@@ -143,20 +155,10 @@ DEFAULT_ROUNDS = 7
 DEFAULT_STEPS = 10_000
 DEFAULT_WARMUP = 20_000
 
-OURS = ("ours_1t", "ours_strips_1t", "ours_all")
-PEER_KEYS = tuple(f"{e}_{s}" for e in peers.ENGINES for s in ("1t", "2p"))
 # One round, in this order (rotated by one place per round): each peer variant sits next to the
 # variant of ours it is compared with, so a ratio's two terms are timed close together.
 ROUND_ORDER = ("ours_1t", "lammps_1t", "liggghts_1t", "ours_strips_1t", "ours_all", "lammps_2p",
                "liggghts_2p")  # fmt: skip
-# Ratios computed within each round: name -> (numerator, denominator).
-RATIOS = {
-    **{f"ratio_{e}_1t": ("ours_1t", f"{e}_1t") for e in peers.ENGINES},
-    **{f"ratio_{e}_2p": ("ours_all", f"{e}_2p") for e in peers.ENGINES},
-    "speedup_all_threads": ("ours_all", "ours_1t"),
-    "ratio_strips_1t": ("ours_strips_1t", "ours_1t"),
-}
-
 JIT_PROBE = textwrap.dedent(
     """
     import time
@@ -195,93 +197,6 @@ def dem_core_revision() -> str | None:
 
 def log(msg: str) -> None:
     print(msg, flush=True)
-
-
-def load_average() -> float | None:
-    try:
-        return round(os.getloadavg()[0], 2)
-    except OSError:
-        return None
-
-
-# ---------------------------------------------------------------------------- machine conditions
-
-
-def cpu_model() -> str | None:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or None
-
-
-def usable_cpus() -> int:
-    """What ``nproc`` prints: the CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
-def proc_stat() -> tuple[int, ...] | None:
-    """The aggregate ``cpu`` line of /proc/stat (ticks since boot), or None where there is none.
-
-    Fields: user nice system idle iowait irq softirq steal [guest guest_nice]; guest time is
-    already counted in user, so only the first eight add up to the total.
-    """
-    try:
-        with open("/proc/stat") as f:
-            fields = f.readline().split()
-    except OSError:
-        return None
-    if not fields or fields[0] != "cpu" or len(fields) < 5:
-        return None
-    return tuple(int(v) for v in fields[1:])
-
-
-def cpu_window(before: tuple[int, ...] | None, after: tuple[int, ...] | None,
-               n_cpus: int) -> dict[str, float | None]:  # fmt: skip
-    """Steal share and busy CPUs over a window, from two :func:`proc_stat` readings."""
-    out: dict[str, float | None] = {"steal_frac": None, "busy_cpus": None}
-    if before is None or after is None:
-        return out
-    d = [b - a for a, b in zip(before[:8], after[:8], strict=False)]
-    total = sum(d)
-    if total <= 0:  # a window shorter than one tick
-        return out
-    idle = d[3] + (d[4] if len(d) > 4 else 0)
-    steal = d[7] if len(d) > 7 else 0
-    if len(d) > 7:
-        out["steal_frac"] = steal / total
-    # busy = user + nice + system + irq + softirq: what this machine's CPUs ran, anyone's work
-    out["busy_cpus"] = (total - idle - steal) / total * n_cpus
-    return out
-
-
-@dataclass
-class Window:
-    """One timed window of one variant in one round."""
-
-    rate: float | None = None  # particle-steps/s
-    wall_s: float | None = None  # the timed window (peers: their own "Loop time")
-    cpu_s: float | None = None  # ours: over the window; peers: the whole engine process
-    process_wall_s: float | None = None  # peers: the whole engine process
-    load_avg: float | None = None  # 1-minute load average just before
-    steal_frac: float | None = None
-    busy_cpus: float | None = None
-    extra: dict = field(default_factory=dict)
-    error: str | None = None
-
-    @property
-    def cpu_use(self) -> float | None:
-        """CPU time per second of wall time: ~1 for one busy thread, ~2 for two."""
-        wall = self.process_wall_s if self.process_wall_s is not None else self.wall_s
-        if self.cpu_s is None or not wall:
-            return None
-        return self.cpu_s / wall
 
 
 # ------------------------------------------------------------------------------------ preparation
@@ -544,70 +459,6 @@ class Peers:
         return w
 
 
-# -------------------------------------------------------------------------------- the aggregation
-
-
-def median_range(values) -> tuple[float | None, list[float] | None]:
-    """Median and [min, max] of the non-null values; (None, None) when there are none."""
-    vals = [float(v) for v in values if v is not None and math.isfinite(v)]
-    if not vals:
-        return None, None
-    return statistics.median(vals), [min(vals), max(vals)]
-
-
-def round_ratios(rates: dict[str, list[float | None]], n_rounds: int) -> dict[str, list]:
-    """Each ratio of :data:`RATIOS`, round by round: both terms from the same round."""
-    out = {}
-    for name, (num, den) in RATIOS.items():
-        a, b = rates.get(num) or [None] * n_rounds, rates.get(den) or [None] * n_rounds
-        out[name] = [x / y if x is not None and y else None for x, y in zip(a, b, strict=True)]
-    return out
-
-
-def aggregate(windows: dict[str, list[Window | None]], n_rounds: int) -> dict:
-    """The JSON fields of the rounds: per variant and per ratio the median (the plain key),
-    ``_range`` [min, max] and ``_rounds``; per variant the wall and CPU time, load and steal of
-    every round. Variants or rounds that did not run are None."""
-    out: dict = {}
-    rates: dict[str, list[float | None]] = {}
-    for key in OURS + PEER_KEYS:
-        ws = windows.get(key) or [None] * n_rounds
-        rates[key] = [w.rate if w is not None else None for w in ws]
-        out[key], out[f"{key}_range"] = median_range(rates[key])
-        out[f"{key}_rounds"] = rates[key]
-        out[f"{key}_runs"] = rates[key]  # the name before rounds (then: the repeats)
-
-        def col(attr: str, ws=ws) -> list:
-            return [getattr(w, attr) if w is not None else None for w in ws]
-
-        out[f"{key}_wall_s_rounds"] = col("wall_s")
-        out[f"{key}_cpu_s_rounds"] = col("cpu_s")
-        out[f"{key}_cpu_use_rounds"] = col("cpu_use")
-        out[f"{key}_cpu_use"] = median_range(col("cpu_use"))[0]
-        out[f"load_avg_before_{key}"] = col("load_avg")
-        out[f"{key}_steal_frac_rounds"] = col("steal_frac")
-        out[f"{key}_busy_cpus_rounds"] = col("busy_cpus")
-        if key in PEER_KEYS:
-            out[f"{key}_process_wall_s_rounds"] = col("process_wall_s")
-            out[f"{key}_loop_time_s"] = median_range(col("wall_s"))[0]
-            extras = [w.extra if w is not None else {} for w in ws]
-            cpbs = [e.get("contacts_per_body") for e in extras]
-            out[f"{key}_contacts_per_body"] = median_range(cpbs)[0]
-            builds = [e.get("neighbour_builds") for e in extras]
-            out[f"{key}_neighbour_builds_timed"] = median_range(builds)[0]
-            own = [e.get("engine_cpu_use_percent") for e in extras]
-            out[f"{key}_cpu_use_percent"] = median_range(own)[0]
-    for name, values in round_ratios(rates, n_rounds).items():
-        out[name], out[f"{name}_range"] = median_range(values)
-        out[f"{name}_rounds"] = values
-    steal = [w.steal_frac for ws in windows.values() for w in ws if w is not None]
-    busy = {k: median_range([w.busy_cpus for w in ws if w is not None])[0]
-            for k, ws in windows.items()}  # fmt: skip
-    out["steal_frac_range"] = median_range(steal)[1]
-    out["busy_cpus_median"] = busy
-    return out
-
-
 def run_rounds(variants: dict, n_rounds: int) -> tuple[dict[str, list[Window | None]], list]:
     """``variants``: key -> a callable timing one window. Returns the windows and round times."""
     order = [k for k in ROUND_ORDER if k in variants]
@@ -631,76 +482,6 @@ def run_rounds(variants: dict, n_rounds: int) -> tuple[dict[str, list[Window | N
                 f"{eta / 60:.1f} min")  # fmt: skip
     log(f"rounds: {time.perf_counter() - t_start:.0f} s in all")
     return windows, durations
-
-
-# ----------------------------------------------------------------------------------------- report
-
-
-def _fmt(v, spec=".3g"):
-    return "n/a" if v is None else format(v, spec)
-
-
-def _spread(r: dict, key: str, spec: str = ".3g") -> str:
-    med, rng = r.get(key), r.get(f"{key}_range")
-    if med is None:
-        return "n/a"
-    if not rng or len([v for v in (r.get(f"{key}_rounds") or []) if v is not None]) < 2:
-        return format(med, spec)
-    return f"{format(med, spec)} [{format(rng[0], spec)}, {format(rng[1], spec)}]"
-
-
-def markdown_table(r: dict) -> str:
-    n_ok = len([v for v in (r.get("ours_1t_rounds") or []) if v is not None])
-    steal = r.get("steal_frac_range")
-    head = (
-        f"{r['n_bodies']} bodies ({r['preset']}, phi = {r['packing_fraction']}), dt = 3.2e-6 s, "
-        f"driven F0 = {F0} N, omega = {OMEGA:g} rad/s; {r['warmup']} warm-up steps once per "
-        f"engine, then {r['rounds']} interleaved rounds of {r['steps']} timed steps per variant; "
-        f"median [min, max] over the rounds, each ratio computed within a round.\n"
-        f"Commit {r.get('dem_core_revision')}, {r.get('date')}, {r.get('nproc')} CPUs (nproc) "
-        f"of {r.get('cpu_model')}, load average {_fmt(r.get('load_avg_start'), '.2f')} at the "
-        f"start, steal "
-        + ("n/a" if not steal else f"{100 * steal[0]:.1f}-{100 * steal[1]:.1f}%")
-        + f" during the windows ({n_ok} rounds of ours ran)."
-    )
-    rows = [
-        "| engine | parallelism | particle-steps/s | ns per particle-step | CPU use | busy CPUs "
-        "| contacts per body | ours / peer |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    busy = r.get("busy_cpus_median") or {}
-
-    def row(name, par, key, cpb, ratio):
-        rate = r.get(key)
-        ns = None if not rate else 1e9 / rate
-        rows.append(f"| {name} | {par} | {_spread(r, key)} | {_fmt(ns, '.0f')} "
-                    f"| {_fmt(r.get(f'{key}_cpu_use'), '.2f')} | {_fmt(busy.get(key), '.2f')} "
-                    f"| {cpb} | {ratio} |")  # fmt: skip
-
-    cpb_ours = (
-        "n/a"
-        if r.get("contacts_per_body") is None
-        else f"{r['contacts_per_body']:.2f} ({r['contacts_per_body_pairs']:.2f} disk-disk)"
-    )
-    ours = "undulate dem_core (all physics)"
-    strips = r.get("strips_all")
-    row(ours, "1 thread", "ours_1t", cpb_ours, "")
-    row(ours, f"1 thread, {strips} strips", "ours_strips_1t", cpb_ours,
-        f"{_spread(r, 'ratio_strips_1t', '.2f')} of 1 thread")  # fmt: skip
-    row(ours, f"{r.get('threads_all')} threads, {strips} strips", "ours_all", cpb_ours,
-        f"{_spread(r, 'speedup_all_threads', '.2f')} x 1 thread")  # fmt: skip
-    names = {"lammps": "LAMMPS", "liggghts": "LIGGGHTS"}
-    for engine in peers.ENGINES:
-        version = (r.get("versions") or {}).get(engine) or f"{names[engine]} (not installed)"
-        for suffix, par in (("1t", "1 process"), ("2p", "2 processes")):
-            key = f"{engine}_{suffix}"
-            cpb = r.get(f"{key}_contacts_per_body")
-            row(f"{version}, 2D Hertz, no basal friction", par, key,
-                "n/a" if cpb is None else f"{cpb:.2f} (disk-disk)",
-                _spread(r, f"ratio_{engine}_{suffix}", ".2f"))  # fmt: skip
-    foot = ("CPU use: CPU time per wall second of the window (ours) or of the whole engine process "
-            "(peers); busy CPUs: the machine's, from /proc/stat over the same span.")  # fmt: skip
-    return head + "\n\n" + "\n".join(rows) + "\n\n" + foot
 
 
 def main(argv=None) -> None:

@@ -15,20 +15,22 @@ import pytest
 from test_benchmark_inputs import tiny_sim
 
 from benchmarks import throughput as tp
+from benchmarks import throughput_report as report
+from benchmarks.windows import Window, cpu_window
 
 
-def _windows(rates: dict[str, list[float | None]]) -> dict[str, list[tp.Window | None]]:
+def _windows(rates: dict[str, list[float | None]]) -> dict[str, list[Window | None]]:
     return {
-        k: [None if r is None else tp.Window(rate=r, wall_s=1.0, cpu_s=0.5) for r in rs]
+        k: [None if r is None else Window(rate=r, wall_s=1.0, cpu_s=0.5) for r in rs]
         for k, rs in rates.items()
     }
 
 
 def test_median_range():
-    assert tp.median_range([3.0, 1.0, 2.0]) == (2.0, [1.0, 3.0])
-    assert tp.median_range([4.0, 1.0]) == (2.5, [1.0, 4.0])
-    assert tp.median_range([None, 5.0, float("nan")]) == (5.0, [5.0, 5.0])
-    assert tp.median_range([None, None]) == (None, None)
+    assert report.median_range([3.0, 1.0, 2.0]) == (2.0, [1.0, 3.0])
+    assert report.median_range([4.0, 1.0]) == (2.5, [1.0, 4.0])
+    assert report.median_range([None, 5.0, float("nan")]) == (5.0, [5.0, 5.0])
+    assert report.median_range([None, None]) == (None, None)
 
 
 def test_ratios_are_formed_within_each_round():
@@ -36,7 +38,7 @@ def test_ratios_are_formed_within_each_round():
     # (3 / 1.5 = 2.0 would hide it, so use numbers where they differ): 4/1, 2/1, 3/2
     rates = {"ours_1t": [4.0, 2.0, 3.0], "lammps_1t": [1.0, 1.0, 2.0],
              "ours_all": [8.0, None, 5.0]}  # fmt: skip
-    out = tp.aggregate(_windows(rates), 3)
+    out = report.aggregate(_windows(rates), 3)
     assert out["ratio_lammps_1t_rounds"] == [4.0, 2.0, 1.5]
     assert out["ratio_lammps_1t"] == 2.0 != out["ours_1t"] / out["lammps_1t"]
     assert out["ratio_lammps_1t_range"] == [1.5, 4.0]
@@ -55,19 +57,19 @@ def test_cpu_window_from_proc_stat():
     # user nice system idle iowait irq softirq steal guest guest_nice (guest counted in user)
     before = (100, 0, 20, 500, 0, 0, 0, 10, 7, 0)
     after = (160, 0, 30, 520, 10, 0, 0, 20, 50, 0)  # +60 user +10 sys +20 idle +10 io +10 steal
-    w = tp.cpu_window(before, after, n_cpus=2)
+    w = cpu_window(before, after, n_cpus=2)
     assert w["steal_frac"] == pytest.approx(10 / 110)
     assert w["busy_cpus"] == pytest.approx(70 / 110 * 2)
-    assert tp.cpu_window(None, after, 2) == {"steal_frac": None, "busy_cpus": None}
-    assert tp.cpu_window(before, before, 2)["busy_cpus"] is None  # no tick elapsed
+    assert cpu_window(None, after, 2) == {"steal_frac": None, "busy_cpus": None}
+    assert cpu_window(before, before, 2)["busy_cpus"] is None  # no tick elapsed
 
 
 def test_rounds_rotate_the_order():
     seen: list[str] = []
 
-    def fake(key: str) -> tp.Window:
+    def fake(key: str) -> Window:
         seen.append(key)
-        return tp.Window(rate=1.0)
+        return Window(rate=1.0)
 
     windows, durations = tp.run_rounds({k: fake for k in ("ours_1t", "lammps_1t", "ours_all")}, 3)
     assert seen[:3] == ["ours_1t", "lammps_1t", "ours_all"]
@@ -105,7 +107,7 @@ def test_main_no_peers(monkeypatch, capsys):
     r = _run_main(monkeypatch, capsys, "--no-peers")
     for key in KEYS:
         assert key in r, key
-    for key in tp.OURS:
+    for key in report.OURS:
         rounds = r[f"{key}_rounds"]
         assert len(rounds) == 2 and all(v > 0 for v in rounds)
         assert r[key] == pytest.approx(statistics.median(rounds))
