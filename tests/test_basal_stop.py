@@ -195,6 +195,22 @@ def test_rule_is_validated_and_stored():
         sim.run(1)
 
 
+@pytest.mark.parametrize("bad", ["bogus", "Stop", 1, ["stop"]])
+def test_a_bad_rule_is_named_by_the_setter_and_by_a_run(bad):
+    """The setter checks its input; a run maps the System's rule names to the kernel's indices
+    (checked where they were set), and one written by hand since then gets the same error."""
+    sim = _disk("stop")
+    accepted = r".*'coulomb', 'stop', 'stop_end_of_step', 'coulomb_before_drive'"
+    with pytest.raises(dc.ConfigError, match=r"^basal_rule" + accepted):
+        sim.set_basal_rule(bad)
+    with pytest.raises(dc.ConfigError, match=r"^intruder_basal_rule" + accepted):
+        sim.set_basal_rule("stop", bad)
+    assert sim.system.basal_rule == "stop"  # a refused rule is not set
+    sim.system.intruder_basal_rule = bad
+    with pytest.raises(dc.ConfigError, match=r"^system\.intruder_basal_rule" + accepted):
+        sim.run(1)
+
+
 @pytest.mark.parametrize("rule", ["coulomb", "stop", "stop_end_of_step", "coulomb_before_drive"])
 def test_energy_ledger_closes_under_stop_in_a_driven_packing(make_packing, rule):
     """Drive work = delta(kinetic + elastic) + all dissipation, with the stops booked as basal.

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..physics.basal import BASAL_RULES
+from ..physics.basal import BASAL_RULE_INDEX
 from .config import SimulationConfig, load_config, match_packing_fraction
 from .timestep import check_time_step
 
@@ -52,7 +52,7 @@ class Scenario:
     @functools.cached_property
     def reduced_domain(self) -> bool:
         """Not the paper's box, intruder and Table III counts (computed on first use)."""
-        return is_reduced_domain(self.config, self.packing_fraction)
+        return _differs_from_paper(self.config, self.packing_fraction)  # a key: matched already
 
     @property
     def counts(self) -> dict[str, int]:
@@ -72,7 +72,7 @@ class Scenario:
     @property
     def basal_rule_index(self) -> int:
         """The kernel's integer for :attr:`basal_rule`."""
-        return BASAL_RULES.index(self.basal_rule)
+        return BASAL_RULE_INDEX[self.basal_rule]
 
     @property
     def intruder_basal_rule(self) -> str | None:
@@ -137,22 +137,26 @@ def run_configs(
 
 @functools.cache
 def _paper() -> SimulationConfig:
+    """The paper's preset, the reference a domain is compared with: loaded once per process."""
     return load_config("paper")
 
 
 def is_reduced_domain(cfg: SimulationConfig, packing_fraction: float) -> bool:
     """True unless box, intruder start/target and grain counts are the paper's (Table III)."""
+    ours = match_packing_fraction(cfg.packings, packing_fraction, missing=None)
+    return ours is None or _differs_from_paper(cfg, ours)
+
+
+def _differs_from_paper(cfg: SimulationConfig, key: float) -> bool:
+    """:func:`is_reduced_domain` of ``key``, a key of ``cfg.packings``."""
     paper = _paper()
     if (cfg.box.length_x, cfg.box.length_y) != (paper.box.length_x, paper.box.length_y):
         return True
     ci, pi = cfg.intruder, paper.intruder
     if (ci.start, ci.target_x) != (pi.start, pi.target_x):
         return True
-    ours = match_packing_fraction(cfg.packings, packing_fraction, missing=None)
-    theirs = match_packing_fraction(paper.packings, packing_fraction, missing=None)
-    if ours is None or theirs is None:
-        return True
-    return dict(cfg.packings[ours].counts) != dict(paper.packings[theirs].counts)
+    theirs = match_packing_fraction(paper.packings, key, missing=None)
+    return theirs is None or dict(cfg.packings[key].counts) != dict(paper.packings[theirs].counts)
 
 
 __all__ = ["PresetSource", "Scenario", "is_reduced_domain", "run_configs", "source_name"]

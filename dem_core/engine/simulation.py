@@ -260,7 +260,7 @@ class Simulation:
         return box_array(self.system.box)
 
     def parameters(self) -> Parameters:
-        """The system's constants as the kernel reads them (the basal rule name validated)."""
+        """The system's constants as the kernel reads them (the basal rule names as indices)."""
         return Parameters.of(self.system)
 
     @property

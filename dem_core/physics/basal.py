@@ -41,14 +41,21 @@ from ..support.schema import Choice, validate
 BASAL_RULES = ("coulomb", "stop", "stop_end_of_step", "coulomb_before_drive")
 
 
+#: The kernel's integer of each rule name: its index in :data:`BASAL_RULES`.
+BASAL_RULE_INDEX: dict[str, int] = {name: i for i, name in enumerate(BASAL_RULES)}
+
+
 def check_basal_rule(value: Any, field: str = "basal_friction.rule") -> str:
-    """``value`` if it names a basal rule, else a :class:`ConfigError` naming ``field``."""
+    """``value`` if it names a basal rule, else a :class:`ConfigError` naming ``field`` and the
+    accepted names."""
+    if type(value) is str and value in BASAL_RULE_INDEX:  # a name of the table: nothing to word
+        return value
     return validate(Choice(BASAL_RULES), value, ConfigError, field)
 
 
 def basal_rule_index(value: Any, field: str = "basal_friction.rule") -> int:
     """The kernel's integer for a basal rule name (its index in :data:`BASAL_RULES`), validated."""
-    return BASAL_RULES.index(check_basal_rule(value, field))
+    return BASAL_RULE_INDEX[check_basal_rule(value, field)]
 
 
 # The kernel's ``basal_rule`` is the index of the rule's name in ``BASAL_RULES``. The rules are

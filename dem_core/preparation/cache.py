@@ -160,7 +160,7 @@ def resolve_scenario(
                                packing_basal_rule=packing_basal_rule,
                                packing_time_step=packing_time_step)  # fmt: skip
     phi = resolve_packing_fraction(cfg, packing_fraction)
-    key = packing_key(packing, phi, seed, protocol)
+    key = _key(packing, phi, seed, protocol)  # phi is a key of the table now: not matched again
     return Scenario(
         preset=source_name(preset), config=cfg, packing_config=packing, packing_fraction=phi,
         seed=int(seed), protocol=protocol, packing_key=key,
@@ -172,7 +172,13 @@ def key_payload(
     cfg: SimulationConfig, packing_fraction: float, seed: int, protocol: PackingProtocol
 ) -> dict[str, Any]:
     """The canonical description hashed into the cache key."""
-    phi = resolve_packing_fraction(cfg, packing_fraction)
+    return _payload(cfg, resolve_packing_fraction(cfg, packing_fraction), seed, protocol)
+
+
+def _payload(
+    cfg: SimulationConfig, phi: float, seed: int, protocol: PackingProtocol
+) -> dict[str, Any]:
+    """:func:`key_payload` of ``phi``, a key of ``cfg.packings`` (already matched)."""
     full = config_to_dict(cfg)
     config = {name: full[name] for name in KEY_SECTIONS}
     # rules that prepare the same packing bit for bit share it (no drive acts in a preparation)
@@ -209,8 +215,12 @@ def packing_key(
 ) -> str:
     """SHA-256 (hex) of the canonical JSON of :func:`key_payload`."""
     cfg = _config(config)
-    payload = key_payload(cfg, resolve_packing_fraction(cfg, packing_fraction), seed, protocol)
-    return json_hash(payload)
+    return _key(cfg, resolve_packing_fraction(cfg, packing_fraction), seed, protocol)
+
+
+def _key(cfg: SimulationConfig, phi: float, seed: int, protocol: PackingProtocol) -> str:
+    """:func:`packing_key` of ``phi``, a key of ``cfg.packings`` (already matched)."""
+    return json_hash(_payload(cfg, phi, seed, protocol))
 
 
 def _safe(name: str) -> str:
@@ -227,7 +237,7 @@ def cache_path(
     """Where :func:`cached_packing` keeps a packing: ``{preset}-phi{phi}-seed{seed}-{key16}.h5``."""
     cfg = _config(config)
     phi = resolve_packing_fraction(cfg, packing_fraction)
-    return _cache_file(cfg, phi, seed, packing_key(cfg, phi, seed, protocol), cache_dir)
+    return _cache_file(cfg, phi, seed, _key(cfg, phi, seed, protocol), cache_dir)
 
 
 def _cache_file(
@@ -283,7 +293,7 @@ def cached_packing(
     else:
         cfg = _config(config)
         phi = resolve_packing_fraction(cfg, packing_fraction)
-        key = packing_key(cfg, phi, seed, protocol)
+        key = _key(cfg, phi, seed, protocol)
         path = _cache_file(cfg, phi, seed, key, cache_dir)
     if path.exists():
         try:
@@ -297,8 +307,11 @@ def cached_packing(
         else:
             logger.debug("packing cache: hit %s", path)
             sim.system.metadata["config"] = cfg.name
-            # it may have been built under a twin
-            sim.set_basal_rule(cfg.basal_friction.rule, cfg.basal_friction.intruder_rule)
+            # it may have been built under a twin (rules the key shares): then the config's rules
+            # are set; the config checked them
+            rules = (cfg.basal_friction.rule, cfg.basal_friction.intruder_rule)
+            if (sim.system.basal_rule, sim.system.intruder_basal_rule) != rules:
+                sim.set_basal_rule(*rules)
             return sim
     logger.info("packing cache: building %s (phi = %s, seed = %s)", path.name, phi, seed)
     t0 = time.perf_counter()
@@ -315,7 +328,7 @@ def cached_packing(
     clean_temp_files(path.parent)  # leftovers of writers that died (a full disk, a kill)
     attrs = {
         "packing_key": key,
-        "packing_key_payload": to_json(key_payload(cfg, phi, seed, protocol)),
+        "packing_key_payload": to_json(_payload(cfg, phi, seed, protocol)),
         "packing_algorithm_version": PACKING_ALGORITHM_VERSION,
         "checksum": state_checksum(sim),
         "preparation_wall_time_s": wall,
