@@ -217,6 +217,22 @@ def rebuild_neighbour_list(state, bodies, params, work):
     )  # fmt: skip
 
 
+@njit(inline="always")
+def add_contact(fx, fy, tz, visc, i, f_x, f_y, c_i, F_t, Fd_n, Fd_t, nx, ny, tx, ty):
+    """Add one contact's force (f_x, f_y) and torque -c_i F_t to body i's sums, and its viscous
+    parts (the damping forces Fd_n n and Fd_t t, the damping torque -c_i Fd_t) to ``visc``, from
+    which the ledger books the damping's work. Inlined (at Numba's level) into the pair and the
+    wall loops: no call per contact, the same operations in the same order as written there."""
+    fx[i] += f_x
+    fy[i] += f_y
+    tz[i] -= c_i * F_t
+    visc[0, i] += Fd_n * nx
+    visc[1, i] += Fd_n * ny
+    visc[2, i] += Fd_t * tx
+    visc[3, i] += Fd_t * ty
+    visc[4, i] -= c_i * Fd_t
+
+
 @njit
 def pair_contacts(b0, b1, state, bodies, work, dt, step, err_i, err_f):
     """Contact forces of the pairs listed under the rows b0 <= i < b1 (one strip), added to
@@ -285,14 +301,7 @@ def pair_contacts(b0, b1, state, bodies, work, dt, step, err_i, err_f):
             nbr_xi[k] = xi_new
             f_x = F_n * nx + F_t * tx
             f_y = F_n * ny + F_t * ty
-            fx[i] += f_x
-            fy[i] += f_y
-            tz[i] -= c_i * F_t
-            visc[0, i] += Fd_n * nx
-            visc[1, i] += Fd_n * ny
-            visc[2, i] += Fd_t * tx
-            visc[3, i] += Fd_t * ty
-            visc[4, i] -= c_i * Fd_t
+            add_contact(fx, fy, tz, visc, i, f_x, f_y, c_i, F_t, Fd_n, Fd_t, nx, ny, tx, ty)
             if j - b0 < span:
                 fx[j] -= f_x
                 fy[j] -= f_y
@@ -367,14 +376,8 @@ def wall_contacts(q0, q1, state, bodies, params, work, step, err_i, err_f):
             tx = -ny
             ty = nx
             wall_xi[i, wall] = xi_new
-            fx[i] += F_n * nx + F_t * tx
-            fy[i] += F_n * ny + F_t * ty
-            tz[i] -= c_i * F_t
-            visc[0, i] += Fd_n * nx
-            visc[1, i] += Fd_n * ny
-            visc[2, i] += Fd_t * tx
-            visc[3, i] += Fd_t * ty
-            visc[4, i] -= c_i * Fd_t
+            add_contact(fx, fy, tz, visc, i, F_n * nx + F_t * tx, F_n * ny + F_t * ty, c_i, F_t,
+                        Fd_n, Fd_t, nx, ny, tx, ty)  # fmt: skip
             slip += d_s
             n_contacts += 1
             if sliding:
