@@ -288,16 +288,18 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
     if not present:
         return []
     lines = ["", "## Bars a learner must clear", "",
-             "Two further families, each tuned by the same CMA-ES search on the mixture "
-             "(training packings 0-3 in every medium) with as many trials as the robust "
-             "schedule's, started from the robust schedule (`python -m agents.rl.medium_bars`): "
+             "Further families, each tuned by the same CMA-ES search on the mixture (training "
+             "packings 0-3 in every medium) with as many trials as the robust schedule's, "
+             "started from the robust schedule (`python -m agents.rl.medium_bars`): "
              "`harmonics`, a wider open loop (a bias and three harmonics of one frequency, seven "
-             "parameters), and `feedback_rule`, a closed loop with six gains (the triangle wave "
-             "with a swing boost when the intruder's observed speed falls below a threshold and a "
+             "parameters); `feedback_rule`, a closed loop with six gains (the triangle wave with "
+             "a swing boost when the intruder's observed speed falls below a threshold and a "
              "steer by the load imbalance between its two flanks; with zero gains it is the open "
-             "loop); `feedback_gains`, the rule's three feedback gains alone on the robust "
+             "loop); and `feedback_gains`, the rule's three feedback gains alone on the robust "
              "schedule itself (the search's first trial, so its best is never below the start on "
-             "the training packings). The gain is paired per medium and packing with "
+             "the training packings). CMA-ES samples around its start, not at it, so the first "
+             "two searches need not recover the robust schedule's training return "
+             f"({_robust_training(search_dir)}). The gain is paired per medium and packing with "
              "`tuned_mixture`.", "",
              "| bar | gain over `tuned_mixture`, pooled | " +
              " | ".join(f"φ = {p:g}" for p in conditions()) + " | pairs | search |",
@@ -314,6 +316,13 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
         lines.append(f"| `{bar}` | {_pm(m, h)} | " + " | ".join(_pm(*v[:2]) for v in g.values())
                      + f" | {n} | {found} |")  # fmt: skip
     return lines
+
+
+def _robust_training(search_dir: Path) -> str:
+    import json
+
+    f = condition_dir(search_dir, None) / "best.json"
+    return f"{json.loads(f.read_text())['value']:.4f}" if f.is_file() else "not found"
 
 
 def _schedule_label(row: Mapping[str, Any]) -> str:
