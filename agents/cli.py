@@ -28,6 +28,13 @@ from pathlib import Path
 from typing import Any
 
 from dem_core.configuration.config import BASAL_RULES
+from dem_core.configuration.run_defaults import (
+    CONTACT_EVERY,
+    JAM_MIN_PROGRESS,
+    JAM_WINDOW,
+    SAMPLE_EVERY,
+    TIME_CAP,
+)
 from dem_core.support.schema import MAX_SEED
 
 from .common.cli_args import OneLineParser, integer, number
@@ -262,7 +269,8 @@ def _run(args: argparse.Namespace) -> int:
     import json
 
     from .sweeps.checkpoint import CheckpointError, Checkpointing
-    from .sweeps.run import RunInterrupted, RunSpec, execute, validate_run_file
+    from .sweeps.run import RunInterrupted, RunSpec, execute
+    from .sweeps.run_file import validate_run_file
 
     try:
         try:
@@ -472,12 +480,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="packing seed (default 0)")
     s.add_argument("--policy", default="sinusoid", choices=("sinusoid", "constant", "after_jam"),
                    help="forcing policy (default sinusoid: the paper's Eq. 3)")
-    s.add_argument("--time-cap", type=number(0, lo_open=True, unit="s"), default=0.3,
-                   help="physical time cap, s (default 0.3)")
-    s.add_argument("--jam-window", type=number(0, lo_open=True, unit="s"), default=1.0,
-                   help="jammed: no progress of --jam-min-progress in this time, s (default 1)")
-    s.add_argument("--jam-min-progress", type=number(0, unit="m"), default=1.0e-4,
-                   help="progress that resets the jam window, m (default 1e-4)")
+    s.add_argument("--time-cap", type=number(0, lo_open=True, unit="s"), default=TIME_CAP,
+                   help=f"physical time cap, s (default {TIME_CAP:g})")
+    s.add_argument("--jam-window", type=number(0, lo_open=True, unit="s"), default=JAM_WINDOW,
+                   help="jammed: no progress of --jam-min-progress in this time, s "
+                        f"(default {JAM_WINDOW:g})")  # fmt: skip
+    s.add_argument("--jam-min-progress", type=number(0, unit="m"), default=JAM_MIN_PROGRESS,
+                   help=f"progress that resets the jam window, m (default {JAM_MIN_PROGRESS:g})")
     s.add_argument("--cache-dir", default=None,
                    help="packing cache directory (default: $UNDULATE_CACHE_DIR or ~/.cache)")
     s.add_argument(
@@ -505,12 +514,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="the intruder's initial velocity along +x, m/s (default 0: released from rest)",
     )  # fmt: skip
     s.add_argument(
-        "--sample-every", type=integer(1), default=125,
-        help="steps between samples of the intruder (default 125 = 0.4 ms at dt = 3.2e-6 s)",
+        "--sample-every", type=integer(1), default=SAMPLE_EVERY,
+        help=f"steps between samples of the intruder (default {SAMPLE_EVERY} = 0.4 ms at "
+        "dt = 3.2e-6 s)",
     )  # fmt: skip
     s.add_argument(
-        "--contact-every", type=integer(1), default=375,
-        help="steps between samples of the near-intruder observables (default 375 = 1.2 ms; "
+        "--contact-every", type=integer(1), default=CONTACT_EVERY,
+        help=f"steps between samples of the near-intruder observables (default {CONTACT_EVERY} "
+        "= 1.2 ms; "
         "each costs about a kernel step of the whole system)",
     )  # fmt: skip
     s.add_argument("--out", default=None, help="HDF5 file (default: <run_id>.h5)")

@@ -19,8 +19,9 @@ The code is grouped in seven parts, one subpackage each, listed in their order o
 ``configuration``
     What a simulation is made of: ``presets`` (the shipped files by name), ``timestep`` (the step
     against the contact and Rayleigh times), ``config`` (a validated configuration), ``scenario``
-    (a preset, its overrides, the packing and the rules resolved once for a run), ``system``
-    (the bodies and contact tables of a configuration).
+    (a preset, its overrides, the packing and the rules resolved once for a run),
+    ``run_defaults`` (the defaults and ranges of a run's settings that every entrance shares),
+    ``system`` (the bodies and contact tables of a configuration).
 ``engine``
     The time step and the simulator: ``layout`` (the kernel arrays' slots and return codes),
     ``forces`` (a step's force phase: contact loops and their tables), ``integrator`` (one step
@@ -62,7 +63,8 @@ LAYERS = (
     ("support", ("errors", "files", "hashing", "jit", "jit_cache", "validation", "schema",
                  "notices", "version")),
     ("physics", ("contact", "walls", "basal", "drive", "neighbors")),
-    ("configuration", ("disks", "presets", "timestep", "config", "scenario", "system")),
+    ("configuration", ("disks", "presets", "timestep", "config", "run_defaults", "scenario",
+                       "system")),
     ("engine", ("layout", "forces", "integrator", "kernel", "energy", "simulation", "builders")),
     ("measurement", ("observables", "jam", "minimum_model")),
     ("storage", ("h5md", "hdf5", "snapshot", "trajectory")),
@@ -75,6 +77,7 @@ PUBLIC_MODULES = (
     "dem_core.preparation.cache",  # prepared packings on disk (cached_packing, cache_path)
     "dem_core.configuration.config",  # presets and their validation
     "dem_core.configuration.scenario",  # a run's starting point, resolved once (Scenario)
+    "dem_core.configuration.run_defaults",  # the defaults and ranges every run entrance shares
     "dem_core.support.files",  # atomic file writes
     "dem_core.storage.h5md",  # the H5MD layout of run and trajectory files
     "dem_core.support.hashing",  # content hashes (run and cache keys)

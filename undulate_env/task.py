@@ -19,7 +19,14 @@ import numpy as np
 from gymnasium import spaces
 
 from dem_core import disk_mass
-from dem_core.configuration.config import BASAL_RULES, ConfigError, SimulationConfig
+from dem_core.configuration.config import ConfigError, SimulationConfig
+from dem_core.configuration.run_defaults import (
+    BASAL_RULE,
+    CONTROL_INTERVAL,  # an env step's default length, s: frame_skip defaults to it / dt
+    NON_NEGATIVE,
+    PACKING_FRACTION,
+    POSITIVE,
+)
 from dem_core.configuration.scenario import Scenario, run_configs
 from dem_core.configuration.timestep import check_time_step
 from dem_core.preparation.cache import resolve_packing_fraction, resolve_scenario
@@ -44,8 +51,6 @@ ENERGY_MEASURES = ("dissipated", "drive_work")
 RESTING_SPEED_FACTOR = 1.0
 #: Episode length used by the registration (control intervals; 500 x 2 ms = 1 s physical time).
 DEFAULT_MAX_EPISODE_STEPS = 500
-#: The control interval an env step lasts by default (s): ``frame_skip`` defaults to it / dt.
-CONTROL_INTERVAL = 2e-3
 #: Number of contact-force sectors in the observation (the run files' have
 #: ``dem_core.measurement.observables.N_SECTORS``, 16).
 N_OBSERVATION_SECTORS = 8
@@ -313,7 +318,6 @@ class TaskSpec:
         return spaces.Box(-1.0, 1.0, shape=(self.action_size,), dtype=np.float32)
 
 
-_POSITIVE = {"lo": 0.0, "lo_open": True}
 #: The largest ``frame_skip``: 1e5 DEM steps (0.32 s at the presets' 3.2 us) per env step, a
 #: whole episode's worth; beyond, one step is minutes of work and the agent controls nothing.
 MAX_FRAME_SKIP = 100_000
@@ -323,33 +327,33 @@ MAX_WARMUP_TIME = 5.0
 #: Ranges and choices of the task keywords; their types come from TaskSpec's annotations
 #: (dem_core.support.schema.check_arguments), so a keyword added there is type-checked at once.
 ARGUMENT_RULES: dict[str, dict[str, Any]] = {
-    "F0": _POSITIVE,
+    "F0": POSITIVE,
     "action_mode": {"choices": ACTION_MODES},
-    "omega_min": _POSITIVE,
-    "omega_max": _POSITIVE,
-    "omega": {"lo": 0.0},
+    "omega_min": POSITIVE,
+    "omega_max": POSITIVE,
+    "omega": NON_NEGATIVE,
     "frame_skip": {"lo": 1, "hi": MAX_FRAME_SKIP},
     "reward_mode": {"choices": REWARD_MODES},
-    "dissipation_floor": _POSITIVE,
-    "velocity_scale": _POSITIVE,
-    "packing_fraction_scale": _POSITIVE,
-    "packing_fraction_reference": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
+    "dissipation_floor": POSITIVE,
+    "velocity_scale": POSITIVE,
+    "packing_fraction_scale": POSITIVE,
+    "packing_fraction_reference": PACKING_FRACTION,
     "n_packings": {"lo": 1},
-    "reset_noise_scale": {"lo": 0.0},
-    "jam_window": _POSITIVE,
-    "jam_distance": {"lo": 0.0},
+    "reset_noise_scale": NON_NEGATIVE,
+    "jam_window": POSITIVE,
+    "jam_distance": NON_NEGATIVE,
     "max_episode_steps": {"lo": 1},
     "cache_dir": {"path": True},
-    "basal_rule": {"choices": BASAL_RULES},
-    "intruder_basal_rule": {"choices": BASAL_RULES},
-    "packing_fraction": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
+    "basal_rule": BASAL_RULE,
+    "intruder_basal_rule": BASAL_RULE,
+    "packing_fraction": PACKING_FRACTION,
     "energy_measure": {"choices": ENERGY_MEASURES},
-    "resting_power": {"lo": 0.0},
+    "resting_power": NON_NEGATIVE,
     "warmup_time": {"lo": 0.0, "hi": MAX_WARMUP_TIME},
-    "warmup_omega": {"lo": 0.0},
+    "warmup_omega": NON_NEGATIVE,
     "schedule_waveform": {"choices": WAVEFORMS},
-    "residual_scale": _POSITIVE,
-    "time_step": _POSITIVE,
+    "residual_scale": POSITIVE,
+    "time_step": POSITIVE,
 }
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from ..common.figures import subplots
 from ..common.stats import mean_interval, wilson
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA
-from .run import load_run
+from .run_file import load_run
 
 RULE = "coulomb_before_drive"
 #: The sweeps of this rule (configs/sweeps/basal/), cheapest and most telling first.

@@ -34,7 +34,7 @@ from ..common.figures import subplots
 from ..common.outputs import ReplaceError, data_rows, refuse_fewer_rows
 from . import basal_before_drive as BD
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
-from .run import SUMMARY_COLUMNS, load_run, validate_run_file
+from .run_file import SUMMARY_COLUMNS, load_run, validate_run_file
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
 BASAL_DIR = bundled_root() / "sweeps" / "basal"

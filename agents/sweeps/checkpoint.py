@@ -128,6 +128,17 @@ class Loaded:
     spec: dict[str, Any]
 
 
+def restore_series(start: Loaded, intr: dict[str, list], cont: dict[str, list]) -> None:
+    """Put a checkpoint's series back into the run's lists, as the run itself built them (Python
+    floats and ints, bools, one sector array per sample): the same bits come out at the end."""
+    for key in intr:
+        a = start.intruder[key]
+        intr[key] = [bool(v) for v in a] if key == "held" else a.tolist()
+    for key in cont:
+        a = start.contacts[key]
+        cont[key] = [row.copy() for row in a] if key == "sectors" else a.tolist()
+
+
 def path_for(directory: str | os.PathLike[str], k: int) -> Path:
     return Path(directory) / f"ckpt-{k:012d}.h5"
 
@@ -313,5 +324,6 @@ __all__ = [
     "lineage_key",
     "prune",
     "read",
+    "restore_series",
     "write",
 ]

@@ -38,7 +38,7 @@ import yaml
 from dem_core.measurement.minimum_model import natural_frequency
 
 from ..common import figures
-from .run import is_failed, load_run, validate_run_file
+from .run_file import is_failed, load_run, validate_run_file
 
 #: The paper's split between "low" and "high" packing fractions.
 PHI_SPLIT = 0.806

@@ -28,7 +28,7 @@ from dem_core.measurement.minimum_model import natural_frequency
 
 from ..common.outputs import ReplaceError, refuse_fewer_rows, require_runs
 from .plots import PlotError, plot_sweep
-from .run import SUMMARY_COLUMNS
+from .run_file import SUMMARY_COLUMNS
 from .sweep import load_sweep, run_sweep, write_text_atomic
 
 REPRO_DIR = bundled_root() / "sweeps" / "repro"

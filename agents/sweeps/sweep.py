@@ -42,14 +42,24 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, create_model
 
-from dem_core.configuration.config import BASAL_RULES, match_packing_fraction
+from dem_core import code_version
+from dem_core.configuration.config import match_packing_fraction
 from dem_core.configuration.presets import PresetError, resolve
-from dem_core.configuration.scenario import run_configs
+from dem_core.configuration.run_defaults import (
+    CONTACT_EVERY,
+    CONTROL_STEPS,
+    HISTOGRAM_BINS,
+    JAM_MIN_PROGRESS,
+    JAM_WINDOW,
+    RUN_RULES,
+    SAMPLE_EVERY,
+    TIME_CAP,
+)
+from dem_core.configuration.scenario import is_reduced_domain, run_configs
 from dem_core.measurement.minimum_model import natural_frequency
 from dem_core.preparation.cache import cached_packing, check_cache_dir
 from dem_core.support.files import clean_temp_files, write_errors_as_exceptions, write_text_atomic
 from dem_core.support.schema import (
-    MAX_SEED,
     STRICT,
     AnyMapping,
     Number,
@@ -60,15 +70,8 @@ from dem_core.support.schema import (
 )
 
 from .policies import POLICIES
-from .run import (
-    SUMMARY_COLUMNS,
-    RunSpec,
-    code_version,
-    execute,
-    is_failed,
-    is_reduced_domain,
-    validate_run_file,
-)
+from .run import RunSpec, execute
+from .run_file import SUMMARY_COLUMNS, is_failed, validate_run_file
 
 _AXES = (
     "packing_fractions", "omegas", "F0", "seeds", "policies", "basal_rules",
@@ -103,16 +106,16 @@ class Sweep:
     basal_rules: tuple[str, ...] = ("coulomb",)
     #: the intruder's own rules, an axis too (not given: the run's basal rule for every body)
     intruder_basal_rules: tuple[str, ...] = ()
-    time_cap: float = 0.3
-    sample_every: int = 125
-    contact_every: int = 375
-    control_steps: int = 625
-    histogram_bins: int = 50
+    time_cap: float = TIME_CAP
+    sample_every: int = SAMPLE_EVERY
+    contact_every: int = CONTACT_EVERY
+    control_steps: int = CONTROL_STEPS
+    histogram_bins: int = HISTOGRAM_BINS
     packing_basal_rule: str | None = None  # None: each packing prepared under its run's rule
     packing_time_step: float | None = None  # None: each packing prepared at its run's dt
     initial_speed: float = 0.0  # the intruder's initial velocity along +x, m/s
-    jam_window: float = 1.0
-    jam_min_progress: float = 1.0e-4
+    jam_window: float = JAM_WINDOW
+    jam_min_progress: float = JAM_MIN_PROGRESS
     overrides: Mapping[str, Any] = field(default_factory=dict)
     packing_protocol: Mapping[str, Any] = field(default_factory=dict)
     workers: int = 2
@@ -171,33 +174,34 @@ class Sweep:
         }  # fmt: skip
 
 
-#: Ranges and choices of the sweep file's keys; their types are :class:`Sweep`'s annotations.
+#: Ranges and choices of the sweep file's keys (each axis takes its run setting's, from
+#: dem_core.configuration.run_defaults); their types are :class:`Sweep`'s annotations.
 _RULES: dict[str, dict[str, Any]] = {
-    "packing_fractions": {"lo": 0.0, "hi": 1.0, "lo_open": True, "hi_open": True},
-    "omegas": {"lo": 0.0},
-    "F0": {"lo": 0.0},
-    "seeds": {"lo": 0, "hi": MAX_SEED},
+    "packing_fractions": RUN_RULES["packing_fraction"],
+    "omegas": RUN_RULES["omega"],
+    "F0": RUN_RULES["F0"],
+    "seeds": RUN_RULES["seed"],
     "policies": {"choices": POLICIES},
-    "basal_rules": {"choices": BASAL_RULES},
-    "intruder_basal_rules": {"choices": BASAL_RULES},
-    "time_cap": {"lo": 0.0, "lo_open": True},
-    "sample_every": {"lo": 1},
-    "contact_every": {"lo": 1},
-    "control_steps": {"lo": 1},
-    "histogram_bins": {"lo": 1},
-    "packing_basal_rule": {"choices": BASAL_RULES},
-    "packing_time_step": {"lo": 0.0, "lo_open": True},
+    "basal_rules": RUN_RULES["basal_rule"],
+    "intruder_basal_rules": RUN_RULES["intruder_basal_rule"],
+    **{key: RUN_RULES[key] for key in ("time_cap", "sample_every", "contact_every",
+                                       "control_steps", "histogram_bins", "packing_basal_rule",
+                                       "packing_time_step")},
     "workers": {"lo": 0},
 }
 #: Keys a sweep file must give (the others have :class:`Sweep`'s defaults).
 _REQUIRED = ("preset", "packing_fractions", "omegas", "F0", "time_cap")
 
 
+_JAM_WINDOW = Number(**RUN_RULES["jam_window"])
+_JAM_PROGRESS = Number(**RUN_RULES["jam_min_progress"])
+
+
 class Jam(Strict):
     """The stop rule's window (s) and the progress that resets it (m)."""
 
-    window: Number(0.0, lo_open=True) = 1.0  # type: ignore[valid-type]
-    min_progress: Number(0.0) = 1.0e-4  # type: ignore[valid-type]
+    window: _JAM_WINDOW = JAM_WINDOW  # type: ignore[valid-type]
+    min_progress: _JAM_PROGRESS = JAM_MIN_PROGRESS  # type: ignore[valid-type]
 
 
 class Checkpoint(Strict):

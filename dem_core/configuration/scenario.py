@@ -25,8 +25,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import yaml
+
 from ..physics.basal import BASAL_RULES
-from .config import SimulationConfig, load_config, match_packing_fraction
+from ..support.errors import ConfigError
+from ..support.schema import validate
+from .config import BoxConfig, SimulationConfig, load_config, match_packing_fraction, preset_path
 from .timestep import check_time_step
 
 if TYPE_CHECKING:  # the protocol is the preparation's type: only named here
@@ -140,11 +144,22 @@ def _paper() -> SimulationConfig:
     return load_config("paper")
 
 
+@functools.cache
+def _paper_box() -> tuple[float, float]:
+    """The paper preset's box (length_x, length_y), validated as :func:`load_config` validates
+    it, without loading the rest of the preset."""
+    raw = yaml.safe_load(preset_path("paper").read_text(encoding="utf-8"))
+    box = validate(BoxConfig, raw["box"], ConfigError, "box")
+    return box.length_x, box.length_y
+
+
 def is_reduced_domain(cfg: SimulationConfig, packing_fraction: float) -> bool:
     """True unless box, intruder start/target and grain counts are the paper's (Table III)."""
-    paper = _paper()
-    if (cfg.box.length_x, cfg.box.length_y) != (paper.box.length_x, paper.box.length_y):
+    # Most presets differ from the paper's box already: the paper's preset is then not loaded
+    # (a whole validation) but for its box alone.
+    if (cfg.box.length_x, cfg.box.length_y) != _paper_box():
         return True
+    paper = _paper()
     ci, pi = cfg.intruder, paper.intruder
     if (ci.start, ci.target_x) != (pi.start, pi.target_x):
         return True
