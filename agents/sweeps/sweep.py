@@ -43,18 +43,9 @@ import yaml
 from pydantic import BaseModel, create_model
 
 from dem_core import code_version
+from dem_core.configuration import run_defaults as defaults
 from dem_core.configuration.config import match_packing_fraction
 from dem_core.configuration.presets import PresetError, resolve
-from dem_core.configuration.run_defaults import (
-    CONTACT_EVERY,
-    CONTROL_STEPS,
-    HISTOGRAM_BINS,
-    JAM_MIN_PROGRESS,
-    JAM_WINDOW,
-    RUN_RULES,
-    SAMPLE_EVERY,
-    TIME_CAP,
-)
 from dem_core.configuration.scenario import is_reduced_domain, run_configs
 from dem_core.measurement.minimum_model import natural_frequency
 from dem_core.preparation.cache import cached_packing, check_cache_dir
@@ -106,16 +97,16 @@ class Sweep:
     basal_rules: tuple[str, ...] = ("coulomb",)
     #: the intruder's own rules, an axis too (not given: the run's basal rule for every body)
     intruder_basal_rules: tuple[str, ...] = ()
-    time_cap: float = TIME_CAP
-    sample_every: int = SAMPLE_EVERY
-    contact_every: int = CONTACT_EVERY
-    control_steps: int = CONTROL_STEPS
-    histogram_bins: int = HISTOGRAM_BINS
+    time_cap: float = defaults.TIME_CAP
+    sample_every: int = defaults.SAMPLE_EVERY
+    contact_every: int = defaults.CONTACT_EVERY
+    control_steps: int = defaults.CONTROL_STEPS
+    histogram_bins: int = defaults.HISTOGRAM_BINS
     packing_basal_rule: str | None = None  # None: each packing prepared under its run's rule
     packing_time_step: float | None = None  # None: each packing prepared at its run's dt
     initial_speed: float = 0.0  # the intruder's initial velocity along +x, m/s
-    jam_window: float = JAM_WINDOW
-    jam_min_progress: float = JAM_MIN_PROGRESS
+    jam_window: float = defaults.JAM_WINDOW
+    jam_min_progress: float = defaults.JAM_MIN_PROGRESS
     overrides: Mapping[str, Any] = field(default_factory=dict)
     packing_protocol: Mapping[str, Any] = field(default_factory=dict)
     workers: int = 2
@@ -177,14 +168,14 @@ class Sweep:
 #: Ranges and choices of the sweep file's keys (each axis takes its run setting's, from
 #: dem_core.configuration.run_defaults); their types are :class:`Sweep`'s annotations.
 _RULES: dict[str, dict[str, Any]] = {
-    "packing_fractions": RUN_RULES["packing_fraction"],
-    "omegas": RUN_RULES["omega"],
-    "F0": RUN_RULES["F0"],
-    "seeds": RUN_RULES["seed"],
+    "packing_fractions": defaults.RUN_RULES["packing_fraction"],
+    "omegas": defaults.RUN_RULES["omega"],
+    "F0": defaults.RUN_RULES["F0"],
+    "seeds": defaults.RUN_RULES["seed"],
     "policies": {"choices": POLICIES},
-    "basal_rules": RUN_RULES["basal_rule"],
-    "intruder_basal_rules": RUN_RULES["intruder_basal_rule"],
-    **{key: RUN_RULES[key] for key in ("time_cap", "sample_every", "contact_every",
+    "basal_rules": defaults.RUN_RULES["basal_rule"],
+    "intruder_basal_rules": defaults.RUN_RULES["intruder_basal_rule"],
+    **{key: defaults.RUN_RULES[key] for key in ("time_cap", "sample_every", "contact_every",
                                        "control_steps", "histogram_bins", "packing_basal_rule",
                                        "packing_time_step")},
     "workers": {"lo": 0},
@@ -193,15 +184,15 @@ _RULES: dict[str, dict[str, Any]] = {
 _REQUIRED = ("preset", "packing_fractions", "omegas", "F0", "time_cap")
 
 
-_JAM_WINDOW = Number(**RUN_RULES["jam_window"])
-_JAM_PROGRESS = Number(**RUN_RULES["jam_min_progress"])
+_JAM_WINDOW = Number(**defaults.RUN_RULES["jam_window"])
+_JAM_PROGRESS = Number(**defaults.RUN_RULES["jam_min_progress"])
 
 
 class Jam(Strict):
     """The stop rule's window (s) and the progress that resets it (m)."""
 
-    window: _JAM_WINDOW = JAM_WINDOW  # type: ignore[valid-type]
-    min_progress: _JAM_PROGRESS = JAM_MIN_PROGRESS  # type: ignore[valid-type]
+    window: _JAM_WINDOW = defaults.JAM_WINDOW  # type: ignore[valid-type]
+    min_progress: _JAM_PROGRESS = defaults.JAM_MIN_PROGRESS  # type: ignore[valid-type]
 
 
 class Checkpoint(Strict):
