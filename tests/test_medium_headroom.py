@@ -75,3 +75,19 @@ def test_the_report_shows_the_bars_paired_with_the_robust_schedule(tmp_path):
     assert f"| `feedback_rule` | +{d.mean():.3f} ± {half:.3f} |" in text
     assert "closed-loop rule on a triangle" in text
     assert "| `harmonics` |" not in text  # a bar without rows has no row
+
+
+def test_the_band_probe_section_pairs_each_schedule_with_the_robust_one(tmp_path):
+    rows = [r for r in _rows(np.random.default_rng(3)) if r["packing_fraction"] == 0.79]
+    probe = [{**r, "packing_fraction": 0.76} for r in rows]
+    for name, rs in (("episodes.csv", _rows(np.random.default_rng(3))),
+                     ("unknown_medium_band_probe_episodes.csv", probe)):  # fmt: skip
+        with open(tmp_path / name, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rs)
+    text = mh.report(tmp_path / "episodes.csv", tmp_path / "report.md", tmp_path / "no-search",
+                     tmp_path / "headroom.png")  # fmt: skip
+    assert "## A wider band? The same schedules in other media" in text
+    line = next(ln for ln in text.splitlines() if ln.startswith("| `constant_push` | "))
+    assert line.endswith("| -0.100 ± 0.000 |")  # the push is 0.1 below the robust schedule

@@ -50,6 +50,8 @@ TRAIN_PACKINGS = (0, 1, 2, 3)
 #: Validation packings (the test packings 100-163 are never used here).
 VALIDATION = tuple(range(8, 24))
 EPISODES_CSV = ROOT / "docs" / "unknown_medium_headroom_episodes.csv"
+#: The same schedules played in media outside the task's (``evaluate --phis``).
+BAND_PROBE_CSV = ROOT / "docs" / "unknown_medium_band_probe_episodes.csv"
 SEARCH_DIR = ROOT / "docs" / "unknown_medium_search"
 REPORT_MD = ROOT / "docs" / "unknown_medium_headroom.md"
 MIXTURE = "mixture"
@@ -219,6 +221,7 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
     for h in headroom(rows, phis):
         lines.append(f"| {h['medium']} | {_pm(h['gain'], h['half'])} | {h['n']} |")
     lines += _bars_section(rows, Path(search_dir))
+    lines += _band_probe_section(Path(out_md).parent / BAND_PROBE_CSV.name)
     lines += ["", "## Every schedule in every medium", "",
               "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
               "| policy | schedule | " + " | ".join(f"φ = {p:g}" for p in phis) + " |",
@@ -315,6 +318,34 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
             found = f"{n_trials} trials, best {b['number']} ({b['value']:.4f} training)"
         lines.append(f"| `{bar}` | {_pm(m, h)} | " + " | ".join(_pm(*v[:2]) for v in g.values())
                      + f" | {n} | {found} |")  # fmt: skip
+    return lines
+
+
+def _band_probe_section(path: Path) -> list[str]:
+    """The schedules replayed in media outside the task's: would a wider band add headroom?"""
+    rows = read_rows(path)
+    if not rows:
+        return []
+    phis = sorted({float(r["packing_fraction"]) for r in rows})
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    lines = ["", "## A wider band? The same schedules in other media", "",
+             "Every schedule above replayed at packing fractions outside the task's "
+             f"({', '.join(f'{p:g}' for p in phis)}; `python -m agents.rl.medium_headroom "
+             "evaluate --phis ...`, rows in `docs/unknown_medium_band_probe_episodes.csv`), "
+             "paired with `tuned_mixture` per packing. No schedule was tuned in these media, so "
+             "the best gain here is a lower bound on what widening the band would add to the "
+             "headroom.", "",
+             "| policy | " + " | ".join(f"φ = {p:g}: return | gain" for p in phis) + " |",
+             "|---|" + "---|---|" * len(phis)]  # fmt: skip
+    for pol in policies:
+        cells = []
+        for phi in phis:
+            m, h, n = mean_ci([float(r["return"]) for r in rows if r["policy"] == pol
+                               and math.isclose(float(r["packing_fraction"]), phi)])  # fmt: skip
+            g = paired_gain(rows, [(pol, phi)], [("tuned_mixture", phi)])
+            cells += ["-" if n == 0 else f"{m:.3f} ± {h:.3f}",
+                      "" if pol == "tuned_mixture" or g[2] == 0 else _pm(g[0], g[1])]
+        lines.append(f"| `{pol}` | " + " | ".join(cells) + " |")
     return lines
 
 
