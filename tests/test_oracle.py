@@ -14,6 +14,7 @@ import pytest
 
 import undulate_env  # noqa: F401  (registers the ids)
 from agents.rl import feedback_report as fr
+from agents.rl import feedback_stats as fs
 from agents.rl.feedback_value import BEST_JSON
 from agents.rl.oracle import (
     Branch,
@@ -150,18 +151,18 @@ def test_information_test_finds_a_planted_signal_and_not_noise() -> None:
     n, groups = 320, np.repeat(np.arange(16), 20)
     obs = rng.normal(size=(n, 15))
     phase = rng.uniform(0, 2 * np.pi, n)
-    ol = fr.open_loop_features(phase, rng.uniform(size=n))
+    ol = fs.open_loop_features(phase, rng.uniform(size=n))
     y = 2.0 * obs[:, 3] + rng.normal(size=n)
-    res = fr.information_test(obs, ol, y, groups, 0.5 * y, -0.5 * y)
+    res = fs.information_test(obs, ol, y, groups, 0.5 * y, -0.5 * y)
     m = res["models"]
     assert m["observation"]["r2"] > 0.6 and m["observation"]["corr_ci"][0] > 0.7
     assert m["open loop"]["r2"] < 0.05 and m["constant"]["r2"] <= 0.0
     assert res["r2_added_ci"][0] > 0.5 and m["observation"]["gain_vs_coin"] > 0
-    noise = fr.information_test(obs, ol, rng.normal(size=n), groups)
+    noise = fs.information_test(obs, ol, rng.normal(size=n), groups)
     assert noise["models"]["observation"]["r2"] < 0.05
     # pick test: candidate 1 helps where obs_0 > 0, hurts elsewhere: only the observation sees it
     yc = np.column_stack([np.sign(obs[:, 0]) + 0.1 * rng.normal(size=n), -np.ones(n)])
-    pk = fr.pick_test(yc, {"open loop": ol, "observation + open loop": np.c_[obs, ol]}, groups)
+    pk = fs.pick_test(yc, {"open loop": ol, "observation + open loop": np.c_[obs, ol]}, groups)
     picks = pk["picks"]
     assert picks["clairvoyant"][0] >= picks["predicted from observation + open loop"][0]
     assert picks["predicted from observation + open loop"][0] > 0.3

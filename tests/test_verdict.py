@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from agents.sweeps import long_windows as LW
 from agents.sweeps import verdict as V
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,11 +140,11 @@ def test_the_long_hold_windows_say_when_a_held_packing_broke_out() -> None:
             "first_breakout_time": float("nan"), "delta_t": 10.0},
            {"packing_fraction": 0.805, "seed": 0, "time_cap": 10.0, "outcome": "reached_target",
             "first_breakout_time": 0.1, "delta_t": 0.93}]  # fmt: skip
-    text = V._long_hold_text(win)
+    text = LW.long_hold_text(win)
     assert "0.8 (packing 0): first breakout at 3.6 s, x_f at 4.2 s" in text
     assert "0.8 (packing 2): no breakout;" in text
     assert "1 of 3 held past 1 s" in text
-    assert "held past" not in V._long_hold_text(win[1:])  # no late breakout, no such claim
+    assert "held past" not in LW.long_hold_text(win[1:])  # no late breakout, no such claim
     # the committed windows are read from their run files
-    got = V.long_hold_windows(ROOT / "docs")
+    got = LW.long_hold_windows(ROOT / "docs")
     assert got and all(w["time_cap"] >= 10.0 for w in got)
