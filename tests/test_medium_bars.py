@@ -186,8 +186,8 @@ def test_the_gains_bar_plays_its_start_first_and_needs_one(tmp_path):
     cond = mb.task_conditions()[1]
     out = tmp_path / "gains"
     best = lb.tune(out, trials=2, packings=[0], workers=0, env_kwargs=FAST, verbose=False,
-                   conditions=[cond], family=mb._gains_family(s.omega, s.amplitude, s.bias),
-                   x0=mb._gains_start(s.omega, s.amplitude, s.bias), try_start=True)  # fmt: skip
+                   conditions=[cond], family=mb.gains_family(s.omega, s.amplitude, s.bias),
+                   x0=mb.gains_start(s.omega, s.amplitude, s.bias), try_start=True)  # fmt: skip
     rows = read_rows(out / "trials.csv")
     first = [r for r in rows if int(r["trial"]) == 0]
     want = lb.run_schedules([s], [0], {**FAST, **cond})[0]["return"]

@@ -286,15 +286,15 @@ def gains_rule(params: Mapping[str, float], omega: float, amplitude: float,
                            for n in GAINS})  # fmt: skip
 
 
-def _gains_start(omega: float, amplitude: float, bias: float) -> dict[str, float]:
+def gains_start(omega: float, amplitude: float, bias: float) -> dict[str, float]:
     p = params_of_rule(FeedbackRule(omega=omega, amplitude=amplitude, bias=bias))
     return {f"u_{n}": p[f"u_{n}"] for n in GAINS}
 
 
-def _gains_family(omega: float, amplitude: float, bias: float) -> SearchFamily:
+def gains_family(omega: float, amplitude: float, bias: float) -> SearchFamily:
     from functools import partial
 
-    return SearchFamily(name="feedback_gains", x0=_gains_start(omega, amplitude, bias),
+    return SearchFamily(name="feedback_gains", x0=gains_start(omega, amplitude, bias),
                         policy=partial(gains_rule, omega=omega, amplitude=amplitude, bias=bias),
                         play=play_rule)  # fmt: skip
 
@@ -317,7 +317,7 @@ BARS = {
                      policy=harmonics_from_params, play=play_harmonics),
         HarmonicSchedule, _harmonics_start),
     # the three feedback gains on the robust open loop, which is trial 0 of the search
-    "feedback_gains": Bar(_gains_family(300.0, 0.45, 0.0), FeedbackRule, _gains_start,
+    "feedback_gains": Bar(gains_family(300.0, 0.45, 0.0), FeedbackRule, gains_start,
                           on_start=True),
 }  # fmt: skip
 
@@ -354,7 +354,7 @@ def search(bar: str, out: str | Path | None = None, *, trials: int = 24,
             raise ValueError(f"{start}: the bars start from a triangle, got {sched.waveform}")
         x0 = b.start(sched.omega, sched.amplitude, sched.bias)
         if b.on_start:
-            family = _gains_family(sched.omega, sched.amplitude, sched.bias)
+            family = gains_family(sched.omega, sched.amplitude, sched.bias)
     elif b.on_start:
         raise ValueError(f"bar = {bar!r}: give --start (the open loop its gains act on)")
     return tune(SEARCH_ROOT / bar if out is None else out, trials=trials, packings=packings,
