@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from pathlib import Path
 
 import numpy as np
 import pytest
 from pydantic.fields import FieldInfo
 
+from benchmarks.validation_memory import rss_mb
 from dem_core.configuration.config import BASAL_RULES
 from dem_core.physics.basal import check_basal_rule
 from dem_core.support import schema
@@ -24,17 +24,6 @@ from undulate_env.vector import GranularIntruderVectorEnv
 
 def adapters() -> int:
     return schema.adapter.cache_info().currsize
-
-
-def rss_mb() -> float | None:
-    """The resident set size of this process (Linux), or None where /proc is missing."""
-    status = Path("/proc/self/status")
-    if not status.exists():
-        return None
-    for line in status.read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return None
 
 
 def test_factories_return_the_same_type_for_the_same_arguments() -> None:
