@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..physics.basal import BASAL_RULE_INDEX, basal_rule_index
+from ..physics.basal import basal_rule_index
 from ..support.jit import njit
 from ..support.jit_cache import guard
 from ..support.notices import announce_compile
@@ -134,7 +134,8 @@ class Parameters(NamedTuple):
         """The parameters of a :class:`~dem_core.configuration.system.System`, each scalar
         checked against its range (a value written into the System after it was built, e.g. a
         negative ``dt``, would otherwise run: backwards) and the rule names mapped to their
-        indices."""
+        indices (:func:`~dem_core.physics.basal.basal_rule_index`: a table lookup for a valid
+        name, the check's error naming the field for any other)."""
         c = system.contacts
         scalars = {}
         for name, (tp, fine) in _SYSTEM_SCALARS.items():
@@ -146,20 +147,11 @@ class Parameters(NamedTuple):
             c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
             c.wall_mu, system.box is not None, box_array(system.box), scalars["dt"],
             scalars["gravity"], scalars["speed_threshold"],
-            _rule_index(system.basal_rule, "system.basal_rule"),
-            _rule_index(system.basal_rule_of_intruder, "system.intruder_basal_rule"),
+            basal_rule_index(system.basal_rule, "system.basal_rule"),
+            basal_rule_index(system.basal_rule_of_intruder, "system.intruder_basal_rule"),
             bool(system.spin_torque),
             scalars["max_overlap_ratio"], scalars["skin"], int(system.intruder),
         )  # fmt: skip
-
-
-def _rule_index(name: object, field: str) -> int:
-    """The kernel's integer of a System's rule name. The names were checked where the System was
-    built or set (a configuration, ``Simulation``, ``set_basal_rule``), so this is a lookup at
-    each run; a name written into the System by hand since then misses it and gets the check's
-    error, naming ``field`` and the accepted names."""
-    index = BASAL_RULE_INDEX.get(name) if type(name) is str else None
-    return index if index is not None else basal_rule_index(name, field)
 
 
 #: The ranges of a System's scalar constants (those of the config they come from): the type
