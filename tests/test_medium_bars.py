@@ -13,6 +13,7 @@ import pytest
 from agents.common.outputs import read_rows
 from agents.rl import leaderboard as lb
 from agents.rl import medium_bars as mb
+from agents.rl import medium_headroom as mh
 from undulate_env import Schedule
 
 FAST = {"max_episode_steps": 3}
@@ -103,7 +104,7 @@ def test_the_harmonics_start_at_the_triangles_fourier_series():
         assert getattr(back, name) == pytest.approx(getattr(h, name), abs=1e-12)
     # played in the env, a harmonic schedule is its angle at each interval's midpoint
     kw = {**FAST, "max_episode_steps": 6}
-    a = mb.play_harmonics(h, [0], kw)[0]["return"]
+    a = lb.play_schedule(h, [0], kw)[0]["return"]
     assert math.isfinite(a)
     with pytest.raises(ValueError, match="a2"):
         mb.HarmonicSchedule(omega=300.0, a2=2.0)
@@ -124,7 +125,7 @@ def test_the_gain_pairs_rows_by_medium_and_packing():
                          "return": 0.3 + 0.01 * k})  # fmt: skip
             rows.append({"policy": "feedback_rule", "packing_fraction": phi, "packing": k,
                          "return": 0.3 + 0.01 * k + (0.02 if phi == 0.79 else 0.0)})  # fmt: skip
-    g = mb.gain_over_robust(rows, "feedback_rule")
+    g = mh.gain_over_robust(rows, "feedback_rule")
     assert g["0.79"][0] == pytest.approx(0.02) and g["0.79"][2] == 4
     assert g["0.8"][0] == pytest.approx(0.0, abs=1e-12)
     assert g["pooled"][0] == pytest.approx(0.02 / 3) and g["pooled"][2] == 12

@@ -27,6 +27,13 @@ def _rows(rng):
     return rows
 
 
+def _write_csv(path, rows) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+
 def test_the_headroom_is_the_paired_t_interval_per_medium_and_pooled():
     rows = _rows(np.random.default_rng(0))
     out = mh.headroom(rows, mh.conditions())
@@ -44,10 +51,7 @@ def test_the_headroom_is_the_paired_t_interval_per_medium_and_pooled():
 def test_the_report_is_written_with_its_figure(tmp_path):
     rows = _rows(np.random.default_rng(1))
     path = tmp_path / "episodes.csv"
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
+    _write_csv(path, rows)
     text = mh.report(path, tmp_path / "report.md", tmp_path / "no-search",
                      tmp_path / "fig" / "headroom.png")  # fmt: skip
     assert (tmp_path / "fig" / "headroom.png").stat().st_size > 1000
@@ -63,10 +67,7 @@ def test_the_report_shows_the_bars_paired_with_the_robust_schedule(tmp_path):
         rows.append({**r, "policy": "feedback_rule", "family": "feedback_rule",
                      "return": r["return"] + 0.004 * (r["packing"] - 8)})  # fmt: skip
     path = tmp_path / "episodes.csv"
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
+    _write_csv(path, rows)
     text = mh.report(path, tmp_path / "report.md", tmp_path / "no-search",
                      tmp_path / "fig" / "headroom.png")  # fmt: skip
     d = np.tile(0.004 * np.arange(6), 3)
@@ -82,10 +83,7 @@ def test_the_band_probe_section_pairs_each_schedule_with_the_robust_one(tmp_path
     probe = [{**r, "packing_fraction": 0.76} for r in rows]
     for name, rs in (("episodes.csv", _rows(np.random.default_rng(3))),
                      ("unknown_medium_band_probe_episodes.csv", probe)):  # fmt: skip
-        with open(tmp_path / name, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(rs)
+        _write_csv(tmp_path / name, rs)
     text = mh.report(tmp_path / "episodes.csv", tmp_path / "report.md", tmp_path / "no-search",
                      tmp_path / "headroom.png")  # fmt: skip
     assert "## A wider band? The same schedules in other media" in text

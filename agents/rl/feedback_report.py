@@ -125,7 +125,7 @@ def _unknown_medium_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]
 
 def _unknown_medium_rule(rows: Sequence[Mapping[str, str]]) -> list[str]:
     """The wider open loop and the closed-loop rule against the robust open loop."""
-    from .medium_bars import gain_over_robust
+    from .medium_headroom import gain_over_robust
 
     texts = {
         "harmonics": "**A wider open loop** (`harmonics` in `agents.rl.medium_bars`: a bias "

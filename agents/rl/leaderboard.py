@@ -177,7 +177,8 @@ class SearchFamily:
     play: Callable[[Any, list[int], dict[str, Any]], list[dict[str, Any]]]  # summaries
 
 
-def _play_schedule(sched: Any, packings: list[int], env_kwargs: dict[str, Any]) -> list[dict]:
+def play_schedule(sched: Any, packings: list[int], env_kwargs: dict[str, Any]) -> list[dict]:
+    """One episode of ``sched`` (anything with ``action_at_step``) on each of ``packings``."""
     return run_schedules([sched] * len(packings), packings, env_kwargs)
 
 
@@ -186,7 +187,7 @@ def _play_schedule(sched: Any, packings: list[int], env_kwargs: dict[str, Any]) 
 SCHEDULE_FAMILY = SearchFamily(
     name="schedules",
     x0={"u_omega": 0.7, "u_amplitude": 0.4, "u_bias": 0.5, "u_waveform": 0.5},
-    policy=trial_schedule, play=_play_schedule,
+    policy=trial_schedule, play=play_schedule,
 )  # fmt: skip
 
 

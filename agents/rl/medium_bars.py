@@ -56,16 +56,16 @@ from typing import Any
 
 import numpy as np
 
-from ..common.outputs import append_rows, read_rows
-from .leaderboard import SearchFamily, episode_row, run_episodes, tune
+from undulate_env.schedules import HALF_PI, SEARCH_BOUNDS
+
+from ..common.outputs import read_rows
+from .leaderboard import SearchFamily, play_schedule, run_episodes, tune
 
 ROOT = Path(__file__).resolve().parents[2]
 SEARCH_ROOT = ROOT / "docs" / "unknown_medium_search"
 EPISODES_CSV = ROOT / "docs" / "unknown_medium_headroom_episodes.csv"
-ROBUST = "tuned_mixture"  # the robust open loop's rows in the headroom study
 TRAIN_PACKINGS = (0, 1, 2, 3)
 VALIDATION = tuple(range(8, 24))
-HALF_PI = 0.5 * math.pi
 
 
 def _from_box(u: float, lo: float, hi: float, log: bool = False) -> float:
@@ -91,9 +91,9 @@ def _check_box(obj: Any, bounds: Mapping[str, tuple[float, float]]) -> None:
 # ------------------------------------------------------------------------------ harmonics
 #: The harmonic family's box (omega on a log scale; phases in rad).
 HARMONIC_BOUNDS = {
-    "omega": (40.0, 500.0),
-    "bias": (-math.pi / 6.0, math.pi / 6.0),
-    "a1": (0.0, HALF_PI),
+    "omega": SEARCH_BOUNDS["omega"],
+    "bias": SEARCH_BOUNDS["bias"],
+    "a1": SEARCH_BOUNDS["amplitude"],
     "a2": (0.0, math.pi / 4.0),
     "p2": (0.0, 2.0 * math.pi),
     "a3": (0.0, math.pi / 4.0),
@@ -130,6 +130,11 @@ class HarmonicSchedule:
               + self.a3 * np.sin(3 * wt + self.p3))  # fmt: skip
         return np.clip(th, -HALF_PI, HALF_PI)
 
+    def action_at_step(self, k: int, control_interval: float) -> float:
+        """The ``"angle"``-mode action for control interval k, the angle at its midpoint (as
+        :meth:`undulate_env.schedules.Schedule.action_at_step`)."""
+        return float(self.angle((k + 0.5) * control_interval)) / HALF_PI
+
     @classmethod
     def of_triangle(cls, omega: float, amplitude: float, bias: float = 0.0) -> HarmonicSchedule:
         """The triangle wave's Fourier series cut after its third harmonic."""
@@ -160,24 +165,12 @@ def params_of_harmonics(s: HarmonicSchedule) -> dict[str, float]:
             for n, (lo, hi) in HARMONIC_BOUNDS.items()}  # fmt: skip
 
 
-def play_harmonics(s: HarmonicSchedule, packings: list[int],
-                   env_kwargs: dict[str, Any]) -> list[dict[str, Any]]:  # fmt: skip
-    """One episode of ``s`` on each of ``packings``, sampled at each interval's midpoint."""
-
-    def actions(task, k: int, obs: np.ndarray) -> np.ndarray:
-        _need_angle(task)
-        th = s.angle((k + 0.5) * task.control_interval)
-        return np.full((len(obs), 1), th / HALF_PI, dtype=np.float32)
-
-    return run_episodes(actions, packings, env_kwargs)
-
-
 # ------------------------------------------------------------------------------ feedback rule
 #: The rule's box (omega and slow_speed on a log scale).
 RULE_BOUNDS = {
-    "omega": (40.0, 500.0),  # rad/s, as the schedules' box
-    "amplitude": (0.0, HALF_PI),
-    "bias": (-math.pi / 6.0, math.pi / 6.0),
+    "omega": SEARCH_BOUNDS["omega"],  # rad/s; these three: the schedules' box
+    "amplitude": SEARCH_BOUNDS["amplitude"],
+    "bias": SEARCH_BOUNDS["bias"],
     "swing_boost": (0.0, HALF_PI),
     "slow_speed": (0.005, 0.2),  # m/s
     "lateral_gain": (-math.pi / 6.0, math.pi / 6.0),
@@ -249,17 +242,13 @@ def play_rule(rule: FeedbackRule, packings: list[int],
     """One episode of ``rule`` on each of ``packings`` (one batched vector env); the summaries."""
 
     def actions(task, k: int, obs: np.ndarray) -> np.ndarray:
-        _need_angle(task)
+        if task.action_mode != "angle":
+            raise ValueError(f"action_mode = {task.action_mode!r}: the rule needs 'angle'")
         offset = 0 if task.exclude_current_positions_from_observation else 1
         th = rule.angles(k, obs, task.control_interval, task.velocity_scale, offset)
         return (th / HALF_PI).astype(np.float32)[:, None]
 
     return run_episodes(actions, packings, env_kwargs)
-
-
-def _need_angle(task: Any) -> None:
-    if task.action_mode != "angle":
-        raise ValueError(f"action_mode = {task.action_mode!r}: the bars need 'angle'")
 
 
 # ------------------------------------------------------------------------------ the bars
@@ -314,7 +303,7 @@ BARS = {
         FeedbackRule, _rule_start),
     "harmonics": Bar(
         SearchFamily(name="harmonics", x0=_harmonics_start(300.0, 0.45, 0.0),
-                     policy=harmonics_from_params, play=play_harmonics),
+                     policy=harmonics_from_params, play=play_schedule),
         HarmonicSchedule, _harmonics_start),
     # the three feedback gains on the robust open loop, which is trial 0 of the search
     "feedback_gains": Bar(gains_family(300.0, 0.45, 0.0), FeedbackRule, gains_start,
@@ -367,40 +356,14 @@ def evaluate(bar: str, search_dir: str | Path | None = None, *,
              verbose: bool = True) -> int:  # fmt: skip
     """Replay ``bar``'s best under each medium on ``packings`` (resumed by key); the number of
     episodes played."""
-    from .medium_headroom import FIELDS, row_key
+    from .medium_headroom import refuse_test_packings, replay
 
     b = _bar(bar)
-    if any(int(p) >= 100 for p in packings):
-        raise ValueError("packings: 100-163 are the test packings; validation is 8-23")
+    refuse_test_packings(packings)
     where = Path(SEARCH_ROOT / bar if search_dir is None else search_dir)
     policy = b.kind.from_dict(json.loads((where / "best.json").read_text())["schedule"])
-    have = {row_key(r) for r in read_rows(csv)}
-    played = 0
-    for cond in task_conditions():
-        phi = cond["packing_fraction"]
-        todo = [int(p) for p in packings if (bar, f"{phi:g}", str(int(p))) not in have]
-        if not todo:
-            continue
-        summaries = b.family.play(policy, todo, cond)
-        rows = [{**episode_row(bar, bar, policy, s), "packing_fraction": phi} for s in summaries]
-        append_rows(csv, rows, FIELDS, row_key)
-        played += len(rows)
-        if verbose:
-            m = np.mean([r["return"] for r in rows])
-            print(f"{bar} phi = {phi:g}: mean return {m:.4f} on {len(rows)} packings", flush=True)
-    return played
-
-
-def gain_over_robust(rows: Sequence[Mapping[str, Any]],
-                     policy: str) -> dict[str, tuple[float, float, int]]:  # fmt: skip
-    """``{medium: (mean, 95% t half-width, pairs)}`` of ``policy``'s paired gain over the
-    robust open loop, per packing fraction and ``"pooled"``."""
-    from .medium_headroom import conditions, paired_gain
-
-    phis = conditions()
-    out = {f"{p:g}": paired_gain(rows, [(policy, p)], [(ROBUST, p)]) for p in phis}
-    out["pooled"] = paired_gain(rows, [(policy, p) for p in phis], [(ROBUST, p) for p in phis])
-    return out
+    return replay([(bar, bar, policy, b.family.play)], task_conditions(), packings=packings,
+                  csv=csv, verbose=verbose)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -431,6 +394,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     elif args.cmd == "evaluate":
         evaluate(args.bar, args.search, packings=args.packings, csv=args.csv)
     else:
+        from .medium_headroom import gain_over_robust
+
         rows = read_rows(args.csv)
         for bar in BARS:
             if not any(r["policy"] == bar for r in rows):

@@ -27,7 +27,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ from ..common.stats import mean_ci
 from .leaderboard import (
     ROW_FIELDS,
     episode_row,
-    run_schedules,
+    play_schedule,
     trial_schedule,
     tune,
 )
@@ -55,6 +55,7 @@ BAND_PROBE_CSV = ROOT / "docs" / "unknown_medium_band_probe_episodes.csv"
 SEARCH_DIR = ROOT / "docs" / "unknown_medium_search"
 REPORT_MD = ROOT / "docs" / "unknown_medium_headroom.md"
 MIXTURE = "mixture"
+ROBUST = "tuned_mixture"  # the robust open loop: the mixture's schedule
 FIELDS = (*ROW_FIELDS, "packing_fraction")
 KEY = ("policy", "packing_fraction", "packing")
 
@@ -124,19 +125,37 @@ def evaluate(out: str | Path, *, packings: Sequence[int] = VALIDATION,
     """Replay the tuned and reference schedules under each packing fraction (``phis``, default
     the task's) on ``packings``; rows appended to ``csv`` (resumed by key). Returns the number
     of new rows."""
+    entries = [(p, "schedule", s, play_schedule) for p, s in tuned_schedules(out)]
+    entries += [(p, f, s, play_schedule) for p, f, s in reference_schedules()]
+    media = [{"packing_fraction": float(p)} for p in (conditions() if phis is None else phis)]
+    return replay(entries, media, packings=packings, csv=csv, verbose=verbose)
+
+
+def refuse_test_packings(packings: Sequence[int]) -> None:
+    """A ValueError if ``packings`` holds a test packing (100-163 are never played here)."""
     if any(int(k) >= 100 for k in packings):
         raise ValueError("packings: 100-163 are the test packings; validation is 8-23")
-    entries = [(p, "schedule", s) for p, s in tuned_schedules(out)] + reference_schedules()
+
+
+def replay(entries: Sequence[tuple[str, str, Any, Callable]], media: Sequence[Mapping[str, Any]],
+           *, packings: Sequence[int] = VALIDATION, csv: str | Path = EPISODES_CSV,
+           verbose: bool = True) -> int:  # fmt: skip
+    """Play every ``(policy, family, player, play)`` of ``entries`` in every medium (the v1
+    keywords of one, with its ``packing_fraction``) on the ``packings`` it has not played yet
+    in ``csv`` (``play(player, packings, env_kwargs)`` gives the episode summaries); one row
+    per episode, appended atomically. The test packings are refused. Returns the number of
+    new rows."""
+    refuse_test_packings(packings)
     have = {row_key(r) for r in read_rows(csv)}
     new = 0
-    for phi in conditions() if phis is None else [float(p) for p in phis]:
-        for policy, family, sched in entries:
-            todo = [k for k in packings if (policy, f"{phi:g}", str(int(k))) not in have]
+    for medium in media:
+        phi = float(medium["packing_fraction"])
+        for policy, family, player, play in entries:
+            todo = [int(k) for k in packings if (policy, f"{phi:g}", str(int(k))) not in have]
             if not todo:
                 continue
-            summaries = run_schedules([sched] * len(todo), todo, {"packing_fraction": phi})
-            rows = [{**episode_row(policy, family, sched, s), "packing_fraction": phi}
-                    for s in summaries]  # fmt: skip
+            rows = [{**episode_row(policy, family, player, s), "packing_fraction": phi}
+                    for s in play(player, todo, dict(medium))]  # fmt: skip
             append_rows(csv, rows, FIELDS, row_key)
             new += len(rows)
             if verbose:
@@ -167,17 +186,28 @@ def paired_gain(rows: Sequence[Mapping[str, Any]], a: Sequence[tuple[str, float]
     return mean_ci(diffs)
 
 
+def gain_over_robust(rows: Sequence[Mapping[str, Any]], policy: str | Callable[[float], str],
+                     phis: Sequence[float] | None = None) -> dict[str, tuple[float, float, int]]:
+    """``{medium: (mean, 95% t half-width, pairs)}`` of the paired gain of ``policy`` (a name,
+    or the name of the policy played at each phi) over the robust open loop
+    (``tuned_mixture``), per packing fraction (``phis``, default the task's; keys like
+    ``"0.79"``) and ``"pooled"``."""
+    phis = conditions() if phis is None else phis
+    name = policy if callable(policy) else (lambda _phi: policy)
+    out = {f"{p:g}": paired_gain(rows, [(name(p), p)], [(ROBUST, p)]) for p in phis}
+    out["pooled"] = paired_gain(rows, [(name(p), p) for p in phis], [(ROBUST, p) for p in phis])
+    return out
+
+
 def headroom(rows: Sequence[Mapping[str, Any]], phis: Sequence[float]) -> list[dict[str, Any]]:
     """Per medium and pooled: the gain of the schedule tuned for the medium (a clairvoyant
     open loop) over the one tuned on the mixture (the robust open loop)."""
-    out = []
-    for phi in phis:
-        m, h, n = paired_gain(rows, [(f"tuned_phi_{phi:g}", phi)], [("tuned_mixture", phi)])
-        out.append({"medium": f"phi = {phi:g}", "gain": m, "half": h, "n": n})
-    m, h, n = paired_gain(rows, [(f"tuned_phi_{p:g}", p) for p in phis],
-                          [("tuned_mixture", p) for p in phis])  # fmt: skip
-    out.append({"medium": "mixture (pooled)", "gain": m, "half": h, "n": n})
-    return out
+    gains = gain_over_robust(rows, lambda phi: f"tuned_phi_{phi:g}", phis)
+    pooled = gains.pop("pooled")
+    out = [{"medium": f"phi = {k}", "gain": m, "half": h, "n": n}
+           for k, (m, h, n) in gains.items()]  # fmt: skip
+    m, h, n = pooled
+    return [*out, {"medium": "mixture (pooled)", "gain": m, "half": h, "n": n}]
 
 
 def _pm(m: float, h: float, digits: int = 3) -> str:
@@ -285,7 +315,7 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
     """The further bars (:mod:`agents.rl.medium_bars`) against the robust schedule."""
     import json
 
-    from .medium_bars import BARS, gain_over_robust
+    from .medium_bars import BARS
 
     present = [b for b in BARS if any(r["policy"] == b for r in rows)]
     if not present:
@@ -342,9 +372,9 @@ def _band_probe_section(path: Path) -> list[str]:
         for phi in phis:
             m, h, n = mean_ci([float(r["return"]) for r in rows if r["policy"] == pol
                                and math.isclose(float(r["packing_fraction"]), phi)])  # fmt: skip
-            g = paired_gain(rows, [(pol, phi)], [("tuned_mixture", phi)])
+            g = gain_over_robust(rows, pol, [phi])[f"{phi:g}"]
             cells += ["-" if n == 0 else f"{m:.3f} ± {h:.3f}",
-                      "" if pol == "tuned_mixture" or g[2] == 0 else _pm(g[0], g[1])]
+                      "" if pol == ROBUST or g[2] == 0 else _pm(g[0], g[1])]
         lines.append(f"| `{pol}` | " + " | ".join(cells) + " |")
     return lines
 
@@ -400,12 +430,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, res in best.items():
             print(f"{name}: trial {res['number']} mean training return {res['value']:.4f}")
         return 0
-    if args.command == "evaluate":
-        if any(k >= 100 for k in args.packings):
-            print("--packings: 100 and above are the test set; validate on 8-99", file=sys.stderr)
-            return 2
-        evaluate(args.out, packings=args.packings, csv=args.csv, phis=args.phis)
-        return 0
+    if args.command == "evaluate":  # a test packing or a bad value: one line, exit 2
+        from ..common.cli_args import run_with_one_line_errors
+
+        def run() -> int:
+            evaluate(args.out, packings=args.packings, csv=args.csv, phis=args.phis)
+            return 0
+
+        return run_with_one_line_errors("python -m agents.rl.medium_headroom evaluate", run)
     report(args.csv, args.out, args.search)
     print(f"wrote {args.out}")
     return 0
