@@ -1,5 +1,6 @@
-"""Resident memory and the validation-adapter cache over the loops of
-``tests/test_validation_types.py``: 1,000 ``Simulation.run`` calls and 5,000 single-env steps.
+"""Resident memory and the validation-adapter cache over 1,000 ``Simulation.run`` calls and
+5,000 single-env steps (``tests/test_validation_types.py`` runs the same loops and asserts both
+stay flat).
 
     NUMBA_NUM_THREADS=1 python benchmarks/validation_memory.py [--cache-dir DIR]
 
@@ -33,19 +34,20 @@ def rss_mb() -> float | None:
     return None
 
 
-def _adapters() -> int:
+def adapters() -> int:
+    """How many validation adapters the schema has built and cached."""
     from dem_core.support import schema
 
     return schema.adapter.cache_info().currsize
 
 
 def _measured(loop, n: int) -> dict:
-    before, rss0 = _adapters(), rss_mb()
+    before, rss0 = adapters(), rss_mb()
     loop(n)
     rss1 = rss_mb()
     growth = None if rss0 is None or rss1 is None else rss1 - rss0
     return {"calls": n, "rss_start_mb": rss0, "rss_end_mb": rss1, "rss_growth_mb": growth,
-            "adapters_added": _adapters() - before}  # fmt: skip
+            "adapters_added": adapters() - before}  # fmt: skip
 
 
 def simulation_runs(n: int = 1000) -> dict:

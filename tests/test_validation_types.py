@@ -8,22 +8,15 @@ from __future__ import annotations
 import dataclasses
 import typing
 
-import numpy as np
 import pytest
 from pydantic.fields import FieldInfo
 
-from benchmarks.validation_memory import rss_mb
+from benchmarks.validation_memory import adapters, env_steps, simulation_runs
 from dem_core.configuration.config import BASAL_RULES
 from dem_core.physics.basal import check_basal_rule
-from dem_core.support import schema
 from dem_core.support.schema import Choice, Integer, List, Name, Number, json_schema
 from tests.test_benchmark_inputs import tiny_sim
-from undulate_env.granular_intruder import GranularIntruderEnv
 from undulate_env.vector import GranularIntruderVectorEnv
-
-
-def adapters() -> int:
-    return schema.adapter.cache_info().currsize
 
 
 def test_factories_return_the_same_type_for_the_same_arguments() -> None:
@@ -41,35 +34,16 @@ def test_factories_return_the_same_type_for_the_same_arguments() -> None:
 
 
 def test_simulation_calls_build_no_types() -> None:
-    sim = tiny_sim()
-    sim.run(1)
-    sim.strips = 2
-    sim.set_external_force(1, 0.0, 0.0)
-    before = adapters()
-    for i in range(1000):
-        sim.run(1)
-        sim.strips = 1 + i % 3
-        sim.set_external_force(1 + i % 5, 0.0, 0.0)
-    assert adapters() == before
+    # 1,000 runs, strip counts and force settings on a small system (the benchmark's loop)
+    assert simulation_runs(1000)["adapters_added"] == 0
 
 
 def test_env_steps_and_resets_keep_the_cache_and_memory_flat(tmp_path) -> None:
-    env = GranularIntruderEnv(n_packings=1, frame_skip=1, cache_dir=str(tmp_path))
-    env.reset(seed=0)
-    action = np.zeros(env.action_space.shape, dtype=np.float32)
-
-    def steps(n: int) -> None:
-        for i in range(n):
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated or i % 500 == 499:
-                env.reset(seed=i)
-
-    steps(500)  # warm: first-call allocations are not growth
-    before, rss_before = adapters(), rss_mb()
-    steps(5000)
-    assert adapters() == before
-    if rss_before is not None:  # 5000 per-step adapters took about 45 MB
-        assert rss_mb() - rss_before < 8.0
+    # 5,000 steps after 500 warm ones (first-call allocations are not growth), a reset every 500
+    out = env_steps(str(tmp_path), 5000)
+    assert out["adapters_added"] == 0
+    if out["rss_growth_mb"] is not None:  # 5000 per-step adapters took about 45 MB
+        assert out["rss_growth_mb"] < 8.0
 
     vec = GranularIntruderVectorEnv(num_envs=2, n_packings=1, frame_skip=1, cache_dir=str(tmp_path))
     vec.reset(seed=0)
