@@ -324,6 +324,38 @@ def test_basal_study_before_drive_points_have_intervals_over_packings(
     assert not (docs / "basal_bd_runs.csv").exists()
 
 
+def test_basal_study_pairs_have_one_block_per_intruder_rule(
+    tmp_path: Path, cache: str, tiny
+) -> None:
+    """One rule per body kind: grains under `stop`, the intruder under each of its rules; the
+    runs and per-point tables name the intruder's rule, and no other table is written."""
+    from agents.sweeps.basal_study import PAIR_INTRUDER_RULES, basal_study
+
+    runs = tmp_path / "runs"
+    run_sweep(sweep_from_dict(tiny(basal_rules=["stop"], omegas=[20], seeds=[0],
+                                   intruder_basal_rules=list(PAIR_INTRUDER_RULES),
+                                   packing_basal_rule="coulomb")),
+              runs / "pair_contrast", workers=0, cache_dir=cache, progress=False,
+              echo=lambda s: None)  # fmt: skip
+    docs = tmp_path / "docs"
+    basal_study(runs, docs, plots_only=True)
+    assert not (docs / "basal_study_summary.csv").exists()
+    assert not (docs / "basal_bd_runs.csv").exists()
+    with open(docs / "basal_pair_runs.csv", encoding="utf-8") as f:
+        runs_rows = list(csv.DictReader(f))
+    assert sorted((r["basal_rule"], r["intruder_basal_rule"]) for r in runs_rows) == sorted(
+        ("stop", rule) for rule in PAIR_INTRUDER_RULES
+    )
+    assert all(0.0 <= float(r["basal_share"]) <= 1.0 for r in runs_rows)
+    with open(docs / "basal_pair_points.csv", encoding="utf-8") as f:
+        points = list(csv.DictReader(f))
+    assert [p["intruder_basal_rule"] for p in points] == list(PAIR_INTRUDER_RULES)
+    assert all(int(p["n_packings"]) == 1 for p in points)
+    text = (docs / "basal_pair_points.md").read_text()
+    assert all(f"the intruder under `{rule}`" in text for rule in PAIR_INTRUDER_RULES)
+    assert (docs / "figures" / "basal" / "pair_contrast.png").stat().st_size > 5_000
+
+
 def test_wilson_and_t_intervals() -> None:
     """Wilson's interval at k = 0 of n has the closed form [0, z^2 / (n + z^2)]; the t interval
     of (1, 2, 3) is 2 +- t(0.975, 2) / sqrt(3) with t(0.975, 2) = 4.302653."""

@@ -52,12 +52,16 @@ VALIDATION = tuple(range(8, 24))
 EPISODES_CSV = ROOT / "docs" / "unknown_medium_headroom_episodes.csv"
 #: The same schedules played in media outside the task's (``evaluate --phis``).
 BAND_PROBE_CSV = ROOT / "docs" / "unknown_medium_band_probe_episodes.csv"
+#: The same schedules played under other drive forces (``evaluate --F0``).
+FORCE_PROBE_CSV = ROOT / "docs" / "unknown_medium_force_probe_episodes.csv"
+#: The task's drive force (the small preset's F0, N): rows without an F0 were played at it.
+TASK_F0 = 0.8
 SEARCH_DIR = ROOT / "docs" / "unknown_medium_search"
 REPORT_MD = ROOT / "docs" / "unknown_medium_headroom.md"
 MIXTURE = "mixture"
 ROBUST = "tuned_mixture"  # the robust open loop: the mixture's schedule
 FIELDS = (*ROW_FIELDS, "packing_fraction")
-KEY = ("policy", "packing_fraction", "packing")
+KEY = ("policy", "packing_fraction", "F0", "packing")
 
 
 def conditions() -> tuple[float, ...]:
@@ -114,20 +118,30 @@ def reference_schedules() -> list[tuple[str, str, Any]]:
             ("sinusoid_100", "sinusoid", Schedule.paper_sinusoid(100.0))]  # fmt: skip
 
 
+def row_force(row: Mapping[str, Any]) -> float:
+    """The drive force F0 (N) an episode row was played at (the task's when not recorded)."""
+    value = row.get("F0", "")
+    return TASK_F0 if value in ("", None) else float(value)
+
+
 def row_key(row: Mapping[str, Any]) -> tuple[str, ...]:
-    """An episode row's key: (policy, packing fraction, packing)."""
-    return (str(row["policy"]), f"{float(row['packing_fraction']):g}", str(int(row["packing"])))
+    """An episode row's key: (policy, packing fraction, F0, packing)."""
+    return (str(row["policy"]), f"{float(row['packing_fraction']):g}", f"{row_force(row):g}",
+            str(int(row["packing"])))  # fmt: skip
 
 
 def evaluate(out: str | Path, *, packings: Sequence[int] = VALIDATION,
              csv: str | Path = EPISODES_CSV, verbose: bool = True,
-             phis: Sequence[float] | None = None) -> int:  # fmt: skip
+             phis: Sequence[float] | None = None,
+             forces: Sequence[float] | None = None) -> int:  # fmt: skip
     """Replay the tuned and reference schedules under each packing fraction (``phis``, default
-    the task's) on ``packings``; rows appended to ``csv`` (resumed by key). Returns the number
-    of new rows."""
+    the task's) and drive force (``forces``, N; default the task's F0) on ``packings``; rows
+    appended to ``csv`` (resumed by key). Returns the number of new rows."""
     entries = [(p, "schedule", s, play_schedule) for p, s in tuned_schedules(out)]
     entries += [(p, f, s, play_schedule) for p, f, s in reference_schedules()]
     media = [{"packing_fraction": float(p)} for p in (conditions() if phis is None else phis)]
+    if forces is not None:
+        media = [{**m, "F0": float(f)} for m in media for f in forces]
     return replay(entries, media, packings=packings, csv=csv, verbose=verbose)
 
 
@@ -141,7 +155,8 @@ def replay(entries: Sequence[tuple[str, str, Any, Callable]], media: Sequence[Ma
            *, packings: Sequence[int] = VALIDATION, csv: str | Path = EPISODES_CSV,
            verbose: bool = True) -> int:  # fmt: skip
     """Play every ``(policy, family, player, play)`` of ``entries`` in every medium (the v1
-    keywords of one, with its ``packing_fraction``) on the ``packings`` it has not played yet
+    keywords of one, with its ``packing_fraction`` and optionally ``F0``) on the ``packings`` it
+    has not played yet
     in ``csv`` (``play(player, packings, env_kwargs)`` gives the episode summaries); one row
     per episode, appended atomically. The test packings are refused. Returns the number of
     new rows."""
@@ -150,8 +165,10 @@ def replay(entries: Sequence[tuple[str, str, Any, Callable]], media: Sequence[Ma
     new = 0
     for medium in media:
         phi = float(medium["packing_fraction"])
+        force = f"{float(medium.get('F0', TASK_F0)):g}"
         for policy, family, player, play in entries:
-            todo = [int(k) for k in packings if (policy, f"{phi:g}", str(int(k))) not in have]
+            todo = [int(k) for k in packings
+                    if (policy, f"{phi:g}", force, str(int(k))) not in have]  # fmt: skip
             if not todo:
                 continue
             rows = [{**episode_row(policy, family, player, s), "packing_fraction": phi}
@@ -160,8 +177,8 @@ def replay(entries: Sequence[tuple[str, str, Any, Callable]], media: Sequence[Ma
             new += len(rows)
             if verbose:
                 mean = float(np.mean([r["return"] for r in rows]))
-                print(f"phi {phi:g} {policy}: {len(rows)} episodes, mean return {mean:.4f}",
-                      flush=True)  # fmt: skip
+                print(f"phi {phi:g} F0 {force} {policy}: {len(rows)} episodes, mean return "
+                      f"{mean:.4f}", flush=True)  # fmt: skip
     return new
 
 
@@ -416,6 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--csv", type=Path, default=EPISODES_CSV)
     e.add_argument("--phis", type=float, nargs="+", default=None,
                    help="packing fractions to play (default: the task's)")
+    e.add_argument("--F0", type=float, nargs="+", default=None, dest="forces",
+                   help="drive forces to play, N (default: the task's)")
     r = sub.add_parser("report", help="write the headroom report from the episodes CSV")
     r.add_argument("--csv", type=Path, default=EPISODES_CSV)
     r.add_argument("--out", type=Path, default=REPORT_MD)
@@ -434,7 +453,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from ..common.cli_args import run_with_one_line_errors
 
         def run() -> int:
-            evaluate(args.out, packings=args.packings, csv=args.csv, phis=args.phis)
+            evaluate(args.out, packings=args.packings, csv=args.csv, phis=args.phis,
+                     forces=args.forces)  # fmt: skip
             return 0
 
         return run_with_one_line_errors("python -m agents.rl.medium_headroom evaluate", run)

@@ -43,26 +43,27 @@ def add_energy_shares(rows: Sequence[dict[str, Any]], runs: Path) -> None:
     """Add each run's ``drive_work`` (J) and ``basal_share`` (basal / all dissipation, from the
     run file's ledger; the share the paper's Sec. IV A and conclusions discuss, of which it
     draws no figure) to its row, in place."""
-    import h5py
-
     for r in rows:
         path = runs / str(r.get("sweep")) / str(r.get("file"))
         if not (r.get("file") and path.is_file()):
             continue
-        with h5py.File(path, "r") as f:
-            e = f["energy"].attrs if "energy" in f else {}
-            total = float(e.get("dissipated", float("nan")))
-            r["drive_work"] = float(e.get("drive_work", float("nan")))
-            basal = float(e.get("dissipated_basal", float("nan")))
-            r["basal_share"] = basal / total if total > 0 else float("nan")
+        e = load_run(path)["energy"]  # either run-file layout
+        total = float(e.get("dissipated", float("nan")))
+        r["drive_work"] = float(e.get("drive_work", float("nan")))
+        basal = float(e.get("dissipated_basal", float("nan")))
+        r["basal_share"] = basal / total if total > 0 else float("nan")
 
 
-def point_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (phi, omega, F0, dt) of this rule's runs: n packings, breakout fraction,
-    first breakout time, and mean [95% CI] of each of :data:`MEANS`."""
+def point_table(rows: Sequence[Mapping[str, Any]], grain_rule: str = RULE,
+                intruder_rule: str | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """One row per (phi, omega, F0, dt) of the runs with the grains under ``grain_rule`` (this
+    rule by default) and, when given, the intruder under ``intruder_rule``: n packings, breakout
+    fraction, first breakout time, and mean [95% CI] of each of :data:`MEANS`."""
     groups: dict[tuple, list[Mapping[str, Any]]] = {}
     for r in rows:
-        if r.get("basal_rule") == RULE and r.get("outcome") != "error":
+        if intruder_rule is not None and r.get("intruder_basal_rule") != intruder_rule:
+            continue
+        if r.get("basal_rule") == grain_rule and r.get("outcome") != "error":
             groups.setdefault(tuple(_num(r, k) for k in POINT), []).append(r)
     table = []
     for key in sorted(groups):
@@ -133,16 +134,23 @@ def _errorbar(ax, xs, pts, key, **kw) -> None:
     ax.errorbar(xs, np.maximum(y, floor), yerr=np.maximum(yerr, 0.0), capsize=3, **kw)
 
 
-def plot_contrast(points: Sequence[Mapping[str, Any]], path: Path, save) -> Path:
-    """<V>, the unheld fraction and the breakout fraction against phi at F0 = 0.8 N, omega = 20."""
+def plot_contrast(points: Sequence[Mapping[str, Any]], path: Path, save,
+                  series: Sequence[tuple[str, str, Sequence[Mapping[str, Any]]]] | None = None,
+                  title: str = "coulomb_before_drive") -> Path:  # fmt: skip
+    """<V>, the unheld fraction and the breakout fraction against phi at omega = 20, one curve per
+    ``(label, colour, points)`` of ``series`` (default: F0 = 0.8 and 1.5 N); ``title`` names the
+    rule or pairing."""
+    if series is None:
+        series = [(f"F0 = {F0:g} N", color, [p for p in points if p["F0"] == F0])
+                  for F0, color in ((0.8, "C1"), (1.5, "C4"))]  # fmt: skip
     fig, axes = subplots(1, 3, figsize=(13, 3.8))
-    for F0, color in ((0.8, "C1"), (1.5, "C4")):
-        pts = sorted((p for p in points if p["omega"] == 20.0 and p["F0"] == F0
+    for name, color, chosen in series:
+        pts = sorted((p for p in chosen if p["omega"] == 20.0
                       and abs(p["dt"] - 3.2e-6) < 1e-12), key=lambda p: p["packing_fraction"])
         if not pts:
             continue
         phis = [p["packing_fraction"] for p in pts]
-        lab = f"F0 = {F0:g} N (mean, 95% CI over {min(p['n_packings'] for p in pts)}+ packings)"
+        lab = f"{name} (mean, 95% CI over {min(p['n_packings'] for p in pts)}+ packings)"
         _errorbar(axes[0], phis, pts, "mean_velocity", fmt="D-", color=color, label=lab)
         _errorbar(axes[1], phis, pts, "unheld_fraction", fmt="D-", color=color, label=lab)
         y = np.array([p["breakout_fraction"] for p in pts])
@@ -160,8 +168,7 @@ def plot_contrast(points: Sequence[Mapping[str, Any]], path: Path, save) -> Path
         ax.axvline(0.806, color="k", ls=":", lw=0.8)
         ax.set_xlabel("phi")
     axes[0].legend(fontsize=6)
-    fig.suptitle("coulomb_before_drive, paper's box, omega = 20 rad/s, from rest, 1 s cap",
-                 fontsize=9)  # fmt: skip
+    fig.suptitle(f"{title}, paper's box, omega = 20 rad/s, from rest, 1 s cap", fontsize=9)
     return save(fig, path)
 
 

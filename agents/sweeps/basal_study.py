@@ -41,8 +41,13 @@ BASAL_DIR = bundled_root() / "sweeps" / "basal"
 #: Sweeps in the order they run (the cheap, most telling ones first; the 10 s creep last).
 SWEEPS = (
     "dt_full", "grid_stop", "threshold", "launched", "prep_coulomb", "dt_half", "grid_coulomb",
-    "long", "seeds", *BD.SWEEPS,
+    "long", "seeds", *BD.SWEEPS, "pair_contrast",
 )  # fmt: skip
+#: The sweeps with one rule per body kind: grains under `stop`, the intruder under the rules of
+#: :data:`PAIR_INTRUDER_RULES` (``DOCS/basal_pair_runs.csv``, ``basal_pair_points.*``).
+PAIR_SWEEPS = ("pair_contrast",)
+PAIR_GRAIN_RULE = "stop"
+PAIR_INTRUDER_RULES = ("coulomb_before_drive", "coulomb")
 STYLE = {
     "coulomb": ("C0", "o-"), "stop": ("C3", "s--"), "stop_end_of_step": ("C2", "^:"),
     "coulomb_before_drive": ("C1", "D-"),
@@ -380,8 +385,9 @@ def basal_study(
     # committed table is replaced by fewer rows: every table is checked before anything is drawn
     for r in rows:
         r["dt"] = _run_dt(runs / r["sweep"] / str(r["file"]))
-    legacy = [r for r in rows if r["sweep"] not in BD.SWEEPS]
+    legacy = [r for r in rows if r["sweep"] not in (*BD.SWEEPS, *PAIR_SWEEPS)]
     before_drive = [r for r in rows if r["sweep"] in BD.SWEEPS]
+    pairs = [r for r in rows if r["sweep"] in PAIR_SWEEPS]
     if legacy:
         refuse_fewer_rows(docs / "basal_study_summary.csv", len(legacy))
     points: list[dict[str, Any]] = []
@@ -391,6 +397,13 @@ def basal_study(
         points = BD.point_table(before_drive)
         if data_rows(docs / "basal_bd_points.csv") or points:
             refuse_fewer_rows(docs / "basal_bd_points.csv", len(points))
+    pair_points: list[dict[str, Any]] = []
+    if pairs:
+        refuse_fewer_rows(docs / "basal_pair_runs.csv", len(pairs))
+        BD.add_energy_shares(pairs, runs)
+        pair_points = pair_point_table(pairs)
+        if data_rows(docs / "basal_pair_points.csv") or pair_points:
+            refuse_fewer_rows(docs / "basal_pair_points.csv", len(pair_points))
     table: list[dict[str, Any]] = []
     if legacy:
         phis = sorted({r["packing_fraction"] for r in legacy})
@@ -402,6 +415,8 @@ def basal_study(
         written += _legacy_outputs(legacy, table, runs, docs, figures)
     if before_drive:
         written += _before_drive_outputs(before_drive, points, runs, docs, figures)
+    if pairs:
+        written += _pair_outputs(pairs, pair_points, docs, figures)
     for p in written:
         print(f"wrote {p}")
     return rows
@@ -452,6 +467,40 @@ def _before_drive_outputs(rows, points, runs, docs, figures):
         BD.plot_contrast(points, figures / "bd_contrast.png", _save),
         BD.plot_v_vs_omega(points, figures / "bd_v_vs_omega.png", _save),
         BD.plot_bursts(rows, runs, figures / "bd_bursts.png", _save),
+    ]
+
+
+def pair_point_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The per-point statistics of the one-rule-per-kind runs, one block per intruder rule (each
+    row names it in ``intruder_basal_rule``)."""
+    out = []
+    for rule in PAIR_INTRUDER_RULES:
+        out += [{"intruder_basal_rule": rule, **p}
+                for p in BD.point_table(rows, PAIR_GRAIN_RULE, rule)]  # fmt: skip
+    return out
+
+
+def _pair_outputs(rows, points, docs, figures):
+    """Grains under `stop`, the intruder under its own rule: every run (with its energy
+    shares), the per-point statistics over packings for each intruder rule, the contrast."""
+    md = []
+    for rule in PAIR_INTRUDER_RULES:
+        block = [p for p in points if p["intruder_basal_rule"] == rule]
+        if block:
+            md += [f"Grains under `{PAIR_GRAIN_RULE}`, the intruder under `{rule}`:", "",
+                   BD.markdown_table(block)]  # fmt: skip
+    return [
+        _write_csv(docs / "basal_pair_runs.csv", rows,
+                   ["sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share"]),
+        _write_csv(docs / "basal_pair_points.csv", points, list(points[0]) if points else ["none"]),
+        _write_text(docs / "basal_pair_points.md", "\n".join(md)),
+        BD.plot_contrast(
+            points, figures / "pair_contrast.png", _save,
+            series=[(f"intruder under {rule}", color, [p for p in points if p["F0"] == 0.8
+                     and p["intruder_basal_rule"] == rule])
+                    for rule, color in zip(PAIR_INTRUDER_RULES, ("C1", "C0"), strict=True)],
+            title=f"grains under {PAIR_GRAIN_RULE}, F0 = 0.8 N",
+        ),  # fmt: skip
     ]
 
 
