@@ -89,3 +89,30 @@ def test_the_band_probe_section_pairs_each_schedule_with_the_robust_one(tmp_path
     assert "## A wider band? The same schedules in other media" in text
     line = next(ln for ln in text.splitlines() if ln.startswith("| `constant_push` | "))
     assert line.endswith("| -0.100 ± 0.000 |")  # the push is 0.1 below the robust schedule
+
+
+def test_replay_keys_episodes_by_force_too(tmp_path):
+    """Episodes under another F0 are new rows, not replays of the task's; a rerun plays nothing."""
+    from types import SimpleNamespace
+
+    played = []
+
+    def play(_player, packings, kwargs):
+        played.append((kwargs.get("F0", mh.TASK_F0), tuple(packings)))
+        return [{"packing": k, "return": 0.1 * kwargs.get("F0", mh.TASK_F0), "mean_velocity": 0.0,
+                 "progress_per_energy": 0.0, "outcome": "time_limit", "net_progress": 0.0,
+                 "episode_time": 0.5, "total_positive_work": 0.0, "total_charged_energy": 0.0,
+                 "total_dissipated_energy": 0.0, "resting_power": 0.0, "elapsed_steps": 250,
+                 "F0": kwargs.get("F0", mh.TASK_F0)} for k in packings]  # fmt: skip
+
+    sched = SimpleNamespace(waveform="triangle", omega=100.0, amplitude=0.5, bias=0.0)
+    entries = [("tuned_mixture", "schedule", sched, play)]
+    csv_path = tmp_path / "force.csv"
+    media = [{"packing_fraction": 0.8, "F0": f} for f in (0.5, 1.5)]
+    assert mh.replay(entries, media, packings=[8, 9], csv=csv_path, verbose=False) == 4
+    assert played == [(0.5, (8, 9)), (1.5, (8, 9))]
+    rows = mh.read_rows(csv_path)
+    assert sorted((mh.row_force(r), int(r["packing"])) for r in rows) == [
+        (0.5, 8), (0.5, 9), (1.5, 8), (1.5, 9)]
+    assert mh.replay(entries, media, packings=[8, 9], csv=csv_path, verbose=False) == 0
+    assert mh.row_force({"F0": ""}) == mh.TASK_F0  # rows written before F0 was recorded
