@@ -186,33 +186,42 @@ def replay(entries: Sequence[tuple[str, str, Any, Callable]], media: Sequence[Ma
 FIGURE = ROOT / "docs" / "figures" / "unknown_medium_headroom.png"
 
 
-def _returns(rows: Sequence[Mapping[str, Any]], policy: str, phi: float) -> dict[int, float]:
+def _condition(row: Mapping[str, Any], key: str) -> float:
+    return row_force(row) if key == "F0" else float(row[key])
+
+
+def _returns(rows: Sequence[Mapping[str, Any]], policy: str, value: float,
+             key: str = "packing_fraction") -> dict[int, float]:  # fmt: skip
     return {int(r["packing"]): float(r["return"]) for r in rows
-            if r["policy"] == policy and math.isclose(float(r["packing_fraction"]), phi)}
+            if r["policy"] == policy and math.isclose(_condition(r, key), value)}
 
 
 def paired_gain(rows: Sequence[Mapping[str, Any]], a: Sequence[tuple[str, float]],
-                b: Sequence[tuple[str, float]]) -> tuple[float, float, int]:  # fmt: skip
+                b: Sequence[tuple[str, float]],
+                key: str = "packing_fraction") -> tuple[float, float, int]:  # fmt: skip
     """``(mean, half-width, n)`` of the paired difference of ``a``'s returns minus ``b``'s:
-    ``a[i] = (policy, phi)`` is compared with ``b[i]`` on the packings both played, and the
-    pairs of every i pooled (the units are the (medium, packing) episodes)."""
+    ``a[i] = (policy, condition)`` (the row's ``key``: the packing fraction, or ``"F0"``) is
+    compared with ``b[i]`` on the packings both played, and the pairs of every i pooled (the
+    units are the (condition, packing) episodes)."""
     diffs = []
-    for (pa, phi_a), (pb, phi_b) in zip(a, b, strict=True):
-        ra, rb = _returns(rows, pa, phi_a), _returns(rows, pb, phi_b)
+    for (pa, va), (pb, vb) in zip(a, b, strict=True):
+        ra, rb = _returns(rows, pa, va, key), _returns(rows, pb, vb, key)
         diffs += [ra[k] - rb[k] for k in sorted(set(ra) & set(rb))]
     return mean_ci(diffs)
 
 
 def gain_over_robust(rows: Sequence[Mapping[str, Any]], policy: str | Callable[[float], str],
-                     phis: Sequence[float] | None = None) -> dict[str, tuple[float, float, int]]:
-    """``{medium: (mean, 95% t half-width, pairs)}`` of the paired gain of ``policy`` (a name,
-    or the name of the policy played at each phi) over the robust open loop
-    (``tuned_mixture``), per packing fraction (``phis``, default the task's; keys like
-    ``"0.79"``) and ``"pooled"``."""
+                     phis: Sequence[float] | None = None, *, key: str = "packing_fraction",
+                     robust: str = ROBUST) -> dict[str, tuple[float, float, int]]:  # fmt: skip
+    """``{condition: (mean, 95% t half-width, pairs)}`` of the paired gain of ``policy`` (a
+    name, or the name of the policy played at each condition) over the robust open loop
+    (``robust``), per condition (``phis``: values of the rows' ``key``, default the task's
+    packing fractions; keys like ``"0.79"``) and ``"pooled"``."""
     phis = conditions() if phis is None else phis
     name = policy if callable(policy) else (lambda _phi: policy)
-    out = {f"{p:g}": paired_gain(rows, [(name(p), p)], [(ROBUST, p)]) for p in phis}
-    out["pooled"] = paired_gain(rows, [(name(p), p) for p in phis], [(ROBUST, p) for p in phis])
+    out = {f"{p:g}": paired_gain(rows, [(name(p), p)], [(robust, p)], key) for p in phis}
+    out["pooled"] = paired_gain(rows, [(name(p), p) for p in phis], [(robust, p) for p in phis],
+                                key)  # fmt: skip
     return out
 
 

@@ -1,0 +1,215 @@
+"""The headroom of an unknown drive force: what knowing F0 is worth to an open loop.
+
+    python -m agents.rl.force_headroom search [--trials 24]
+    python -m agents.rl.force_headroom evaluate
+    python -m agents.rl.force_headroom report
+
+The unknown-medium task draws the packing fraction per episode, and there the robust open loop
+is within a few hundredths of the schedule tuned for each medium
+(``docs/unknown_medium_headroom.md``).
+This study asks the same question of the drive force: `GranularIntruder-v1` at phi = 0.80 with
+F0 drawn from :data:`FORCES`, as a robot whose actuator strength varies from run to run (RMA's
+motor-strength randomisation). ``search`` runs the leaderboard's CMA-ES search of the schedule
+family once per force (``OUT/F0_<F0>/``) and once on the mixture of forces (``OUT/mixture/``:
+every trial plays each training packing under each force and scores the mean), with the budget
+of the unknown-medium searches (24 trials on training packings 0-3). The search at the
+preset's own F0 (0.8 N) at phi = 0.80 is the unknown-medium study's ``phi_0.8`` search, the same
+search on the same packings with the same seed and budget, so it is read from there.
+``evaluate`` replays every tuned schedule, and the unknown-medium study's robust schedule, under
+each force on the validation packings (the test packings 100-163 are refused). ``report``
+writes the paired gain of the schedule tuned for each force over the force mixture's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dem_core.support.files import write_text_atomic
+
+from ..common.outputs import read_rows
+from ..common.stats import mean_ci
+from .leaderboard import play_schedule, trial_schedule, tune
+from .medium_headroom import (
+    ROOT,
+    SEARCH_DIR,
+    TRAIN_PACKINGS,
+    VALIDATION,
+    gain_over_robust,
+    replay,
+    row_force,
+)
+
+#: The drive forces (N) of the study, at the packing fraction :data:`PHI` of the small preset.
+FORCES = (0.5, 0.8, 1.5)
+PHI = 0.80
+#: The preset's own F0: its search is the unknown-medium study's search at phi = 0.80.
+PRESET_F0 = 0.8
+OUT = ROOT / "docs" / "force_search"
+EPISODES_CSV = ROOT / "docs" / "unknown_force_headroom_episodes.csv"
+REPORT_MD = ROOT / "docs" / "unknown_force_headroom.md"
+ROBUST = "tuned_force_mixture"  # the robust open loop of this study
+MEDIUM_ROBUST = "tuned_mixture"  # the unknown-medium study's robust schedule
+
+
+def search_dir(out: Path, force: float | None) -> Path:
+    """Where the search for ``force`` (None: the mixture) lives."""
+    if force is not None and math.isclose(force, PRESET_F0):
+        return SEARCH_DIR / f"phi_{PHI:g}"
+    return out / ("mixture" if force is None else f"F0_{force:g}")
+
+
+def search(out: str | Path = OUT, *, trials: int = 24, packings: Sequence[int] = TRAIN_PACKINGS,
+           seed: int = 0, verbose: bool = True) -> dict[str, dict[str, Any]]:  # fmt: skip
+    """Every search (per force, then the mixture), each resumable; the best trials."""
+    out = Path(out)
+    best = {}
+    for force in (*FORCES, None):
+        where = search_dir(out, force)
+        if verbose:
+            print(f"search {where}: {trials} trials on packings {list(packings)}", flush=True)
+        if force is None:
+            conds = [{"packing_fraction": PHI, "F0": f} for f in FORCES]
+            res = tune(where, trials=trials, packings=packings, workers=0, seed=seed,
+                       verbose=verbose, conditions=conds)  # fmt: skip
+        else:
+            res = tune(where, trials=trials, packings=packings, workers=0, seed=seed,
+                       verbose=verbose, env_kwargs={"packing_fraction": PHI, "F0": force})
+        best[str(where.relative_to(ROOT) if where.is_relative_to(ROOT) else where)] = res
+    return best
+
+
+def _best_schedule(where: Path):
+    f = where / "best.json"
+    return trial_schedule(json.loads(f.read_text())["params"]) if f.is_file() else None
+
+
+def schedules(out: str | Path = OUT) -> list[tuple[str, Any]]:
+    """``(policy, schedule)`` of every finished search (``tuned_F0_<F0>``, the mixture's
+    :data:`ROBUST`) and the unknown-medium study's robust schedule."""
+    out = Path(out)
+    found = [(f"tuned_F0_{f:g}", _best_schedule(search_dir(out, f))) for f in FORCES]
+    found += [(ROBUST, _best_schedule(search_dir(out, None))),
+              (MEDIUM_ROBUST, _best_schedule(SEARCH_DIR / "mixture"))]  # fmt: skip
+    return [(p, s) for p, s in found if s is not None]
+
+
+def evaluate(out: str | Path = OUT, *, packings: Sequence[int] = VALIDATION,
+             csv: str | Path = EPISODES_CSV, verbose: bool = True) -> int:
+    """Replay the schedules under each force on ``packings`` (resumed by key); new rows."""
+    entries = [(p, "schedule", s, play_schedule) for p, s in schedules(out)]
+    media = [{"packing_fraction": PHI, "F0": f} for f in FORCES]
+    return replay(entries, media, packings=packings, csv=csv, verbose=verbose)
+
+
+def _pm(m: float, h: float) -> str:
+    return "-" if not math.isfinite(m) else f"{m:+.3f} ± {h:.3f}"
+
+
+def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
+           out: str | Path = OUT) -> str:  # fmt: skip
+    """Write the force headroom (Markdown) from the episodes CSV; return it."""
+    rows = read_rows(csv)
+    if not rows:
+        raise ValueError(f"{csv}: no episodes; run `python -m agents.rl.force_headroom evaluate`")
+    policies = list(dict.fromkeys(r["policy"] for r in rows))
+    gains = gain_over_robust(rows, lambda f: f"tuned_F0_{f:g}", FORCES, key="F0", robust=ROBUST)
+    medium = gain_over_robust(rows, MEDIUM_ROBUST, FORCES, key="F0", robust=ROBUST)
+    lines = [
+        "# An unknown drive force: what knowing F0 is worth to an open loop", "",
+        f"`GranularIntruder-v1` at φ = {PHI:g} (small preset, a reduced domain) with the drive "
+        f"force F0 drawn from {', '.join(f'{f:g}' for f in FORCES)} N, as a robot whose "
+        "actuator strength varies between runs. Each schedule was found by the same CMA-ES "
+        "search of the open-loop family (waveform, ω, swing, bias), 24 trials on training "
+        "packings 0-3 (`python -m agents.rl.force_headroom search`): `tuned_F0_<F0>` for one "
+        f"force, as if it were known, and `{ROBUST}` on all three (each trial plays every "
+        "training packing under every force and scores the mean). The search at 0.8 N is the "
+        "unknown-medium study's search at φ = 0.80. Returns are the episode's progress per "
+        "energy on validation packings 8-23 (never the test packings 100-163); intervals are "
+        "95% Student t over packings.", "",
+        "## Headroom of a force-aware open loop", "",
+        f"| F0 (N) | gain of the force's own schedule over `{ROBUST}` | gain of the "
+        f"unknown-medium study's `{MEDIUM_ROBUST}` | pairs |",
+        "|---|---|---|---|",
+    ]  # fmt: skip
+    for key in [f"{f:g}" for f in FORCES] + ["pooled"]:
+        m, h, n = gains[key]
+        mm, mh_, _ = medium[key]
+        lines.append(f"| {key} | {_pm(m, h)} | {_pm(mm, mh_)} | {n} |")
+    lines += ["", "## Every schedule under every force", "",
+              "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
+              "| policy | schedule | " + " | ".join(f"F0 = {f:g} N" for f in FORCES) + " |",
+              "|---|---|" + "---|" * len(FORCES)]  # fmt: skip
+    for pol in policies:
+        mine = [r for r in rows if r["policy"] == pol]
+        r0 = mine[0]
+        label = (f"{r0['waveform']}, ω = {float(r0['omega']):.0f} rad/s, "
+                 f"A = {float(r0['amplitude_deg']):.1f}°, bias = {float(r0['bias_deg']):.1f}°")
+        cells = []
+        for f in FORCES:
+            at = [r for r in mine if math.isclose(row_force(r), f)]
+            m, h, n = mean_ci([float(r["return"]) for r in at])
+            v = np.mean([float(r["mean_velocity"]) for r in at]) * 1e3 if at else float("nan")
+            cells.append("-" if n == 0 else f"{m:.3f} ± {h:.3f} ({v:.1f})")
+        lines.append(f"| `{pol}` | {label} | " + " | ".join(cells) + " |")
+    lines += ["", "## The searches", "", "| search | trials | best trial | training return |",
+              "|---|---|---|---|"]  # fmt: skip
+    for force in (*FORCES, None):
+        where = search_dir(Path(out), force)
+        f = where / "best.json"
+        if f.is_file():
+            best = json.loads(f.read_text())
+            n = len({r["trial"] for r in read_rows(where / "trials.csv")})
+            name = "mixture" if force is None else f"F0 = {force:g} N"
+            lines.append(f"| {name} | {n} | {best['number']} | {best['value']:.4f} |")
+    text = "\n".join(lines) + "\n"
+    write_text_atomic(Path(out_md), text)
+    return text
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m agents.rl.force_headroom",
+                                description=__doc__.split("\n\n")[0])  # fmt: skip
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("search", help="the CMA-ES searches (per force, mixture)")
+    s.add_argument("--out", type=Path, default=OUT)
+    s.add_argument("--trials", type=int, default=24)
+    s.add_argument("--seed", type=int, default=0)
+    e = sub.add_parser("evaluate", help="replay the schedules on validation packings")
+    e.add_argument("--out", type=Path, default=OUT)
+    e.add_argument("--packings", type=int, nargs="+", default=list(VALIDATION))
+    e.add_argument("--csv", type=Path, default=EPISODES_CSV)
+    r = sub.add_parser("report", help="write the report from the episodes CSV")
+    r.add_argument("--csv", type=Path, default=EPISODES_CSV)
+    r.add_argument("--md", type=Path, default=REPORT_MD)
+    r.add_argument("--out", type=Path, default=OUT)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "search":
+        for name, res in search(args.out, trials=args.trials, seed=args.seed).items():
+            print(f"{name}: trial {res['number']} mean training return {res['value']:.4f}")
+        return 0
+    if args.command == "evaluate":
+        from ..common.cli_args import run_with_one_line_errors
+
+        return run_with_one_line_errors(
+            "python -m agents.rl.force_headroom evaluate",
+            lambda: evaluate(args.out, packings=args.packings, csv=args.csv) and 0,
+        )
+    report(args.csv, args.md, args.out)
+    print(f"wrote {args.md}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
