@@ -309,3 +309,77 @@ def test_packing_fraction_not_in_table(raw: dict[str, Any]) -> None:
     _raises(raw, "packing_fraction", "0.808", "must be one of the packings keys", "0.807")
 
 
+
+
+# ------------------------------------------------------------------ checks the schema's types carry
+
+
+@pytest.mark.parametrize(
+    ("keys", "message"),
+    [
+        (("materials",), "materials: got {}; must define at least one material"),
+        (("grains", "species"), "grains.species: got {}; must define at least one species"),
+        (("packings",), "packings: got {}; must define at least one packing fraction"),
+    ],
+)
+def test_empty_tables_are_refused(raw: dict[str, Any], keys: tuple[str, ...], message: str) -> None:
+    node = raw
+    for key in keys[:-1]:
+        node = node[key]
+    node[keys[-1]] = {}
+    assert _raises(raw, message) == message
+
+
+def test_the_start_pair(raw: dict[str, Any]) -> None:
+    for bad in ([-0.16], "ab", {"x": 0.0, "y": 0.0}, None):
+        raw["intruder"]["start"] = bad
+        _raises(raw, f"intruder.start: got {bad!r}; must be a list of 2 numbers [x, y]")
+    raw["intruder"]["start"] = [-0.16, "x"]
+    _raises(raw, "intruder.start[1]: got 'x'; expected a number")
+    raw["intruder"]["start"] = [-0.16, 0]
+    assert load_config(raw).intruder.start == (-0.16, 0.0)
+
+
+def test_contact_keys_are_exact(raw: dict[str, Any]) -> None:
+    raw["contacts"]["grain_floor"] = 3  # the key is named before its value is looked at
+    _raises(raw, "contacts.grain_floor: unknown key 'grain_floor' in contacts; accepted keys: "
+                 "grain_grain, grain_intruder, grain_wall, intruder_wall")  # fmt: skip
+    del raw["contacts"]["grain_floor"]
+    del raw["contacts"]["grain_grain"]
+    _raises(raw, "contacts.grain_grain: missing required key")
+
+
+def test_grain_counts_are_read_as_the_mapping_itself(raw: dict[str, Any]) -> None:
+    cfg = load_config(raw)
+    assert type(cfg.packings[0.807]).__name__ == "PackingCount"
+    assert cfg.packings[0.807].counts == {"small": 5131, "large": 3284}
+    raw["packings"][0.807] = 5
+    _raises(raw, "packings.0.807: got 5; must be a mapping")
+    raw["packings"][0.807] = {"small": -1, "large": 3284}
+    _raises(raw, "packings.0.807.small: got -1; must be a non-negative integer")
+
+
+def test_a_validation_calls_no_code_of_the_config_module_back() -> None:
+    """Every field type's check is the schema's: validating a preset enters
+    dem_core.configuration.config only through load_config and its own plain-code helpers,
+    never from below (a call from dem_core.support.schema into it)."""
+    import sys
+
+    calls: list[str] = []
+
+    def profile(frame: Any, event: str, arg: Any) -> None:
+        if event == "call" and frame.f_globals.get("__name__") == "dem_core.configuration.config":
+            caller = frame.f_back
+            while caller is not None and not caller.f_globals.get("__name__", "").startswith(
+                "dem_core"
+            ):
+                caller = caller.f_back  # pydantic's frames in between
+            if caller is not None and caller.f_globals["__name__"] == "dem_core.support.schema":
+                calls.append(frame.f_code.co_name)
+
+    sys.setprofile(profile)
+    try:
+        load_config("small", {"packing_fraction": 0.79, "basal_friction": {"rule": "stop"}})
+    finally:
+        sys.setprofile(None)
+    assert calls == []

@@ -459,3 +459,40 @@ def test_what_sb3_or_numpy_would_crash_on_is_one_line(tmp_path, capsys, argv, me
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_the_generic_constraint_types() -> None:
+    """NonEmpty, Pair, ExactKeys and Inline: what they accept and the one line they give."""
+    from dem_core.support.schema import ExactKeys, Inline, NonEmpty, Number, Pair, validate
+
+    table = Annotated[dict[str, int], NonEmpty("entry")]
+    assert validate(table, {"a": 1}) == {"a": 1}
+    with pytest.raises(ValueError, match=r"^<root>: got \{\}; must define at least one entry$"):
+        validate(table, {})
+    pair = Pair(Number(), "numbers [a, b]")
+    assert validate(pair, [1, "2.5"]) == (1.0, 2.5)
+    with pytest.raises(ValueError, match=r"must be a list of 2 numbers \[a, b\]$"):
+        validate(pair, [1, 2, 3])
+    keyed = ExactKeys(int, ("p", "q"), "table")
+    assert validate(keyed, {"q": 2, "p": 1}) == {"q": 2, "p": 1}
+    with pytest.raises(ValueError, match=r"^r: unknown key 'r' in table; accepted keys: p, q$"):
+        validate(keyed, {"p": 1, "q": 2, "r": 3})
+    with pytest.raises(ValueError, match=r"^q: missing required key$"):
+        validate(keyed, {"p": 1})
+
+    @dataclasses.dataclass(frozen=True)
+    class Wrapped:
+        values: dict[str, int]
+
+    inline = Annotated[Wrapped, Inline("values")]
+    assert validate(dict[str, inline], {"w": {"a": 1}}) == {"w": Wrapped(values={"a": 1})}
+
+    @dataclasses.dataclass(frozen=True)
+    class Checked:
+        values: dict[str, int]
+
+        def __post_init__(self) -> None:  # would not run: refused
+            pass
+
+    with pytest.raises(TypeError, match="__post_init__"):
+        validate(Annotated[Checked, Inline("values")], {"a": 1})

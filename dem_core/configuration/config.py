@@ -14,25 +14,26 @@ import copy
 import dataclasses
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
 import yaml
-from pydantic import AfterValidator, BeforeValidator, Field
 
 from ..physics.basal import BASAL_RULES
 from ..support.errors import ConfigError
 from ..support.schema import (
     STRICT,
     Choice,
+    ExactKeys,
     Flag,
+    Inline,
     Integer,
-    KeyProblem,
     Name,
+    NonEmpty,
     Number,
-    invalid,
+    Pair,
     shown,
     validate,
 )
@@ -54,6 +55,9 @@ CONTACT_KEYS: tuple[str, ...] = ("grain_grain", "grain_intruder", "grain_wall", 
 
 # The field types below are the schema (dem_core.support.schema): load_config validates a YAML
 # mapping against these dataclasses directly, so a field's range is declared once, beside the field.
+# Every constraint a field type carries is the schema's own (a range, a non-empty table, a pair,
+# exact keys): a validation calls no code of this module back; what relates several fields is
+# checked here, in plain code, after the schema has returned (_validate).
 Positive = Number(0.0, lo_open=True)
 NonNegative = Number(0.0)
 Finite = Number()
@@ -63,21 +67,7 @@ PoissonRatio = Number(-1.0, 0.5, lo_open=True)
 Restitution = Number(0.0, 1.0, lo_open=True)
 Rule = Choice(BASAL_RULES)
 OptionalRule = Choice(BASAL_RULES, optional=True)
-
-
-def _non_empty(what: str) -> BeforeValidator:
-    def check(value: Any) -> Any:
-        if isinstance(value, Mapping) and not value:
-            raise invalid(f"must define at least one {what}")
-        return value
-
-    return BeforeValidator(check)
-
-
-def _pair(value: Any) -> Any:
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
-        raise invalid("must be a list of 2 numbers [x, y]")
-    return tuple(value)
+Point = Pair(Finite, "numbers [x, y]")
 
 
 @dataclass(frozen=True)
@@ -111,7 +101,7 @@ class GrainsConfig:
     material: Name  # key into SimulationConfig.materials
     height: Positive  # m
     # e.g. {"small": GrainSpecies(0.004), "large": GrainSpecies(0.005)}
-    species: Annotated[dict[Name, GrainSpecies], _non_empty("species")]
+    species: Annotated[dict[Name, GrainSpecies], NonEmpty("species")]
 
 
 @dataclass(frozen=True)
@@ -120,7 +110,7 @@ class IntruderConfig:
     material: Name
     diameter: Positive  # m
     height: Positive  # m
-    start: Annotated[tuple[Finite, Finite], BeforeValidator(_pair)]  # m, inside the box
+    start: Point  # m, inside the box
     target_x: Finite  # m, x_f; must lie inside the box and differ from start[0]
 
 
@@ -169,15 +159,11 @@ class DriveConfig:
 class PackingCount:
     """Grain counts for one packing fraction (paper Table III), keyed by species name.
 
-    In a file it is the mapping of counts itself (``0.807: {small: 5131, large: 3284}``).
+    In a file it is the mapping of counts itself (``0.807: {small: 5131, large: 3284}``): the
+    schema reads it so (:class:`~dem_core.support.schema.Inline`).
     """
 
-    counts: dict[str, int]
-
-    @classmethod
-    def __get_pydantic_core_schema__(cls, source: Any, handler: Any) -> Any:
-        counts = Annotated[dict[Name, Count], AfterValidator(lambda c: cls(counts=c))]
-        return handler.generate_schema(counts)
+    counts: dict[Name, Count]
 
 
 @dataclass(frozen=True)
@@ -188,31 +174,15 @@ class NumericsConfig:
     max_overlap_ratio: Fraction = 0.4
 
 
-def _contact_keys(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        accepted = ", ".join(CONTACT_KEYS)
-        for key in value:
-            if key not in CONTACT_KEYS:
-                raise KeyProblem(key, f"unknown key {key!r} in contacts; accepted keys: {accepted}")
-        for key in CONTACT_KEYS:
-            if key not in value:
-                raise KeyProblem(key, "missing required key")
-    return value
-
-
 #: The four contact pairs, each exactly once.
-Contacts = Annotated[
-    dict[str, ContactCoefficients],
-    BeforeValidator(_contact_keys),
-    Field(json_schema_extra={"required": list(CONTACT_KEYS), "additionalProperties": False}),
-]
+Contacts = ExactKeys(ContactCoefficients, CONTACT_KEYS, "contacts")
 
 
 @dataclass(frozen=True)
 class SimulationConfig:
     __pydantic_config__ = STRICT
     name: Name
-    materials: Annotated[dict[Name, MaterialConfig], _non_empty("material")]
+    materials: Annotated[dict[Name, MaterialConfig], NonEmpty("material")]
     intruder: IntruderConfig
     grains: GrainsConfig
     box: BoxConfig
@@ -222,7 +192,9 @@ class SimulationConfig:
     drive: DriveConfig
     time_step: Positive  # s
     # Table III: packing fraction -> counts
-    packings: Annotated[dict[Fraction, PackingCount], _non_empty("packing fraction")]
+    packings: Annotated[
+        dict[Fraction, Annotated[PackingCount, Inline("counts")]], NonEmpty("packing fraction")
+    ]
     packing_fraction: Fraction  # the default packing fraction; a key of `packings`
     numerics: NumericsConfig = field(default_factory=NumericsConfig)
 

@@ -32,6 +32,7 @@ from pydantic import (
     ValidationError,
     create_model,
 )
+from pydantic_core import core_schema
 
 from .validation import parse_number
 
@@ -94,11 +95,11 @@ class JsonSchemaExtra:
     holds nothing a field can write into.
     """
 
-    items: tuple[tuple[str, Any], ...]
+    items: tuple[tuple[str, Any], ...]  # a list as a tuple: the marker stays hashable
 
     def __get_pydantic_json_schema__(self, core_schema: Any, handler: Any) -> dict[str, Any]:
         schema = handler(core_schema)
-        schema.update(self.items)
+        schema.update((k, list(v) if isinstance(v, tuple) else v) for k, v in self.items)
         return schema
 
 
@@ -289,6 +290,86 @@ def List(item: Any, *, min_length: int = 1, scalar: bool = False) -> Any:  # noq
         BeforeValidator(check),
         Kind("list", lo=min_length, item=item, scalar=scalar),
     ]
+
+
+@_factory
+def NonEmpty(what: str) -> BeforeValidator:  # noqa: N802
+    """A mapping's constraint: it holds at least one entry (``what``: an entry, as the message
+    names it). Metadata for a mapping type: ``Annotated[dict[Name, X], NonEmpty("species")]``."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, Mapping) and not value:
+            raise invalid(f"must define at least one {what}")
+        return value
+
+    return BeforeValidator(check)
+
+
+@_factory
+def Pair(item: Any, what: str) -> Any:  # noqa: N802
+    """Two ``item``, given as a list (or tuple) of length 2, as a tuple; ``what`` says what the
+    list holds in the message (``"numbers [x, y]"``)."""
+
+    def check(value: Any) -> tuple:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+            raise invalid(f"must be a list of 2 {what}")
+        return tuple(value)
+
+    return Annotated[tuple[item, item], BeforeValidator(check)]
+
+
+@_factory
+def ExactKeys(item: Any, keys: tuple[str, ...], where: str) -> Any:  # noqa: N802
+    """A mapping of ``item`` whose keys are exactly ``keys``: an unknown or a missing key is
+    named (``where``: the mapping, as the message names it)."""
+    accepted = f"accepted keys: {', '.join(keys)}"
+
+    def check(value: Any) -> Any:
+        if isinstance(value, Mapping):
+            for key in value:
+                if key not in keys:
+                    raise KeyProblem(key, f"unknown key {key!r} in {where}; {accepted}")
+            for key in keys:
+                if key not in value:
+                    raise KeyProblem(key, "missing required key")
+        return value
+
+    return Annotated[
+        dict[str, item],
+        BeforeValidator(check),
+        _json(required=tuple(keys), additionalProperties=False),
+    ]
+
+
+@dataclasses.dataclass(frozen=True)
+class Inline:
+    """A one-field dataclass written as that field's value alone: ``Annotated[Counts,
+    Inline("counts")]`` reads ``{small: 5131}`` as ``Counts(counts={small: 5131})``, the value
+    validated by the field's declared type and its errors located at the value (no ``counts``
+    in the dotted key).
+
+    The instance is built as pydantic builds a dataclass it validates, without calling its
+    ``__init__`` (the class's code is not called back during a validation); a class with a
+    ``__post_init__`` is refused, since it would not run.
+    """
+
+    field: str
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> Any:
+        if not dataclasses.is_dataclass(source) or hasattr(source, "__post_init__"):
+            raise TypeError(f"Inline: {source!r} is not a dataclass without __post_init__")
+        names = [f.name for f in dataclasses.fields(source)]
+        if names != [self.field]:
+            raise TypeError(f"Inline({self.field!r}): {source.__name__} has fields {names}")
+        inner = typing.get_type_hints(source, include_extras=True)[self.field]
+        build = functools.partial(_inline, source, self.field)
+        return core_schema.no_info_after_validator_function(build, handler.generate_schema(inner))
+
+
+def _inline(cls: type, name: str, value: Any) -> Any:
+    obj = cls.__new__(cls)
+    object.__setattr__(obj, name, value)  # frozen dataclasses too
+    return obj
 
 
 # ------------------------------------------------------------------------------ errors
@@ -549,7 +630,9 @@ __all__ = [
     "STRICT",
     "AnyMapping",
     "Choice",
+    "ExactKeys",
     "Flag",
+    "Inline",
     "Integer",
     "Invalid",
     "JsonSchemaExtra",
@@ -557,8 +640,10 @@ __all__ = [
     "Kind",
     "List",
     "Name",
+    "NonEmpty",
     "Number",
     "OptionalPath",
+    "Pair",
     "Strict",
     "Text",
     "adapter",
