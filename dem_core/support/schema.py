@@ -348,8 +348,8 @@ class Inline:
     validated by the field's declared type and its errors located at the value (no ``counts``
     in the dotted key).
 
-    The instance is built as pydantic builds a dataclass it validates, without calling its
-    ``__init__`` (the class's code is not called back during a validation); a class with a
+    pydantic builds the instance as it builds every dataclass it validates, without calling the
+    class's ``__init__`` (a validation calls no code of the class's module back); a class with a
     ``__post_init__`` is refused, since it would not run.
     """
 
@@ -361,15 +361,19 @@ class Inline:
         names = [f.name for f in dataclasses.fields(source)]
         if names != [self.field]:
             raise TypeError(f"Inline({self.field!r}): {source.__name__} has fields {names}")
-        inner = typing.get_type_hints(source, include_extras=True)[self.field]
-        build = functools.partial(_inline, source, self.field)
-        return core_schema.no_info_after_validator_function(build, handler.generate_schema(inner))
+        value = typing.get_type_hints(source, include_extras=True)[self.field]
+        # the value checked by its type first, so that its errors are located at it; then
+        # pydantic's dataclass schema builds the instance from it, unchecked again (any)
+        field = core_schema.dataclass_field(self.field, core_schema.any_schema())
+        build = core_schema.dataclass_schema(
+            source, core_schema.dataclass_args_schema(source.__name__, [field]), [self.field]
+        )
+        wrap = core_schema.no_info_plain_validator_function(functools.partial(_as, self.field))
+        return core_schema.chain_schema([handler.generate_schema(value), wrap, build])
 
 
-def _inline(cls: type, name: str, value: Any) -> Any:
-    obj = cls.__new__(cls)
-    object.__setattr__(obj, name, value)  # frozen dataclasses too
-    return obj
+def _as(name: str, value: Any) -> dict[str, Any]:
+    return {name: value}
 
 
 # ------------------------------------------------------------------------------ errors
