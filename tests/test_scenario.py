@@ -126,3 +126,49 @@ def _small_dict() -> dict:
     from dem_core.configuration.config import config_to_dict
 
     return config_to_dict(load_config("small"))
+
+
+def test_another_seed_changes_the_packing_key_and_file_only(tmp_path) -> None:
+    from dem_core.preparation.cache import scenario_with_seed
+
+    first = resolve_scenario("small", packing_fraction=0.79, seed=0, cache_dir=tmp_path,
+                             rules={"rule": "stop"})  # fmt: skip
+    for seed in (0, 1, 5):
+        again = resolve_scenario("small", packing_fraction=0.79, seed=seed, cache_dir=tmp_path,
+                                 rules={"rule": "stop"})  # fmt: skip
+        derived = scenario_with_seed(first, seed)
+        assert derived == again
+        assert (derived.packing_key, derived.cache_path) == (again.packing_key, again.cache_path)
+
+
+def test_a_system_resolves_its_rules_once_where_it_is_built() -> None:
+    """The kernel's rule indices are resolved when a System is built (a bad name is refused
+    there); the kernel parameters read them, and a rule written by hand is resolved again."""
+    from dem_core.engine.kernel import Parameters
+
+    system = two_disks().system
+    stop = system.with_(basal_rule="stop", intruder_basal_rule="coulomb_before_drive")
+    assert stop.rule_indices == (1, 3) and system.rule_indices == (0, 0)
+    params = Parameters.of(stop)
+    assert (params.basal_rule, params.intruder_basal_rule) == (1, 3)
+    with pytest.raises(ConfigError, match=r"^system\.basal_rule: got 'glue'; must be one of"):
+        system.with_(basal_rule="glue")
+    stop.intruder_basal_rule = None  # by hand: resolved at the next read
+    assert Parameters.of(stop).intruder_basal_rule == 1
+    stop.basal_rule = "glue"
+    with pytest.raises(ConfigError, match=r"^system\.basal_rule: got 'glue'"):
+        Parameters.of(stop)
+
+
+def test_the_basal_force_takes_a_resolved_index() -> None:
+    from dem_core.physics.basal import BASAL_RULES, basal_force
+
+    args = (np.array([0.3, 0.01]), np.array([0.0, -0.02]), np.array([0.0, 1e-4]),
+            np.array([0.01, 0.0]), 0.01, 9.81, 0.5, 0.4, 5e-4)  # fmt: skip
+    for index, name in enumerate(BASAL_RULES):
+        by_name, by_index = basal_force(*args, name), basal_force(*args, index)
+        for a, b in zip(by_name, by_index, strict=True):
+            assert np.array_equal(a, b)
+    for bad in (7, -1, True, "glue"):
+        with pytest.raises(ConfigError, match=r"^basal_rule: got"):
+            basal_force(*args, bad)

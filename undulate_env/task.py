@@ -29,7 +29,7 @@ from dem_core.configuration.run_defaults import (
 )
 from dem_core.configuration.scenario import Scenario, run_configs
 from dem_core.configuration.timestep import check_time_step
-from dem_core.preparation.cache import resolve_packing_fraction, resolve_scenario
+from dem_core.preparation.cache import resolve_scenario, scenario_with_seed
 from dem_core.support.schema import check_arguments
 
 from .schedules import WAVEFORMS
@@ -118,7 +118,6 @@ class TaskSpec:
         rules = {key: value for key, value in (("rule", self.basal_rule),
                  ("intruder_rule", self.intruder_basal_rule)) if value is not None}  # fmt: skip
         cfg, _ = run_configs(self.preset, self.config_overrides, rules=rules)
-        resolved("_scenarios", {})
         if cfg.box is None or cfg.intruder is None:
             raise ValueError("preset: needs a box and an intruder")
         resolved("config", cfg)
@@ -126,7 +125,7 @@ class TaskSpec:
         # The episode's DEM time step; the packings stay those of the preset's time step.
         if self.time_step is None:
             resolved("time_step", float(cfg.time_step))
-        else:
+        elif self.time_step != cfg.time_step:  # the preset's was checked with the preset
             check_time_step(dataclasses.replace(cfg, time_step=float(self.time_step)))
         if self.frame_skip is None:
             steps = CONTROL_INTERVAL / self.time_step
@@ -144,7 +143,12 @@ class TaskSpec:
                 )
             resolved("frame_skip", int(round(steps)))
         resolved("intruder_basal_rule", cfg.basal_friction.intruder_rule)
-        resolved("packing_fraction", float(resolve_packing_fraction(cfg, self.packing_fraction)))
+        # the packing fraction matched once, with the first packing's scenario (the others'
+        # differ by their seed only)
+        first = resolve_scenario(cfg, packing_fraction=self.packing_fraction, seed=0,
+                                 cache_dir=self.cache_dir)  # fmt: skip
+        resolved("_scenarios", {0: first})
+        resolved("packing_fraction", float(first.packing_fraction))
         if self.packing_fraction_reference is None:  # the observed phi_local is relative to it
             resolved("packing_fraction_reference", self.packing_fraction)
         if self.F0 is None:
@@ -218,8 +222,7 @@ class TaskSpec:
         packing fraction and the packing's cache key and file, resolved once per task."""
         found = self._scenarios.get(index)
         if found is None:
-            found = resolve_scenario(self.config, packing_fraction=self.packing_fraction,
-                                     seed=index, cache_dir=self.cache_dir)  # fmt: skip
+            found = scenario_with_seed(self._scenarios[0], index)
             self._scenarios[index] = found
         return found
 

@@ -336,7 +336,7 @@ def _prepare(
         jam.restore(start.scalars["jam"])
     basal = (
         float(b.mass[i]), system.gravity, float(b.basal_static[i]), float(b.basal_dynamic[i]),
-        system.speed_threshold, system.basal_rule_of_intruder,
+        system.speed_threshold, system.intruder_basal_rule_index,  # resolved with the System
     )  # fmt: skip
     return _Run(
         spec=spec, ck=ck, start=start, identity=identity, cap_steps=cap_steps, sim=sim,

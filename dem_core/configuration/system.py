@@ -9,10 +9,12 @@ tests and users can also assemble any system by hand.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import InitVar, dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
+from ..physics.basal import basal_rule_index
 from ..physics.contact import damping_beta, effective_modulus, effective_shear_modulus
 from .config import SimulationConfig
 from .disks import disk_mass
@@ -137,9 +139,21 @@ class ContactTable:
         )  # fmt: skip
 
 
+#: The fields a System's rule names come from, as its errors name them.
+RULE_FIELDS = ("system.basal_rule", "system.intruder_basal_rule")
+
+
 @dataclass
 class System:
-    """Everything that does not change during a run."""
+    """Everything that does not change during a run.
+
+    The kernel reads the basal rules as indices (their place in ``BASAL_RULES``): the System
+    resolves its rule names into :attr:`rule_indices` once, when it is built (a name that is no
+    rule is refused then), and the kernel's parameters are built from those. A simulation
+    changes a rule or the time step by building a new System (``Simulation.set_basal_rule``,
+    ``set_time_step``). A rule written into a built System by hand (``system.basal_rule = ...``)
+    is resolved, and checked, when the indices are next read.
+    """
 
     bodies: Bodies
     contacts: ContactTable
@@ -157,6 +171,43 @@ class System:
     target_x: float | None = None
     kind_names: tuple[str, ...] = KIND_NAMES
     metadata: dict = field(default_factory=dict)
+    #: What the errors of a bad rule name (a setter names its own arguments); not a field.
+    rule_fields: InitVar[tuple[str, str]] = RULE_FIELDS
+
+    def __post_init__(self, rule_fields: tuple[str, str]) -> None:
+        self._resolve_rules(rule_fields)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        if name in ("basal_rule", "intruder_basal_rule"):
+            # the indices no longer say the names: resolved again when next read
+            object.__setattr__(self, "_rule_indices", None)
+
+    def _resolve_rules(self, fields: tuple[str, str] = RULE_FIELDS) -> tuple[int, int]:
+        rule = basal_rule_index(self.basal_rule, fields[0])
+        intruder = (rule if self.intruder_basal_rule is None
+                    else basal_rule_index(self.intruder_basal_rule, fields[1]))  # fmt: skip
+        self._rule_indices = (rule, intruder)
+        return rule, intruder
+
+    @property
+    def rule_indices(self) -> tuple[int, int]:
+        """The kernel's indices of (:attr:`basal_rule`, :attr:`basal_rule_of_intruder`), resolved
+        when the System was built; after a rule was written into it, resolved (and checked) here:
+        a ConfigError naming ``system.basal_rule`` or ``system.intruder_basal_rule`` if it is
+        not a rule."""
+        indices = self._rule_indices
+        return self._resolve_rules() if indices is None else indices
+
+    @property
+    def basal_rule_index(self) -> int:
+        """The kernel's index of :attr:`basal_rule`."""
+        return self.rule_indices[0]
+
+    @property
+    def intruder_basal_rule_index(self) -> int:
+        """The kernel's index of the intruder kind's rule (:attr:`basal_rule_of_intruder`)."""
+        return self.rule_indices[1]
 
     @property
     def n(self) -> int:

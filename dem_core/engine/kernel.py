@@ -30,7 +30,6 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..physics.basal import basal_rule_index
 from ..support.jit import njit
 from ..support.jit_cache import guard
 from ..support.notices import announce_compile
@@ -133,9 +132,9 @@ class Parameters(NamedTuple):
     def of(cls, system) -> Parameters:
         """The parameters of a :class:`~dem_core.configuration.system.System`, each scalar
         checked against its range (a value written into the System after it was built, e.g. a
-        negative ``dt``, would otherwise run: backwards) and the rule names mapped to their
-        indices (:func:`~dem_core.physics.basal.basal_rule_index`: a table lookup for a valid
-        name, the check's error naming the field for any other)."""
+        negative ``dt``, would otherwise run: backwards), the basal rules the indices the System
+        resolved when it was built (:attr:`~dem_core.configuration.system.System.rule_indices`:
+        no name is matched here)."""
         c = system.contacts
         scalars = {}
         for name, (tp, fine) in _SYSTEM_SCALARS.items():
@@ -147,9 +146,7 @@ class Parameters(NamedTuple):
             c.pair_Ec, c.pair_g, c.pair_beta, c.pair_mu, c.wall_Ec, c.wall_g, c.wall_beta,
             c.wall_mu, system.box is not None, box_array(system.box), scalars["dt"],
             scalars["gravity"], scalars["speed_threshold"],
-            basal_rule_index(system.basal_rule, "system.basal_rule"),
-            basal_rule_index(system.basal_rule_of_intruder, "system.intruder_basal_rule"),
-            bool(system.spin_torque),
+            *system.rule_indices, bool(system.spin_torque),
             scalars["max_overlap_ratio"], scalars["skin"], int(system.intruder),
         )  # fmt: skip
 

@@ -21,7 +21,6 @@ import numpy as np
 
 from ..configuration.system import System
 from ..configuration.timestep import check_system_time_step
-from ..physics.basal import check_basal_rule
 from ..physics.drive import (
     DRIVE_F0,
     DRIVE_OMEGA,
@@ -211,9 +210,8 @@ class Simulation:
         s, st = self.system, self.state
         if not (math.isfinite(s.dt) and s.dt > 0):
             raise ValueError(f"dt = {s.dt!r}: must be finite and > 0")
-        check_basal_rule(s.basal_rule, "system.basal_rule")
-        if s.intruder_basal_rule is not None:
-            check_basal_rule(s.intruder_basal_rule, "system.intruder_basal_rule")
+        # the rules were resolved when the System was built; one written into it since is now
+        s.rule_indices  # noqa: B018 (read for its check)
         for name in ("x", "y", "vx", "vy", "omega"):
             a = getattr(st, name)
             if not np.all(np.isfinite(a)):
@@ -358,12 +356,11 @@ class Simulation:
     def set_basal_rule(self, rule: str, intruder_rule: str | None = None) -> None:
         """Run the next steps under basal rule ``rule`` (a name in ``BASAL_RULES``), the intruder
         kind's bodies under ``intruder_rule`` (None: ``rule`` too)."""
-        rule = check_basal_rule(rule, "basal_rule")
-        if intruder_rule is not None:
-            intruder_rule = check_basal_rule(intruder_rule, "intruder_basal_rule")
-        # a new System (the kernel reads its parameters from it at each run): a System is
-        # constant, and a template another simulation shares is left as it was
-        self.system = replace(self.system, basal_rule=rule, intruder_basal_rule=intruder_rule)
+        # a new System, which resolves (checks) the names once, naming these arguments; the next
+        # run builds its kernel parameters from it. A System is constant, and a template another
+        # simulation shares is left as it was
+        self.system = replace(self.system, basal_rule=rule, intruder_basal_rule=intruder_rule,
+                              rule_fields=("basal_rule", "intruder_basal_rule"))  # fmt: skip
 
     def set_time_step(self, dt: float) -> None:
         """Run the next steps with time step ``dt`` (s). The drive's phase continues from the
@@ -388,7 +385,7 @@ class Simulation:
     def run(self, n_steps: int) -> StepStats:
         """Advance by ``n_steps`` steps. Raises :class:`SimulationError` on NaN or overlap."""
         remaining = validate(_COUNT, n_steps, ValueError, "run: n_steps")
-        params = self.parameters()  # the basal rule may change between runs
+        params = self.parameters()  # the System (its rules, its dt) may be another one now
         bodies = BodyArrays.of(self.system.bodies)
         while remaining > 0:
             threaded = self.strips > 1 and numba.get_num_threads() > 1

@@ -272,12 +272,14 @@ def _sampled_basal_force(rule, fx, fy, vx, vy, ex, ey, normal_load, mu_s, mu_d, 
 
 
 def basal_force(
-    fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule: str = "coulomb",
+    fx, fy, vx, vy, mass, gravity, mu_s, mu_d, speed_threshold, basal_rule: str | int = "coulomb",
     external_fx=0.0, external_fy=0.0,
 ):  # fmt: skip
     """The basal friction force of rule ``basal_rule`` on bodies (or samples of one body) under
     the in-plane load (fx, fy) at velocity (vx, vy): ``(bx, by, held)``, arrays of the inputs'
-    broadcast shape. The force law of the kernel's rules (:func:`coulomb_force`,
+    broadcast shape. ``basal_rule`` is a name of :data:`BASAL_RULES` or the kernel's index of
+    one, as a System resolved it (``system.intruder_basal_rule_index``: no name is matched
+    again). The force law of the kernel's rules (:func:`coulomb_force`,
     :func:`paper_basal_force`), evaluated on a state rather than over a step:
 
     * ``coulomb``: sliding, held (b = -F) or breaking loose, on the whole load;
@@ -286,7 +288,10 @@ def basal_force(
     * ``stop``, ``stop_end_of_step``: -mu N v/|v| (mu_d above v', mu_s below, none at rest), with
       ``held`` the bodies at or below v' (the ones the step stops).
     """
-    rule = basal_rule_index(basal_rule, "basal_rule")
+    if type(basal_rule) is int and 0 <= basal_rule < len(BASAL_RULES):
+        rule = basal_rule  # an index, resolved where the rule entered
+    else:
+        rule = basal_rule_index(basal_rule, "basal_rule")
     arrays = np.broadcast_arrays(
         *(np.asarray(a, dtype=np.float64) for a in (fx, fy, vx, vy, external_fx, external_fy,
                                                     np.multiply(mass, gravity), mu_s, mu_d,

@@ -168,6 +168,18 @@ def resolve_scenario(
     )  # fmt: skip
 
 
+def scenario_with_seed(scenario: Scenario, seed: int) -> Scenario:
+    """``scenario`` with packing seed ``seed``: its packing's cache key and file follow from the
+    seed, everything else (configurations, packing fraction, protocol) is the scenario's, not
+    loaded or matched again."""
+    cfg, phi = scenario.packing_config, scenario.packing_fraction
+    key = _key(cfg, phi, seed, scenario.protocol)
+    return dataclasses.replace(
+        scenario, seed=int(seed), packing_key=key,
+        cache_path=_cache_file(cfg, phi, seed, key, scenario.cache_path.parent),
+    )  # fmt: skip
+
+
 def key_payload(
     cfg: SimulationConfig, packing_fraction: float, seed: int, protocol: PackingProtocol
 ) -> dict[str, Any]:
@@ -473,5 +485,6 @@ __all__ = [
     "packing_quality",
     "resolve_packing_fraction",
     "resolve_scenario",
+    "scenario_with_seed",
     "state_checksum",
 ]
