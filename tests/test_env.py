@@ -84,6 +84,26 @@ def test_reward_is_the_sum_of_its_terms_and_x_velocity_matches() -> None:
         assert w == pytest.approx(sum(info[f"dissipated_{p}"] for p in parts))
 
 
+#: Keywords that make each reward mode valid (the ratio modes charge the drive's work).
+MODE_KW = {
+    "progress_per_energy": {},
+    "lagrangian": {},
+    "episode_ratio": {"energy_measure": "drive_work"},
+    "dinkelbach": {"energy_measure": "drive_work", "dinkelbach_ratio": 0.4},
+}
+
+
+@pytest.mark.parametrize("mode", undulate_env.granular_intruder.REWARD_MODES)
+def test_reward_is_the_sum_of_its_terms_in_every_mode(mode: str) -> None:
+    env = GranularIntruderEnv(reward_mode=mode, **MODE_KW[mode], **KW)
+    env.reset(seed=1)
+    for a in (0.3, -0.8, 0.0):
+        _, reward, _, _, info = env.step(_a(a))
+        terms = [v for k, v in info.items() if k.startswith("reward_")]
+        assert len(terms) == 3
+        assert reward == pytest.approx(sum(terms), rel=1e-12, abs=1e-15)
+
+
 def test_reward_modes_and_finite_floor() -> None:
     env = GranularIntruderEnv(reward_mode="lagrangian", **KW)
     assert (env.task.progress_per_energy_weight, env.task.forward_reward_weight,

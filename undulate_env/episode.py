@@ -20,7 +20,7 @@ from dem_core.engine.kernel import (
 )
 from dem_core.measurement.jam import JAMMED, REACHED, TIME_CAP, JamDetector
 
-from .observation import observe
+from .observation import interval_observation, observe
 from .schedules import (
     HALF_PI,
     Schedule,
@@ -90,6 +90,10 @@ class EpisodeLogic:
         # episode's start; ``phase`` keeps theta's argument continuous when omega changes
         self.schedule = None
         self.schedule_phase = 0.0
+        # the last interval, for observe_interval: none played yet
+        self.previous_action: float | np.ndarray = np.zeros(spec.action_size)
+        self.interval_progress = 0.0
+        self.interval_positive_work = 0.0
         return self._state_info(sim)
 
     # -------------------------------------------------------------- step
@@ -100,6 +104,7 @@ class EpisodeLogic:
             a = np.clip(value, -1.0, 1.0)
             self._clipped = bool(np.any(a != value))
             self.n_clipped += int(self._clipped)
+            self.previous_action = a
             self._apply_schedule(sim, a)
             x, y = sim.intruder_position
             self._before = (x, y, sim.state.ledger.copy())
@@ -107,6 +112,7 @@ class EpisodeLogic:
         a = min(max(value, -1.0), 1.0)
         self._clipped = a != value
         self.n_clipped += int(self._clipped)
+        self.previous_action = a
         if spec.action_mode == "angle":
             sim.set_drive(F0=spec.F0, omega=0.0, phase=0.5 * math.pi * a)
         elif spec.action_mode == "frequency":
@@ -184,6 +190,8 @@ class EpisodeLogic:
         r_fwd = spec.forward_reward_weight * dx / d_int
         r_en = -spec.energy_cost_weight * energy / (F0 * d_int)
         reward = r_ppe + r_fwd + r_en
+        self.interval_progress = dx
+        self.interval_positive_work = w_pos
 
         jammed = self._jam.update(self.elapsed_steps, x)
         self.jammed = jammed
@@ -233,9 +241,27 @@ class EpisodeLogic:
             t = self.elapsed_steps * self.spec.control_interval
             argument = self.schedule.omega * t + self.schedule.phase
         obs, phi, z, nc = observe(sim, self.spec, argument)
+        if self.spec.observe_interval:
+            obs = np.concatenate((obs, interval_observation(
+                sim, self.spec, self.interval_progress, self.interval_positive_work,
+                self.elapsed_steps, self.previous_action, self.applied_schedule_vector(),
+            )))  # fmt: skip
         info = self._state_info(sim)
         info.update(local_packing_fraction=phi, coordination_number=z, grain_contacts=nc)
         return obs, info
+
+    def applied_schedule_vector(self) -> np.ndarray:
+        """In the schedule modes, the schedule played this interval as its point u of the
+        family's box (after the residual and the clip), mapped to [-1, 1] as the ``"schedule"``
+        action (2u - 1); before the first step, that of the zero action (in
+        ``"schedule_residual"``, the base). Empty in the other modes."""
+        spec = self.spec
+        if spec.action_mode not in SCHEDULE_MODES:
+            return np.zeros(0)
+        played = self.schedule
+        if played is None:
+            played = self.schedule_of_action(np.zeros(spec.action_size))
+        return 2.0 * vector_from_schedule(played, spec.schedule_bounds) - 1.0
 
     def _state_info(self, sim: Simulation) -> dict[str, Any]:
         x, y = sim.intruder_position

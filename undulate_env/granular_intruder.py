@@ -77,7 +77,9 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     ## Observation Space
     The observation is a `Box(-Inf, Inf, (n,), float32)`, computed in Numba from the DEM state
     (`dem_core.measurement.observables`), with n = 15 (`"angle"`) or 16 (the other modes), one
-    more with `exclude_current_positions_from_observation=False`. In order:
+    more with `exclude_current_positions_from_observation=False`; `observe_interval=True` appends
+    6 more (11 in the schedule modes), rows n+0 to n+5 (n+10) with n the size without them.
+    In order:
 
     | Num     | Observation                                                          | Normalisation                           | Unit of the raw value |
     |---------|----------------------------------------------------------------------|-----------------------------------------|-----------------------|
@@ -91,12 +93,23 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | 5 (6)   | local packing fraction within 2.5 d_int of the intruder              | (φ_loc - φ_ref) / `packing_fraction_scale` |                       |
     | 6 (7)   | coordination number Z of the grains within 2 d_int                   | Z / 6                                    |                       |
     | 7-14 (8-15) | summed \|F\| of grain-grain contacts within 2.5 d_int, 8 sectors of 45° by the angle of the contact point about the intruder, sector 0 centred on +x (ahead), counter-clockwise | / F0 | N |
+    | n+0, n+1 | `observe_interval`: net contact force on the intruder from grains and walls (x, y): the resultant of the contact forces the next DEM step applies (the sectors' contact pass); not the drive, not basal friction | / F0 | N |
+    | n+2     | `observe_interval`: the last control interval's progress Δx (0 at reset)                  | Δx / d_int                               | m                     |
+    | n+3     | `observe_interval`: the last interval's drive work max(ΔW, 0), the ΔW+ the v1 reward charges (0 at reset) | / (F0 d_int)               | J                     |
+    | n+4     | `observe_interval`: elapsed fraction of the episode t / T                                 | k / `observation_horizon` after k steps (0 at reset; not clipped) |        |
+    | n+5 (n+5 - n+7) | `observe_interval`: the previous action, clipped to [-1, 1] (zeros at reset); 3 numbers in the schedule modes | none         |                       |
+    | (n+8 - n+10) | `observe_interval`, schedule modes: the schedule played this interval, its point u of the family's box after the residual and the clip (at reset: that of the zero action, in `"schedule_residual"` the base) | 2u - 1, the `"schedule"` action of that schedule | |
 
     (*) absent in `"angle"` mode; indices in parentheses are those of the other modes.
     φ_loc is the exact area of the disks (intruder included) inside the circle divided by the
     part of the circle inside the box; φ_ref is `packing_fraction_reference`, by default the
     task's nominal packing fraction φ. Z counts grain-grain and grain-intruder contacts. The
     sectors follow the paper's Fig. 7(a).
+    `observe_interval` is named for what it adds: the control interval just played (what the
+    medium pushed back with, what the interval gained and cost, the action and schedule that
+    played it) and where it falls in the fixed-horizon episode, the terms of the return's next
+    increment that a critic otherwise has to infer from velocities and sectors. With `gym.make`,
+    whose `max_episode_steps` sets only its `TimeLimit`, give T as `observation_horizon`.
     `env.unwrapped.observation_structure` gives the size of each block. Regardless of
     `exclude_current_positions_from_observation`, the position is in `info["x_position"]` and
     `info["y_position"]`.
@@ -146,7 +159,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     - *reward_energy* = -w_energy E / (F0 d_int).
 
     `reward_mode="progress_per_energy"` (v0's default) sets (w_ppe, w_forward, w_energy) =
-    (1, 0, 0), `"episode_ratio"` (v1's) (1, 0, 0), and `reward_mode="lagrangian"` (0, 1, 0.1),
+    (1, 0, 0), `"episode_ratio"` (v1's) (1, 0, 0), `"dinkelbach"` (0, 1, λ) (below), and
+    `reward_mode="lagrangian"` (0, 1, 0.1),
     i.e. progress minus weighted energy, (F0 dx - 0.1 E) / (F0 d_int), for tracing the
     speed-energy frontier by sweeping w_energy (in v1, E includes P0 dt). (Measured on v0 at
     φ = 0.80 under the paper's sinusoid, ω = 100 rad/s: E_diss is about 1.8e-4 J per 2 ms
@@ -158,6 +172,23 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     `dissipated_tangential_damping`, `dissipated_coulomb_slip`, `dissipation_floor` (E_floor),
     `charged_energy` (E), `resting_energy` (P0 dt), `running_ratio` (R_t) and
     `kinetic_energy` (J, now).
+
+    **`reward_mode="dinkelbach"`: the ratio's Lagrangian at a fixed λ.** With λ =
+    `dinkelbach_ratio` (dimensionless, as the ratio) the reward is
+
+        r_t = [F0 Δx_t - λ (max(ΔW_t, 0) + P0 dt)] / E_scale,      E_scale = F0 d_int,
+
+    with the v1 ratio's own Δx, ΔW+ and P0 (`energy_measure="drive_work"` and P0 > 0 are
+    required), so the return is [F0 (x_T - x_0) - λ (W+ + P0 T)] / (F0 d_int): the
+    Lagrangian mode with its weights fixed at (0, 1, λ). `reward_forward` is the progress term,
+    `reward_energy` the charged one (`reward_progress_per_energy` is 0).
+    Dinkelbach: with D = W+ + P0 T > 0 the return is positive exactly when F0 Δx / D > λ, so
+    at λ = the best ratio so far any positive return is a better ratio, and at λ = the optimal
+    ratio the return's maximisers are the ratio's (its optimum is 0). (Over random episodes
+    this holds for the ratio of expectations E[F0 Δx] / E[D].) The
+    summary's `progress_per_energy` stays the v1 ratio, the score, in every mode. λ has no
+    default: the ratio to beat moves with the medium, F0 and P0, and a fixed number would
+    silently be another objective (λ = 0 is pure progress).
 
     ## Starting State
     `reset(seed=s)` loads cached packing number s % `n_packings` (`dem_core.preparation.cache`; built on first
@@ -217,7 +248,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `omega` | **float** | preset drive ω (100 rad/s) | initial ω (`"frequency"`), fixed ω (`"amplitude"`) |
     | `frame_skip` | **int** | 2 ms / `time_step` (625) | DEM steps per env step (625 x 3.2 µs = 2 ms; at most 100000); `env.dt` is the control interval |
     | `time_step` | **float** | preset's (3.2e-6) | s, the DEM time step of the episodes (the packings stay those prepared at the preset's); e.g. for a time-step convergence check. A larger one changes the contact dynamics: at 6.25e-6 the grain-grain restitution is 1.6-1.8% off the exact contact law's, above the 1% the default is held to, so such episodes are not comparable with the leaderboard's (docs/benchmarks.md) |
-    | `reward_mode` | **str** | `"progress_per_energy"` (v1: `"episode_ratio"`) | or `"lagrangian"` (see Rewards) |
+    | `reward_mode` | **str** | `"progress_per_energy"` (v1: `"episode_ratio"`) | or `"lagrangian"`, `"dinkelbach"` (see Rewards) |
+    | `dinkelbach_ratio` | **float** | `None` | λ >= 0 of `reward_mode="dinkelbach"` (required there, refused with the other modes) |
     | `progress_per_energy_weight` | **float** | mode default | w_ppe |
     | `forward_reward_weight` | **float** | mode default | w_forward |
     | `energy_cost_weight` | **float** | mode default | w_energy |
@@ -232,6 +264,8 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `truncate_on_jam` | **bool** | `False` | end the episode when jammed |
     | `max_episode_steps` | **int** | `None` | the env truncates itself here, with the summary in `info` (`gym.make`'s `TimeLimit` is separate) |
     | `exclude_current_positions_from_observation` | **bool** | `True` | omit x progress from the observation |
+    | `observe_interval` | **bool** | `False` | append the last interval's contact force, progress, drive work, t / T, previous action and applied schedule (see Observation Space) |
+    | `observation_horizon` | **int** | `None` (`max_episode_steps`) | T of the observed t / T, control steps; only with `observe_interval`, and required there when `max_episode_steps` is None (`gym.make`); equal to it when both are given |
     | `render_mode` | **str** | `None` | `"rgb_array"` or `"human"` |
     | `width`, `height` | **int** | `512` | frame size (pixels) |
     | `render_force_chains` | **bool** | `False` | draw grain-grain contact forces as lines |

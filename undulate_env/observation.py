@@ -1,7 +1,8 @@
 """The observation of GranularIntruder-v0, computed in Numba from the DEM state (the table of the
 env docstring): the intruder's position and velocity, the drive, and its neighbourhood's local
 packing fraction, coordination number and contact-force sectors
-(:mod:`dem_core.measurement.observables`)."""
+(:mod:`dem_core.measurement.observables`); with ``observe_interval``, the blocks of
+:func:`interval_observation` after them."""
 
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from dem_core.measurement.observables import (
     NEAR_RADIUS,
     Z_RADIUS,
     circle_box_area,
+    contacts_kernel,
+    current_list,
     neighbourhood_kernel,
 )
 from dem_core.support.jit import guard, njit
@@ -93,7 +96,35 @@ def observation_kernel(state, bodies, params, is_large, r_small_max, scales, pha
     return out, phi, z, nc
 
 
-guard([observation_kernel])  # recompile when dem_core (its callees) changes
+@njit
+def intruder_contact_kernel(state, bodies, params, is_large, r_small_max):
+    """The resultant (fx, fy) of the contact forces on the driven body from grains and walls, N:
+    those the next DEM step applies (evaluated as the force sectors' contacts are,
+    :func:`~dem_core.measurement.observables.contacts_kernel`); no drive, no basal friction."""
+    s, nj, xi = current_list(
+        state.x, state.y, bodies.radius, is_large, params.skin, r_small_max, state.nbr_start,
+        state.nbr_j, state.nbr_xi, state.counters[1],
+    )  # fmt: skip
+    ci, cj, f = contacts_kernel(state, bodies, params, s, nj, xi)
+    return resultant_on(ci, cj, f[0], f[1], params.driven)
+
+
+@njit
+def resultant_on(ci, cj, fx, fy, k):
+    """The sum over the contact rows (i, j, force on i) of the force on body ``k``."""
+    sx = 0.0
+    sy = 0.0
+    for m in range(ci.shape[0]):
+        if ci[m] == k:
+            sx += fx[m]
+            sy += fy[m]
+        elif cj[m] == k:  # the row's force is on i; on j it is the opposite
+            sx -= fx[m]
+            sy -= fy[m]
+    return sx, sy
+
+
+guard([observation_kernel, intruder_contact_kernel, resultant_on])  # recompile on dem_core edits
 
 
 def observe(
@@ -121,4 +152,33 @@ def observe(
     return obs, float(phi), float(z), int(nc)
 
 
-__all__ = ["ObservationScales", "observation_kernel", "observe"]
+def interval_observation(
+    sim: Simulation,
+    spec: TaskSpec,
+    progress: float,
+    positive_work: float,
+    elapsed_steps: int,
+    previous_action: float | np.ndarray,
+    schedule_vector: np.ndarray,
+) -> np.ndarray:
+    """The ``observe_interval`` blocks (float32), in the order of the env docstring's table: the
+    intruder's contact force / F0 (:func:`intruder_contact_kernel`), the last interval's
+    progress dx / d_int and drive work max(dW, 0) / (F0 d_int), t / T, the previous clipped
+    action and, in the schedule modes, ``schedule_vector`` (the applied u mapped to [-1, 1]).
+
+    ``progress`` (m) and ``positive_work`` (J) are the interval's, ``elapsed_steps`` the control
+    steps played, T the task's ``observation_horizon``."""
+    fx, fy = intruder_contact_kernel(
+        StateArrays.of(sim.state), BodyArrays.of(sim.system.bodies), sim.parameters(),
+        sim.is_large, sim.r_small_max,
+    )  # fmt: skip
+    F0, d_int = spec.F0, spec.intruder_diameter
+    head = (fx / F0, fy / F0, progress / d_int, positive_work / (F0 * d_int),
+            elapsed_steps / spec.observation_horizon)  # fmt: skip
+    return np.concatenate((head, np.atleast_1d(previous_action), schedule_vector)).astype(
+        np.float32
+    )
+
+
+__all__ = ["ObservationScales", "interval_observation", "intruder_contact_kernel",
+           "observation_kernel", "observe"]  # fmt: skip

@@ -37,8 +37,9 @@ from .schedules import WAVEFORMS
 ACTION_MODES = ("angle", "frequency", "amplitude", "schedule", "schedule_residual")
 #: Modes whose action is a point of the schedule family (log omega, swing A, bias): 3 numbers.
 SCHEDULE_MODES = ("schedule", "schedule_residual")
-REWARD_MODES = ("progress_per_energy", "lagrangian", "episode_ratio")
-#: Mode defaults of (progress_per_energy_weight, forward_reward_weight, energy_cost_weight).
+REWARD_MODES = ("progress_per_energy", "lagrangian", "episode_ratio", "dinkelbach")
+#: Mode defaults of (progress_per_energy_weight, forward_reward_weight, energy_cost_weight);
+#: ``"dinkelbach"``'s are fixed at (0, 1, dinkelbach_ratio) instead.
 REWARD_DEFAULTS = {
     "progress_per_energy": (1.0, 0.0, 0.0),
     "lagrangian": (0.0, 1.0, 0.1),
@@ -101,6 +102,9 @@ class TaskSpec:
     residual_schedule: Mapping[str, Any] | None = None
     residual_scale: float = 0.25
     time_step: float | None = None
+    observe_interval: bool = False
+    observation_horizon: int | None = None
+    dinkelbach_ratio: float | None = None
     #: The preset with ``config_overrides`` and ``basal_rule`` applied (resolved, not an argument).
     config: SimulationConfig = field(init=False, repr=False, compare=False)
     #: The packings' scenarios by index, each resolved on first use (:meth:`scenario`).
@@ -161,13 +165,20 @@ class TaskSpec:
         if self.action_mode in SCHEDULE_MODES:
             self._resolve_schedule(resolved)
         resolved("omega", omega)
-        defaults = dict(zip(
-            ("progress_per_energy_weight", "forward_reward_weight", "energy_cost_weight"),
-            REWARD_DEFAULTS[self.reward_mode], strict=True,
-        ))  # fmt: skip
-        for name, default in defaults.items():
-            if getattr(self, name) is None:
-                resolved(name, default)
+        if self.reward_mode == "dinkelbach":
+            self._resolve_dinkelbach(resolved)
+        elif self.dinkelbach_ratio is not None:
+            raise ValueError(f"dinkelbach_ratio: got {self.dinkelbach_ratio!r}; only used with "
+                             f"reward_mode 'dinkelbach' (reward_mode = {self.reward_mode!r})")
+        else:
+            defaults = dict(zip(
+                ("progress_per_energy_weight", "forward_reward_weight", "energy_cost_weight"),
+                REWARD_DEFAULTS[self.reward_mode], strict=True,
+            ))  # fmt: skip
+            for name, default in defaults.items():
+                if getattr(self, name) is None:
+                    resolved(name, default)
+        self._resolve_horizon(resolved)
         x0 = float(cfg.intruder.start[0])
         target = float(cfg.intruder.target_x) if self.target_x is None else self.target_x
         if not x0 < target < 0.5 * cfg.box.length_x:
@@ -180,10 +191,10 @@ class TaskSpec:
             p0 = self.reference_resting_power if self.energy_measure == "drive_work" else 0.0
         else:
             p0 = float(self.resting_power)
-        if self.reward_mode == "episode_ratio" and not p0 > 0.0:
+        if self.reward_mode in ("episode_ratio", "dinkelbach") and not p0 > 0.0:
             raise ValueError(
                 f"resting_power: got {self.resting_power!r}; must be > 0 with reward_mode = "
-                "'episode_ratio' (the ratio is undefined before anything moves otherwise)"
+                f"{self.reward_mode!r} (the ratio is undefined before anything moves otherwise)"
             )
         resolved("resting_power", p0)
         w_omega = float(cfg.drive.omega) if self.warmup_omega is None else self.warmup_omega
@@ -212,6 +223,49 @@ class TaskSpec:
                                  "corrected schedule starts from phase 0)")  # fmt: skip
             resolved("schedule_waveform", base.waveform)
         resolved("residual_schedule", base)
+
+    def _resolve_dinkelbach(self, resolved) -> None:
+        """reward_mode "dinkelbach": the Lagrangian of the v1 ratio at lambda, i.e. the weights
+        (w_ppe, w_forward, w_energy) = (0, 1, lambda) on the ratio's energy W+ + P0 dt, so the
+        return is [F0 (x_T - x_0) - lambda (W+ + P0 T)] / (F0 d_int). lambda has no default:
+        it is the ratio to beat, a number of the task and of the policies so far."""
+        lam = self.dinkelbach_ratio
+        if lam is None:
+            raise ValueError("dinkelbach_ratio: got None; required with reward_mode 'dinkelbach' "
+                             "(lambda >= 0, the progress per energy to beat, e.g. the best "
+                             "policy's episode_summary['progress_per_energy'])")  # fmt: skip
+        if self.energy_measure != "drive_work":
+            raise ValueError(f"energy_measure: got {self.energy_measure!r}; must be 'drive_work' "
+                             "with reward_mode 'dinkelbach' (the ratio's energy W+ + P0 T)")
+        weights = {"progress_per_energy_weight": 0.0, "forward_reward_weight": 1.0,
+                   "energy_cost_weight": float(lam)}  # fmt: skip
+        for name, value in weights.items():
+            given = getattr(self, name)
+            if given is not None and given != value:  # the resolved value is accepted again
+                raise ValueError(f"{name}: got {given!r}; with reward_mode 'dinkelbach' the "
+                                 "weights (w_ppe, w_forward, w_energy) are (0, 1, "
+                                 "dinkelbach_ratio): give dinkelbach_ratio only")  # fmt: skip
+            resolved(name, value)
+
+    def _resolve_horizon(self, resolved) -> None:
+        """observe_interval's horizon T (control steps) of the observed t / T: the keyword, or
+        the env's own max_episode_steps; never guessed (gym.make's TimeLimit is out of sight)."""
+        horizon, steps = self.observation_horizon, self.max_episode_steps
+        if not self.observe_interval:
+            if horizon is not None:
+                raise ValueError(f"observation_horizon: got {horizon!r}; only used with "
+                                 "observe_interval=True")  # fmt: skip
+            return
+        if horizon is None and steps is None:
+            raise ValueError(
+                "observation_horizon: got None with observe_interval=True and max_episode_steps "
+                "None; give the episode length T (control steps) of the observed t / T, e.g. 250 "
+                "for GranularIntruder-v1 (gym.make's max_episode_steps sets only its TimeLimit)"
+            )
+        if horizon is not None and steps is not None and horizon != steps:
+            raise ValueError(f"observation_horizon: got {horizon!r}; must equal "
+                             f"max_episode_steps = {steps!r} when both are given")  # fmt: skip
+        resolved("observation_horizon", int(steps if horizon is None else horizon))
 
     def scenario(self, index: int) -> Scenario:
         """The scenario of packing number ``index`` (its seed): the task's configuration, the
@@ -296,7 +350,8 @@ class TaskSpec:
 
     @property
     def observation_structure(self) -> dict[str, int]:
-        return {
+        """The size of each block of the observation, in order (the env docstring's table)."""
+        blocks = {
             "x_progress": 0 if self.exclude_current_positions_from_observation else 1,
             "y_position": 1,
             "velocity": 2,
@@ -305,6 +360,16 @@ class TaskSpec:
             "coordination_number": 1,
             "force_sectors": N_OBSERVATION_SECTORS,
         }
+        if self.observe_interval:
+            blocks.update(
+                contact_force=2,
+                interval_progress=1,
+                interval_work=1,
+                elapsed_fraction=1,
+                previous_action=self.action_size,
+                applied_schedule=3 if self.action_mode in SCHEDULE_MODES else 0,
+            )
+        return blocks
 
     @property
     def observation_size(self) -> int:
@@ -354,6 +419,8 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "schedule_waveform": {"choices": WAVEFORMS},
     "residual_scale": POSITIVE,
     "time_step": POSITIVE,
+    "observation_horizon": {"lo": 1},
+    "dinkelbach_ratio": NON_NEGATIVE,
 }
 
 

@@ -41,7 +41,10 @@ class UnknownMediumEnv(gym.Env, EzPickle):
     That of `GranularIntruder-v1` (15 numbers in `"angle"` mode), with one change: the local
     packing fraction is observed as (φ_loc - φ_ref) / `packing_fraction_scale` with the fixed
     reference φ_ref = `packing_fraction_reference` (default 0.80), not the drawn φ, so that
-    the observation does not give the medium away.
+    the observation does not give the medium away. `observe_interval=True` appends v1's
+    interval blocks (contact force, the last interval's progress and drive work, t / T, the
+    previous action, the applied schedule); `gym.make` keeps `max_episode_steps` for its
+    `TimeLimit`, so give their T as `observation_horizon` (250, this task's episode length).
 
     ## Starting State
     `reset(seed=s)` draws φ from the env's generator seeded by s and plays packing
