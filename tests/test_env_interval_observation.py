@@ -224,3 +224,16 @@ def test_resolving_the_horizon_is_idempotent() -> None:
     assert spec.observation_horizon == 40
     assert TaskSpec(**{n: getattr(spec, n) for n in TaskSpec.argument_names()}) == spec
     assert "contact_force" not in TaskSpec().observation_structure  # off: the v1 layout
+
+
+def test_gymnasiums_checker_passes_with_the_blocks() -> None:
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    env = GranularIntruderEnv(**FAST, **RESIDUAL, observe_interval=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=".*infinity.*")  # Box(-inf, inf), as Swimmer's
+        warnings.filterwarnings("ignore", message=".*no spec.*|.*render.*")
+        check_env(env, skip_render_check=True)
