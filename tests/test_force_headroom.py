@@ -43,7 +43,9 @@ def test_the_gain_is_paired_per_force_and_pooled(tmp_path):
         w = csv.DictWriter(fh_, fieldnames=mh.FIELDS, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
-    text = fh.report(path, tmp_path / "report.md", tmp_path / "no-search")
+    text = fh.report(path, tmp_path / "report.md", tmp_path / "no-search",
+                     tmp_path / "no-probe.csv")  # fmt: skip
+    assert "First look" not in text
     assert f"| pooled | {gains['pooled'][0]:+.3f} ± " in text
     assert "| 0.5 | +0.105 ± " in text and "| -0.020 ± 0.000 |" in text
     assert (tmp_path / "report.md").read_text() == text
@@ -55,3 +57,18 @@ def test_the_preset_force_reads_the_unknown_medium_search(tmp_path):
     assert fh.search_dir(tmp_path, None) == tmp_path / "mixture"
     with pytest.raises(ValueError, match="100-163"):
         fh.evaluate(tmp_path, packings=[8, 100], csv=tmp_path / "x.csv", verbose=False)
+
+
+def test_the_probe_alone_is_reported_against_the_medium_robust_schedule(tmp_path):
+    rows = [r for r in _rows(np.random.default_rng(2)) if r["policy"] != fh.ROBUST]
+    probe = tmp_path / "probe.csv"
+    with open(probe, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=mh.FIELDS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    text = fh.report(tmp_path / "none.csv", tmp_path / "r.md", tmp_path / "no-search", probe)
+    assert "First look" in text and "Headroom of a force-aware" not in text
+    # tuned_F0_* beat the medium's robust schedule by 0.02 + 0.01 k on packings 8-13
+    assert "| +0.125 ± " in text
+    with pytest.raises(ValueError, match="no episodes"):
+        fh.report(tmp_path / "none.csv", tmp_path / "r.md", tmp_path, tmp_path / "none2.csv")

@@ -26,7 +26,7 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +38,7 @@ from ..common.outputs import read_rows
 from ..common.stats import mean_ci
 from .leaderboard import play_schedule, trial_schedule, tune
 from .medium_headroom import (
+    FORCE_PROBE_CSV,
     ROOT,
     SEARCH_DIR,
     TRAIN_PACKINGS,
@@ -114,27 +115,68 @@ def _pm(m: float, h: float) -> str:
 
 
 def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
-           out: str | Path = OUT) -> str:  # fmt: skip
-    """Write the force headroom (Markdown) from the episodes CSV; return it."""
-    rows = read_rows(csv)
-    if not rows:
-        raise ValueError(f"{csv}: no episodes; run `python -m agents.rl.force_headroom evaluate`")
-    policies = list(dict.fromkeys(r["policy"] for r in rows))
-    gains = gain_over_robust(rows, lambda f: f"tuned_F0_{f:g}", FORCES, key="F0", robust=ROBUST)
-    medium = gain_over_robust(rows, MEDIUM_ROBUST, FORCES, key="F0", robust=ROBUST)
+           out: str | Path = OUT, probe_csv: str | Path = FORCE_PROBE_CSV) -> str:  # fmt: skip
+    """Write the force study (Markdown) from the probe's and the study's episodes CSVs; return
+    it."""
+    rows, probe = read_rows(csv), read_rows(probe_csv)
+    if not rows and not probe:
+        raise ValueError(f"{csv}, {probe_csv}: no episodes; run `python -m "
+                         "agents.rl.force_headroom evaluate`")  # fmt: skip
     lines = [
         "# An unknown drive force: what knowing F0 is worth to an open loop", "",
         f"`GranularIntruder-v1` at φ = {PHI:g} (small preset, a reduced domain) with the drive "
         f"force F0 drawn from {', '.join(f'{f:g}' for f in FORCES)} N, as a robot whose "
-        "actuator strength varies between runs. Each schedule was found by the same CMA-ES "
-        "search of the open-loop family (waveform, ω, swing, bias), 24 trials on training "
-        "packings 0-3 (`python -m agents.rl.force_headroom search`): `tuned_F0_<F0>` for one "
-        f"force, as if it were known, and `{ROBUST}` on all three (each trial plays every "
-        "training packing under every force and scores the mean). The search at 0.8 N is the "
-        "unknown-medium study's search at φ = 0.80. Returns are the episode's progress per "
-        "energy on validation packings 8-23 (never the test packings 100-163); intervals are "
-        "95% Student t over packings.", "",
-        "## Headroom of a force-aware open loop", "",
+        "actuator strength varies between runs. Returns are the episode's progress per energy "
+        "on validation packings 8-23 (never the test packings 100-163); intervals are 95% "
+        "Student t over packings, paired per packing.",
+    ]  # fmt: skip
+    if probe:
+        lines += _probe_section(probe)
+    if rows:
+        lines += _headroom_section(rows)
+    lines += _searches_section(Path(out))
+    text = "\n".join(lines) + "\n"
+    write_text_atomic(Path(out_md), text)
+    return text
+
+
+def _probe_section(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The unknown-medium study's schedules (tuned at 0.8 N) replayed under other forces."""
+    forces = sorted({row_force(r) for r in rows})
+    lines = ["", "## First look: the unknown-medium schedules under other forces", "",
+             "The schedules of the unknown-medium study (each tuned at F0 = 0.8 N, for one "
+             f"packing fraction or for their mixture) replayed at φ = {PHI:g} under "
+             f"{', '.join(f'{f:g}' for f in forces)} N (`python -m agents.rl.medium_headroom "
+             "evaluate --phis 0.80 --F0 ...`, rows in "
+             f"`docs/{FORCE_PROBE_CSV.name}`), paired with `{MEDIUM_ROBUST}`. None was tuned "
+             "at these forces, and the best of them is picked on these same packings, so the "
+             "best gain is a first look, not a measured headroom.", "",
+             "| policy | " + " | ".join(f"F0 = {f:g} N: return | gain" for f in forces) + " |",
+             "|---|" + "---|---|" * len(forces)]  # fmt: skip
+    for pol in dict.fromkeys(r["policy"] for r in rows):
+        gains = gain_over_robust(rows, pol, forces, key="F0", robust=MEDIUM_ROBUST)
+        cells = []
+        for f in forces:
+            m, h, n = mean_ci([float(r["return"]) for r in rows
+                               if r["policy"] == pol and math.isclose(row_force(r), f)])
+            g = gains[f"{f:g}"]
+            cells += ["-" if n == 0 else f"{m:.3f} ± {h:.3f}",
+                      "" if pol == MEDIUM_ROBUST or g[2] == 0 else _pm(g[0], g[1])]
+        lines.append(f"| `{pol}` | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _headroom_section(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    gains = gain_over_robust(rows, lambda f: f"tuned_F0_{f:g}", FORCES, key="F0", robust=ROBUST)
+    medium = gain_over_robust(rows, MEDIUM_ROBUST, FORCES, key="F0", robust=ROBUST)
+    lines = [
+        "", "## Headroom of a force-aware open loop", "",
+        "Each schedule was found by the same CMA-ES search of the open-loop family (waveform, "
+        "ω, swing, bias), 24 trials on training packings 0-3 (`python -m "
+        "agents.rl.force_headroom search`): `tuned_F0_<F0>` for one force, as if it were "
+        f"known, and `{ROBUST}` on all three (each trial plays every training packing under "
+        "every force and scores the mean). The search at 0.8 N is the unknown-medium study's "
+        "search at φ = 0.80.", "",
         f"| F0 (N) | gain of the force's own schedule over `{ROBUST}` | gain of the "
         f"unknown-medium study's `{MEDIUM_ROBUST}` | pairs |",
         "|---|---|---|---|",
@@ -147,7 +189,7 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
               "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
               "| policy | schedule | " + " | ".join(f"F0 = {f:g} N" for f in FORCES) + " |",
               "|---|---|" + "---|" * len(FORCES)]  # fmt: skip
-    for pol in policies:
+    for pol in dict.fromkeys(r["policy"] for r in rows):
         mine = [r for r in rows if r["policy"] == pol]
         r0 = mine[0]
         label = (f"{r0['waveform']}, ω = {float(r0['omega']):.0f} rad/s, "
@@ -159,19 +201,29 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
             v = np.mean([float(r["mean_velocity"]) for r in at]) * 1e3 if at else float("nan")
             cells.append("-" if n == 0 else f"{m:.3f} ± {h:.3f} ({v:.1f})")
         lines.append(f"| `{pol}` | {label} | " + " | ".join(cells) + " |")
-    lines += ["", "## The searches", "", "| search | trials | best trial | training return |",
-              "|---|---|---|---|"]  # fmt: skip
+    return lines
+
+
+def _searches_section(out: Path) -> list[str]:
+    found = []
     for force in (*FORCES, None):
-        where = search_dir(Path(out), force)
+        where = search_dir(out, force)
+        trials = read_rows(where / "trials.csv")
+        if not trials:
+            continue
+        n = len({r["trial"] for r in trials})
+        name = "mixture" if force is None else f"F0 = {force:g} N"
         f = where / "best.json"
-        if f.is_file():
-            best = json.loads(f.read_text())
-            n = len({r["trial"] for r in read_rows(where / "trials.csv")})
-            name = "mixture" if force is None else f"F0 = {force:g} N"
-            lines.append(f"| {name} | {n} | {best['number']} | {best['value']:.4f} |")
-    text = "\n".join(lines) + "\n"
-    write_text_atomic(Path(out_md), text)
-    return text
+        best = json.loads(f.read_text()) if f.is_file() else None
+        found.append(f"| {name} | {n} | {best['number'] if best else '-'} | "
+                     f"{best['value']:.4f} |" if best else f"| {name} | {n} | - | - |")
+    if not found:
+        return []
+    return ["", "## The searches", "",
+            "Each search is resumable: `python -m agents.rl.force_headroom search` continues "
+            "it. Its best trial is picked on the training packings, so its training return is "
+            "biased upward.", "",
+            "| search | trials | best trial | training return |", "|---|---|---|---|", *found]
 
 
 def build_parser() -> argparse.ArgumentParser:
