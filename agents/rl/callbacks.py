@@ -102,21 +102,68 @@ class CheckpointCallback(BaseCallback):
     """A checkpoint every ``save_freq`` calls (env steps / n_envs), named as SB3's own checkpoint
     callback names them and written atomically (:func:`agents.rl.checkpoints.save_checkpoint`);
     with ``initial`` also the untrained model, ``ppo_0_steps``, before the first step, so that
-    the initial policy of a run is evaluated like any other checkpoint."""
+    the initial policy of a run is evaluated like any other checkpoint.
 
-    def __init__(self, save_freq: int, save_path: str | os.PathLike[str], initial: bool = False):
+    With ``at_loop_top`` (the off-policy algorithms) a checkpoint due at a step is written at
+    the top of ``learn``'s next loop iteration instead (:func:`agents.rl.algorithms.on_loop_top`:
+    after the gradient steps that follow the step, before the next rollout, or at the end of the
+    training), the one point where the model, its replay buffer and the random generators are of
+    the same moment, so that a training resumed from it is the same training."""
+
+    def __init__(self, save_freq: int, save_path: str | os.PathLike[str], initial: bool = False,
+                 at_loop_top: bool = False):  # fmt: skip
         super().__init__(0)
         self.save_freq = max(int(save_freq), 1)
         self.save_path = Path(save_path)
         self.initial = initial
+        self.at_loop_top = at_loop_top
+        self.pending = False
+
+    def save(self) -> None:
+        save_checkpoint(self.model, self.save_path, int(self.num_timesteps))
+        self.pending = False
+
+    def save_pending(self) -> None:
+        if self.pending:
+            self.save()
 
     def _on_training_start(self) -> None:
+        if self.at_loop_top:
+            from .algorithms import on_loop_top
+
+            on_loop_top(self.model, self.save_pending)
         if self.initial:
-            save_checkpoint(self.model, self.save_path, int(self.num_timesteps))
+            self.save()
 
     def _on_step(self) -> bool:
         if self.n_calls % self.save_freq == 0:
-            save_checkpoint(self.model, self.save_path, int(self.num_timesteps))
+            if self.at_loop_top:
+                self.pending = True
+            else:
+                self.save()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.at_loop_top:
+            from .algorithms import on_loop_top
+
+            self.save_pending()
+            on_loop_top(self.model, None)
+
+
+class NormalizeAfterReset(BaseCallback):
+    """A resumed training's VecNormalize, built with ``training`` off so that the fresh reset of
+    its envs does not count their first observations a second time (the checkpoint's statistics
+    already hold them), turned back on once ``learn`` has reset the envs."""
+
+    def __init__(self, vecnormalize: Any):
+        super().__init__(0)
+        self.vecnormalize = vecnormalize
+
+    def _on_training_start(self) -> None:
+        self.vecnormalize.training = True
+
+    def _on_step(self) -> bool:
         return True
 
 
@@ -196,4 +243,4 @@ def timed_vec_env(venv):
     return TimedVecEnv(venv)
 
 
-__all__ += ["CheckpointCallback", "TimingCallback", "timed_vec_env"]
+__all__ += ["CheckpointCallback", "NormalizeAfterReset", "TimingCallback", "timed_vec_env"]

@@ -1,10 +1,15 @@
 """A training's checkpoints: their names, atomic saves, and the newest intact one to resume from.
 
-A checkpoint is ``checkpoints/ppo_N_steps.zip`` (the model after N env steps) with, when the
-training normalises, ``checkpoints/ppo_vecnormalize_N_steps.pkl`` beside it. Both are written
-atomically (the statistics first, so a zip never stands without them): a full disk or a kill
-leaves the previous checkpoints and no half-written one. A folder written before, or by other
-tools, may still hold a torn file: :func:`find_checkpoint` skips it and names it.
+A checkpoint is ``checkpoints/ppo_N_steps.zip`` (the model after N env steps, whatever the
+algorithm: the names are those of every training) with, when the training normalises,
+``checkpoints/ppo_vecnormalize_N_steps.pkl`` beside it. An off-policy training (SAC, TQC) also
+writes ``ppo_random_state_N_steps.pkl`` (the random generators' states) and
+``ppo_replay_buffer_N_steps.pkl`` (SB3's ``save_replay_buffer``), which ``--resume`` needs to
+continue the same learning; the replay buffer is large (its capacity times an observation, twice)
+and is kept beside the newest checkpoint only. Every file is written atomically (the others
+first, so a zip never stands without them): a full disk or a kill leaves the previous checkpoints
+and no half-written one. A folder written before, or by other tools, may still hold a torn file:
+:func:`find_checkpoint` skips it and names it.
 """
 
 from __future__ import annotations
@@ -26,11 +31,14 @@ MODEL_MEMBERS = ("data", "policy.pth")
 
 
 class Checkpoint(NamedTuple):
-    """A model to resume from: its env steps, its zip, its VecNormalize pickle (or None)."""
+    """A model to resume from: its env steps, its zip, its VecNormalize pickle (or None), and
+    for an off-policy training its replay buffer and random state (or None)."""
 
     steps: int
     model: Path
     vecnormalize: Path | None
+    replay_buffer: Path | None = None
+    random_state: Path | None = None
 
 
 def checkpoint_steps(zip_path: str | os.PathLike[str]) -> int | None:
@@ -42,6 +50,16 @@ def checkpoint_steps(zip_path: str | os.PathLike[str]) -> int | None:
 def checkpoint_vecnormalize(zip_path: str | os.PathLike[str], steps: int) -> Path:
     """The VecNormalize pickle saved beside checkpoint ``zip_path`` (it may not exist)."""
     return Path(zip_path).with_name(f"{PREFIX}_vecnormalize_{steps}_steps.pkl")
+
+
+def checkpoint_replay_buffer(zip_path: str | os.PathLike[str], steps: int) -> Path:
+    """The replay buffer saved beside checkpoint ``zip_path`` (it may not exist)."""
+    return Path(zip_path).with_name(f"{PREFIX}_replay_buffer_{steps}_steps.pkl")
+
+
+def checkpoint_random_state(zip_path: str | os.PathLike[str], steps: int) -> Path:
+    """The random generators' states saved beside checkpoint ``zip_path`` (it may not exist)."""
+    return Path(zip_path).with_name(f"{PREFIX}_random_state_{steps}_steps.pkl")
 
 
 def intact_model(path: str | os.PathLike[str]) -> bool:
@@ -65,11 +83,12 @@ def intact_pickle(path: str | os.PathLike[str]) -> bool:
 
 
 def find_checkpoint(
-    out: str | os.PathLike[str], need_vecnormalize: bool = False
+    out: str | os.PathLike[str], need_vecnormalize: bool = False, need_replay_buffer: bool = False
 ) -> tuple[Checkpoint | None, list[Path]]:
     """The newest intact checkpoint in ``out/checkpoints`` (None if there is none) and the torn
     files passed over to find it (a zip that is not a whole model, or with ``need_vecnormalize``
-    a missing or torn VecNormalize pickle beside it), newest first."""
+    a missing or torn VecNormalize pickle beside it, or with ``need_replay_buffer`` a missing or
+    torn replay buffer or random state), newest first."""
     found = sorted(((n, p) for p in (Path(out) / "checkpoints").glob(f"{PREFIX}_*_steps.zip")
                     if (n := checkpoint_steps(p)) is not None), reverse=True)  # fmt: skip
     skipped: list[Path] = []
@@ -84,7 +103,15 @@ def find_checkpoint(
         if need_vecnormalize and not norm.exists():
             skipped.append(norm)
             continue
-        return Checkpoint(steps, zip_path, norm if norm.exists() else None), skipped
+        extra = (checkpoint_replay_buffer(zip_path, steps),
+                 checkpoint_random_state(zip_path, steps))  # fmt: skip
+        if need_replay_buffer:
+            torn = [p for p in extra if not (p.exists() and intact_pickle(p))]
+            if torn:
+                skipped.extend(torn)
+                continue
+        buffer, state = (p if p.exists() else None for p in extra)
+        return Checkpoint(steps, zip_path, norm if norm.exists() else None, buffer, state), skipped
     return None, skipped
 
 
@@ -106,19 +133,36 @@ def save_vecnormalize(venv: Any, path: str | os.PathLike[str]) -> None:
 
 
 def save_checkpoint(model: Any, directory: str | os.PathLike[str], steps: int) -> Path:
-    """Checkpoint ``ppo_{steps}_steps`` of ``model`` in ``directory`` (its VecNormalize first)."""
+    """Checkpoint ``ppo_{steps}_steps`` of ``model`` in ``directory``: for an off-policy model
+    its random state and replay buffer first (the older replay buffers deleted once the zip is
+    written), then its VecNormalize, then the zip."""
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    from .algorithms import random_state_bytes, replay_buffer_bytes
+
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     zip_path = directory / f"{PREFIX}_{steps}_steps.zip"
+    off_policy = isinstance(model, OffPolicyAlgorithm)
+    if off_policy:
+        write_bytes_atomic(checkpoint_random_state(zip_path, steps), random_state_bytes(model))
+        write_bytes_atomic(checkpoint_replay_buffer(zip_path, steps), replay_buffer_bytes(model))
     norm = model.get_vec_normalize_env()
     if norm is not None:
         save_vecnormalize(norm, checkpoint_vecnormalize(zip_path, steps))
     save_model(model, zip_path)
+    if off_policy:
+        keep = checkpoint_replay_buffer(zip_path, steps)
+        for old in directory.glob(f"{PREFIX}_replay_buffer_*_steps.pkl"):
+            if old != keep:
+                old.unlink(missing_ok=True)
     return zip_path
 
 
 __all__ = [
     "Checkpoint",
+    "checkpoint_random_state",
+    "checkpoint_replay_buffer",
     "checkpoint_steps",
     "checkpoint_vecnormalize",
     "find_checkpoint",

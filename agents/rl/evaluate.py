@@ -1,4 +1,4 @@
-"""``undulate evaluate MODEL``: a trained PPO model vs the sinusoid baselines, held-out packings.
+"""``undulate evaluate MODEL``: a trained model vs the sinusoid baselines, held-out packings.
 
     undulate evaluate runs/ppo/small_angle [--n-seeds 4] [--omegas 10 30 100 300 1000]
                       [--max-episode-steps N] [--out DIR] [--save-episodes] [--gif]
@@ -9,11 +9,13 @@ zip next to them. The evaluation packings are held out: training uses packings 0
 and resets it with seeds ``n_packings, n_packings + 1, ...`` (by default), which the env maps to
 packing numbers never seen in training (built and cached on first use).
 
-On every seed the model is replayed deterministically (observations normalised with the saved
-statistics), then each sinusoid F = |F0 cos wt| i + F0 sin wt j of the omega grid, run in the env's
-``"frequency"`` mode at constant omega, which integrates the phase exactly (the paper's Eq. 3,
-not a piecewise-constant approximation), and the constant push F = F0 i (omega = 0, ``"angle"``
-mode), the simplest schedule of all. Episodes have the training config's length unless
+On every seed the model (PPO, SAC or TQC: its training config's ``algorithm``) is replayed
+deterministically (observations normalised with the saved statistics, with the remaining time
+appended when it was trained with ``time_feature``), then each sinusoid
+F = |F0 cos wt| i + F0 sin wt j of the omega grid, run in the env's ``"frequency"`` mode at
+constant omega, which integrates the phase exactly (the paper's Eq. 3, not a piecewise-constant
+approximation), and the constant push F = F0 i (omega = 0, ``"angle"`` mode), the simplest
+schedule of all. Episodes have the training config's length unless
 ``--max-episode-steps`` is given.
 
 Written (atomically) to ``--out`` (default ``MODEL_DIR/eval``): ``episodes.csv`` (one row per
@@ -48,7 +50,7 @@ from dem_core.measurement.jam import EPISODE_OUTCOMES, JAMMED, REACHED, TIME_CAP
 from dem_core.support.files import write_text_atomic
 
 from .checkpoints import checkpoint_steps, checkpoint_vecnormalize
-from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE, task_kwargs
+from .train import CONFIG_FILE, MODEL_FILE, VECNORM_FILE, task_kwargs, time_feature_steps
 
 DEFAULT_OMEGAS = (10.0, 30.0, 100.0, 300.0, 1000.0)
 EPISODE_FIELDS = (
@@ -76,10 +78,10 @@ def resolve_model(path: str | os.PathLike[str]) -> tuple[Path, Path]:
 
 
 def load_model(path: str | os.PathLike[str]):
-    """(PPO model, training config, VecNormalize or None) of a training directory or zip; a
-    checkpoint (``DIR/checkpoints/ppo_N_steps.zip``) comes with the training's config and the
-    checkpoint's own VecNormalize statistics."""
-    from stable_baselines3 import PPO
+    """(model, training config, VecNormalize or None) of a training directory or zip, the model
+    loaded by the config's algorithm; a checkpoint (``DIR/checkpoints/ppo_N_steps.zip``) comes
+    with the training's config and the checkpoint's own VecNormalize statistics."""
+    from .algorithms import load_algorithm
 
     zip_path, directory = resolve_model(path)
     if not zip_path.exists():
@@ -98,7 +100,7 @@ def load_model(path: str | os.PathLike[str]):
         vecnorm.training = False
         vecnorm.norm_reward = False
     with _saved_with_numpy_2(zip_path):
-        model = PPO.load(zip_path, device="cpu")
+        model = load_algorithm(zip_path, cfg)
     return model, cfg, vecnorm
 
 
@@ -433,6 +435,11 @@ def evaluate(
 
     render = {"render_mode": "rgb_array", "width": 256, "height": 192} if gif else {}
     ppo_env = make_eval_env(env_kwargs, seeds, **over, **render)
+    limit = time_feature_steps(cfg)  # the training's episode limit, whatever the replay's
+    if limit is not None:
+        from .time_feature import wrap_env
+
+        ppo_env = wrap_env(ppo_env, limit)
     sin_env = make_eval_env(env_kwargs, seeds, **over, action_mode="frequency")
     push_env = make_eval_env(env_kwargs, seeds, **over, action_mode="angle")
     rows: list[dict[str, Any]] = []

@@ -442,9 +442,12 @@ def evaluate(
 def model_actions(model_path: str | os.PathLike[str]):
     """``(actions, env_kwargs, cfg)`` of a trained model (``undulate train``'s directory or
     zip): the deterministic policy on a batch of observations (normalised by the training's
-    VecNormalize statistics), and the env keywords it was trained with (its action mode)."""
+    VecNormalize statistics; the remaining time appended, at step k of the batch's episodes,
+    for a model trained with ``time_feature``), and the env keywords it was trained with (its
+    action mode)."""
     from .evaluate import load_model
-    from .train import task_kwargs
+    from .time_feature import time_feature
+    from .train import task_kwargs, time_feature_steps
 
     model, cfg, vecnorm = load_model(model_path)
     if cfg.get("env_id") != ENV_ID:
@@ -455,9 +458,12 @@ def model_actions(model_path: str | os.PathLike[str]):
     kw = task_kwargs(cfg)
     for key in ("n_packings", "render_mode", "width", "height"):  # the leaderboard's own
         kw.pop(key, None)
+    limit = time_feature_steps(cfg)
 
     def actions(task, k: int, obs: np.ndarray) -> np.ndarray:
         o = np.asarray(obs, dtype=np.float32)
+        if limit is not None:  # every env of the batch is at step k of its episode
+            o = np.concatenate((o, np.full((len(o), 1), time_feature(k, limit, o.dtype))), axis=1)
         if vecnorm is not None:
             o = vecnorm.normalize_obs(o)
         # one env at a time: a batched matrix product may round differently with the batch's

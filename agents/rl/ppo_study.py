@@ -85,8 +85,10 @@ def spectral_peak(signal: np.ndarray, dt: float) -> float:
     return float(freqs[1 + int(np.argmax(spec[1:]))])
 
 
-def make_eval_venv(env_kwargs: Mapping[str, Any], packings: Sequence[int], frame_stack: int = 1):
-    """One SB3 vector env, env i on held-out packing ``packings[i]`` at its first reset."""
+def make_eval_venv(env_kwargs: Mapping[str, Any], packings: Sequence[int], frame_stack: int = 1,
+                   time_limit: int | None = None):  # fmt: skip
+    """One SB3 vector env, env i on held-out packing ``packings[i]`` at its first reset; with
+    ``time_limit`` T the remaining time 1 - t / T is appended (a model's ``time_feature``)."""
     from undulate_env.sb3 import make_sb3_vec_env
 
     kw = dict(env_kwargs)
@@ -94,6 +96,10 @@ def make_eval_venv(env_kwargs: Mapping[str, Any], packings: Sequence[int], frame
     venv = make_sb3_vec_env(num_envs=len(packings), **kw)
     # env i is reset with seed packings[i] (the env maps seed -> packing seed % n_packings)
     venv.seed_each([int(p) for p in packings])
+    if time_limit is not None:
+        from .time_feature import VecTimeFeature
+
+        venv = VecTimeFeature(venv, time_limit)
     if frame_stack > 1:
         from stable_baselines3.common.vec_env import VecFrameStack
 
@@ -108,6 +114,7 @@ def rollout(
     *,
     frame_stack: int = 1,
     record: bool = False,
+    time_limit: int | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, np.ndarray]]:
     """One episode per packing, all envs stepped together; ``actor(obs) -> actions`` (batch).
 
@@ -116,7 +123,7 @@ def rollout(
     drive) and, with ``record``, per-step series of shape (n_packings, steps): action, fx, fy, x, y,
     omega. Series of an env after its episode ended are NaN.
     """
-    venv = make_eval_venv(env_kwargs, packings, frame_stack)
+    venv = make_eval_venv(env_kwargs, packings, frame_stack, time_limit)
     n = len(packings)
     obs = venv.reset()
     done = np.zeros(n, dtype=bool)
@@ -212,6 +219,7 @@ def evaluate_group(
     *,
     frame_stack: int = 1,
     record: str | os.PathLike[str] | None = None,
+    time_limit: int | None = None,
 ) -> bool:
     """Evaluate one policy on ``packings`` unless its rows are already in ``csv_path``.
 
@@ -225,7 +233,7 @@ def evaluate_group(
         return False
     todo = list(packings) if record is not None else missing
     summaries, series = rollout(env_kwargs, todo, actor_factory(), frame_stack=frame_stack,
-                                record=record is not None)  # fmt: skip
+                                record=record is not None, time_limit=time_limit)  # fmt: skip
     if record is not None:
         Path(record).parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(record).with_suffix(".tmp.npz")
@@ -315,10 +323,13 @@ def final_timesteps(zip_path: Path) -> int:
     return int(data["num_timesteps"])
 
 
-def load_checkpoint(zip_path: Path, vecnorm_path: Path | None):
+def load_checkpoint(zip_path: Path, vecnorm_path: Path | None,
+                    cfg: Mapping[str, Any] | None = None):  # fmt: skip
+    """(model, VecNormalize or None) of a checkpoint, the model loaded by the algorithm of its
+    training's config ``cfg`` (PPO without one)."""
     import pickle
 
-    from stable_baselines3 import PPO
+    from .algorithms import load_algorithm
 
     vecnorm = None
     if vecnorm_path is not None:
@@ -326,7 +337,7 @@ def load_checkpoint(zip_path: Path, vecnorm_path: Path | None):
             vecnorm = pickle.load(f)
         vecnorm.training = False
         vecnorm.norm_reward = False
-    return PPO.load(zip_path, device="cpu"), vecnorm
+    return load_algorithm(zip_path, cfg or {}), vecnorm
 
 
 def evaluate_run(
@@ -354,10 +365,13 @@ def evaluate_run(
 
     import yaml
 
+    from .train import time_feature_steps
+
     run = Path(run_dir)
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     env_kwargs = dict(cfg.get("env_kwargs") or {})
     stack = int(cfg.get("frame_stack", 1) or 1)
+    limit = time_feature_steps(cfg)
     seed = int(cfg.get("seed", 0))
     rule = env_kwargs.get("basal_rule") or "coulomb"
     f0 = float(env_kwargs.get("F0", 0.8))
@@ -383,8 +397,8 @@ def evaluate_run(
             t0 = time.perf_counter()
             ran = evaluate_group(
                 csv_path, fields, env_kwargs,
-                lambda zp=zp, vn=vn, det=det: ppo_actor(*load_checkpoint(zp, vn), det),
-                pk, frame_stack=stack, record=record,
+                lambda zp=zp, vn=vn, det=det: ppo_actor(*load_checkpoint(zp, vn, cfg), det),
+                pk, frame_stack=stack, record=record, time_limit=limit,
             )  # fmt: skip
             if verbose and ran:
                 print(f"{label} seed {seed} step {t} det={det}: {time.perf_counter() - t0:.1f} s",
@@ -413,15 +427,17 @@ def evaluate_transfer(
     over = {"preset": preset, "packing_fraction": float(packing_fraction),
             "max_episode_steps": int(max_episode_steps)}  # fmt: skip
     kw = {**baseline_env_kwargs(), **over}
-    jobs: list[tuple[dict[str, Any], dict[str, Any], Callable[[], Actor], int]] = []
+    from .train import time_feature_steps
+
+    jobs: list[tuple[dict[str, Any], dict[str, Any], Callable[[], Actor], int, int | None]] = []
     base = {"train_seed": "", "checkpoint": "", "timesteps": "", "deterministic": True,
             "basal_rule": "coulomb", "F0": 0.8}  # fmt: skip
     jobs.append(({**base, "policy": f"constant@{preset}", "omega": 0.0},
-                 {**kw, "action_mode": "angle"}, lambda: constant_actor(0.0), 1))  # fmt: skip
+                 {**kw, "action_mode": "angle"}, lambda: constant_actor(0.0), 1, None))  # fmt: skip
     for w in omegas:
         jobs.append(({**base, "policy": f"sinusoid@{preset}", "omega": float(w)},
                      {**kw, "action_mode": "frequency", "omega": float(w)},
-                     lambda w=w: constant_actor(omega_action(w)), 1))  # fmt: skip
+                     lambda w=w: constant_actor(omega_action(w)), 1, None))  # fmt: skip
     for run in run_dirs:
         run = Path(run)
         cfg = yaml.safe_load((run / "config.yaml").read_text())
@@ -432,11 +448,13 @@ def evaluate_transfer(
             fields = {"policy": label, "train_seed": int(cfg.get("seed", 0)), "checkpoint": t,
                       "timesteps": t, "deterministic": det, "basal_rule": "coulomb", "F0": 0.8,
                       "omega": ""}  # fmt: skip
-            jobs.append((fields, ekw, lambda zp=zp, vn=vn, det=det: ppo_actor(
-                *load_checkpoint(zp, vn), det), int(cfg.get("frame_stack", 1) or 1)))  # fmt: skip
-    for fields, ekw, factory, stack in jobs:
+            jobs.append((fields, ekw, lambda zp=zp, vn=vn, det=det, cfg=cfg: ppo_actor(
+                *load_checkpoint(zp, vn, cfg), det), int(cfg.get("frame_stack", 1) or 1),
+                time_feature_steps(cfg)))  # fmt: skip
+    for fields, ekw, factory, stack, limit in jobs:
         t0 = time.perf_counter()
-        ran = evaluate_group(csv_path, fields, ekw, factory, packings, frame_stack=stack)
+        ran = evaluate_group(csv_path, fields, ekw, factory, packings, frame_stack=stack,
+                             time_limit=limit)  # fmt: skip
         if verbose and ran:
             print(f"{fields['policy']} {fields.get('omega')} det={fields['deterministic']}: "
                   f"{time.perf_counter() - t0:.1f} s", flush=True)  # fmt: skip

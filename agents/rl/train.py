@@ -1,16 +1,19 @@
-"""``undulate train CONFIG.yaml``: SB3 PPO on GranularIntruder through the batched vector env.
+"""``undulate train CONFIG.yaml``: SB3 PPO, SAC or TQC on GranularIntruder's vector envs.
 
-The config is RL Zoo style (``configs/ppo/*.yaml``)::
+The config is RL Zoo style (``configs/ppo/*.yaml``, the bundled training files of every
+algorithm)::
 
     env_id: GranularIntruder-v1  # or GranularIntruder-v0 (the default, for the earlier configs)
+    algorithm: ppo             # ppo (the default), sac or tqc (agents.rl.algorithms)
     seed: 0
     n_envs: 8                  # systems stepped together by one Numba call
     n_timesteps: 40000         # env steps in total (all envs)
     policy: MlpPolicy
     normalize: {norm_obs: true, norm_reward: true}   # VecNormalize (false: none)
     checkpoint_freq: 10000     # env steps between checkpoints (0: none)
-    hyperparameters: {n_steps: 128, batch_size: 256, learning_rate: 3.0e-4, ...}  # PPO kwargs
-    policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5}
+    time_feature: false        # true: 1 - t / T appended to the observation (T: episode limit)
+    hyperparameters: {n_steps: 128, batch_size: 256, learning_rate: 3.0e-4, ...}  # the algorithm's
+    policy_kwargs: {net_arch: [64, 64], log_std_init: -0.5, zero_init_action: false}
     env_kwargs: {action_mode: angle, n_packings: 8, max_episode_steps: 250}
 
 Training uses packings 0 .. n_packings-1 only (the env picks packing ``seed % n_packings``, or a
@@ -24,7 +27,10 @@ SB3's metrics and ``physics/*`` from :class:`agents.rl.callbacks.PhysicsLoggerCa
 listed). ``--resume`` continues an interrupted training of the same config from its newest
 checkpoint (and starts one in an empty ``--out``), so rerunning the same command after a kill goes
 on where the checkpoints left off; the CSV logs keep their rows up to that checkpoint and go on
-from it.
+from it. An off-policy training (SAC, TQC) resumes with its replay buffer and the random
+generators' states as well, so that it continues the same learning (its envs start new episodes:
+from a checkpoint at the end of an episode, on a medium whose resets draw nothing, the resumed
+training is the uninterrupted one).
 """
 
 from __future__ import annotations
@@ -44,14 +50,12 @@ from pydantic import BeforeValidator, Discriminator, Tag
 
 from dem_core.configuration.config import ConfigError  # the package's one input error
 from dem_core.configuration.presets import PresetError, names, resolve
-from dem_core.measurement.jam import EPISODE_OUTCOMES, REACHED
 from dem_core.support.schema import (
     MAX_SEED,
     AnyMapping,
     Choice,
     Flag,
     Integer,
-    List,
     Number,
     Strict,
     invalid,
@@ -59,6 +63,19 @@ from dem_core.support.schema import (
     validate,
 )
 
+from .algorithms import (
+    ALGORITHMS,
+    DEFAULT_ALGORITHM,
+    OFF_POLICY,
+    PPOHyperparameters,
+    PPOPolicyKwargs,
+    SACHyperparameters,
+    SACPolicyKwargs,
+    TQCHyperparameters,
+    TQCPolicyKwargs,
+    algorithm_of,
+    check_algorithm,
+)
 from .checkpoints import (
     Checkpoint,
     find_checkpoint,
@@ -76,6 +93,8 @@ VECNORM_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.yaml"
 DEFAULTS: dict[str, Any] = {
     "env_id": "GranularIntruder-v0",
+    "algorithm": DEFAULT_ALGORITHM,
+    "time_feature": False,
     "seed": 0,
     "n_envs": 8,
     "n_timesteps": 10_000,
@@ -87,6 +106,8 @@ DEFAULTS: dict[str, Any] = {
     "policy_kwargs": {},
     "env_kwargs": {},
 }
+#: The keys added after the first trainings: a saved config without them had their defaults.
+LATER_KEYS = {"algorithm": DEFAULT_ALGORITHM, "time_feature": False}
 
 
 _POSITIVE = Number(0.0, lo_open=True)
@@ -102,41 +123,9 @@ class Normalize(Strict):
     epsilon: _POSITIVE = 1e-8
 
 
-class Hyperparameters(Strict):
-    """The PPO keyword arguments a config may set (defaults: SB3's)."""
-
-    learning_rate: _POSITIVE = 3e-4
-    n_steps: Integer(1) = 2048  # type: ignore[valid-type]
-    batch_size: Integer(1) = 64  # type: ignore[valid-type]
-    n_epochs: Integer(1) = 10  # type: ignore[valid-type]
-    gamma: Number(0.0, 1.0, lo_open=True) = 0.99  # type: ignore[valid-type]
-    gae_lambda: Number(0.0, 1.0) = 0.95  # type: ignore[valid-type]
-    clip_range: _POSITIVE = 0.2
-    clip_range_vf: Number(0.0, lo_open=True, optional=True) = None  # type: ignore[valid-type]
-    normalize_advantage: Flag = True
-    ent_coef: Number(0.0) = 0.0  # type: ignore[valid-type]
-    vf_coef: Number(0.0) = 0.5  # type: ignore[valid-type]
-    max_grad_norm: _POSITIVE = 0.5
-    use_sde: Flag = False
-    sde_sample_freq: Integer(-1) = -1  # type: ignore[valid-type]
-    target_kl: Number(0.0, lo_open=True, optional=True) = None  # type: ignore[valid-type]
-    stats_window_size: Integer(1) = 100  # type: ignore[valid-type]
-
-
-#: ``policy_kwargs.activation_fn`` by name.
-ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
-
-
-class PolicyKwargs(Strict):
-    """The ActorCriticPolicy options a config may set."""
-
-    net_arch: List(Integer(1), min_length=0) = (64, 64)  # type: ignore[valid-type]
-    activation_fn: Choice(ACTIVATIONS) = "tanh"  # type: ignore[valid-type]
-    log_std_init: Number() = 0.0  # type: ignore[valid-type]
-    ortho_init: Flag = True
-    full_std: Flag = True
-    squash_output: Flag = False
-    share_features_extractor: Flag = True
+#: The PPO schemas, under their earlier names (agents.rl.algorithms holds every algorithm's).
+Hyperparameters = PPOHyperparameters
+PolicyKwargs = PPOPolicyKwargs
 
 
 def _normalize_option(value: Any) -> Any:
@@ -157,9 +146,12 @@ NormalizeOption = Annotated[
 
 
 class TrainConfig(Strict):
-    """A training file (``configs/ppo/*.yaml``), after its ``--set`` overrides."""
+    """A training file (``configs/ppo/*.yaml``), after its ``--set`` overrides; PPO's schema
+    (:data:`TRAIN_CONFIGS` has each algorithm's: their hyperparameters and policy options)."""
 
     env_id: Choice(ENV_IDS) = "GranularIntruder-v0"  # type: ignore[valid-type]
+    algorithm: Choice(ALGORITHMS) = DEFAULT_ALGORITHM  # type: ignore[valid-type]
+    time_feature: Flag = False  # 1 - t / T appended to the observation (agents.rl.time_feature)
     seed: Integer(0, MAX_SEED) = 0  # type: ignore[valid-type]
     n_envs: Integer(1) = 8  # type: ignore[valid-type]
     n_timesteps: Integer(1) = 10_000  # type: ignore[valid-type]
@@ -167,9 +159,29 @@ class TrainConfig(Strict):
     normalize: NormalizeOption = Normalize()
     checkpoint_freq: Integer(0) = 0  # type: ignore[valid-type]  # env steps (0: none)
     frame_stack: Integer(1) = 1  # type: ignore[valid-type]
-    hyperparameters: Hyperparameters = Hyperparameters()
-    policy_kwargs: PolicyKwargs = PolicyKwargs()
+    hyperparameters: PPOHyperparameters = PPOHyperparameters()
+    policy_kwargs: PPOPolicyKwargs = PPOPolicyKwargs()
     env_kwargs: AnyMapping = {}  # the env's keywords: TaskSpec's schema, and the vector env's
+
+
+class SACTrainConfig(TrainConfig):
+    """A training file of ``algorithm: sac``."""
+
+    hyperparameters: SACHyperparameters = SACHyperparameters()
+    policy_kwargs: SACPolicyKwargs = SACPolicyKwargs()
+
+
+class TQCTrainConfig(TrainConfig):
+    """A training file of ``algorithm: tqc``."""
+
+    hyperparameters: TQCHyperparameters = TQCHyperparameters()
+    policy_kwargs: TQCPolicyKwargs = TQCPolicyKwargs()
+
+
+#: The schema of a training file, by its ``algorithm``.
+TRAIN_CONFIGS: dict[str, type[TrainConfig]] = {
+    "ppo": TrainConfig, "sac": SACTrainConfig, "tqc": TQCTrainConfig,
+}  # fmt: skip
 
 
 def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[str, Any]:
@@ -183,9 +195,17 @@ def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[
         raw = {} if raw is None else raw
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{path}: got {shown(raw)}; the config must be a mapping")
-    checked = validate(TrainConfig, raw, ConfigError)
+    algorithm = check_algorithm(raw.get("algorithm", DEFAULT_ALGORITHM), ConfigError)
+    checked = validate(TRAIN_CONFIGS[algorithm], raw, ConfigError)
     hp = checked.hyperparameters
-    if hp.normalize_advantage:  # PPO normalises the advantages over a rollout and a minibatch
+    if algorithm == "tqc":
+        n = checked.policy_kwargs.n_quantiles
+        if hp.top_quantiles_to_drop_per_net >= n:
+            raise ConfigError(
+                f"hyperparameters.top_quantiles_to_drop_per_net: got "
+                f"{hp.top_quantiles_to_drop_per_net}; must be < policy_kwargs.n_quantiles = {n}"
+            )
+    if algorithm == "ppo" and hp.normalize_advantage:  # over a rollout and a minibatch
         if hp.n_steps * checked.n_envs < 2:
             raise ConfigError(
                 f"hyperparameters.n_steps: n_steps x n_envs = {hp.n_steps} x {checked.n_envs}; "
@@ -196,7 +216,7 @@ def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[
                               "with normalize_advantage")  # fmt: skip
     cfg = {**DEFAULTS, **{k: v for k, v in raw.items()}}
     for key in ("seed", "n_envs", "n_timesteps", "checkpoint_freq", "frame_stack", "env_id",
-                "policy", "env_kwargs"):  # fmt: skip
+                "policy", "env_kwargs", "algorithm", "time_feature"):  # fmt: skip
         cfg[key] = getattr(checked, key) if key in raw else DEFAULTS[key]
     for key in ("hyperparameters", "policy_kwargs"):
         cfg[key] = getattr(checked, key).model_dump(exclude_unset=True)
@@ -222,11 +242,32 @@ def task_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
             **(cfg.get("env_kwargs") or {})}  # fmt: skip
 
 
+def time_feature_steps(cfg: Mapping[str, Any]) -> int | None:
+    """The episode limit T of a config's time feature (None: trained without it)."""
+    return int(task_kwargs(cfg)["max_episode_steps"]) if cfg.get("time_feature") else None
+
+
 def json_schema() -> dict[str, Any]:
-    """JSON Schema of a training file."""
+    """JSON Schema of a training file: PPO's, with ``hyperparameters`` and ``policy_kwargs``
+    checked by the schema of the file's ``algorithm`` (``if``/``then`` on its value)."""
     from dem_core.support.schema import json_schema as schema
 
-    return schema(TrainConfig, "undulate training file")
+    out = schema(TrainConfig, "undulate training file")
+    defs = out.setdefault("$defs", {})
+    branches = []
+    for name, model in TRAIN_CONFIGS.items():
+        sub = schema(model)
+        defs.update(sub.get("$defs", {}))
+        when: dict[str, Any] = {"properties": {"algorithm": {"const": name}}}
+        if name != DEFAULT_ALGORITHM:
+            when["required"] = ["algorithm"]
+        then = {k: sub["properties"][k] for k in ("hyperparameters", "policy_kwargs")}
+        branches.append({"if": when, "then": {"properties": then}})
+    for key in ("hyperparameters", "policy_kwargs"):
+        out["properties"][key] = {"type": "object", "description": f"the {key} of the "
+                                  "file's algorithm (see allOf)"}  # fmt: skip
+    out["allOf"] = branches
+    return out
 
 
 #: env_kwargs the vector env takes besides the task's (render options, its list capacity).
@@ -337,23 +378,11 @@ def _write_manifest(out: Path) -> None:
     write_text_atomic(out / MANIFEST_FILE, json.dumps({"outputs": list(OUTPUTS)}, indent=1))
 
 
-def _policy_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    """YAML-friendly policy kwargs: ``activation_fn`` given by name (``tanh``, ``relu``)."""
-    import torch.nn as nn
-
-    out = dict(kwargs)
-    act = out.get("activation_fn")
-    if isinstance(act, str):  # one of ACTIVATIONS: the schema checked it
-        names = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
-        out["activation_fn"] = names[act]
-    return out
-
-
 def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = False):
-    """The SB3 vector env of the config (batched ``env_id``, VecMonitor, and
-    VecFrameStack when ``frame_stack`` > 1: the policy then sees the last ``frame_stack``
-    observations, hence its own recent force directions). With ``timed`` the raw env is wrapped
-    by :func:`agents.rl.callbacks.timed_vec_env` (returned second)."""
+    """The SB3 vector env of the config (batched ``env_id``, VecMonitor, the time feature with
+    ``time_feature``, and VecFrameStack when ``frame_stack`` > 1: the policy then sees the last
+    ``frame_stack`` observations, hence its own recent force directions). With ``timed`` the raw
+    env is wrapped by :func:`agents.rl.callbacks.timed_vec_env` (returned second)."""
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor
 
     from undulate_env.sb3 import make_sb3_vec_env
@@ -366,6 +395,11 @@ def make_venv(cfg: Mapping[str, Any], n_envs: int | None = None, timed: bool = F
 
         venv = timer = timed_vec_env(venv)
     venv = VecMonitor(venv)
+    steps = time_feature_steps(cfg)
+    if steps is not None:
+        from .time_feature import VecTimeFeature
+
+        venv = VecTimeFeature(venv, steps)
     stack = int(cfg.get("frame_stack", 1) or 1)
     if stack > 1:
         venv = VecFrameStack(venv, n_stack=stack)
@@ -381,14 +415,19 @@ def _check_resumable(
     ``n_timesteps`` differing)."""
     if not any((out / name).exists() for name in OUTPUTS):
         return None, []
-    ck, skipped = find_checkpoint(out, need_vecnormalize=bool(cfg["normalize"]))
+    off_policy = algorithm_of(cfg) in OFF_POLICY
+    ck, skipped = find_checkpoint(out, need_vecnormalize=bool(cfg["normalize"]),
+                                  need_replay_buffer=off_policy)  # fmt: skip
     if ck is None or not (out / CONFIG_FILE).exists():
         need = " with its ppo_vecnormalize_*_steps.pkl" if cfg["normalize"] else ""
+        if off_policy:
+            need += (" and" if need else " with its") + (" ppo_replay_buffer_*_steps.pkl and "
+                                                         "ppo_random_state_*_steps.pkl")
         torn = f"; torn or incomplete: {', '.join(map(str, skipped))}" if skipped else ""
         raise ConfigError(f"--out {out}: no intact checkpoint to resume from (checkpoints/"
                           f"ppo_*_steps.zip{need}, and config.yaml){torn}; use --overwrite to "
                           "train again")  # fmt: skip
-    saved = yaml.safe_load((out / CONFIG_FILE).read_text())
+    saved = {**LATER_KEYS, **yaml.safe_load((out / CONFIG_FILE).read_text())}
     differ = sorted(k for k in set(saved) | set(cfg)
                     if k != "n_timesteps" and saved.get(k) != cfg.get(k))  # fmt: skip
     if differ:
@@ -406,23 +445,29 @@ def train(
     overwrite: bool = False,
     resume: bool = False,
 ) -> dict[str, Any]:
-    """Train PPO as configured into ``out``; returns ``train_info`` (also in train_info.json).
+    """Train the config's algorithm into ``out``; returns ``train_info`` (also in
+    train_info.json).
 
     Raises :class:`ConfigError` if ``out`` holds a previous training, unless ``overwrite``; with
     ``resume`` the training continues from the newest checkpoint in ``out`` up to
-    ``n_timesteps`` (the model, its optimiser and the VecNormalize statistics are restored; the
-    envs start new episodes, so the result is not bitwise that of an uninterrupted run).
+    ``n_timesteps`` (the model, its optimiser and the VecNormalize statistics are restored, and
+    for SAC and TQC the replay buffer and the random generators' states; the envs start new
+    episodes, so PPO's result is not bitwise that of an uninterrupted run).
     """
     import stable_baselines3
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.vec_env import VecNormalize
 
     from dem_core.support.files import write_text_atomic
 
     from .callbacks import CheckpointCallback, PhysicsLoggerCallback, TimingCallback
-    from .training_logs import continue_logs, make_logger, previous_segments, training_info
+    from .training_logs import (
+        continue_logs,
+        make_logger,
+        plot_learning_curves,
+        previous_segments,
+        training_info,
+    )
 
     torch.set_num_threads(1)  # the DEM (Numba) has the cores
     out = Path(out)
@@ -435,21 +480,8 @@ def train(
         check_out_dir(out, overwrite)
     # Everything is built before a previous training is touched: a failure here leaves it as is.
     venv, timer = make_venv(cfg, timed=True)
-    if ck is not None:
-        if ck.vecnormalize is not None:
-            venv = VecNormalize.load(str(ck.vecnormalize), venv)
-            venv.training = True
-        venv.seed(int(cfg["seed"]) + ck.steps)  # new episodes, not the first run's again
-        model = PPO.load(ck.model, env=venv, device="cpu", verbose=verbose)
-    else:
-        if cfg["normalize"]:
-            norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
-            venv = VecNormalize(venv, **norm)
-        venv.seed(int(cfg["seed"]))
-        model = PPO(
-            cfg["policy"], venv, seed=int(cfg["seed"]), device="cpu", verbose=verbose,
-            policy_kwargs=_policy_kwargs(cfg["policy_kwargs"]), **cfg["hyperparameters"],
-        )  # fmt: skip
+    model, venv, extra = _build_model(cfg, venv, ck, verbose)
+    off_policy = algorithm_of(cfg) in OFF_POLICY
     out.mkdir(parents=True, exist_ok=True)
     aside = set_aside(out) if ck is None else None
     _write_manifest(out)
@@ -462,11 +494,12 @@ def train(
     model.set_logger(make_logger(out / "tb", verbose))
     physics = PhysicsLoggerCallback(out / "episodes.csv")
     timing = TimingCallback(timer)
-    callbacks = [physics, timing]
+    callbacks = [*extra, physics, timing]
     freq = int(cfg.get("checkpoint_freq") or 0)
     if freq > 0:  # the untrained model too, as ppo_0_steps, when the training starts
         callbacks.append(CheckpointCallback(max(freq // int(cfg["n_envs"]), 1),
-                                            out / "checkpoints", initial=ck is None))  # fmt: skip
+                                            out / "checkpoints", initial=ck is None,
+                                            at_loop_top=off_policy))  # fmt: skip
     t0 = time.perf_counter()
     try:
         model.learn(
@@ -485,6 +518,7 @@ def train(
     segment = {"resumed_from": done, "timesteps": int(model.num_timesteps), "wall_time_s": wall,
                "episodes": physics.n_episodes, **timing.summary()}  # fmt: skip
     info = training_info(out, segment, earlier, {
+        "algorithm": algorithm_of(cfg),
         "n_envs": int(cfg["n_envs"]),
         "train_packings": list(range(int(cfg["env_kwargs"].get("n_packings", 8)))),
         "stable_baselines3": stable_baselines3.__version__,
@@ -499,86 +533,55 @@ def train(
     return info
 
 
+def _build_model(cfg: Mapping[str, Any], venv: Any, ck: Checkpoint | None, verbose: int):
+    """(model, venv, extra callbacks) of a training: built new (seeded; the action head zeroed
+    with ``zero_init_action``), or loaded from checkpoint ``ck`` by the config's algorithm."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .algorithms import (
+        algorithm_class,
+        load_random_state,
+        model_kwargs,
+        policy_kwargs,
+        zero_action_head,
+    )
+    from .callbacks import NormalizeAfterReset
+
+    cls = algorithm_class(algorithm_of(cfg))
+    seed = int(cfg["seed"])
+    if ck is None:
+        if cfg["normalize"]:
+            norm = {"gamma": cfg["hyperparameters"].get("gamma", 0.99), **cfg["normalize"]}
+            venv = VecNormalize(venv, **norm)
+        venv.seed(seed)
+        model = cls(
+            cfg["policy"], venv, seed=seed, device="cpu", verbose=verbose,
+            policy_kwargs=policy_kwargs(cfg["policy_kwargs"]), **model_kwargs(cfg),
+        )  # fmt: skip
+        if cfg["policy_kwargs"].get("zero_init_action"):
+            zero_action_head(model)
+        return model, venv, []
+    if ck.vecnormalize is not None:
+        venv = VecNormalize.load(str(ck.vecnormalize), venv)
+        venv.training = True
+    if algorithm_of(cfg) not in OFF_POLICY:  # PPO: as it always resumed
+        venv.seed(seed + ck.steps)  # new episodes, not the first run's again
+        return cls.load(ck.model, env=venv, device="cpu", verbose=verbose), venv, []
+    model = cls.load(ck.model, env=venv, device="cpu", verbose=verbose)
+    venv.seed(seed + ck.steps)  # after loading, which seeds the envs with the first run's seed
+    model.load_replay_buffer(ck.replay_buffer)
+    load_random_state(model, ck.random_state)
+    extra = []
+    if ck.vecnormalize is not None:
+        venv.training = False  # until learn() has reset the envs (NormalizeAfterReset)
+        extra.append(NormalizeAfterReset(venv))
+    return model, venv, extra
+
+
 def _numba_threads() -> int:
     import numba
 
     return int(numba.get_num_threads())
-
-
-def plot_learning_curves(
-    run_dir: str | os.PathLike[str],
-    path: str | os.PathLike[str] | None = None,
-    baselines: Sequence[Mapping[str, Any]] | None = None,
-    window: int = 20,
-) -> Path | None:
-    """Learning curves of a training directory (``episodes.csv``, ``tb/progress.csv``) to a PNG.
-
-    Panels against env steps: episode return, progress per dissipated energy, mean velocity
-    (running means over ``window`` episodes) and the outcome rates per rollout. ``baselines``
-    (rows of ``agents.rl.evaluate``'s summary) are drawn as horizontal lines. Returns the path, or
-    None if matplotlib is missing or nothing was logged.
-    """
-    import csv
-
-    import numpy as np
-
-    try:
-        import matplotlib  # noqa: F401  (an optional dependency: no figure without it)
-    except ImportError:
-        return None
-    from ..common.figures import subplots
-
-    run_dir = Path(run_dir)
-    path = Path(path) if path is not None else run_dir / "learning_curves.png"
-    with open(run_dir / "episodes.csv") as f:
-        eps = list(csv.DictReader(f))
-    if not eps:
-        return None
-    t = np.array([float(e["timesteps"]) for e in eps])
-
-    def smooth(key: str) -> np.ndarray:
-        v = np.array([float(e[key]) for e in eps])
-        k = min(window, len(v))
-        c = np.cumsum(np.insert(v, 0, 0.0))
-        head = c[1:k] / np.arange(1, k)
-        return np.concatenate([head, (c[k:] - c[:-k]) / k])
-
-    fig, axes = subplots(2, 2, figsize=(10, 7), sharex=True)
-    panels = [
-        ("episode_return", "episode return", 1.0, None),
-        ("progress_per_energy", "progress per energy F0 dx / E_diss", 1.0, "progress_per_energy"),
-        ("mean_velocity", "mean velocity (mm/s)", 1e3, "mean_velocity"),
-    ]
-    for ax, (key, label, scale, base_key) in zip(axes.flat, panels, strict=False):
-        v = np.array([float(e[key]) for e in eps])
-        ax.plot(t, scale * v, ".", ms=2, alpha=0.3, color="C0")
-        ax.plot(t, scale * smooth(key), color="C0", label=f"PPO (mean of {window} episodes)")
-        for i, b in enumerate(baselines or []):
-            if base_key is None or b.get("policy") != "sinusoid":
-                continue
-            ax.axhline(
-                scale * float(b[base_key]), ls="--", lw=0.8, color=f"C{i + 1}",
-                label=f"sinusoid omega={float(b['omega']):g} (held-out)",
-            )  # fmt: skip
-        ax.set_ylabel(label)
-    axes.flat[1].legend(fontsize=7)
-    ax = axes.flat[3]
-    prog = run_dir / "tb" / "progress.csv"
-    if prog.exists():
-        with open(prog) as f:
-            rows = [r for r in csv.DictReader(f) if r.get(f"physics/rate_{REACHED}")]
-        ts = [float(r["time/total_timesteps"]) for r in rows]
-        for o in EPISODE_OUTCOMES:
-            ax.plot(ts, [float(r[f"physics/rate_{o}"]) for r in rows], label=o)
-        ax.legend(fontsize=8)
-    ax.set_ylabel("outcome rate per rollout")
-    for ax in axes[1]:
-        ax.set_xlabel("env steps")
-    fig.suptitle(f"PPO training: {run_dir.name}")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
 
 
 def _set(cfg: dict[str, Any], assignment: str) -> None:

@@ -1,10 +1,11 @@
-"""The logs of a training folder across ``--resume``: nothing written before the checkpoint is lost.
+"""A training folder's logs across ``--resume`` (nothing before the checkpoint lost), its curves.
 
 SB3's CSV logger opens ``tb/progress.csv`` for writing, which empties it; a resumed training
 instead continues the file (:class:`ContinuingCSVOutputFormat`). A resumed training starts again
 from its checkpoint's step, so the rows an interrupted training logged after that checkpoint are
 dropped first (:func:`continue_logs`): each step is logged once. ``train_info.json`` keeps one
 entry per finished segment of the training (:func:`training_info`), its totals over them all.
+:func:`plot_learning_curves` draws the logs.
 """
 
 from __future__ import annotations
@@ -142,11 +143,94 @@ def training_info(
     }
 
 
+def plot_learning_curves(
+    run_dir: str | os.PathLike[str],
+    path: str | os.PathLike[str] | None = None,
+    baselines: Sequence[Mapping[str, Any]] | None = None,
+    window: int = 20,
+) -> Path | None:
+    """Learning curves of a training directory (``episodes.csv``, ``tb/progress.csv``) to a PNG.
+
+    Panels against env steps: episode return, progress per dissipated energy, mean velocity
+    (running means over ``window`` episodes) and the outcome rates per rollout. ``baselines``
+    (rows of ``agents.rl.evaluate``'s summary) are drawn as horizontal lines. Returns the path, or
+    None if matplotlib is missing or nothing was logged.
+    """
+    import numpy as np
+    import yaml
+
+    from dem_core.measurement.jam import EPISODE_OUTCOMES, REACHED
+
+    from .algorithms import algorithm_of
+
+    try:
+        import matplotlib  # noqa: F401  (an optional dependency: no figure without it)
+    except ImportError:
+        return None
+    from ..common.figures import subplots
+
+    run_dir = Path(run_dir)
+    path = Path(path) if path is not None else run_dir / "learning_curves.png"
+    with open(run_dir / "episodes.csv") as f:
+        eps = list(csv.DictReader(f))
+    if not eps:
+        return None
+    t = np.array([float(e["timesteps"]) for e in eps])
+    saved = run_dir / "config.yaml"
+    algorithm = algorithm_of(yaml.safe_load(saved.read_text()) or {}) if saved.is_file() else "ppo"
+
+    def smooth(key: str) -> np.ndarray:
+        v = np.array([float(e[key]) for e in eps])
+        k = min(window, len(v))
+        c = np.cumsum(np.insert(v, 0, 0.0))
+        head = c[1:k] / np.arange(1, k)
+        return np.concatenate([head, (c[k:] - c[:-k]) / k])
+
+    fig, axes = subplots(2, 2, figsize=(10, 7), sharex=True)
+    panels = [
+        ("episode_return", "episode return", 1.0, None),
+        ("progress_per_energy", "progress per energy F0 dx / E_diss", 1.0, "progress_per_energy"),
+        ("mean_velocity", "mean velocity (mm/s)", 1e3, "mean_velocity"),
+    ]
+    for ax, (key, label, scale, base_key) in zip(axes.flat, panels, strict=False):
+        v = np.array([float(e[key]) for e in eps])
+        ax.plot(t, scale * v, ".", ms=2, alpha=0.3, color="C0")
+        ax.plot(t, scale * smooth(key), color="C0",
+                label=f"{algorithm.upper()} (mean of {window} episodes)")
+        for i, b in enumerate(baselines or []):
+            if base_key is None or b.get("policy") != "sinusoid":
+                continue
+            ax.axhline(
+                scale * float(b[base_key]), ls="--", lw=0.8, color=f"C{i + 1}",
+                label=f"sinusoid omega={float(b['omega']):g} (held-out)",
+            )  # fmt: skip
+        ax.set_ylabel(label)
+    axes.flat[1].legend(fontsize=7)
+    ax = axes.flat[3]
+    prog = run_dir / "tb" / "progress.csv"
+    if prog.exists():
+        with open(prog) as f:
+            rows = [r for r in csv.DictReader(f) if r.get(f"physics/rate_{REACHED}")]
+        ts = [float(r["time/total_timesteps"]) for r in rows]
+        for o in EPISODE_OUTCOMES:
+            ax.plot(ts, [float(r[f"physics/rate_{o}"]) for r in rows], label=o)
+        ax.legend(fontsize=8)
+    ax.set_ylabel("outcome rate per rollout")
+    for ax in axes[1]:
+        ax.set_xlabel("env steps")
+    fig.suptitle(f"{algorithm.upper()} training: {run_dir.name}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    return path
+
+
 __all__ = [
     "ContinuingCSVOutputFormat",
     "continue_logs",
     "count_rows",
     "make_logger",
+    "plot_learning_curves",
     "previous_segments",
     "training_info",
     "trim_csv",
