@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("dem_core", "undulate_env", "agents")
 #: import name -> distribution name, where they differ
 DISTRIBUTION = {"yaml": "pyyaml", "stable_baselines3": "stable-baselines3", "PIL": "pillow",
-                "distributed": "dask"}  # fmt: skip
+                "distributed": "dask", "sb3_contrib": "sb3-contrib"}  # fmt: skip
 
 #: A step of the env, as a user with a minimal install would run it.
 SMOKE = """
@@ -144,6 +144,7 @@ def test_every_dependency_has_a_lower_bound() -> None:
     pins = lower_bounds(project["dependencies"] + project["optional-dependencies"]["dev"])
     assert "gymnasium==1.1" in pins  # gymnasium.vector.AutoresetMode is absent from 1.0
     assert "stable-baselines3==2.6" in pins  # the first release that accepts gymnasium 1.1
+    assert "sb3-contrib==2.6" in pins  # TQC and TimeFeatureWrapper, with stable-baselines3 2.6
 
 
 @pytest.mark.slow  # minutes: a fresh venv, `pip install .`, the quick sweep by name
@@ -192,8 +193,9 @@ def test_fresh_install_runs_the_bundled_sweep_from_any_folder(tmp_path) -> None:
 def test_lowest_dependency_versions_pass_the_tests_that_use_them(tmp_path) -> None:
     """The declared lower bounds are true: install every dependency at exactly its bound (torch
     at the README's CPU build, see :func:`lower_bounds`), then run the fast tests of every part
-    that imports them (numba kernels, gymnasium env, SB3 + torch + tensorboard training, h5py and
-    pyh5md files, scipy packing checks, matplotlib figures, Dask, pydantic schemas, the CLI)."""
+    that imports them (numba kernels, gymnasium env, SB3 + sb3-contrib + torch + tensorboard
+    training, h5py and pyh5md files, scipy packing checks, matplotlib figures, Dask, pydantic
+    schemas, the CLI)."""
     py = _venv(tmp_path / "venv")
     project = _project()
     pins = lower_bounds(project["dependencies"] + project["optional-dependencies"]["dev"])
@@ -217,7 +219,8 @@ def test_lowest_dependency_versions_pass_the_tests_that_use_them(tmp_path) -> No
            "NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # fmt: skip
     res = subprocess.run(
         [py, "-m", "pytest", "-q", "-x", "-m", "not slow", "-p", "no:cacheprovider",
-         "tests/test_env.py", "tests/test_train.py", "tests/test_h5md.py",
+         "tests/test_env.py", "tests/test_train.py", "tests/test_algorithms.py",
+         "tests/test_h5md.py",
          "tests/test_presets.py", "tests/test_cache.py", "tests/test_cli.py",
          "tests/test_schema.py", "tests/test_validation_types.py",
          "tests/test_sweep.py::test_dask_local_cluster_runs_two_tiny_runs",
