@@ -160,6 +160,10 @@ FIELD_WRITES = {
     ("agents/rl/ppo_study.py", "training"): "SB3 VecNormalize's documented eval switch",
     ("agents/rl/ppo_study.py", "norm_reward"): "SB3 VecNormalize's documented eval switch",
     ("agents/rl/train.py", "training"): "SB3 VecNormalize's switch: a resumed training updates it",
+    ("agents/rl/callbacks.py", "training"): "SB3 VecNormalize's switch, on once a resumed "
+    "off-policy training has reset its envs",
+    ("agents/rl/algorithms.py", "state"): "NumPy's way to restore a bit generator (the action "
+    "space's) to a saved state",
     ("benchmarks/throughput.py", "*"): "the benchmark's own result records (Window)",
     ("benchmarks/phase_profile.py", "run"): "a timing wrapper on the profiled env's own sim",
     ("benchmarks/phase_profile.py", "advance_batch"): "a timing wrapper on the vector env's "
