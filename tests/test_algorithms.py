@@ -123,25 +123,26 @@ def _parameters(model) -> dict[str, torch.Tensor]:
 def test_an_interrupted_off_policy_training_resumes_as_the_uninterrupted_one(
     algorithm: str, tmp_path: Path
 ) -> None:
-    """SAC with gSDE and VecNormalize, cut after its checkpoint at step 32 (the steps it ran
-    past it, to 40, are lost) and resumed to 48: the same parameters, optimiser states, entropy
-    coefficient and replay buffer as one run to 48. The checkpoint is at the end of an episode
-    and every reset of this env is the same state; from the middle of an episode the resumed
-    training would start a new one, and differ from there on."""
+    """SAC with gSDE and VecNormalize, cut after its checkpoint at step 16 (the steps it ran
+    past it, to 20, are lost) and resumed to 24: the same parameters, entropy coefficient,
+    normalisation statistics, replay buffer and random state as one run to 24. The checkpoint
+    is at the end of an episode and every reset of this env is the same state; from the middle
+    of an episode the resumed training would start a new one, and differ from there on."""
     hp = {**HYPERPARAMETERS[algorithm], "use_sde": True, "sde_sample_freq": 4}
-    cfg = write(tmp_path, config(algorithm, hyperparameters=hp, n_timesteps=48))
+    cfg = write(tmp_path, config(algorithm, hyperparameters=hp, n_timesteps=24,
+                                 checkpoint_freq=8))  # fmt: skip
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert cli.main(["train", cfg, "--out", str(whole), "--quiet"]) == 0
-    assert cli.main(["train", cfg, "--out", str(cut), "--quiet", "--n-timesteps", "40"]) == 0
+    assert cli.main(["train", cfg, "--out", str(cut), "--quiet", "--n-timesteps", "20"]) == 0
     for name in ("model.zip", "vecnormalize.pkl"):
         (cut / name).unlink()
-    (cut / "checkpoints" / "ppo_40_steps.zip").unlink(missing_ok=True)
+    assert not (cut / "checkpoints" / "ppo_20_steps.zip").exists()  # 20: no checkpoint
     assert cli.main(["train", cfg, "--out", str(cut), "--quiet", "--resume"]) == 0
     info = yaml.safe_load((cut / "train_info.json").read_text())
-    assert (info["segments"][-1]["resumed_from"], info["timesteps"]) == (32, 48)
+    assert (info["segments"][-1]["resumed_from"], info["timesteps"]) == (16, 24)
     a, _, norm_a = load_model(whole)
     b, _, norm_b = load_model(cut)
-    assert a.num_timesteps == b.num_timesteps == 48
+    assert a.num_timesteps == b.num_timesteps == 24
     pa, pb = _parameters(a), _parameters(b)
     assert pa.keys() == pb.keys()
     for key in pa:
@@ -149,13 +150,13 @@ def test_an_interrupted_off_policy_training_resumes_as_the_uninterrupted_one(
     assert torch.equal(a.log_ent_coef, b.log_ent_coef)
     assert np.array_equal(norm_a.obs_rms.mean, norm_b.obs_rms.mean)
     assert np.array_equal(norm_a.ret_rms.var, norm_b.ret_rms.var)
-    for name in ("replay_buffer", "random_state"):  # the checkpoints at 48: the same moment
-        with open(whole / "checkpoints" / f"ppo_{name}_48_steps.pkl", "rb") as f:
+    for name in ("replay_buffer", "random_state"):  # the checkpoints at 24: the same moment
+        with open(whole / "checkpoints" / f"ppo_{name}_24_steps.pkl", "rb") as f:
             sa = pickle.load(f)
-        with open(cut / "checkpoints" / f"ppo_{name}_48_steps.pkl", "rb") as f:
+        with open(cut / "checkpoints" / f"ppo_{name}_24_steps.pkl", "rb") as f:
             sb = pickle.load(f)
         if name == "replay_buffer":
-            assert sa.pos == sb.pos == 48
+            assert sa.pos == sb.pos == 24
             for key in ("observations", "actions", "rewards", "next_observations", "dones"):
                 assert np.array_equal(getattr(sa, key), getattr(sb, key)), key
         else:

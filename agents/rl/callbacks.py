@@ -152,9 +152,10 @@ class CheckpointCallback(BaseCallback):
 
 
 class NormalizeAfterReset(BaseCallback):
-    """A resumed training's VecNormalize, built with ``training`` off so that the fresh reset of
-    its envs does not count their first observations a second time (the checkpoint's statistics
-    already hold them), turned back on once ``learn`` has reset the envs."""
+    """A resumed off-policy training's VecNormalize, loaded with ``training`` off so that the
+    fresh reset of its envs leaves the statistics as checkpointed (from a checkpoint at the end
+    of an episode they already hold those first observations, counted when the envs were reset
+    after it), turned back on once ``learn`` has reset the envs."""
 
     def __init__(self, vecnormalize: Any):
         super().__init__(0)

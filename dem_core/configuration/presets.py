@@ -7,7 +7,8 @@ from any folder after a plain ``pip install .``. Three kinds of file, each in it
 
 * ``preset``: simulation configurations (``paper``, ``small``), ``configs/*.yaml``;
 * ``sweep``: sweep definitions, ``configs/sweeps/**.yaml`` (``quick``, ``paper``, ``basal/long``);
-* ``train``: PPO training configurations, ``configs/ppo/*.yaml`` (``smoke``, ``study_angle``).
+* ``train``: training configurations (PPO, SAC, TQC), ``configs/ppo/*.yaml`` (``smoke``,
+  ``study_angle``, ``tqc_unknown_medium``).
 
 A name is the file's path below its folder without ``.yaml``; ``-`` and ``_`` are interchangeable.
 :func:`resolve` is the one place where a command-line or API argument becomes a file.
