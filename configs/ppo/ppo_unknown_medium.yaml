@@ -40,3 +40,11 @@ env_kwargs:
   omega_min: 40.0         # the schedule search's omega range
   omega_max: 500.0
   n_packings: 8
+  # the recipe whose objective is the score: the interval just played is observed (the net
+  # contact force on the intruder, the interval's progress and drive work, t/T, the previous
+  # action, the schedule played), and the reward is Dinkelbach's F0 dx - lambda E per step with
+  # lambda = the robust schedule's ratio on the training packings (0.374, its search's best)
+  observe_interval: true
+  observation_horizon: 250
+  reward_mode: dinkelbach
+  dinkelbach_ratio: 0.374
