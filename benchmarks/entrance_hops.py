@@ -23,10 +23,27 @@ libraries are not project frames, a project function they call back is). Counted
   back up), the layers being the floors and parts of ``tests/test_layering.py``: ``dem_core``'s
   parts in ``dem_core.LAYERS`` order (support lowest), then ``undulate_env``, then ``agents``'
   parts in ``agents.PARTS`` order, then the ``undulate`` command;
+* **stops before the kernel**: the stops made before the first call of the kernel's step loop
+  (``dem_core.engine.kernel.run_steps``): the path from the entrance down to the first step,
+  without the sampling, the metrics and the file writer that follow it;
+* **stops by phase**: the stops grouped by the first two project functions on the stack (the
+  entrance and the step of it they are made in, ``execute/_prepare``);
 * per setting, **hand-offs** (calls that receive its value as an argument, directly or inside a
   mapping or sequence), the **hops** among them (hand-offs into another module than the
-  caller's), the **modules** that receive it, and its **checks** (calls of the functions that
-  validate or match it);
+  caller's), the **modules** that receive it, and its **checks**: the calls of the functions that
+  validate or match it (:data:`CHECKERS`, and the schema's generic checks handed its value),
+  attributed as follows so that each counts a check of *that setting*:
+
+  - a checker counts only when it is handed the setting's value (directly or in a mapping or
+    sequence) or a whole configuration or System, which holds it: the preset's validation
+    matching the preset's own default packing fraction against its table is handed that
+    default, not the run's fraction, and checks no setting of the entrance;
+  - a checker called inside another checker of the same setting is part of that check (a
+    resolution that calls the matcher or the name check it words its error with is one check);
+  - inside a preset's validation (``load_config``), a generic check counts only for a setting
+    the entrance handed to it in the overrides, or one the entrance takes from the preset
+    (:data:`FROM_PRESET`): otherwise what the validation checks is the preset's own value (a key
+    of its packings table, its own time step), equal to the setting's by coincidence only;
 * **preset loads** (``load_config``) and **validations** of a configuration;
 * **evals**: module-level code run (an import, or pydantic evaluating an annotation string in a
   module's namespace when it builds a validation type): not calls, so not stops.
@@ -60,6 +77,16 @@ CHECKERS: dict[str, tuple[str, ...]] = {
     "time_step": ("check_time_step", "Simulation.set_time_step", "check_system_time_step"),
 }  # fmt: skip
 GENERIC_CHECKS = ("_choice.<locals>.check", "Number.<locals>.check", "Integer.<locals>.check")
+#: Arguments that hold a whole configuration (a checker handed one checks the settings in it).
+WHOLE = ("SimulationConfig", "System", "Simulation")
+#: Settings an entrance takes from the preset rather than from its own arguments: the preset's
+#: validation of them is the setting's check there.
+FROM_PRESET: dict[str, frozenset[str]] = {
+    "execute": frozenset({"time_step"}), "cli run": frozenset({"time_step"}),
+    "gym.make": frozenset(),
+}  # fmt: skip
+#: The kernel's step loop: the stops before its first call are "stops before the kernel".
+KERNEL_STEP = ("dem_core.engine.kernel", "run_steps")
 #: A configuration loaded / validated.
 LOADS = ("load_config",)
 VALIDATIONS = ("_validate",)
@@ -105,9 +132,15 @@ def _holds(value: Any, wanted: Any, depth: int = 0) -> bool:
 class Trace:
     """The counts of one traced call (see the module docstring)."""
 
-    def __init__(self, knobs: Mapping[str, Any]) -> None:
+    def __init__(self, knobs: Mapping[str, Any], from_preset: frozenset[str] = frozenset()) -> None:
         self.knobs = dict(knobs)
+        self.from_preset = from_preset
         self.stack: list[str] = []
+        #: per frame on the stack: its qualified name, the settings whose checker it is, and for
+        #: a preset's validation the settings its overrides hold (None for other frames)
+        self.frames: list[tuple[str, frozenset[str], frozenset[str] | None]] = []
+        self.before_kernel: int | None = None
+        self.by_phase: dict[str, int] = {}
         self.visited: set[str] = set()
         self.stops = self.changes = self.revisits = self.climbs = self.calls = 0
         self.loads = self.validations = self.evals = 0
@@ -128,6 +161,7 @@ class Trace:
         if event == "return":
             if self.stack:
                 self.stack.pop()
+                self.frames.pop()
             if self.stack and self.stack[-1] != module:
                 self.changes += 1
             return
@@ -136,6 +170,8 @@ class Trace:
         self.calls += 1
         code = frame.f_code
         qual = getattr(code, "co_qualname", code.co_name)
+        if self.before_kernel is None and (module, code.co_name) == KERNEL_STEP:
+            self.before_kernel = self.stops
         if code.co_name in LOADS:
             self.loads += 1
         if code.co_name in VALIDATIONS and module.endswith("configuration.config"):
@@ -144,6 +180,8 @@ class Trace:
             self.stops += 1
             self.changes += 1
             self.by_module[module] = self.by_module.get(module, 0) + 1
+            phase = "/".join([f[0] for f in self.frames[:2]] or [qual])
+            self.by_phase[phase] = self.by_phase.get(phase, 0) + 1
             if module in self.visited:
                 self.revisits += 1
             if caller is not None and layer(module) > layer(caller):
@@ -152,26 +190,48 @@ class Trace:
         self.visited.add(module)
         args = [frame.f_locals[n] for n in code.co_varnames[: code.co_argcount]
                 if n in frame.f_locals]  # fmt: skip
+        whole = any(type(a).__name__ in WHOLE for a in args)
+        checking: set[str] = set()
         for name, wanted in self.knobs.items():
             k = self.knob[name]
-            if qual in CHECKERS[name] or code.co_name in CHECKERS[name]:
-                k["checks"] += 1
             held = any(_holds(a, wanted) for a in args)
+            named = qual in CHECKERS[name] or code.co_name in CHECKERS[name]
+            generic = held and qual in GENERIC_CHECKS
+            if (named and (held or whole)) or generic:
+                checking.add(name)
+                if self._counts_check(name, generic):
+                    k["checks"] += 1
             if held:
                 k["hand_offs"] += 1
                 k["modules"].add(module)
                 if module != caller:
                     k["hops"] += 1
-                if qual in GENERIC_CHECKS:
-                    k["checks"] += 1
+        preset = None
+        if code.co_name in LOADS:
+            overrides = frame.f_locals.get("overrides")
+            preset = frozenset(n for n, w in self.knobs.items() if _holds(overrides, w))
+        self.frames.append((qual, frozenset(checking), preset))
+
+    def _counts_check(self, name: str, generic: bool) -> bool:
+        """Whether a check of setting ``name`` is one more check of it (see the docstring)."""
+        if any(name in checking for _, checking, _ in self.frames):
+            return False  # inside a check of the same setting: part of it
+        if generic and name not in self.from_preset:
+            loads = [held for _, _, held in self.frames if held is not None]
+            if loads and name not in loads[-1]:
+                return False  # the preset's own value, in its validation
+        return True
 
     def summary(self) -> dict[str, Any]:
         return {
-            "stops": self.stops, "module_changes": self.changes, "modules": len(self.visited),
+            "stops": self.stops,
+            "stops_before_kernel": self.stops if self.before_kernel is None else self.before_kernel,
+            "module_changes": self.changes, "modules": len(self.visited),
             "revisits": self.revisits, "climbs": self.climbs, "calls": self.calls,
             "preset_loads": self.loads, "config_validations": self.validations,
             "evals": self.evals, "climb_edges": self.climb_edges,
             "stops_by_module": dict(sorted(self.by_module.items(), key=lambda kv: -kv[1])),
+            "stops_by_phase": dict(sorted(self.by_phase.items(), key=lambda kv: -kv[1])),
             "knobs": {n: {**k, "modules": len(k["modules"])} for n, k in self.knob.items()},
         }  # fmt: skip
 
@@ -228,7 +288,7 @@ def trace_one(name: str, cache: Path, out: Path, traced: bool) -> dict[str, Any]
         with redirect_stdout(io.StringIO()):
             call()
         return None
-    trace = Trace(KNOBS)
+    trace = Trace(KNOBS, FROM_PRESET[name])
     sys.setprofile(trace)
     try:
         with redirect_stdout(io.StringIO()):
@@ -257,8 +317,8 @@ def measure(names: list[str]) -> dict[str, Any]:
 
 
 def table(results: Mapping[str, Any]) -> str:
-    cols = ("stops", "module_changes", "modules", "revisits", "climbs", "preset_loads",
-            "config_validations")  # fmt: skip
+    cols = ("stops", "stops_before_kernel", "module_changes", "modules", "revisits", "climbs",
+            "preset_loads", "config_validations")  # fmt: skip
     lines = [f"{'entrance':<10}" + "".join(f"{c:>20}" for c in cols)]
     for name, r in results.items():
         lines.append(f"{name:<10}" + "".join(f"{r[c]:>20}" for c in cols))

@@ -183,12 +183,11 @@ def _write_intruder(f: h5py.File, record: RunRecord) -> None:
     series = record.intruder
     intruder = f.create_group("particles/intruder")
     h5md.write_box(intruder, record.box)
-    step, time = series["step"], series["time"]
-    for name, kx, ky, unit in _INTRUDER_VECTORS:
-        value = np.stack([series[kx], series[ky]], axis=-1)[:, None, :]
-        g = h5md.write_series(intruder, name, value, unit, step=step, time=time, **_GZ)
-        step, time = g["step"], g["time"]  # the first element's axes, linked by the others
-    h5md.write_series(intruder, "basal_held", series["held"][:, None], None, step=step, time=time)
+    # one sampling: the vectors on the first element's step/time axis, linked by the others
+    elements = [(name, np.stack([series[kx], series[ky]], axis=-1)[:, None, :], unit, _GZ)
+                for name, kx, ky, unit in _INTRUDER_VECTORS]  # fmt: skip
+    elements.append(("basal_held", series["held"][:, None], None, {}))
+    h5md.write_sampling(intruder, elements, step=series["step"], time=series["time"])
     intruder.attrs["sample_every"] = record.attrs["sample_every"]
 
 
@@ -200,23 +199,25 @@ def _write_bodies(f: h5py.File, record: RunRecord) -> None:
     value = np.stack([final["x"], final["y"]], axis=-1)[None]  # (1 frame, N, 2)
     h5md.write_series(body, "position", value, "m", step=[attrs["steps"]],
                       time=[attrs["physical_time"]], **_GZ)  # fmt: skip
-    h5md.write_fixed(body, "radius", final["radius"], "m", **_GZ)
-    h5md.write_fixed(body, "species", final["kind"], None, **_GZ)
+    h5md.write_fixed_elements(body, [("radius", final["radius"], "m", _GZ),
+                                     ("species", final["kind"], None, _GZ)])  # fmt: skip
 
 
 def _write_observables(f: h5py.File, record: RunRecord) -> None:
     """``observables``: the near-intruder series and histogram, the metrics, the ledger."""
     contacts, attrs = record.contacts, record.attrs
     near = f.create_group("observables/intruder")
-    g = h5md.write_series(near, "position", np.stack([contacts["x"], contacts["y"]], axis=-1),
-                          "m", step=contacts["step"], time=contacts["time"], **_GZ)  # fmt: skip
-    for name, key, unit in _NEAR_INTRUDER:
-        h5md.write_series(near, name, contacts[key], unit, step=g["step"], time=g["time"], **_GZ)
+    position = np.stack([contacts["x"], contacts["y"]], axis=-1)
+    elements = [("position", position, "m", _GZ),
+                *((name, contacts[key], unit, _GZ) for name, key, unit in _NEAR_INTRUDER)]
+    h5md.write_sampling(near, elements, step=contacts["step"], time=contacts["time"])
     near.attrs["sector_radius"] = attrs["sector_radius"]
     near.attrs["z_radius"] = attrs["z_radius"]
     near.attrs["n_sectors"] = N_SECTORS
-    h5md.write_fixed(near, "speed_histogram_counts", record.histogram_counts, None)
-    h5md.write_fixed(near, "speed_histogram_edges", record.histogram_edges, "m s-1")
+    h5md.write_fixed_elements(near, [
+        ("speed_histogram_counts", record.histogram_counts, None, {}),
+        ("speed_histogram_edges", record.histogram_edges, "m s-1", {}),
+    ])  # fmt: skip
     h5md.write_scalars(f.create_group("observables/metrics"), record.metrics, M.METRIC_UNITS)
     energy = record.energy
     # the ledger's entries are energies (J) but the relative balance error

@@ -112,22 +112,28 @@ def run_configs(
     """(the run's configuration, the packing's), each loaded and checked once.
 
     ``rules``: ``basal_friction`` keys (``rule``, ``intruder_rule``) the run sets over the
-    preset's. The packing is prepared under ``packing_basal_rule`` (one rule for every body) and
-    ``packing_time_step`` where given, else under the run's; its time step is checked against the
-    contacts like the run's (named ``packing_time_step``).
+    preset's, names the entrance has checked (every entrance checks its rule arguments where they
+    enter): they are set over the validated configuration as they are, not validated with the
+    preset again. The packing is prepared under ``packing_basal_rule`` (one rule for every body)
+    and ``packing_time_step`` where given, else under the run's; its time step is checked against
+    the contacts like the run's (named ``packing_time_step``).
     """
+    rules = dict(rules or {})
     if isinstance(preset, SimulationConfig):
         if overrides:
             raise ValueError("config_overrides: only with a preset name, path or mapping")
         cfg = preset
-        if rules:  # the entrance checked the names: set them as they are
-            basal = dataclasses.replace(cfg.basal_friction, **dict(rules))
-            cfg = dataclasses.replace(cfg, basal_friction=basal)
     else:
         merged = copy.deepcopy(dict(overrides or {}))
-        if rules:
-            merged["basal_friction"] = {**merged.get("basal_friction", {}), **dict(rules)}
+        basal_overrides = merged.get("basal_friction")
+        if rules and isinstance(basal_overrides, Mapping):
+            # the keys the rules set are the rules' (they win over the overrides): not the
+            # overrides' to validate
+            merged["basal_friction"] = {k: v for k, v in basal_overrides.items() if k not in rules}
         cfg = load_config(preset, merged)
+    if rules:
+        cfg = dataclasses.replace(cfg, basal_friction=dataclasses.replace(cfg.basal_friction,
+                                                                          **rules))  # fmt: skip
     packing = cfg
     if packing_basal_rule is not None:
         basal = dataclasses.replace(cfg.basal_friction, rule=packing_basal_rule,

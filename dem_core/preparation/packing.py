@@ -120,8 +120,12 @@ class PackingProtocol:
         a ``ValueError`` naming ``packing_protocol.<field>`` for an unknown or bad one."""
         merged = {**dataclasses.asdict(base or cls()), **dict(validate(AnyMapping, overrides,
                   ValueError, "packing_protocol"))}  # fmt: skip
-        values = check_arguments_mapping(cls, merged, ValueError, "packing_protocol")
-        return cls(**values)
+        if not set(merged) <= _PROTOCOL_FIELDS:  # an unknown key: the schema's error names it
+            check_arguments_mapping(cls, merged, ValueError, "packing_protocol")
+        return cls(**merged)  # its fields checked once, by the constructor
+
+
+_PROTOCOL_FIELDS = frozenset(f.name for f in dataclasses.fields(PackingProtocol))
 
 
 def grain_radii(cfg: SimulationConfig, packing_fraction: float, seed: int) -> np.ndarray:

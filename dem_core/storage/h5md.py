@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import getpass
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import h5py
@@ -118,6 +118,37 @@ def write_series(
     return g
 
 
+#: One element of a sampling (:func:`write_sampling`) or of a set of fixed elements
+#: (:func:`write_fixed_elements`): name, value, unit (None: none), ``create_dataset`` options.
+Element = tuple[str, Any, "str | None", Mapping[str, Any]]
+
+
+def write_sampling(
+    group: h5py.Group,
+    elements: Sequence[Element],
+    *,
+    step: np.ndarray | h5py.Dataset,
+    time: np.ndarray | h5py.Dataset,
+) -> h5py.Group:
+    """Time-dependent elements sampled together, written at once (:func:`write_series` each, in
+    order): the first element's ``step`` and ``time`` are written (or linked, given as datasets)
+    and the others hard-link them, one axis per sampling. Returns the first element's group."""
+    first = None
+    for name, value, unit, kw in elements:
+        g = write_series(group, name, value, unit, step=step, time=time, **kw)
+        if first is None:
+            first, step, time = g, g["step"], g["time"]
+    if first is None:
+        raise ValueError("write_sampling: no elements")
+    return first
+
+
+def write_fixed_elements(group: h5py.Group, elements: Sequence[Element]) -> None:
+    """Time-independent elements written at once (:func:`write_fixed` each, in order)."""
+    for name, value, unit, kw in elements:
+        write_fixed(group, name, value, unit, **kw)
+
+
 def write_scalars(group: h5py.Group, values: Mapping[str, Any], units: Mapping[str, str | None]):
     """Scalar observables, one dataset each, with the unit that ``units`` gives (none if absent:
     :func:`missing_units` lets a test catch a new quantity that was given no unit)."""
@@ -151,8 +182,11 @@ __all__ = [
     "missing_units",
     "set_unit",
     "write_box",
+    "Element",
     "write_fixed",
+    "write_fixed_elements",
     "write_header",
     "write_scalars",
+    "write_sampling",
     "write_series",
 ]

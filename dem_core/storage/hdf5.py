@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import h5py
@@ -82,6 +82,30 @@ def decode(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def decoded_attrs(obj: h5py.HLObject) -> dict[str, Any]:
+    """Every attribute of a file, group or dataset, decoded (:func:`decode`), read at once."""
+    return {k: decode(v) for k, v in obj.attrs.items()}
+
+
+def read_fields(
+    group: h5py.Group, names: Sequence[str], path: PathLike
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """The fields ``names`` of a record stored under ``group``, read at once: each a dataset
+    (as a contiguous array) where the group holds one, else a float attribute; a
+    :class:`SnapshotError` on ``path`` naming the first field stored as neither."""
+    arrays: dict[str, np.ndarray] = {}
+    scalars: dict[str, float] = {}
+    for name in names:
+        if name in group:
+            arrays[name] = np.ascontiguousarray(group[name][()])
+        elif name in group.attrs:
+            scalars[name] = float(decode(group.attrs[name]))
+        else:
+            where = group.name.rstrip("/")
+            raise SnapshotError(path, f"required dataset or attribute {where}/{name} missing")
+    return arrays, scalars
 
 
 def field_names(cls) -> tuple[str, ...]:
@@ -268,7 +292,9 @@ __all__ = [
     "check_format",
     "dataset",
     "decode",
+    "decoded_attrs",
     "field_names",
+    "read_fields",
     "read_scalars",
     "read_system",
     "read_system_parts",

@@ -34,8 +34,9 @@ from .hdf5 import (
     SnapshotError,
     attr_value,
     check_format,
-    dataset,
     decode,
+    decoded_attrs,
+    read_fields,
     read_system_parts,
     system_payload,
     write_arrays,
@@ -46,6 +47,7 @@ SNAPSHOT_FORMAT = "undulate-snapshot"
 SNAPSHOT_VERSION = 1
 
 _TRUNCATED = ("nbr_j", "nbr_xi")  # neighbour-list arrays: only the first nbr_start[-1] are live
+_STATE_FIELDS = tuple(f.name for f in dataclasses.fields(State))
 
 
 def _state_payload(state: State) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -122,23 +124,14 @@ def save_snapshot(
 def _read(path: Path, verify: bool) -> tuple[Simulation, dict[str, Any]]:
     with h5py.File(path, "r") as f:
         check_format(f, SNAPSHOT_FORMAT, SNAPSHOT_VERSION)
-        attrs = {k: decode(v) for k, v in f.attrs.items()}
+        attrs = decoded_attrs(f)
         for group in ("system", "state"):
             if group not in f:
                 raise SnapshotError(path, f"required group /{group} is missing")
         system, sys_arrays, sys_scalars = read_system_parts(f["system"])
         g = f["state"]
-        st_arrays: dict[str, np.ndarray] = {}
-        st_scalars: dict[str, Any] = {}
-        for fld in dataclasses.fields(State):
-            if fld.name in g:
-                st_arrays[fld.name] = dataset(g, fld.name)
-            elif fld.name in g.attrs:
-                st_scalars[fld.name] = float(decode(g.attrs[fld.name]))
-            else:
-                raise SnapshotError(
-                    path, f"required dataset or attribute /state/{fld.name} missing"
-                )
+        # the State record read at once (arrays and scalar attributes), not field by field
+        st_arrays, st_scalars = read_fields(g, _STATE_FIELDS, path)
         stats = json.loads(decode(g.attrs.get("last_stats_json", "{}")))
     if verify:
         digest = content_hash(
@@ -258,7 +251,7 @@ def snapshot_attrs(path: PathLike) -> dict[str, Any]:
     try:
         with h5py.File(path, "r") as f:
             check_format(f, SNAPSHOT_FORMAT, SNAPSHOT_VERSION)
-            return {k: decode(v) for k, v in f.attrs.items()}
+            return decoded_attrs(f)
     except SnapshotError:
         raise
     except (OSError, KeyError, ValueError) as exc:
