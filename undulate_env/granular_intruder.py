@@ -89,13 +89,13 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | 2       | intruder velocity along y                                            | v_y / `velocity_scale`                   | m/s                   |
     | 3       | cos θ of the drive (the force direction in `"angle"` mode)           | none                                     |                       |
     | 4       | sin θ of the drive                                                   | none                                     |                       |
-    | 5*      | `"frequency"`: current ω; `"amplitude"`: current \|F\|; schedule modes: the waveform's argument ωt + phase | 2 log(ω/ω_min)/log(ω_max/ω_min) - 1; \|F\|/F0; (arg mod 2π)/π - 1 |                  |
+    | 5*      | `"frequency"`: current ω; `"amplitude"`: current \|F\|; schedule modes: the waveform's argument ωt + phase | 2 log(ω/ω_min)/log(ω_max/ω_min) - 1; \|F\|/F_ref; (arg mod 2π)/π - 1 |                  |
     | 5 (6)   | local packing fraction within 2.5 d_int of the intruder              | (φ_loc - φ_ref) / `packing_fraction_scale` |                       |
     | 6 (7)   | coordination number Z of the grains within 2 d_int                   | Z / 6                                    |                       |
-    | 7-14 (8-15) | summed \|F\| of grain-grain contacts within 2.5 d_int, 8 sectors of 45° by the angle of the contact point about the intruder, sector 0 centred on +x (ahead), counter-clockwise | / F0 | N |
-    | n+0, n+1 | `observe_interval`: net contact force on the intruder from grains and walls (x, y): the resultant of the contact forces the next DEM step applies (the sectors' contact pass); not the drive, not basal friction | / F0 | N |
+    | 7-14 (8-15) | summed \|F\| of grain-grain contacts within 2.5 d_int, 8 sectors of 45° by the angle of the contact point about the intruder, sector 0 centred on +x (ahead), counter-clockwise | / F_ref | N |
+    | n+0, n+1 | `observe_interval`: net contact force on the intruder from grains and walls (x, y): the resultant of the contact forces the next DEM step applies (the sectors' contact pass); not the drive, not basal friction | / F_ref | N |
     | n+2     | `observe_interval`: the last control interval's progress Δx (0 at reset)                  | Δx / d_int                               | m                     |
-    | n+3     | `observe_interval`: the last interval's drive work max(ΔW, 0), the ΔW+ the v1 reward charges (0 at reset) | / (F0 d_int)               | J                     |
+    | n+3     | `observe_interval`: the last interval's drive work max(ΔW, 0), the ΔW+ the v1 reward charges (0 at reset) | / (F_ref d_int)            | J                     |
     | n+4     | `observe_interval`: elapsed fraction of the episode t / T                                 | k / `observation_horizon` after k steps (0 at reset; not clipped) |        |
     | n+5 (n+5 - n+7) | `observe_interval`: the previous action, clipped to [-1, 1] (zeros at reset); 3 numbers in the schedule modes | none         |                       |
     | (n+8 - n+10) | `observe_interval`, schedule modes: the schedule played this interval, its point u of the family's box after the residual and the clip (at reset: that of the zero action, in `"schedule_residual"` the base) | 2u - 1, the `"schedule"` action of that schedule | |
@@ -103,8 +103,9 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     (*) absent in `"angle"` mode; indices in parentheses are those of the other modes.
     φ_loc is the exact area of the disks (intruder included) inside the circle divided by the
     part of the circle inside the box; φ_ref is `packing_fraction_reference`, by default the
-    task's nominal packing fraction φ. Z counts grain-grain and grain-intruder contacts. The
-    sectors follow the paper's Fig. 7(a).
+    task's nominal packing fraction φ; F_ref is `observation_force_reference`, by default the
+    task's F0. Z counts grain-grain and grain-intruder contacts. The sectors follow the paper's
+    Fig. 7(a).
     `observe_interval` is named for what it adds: the control interval just played (what the
     medium pushed back with, what the interval gained and cost, the action and schedule that
     played it) and where it falls in the fixed-horizon episode, the terms of the return's next
@@ -257,6 +258,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `velocity_scale` | **float** | `0.1` | m/s, velocity normalisation of the observation |
     | `packing_fraction_scale` | **float** | `0.02` | normalisation of φ_loc - φ_ref |
     | `packing_fraction_reference` | **float** | `packing_fraction` | φ_ref, the reference of the observed local packing fraction (fixed across media in `GranularIntruderUnknownMedium-v0`) |
+    | `observation_force_reference` | **float** | `F0` | N, F_ref: the unit of the observed forces and drive amplitude (and F_ref d_int of the observed work); the reward keeps F0 (fixed across drive forces in `GranularIntruderUnknownForce-v0`) |
     | `n_packings` | **int** | `8` | number of cached packings (seeds 0..n-1) |
     | `reset_noise_scale` | **float** | `0` | m/s, uniform velocity perturbation at reset |
     | `jam_window` | **float** | `0.2` | s, window of the jam detector |

@@ -39,7 +39,7 @@ class ObservationScales(NamedTuple):
     phi_reference: float  # phi_local is observed as (phi - phi_reference) / phi_scale
     phi_scale: float
     d_int: float  # the intruder's diameter: the neighbourhood radii are multiples of it
-    F0: float  # the sector forces are observed in units of F0
+    F_ref: float  # the sector forces are observed in units of it (observation_force_reference)
     n_sectors: int
 
     @classmethod
@@ -48,7 +48,7 @@ class ObservationScales(NamedTuple):
             not spec.exclude_current_positions_from_observation, spec.x_start, spec.target_x,
             spec.half_width_y, spec.velocity_scale, spec.action_mode != "angle",
             spec.packing_fraction_reference, spec.packing_fraction_scale, spec.intruder_diameter,
-            spec.F0,
+            spec.observation_force_reference,
             N_OBSERVATION_SECTORS,
         )  # fmt: skip
 
@@ -62,7 +62,7 @@ def observation_kernel(state, bodies, params, is_large, r_small_max, scales, pha
     parameter of the action mode.
     """
     (include_x, x_start, target_x, half_ly, v_scale, has_extra, phi_reference, phi_scale, d_int,
-     F0, n_sectors) = scales  # fmt: skip
+     F_ref, n_sectors) = scales  # fmt: skip
     x, y, vx, vy, box = state.x, state.y, state.vx, state.vy, params.box
     intruder = params.driven
     cx = x[intruder]
@@ -92,7 +92,7 @@ def observation_kernel(state, bodies, params, is_large, r_small_max, scales, pha
     out[m + 1] = z / 6.0
     m += 2
     for s in range(n_sectors):
-        out[m + s] = sectors[s] / F0
+        out[m + s] = sectors[s] / F_ref
     return out, phi, z, nc
 
 
@@ -142,7 +142,7 @@ def observe(
         omega = max(sim.drive_omega, spec.omega_min)
         extra = action_of_omega(omega, spec.omega_min, spec.omega_max)
     elif spec.action_mode == "amplitude":
-        extra = sim.drive_amplitude / spec.F0
+        extra = sim.drive_amplitude / spec.observation_force_reference
     else:
         extra = 0.0
     obs, phi, z, nc = observation_kernel(
@@ -162,9 +162,10 @@ def interval_observation(
     schedule_vector: np.ndarray,
 ) -> np.ndarray:
     """The ``observe_interval`` blocks (float32), in the order of the env docstring's table: the
-    intruder's contact force / F0 (:func:`intruder_contact_kernel`), the last interval's
-    progress dx / d_int and drive work max(dW, 0) / (F0 d_int), t / T, the previous clipped
+    intruder's contact force / F_ref (:func:`intruder_contact_kernel`), the last interval's
+    progress dx / d_int and drive work max(dW, 0) / (F_ref d_int), t / T, the previous clipped
     action and, in the schedule modes, ``schedule_vector`` (the applied u mapped to [-1, 1]).
+    F_ref is the task's ``observation_force_reference`` (its F0 unless given).
 
     ``progress`` (m) and ``positive_work`` (J) are the interval's, ``elapsed_steps`` the control
     steps played, T the task's ``observation_horizon``."""
@@ -172,8 +173,8 @@ def interval_observation(
         StateArrays.of(sim.state), BodyArrays.of(sim.system.bodies), sim.parameters(),
         sim.is_large, sim.r_small_max,
     )  # fmt: skip
-    F0, d_int = spec.F0, spec.intruder_diameter
-    head = (fx / F0, fy / F0, progress / d_int, positive_work / (F0 * d_int),
+    F_ref, d_int = spec.observation_force_reference, spec.intruder_diameter
+    head = (fx / F_ref, fy / F_ref, progress / d_int, positive_work / (F_ref * d_int),
             elapsed_steps / spec.observation_horizon)  # fmt: skip
     return np.concatenate((head, np.atleast_1d(previous_action), schedule_vector)).astype(
         np.float32

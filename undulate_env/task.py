@@ -83,6 +83,7 @@ class TaskSpec:
     velocity_scale: float = 0.1
     packing_fraction_scale: float = 0.02
     packing_fraction_reference: float | None = None
+    observation_force_reference: float | None = None
     n_packings: int = 8
     reset_noise_scale: float = 0.0
     jam_window: float = 0.2
@@ -159,6 +160,8 @@ class TaskSpec:
             if not cfg.drive.F0 > 0:
                 raise ValueError(f"F0: got None; the preset's drive.F0 = {cfg.drive.F0!r}, not > 0")
             resolved("F0", float(cfg.drive.F0))
+        if self.observation_force_reference is None:  # the observed forces are in units of it
+            resolved("observation_force_reference", self.F0)
         if self.omega_max <= self.omega_min:
             raise ValueError(
                 f"omega_max: got {self.omega_max!r}; must be > omega_min = {self.omega_min!r}"
@@ -406,6 +409,7 @@ ARGUMENT_RULES: dict[str, dict[str, Any]] = {
     "velocity_scale": POSITIVE,
     "packing_fraction_scale": POSITIVE,
     "packing_fraction_reference": PACKING_FRACTION,
+    "observation_force_reference": POSITIVE,
     "n_packings": {"lo": 1},
     "reset_noise_scale": NON_NEGATIVE,
     "jam_window": POSITIVE,

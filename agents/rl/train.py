@@ -86,8 +86,13 @@ from .checkpoints import (
 
 #: The registered tasks a config may train on (``env_id``): each brings its keyword defaults and
 #: episode limit (``undulate_env.V1_DEFAULTS``; ``env_kwargs`` override them). The unknown-medium
-#: task has no batched vector env: its envs are stepped in turn (SB3's ``DummyVecEnv``).
-ENV_IDS = ("GranularIntruder-v0", "GranularIntruder-v1", "GranularIntruderUnknownMedium-v0")
+#: and unknown-force tasks have no batched vector env: their envs are stepped in turn (SB3's
+#: ``DummyVecEnv``), and their ``env_kwargs`` take the medium env's own keywords too
+#: (:data:`undulate_env.unknown_medium.MEDIUM_KEYWORDS`).
+ENV_IDS = ("GranularIntruder-v0", "GranularIntruder-v1", "GranularIntruderUnknownMedium-v0",
+           "GranularIntruderUnknownForce-v0")  # fmt: skip
+#: The entry point of the tasks whose media are drawn per episode.
+MEDIUM_ENTRY_POINT = "undulate_env.unknown_medium:UnknownMediumEnv"
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.yaml"
@@ -226,8 +231,17 @@ def load_train_config(path: str | os.PathLike[str] | Mapping[str, Any]) -> dict[
     cfg["normalize"] = norm.model_dump(exclude_unset=True) if isinstance(norm, Normalize) else norm
     if cfg["normalize"] == {}:
         cfg["normalize"] = {"norm_obs": True, "norm_reward": True}
-    _check_env_kwargs(task_kwargs(cfg))
+    _check_env_kwargs(task_kwargs(cfg), _is_medium_task(cfg["env_id"]))
     return cfg
+
+
+def _is_medium_task(env_id: str) -> bool:
+    """Whether ``env_id`` draws its medium per episode (UnknownMediumEnv's keywords apply)."""
+    import gymnasium as gym
+
+    import undulate_env  # noqa: F401  (registers the ids)
+
+    return gym.spec(env_id).entry_point == MEDIUM_ENTRY_POINT
 
 
 def task_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
@@ -274,12 +288,15 @@ def json_schema() -> dict[str, Any]:
 _VECTOR_ONLY = ("capacity_factor", "render_mode", "width", "height", "render_force_chains")
 
 
-def _check_env_kwargs(env_kwargs: Mapping[str, Any]) -> None:
+def _check_env_kwargs(env_kwargs: Mapping[str, Any], medium: bool = False) -> None:
     """Validate env_kwargs as the env will (names and ranges), before any env is built, so that a
-    typo fails in a second with its name instead of after the SB3 and torch set-up."""
+    typo fails in a second with its name instead of after the SB3 and torch set-up. ``medium``:
+    the env draws its medium per episode (``UnknownMediumEnv``, whose own keywords it takes and
+    whose every medium's task is checked)."""
     from undulate_env.task import TaskSpec
+    from undulate_env.unknown_medium import MEDIUM_KEYWORDS, medium_tasks
 
-    accepted = set(TaskSpec.argument_names())
+    accepted = set(TaskSpec.argument_names()) | (set(MEDIUM_KEYWORDS) if medium else set())
     unknown = sorted(set(env_kwargs) - accepted - set(_VECTOR_ONLY))
     if unknown:
         raise ConfigError(
@@ -293,7 +310,11 @@ def _check_env_kwargs(env_kwargs: Mapping[str, Any]) -> None:
         if key in env_kwargs:
             validate(vector_types[key], env_kwargs[key], ConfigError, f"env_kwargs.{key}")
     try:
-        TaskSpec(**{k: v for k, v in env_kwargs.items() if k in accepted})
+        given = {k: v for k, v in env_kwargs.items() if k in accepted}
+        if medium:
+            medium_tasks(**given)
+        else:
+            TaskSpec(**given)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"env_kwargs.{exc}") from None
 

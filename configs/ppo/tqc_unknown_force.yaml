@@ -1,0 +1,59 @@
+# TQC on GranularIntruderUnknownForce-v0 (v1's task at phi = 0.80 with the drive force F0 drawn
+# per episode from 0.5, 0.8, 1.5 N and not observed: the observed forces and drive work are in
+# units of 0.8 N whatever the drawn F0) in "schedule_residual" mode: the action corrects the
+# robust schedule of docs/unknown_medium_search/mixture/best.json (the open-loop schedule tuned
+# at F0 = 0.8 N on the mixture of packing fractions 0.79, 0.80, 0.805: triangle, omega 403 rad/s,
+# swing 25.6 deg, bias 0.1 deg), and the untrained policy's deterministic action plays exactly
+# that schedule (zero_init_action). The remaining time of the 250-step episode is observed
+# (time_feature); exploration is gSDE's, smooth over 16 control intervals. Packings 0..7 for
+# training. The checkpoints keep the replay buffer beside the newest one (about 45 MB): --resume
+# continues the same learning. Same recipe as tqc_unknown_medium.yaml.
+algorithm: tqc
+env_id: GranularIntruderUnknownForce-v0
+seed: 0
+n_envs: 4                 # stepped in turn; one gradient step per env step (gradient_steps 4)
+n_timesteps: 300000
+policy: MlpPolicy
+normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+checkpoint_freq: 5000
+time_feature: true
+hyperparameters:
+  learning_rate: 3.0e-4
+  buffer_size: 300000     # the whole training
+  learning_starts: 2000   # eight episodes before the first gradient step
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.995            # the return telescopes: little discounting over 250 steps
+  train_freq: 1
+  gradient_steps: 4
+  ent_coef: auto_0.1
+  use_sde: true
+  sde_sample_freq: 16
+  top_quantiles_to_drop_per_net: 2
+policy_kwargs:
+  net_arch: [256, 256]
+  log_std_init: -2.0
+  activation_fn: relu
+  n_critics: 2
+  n_quantiles: 25
+  zero_init_action: true
+env_kwargs:
+  action_mode: schedule_residual
+  residual_schedule: {omega: 403.3485470193891, amplitude: 0.44683399377064026,
+                      bias: 0.0017837669531577394, waveform: triangle}
+  # a = +-1 moves the schedule by +-0.5 of its box: the bias by +-30 deg (the box is
+  # [-30, 30] deg, 60 deg wide), the swing by +-45 deg (box [0, 90] deg) and omega by a factor
+  # 12.5 ** 0.5 = 3.5 (box [40, 500] rad/s, log scale); clipped to the box
+  residual_scale: 0.5
+  omega_min: 40.0         # the schedule search's omega range
+  omega_max: 500.0
+  n_packings: 8
+  # the recipe whose objective is the score: the interval just played is observed (the net
+  # contact force on the intruder, the interval's progress and drive work, t/T, the previous
+  # action, the schedule played), and the reward is Dinkelbach's F0 dx - lambda E per step (the
+  # drawn F0) with lambda = the base schedule's ratio on the unknown-medium task's training
+  # packings (0.374, its search's best)
+  observe_interval: true
+  observation_horizon: 250
+  reward_mode: dinkelbach
+  dinkelbach_ratio: 0.374
