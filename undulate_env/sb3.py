@@ -246,8 +246,8 @@ def make_sb3_vec_env(num_envs: int = 1, env_id: str = "GranularIntruder-v0",
     """The SB3 vector env of ``num_envs`` envs of ``env_id`` (episode limit and keyword
     defaults from the registration; ``"GranularIntruder-v1"`` for the v1 task): the batched
     vector env wrapped for SB3 where the id has one, else SB3's ``DummyVecEnv`` of single envs
-    stepped in turn (``GranularIntruderUnknownMedium-v0``, whose media have different grain
-    counts and so cannot share one batch)."""
+    stepped in turn (``GranularIntruderUnknownMedium-v0`` and ``GranularIntruderUnknownForce-v0``,
+    whose media are separate envs, with different grain counts, that cannot share one batch)."""
     import undulate_env  # noqa: F401  (registration)
 
     if gym.spec(env_id).vector_entry_point is None:
