@@ -242,3 +242,10 @@ def test_sb3_trains_on_the_task(tmp_path):
     assert cli.main(["train", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     with open(tmp_path / "out" / "episodes.csv") as f:
         assert len(list(csv.DictReader(f))) == 32 // 8
+    # `undulate evaluate` replays the model and its baselines on the task itself: each seed's
+    # episode draws the same (phi, F0) for every policy
+    from agents.rl.evaluate import evaluate
+
+    res = evaluate(tmp_path / "out", seeds=[2], omegas=[100.0], max_episode_steps=3,
+                   out=tmp_path / "eval")  # fmt: skip
+    assert [r["policy"] for r in res["summary"]] == ["ppo", "sinusoid", "constant"]

@@ -125,13 +125,20 @@ def held_out_seeds(env_kwargs: Mapping[str, Any], n: int, start: int | None = No
     return list(range(first, first + int(n)))
 
 
-def make_eval_env(env_kwargs: Mapping[str, Any], seeds: Sequence[int], **overrides: Any):
-    """A single GranularIntruderEnv whose ``n_packings`` covers ``seeds`` (seed = packing)."""
+def make_eval_env(env_kwargs: Mapping[str, Any], seeds: Sequence[int],
+                  env_id: str | None = None, **overrides: Any):  # fmt: skip
+    """A single env of ``env_id``'s class (default GranularIntruderEnv) whose ``n_packings``
+    covers ``seeds`` (seed = packing; on the unknown-medium and unknown-force tasks the seed also
+    draws the medium, the same for every policy replayed on it)."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
     from undulate_env.granular_intruder import GranularIntruderEnv
 
+    cls = GranularIntruderEnv if env_id is None else load_env_creator(gym.spec(env_id).entry_point)
     kw = {**env_kwargs, **overrides}
     kw["n_packings"] = max(int(kw.get("n_packings", 8)), max(seeds) + 1)
-    return GranularIntruderEnv(**kw)
+    return cls(**kw)
 
 
 def run_episode(
@@ -434,14 +441,15 @@ def evaluate(
     out.mkdir(parents=True, exist_ok=True)
 
     render = {"render_mode": "rgb_array", "width": 256, "height": 192} if gif else {}
-    ppo_env = make_eval_env(env_kwargs, seeds, **over, **render)
+    env_id = cfg.get("env_id")
+    ppo_env = make_eval_env(env_kwargs, seeds, env_id, **over, **render)
     limit = time_feature_steps(cfg)  # the training's episode limit, whatever the replay's
     if limit is not None:
         from .time_feature import wrap_env
 
         ppo_env = wrap_env(ppo_env, limit)
-    sin_env = make_eval_env(env_kwargs, seeds, **over, action_mode="frequency")
-    push_env = make_eval_env(env_kwargs, seeds, **over, action_mode="angle")
+    sin_env = make_eval_env(env_kwargs, seeds, env_id, **over, action_mode="frequency")
+    push_env = make_eval_env(env_kwargs, seeds, env_id, **over, action_mode="angle")
     rows: list[dict[str, Any]] = []
     act = ppo_actor(model, vecnorm, int(cfg.get("frame_stack", 1) or 1))
     for i, s in enumerate(seeds):
