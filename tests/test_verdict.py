@@ -50,7 +50,8 @@ def test_identical_packings_in_the_per_point_table() -> None:
 def test_the_held_creep_is_the_formula() -> None:
     """coulomb_before_drive at phi = 0.76: every packing's x-progress is the drive's own
     (1/T) sum |F0 cos w t_k| dt^2/m, whatever the packing (the 'by construction' of the table)."""
-    rows = [r for r in V.load_rows(DOCS) if r["column"][1] == "coulomb_before_drive"
+    rule = "coulomb_before_drive"
+    rows = [r for r in V.load_rows(DOCS) if r["column"] == (rule, rule)
             and r["packing_fraction"] == 0.76 and r["dt"] == V.DT]  # fmt: skip
     assert len(rows) == 3
     predicted = V.held_creep_x(0.8, 20.0, 1.0)

@@ -319,8 +319,8 @@ def f2(col, rows, ctx) -> str:
         tb = [t for t in tb if math.isfinite(t)]
         if tb:
             parts[-1] += (f" (omega = {', '.join(f'{w:g}' for (w,) in groups(rs, 'omega'))}); "
-                          f"first breakout at phi >= 0.806 after {1e3 * min(tb):.1f}-"
-                          f"{1e3 * max(tb):.0f} ms")  # fmt: skip
+                          f"first breakout at phi >= 0.806 after {1e3 * min(tb):.2g}-"
+                          f"{1e3 * max(tb):.3g} ms")  # fmt: skip
     ratios = []
     for (_, w, cap), g in groups(high, "packing_fraction", "omega", "time_cap").items():
         lg = [r for r in low if _is(r, "omega", w) and _is(r, "time_cap", cap)]
@@ -392,10 +392,11 @@ def f4(col, rows, ctx) -> str:
             text += " (one breakout, then no return to rest within the window)"
         parts.append(text)
     if col[1] == "coulomb_before_drive" and parts:
-        parts.append("held at 0.76: |V| is the creep, constant, by construction; no return to "
-                     "rest: a slow intruder loaded by more than mu_s m g = 0.039 N (4.8% of F0) "
-                     "is not held, so the paper's rest under a load near F0 is excluded, "
-                     "by construction")
+        if _held(_phi(rs, LOW)):
+            parts.append("held at 0.76: |V| is the creep, constant, by construction")
+        parts.append("no return to rest: a slow intruder loaded by more than mu_s m g = 0.039 N "
+                     "(4.8% of F0) is not held, so the paper's rest under a load near F0 is "
+                     "excluded, by construction")
     if col == ("stop", "stop"):
         rs_all = main_rows(rows)
         if _creeps(rs_all):
