@@ -206,7 +206,11 @@ def test_the_trainer_accepts_the_id_and_checks_its_keywords(tmp_path):
     cfg = load_train_config("configs/ppo/tqc_unknown_force.yaml")
     assert cfg["env_id"] == UNKNOWN_FORCE_ENV_ID and cfg["algorithm"] == "tqc"
     recipe = load_train_config("configs/ppo/tqc_unknown_medium.yaml")  # the same but the id
-    assert {**cfg, "env_id": UNKNOWN_MEDIUM_ENV_ID} == recipe
+    # the same recipe; the base schedule and its ratio are the force mixture's robust schedule
+    keep = ("residual_schedule", "dinkelbach_ratio")
+    assert {**cfg, "env_id": UNKNOWN_MEDIUM_ENV_ID, "env_kwargs": {
+        **cfg["env_kwargs"], **{k: recipe["env_kwargs"][k] for k in keep}}} == recipe
+    assert cfg["env_kwargs"]["residual_schedule"]["waveform"] == "sine"
     base = {"env_id": UNKNOWN_FORCE_ENV_ID, "env_kwargs": {"drive_forces": [0.5, 1.5]}}
     assert load_train_config(base)["env_kwargs"] == {"drive_forces": [0.5, 1.5]}
     for env_kwargs, match in (({"drive_forces": [0.5, -1.0]}, "env_kwargs.drive_forces: got"),

@@ -1,9 +1,9 @@
 # TQC on GranularIntruderUnknownForce-v0 (v1's task at phi = 0.80 with the drive force F0 drawn
 # per episode from 0.5, 0.8, 1.5 N and not observed: the observed forces and drive work are in
 # units of 0.8 N whatever the drawn F0) in "schedule_residual" mode: the action corrects the
-# robust schedule of docs/unknown_medium_search/mixture/best.json (the open-loop schedule tuned
-# at F0 = 0.8 N on the mixture of packing fractions 0.79, 0.80, 0.805: triangle, omega 403 rad/s,
-# swing 25.6 deg, bias 0.1 deg), and the untrained policy's deterministic action plays exactly
+# robust schedule of docs/force_search/mixture/best.json (the open-loop schedule tuned on the
+# mixture of the three forces at phi = 0.80: sine, omega 360 rad/s, swing 24.3 deg, bias 3.9 deg),
+# and the untrained policy's deterministic action plays exactly
 # that schedule (zero_init_action). The remaining time of the 250-step episode is observed
 # (time_feature); exploration is gSDE's, smooth over 16 control intervals. Packings 0..7 for
 # training. The checkpoints keep the replay buffer beside the newest one (about 45 MB): --resume
@@ -39,8 +39,8 @@ policy_kwargs:
   zero_init_action: true
 env_kwargs:
   action_mode: schedule_residual
-  residual_schedule: {omega: 403.3485470193891, amplitude: 0.44683399377064026,
-                      bias: 0.0017837669531577394, waveform: triangle}
+  residual_schedule: {omega: 359.519097459905, amplitude: 0.4234794583932502,
+                      bias: 0.06752373088763586, waveform: sine}
   # a = +-1 moves the schedule by +-0.5 of its box: the bias by +-30 deg (the box is
   # [-30, 30] deg, 60 deg wide), the swing by +-45 deg (box [0, 90] deg) and omega by a factor
   # 12.5 ** 0.5 = 3.5 (box [40, 500] rad/s, log scale); clipped to the box
@@ -51,9 +51,9 @@ env_kwargs:
   # the recipe whose objective is the score: the interval just played is observed (the net
   # contact force on the intruder, the interval's progress and drive work, t/T, the previous
   # action, the schedule played), and the reward is Dinkelbach's F0 dx - lambda E per step (the
-  # drawn F0) with lambda = the base schedule's ratio on the unknown-medium task's training
-  # packings (0.374, its search's best)
+  # drawn F0) with lambda = the base schedule's ratio on the training packings under the three
+  # forces (0.326, its search's best)
   observe_interval: true
   observation_horizon: 250
   reward_mode: dinkelbach
-  dinkelbach_ratio: 0.374
+  dinkelbach_ratio: 0.326
