@@ -318,9 +318,10 @@ def f2(col, rows, ctx) -> str:
         tb = [_num(r, "first_breakout_time") for r in high]
         tb = [t for t in tb if math.isfinite(t)]
         if tb:
+            when = ("at the first step" if max(tb) <= 1.5 * DT else
+                    f"after {1e3 * min(tb):.2g}-{1e3 * max(tb):.3g} ms")  # fmt: skip
             parts[-1] += (f" (omega = {', '.join(f'{w:g}' for (w,) in groups(rs, 'omega'))}); "
-                          f"first breakout at phi >= 0.806 after {1e3 * min(tb):.2g}-"
-                          f"{1e3 * max(tb):.3g} ms")  # fmt: skip
+                          f"first breakout at phi >= 0.806 {when}")  # fmt: skip
     ratios = []
     for (_, w, cap), g in groups(high, "packing_fraction", "omega", "time_cap").items():
         lg = [r for r in low if _is(r, "omega", w) and _is(r, "time_cap", cap)]
