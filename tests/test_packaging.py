@@ -19,9 +19,11 @@ tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("dem_core", "undulate_env", "agents")
-#: import name -> distribution name, where they differ
+#: import name -> distribution name, where they differ (pydantic_core: pydantic requires its
+#: exact version, and pydantic's custom types are written against its core_schema)
 DISTRIBUTION = {"yaml": "pyyaml", "stable_baselines3": "stable-baselines3", "PIL": "pillow",
-                "distributed": "dask", "sb3_contrib": "sb3-contrib"}  # fmt: skip
+                "distributed": "dask", "sb3_contrib": "sb3-contrib",
+                "pydantic_core": "pydantic"}  # fmt: skip
 
 #: A step of the env, as a user with a minimal install would run it.
 SMOKE = """
