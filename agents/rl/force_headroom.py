@@ -126,7 +126,9 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
         "# An unknown drive force: what knowing F0 is worth to an open loop", "",
         f"`GranularIntruder-v1` at φ = {PHI:g} (small preset, a reduced domain) with the drive "
         f"force F0 drawn from {', '.join(f'{f:g}' for f in FORCES)} N, as a robot whose "
-        "actuator strength varies between runs. Returns are the episode's progress per energy "
+        "actuator strength varies between runs: the registered task "
+        "`GranularIntruderUnknownForce-v0`, whose observation does not state F0. Returns are "
+        "the episode's progress per energy "
         "on validation packings 8-23 (never the test packings 100-163); intervals are 95% "
         "Student t over packings, paired per packing.",
     ]  # fmt: skip
