@@ -30,29 +30,31 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dem_core.support.files import write_text_atomic
+from undulate_env import UNKNOWN_FORCE_DRIVE_FORCES, UNKNOWN_FORCE_PACKING_FRACTIONS
 
 from ..common.outputs import read_rows
-from ..common.stats import mean_ci
-from .leaderboard import play_schedule, trial_schedule, tune
+from .leaderboard import play_schedule, tune
 from .medium_headroom import (
     FORCE_PROBE_CSV,
     ROOT,
     SEARCH_DIR,
+    TASK_F0,
     TRAIN_PACKINGS,
     VALIDATION,
+    best_schedule,
     gain_over_robust,
+    gains_table,
+    pm,
     replay,
+    returns_table,
     row_force,
 )
 
-#: The drive forces (N) of the study, at the packing fraction :data:`PHI` of the small preset.
-FORCES = (0.5, 0.8, 1.5)
-PHI = 0.80
-#: The preset's own F0: its search is the unknown-medium study's search at phi = 0.80.
-PRESET_F0 = 0.8
+#: The drive forces (N) of the study, at the packing fraction :data:`PHI` of the small preset:
+#: those of the registered task.
+FORCES = tuple(float(f) for f in UNKNOWN_FORCE_DRIVE_FORCES)
+(PHI,) = (float(p) for p in UNKNOWN_FORCE_PACKING_FRACTIONS)
 OUT = ROOT / "docs" / "force_search"
 EPISODES_CSV = ROOT / "docs" / "unknown_force_headroom_episodes.csv"
 REPORT_MD = ROOT / "docs" / "unknown_force_headroom.md"
@@ -62,7 +64,7 @@ MEDIUM_ROBUST = "tuned_mixture"  # the unknown-medium study's robust schedule
 
 def search_dir(out: Path, force: float | None) -> Path:
     """Where the search for ``force`` (None: the mixture) lives."""
-    if force is not None and math.isclose(force, PRESET_F0):
+    if force is not None and math.isclose(force, TASK_F0):  # the preset's own F0
         return SEARCH_DIR / f"phi_{PHI:g}"
     return out / ("mixture" if force is None else f"F0_{force:g}")
 
@@ -87,18 +89,13 @@ def search(out: str | Path = OUT, *, trials: int = 24, packings: Sequence[int] =
     return best
 
 
-def _best_schedule(where: Path):
-    f = where / "best.json"
-    return trial_schedule(json.loads(f.read_text())["params"]) if f.is_file() else None
-
-
 def schedules(out: str | Path = OUT) -> list[tuple[str, Any]]:
     """``(policy, schedule)`` of every finished search (``tuned_F0_<F0>``, the mixture's
     :data:`ROBUST`) and the unknown-medium study's robust schedule."""
     out = Path(out)
-    found = [(f"tuned_F0_{f:g}", _best_schedule(search_dir(out, f))) for f in FORCES]
-    found += [(ROBUST, _best_schedule(search_dir(out, None))),
-              (MEDIUM_ROBUST, _best_schedule(SEARCH_DIR / "mixture"))]  # fmt: skip
+    found = [(f"tuned_F0_{f:g}", best_schedule(search_dir(out, f))) for f in FORCES]
+    found += [(ROBUST, best_schedule(search_dir(out, None))),
+              (MEDIUM_ROBUST, best_schedule(SEARCH_DIR / "mixture"))]  # fmt: skip
     return [(p, s) for p, s in found if s is not None]
 
 
@@ -108,10 +105,6 @@ def evaluate(out: str | Path = OUT, *, packings: Sequence[int] = VALIDATION,
     entries = [(p, "schedule", s, play_schedule) for p, s in schedules(out)]
     media = [{"packing_fraction": PHI, "F0": f} for f in FORCES]
     return replay(entries, media, packings=packings, csv=csv, verbose=verbose)
-
-
-def _pm(m: float, h: float) -> str:
-    return "-" if not math.isfinite(m) else f"{m:+.3f} ± {h:.3f}"
 
 
 def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
@@ -155,17 +148,7 @@ def _probe_section(rows: Sequence[Mapping[str, Any]]) -> list[str]:
              "best gain is a first look, not a measured headroom.", "",
              "| policy | " + " | ".join(f"F0 = {f:g} N: return | gain" for f in forces) + " |",
              "|---|" + "---|---|" * len(forces)]  # fmt: skip
-    for pol in dict.fromkeys(r["policy"] for r in rows):
-        gains = gain_over_robust(rows, pol, forces, key="F0", robust=MEDIUM_ROBUST)
-        cells = []
-        for f in forces:
-            m, h, n = mean_ci([float(r["return"]) for r in rows
-                               if r["policy"] == pol and math.isclose(row_force(r), f)])
-            g = gains[f"{f:g}"]
-            cells += ["-" if n == 0 else f"{m:.3f} ± {h:.3f}",
-                      "" if pol == MEDIUM_ROBUST or g[2] == 0 else _pm(g[0], g[1])]
-        lines.append(f"| `{pol}` | " + " | ".join(cells) + " |")
-    return lines
+    return lines + gains_table(rows, forces, key="F0", robust=MEDIUM_ROBUST)
 
 
 def _headroom_section(rows: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -186,24 +169,12 @@ def _headroom_section(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     for key in [f"{f:g}" for f in FORCES] + ["pooled"]:
         m, h, n = gains[key]
         mm, mh_, _ = medium[key]
-        lines.append(f"| {key} | {_pm(m, h)} | {_pm(mm, mh_)} | {n} |")
+        lines.append(f"| {key} | {pm(m, h)} | {pm(mm, mh_)} | {n} |")
     lines += ["", "## Every schedule under every force", "",
               "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
               "| policy | schedule | " + " | ".join(f"F0 = {f:g} N" for f in FORCES) + " |",
               "|---|---|" + "---|" * len(FORCES)]  # fmt: skip
-    for pol in dict.fromkeys(r["policy"] for r in rows):
-        mine = [r for r in rows if r["policy"] == pol]
-        r0 = mine[0]
-        label = (f"{r0['waveform']}, ω = {float(r0['omega']):.0f} rad/s, "
-                 f"A = {float(r0['amplitude_deg']):.1f}°, bias = {float(r0['bias_deg']):.1f}°")
-        cells = []
-        for f in FORCES:
-            at = [r for r in mine if math.isclose(row_force(r), f)]
-            m, h, n = mean_ci([float(r["return"]) for r in at])
-            v = np.mean([float(r["mean_velocity"]) for r in at]) * 1e3 if at else float("nan")
-            cells.append("-" if n == 0 else f"{m:.3f} ± {h:.3f} ({v:.1f})")
-        lines.append(f"| `{pol}` | {label} | " + " | ".join(cells) + " |")
-    return lines
+    return lines + returns_table(rows, FORCES, key="F0")
 
 
 def _searches_section(out: Path) -> list[str]:

@@ -96,17 +96,22 @@ def search(out: str | Path, *, trials: int = 40, packings: Sequence[int] = TRAIN
     return best
 
 
+def best_schedule(where: Path) -> Any:
+    """The schedule of the best trial of the search in ``where`` (None: no finished search)."""
+    import json
+
+    f = Path(where) / "best.json"
+    return trial_schedule(json.loads(f.read_text())["params"]) if f.is_file() else None
+
+
 def tuned_schedules(out: str | Path) -> list[tuple[str, Any]]:
     """``(policy, schedule)`` of every finished search: ``tuned_phi_<phi>`` and
     ``tuned_mixture``."""
-    import json
-
     found = []
     for phi in (*conditions(), None):
-        f = condition_dir(Path(out), phi) / "best.json"
-        if f.is_file():
-            params = json.loads(f.read_text())["params"]
-            found.append((f"tuned_{f.parent.name}", trial_schedule(params)))
+        where = condition_dir(Path(out), phi)
+        if (schedule := best_schedule(where)) is not None:
+            found.append((f"tuned_{where.name}", schedule))
     return found
 
 
@@ -167,8 +172,9 @@ def replay(entries: Sequence[tuple[str, str, Any, Callable]], media: Sequence[Ma
         phi = float(medium["packing_fraction"])
         force = f"{float(medium.get('F0', TASK_F0)):g}"
         for policy, family, player, play in entries:
-            todo = [int(k) for k in packings
-                    if (policy, f"{phi:g}", force, str(int(k))) not in have]  # fmt: skip
+            todo = [int(k) for k in packings if row_key(
+                {"policy": policy, "packing_fraction": phi, "F0": medium.get("F0", ""),
+                 "packing": k}) not in have]  # fmt: skip
             if not todo:
                 continue
             rows = [{**episode_row(policy, family, player, s), "packing_fraction": phi}
@@ -236,7 +242,46 @@ def headroom(rows: Sequence[Mapping[str, Any]], phis: Sequence[float]) -> list[d
     return [*out, {"medium": "mixture (pooled)", "gain": m, "half": h, "n": n}]
 
 
-def _pm(m: float, h: float, digits: int = 3) -> str:
+def _at(rows: Sequence[Mapping[str, Any]], value: float, key: str) -> list[Mapping[str, Any]]:
+    return [r for r in rows if math.isclose(_condition(r, key), value)]
+
+
+def returns_table(rows: Sequence[Mapping[str, Any]], values: Sequence[float],
+                  key: str = "packing_fraction") -> list[str]:  # fmt: skip
+    """Table rows, one per policy: its schedule and, per condition (``values`` of the rows'
+    ``key``), the mean return ± 95% CI (mean velocity, mm/s)."""
+    lines = []
+    for pol in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == pol]
+        cells = []
+        for value in values:
+            sel = _at(mine, value, key)
+            m, h, n = mean_ci([float(r["return"]) for r in sel])
+            v = mean_ci([1e3 * float(r["mean_velocity"]) for r in sel])[0]
+            cells.append("-" if n == 0 else f"{m:.3f} ± {h:.3f} ({v:.1f})")
+        lines.append(f"| `{pol}` | {_schedule_label(mine[0])} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def gains_table(rows: Sequence[Mapping[str, Any]], values: Sequence[float],
+                key: str = "packing_fraction", robust: str = ROBUST) -> list[str]:  # fmt: skip
+    """Table rows, one per policy: per condition, the mean return ± 95% CI and the paired gain
+    over ``robust`` (blank for ``robust`` itself)."""
+    lines = []
+    for pol in dict.fromkeys(r["policy"] for r in rows):
+        gains = gain_over_robust(rows, pol, values, key=key, robust=robust)
+        cells = []
+        for value in values:
+            m, h, n = mean_ci([float(r["return"]) for r in _at(rows, value, key)
+                               if r["policy"] == pol])  # fmt: skip
+            g = gains[f"{value:g}"]
+            cells += ["-" if n == 0 else f"{m:.3f} ± {h:.3f}",
+                      "" if pol == robust or g[2] == 0 else pm(g[0], g[1])]
+        lines.append(f"| `{pol}` | " + " | ".join(cells) + " |")
+    return lines
+
+
+def pm(m: float, h: float, digits: int = 3) -> str:
     if not math.isfinite(m):
         return "-"
     return f"{m:+.{digits}f} ± {h:.{digits}f}" if math.isfinite(h) else f"{m:+.{digits}f}"
@@ -275,23 +320,14 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
         "", "| medium | gain over `tuned_mixture` | pairs |", "|---|---|---|",
     ]
     for h in headroom(rows, phis):
-        lines.append(f"| {h['medium']} | {_pm(h['gain'], h['half'])} | {h['n']} |")
+        lines.append(f"| {h['medium']} | {pm(h['gain'], h['half'])} | {h['n']} |")
     lines += _bars_section(rows, Path(search_dir))
     lines += _band_probe_section(Path(out_md).parent / BAND_PROBE_CSV.name)
     lines += ["", "## Every schedule in every medium", "",
               "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
               "| policy | schedule | " + " | ".join(f"φ = {p:g}" for p in phis) + " |",
               "|---|---|" + "---|" * len(phis)]  # fmt: skip
-    for pol in policies:
-        mine = [r for r in rows if r["policy"] == pol]
-        label = _schedule_label(mine[0])
-        cells = []
-        for phi in phis:
-            sel = [r for r in mine if math.isclose(float(r["packing_fraction"]), phi)]
-            m, h, n = mean_ci([float(r["return"]) for r in sel])
-            v = mean_ci([1e3 * float(r["mean_velocity"]) for r in sel])[0]
-            cells.append("-" if n == 0 else f"{m:.3f} ± {h:.3f} ({v:.1f})")
-        lines.append(f"| `{pol}` | {label} | " + " | ".join(cells) + " |")
+    lines += returns_table(rows, phis)
     lines += ["", "## The searches", "",
               "Each search is resumable and can be extended: `python -m agents.rl.medium_headroom "
               "search --out docs/unknown_medium_search --trials N` continues the same CMA-ES "
@@ -372,7 +408,7 @@ def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[s
             b = json.loads(best.read_text())
             n_trials = len({r["trial"] for r in read_rows(best.parent / "trials.csv")})
             found = f"{n_trials} trials, best {b['number']} ({b['value']:.4f} training)"
-        lines.append(f"| `{bar}` | {_pm(m, h)} | " + " | ".join(_pm(*v[:2]) for v in g.values())
+        lines.append(f"| `{bar}` | {pm(m, h)} | " + " | ".join(pm(*v[:2]) for v in g.values())
                      + f" | {n} | {found} |")  # fmt: skip
     return lines
 
@@ -383,7 +419,6 @@ def _band_probe_section(path: Path) -> list[str]:
     if not rows:
         return []
     phis = sorted({float(r["packing_fraction"]) for r in rows})
-    policies = list(dict.fromkeys(r["policy"] for r in rows))
     lines = ["", "## A wider band? The same schedules in other media", "",
              "Every schedule above replayed at packing fractions outside the task's "
              f"({', '.join(f'{p:g}' for p in phis)}; `python -m agents.rl.medium_headroom "
@@ -393,16 +428,7 @@ def _band_probe_section(path: Path) -> list[str]:
              "headroom.", "",
              "| policy | " + " | ".join(f"φ = {p:g}: return | gain" for p in phis) + " |",
              "|---|" + "---|---|" * len(phis)]  # fmt: skip
-    for pol in policies:
-        cells = []
-        for phi in phis:
-            m, h, n = mean_ci([float(r["return"]) for r in rows if r["policy"] == pol
-                               and math.isclose(float(r["packing_fraction"]), phi)])  # fmt: skip
-            g = gain_over_robust(rows, pol, [phi])[f"{phi:g}"]
-            cells += ["-" if n == 0 else f"{m:.3f} ± {h:.3f}",
-                      "" if pol == ROBUST or g[2] == 0 else _pm(g[0], g[1])]
-        lines.append(f"| `{pol}` | " + " | ".join(cells) + " |")
-    return lines
+    return lines + gains_table(rows, phis)
 
 
 def _robust_training(search_dir: Path) -> str:
