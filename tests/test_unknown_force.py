@@ -13,32 +13,18 @@ import pytest
 from gymnasium.utils import seeding
 
 import undulate_env
-from undulate_env import UNKNOWN_FORCE_ENV_ID, UNKNOWN_MEDIUM_ENV_ID, Schedule
+from tests.test_unknown_medium import rollout  # the same swing, v1 against the drawn medium
+from undulate_env import UNKNOWN_FORCE_ENV_ID, UNKNOWN_MEDIUM_ENV_ID
 from undulate_env.task import TaskSpec
 from undulate_env.unknown_medium import UnknownMediumEnv
 
 STEPS = 10
 #: Short episodes from rest keep the test fast; the warm start is v1's and tested there.
 FAST = {"warmup_time": 0.0, "max_episode_steps": STEPS}
-SWING = Schedule(omega=300.0, amplitude=math.radians(30), waveform="triangle")
 #: Seeds of packing 1 (seed % 8): one packing to prepare for all the draws.
 SEEDS = [1 + 8 * i for i in range(12)]
 FORCES = undulate_env.UNKNOWN_FORCE_DRIVE_FORCES
 REFERENCE = undulate_env.UNKNOWN_FORCE_REFERENCE
-
-
-def _rollout(env, seed, options=None):
-    obs, info = env.reset(seed=seed, options=options)
-    observations, rewards, infos = [obs], [], [info]
-    for k in range(STEPS):
-        action = np.array([SWING.action_at_step(k, env.unwrapped.dt)], dtype=np.float32)
-        obs, r, term, trunc, info = env.step(action)
-        observations.append(obs)
-        rewards.append(r)
-        infos.append(info)
-        if term or trunc:
-            break
-    return np.array(observations), np.array(rewards), infos
 
 
 def _columns(structure: dict[str, int], names: tuple[str, ...]) -> list[int]:
@@ -68,8 +54,8 @@ def test_an_episode_is_v1s_episode_at_the_drawn_force(force):
     kw = {**FAST, "observe_interval": True, "observation_horizon": STEPS}
     env = gym.make(UNKNOWN_FORCE_ENV_ID, **kw)
     v1 = gym.make("GranularIntruder-v1", packing_fraction=0.80, F0=force, **kw)
-    obs_f, rew_f, info_f = _rollout(env, 1, {"F0": force})
-    obs_1, rew_1, info_1 = _rollout(v1, 1)
+    obs_f, rew_f, info_f = rollout(env, 1, {"F0": force}, STEPS)
+    obs_1, rew_1, info_1 = rollout(v1, 1, steps=STEPS)
     np.testing.assert_array_equal(rew_f, rew_1)
     summary_f, summary_1 = env.unwrapped.episode_summary(), v1.unwrapped.episode_summary()
     assert summary_f.pop("F0") == force and summary_f.pop("packing_fraction") == 0.80

@@ -21,10 +21,12 @@ FAST = {"warmup_time": 0.0, "max_episode_steps": STEPS}
 SWING = Schedule(omega=300.0, amplitude=math.radians(30), waveform="triangle")
 
 
-def _rollout(env, seed, options=None):
+def rollout(env, seed, options=None, steps: int = STEPS):
+    """Observations, rewards and infos of ``steps`` steps of :data:`SWING` from
+    ``env.reset(seed=seed, options=options)`` (fewer if the episode ends)."""
     obs, info = env.reset(seed=seed, options=options)
     observations, rewards, infos = [obs], [], [info]
-    for k in range(STEPS):
+    for k in range(steps):
         action = np.array([SWING.action_at_step(k, env.unwrapped.dt)], dtype=np.float32)
         obs, r, term, trunc, info = env.step(action)
         observations.append(obs)
@@ -39,8 +41,8 @@ def _rollout(env, seed, options=None):
 def test_an_episode_is_v1s_episode_at_the_drawn_packing_fraction(phi):
     medium = gym.make(UNKNOWN_MEDIUM_ENV_ID, **FAST)
     v1 = gym.make("GranularIntruder-v1", packing_fraction=phi, **FAST)
-    obs_m, rew_m, info_m = _rollout(medium, 1, {"packing_fraction": phi})
-    obs_1, rew_1, info_1 = _rollout(v1, 1)
+    obs_m, rew_m, info_m = rollout(medium, 1, {"packing_fraction": phi})
+    obs_1, rew_1, info_1 = rollout(v1, 1)
     np.testing.assert_array_equal(rew_m, rew_1)  # the same state, bit for bit
     summary_m, summary_1 = medium.unwrapped.episode_summary(), v1.unwrapped.episode_summary()
     assert summary_m.pop("packing_fraction") == phi
