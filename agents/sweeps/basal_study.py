@@ -390,20 +390,8 @@ def basal_study(
     pairs = [r for r in rows if r["sweep"] in PAIR_SWEEPS]
     if legacy:
         refuse_fewer_rows(docs / "basal_study_summary.csv", len(legacy))
-    points: list[dict[str, Any]] = []
-    if before_drive:
-        refuse_fewer_rows(docs / "basal_bd_runs.csv", len(before_drive))
-        BD.add_energy_shares(before_drive, runs)
-        points = BD.point_table(before_drive)
-        if data_rows(docs / "basal_bd_points.csv") or points:
-            refuse_fewer_rows(docs / "basal_bd_points.csv", len(points))
-    pair_points: list[dict[str, Any]] = []
-    if pairs:
-        refuse_fewer_rows(docs / "basal_pair_runs.csv", len(pairs))
-        BD.add_energy_shares(pairs, runs)
-        pair_points = pair_point_table(pairs)
-        if data_rows(docs / "basal_pair_points.csv") or pair_points:
-            refuse_fewer_rows(docs / "basal_pair_points.csv", len(pair_points))
+    points = _per_point_part(before_drive, runs, docs, "bd", BD.point_table)
+    pair_points = _per_point_part(pairs, runs, docs, "pair", pair_point_table)
     table: list[dict[str, Any]] = []
     if legacy:
         phis = sorted({r["packing_fraction"] for r in legacy})
@@ -420,6 +408,25 @@ def basal_study(
     for p in written:
         print(f"wrote {p}")
     return rows
+
+
+#: The columns of a per-point part's runs table (``DOCS/basal_<part>_runs.csv``).
+PART_RUN_FIELDS = ("sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share")
+
+
+def _per_point_part(rows: list[dict[str, Any]], runs: Path, docs: Path, part: str,
+                    point_table) -> list[dict[str, Any]]:  # fmt: skip
+    """A part of the study tabulated per point (``part``: ``bd``, ``pair``): its runs gain their
+    energy shares and its ``point_table``; neither committed table (``basal_<part>_runs.csv``,
+    ``basal_<part>_points.csv``) may be replaced by fewer rows. No runs: no points."""
+    if not rows:
+        return []
+    refuse_fewer_rows(docs / f"basal_{part}_runs.csv", len(rows))
+    BD.add_energy_shares(rows, runs)
+    points = point_table(rows)
+    if data_rows(docs / f"basal_{part}_points.csv") or points:
+        refuse_fewer_rows(docs / f"basal_{part}_points.csv", len(points))
+    return points
 
 
 def _write_csv(path: Path, rows: Sequence[Mapping[str, Any]], fields: Sequence[str]) -> Path:
@@ -461,7 +468,7 @@ def _before_drive_outputs(rows, points, runs, docs, figures):
     over packings (:func:`~agents.sweeps.basal_before_drive.point_table`), figures."""
     return [
         _write_csv(docs / "basal_bd_runs.csv", rows,
-                   ["sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share"]),
+                   PART_RUN_FIELDS),
         _write_csv(docs / "basal_bd_points.csv", points, list(points[0]) if points else ["none"]),
         _write_text(docs / "basal_bd_points.md", BD.markdown_table(points)),
         BD.plot_contrast(points, figures / "bd_contrast.png", _save),
@@ -491,7 +498,7 @@ def _pair_outputs(rows, points, docs, figures):
                    BD.markdown_table(block)]  # fmt: skip
     return [
         _write_csv(docs / "basal_pair_runs.csv", rows,
-                   ["sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share"]),
+                   PART_RUN_FIELDS),
         _write_csv(docs / "basal_pair_points.csv", points, list(points[0]) if points else ["none"]),
         _write_text(docs / "basal_pair_points.md", "\n".join(md)),
         BD.plot_contrast(
