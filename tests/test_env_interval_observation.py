@@ -117,13 +117,23 @@ def test_the_force_block_is_the_contact_resultant_the_engine_applies(mode) -> No
 
 
 def test_the_resultant_counts_a_body_on_either_side_of_a_row() -> None:
-    # the small preset's intruder is body 0, always a row's i: the j side is checked here
-    from undulate_env.observation import resultant_on
+    # the small preset's intruder is body 0, always a row's i in a real state: the j side is
+    # checked here on synthetic rows (wall rows have j < 0)
+    from dem_core.measurement.observables import ContactForces
 
-    ci, cj = np.array([0, 2, 3, 3]), np.array([3, -1, 5, -2])  # pair, wall, pair, wall
-    fx, fy = np.array([1.0, 2.0, 4.0, 8.0]), np.array([0.5, 0.25, -1.0, 3.0])
-    assert resultant_on(ci, cj, fx, fy, 3) == (-1.0 + 4.0 + 8.0, -0.5 - 1.0 + 3.0)
-    assert resultant_on(ci, cj, fx, fy, 9) == (0.0, 0.0)
+    env = _env("angle", observe_interval=True).unwrapped
+    env.reset(seed=1)
+    assert env.sim.system.intruder == 0
+
+    def rows(ci, cj, fx, fy):
+        z = np.zeros(len(ci))
+        return ContactForces(i=np.array(ci), j=np.array(cj), fx=np.array(fx), fy=np.array(fy),
+                             fn=z, ft=z, overlap=z, px=z, py=z)  # fmt: skip
+
+    both = rows([3, 2, 0, 0], [0, -1, 5, -2], [1.0, 2.0, 4.0, 8.0], [0.5, 0.25, -1.0, 3.0])
+    assert intruder_contact_force(env.sim, forces=both) == (-1.0 + 4.0 + 8.0, -0.5 - 1.0 + 3.0)
+    away = rows([3, 2], [5, -1], [1.0, 2.0], [0.5, 0.25])
+    assert intruder_contact_force(env.sim, forces=away) == (0.0, 0.0)
 
 
 @pytest.mark.parametrize("mode", list(MODES))

@@ -17,8 +17,7 @@ from dem_core.measurement.observables import (
     NEAR_RADIUS,
     Z_RADIUS,
     circle_box_area,
-    contacts_kernel,
-    current_list,
+    intruder_contact_force,
     neighbourhood_kernel,
 )
 from dem_core.support.jit import guard, njit
@@ -96,35 +95,7 @@ def observation_kernel(state, bodies, params, is_large, r_small_max, scales, pha
     return out, phi, z, nc
 
 
-@njit
-def intruder_contact_kernel(state, bodies, params, is_large, r_small_max):
-    """The resultant (fx, fy) of the contact forces on the driven body from grains and walls, N:
-    those the next DEM step applies (evaluated as the force sectors' contacts are,
-    :func:`~dem_core.measurement.observables.contacts_kernel`); no drive, no basal friction."""
-    s, nj, xi = current_list(
-        state.x, state.y, bodies.radius, is_large, params.skin, r_small_max, state.nbr_start,
-        state.nbr_j, state.nbr_xi, state.counters[1],
-    )  # fmt: skip
-    ci, cj, f = contacts_kernel(state, bodies, params, s, nj, xi)
-    return resultant_on(ci, cj, f[0], f[1], params.driven)
-
-
-@njit
-def resultant_on(ci, cj, fx, fy, k):
-    """The sum over the contact rows (i, j, force on i) of the force on body ``k``."""
-    sx = 0.0
-    sy = 0.0
-    for m in range(ci.shape[0]):
-        if ci[m] == k:
-            sx += fx[m]
-            sy += fy[m]
-        elif cj[m] == k:  # the row's force is on i; on j it is the opposite
-            sx -= fx[m]
-            sy -= fy[m]
-    return sx, sy
-
-
-guard([observation_kernel, intruder_contact_kernel, resultant_on])  # recompile on dem_core edits
+guard([observation_kernel])  # recompile when dem_core (its callees) changes
 
 
 def observe(
@@ -162,17 +133,16 @@ def interval_observation(
     schedule_vector: np.ndarray,
 ) -> np.ndarray:
     """The ``observe_interval`` blocks (float32), in the order of the env docstring's table: the
-    intruder's contact force / F_ref (:func:`intruder_contact_kernel`), the last interval's
+    intruder's contact force / F_ref (the resultant of the contacts the next DEM step applies,
+    from grains and walls, no drive and no basal friction:
+    :func:`~dem_core.measurement.observables.intruder_contact_force`), the last interval's
     progress dx / d_int and drive work max(dW, 0) / (F_ref d_int), t / T, the previous clipped
     action and, in the schedule modes, ``schedule_vector`` (the applied u mapped to [-1, 1]).
     F_ref is the task's ``observation_force_reference`` (its F0 unless given).
 
     ``progress`` (m) and ``positive_work`` (J) are the interval's, ``elapsed_steps`` the control
     steps played, T the task's ``observation_horizon``."""
-    fx, fy = intruder_contact_kernel(
-        StateArrays.of(sim.state), BodyArrays.of(sim.system.bodies), sim.parameters(),
-        sim.is_large, sim.r_small_max,
-    )  # fmt: skip
+    fx, fy = intruder_contact_force(sim)
     F_ref, d_int = spec.observation_force_reference, spec.intruder_diameter
     head = (fx / F_ref, fy / F_ref, progress / d_int, positive_work / (F_ref * d_int),
             elapsed_steps / spec.observation_horizon)  # fmt: skip
@@ -181,5 +151,4 @@ def interval_observation(
     )
 
 
-__all__ = ["ObservationScales", "interval_observation", "intruder_contact_kernel",
-           "observation_kernel", "observe"]  # fmt: skip
+__all__ = ["ObservationScales", "interval_observation", "observation_kernel", "observe"]
