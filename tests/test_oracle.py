@@ -180,19 +180,23 @@ def test_report_names_corrections_and_pairs_by_packing() -> None:
     assert fr.paired_gains(rows, "oracle_x") == {9: pytest.approx(0.05)}
 
 
-def test_a_branch_of_the_unknown_medium_task_reproduces_its_episode(bar) -> None:
-    """The oracle's start on the unknown-medium task is the episode its env's reset(seed=k)
-    draws (medium and packing), and the bar played from it is that env's own rollout."""
-    from agents.rl.feedback_value import make_start
+@pytest.mark.parametrize("task_name", ["unknown_medium", "unknown_force"])
+def test_a_branch_of_the_unknown_medium_task_reproduces_its_episode(bar, task_name) -> None:
+    """The oracle's start on the unknown-medium and unknown-force tasks is the episode their
+    env's reset(seed=k) draws (medium, force and packing), and the bar played from it is that
+    env's own rollout."""
+    from agents.rl.feedback_value import TASKS, make_start
 
-    env = gym.make("GranularIntruderUnknownMedium-v0")
+    env_id = TASKS[task_name][0]
+    env = gym.make(env_id)
     obs, info = env.reset(seed=1)
     rewards = []
     for k in range(STEPS):
         obs, r, _, _, _ = env.step(np.array([bar.action_at_step(k, env.unwrapped.dt)],
                                             dtype=np.float32))  # fmt: skip
         rewards.append(r)
-    start, (task, max_steps) = make_start(1, "GranularIntruderUnknownMedium-v0")
+    start, (task, max_steps) = make_start(1, env_id)
     assert task.packing_fraction == info["packing_fraction"] and max_steps == 250
+    assert task.F0 == info.get("F0", task.F0) == env.unwrapped.F0
     rec = oracle_episode(start, bar, [Correction()], horizon=4, max_steps=STEPS)
     assert rec["return"] == sum(rewards)  # in order, as the oracle sums

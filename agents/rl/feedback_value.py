@@ -112,11 +112,14 @@ GROUPS = ((BAR, "oracle_h8_k5", "oracle_null_h8_k5", "fixed_swing_x0.5"),
 
 #: The tasks of this study: the env id and the bar's ``best.json`` (a search's best trial).
 #: On the unknown-medium task the bar is the schedule tuned on the mixture of media, and the
-#: medium of packing k is the one ``reset(seed=k)`` draws.
+#: medium of packing k is the one ``reset(seed=k)`` draws; on the unknown-force task the bar is
+#: the schedule tuned on the mixture of drive forces, and the force is the one that reset draws.
 TASKS = {
     "v1": (ENV_ID, BEST_JSON),
     "unknown_medium": ("GranularIntruderUnknownMedium-v0",
                        ROOT / "docs" / "unknown_medium_search" / "mixture" / "best.json"),
+    "unknown_force": ("GranularIntruderUnknownForce-v0",
+                      ROOT / "docs" / "force_search" / "mixture" / "best.json"),
 }  # fmt: skip
 
 
@@ -350,8 +353,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--policies", nargs="+", default=None, choices=list(POLICIES),
                    help="policies to play, in this order (default: all)")
     r.add_argument("--task", default="v1", choices=list(TASKS),
-                   help="v1 (bar: the leaderboard's tuned best) or unknown_medium (bar: the "
-                        "schedule tuned on the mixture of media)")  # fmt: skip
+                   help="v1 (bar: the leaderboard's tuned best), unknown_medium or "
+                        "unknown_force (bar: the schedule tuned on the mixture of media or of "
+                        "drive forces)")  # fmt: skip
     c = sub.add_parser("collect", help="the episode and probe CSVs from a run directory")
     c.add_argument("--out", required=True, help="the run's folder of episode files")
     c.add_argument("--episodes-csv", default=str(EPISODES_CSV), help="one row per episode")
