@@ -1,7 +1,7 @@
 """The bars of the unknown-medium task (agents.rl.medium_bars): the closed-loop rule's law checked
 by hand on observations, the zero-gain rule playing exactly the open-loop triangle's episodes, the
 harmonic schedule against the triangle's Fourier series, the box maps, and the leaderboard's
-search running on each bar (resumable trials)."""
+search running on each bar (resumable trials). Their unknown-force twins: test_force_bars.py."""
 
 from __future__ import annotations
 
@@ -51,6 +51,20 @@ def test_gains_out_of_the_box_are_refused_by_name():
         mb.FeedbackRule(omega=100.0, amplitude=0.3, slow_speed=0.0)
     with pytest.raises(ValueError, match="lateral_gain"):
         mb.FeedbackRule(omega=100.0, amplitude=0.3, lateral_gain=float("nan"))
+    with pytest.raises(ValueError, match="waveform"):
+        mb.FeedbackRule(omega=100.0, amplitude=0.3, waveform="square")
+
+
+def test_the_saved_medium_rules_still_load_as_triangles():
+    """The rule's waveform defaults to the triangle: the medium task's saved bests (written
+    before the rule had a sine) load as the rules they were."""
+    import json
+
+    for bar in ("feedback_rule", "feedback_gains"):
+        d = json.loads((mb.SEARCH_ROOT / bar / "best.json").read_text())["schedule"]
+        assert mb.FeedbackRule.from_dict(d).waveform == "triangle"
+        assert mb.FeedbackRule.from_dict({k: v for k, v in d.items()
+                                          if k != "waveform"}).waveform == "triangle"  # fmt: skip
 
 
 def test_the_box_map_round_trips_a_triangle_with_zero_gains():
@@ -162,7 +176,7 @@ def test_the_feedback_report_section_pairs_the_oracle_and_the_bars(tmp_path):
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
             w.writeheader()
             w.writerows(rows)
-    text = " ".join(fb._unknown_medium_section(tmp_path))
+    text = " ".join(fb._task_section(tmp_path, "unknown_medium"))
     gains = [0.05 + 0.01 * k for k in range(8, 14)]
     m, h, _ = mean_ci(gains)
     assert f"gain over the bar +{m:.3f} ± {h:.3f}" in text

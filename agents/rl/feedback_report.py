@@ -51,55 +51,111 @@ def _fmt_ci(m: float, half: float, nd: int = 3) -> str:
     return f"{m:+.{nd}f} ± {half:.{nd}f}"
 
 
-def _unknown_medium_section(docs: Path) -> list[str]:
-    """The unknown-medium task: its headroom, the oracle and the closed-loop rule, from the
-    episodes CSVs beside the report (nothing for a file that is absent)."""
-    from .medium_headroom import conditions, headroom
+#: The tasks with a section of their own, each: its bars' task (:data:`agents.rl.medium_bars.TASKS`:
+#: the robust open loop, the rows' column of the medium, the searches), the section's title and
+#: opening (with the headroom's pooled gain, pairs and per-medium gains), its episodes CSVs, and
+#: the words that name its medium. ``missing``: what the section says where a part is not
+#: measured yet (None: nothing).
+TASK_SECTIONS: dict[str, dict[str, Any]] = {
+    "unknown_medium": {
+        "title": "On the unknown-medium task",
+        "headroom_csv": "unknown_medium_headroom_episodes.csv",
+        "oracle_csv": "feedback_value_unknown_medium_episodes.csv", "tuned": "tuned_phi_",
+        "label": "phi = {:g}", "unit": "medium", "suffix": "", "in": "in the medium",
+        "same": "in the same medium",
+        "bar": "the mixture's schedule",
+        "intro": "`GranularIntruderUnknownMedium-v0` draws the packing fraction per episode "
+                 "(0.79, 0.80, 0.805) without telling the policy, so that an open loop cannot be "
+                 "tuned to the medium. Its headroom, measured before any oracle or training: a "
+                 "schedule tuned for the episode's medium (as if it were known) gains {pooled} "
+                 "over one schedule tuned on the mixture with the same search budget ({n} paired "
+                 "validation episodes; per medium: {per}). Details, every schedule in every "
+                 "medium and the searches: "
+                 "[unknown_medium_headroom.md](unknown_medium_headroom.md).",
+        "missing": None,
+    },
+    "unknown_force": {
+        "title": "On the unknown-force task",
+        "headroom_csv": "unknown_force_headroom_episodes.csv",
+        "oracle_csv": "feedback_value_unknown_force_episodes.csv", "tuned": "tuned_F0_",
+        "label": "F0 = {:g} N", "unit": "force", "suffix": " N", "in": "under the force",
+        "same": "under the same force",
+        "bar": "the schedule tuned on the mixture of forces",
+        "intro": "`GranularIntruderUnknownForce-v0` plays φ = 0.80 and draws the drive force F0 "
+                 "per episode (0.5, 0.8, 1.5 N) without telling the policy (the observed forces "
+                 "are in units of 0.8 N whatever the draw): a robot whose actuator strength varies "
+                 "from run to run. Its headroom, measured before any oracle or training: a "
+                 "schedule tuned for the episode's force (as if it were known) gains {pooled} over "
+                 "one schedule tuned on the mixture of forces with the same search budget ({n} "
+                 "paired validation episodes; per force: {per}). Details, every schedule under "
+                 "every force and the searches: "
+                 "[unknown_force_headroom.md](unknown_force_headroom.md).",
+        "missing": {
+            "oracle": "**The oracle on this task** is not measured yet (no episode of "
+                      "`oracle_r50_k3` in `docs/feedback_value_unknown_force_episodes.csv`: "
+                      "`python -m agents.rl.feedback_value run --task unknown_force`, then "
+                      "`collect`).",
+            "bars": "**The bars of `agents.rl.medium_bars`** (`harmonics`, `feedback_rule`, "
+                    "`feedback_gains`) are not measured on this task yet (`python -m "
+                    "agents.rl.medium_bars search --task unknown_force --bar ...`, then "
+                    "`evaluate`).",
+        },
+    },
+}  # fmt: skip
 
-    path = docs / "unknown_medium_headroom_episodes.csv"
+
+def _task_section(docs: Path, task: str) -> list[str]:
+    """The section of ``task`` (a key of :data:`TASK_SECTIONS`): its headroom, the oracle and
+    the bars, from the episodes CSVs beside the report (nothing without the headroom study's)."""
+    from .medium_bars import TASKS, task_values
+    from .medium_headroom import gain_over_robust
+
+    spec, bars = TASK_SECTIONS[task], TASKS[task]
+    path = docs / spec["headroom_csv"]
     if not path.exists():
         return []
     rows = read_csv(path)
-    h = {r["medium"]: r for r in headroom(rows, conditions())}
-    pooled = h["mixture (pooled)"]
-    per = "; ".join(f"{k} {_pm(v['gain'], v['half'])}" for k, v in h.items()
-                    if k != "mixture (pooled)")  # fmt: skip
-    lines = ["", "## On the unknown-medium task", "", *_wrap(
-        "`GranularIntruderUnknownMedium-v0` draws the packing fraction per episode (0.79, 0.80, "
-        "0.805) without telling the policy, so that an open loop cannot be tuned to the medium. "
-        "Its headroom, measured before any oracle or training: a schedule tuned for the "
-        "episode's medium (as if it were known) gains "
-        f"{_pm(pooled['gain'], pooled['half'])} over one schedule tuned on the mixture with "
-        f"the same search budget ({pooled['n']} paired validation episodes; per medium: "
-        f"{per}). Details, every schedule in every medium and the searches: "
-        "[unknown_medium_headroom.md](unknown_medium_headroom.md).", ""), ""]
-    lines += _unknown_medium_oracle(docs / "feedback_value_unknown_medium_episodes.csv", rows)
-    lines += _unknown_medium_rule(rows)
+    values = task_values(task)
+    gains = gain_over_robust(rows, lambda v: f"{spec['tuned']}{v:g}", values, key=bars.key,
+                             robust=bars.robust)  # fmt: skip
+    pm, ph, n = gains.pop("pooled")
+    per = "; ".join(f"{spec['label'].format(v)} {_pm(g[0], g[1])}"
+                    for v, g in zip(values, gains.values(), strict=True))  # fmt: skip
+    intro = spec["intro"].format(pooled=_pm(pm, ph), n=n, per=per)
+    lines = ["", f"## {spec['title']}", "", *_wrap(intro, ""), ""]
+    lines += _task_oracle(docs / spec["oracle_csv"], rows, task)
+    lines += _task_bars(rows, task)
     return lines
 
 
-def _unknown_medium_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]]) -> list[str]:
-    """The oracle on the unknown-medium task against the mixture's schedule (its bar)."""
+def _task_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]], task: str) -> list[str]:
+    """The oracle on ``task`` against its bar, the robust open loop (``tuned_best`` in the
+    oracle's CSV, checked against the headroom study's episodes of the same medium)."""
+    from .medium_bars import TASKS
+
+    spec, key, robust = TASK_SECTIONS[task], TASKS[task].key, TASKS[task].robust
+    missing = [*_wrap(spec["missing"]["oracle"], ""), ""] if spec["missing"] else []
     if not path.exists():
-        return []
+        return missing
     rows = read_csv(path)
     oracles = [p for p in dict.fromkeys(r["policy"] for r in rows) if p.startswith("oracle_r")]
     main = [p for p in oracles if not p.startswith("oracle_null")]
     if not main:
-        return []
+        return missing
     p = main[0]
     null = null_of(p)
     g = paired_gains(rows, p)
     gn = paired_gains(rows, null) if null != p else {}
     net = paired_gains(rows, p, null) if gn else {}
     gm, gh, n = mean_ci(list(g.values()))
-    medium = {int(r["packing"]): float(r["packing_fraction"]) for r in rows if r["policy"] == BAR}
-    counts = ", ".join(f"{sum(1 for k in g if medium.get(k) == phi)} at {phi:g}"
-                       for phi in sorted(set(medium.values())))  # fmt: skip
-    text = (f"**The oracle on this task.** `{p}` (the rule of the oracle above), with the "
-            "mixture's schedule as the bar (`tuned_best` in "
-            "`docs/feedback_value_unknown_medium_episodes.csv`), on "
-            f"{n} validation packings, each in the medium that `reset(seed=k)` draws ({counts}):"
+    # the medium each packing's episode drew (rows collected before F0 was a column: none)
+    medium = {int(r["packing"]): float(r[key]) for r in rows
+              if r["policy"] == BAR and r.get(key, "") != ""}  # fmt: skip
+    counts = ", ".join(f"{sum(1 for k in g if medium.get(k) == v)} at {v:g}{spec['suffix']}"
+                       for v in sorted(set(medium.values())))  # fmt: skip
+    text = (f"**The oracle on this task.** `{p}` (the rule of the oracle above), with "
+            f"{spec['bar']} as the bar (`tuned_best` in `docs/{path.name}`), on "
+            f"{n} validation packings, each {spec['in']} that `reset(seed=k)` draws ({counts}):"
             f" gain over the bar {_fmt_ci(gm, gh)}")  # fmt: skip
     if gn:
         nm, nh, _ = mean_ci(list(gn.values()))
@@ -111,27 +167,32 @@ def _unknown_medium_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]
             text += (". The oracle's gain is then what picking the luckiest of its "
                      "futures gives: its real corrections add nothing measurable to that")
     text += "."
-    ref = {(float(r["packing_fraction"]), int(r["packing"])): float(r["return"])
-           for r in headroom_rows if r["policy"] == "tuned_mixture"}  # fmt: skip
+    ref = {(float(r[key]), int(r["packing"])): float(r["return"])
+           for r in headroom_rows if r["policy"] == robust}  # fmt: skip
     bar = {(medium[int(r["packing"])], int(r["packing"])): float(r["return"])
-           for r in rows if r["policy"] == BAR}  # fmt: skip
+           for r in rows if r["policy"] == BAR and int(r["packing"]) in medium}  # fmt: skip
     common = [k for k in bar if k in ref]
     if common:
         dev = max(abs(bar[k] - ref[k]) for k in common)
-        text += (f" The bar's episodes equal the headroom study's `tuned_mixture` episodes in "
-                 f"the same medium to {dev:.1e} in return ({len(common)} shared).")  # fmt: skip
+        text += (f" The bar's episodes equal the headroom study's `{robust}` episodes "
+                 f"{spec['same']} to {dev:.1e} in return "
+                 f"({len(common)} shared).")  # fmt: skip
     return [*_wrap(text, ""), ""]
 
 
-def _unknown_medium_rule(rows: Sequence[Mapping[str, str]]) -> list[str]:
-    """The wider open loop and the closed-loop rule against the robust open loop."""
+def _task_bars(rows: Sequence[Mapping[str, str]], task: str) -> list[str]:
+    """The wider open loop and the closed-loop rules on ``task`` against its robust open loop
+    (the bars with rows in the headroom study's CSV)."""
+    from .medium_bars import ROOT, TASKS, task_values
     from .medium_headroom import gain_over_robust
 
+    spec, t = TASK_SECTIONS[task], TASKS[task]
+    wave = next((r.get("waveform") for r in rows if r["policy"] == t.robust), "") or "triangle"
     texts = {
         "harmonics": "**A wider open loop** (`harmonics` in `agents.rl.medium_bars`: a bias "
                      "and three harmonics of one frequency, seven parameters)",
         "feedback_rule": "**A closed-loop rule with six gains** (`feedback_rule` in "
-                         "`agents.rl.medium_bars`: the triangle wave plus a swing boost when "
+                         f"`agents.rl.medium_bars`: the {wave} wave plus a swing boost when "
                          "the intruder slows and a steer by the load imbalance of its two "
                          "flanks; its zero gains are the open loop)",
         "feedback_gains": "**The rule's three feedback gains alone** (`feedback_gains`: the "
@@ -142,14 +203,16 @@ def _unknown_medium_rule(rows: Sequence[Mapping[str, str]]) -> list[str]:
     for bar, head in texts.items():
         if not any(r["policy"] == bar for r in rows):
             continue
-        g = gain_over_robust(rows, bar)
+        g = gain_over_robust(rows, bar, task_values(task), key=t.key, robust=t.robust)
         m, h, n = g.pop("pooled")
-        per = "; ".join(f"{phi} {_fmt_ci(*v[:2])}" for phi, v in g.items())
+        per = "; ".join(f"{v}{spec['suffix']} {_fmt_ci(*x[:2])}" for v, x in g.items())
         text = (f"{head}, tuned by the same CMA-ES search on the mixture, started from the "
                 f"robust schedule: its paired gain over the robust schedule is {_fmt_ci(m, h)} "
-                f"({n} validation episodes; per medium: {per}); its parameters: "
-                f"`docs/unknown_medium_search/{bar}/best.json`.")  # fmt: skip
+                f"({n} validation episodes; per {spec['unit']}: {per}); its parameters: "
+                f"`{(t.search_root / bar).relative_to(ROOT).as_posix()}/best.json`.")  # fmt: skip
         lines += [*_wrap(text, ""), ""]
+    if not lines and spec["missing"]:
+        lines = [*_wrap(spec["missing"]["bars"], ""), ""]
     return lines
 
 
@@ -280,7 +343,8 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
                   "env steps simulated per real one)."]  # fmt: skip
     lines += ["", "## What it means", ""]
     lines += _meaning(summary, findings)
-    lines += _unknown_medium_section(Path(md).parent)
+    for task in TASK_SECTIONS:
+        lines += _task_section(Path(md).parent, task)
     steps = np.array([float(r["sim_steps"]) for r in rows])
     rate = float(np.median([float(r["wall_s"]) / float(r["sim_steps"]) for r in rows]))
     total_s = float(steps.sum()) * rate

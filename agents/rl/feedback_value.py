@@ -221,7 +221,7 @@ def run(out: str | os.PathLike[str], packings: Sequence[int] = VALIDATION,
 
 # ------------------------------------------------------------------------------ collect
 EPISODE_FIELDS = (
-    "env_id", "policy", "packing", "packing_fraction", "return", "mean_velocity",
+    "env_id", "policy", "packing", "packing_fraction", "F0", "return", "mean_velocity",
     "progress_per_energy", "net_progress", "total_positive_work", "total_charged_energy",
     "episode_time", "elapsed_steps", "outcome", "basal_rule", "horizon", "commit",
     "n_candidates", "corrections", "chosen_counts", "sim_steps", "sim_steps_per_step", "wall_s",

@@ -17,7 +17,9 @@ preset's own F0 (0.8 N) at phi = 0.80 is the unknown-medium study's ``phi_0.8`` 
 search on the same packings with the same seed and budget, so it is read from there.
 ``evaluate`` replays every tuned schedule, and the unknown-medium study's robust schedule, under
 each force on the validation packings (the test packings 100-163 are refused). ``report``
-writes the paired gain of the schedule tuned for each force over the force mixture's.
+writes the paired gain of the schedule tuned for each force over the force mixture's, and that
+of each bar of :mod:`agents.rl.medium_bars` played on this task (``--task unknown_force``: its
+search in ``OUT/<bar>/``, its rows in the episodes CSV).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from .medium_headroom import (
     TASK_F0,
     TRAIN_PACKINGS,
     VALIDATION,
+    bars_section,
     best_schedule,
     gain_over_robust,
     gains_table,
@@ -129,6 +132,7 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
         lines += _probe_section(probe)
     if rows:
         lines += _headroom_section(rows)
+        lines += bars_section(rows, Path(out), "unknown_force")  # those with rows
     lines += _searches_section(Path(out))
     text = "\n".join(lines) + "\n"
     write_text_atomic(Path(out_md), text)

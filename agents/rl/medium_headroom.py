@@ -321,7 +321,7 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
     ]
     for h in headroom(rows, phis):
         lines.append(f"| {h['medium']} | {pm(h['gain'], h['half'])} | {h['n']} |")
-    lines += _bars_section(rows, Path(search_dir))
+    lines += bars_section(rows, Path(search_dir))
     lines += _band_probe_section(Path(out_md).parent / BAND_PROBE_CSV.name)
     lines += ["", "## Every schedule in every medium", "",
               "Mean validation return ± 95% CI (mean velocity, mm/s).", "",
@@ -373,34 +373,41 @@ def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
     return text
 
 
-def _bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path) -> list[str]:
-    """The further bars (:mod:`agents.rl.medium_bars`) against the robust schedule."""
+def bars_section(rows: Sequence[Mapping[str, Any]], search_dir: Path,
+                  task: str = "unknown_medium") -> list[str]:  # fmt: skip
+    """The further bars (:mod:`agents.rl.medium_bars`) of ``task`` against its robust schedule
+    (``search_dir``: where the robust search and the bars' searches live)."""
     import json
 
-    from .medium_bars import BARS
+    from .medium_bars import BARS, TASKS, task_values
 
     present = [b for b in BARS if any(r["policy"] == b for r in rows)]
     if not present:
         return []
+    t = TASKS[task]
+    values = task_values(task)
+    unit, column, flag = (("force", "F0 = {:g} N", " --task unknown_force") if t.key == "F0"
+                          else ("medium", "φ = {:g}", ""))  # fmt: skip
+    wave = next((r.get("waveform") for r in rows if r["policy"] == t.robust), "") or "triangle"
     lines = ["", "## Bars a learner must clear", "",
              "Further families, each tuned by the same CMA-ES search on the mixture (training "
-             "packings 0-3 in every medium) with as many trials as the robust schedule's, "
-             "started from the robust schedule (`python -m agents.rl.medium_bars`): "
+             f"packings 0-3 in every {unit}) with as many trials as the robust schedule's, "
+             f"started from the robust schedule (`python -m agents.rl.medium_bars{flag}`): "
              "`harmonics`, a wider open loop (a bias and three harmonics of one frequency, seven "
-             "parameters); `feedback_rule`, a closed loop with six gains (the triangle wave with "
+             f"parameters); `feedback_rule`, a closed loop with six gains (the {wave} wave with "
              "a swing boost when the intruder's observed speed falls below a threshold and a "
              "steer by the load imbalance between its two flanks; with zero gains it is the open "
              "loop); and `feedback_gains`, the rule's three feedback gains alone on the robust "
              "schedule itself (the search's first trial, so its best is never below the start on "
              "the training packings). CMA-ES samples around its start, not at it, so the first "
              "two searches need not recover the robust schedule's training return "
-             f"({_robust_training(search_dir)}). The gain is paired per medium and packing with "
-             "`tuned_mixture`.", "",
-             "| bar | gain over `tuned_mixture`, pooled | " +
-             " | ".join(f"φ = {p:g}" for p in conditions()) + " | pairs | search |",
-             "|---|---|" + "---|" * len(conditions()) + "---|---|"]  # fmt: skip
+             f"({_robust_training(search_dir)}). The gain is paired per {unit} and packing with "
+             f"`{t.robust}`.", "",
+             f"| bar | gain over `{t.robust}`, pooled | " +
+             " | ".join(column.format(v) for v in values) + " | pairs | search |",
+             "|---|---|" + "---|" * len(values) + "---|---|"]  # fmt: skip
     for bar in present:
-        g = gain_over_robust(rows, bar)
+        g = gain_over_robust(rows, bar, values, key=t.key, robust=t.robust)
         m, h, n = g.pop("pooled")
         best = search_dir / bar / "best.json"
         found = ""
@@ -442,7 +449,7 @@ def _schedule_label(row: Mapping[str, Any]) -> str:
     if row.get("family") == "constant":
         return "constant push"
     if row.get("family") in ("feedback_rule", "feedback_gains"):
-        return (f"closed-loop rule on a triangle, ω = {float(row['omega']):.0f} rad/s, "
+        return (f"closed-loop rule on a {row['waveform']}, ω = {float(row['omega']):.0f} rad/s, "
                 f"A = {float(row['amplitude_deg']):.1f}° (+ boost), "
                 f"bias = {float(row['bias_deg']):.1f}°")  # fmt: skip
     if row.get("family") == "harmonics":
