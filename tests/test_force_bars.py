@@ -192,3 +192,9 @@ def test_the_feedback_report_section_of_the_force_task(tmp_path):
            in " ".join(text.split())
     assert "`tuned_force_mixture` episodes under the same force to 0.0e+00 in return (6 " \
            "shared)" in " ".join(text.split())
+    # rows collected before the drawn F0 was a column: the gains, without the pairing by force
+    _write(tmp_path / "feedback_value_unknown_force_episodes.csv",
+           [{k: v for k, v in r.items() if k != "F0"} for r in oracle])
+    text = " ".join(" ".join(fb._task_section(tmp_path, "unknown_force")).split())
+    assert f"gain over the bar +{m:.3f} ± {h:.3f}" in text and "run collect again" in text
+    assert "shared)" not in text

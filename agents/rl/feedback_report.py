@@ -155,8 +155,9 @@ def _task_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]], task: s
                        for v in sorted(set(medium.values())))  # fmt: skip
     text = (f"**The oracle on this task.** `{p}` (the rule of the oracle above), with "
             f"{spec['bar']} as the bar (`tuned_best` in `docs/{path.name}`), on "
-            f"{n} validation packings, each {spec['in']} that `reset(seed=k)` draws ({counts}):"
-            f" gain over the bar {_fmt_ci(gm, gh)}")  # fmt: skip
+            f"{n} validation packings, each {spec['in']} that `reset(seed=k)` draws "
+            f"({counts or 'not a column of this CSV: run collect again'}): gain over the bar "
+            f"{_fmt_ci(gm, gh)}")  # fmt: skip
     if gn:
         nm, nh, _ = mean_ci(list(gn.values()))
         em, eh, en = mean_ci(list(net.values()))
