@@ -1,7 +1,7 @@
 """The evaluation of learned controllers on GranularIntruderUnknownForce-v0 (docs/leaderboard.md,
 "GranularIntruderUnknownForce-v0: the evaluation plan").
 
-    python -m agents.rl.force_leaderboard curve --run RUN [--every 25000] [--workers N]
+    python -m agents.rl.force_leaderboard curve --run RUN [--every 50000] [--workers N]
     python -m agents.rl.force_leaderboard distill --run RUN [--checkpoint N|final]
     python -m agents.rl.force_leaderboard evaluate --entry NAME=KIND:SOURCE ... \\
         [--packings 8 ... 23] [--test] [--csv docs/leaderboard_unknown_force_episodes.csv]
@@ -421,7 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     c = sub.add_parser("curve", help="a run's validation curve and its best checkpoint")
     c.add_argument("--run", required=True, help="an `undulate train` folder")
-    c.add_argument("--every", type=integer(1), default=25_000,
+    c.add_argument("--every", type=integer(1), default=50_000,
                    help="env steps between the checkpoints played (and the last one)")
     c.add_argument("--packings", type=integer(0), nargs="+", default=list(VALIDATION),
                    help="validation packings (default 8-23)")
