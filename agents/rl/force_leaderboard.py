@@ -238,7 +238,7 @@ def _curve_key(row: Mapping[str, Any]) -> tuple[str, str, str]:
     return (str(int(row["steps"])), str(int(row["packing"])), f"{float(row['F0']):g}")
 
 
-def curve(run: str | Path, *, every: int = 25_000, packings: Sequence[int] = VALIDATION,
+def curve(run: str | Path, *, every: int = 50_000, packings: Sequence[int] = VALIDATION,
           workers: int = 0, overrides: Mapping[str, Any] | None = None,
           verbose: bool = True) -> dict[str, Any]:  # fmt: skip
     """The validation curve of a training run (module docstring); returns validation_best."""
