@@ -199,14 +199,16 @@ def test_the_schema_names_the_field_and_what_it_accepts() -> None:
 
 
 @pytest.mark.parametrize("name", ["ppo_unknown_medium", "sac_unknown_medium",
-                                  "tqc_unknown_medium"])  # fmt: skip
+                                  "tqc_unknown_medium", "ppo_unknown_force",
+                                  "tqc_unknown_force"])  # fmt: skip
 def test_the_unknown_medium_configs_load(name: str) -> None:
     from undulate_env.schedules import SEARCH_BOUNDS
 
     path = Path(__file__).resolve().parents[1] / "configs" / "ppo" / f"{name}.yaml"
     cfg = load_train_config(path)
     assert cfg["algorithm"] == name.split("_")[0] and cfg["time_feature"] is True
-    assert cfg["env_id"] == "GranularIntruderUnknownMedium-v0" and cfg["n_timesteps"] == 300_000
+    task = "Force" if name.endswith("force") else "Medium"
+    assert cfg["env_id"] == f"GranularIntruderUnknown{task}-v0" and cfg["n_timesteps"] == 300_000
     assert cfg["policy_kwargs"]["zero_init_action"] is True
     kw = cfg["env_kwargs"]
     assert kw["action_mode"] == "schedule_residual"
