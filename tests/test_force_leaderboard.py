@@ -240,3 +240,46 @@ def test_wall_times_add_resumed_segments_and_fall_back_to_mtimes(tmp_path):
         p.write_bytes(b"")
         os.utime(p, (t, t))
     assert fl.wall_times(other, [0, 10]) == ({0: 0.0, 10: 60.0}, "mtime")
+
+
+def test_the_rule_and_harmonics_entries_play_what_a_hand_rollout_plays(tmp_path) -> None:
+    """A closed-loop rule with non-zero gains and a harmonics schedule, as board entries, return
+    what stepping the registered task by hand with the same actions returns (the rule reads each
+    step's observation)."""
+    import gymnasium as gym
+
+    from agents.rl.medium_bars import FeedbackRule, HarmonicSchedule
+    from undulate_env.schedules import HALF_PI
+
+    rule = FeedbackRule(omega=BASE["omega"], amplitude=BASE["amplitude"], bias=BASE["bias"],
+                        swing_boost=0.3, slow_speed=0.05, lateral_gain=0.2, waveform="sine")
+    harm = HarmonicSchedule(omega=300.0, bias=0.05, a1=0.4, a2=0.1, a3=0.05)
+    paths = {}
+    for name, policy in (("rule", rule), ("harm", harm)):
+        paths[name] = tmp_path / f"{name}.json"
+        paths[name].write_text(json.dumps({"schedule": policy.as_dict()}))
+    entries = [fe.parse_entry(f"rule=feedback_rule:{paths['rule']}"),
+               fe.parse_entry(f"harm=harmonics:{paths['harm']}")]
+    csv = tmp_path / "board.csv"
+    assert fl.evaluate(entries, [8], csv=csv, overrides=FAST, verbose=False) == 6
+    rows = {(r["policy"], float(r["F0"])): float(r["return"]) for r in read_rows(csv)}
+    assert {r["family"] for r in read_rows(csv)} == {"closed_loop_rule", "open_loop"}
+    for force in fe.FORCES:
+        kw = {k: v for k, v in FAST.items() if k != "observation_horizon"}  # no interval block
+        env = gym.make(fe.ENV_ID, n_packings=fe.N_PACKINGS, **kw)
+        task = env.unwrapped.task
+        for name in ("rule", "harm"):
+            obs, _ = env.reset(seed=8, options={"F0": force})
+            total = 0.0
+            for k in range(STEPS):
+                if name == "rule":
+                    offset = 0 if task.exclude_current_positions_from_observation else 1
+                    th = rule.angles(k, obs, task.control_interval, task.velocity_scale, offset)
+                    action = (th / HALF_PI).astype(np.float32)
+                else:
+                    action = np.array([harm.action_at_step(k, task.control_interval)],
+                                      dtype=np.float32)  # fmt: skip
+                obs, r, *_ = env.step(action)
+                total += r
+            assert rows[(name, force)] == total, (name, force)
+        env.close()

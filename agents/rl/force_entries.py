@@ -28,20 +28,15 @@ The kinds:
   which plays the residual's base schedule (only the run's ``config.yaml`` is read);
 * ``distilled:RUN...`` (``control``): the open-loop distillation ``RUN/distillation.json``
   (:func:`agents.rl.force_leaderboard.distill`): the action of step k is the table's row of the
-  phase bin of step k (:func:`phase_bin`), in the model's action mode.
+  phase bin of step k (:func:`phase_bin`), in the model's action mode;
+* ``feedback_rule:BEST.json`` (``closed_loop_rule``): a rule of :mod:`agents.rl.medium_bars`
+  (``feedback_rule`` or ``feedback_gains``, the ``schedule`` of its search's ``best.json``), the
+  angle of step k from that step's observation;
+* ``harmonics:BEST.json`` (``open_loop``): the wider open loop of :mod:`agents.rl.medium_bars`
+  (a bias and three harmonics).
 
 One more kind is a few lines: a function of ``(spec, overrides)`` returning its players, under
-``@entry_kind(name, family)``, e.g. for a rule of :mod:`agents.rl.medium_bars`::
-
-    @entry_kind("feedback_rule", "closed_loop_rule")
-    def _rule(spec, overrides):
-        rule = FeedbackRule.from_dict(json.loads(Path(spec.source).read_text())["schedule"])
-        def act(task, k, obs):
-            th = rule.angles(k, obs[None], task.control_interval, task.velocity_scale)[0]
-            return np.array([th / HALF_PI])
-        return [Player({"action_mode": "angle"}, lambda packing, force: act,
-                       identity=json.dumps(rule.as_dict(), sort_keys=True), source=spec.source,
-                       schedules=rule)]
+``@entry_kind(name, family)`` (see ``_rule_entry``).
 """
 
 from __future__ import annotations
@@ -327,6 +322,42 @@ def _clairvoyant_entry(spec: EntrySpec, overrides) -> list[Player]:
     return [Player({"action_mode": "angle"}, lambda packing, force: actors[float(force)],
                    identity=f"clairvoyant {ident}", source=spec.source,
                    schedules=scheds)]  # fmt: skip
+
+
+@entry_kind("feedback_rule", "closed_loop_rule")
+def _rule_entry(spec: EntrySpec, overrides) -> list[Player]:
+    """A closed-loop rule of :mod:`agents.rl.medium_bars` (``feedback_rule`` or
+    ``feedback_gains``): the ``schedule`` of its search's ``best.json``, read from each step's
+    observation of the ``"angle"`` mode, as its search played it."""
+    from undulate_env.schedules import HALF_PI
+
+    from .medium_bars import FeedbackRule
+
+    rule = FeedbackRule.from_dict(json.loads(Path(spec.source).read_text())["schedule"])
+
+    def act(task, k: int, obs: np.ndarray) -> np.ndarray:
+        offset = 0 if task.exclude_current_positions_from_observation else 1
+        th = rule.angles(k, obs, task.control_interval, task.velocity_scale, offset)
+        return (th / HALF_PI).astype(np.float32)  # the rule's search played float32 actions
+
+    return [Player({"action_mode": "angle"}, lambda packing, force: act,
+                   identity=f"feedback_rule {canonical(rule.as_dict())}", source=spec.source,
+                   schedules=rule)]  # fmt: skip
+
+
+@entry_kind("harmonics", "open_loop")
+def _harmonics_entry(spec: EntrySpec, overrides) -> list[Player]:
+    """The wider open loop of :mod:`agents.rl.medium_bars`: a bias and three harmonics, the
+    ``schedule`` of its search's ``best.json``."""
+    from .medium_bars import HarmonicSchedule
+
+    sched = HarmonicSchedule.from_dict(json.loads(Path(spec.source).read_text())["schedule"])
+
+    def act(task, k: int, obs: np.ndarray) -> np.ndarray:
+        return np.array([sched.action_at_step(k, task.control_interval)], dtype=np.float32)
+
+    return [Player({"action_mode": "angle"}, lambda packing, force: act,
+                   identity=f"harmonics {canonical(sched.as_dict())}", source=spec.source)]
 
 
 # ------------------------------------------------------------------------------ models
