@@ -1,6 +1,7 @@
 """``docs/feedback_value.md``: the oracle's paired gain over the bar, its controls and cost, and
 the dither probe's information test (:mod:`agents.rl.feedback_stats`), from the CSVs of
-:mod:`agents.rl.feedback_value`.
+:mod:`agents.rl.feedback_value`; the sections on the tasks with a hidden medium or force come
+from :mod:`agents.rl.feedback_tasks`.
 """
 
 from __future__ import annotations
@@ -51,170 +52,11 @@ def _fmt_ci(m: float, half: float, nd: int = 3) -> str:
     return f"{m:+.{nd}f} ± {half:.{nd}f}"
 
 
-#: The tasks with a section of their own, each: its bars' task (:data:`agents.rl.medium_bars.TASKS`:
-#: the robust open loop, the rows' column of the medium, the searches), the section's title and
-#: opening (with the headroom's pooled gain, pairs and per-medium gains), its episodes CSVs, and
-#: the words that name its medium. ``missing``: what the section says where a part is not
-#: measured yet (None: nothing).
-TASK_SECTIONS: dict[str, dict[str, Any]] = {
-    "unknown_medium": {
-        "title": "On the unknown-medium task",
-        "headroom_csv": "unknown_medium_headroom_episodes.csv",
-        "oracle_csv": "feedback_value_unknown_medium_episodes.csv", "tuned": "tuned_phi_",
-        "label": "phi = {:g}", "unit": "medium", "suffix": "", "in": "in the medium",
-        "same": "in the same medium",
-        "bar": "the mixture's schedule",
-        "intro": "`GranularIntruderUnknownMedium-v0` draws the packing fraction per episode "
-                 "(0.79, 0.80, 0.805) without telling the policy, so that an open loop cannot be "
-                 "tuned to the medium. Its headroom, measured before any oracle or training: a "
-                 "schedule tuned for the episode's medium (as if it were known) gains {pooled} "
-                 "over one schedule tuned on the mixture with the same search budget ({n} paired "
-                 "validation episodes; per medium: {per}). Details, every schedule in every "
-                 "medium and the searches: "
-                 "[unknown_medium_headroom.md](unknown_medium_headroom.md).",
-        "missing": None,
-    },
-    "unknown_force": {
-        "title": "On the unknown-force task",
-        "headroom_csv": "unknown_force_headroom_episodes.csv",
-        "oracle_csv": "feedback_value_unknown_force_episodes.csv", "tuned": "tuned_F0_",
-        "label": "F0 = {:g} N", "unit": "force", "suffix": " N", "in": "under the force",
-        "same": "under the same force",
-        "bar": "the schedule tuned on the mixture of forces",
-        "intro": "`GranularIntruderUnknownForce-v0` plays φ = 0.80 and draws the drive force F0 "
-                 "per episode (0.5, 0.8, 1.5 N) without telling the policy (the observed forces "
-                 "are in units of 0.8 N whatever the draw): a robot whose actuator strength varies "
-                 "from run to run. Its headroom, measured before any oracle or training: a "
-                 "schedule tuned for the episode's force (as if it were known) gains {pooled} over "
-                 "one schedule tuned on the mixture of forces with the same search budget ({n} "
-                 "paired validation episodes; per force: {per}). Details, every schedule under "
-                 "every force and the searches: "
-                 "[unknown_force_headroom.md](unknown_force_headroom.md).",
-        "missing": {
-            "oracle": "**The oracle on this task** is not measured yet (no episode of "
-                      "`oracle_r50_k3` in `docs/feedback_value_unknown_force_episodes.csv`: "
-                      "`python -m agents.rl.feedback_value run --task unknown_force`, then "
-                      "`collect`).",
-            "bars": "**The bars of `agents.rl.medium_bars`** (`harmonics`, `feedback_rule`, "
-                    "`feedback_gains`) are not measured on this task yet (`python -m "
-                    "agents.rl.medium_bars search --task unknown_force --bar ...`, then "
-                    "`evaluate`).",
-        },
-    },
-}  # fmt: skip
-
-
 def _task_section(docs: Path, task: str) -> list[str]:
-    """The section of ``task`` (a key of :data:`TASK_SECTIONS`): its headroom, the oracle and
-    the bars, from the episodes CSVs beside the report (nothing without the headroom study's)."""
-    from .medium_bars import TASKS, task_values
-    from .medium_headroom import gain_over_robust
+    """The section of ``task`` (:func:`agents.rl.feedback_tasks.task_section`)."""
+    from .feedback_tasks import task_section
 
-    spec, bars = TASK_SECTIONS[task], TASKS[task]
-    path = docs / spec["headroom_csv"]
-    if not path.exists():
-        return []
-    rows = read_csv(path)
-    values = task_values(task)
-    gains = gain_over_robust(rows, lambda v: f"{spec['tuned']}{v:g}", values, key=bars.key,
-                             robust=bars.robust)  # fmt: skip
-    pm, ph, n = gains.pop("pooled")
-    per = "; ".join(f"{spec['label'].format(v)} {_pm(g[0], g[1])}"
-                    for v, g in zip(values, gains.values(), strict=True))  # fmt: skip
-    intro = spec["intro"].format(pooled=_pm(pm, ph), n=n, per=per)
-    lines = ["", f"## {spec['title']}", "", *_wrap(intro, ""), ""]
-    lines += _task_oracle(docs / spec["oracle_csv"], rows, task)
-    lines += _task_bars(rows, task)
-    return lines
-
-
-def _task_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]], task: str) -> list[str]:
-    """The oracle on ``task`` against its bar, the robust open loop (``tuned_best`` in the
-    oracle's CSV, checked against the headroom study's episodes of the same medium)."""
-    from .medium_bars import TASKS
-
-    spec, key, robust = TASK_SECTIONS[task], TASKS[task].key, TASKS[task].robust
-    missing = [*_wrap(spec["missing"]["oracle"], ""), ""] if spec["missing"] else []
-    if not path.exists():
-        return missing
-    rows = read_csv(path)
-    oracles = [p for p in dict.fromkeys(r["policy"] for r in rows) if p.startswith("oracle_r")]
-    main = [p for p in oracles if not p.startswith("oracle_null")]
-    if not main:
-        return missing
-    p = main[0]
-    null = null_of(p)
-    g = paired_gains(rows, p)
-    gn = paired_gains(rows, null) if null != p else {}
-    net = paired_gains(rows, p, null) if gn else {}
-    gm, gh, n = mean_ci(list(g.values()))
-    # the medium each packing's episode drew (rows collected before F0 was a column: none)
-    medium = {int(r["packing"]): float(r[key]) for r in rows
-              if r["policy"] == BAR and r.get(key, "") != ""}  # fmt: skip
-    counts = ", ".join(f"{sum(1 for k in g if medium.get(k) == v)} at {v:g}{spec['suffix']}"
-                       for v in sorted(set(medium.values())))  # fmt: skip
-    text = (f"**The oracle on this task.** `{p}` (the rule of the oracle above), with "
-            f"{spec['bar']} as the bar (`tuned_best` in `docs/{path.name}`), on "
-            f"{n} validation packings, each {spec['in']} that `reset(seed=k)` draws "
-            f"({counts or 'not a column of this CSV: run collect again'}): gain over the bar "
-            f"{_fmt_ci(gm, gh)}")  # fmt: skip
-    if gn:
-        nm, nh, _ = mean_ci(list(gn.values()))
-        em, eh, en = mean_ci(list(net.values()))
-        text += (f"; its null control `{null}` (the same rollouts among physically identical "
-                 f"candidates) {_fmt_ci(nm, nh)}; the oracle net of its null "
-                 f"{_fmt_ci(em, eh)} ({en} pairs)")  # fmt: skip
-        if math.isfinite(eh) and em - eh <= 0.0 <= em + eh:
-            text += (". The oracle's gain is then what picking the luckiest of its "
-                     "futures gives: its real corrections add nothing measurable to that")
-    text += "."
-    ref = {(float(r[key]), int(r["packing"])): float(r["return"])
-           for r in headroom_rows if r["policy"] == robust}  # fmt: skip
-    bar = {(medium[int(r["packing"])], int(r["packing"])): float(r["return"])
-           for r in rows if r["policy"] == BAR and int(r["packing"]) in medium}  # fmt: skip
-    common = [k for k in bar if k in ref]
-    if common:
-        dev = max(abs(bar[k] - ref[k]) for k in common)
-        text += (f" The bar's episodes equal the headroom study's `{robust}` episodes "
-                 f"{spec['same']} to {dev:.1e} in return "
-                 f"({len(common)} shared).")  # fmt: skip
-    return [*_wrap(text, ""), ""]
-
-
-def _task_bars(rows: Sequence[Mapping[str, str]], task: str) -> list[str]:
-    """The wider open loop and the closed-loop rules on ``task`` against its robust open loop
-    (the bars with rows in the headroom study's CSV)."""
-    from .medium_bars import ROOT, TASKS, task_values
-    from .medium_headroom import gain_over_robust
-
-    spec, t = TASK_SECTIONS[task], TASKS[task]
-    wave = next((r.get("waveform") for r in rows if r["policy"] == t.robust), "") or "triangle"
-    texts = {
-        "harmonics": "**A wider open loop** (`harmonics` in `agents.rl.medium_bars`: a bias "
-                     "and three harmonics of one frequency, seven parameters)",
-        "feedback_rule": "**A closed-loop rule with six gains** (`feedback_rule` in "
-                         f"`agents.rl.medium_bars`: the {wave} wave plus a swing boost when "
-                         "the intruder slows and a steer by the load imbalance of its two "
-                         "flanks; its zero gains are the open loop)",
-        "feedback_gains": "**The rule's three feedback gains alone** (`feedback_gains`: the "
-                          "swing boost and the flank steer on the robust schedule itself, "
-                          "which is the search's first trial)",
-    }
-    lines: list[str] = []
-    for bar, head in texts.items():
-        if not any(r["policy"] == bar for r in rows):
-            continue
-        g = gain_over_robust(rows, bar, task_values(task), key=t.key, robust=t.robust)
-        m, h, n = g.pop("pooled")
-        per = "; ".join(f"{v}{spec['suffix']} {_fmt_ci(*x[:2])}" for v, x in g.items())
-        text = (f"{head}, tuned by the same CMA-ES search on the mixture, started from the "
-                f"robust schedule: its paired gain over the robust schedule is {_fmt_ci(m, h)} "
-                f"({n} validation episodes; per {spec['unit']}: {per}); its parameters: "
-                f"`{(t.search_root / bar).relative_to(ROOT).as_posix()}/best.json`.")  # fmt: skip
-        lines += [*_wrap(text, ""), ""]
-    if not lines and spec["missing"]:
-        lines = [*_wrap(spec["missing"]["bars"], ""), ""]
-    return lines
+    return task_section(docs, task)
 
 
 def _pm(m: float, h: float) -> str:
@@ -225,6 +67,8 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
                  md: str | os.PathLike[str],
                  decisions_csv: str | os.PathLike[str] | None = None) -> str:  # fmt: skip
     """Write the report; returns its text."""
+    from .feedback_tasks import TASK_SECTIONS, task_costs
+
     rows = read_csv(episodes_csv)
     probes = read_csv(probes_csv) if Path(probes_csv).exists() else []
     decisions = read_csv(decisions_csv) if decisions_csv and Path(decisions_csv).exists() else []
@@ -334,14 +178,7 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
                                findings)  # fmt: skip
     lines += ["", "## The information test: small dithers", ""]
     lines += _information_section(probes, findings)
-    both = [int(r["packing"]) for r in probe_eps if int(r["packing"]) in bar]
-    if both:
-        dev = max(abs(float(r["return"]) - float(bar[int(r["packing"])]["return"]))
-                  for r in probe_eps if int(r["packing"]) in bar)  # fmt: skip
-        lines += ["", f"The probed episodes are the bar's own: their returns differ from "
-                  f"`{BAR}`'s by at most {dev:.1e} on the {len(both)} packings of both "
-                  f"(cost: {np.mean([float(r['sim_steps_per_step']) for r in probe_eps]):.1f} "
-                  "env steps simulated per real one)."]  # fmt: skip
+    lines += probe_check(rows)
     lines += ["", "## What it means", ""]
     lines += _meaning(summary, findings)
     for task in TASK_SECTIONS:
@@ -369,8 +206,10 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         "after 5 and 10 intervals); one row per oracle decision: "
         "`docs/feedback_value_decisions.csv` (the observation, the phase, every candidate's "
         "running ratio at the horizon's end, the one kept).",
-        "",
     ]  # fmt: skip
+    for task in TASK_SECTIONS:
+        lines += task_costs(Path(md).parent, task)
+    lines += [""]
     text = "\n".join(lines)
     write_text_atomic(md, text)
     return text
@@ -461,12 +300,30 @@ def null_of(policy: str) -> str:
     return "oracle_null_r50_k3" if "_r50" in policy else "oracle_null_h8_k5"
 
 
-def _information_section(probes: Sequence[Mapping[str, str]],
-                         findings: dict[str, Any]) -> list[str]:  # fmt: skip
+def probe_check(rows: Sequence[Mapping[str, str]]) -> list[str]:
+    """That the dither probe's episodes (in the episodes ``rows``) are the bar's own, and its
+    cost (nothing without the probe's episodes)."""
+    bar = {int(r["packing"]): r for r in rows if r["policy"] == BAR}
+    probe_eps = [r for r in rows if r["policy"] == "dither_probe"]
+    both = [int(r["packing"]) for r in probe_eps if int(r["packing"]) in bar]
+    if not both:
+        return []
+    dev = max(abs(float(r["return"]) - float(bar[int(r["packing"])]["return"]))
+              for r in probe_eps if int(r["packing"]) in bar)  # fmt: skip
+    return ["", f"The probed episodes are the bar's own: their returns differ from "
+            f"`{BAR}`'s by at most {dev:.1e} on the {len(both)} packings of both "
+            f"(cost: {np.mean([float(r['sim_steps_per_step']) for r in probe_eps]):.1f} "
+            "env steps simulated per real one)."]  # fmt: skip
+
+
+def _information_section(probes: Sequence[Mapping[str, str]], findings: dict[str, Any],
+                         intro: Sequence[str] | None = None) -> list[str]:  # fmt: skip
+    """The dither probe's table and what the observation adds; ``intro``: the lines before the
+    table (None: the method, in full)."""
     if not probes:
         return ["(no probe rows yet)"]
     n_pack = len({r["packing"] for r in probes})
-    out = [
+    method = [
         "`agents.rl.oracle.dither_episode` plays the bar and every 10 control intervals branches",
         "two antithetic pairs of small corrections: bias ± 5° and swing x (1 ± 0.15), each held",
         "for 10 intervals (about 1.2 periods of the bar). Per probe and direction the outcome is",
@@ -481,6 +338,9 @@ def _information_section(probes: Sequence[Mapping[str, str]],
         "mean y-scaled gain of taking the predicted sign of the dither over choosing it at",
         "random; the clairvoyant pick of the better of +, - and the bar gains the last column's",
         "figure against the same coin.",
+    ]  # fmt: skip
+    out = [
+        *(method if intro is None else intro),
         "",
         "| direction | horizon | probes | model | out-of-sample R² | correlation | signs right "
         "| gain vs coin | clairvoyant vs coin |",
@@ -506,19 +366,23 @@ def _information_section(probes: Sequence[Mapping[str, str]],
                 )  # fmt: skip
             lo, hi = res["r2_added_ci"]
             findings.setdefault("dither_added", []).append((dither, h, res["r2_added"], lo, hi))
+            findings.setdefault("dither", []).append((dither, h, res, a))
             added.append(f"* {dither}, horizon {h}: the observation adds {res['r2_added']:+.3f} "
                          f"[{lo:+.3f}, {hi:+.3f}] to the open-loop features' out-of-sample R².")
     return [*out, "", "What the observation adds beyond the open-loop features:", "", *added]
 
 
 def _decision_section(decisions: Sequence[Mapping[str, str]], oracles: Sequence[str],
-                      findings: dict[str, Any]) -> list[str]:  # fmt: skip
+                      findings: dict[str, Any],
+                      intro: Sequence[str] | None = None) -> list[str]:  # fmt: skip
+    """Could a policy have made the oracle's choices: the table of picks and the candidates'
+    R²; ``intro``: the lines before the table (None: the method, in full)."""
     names = [p for p in oracles if any(r["policy"] == p for r in decisions)]
     names = [p for p in names if "null" not in p
              and len({r["packing"] for r in decisions if r["policy"] == p}) >= 3]
     if not names:
         return ["(no oracle with decisions on three packings yet)"]
-    out = [
+    method = [
         "At each of its decisions the oracle has simulated every candidate from the same state:",
         "per decision and candidate, its gain over the bar after the horizon,",
         "y = (R_j - R_bar) E / (F0 d_int), with E the charged energy by then (estimated as the",
@@ -530,6 +394,9 @@ def _decision_section(decisions: Sequence[Mapping[str, str]], oracles: Sequence[
         "ridge regressions of each candidate's gain on the open-loop features (the phase, two",
         "harmonics, and the time) or on these plus the env's 15 observations, fitted leaving",
         "the packing out. 95% percentile bootstrap over packings.",
+    ]  # fmt: skip
+    out = [
+        *(method if intro is None else intro),
         "",
         "| oracle | decisions | clairvoyant | best fixed candidate | predicted, open loop "
         "| predicted, observation + open loop | observation's addition |",

@@ -15,6 +15,10 @@ packing out. The open-loop features (the schedule's phase and the time) are a co
 predict, an open-loop schedule can use too; feedback is worth what the observation adds to them.
 Intervals are percentile bootstraps over packings (the unit of replication) of the
 out-of-sample predictions.
+
+On a task whose drive force F0 is drawn per episode and hidden, the force test asks whether the
+observation at a branch point carries it: a nearest-centroid classifier of the drawn F0,
+cross-validated leaving one packing out, per group of observation columns.
 """
 
 from __future__ import annotations
@@ -130,7 +134,19 @@ def information_test(
     if gain_plus is not None and gain_minus is not None:
         best = np.maximum(np.maximum(gain_plus, gain_minus), 0.0)
         out["clairvoyant_vs_coin"] = float(np.mean(best - 0.5 * (gain_plus + gain_minus)))
+        # what the observation adds to the choice of direction: the gain of taking the sign
+        # predicted with it over the one predicted from the open-loop features alone
+        d = np.where(a > 0, gain_plus, gain_minus) - np.where(b > 0, gain_plus, gain_minus)
+        out["gain_added"] = float(d.mean())
+        out["gain_added_ci"] = bootstrap_by_group(groups, lambda i: float(d[i].mean()))
     return out
+
+
+def cv_r2(x: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """The out-of-sample R^2 of a ridge regression of ``y`` on ``x`` (leaving one packing out)
+    and its bootstrap interval over packings."""
+    pr = cv_predictions(x, y, groups)
+    return r2(y, pr), bootstrap_by_group(groups, lambda i: r2(y[i], pr[i]))
 
 
 def probe_arrays(rows: Sequence[Mapping[str, str]], dither: str,
@@ -149,6 +165,7 @@ def probe_arrays(rows: Sequence[Mapping[str, str]], dither: str,
         "gain_plus": (plus - base) * scale,
         "gain_minus": (minus - base) * scale,
         "groups": np.array([int(r["packing"]) for r in keep]),
+        "F0": f("F0"),
     }
 
 
@@ -206,5 +223,66 @@ def pick_test(y: np.ndarray, features: Mapping[str, np.ndarray],
     return out
 
 
-__all__ = ["bootstrap_by_group", "cv_predictions", "decision_arrays", "information_test",
-           "open_loop_features", "pick_test", "probe_arrays", "r2", "ridge_fit"]  # fmt: skip
+# ------------------------------------------------------------------------------ the hidden force
+#: What the force test reads the drawn F0 from: groups of the observation's columns
+#: (:data:`OBS_NAMES`).
+FORCE_FEATURES = {
+    "all 15": tuple(range(N_OBS)),
+    "v_x": (1,),
+    "v_x, v_y": (1, 2),
+    "the 8 force sectors": tuple(range(7, 15)),
+    "φ_loc, Z": (5, 6),
+}
+
+
+def nearest_centroid_cv(x: np.ndarray, labels: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """Out-of-sample class predictions, leaving one group (packing) out at a time: the nearest
+    class centroid (Euclidean) in the features standardised on the training fold (a column
+    constant there counts for nothing)."""
+    out = np.empty(len(labels), dtype=labels.dtype)
+    for g in np.unique(groups):
+        test = groups == g
+        xt, lt = x[~test], labels[~test]
+        mu, sd = xt.mean(axis=0), xt.std(axis=0)
+        sd = np.where(sd > 0, sd, np.inf)
+        classes = np.unique(lt)
+        cent = np.array([((xt[lt == c] - mu) / sd).mean(axis=0) for c in classes])
+        d = ((((x[test] - mu) / sd)[:, None, :] - cent[None]) ** 2).sum(axis=-1)
+        out[test] = classes[np.argmin(d, axis=1)]
+    return out
+
+
+def force_test(
+    obs: np.ndarray, force: np.ndarray, groups: np.ndarray,
+    feature_sets: Mapping[str, Sequence[int]] = FORCE_FEATURES,
+) -> dict[str, Any]:  # fmt: skip
+    """Does the observation carry the hidden force? Per set of observation columns, the share
+    of branch points whose drawn ``force`` a nearest-centroid classifier names right out of
+    sample (:func:`nearest_centroid_cv`), with a bootstrap interval over packings, against the
+    rate of always naming the most common force."""
+    values, counts = np.unique(force, return_counts=True)
+    out: dict[str, Any] = {"n": int(len(force)), "n_groups": int(len(np.unique(groups))),
+                           "majority": (float(values[np.argmax(counts)]),
+                                        float(counts.max() / len(force))),
+                           "sets": {}}  # fmt: skip
+    for name, cols in feature_sets.items():
+        right = (nearest_centroid_cv(obs[:, list(cols)], force, groups) == force).astype(float)
+        out["sets"][name] = {"acc": float(right.mean()),
+                             "acc_ci": bootstrap_by_group(groups,
+                                                          lambda i, r=right: float(r[i].mean()))}
+    return out
+
+
+def force_arrays(rows: Sequence[Mapping[str, str]], step: int) -> dict[str, np.ndarray]:
+    """The force test's arrays from the probe rows at one branch point (``step`` intervals into
+    the episode): the observation, the episode's drawn F0, the packings."""
+    keep = [r for r in rows if int(r["step"]) == int(step)]
+    f = lambda k: np.array([float(r[k]) for r in keep])  # noqa: E731
+    return {"obs": np.column_stack([f(f"obs_{i}") for i in range(N_OBS)]) if keep else
+            np.zeros((0, N_OBS)), "F0": f("F0"),
+            "groups": np.array([int(r["packing"]) for r in keep])}  # fmt: skip
+
+
+__all__ = ["bootstrap_by_group", "cv_predictions", "cv_r2", "decision_arrays", "force_arrays",
+           "force_test", "information_test", "nearest_centroid_cv", "open_loop_features",
+           "pick_test", "probe_arrays", "r2", "ridge_fit"]  # fmt: skip
