@@ -6,6 +6,7 @@ with the paper."""
 from __future__ import annotations
 
 import csv
+import re
 import shutil
 from pathlib import Path
 
@@ -149,3 +150,32 @@ def test_the_long_hold_windows_say_when_a_held_packing_broke_out() -> None:
     # the committed windows are read from their run files
     got = LW.long_hold_windows(ROOT / "docs")
     assert got and all(w["time_cap"] >= 10.0 for w in got)
+
+
+def test_the_stop_windows_at_0807_are_read_from_their_run_files(tmp_path: Path) -> None:
+    got = LW.long_stop_runs(ROOT / "docs")
+    assert [LW.drive_label(w) for w in got] == ["omega 10", "constant force"]
+    for w, creep, load in zip(got, (1.30e-3, 2.01e-3), (-0.32, -0.51), strict=True):
+        assert w["time"] == 10.0 and w["held_fraction"] == 1.0 and w["F0"] == 0.8
+        assert w["first_breakout_time"] != w["first_breakout_time"]  # nan: no breakout
+        assert w["max_speed"] == pytest.approx(4.52e-4, rel=1e-2)  # F0 dt / m
+        assert w["delta_x"] == pytest.approx(creep, abs=5e-6)
+        assert w["load_x_last_second"] == pytest.approx(load, abs=5e-3)
+    assert "held (by construction)" in LW.long_stop_runs_creep_text(got, F_leave=0.88)
+    assert LW.long_stop_runs(tmp_path) == [] and LW.long_stop_window(tmp_path) is None  # absent
+    # the phrases: one for held windows of one length; a breakout is named, with no construction
+    held = LW.long_stop_runs_held_text(got)
+    assert held.startswith("omega 10 and constant force, 10 s each from rest: held at 100%")
+    broke = [dict(got[0], held_fraction=0.9, first_breakout_time=2.5), got[1]]
+    assert "omega 10, 10 s from rest: held at 90% of steps, first breakout at 2.5 s" in (
+        LW.long_stop_runs_held_text(broke))
+    text = LW.long_stop_runs_creep_text(broke, F_leave=0.88)
+    assert "omega 10: 1.3 mm in 10 s, first breakout at 2.5 s;" in text
+    assert "needs m v'/dt" not in text
+    assert "by construction" not in LW.long_stop_runs_creep_text(got, F_leave=0.5)
+    # and the verdict's `stop` column says so in F4 and F5
+    head, _, *rows = V.committed_table(DOCS / "reproduction.md").splitlines()
+    col = [c.strip() for c in head.split(" | ")].index("`stop`")
+    stop = {r.split(" | ")[0]: re.split(r"(?<!\\) \| ", r)[col] for r in rows}
+    assert "constant force: 2.0 mm in 10 s, held (by construction)" in stop["| F5"]
+    assert "omega 10 and constant force, 10 s each from rest" in stop["| F4"]

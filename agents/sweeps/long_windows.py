@@ -1,5 +1,7 @@
 """The long windows of docs/long_runs.md as the verdict reads them: the newest kept checkpoint of
-the 40 s ``stop`` window and the run files of the 10 s ``coulomb_before_drive`` windows."""
+the 40 s ``stop`` window, the run files of the other ``stop`` windows at phi = 0.807 (omega = 10,
+a constant force) and those of the 10 s ``coulomb_before_drive`` windows. Absent files are
+skipped."""
 
 from __future__ import annotations
 
@@ -13,6 +15,8 @@ import numpy as np
 
 #: The 40 s `stop` window at phi = 0.807: its kept checkpoints.
 LONG_STOP = Path("long_runs") / "stop_0807"
+#: The other `stop` windows at phi = 0.807 (another omega or policy): one run file per folder.
+LONG_STOP_RUNS = "long_runs/stop_0807_*/run.h5"
 #: The long `coulomb_before_drive` windows: one run file per folder.
 LONG_HOLD = "long_runs/cbd_*/run.h5"
 
@@ -30,12 +34,45 @@ def long_stop_window(docs: str | Path) -> dict[str, float] | None:
         log = f["run/driven_log"][()]  # steps, held steps, first step above v' (0: none), max speed
         t, x, fcx = (f[f"run/intruder/{k}"][()] for k in ("time", "x", "fcx"))
         reached = float(f.attrs["time"])
-    last = t > reached - 1.0
-    return {
-        "time": reached, "held_fraction": float(log[1] / log[0]), "first_above": float(log[2]),
-        "max_speed": float(log[3]), "delta_x": float(x[-1] - x[0]),
-        "load_x_last_second": float(np.mean(fcx[last])),
-    }  # fmt: skip
+    return {"held_fraction": float(log[1] / log[0]), "first_above": float(log[2]),
+            **_motion(reached, float(log[3]), t, x, fcx)}  # fmt: skip
+
+
+def _motion(reached: float, max_speed: float, t, x, fcx) -> dict[str, float]:
+    """What every `stop` window reports from its intruder series: physical time reached, largest
+    speed per step, x-progress, and the mean load along x over the last second."""
+    return {"time": reached, "max_speed": max_speed, "delta_x": float(x[-1] - x[0]),
+            "load_x_last_second": float(np.mean(fcx[t > reached - 1.0]))}  # fmt: skip
+
+
+def long_stop_runs(docs: str | Path) -> list[dict[str, Any]]:
+    """The other `stop` windows at phi = 0.807 (docs/long_runs.md), one dict per run file: omega,
+    policy, first breakout time (nan: none) and the fields of :func:`long_stop_window`, the held
+    fraction from the run's ``unheld_fraction``. Sorted constant force last, then by omega down."""
+    from .run import load_run
+
+    out = []
+    for path in sorted(glob.glob(str(Path(docs) / LONG_STOP_RUNS))):
+        run = load_run(path)
+        a, m, i = run["attrs"], run["metrics"], run["intruder"]
+        if a.get("basal_rule") != "stop" or a.get("intruder_basal_rule") not in (None, "stop"):
+            continue
+        out.append({"omega": float(a["omega"]), "policy": str(a["policy"]),
+                    "F0": float(a["F0"]), "packing_fraction": float(a["packing_fraction"]),
+                    "held_fraction": 1.0 - float(m["unheld_fraction"]),
+                    "first_breakout_time": float(m["first_breakout_time"]),
+                    **_motion(float(a["physical_time"]), float(m["max_speed_per_step"]),
+                              i["time"], i["x"], i["fcx"])})  # fmt: skip
+    return sorted(out, key=lambda w: (w["policy"] == "constant", -w["omega"]))
+
+
+def drive_label(w: Mapping[str, Any]) -> str:
+    """'omega 10' for a sinusoid, 'constant force' for a constant one."""
+    return "constant force" if w["policy"] == "constant" else f"omega {w['omega']:g}"
+
+
+def _broke_out(w: Mapping[str, Any]) -> bool:
+    return math.isfinite(w["first_breakout_time"]) or w["held_fraction"] < 1.0
 
 
 def long_hold_windows(docs: str | Path) -> list[dict[str, Any]]:
@@ -55,6 +92,45 @@ def long_hold_windows(docs: str | Path) -> list[dict[str, Any]]:
                     "first_breakout_time": float(m["first_breakout_time"]),
                     "delta_t": float(m["delta_t"])})  # fmt: skip
     return sorted(out, key=lambda w: (w["packing_fraction"], w["seed"]))
+
+
+def long_stop_runs_held_text(windows: Sequence[Mapping[str, Any]]) -> str:
+    """F4's phrase for the other `stop` windows: the held fraction, and a burst if any; one
+    phrase for all when they share their length and held fraction and none broke out."""
+    if not windows:
+        return ""
+    held = {(w["time"], round(100 * w["held_fraction"])) for w in windows}
+    if len(held) == 1 and not any(_broke_out(w) for w in windows):
+        ((time, pct),) = held
+        return (f"{' and '.join(drive_label(w) for w in windows)}, {time:g} s"
+                f"{' each' if len(windows) > 1 else ''} from rest: held at {pct}% of steps, "
+                "no burst (docs/long_runs.md)")  # fmt: skip
+    parts = []
+    for w in windows:
+        tb = w["first_breakout_time"]
+        parts.append(f"{drive_label(w)}, {w['time']:g} s from rest: held at "
+                     f"{100 * w['held_fraction']:.0f}% of steps"
+                     + (f", first breakout at {tb:.2g} s" if math.isfinite(tb) else ""))
+    return "; ".join(parts) + " (docs/long_runs.md)"
+
+
+def long_stop_runs_creep_text(windows: Sequence[Mapping[str, Any]], F_leave: float) -> str:
+    """F5's phrase for the other `stop` windows: each one's creep and whether it was held, and,
+    when every one was held at a force below the breakout force from rest, why."""
+    parts = []
+    for w in windows:
+        text = f"{drive_label(w)}: {1e3 * w['delta_x']:.1f} mm in {w['time']:g} s, "
+        if _broke_out(w):
+            tb = w["first_breakout_time"]
+            text += (f"first breakout at {tb:.2g} s" if math.isfinite(tb) else
+                     f"held at {100 * w['held_fraction']:.0f}% of steps")
+        else:
+            text += "held" + (" (by construction)" if w["F0"] < F_leave else "")
+        parts.append(text)
+    text = "; ".join(parts)
+    if windows and all(not _broke_out(w) and w["F0"] < F_leave for w in windows):
+        text += f": a breakout from rest needs m v'/dt = {F_leave:.2g} N > F0"
+    return text
 
 
 def long_hold_text(windows: Sequence[Mapping[str, Any]]) -> str:
@@ -77,4 +153,8 @@ def long_hold_text(windows: Sequence[Mapping[str, Any]]) -> str:
     return text
 
 
-__all__ = ["LONG_HOLD", "LONG_STOP", "long_hold_text", "long_hold_windows", "long_stop_window"]
+__all__ = [
+    "LONG_HOLD", "LONG_STOP", "LONG_STOP_RUNS", "drive_label", "long_hold_text",
+    "long_hold_windows", "long_stop_runs", "long_stop_runs_creep_text", "long_stop_runs_held_text",
+    "long_stop_window",
+]  # fmt: skip

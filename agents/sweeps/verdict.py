@@ -7,8 +7,10 @@ Reads ``DOCS/reproduction_summary.csv`` (the first reproduction, ``coulomb``),
 ``DOCS/basal_study_summary.csv`` (``coulomb``, ``stop``, ``stop_end_of_step``),
 ``DOCS/basal_bd_runs.csv`` (``coulomb_before_drive``), ``DOCS/basal_pair_runs.csv`` when present
 (a rule per body kind), the newest checkpoint of the long ``stop`` window under
-``DOCS/long_runs/stop_0807/`` and the run files of the long ``coulomb_before_drive`` windows
-(``DOCS/long_runs/cbd_*/run.h5``). One column per rule (or grain / intruder pairing) that has runs.
+``DOCS/long_runs/stop_0807/``, the run files of the other ``stop`` windows at phi = 0.807
+(``DOCS/long_runs/stop_0807_*/run.h5``: omega = 10, a constant force) and those of the long
+``coulomb_before_drive`` windows (``DOCS/long_runs/cbd_*/run.h5``). One column per rule (or
+grain / intruder pairing) that has runs.
 Each cell gives the measured numbers: a value alone is one packing; ``m [lo, hi]`` is the mean and
 its 95% Student-t interval over packings (:mod:`agents.common.stats`); runs whose values agree to
 round-off are one deterministic value, "(n packings, identical)". Where the rule itself fixes the
@@ -29,7 +31,14 @@ from typing import Any
 import numpy as np
 
 from ..common.stats import mean_interval, wilson
-from .long_windows import long_hold_text, long_hold_windows, long_stop_window
+from .long_windows import (
+    long_hold_text,
+    long_hold_windows,
+    long_stop_runs,
+    long_stop_runs_creep_text,
+    long_stop_runs_held_text,
+    long_stop_window,
+)
 
 #: Where a user reads how each basal rule compares with the paper (printed by `undulate run`,
 #: the demo and the sweep summaries).
@@ -410,6 +419,8 @@ def f4(col, rows, ctx) -> str:
                 f"0.807, omega 20, from rest, {w['time']:.1f} s of a 40 s window: held at "
                 f"{100 * w['held_fraction']:.0f}% of steps, largest speed {w['max_speed']:.3g} "
                 f"m/s < v', no burst (docs/long_runs.md)")
+        if ctx.get("long_runs"):
+            parts.append(long_stop_runs_held_text(ctx["long_runs"]))
     if col == ("coulomb", "coulomb"):
         parts.append(ctx["coulomb_bursts"])
     return _join(parts)
@@ -437,6 +448,8 @@ def f5(col, rows, ctx) -> str:
         w = ctx["long"]
         parts.append(f"omega 20: {1e3 * w['delta_x']:.2f} mm in {w['time']:.1f} s, a creep "
                      f"(by construction), no breakout")
+    if col == ("stop", "stop") and ctx.get("long_runs"):
+        parts.append(long_stop_runs_creep_text(ctx["long_runs"], ctx["F_leave"]))
     if rs and not any(r.get("outcome") == "jammed" for r in rs):
         parts.append("no threshold omega")
     return _join(parts)
@@ -583,6 +596,7 @@ def context(docs: str | Path, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
     ctx: dict[str, Any] = {
         "stop_creep_x": creep["creep_x"], "F_leave": creep["F_leave"], "omega_0": omega_0("paper"),
         "long": long_stop_window(docs),
+        "long_runs": [w for w in long_stop_runs(docs) if w["packing_fraction"] == HIGH],
         "long_hold": long_hold_windows(docs),
         # from the run files, one packing per run (the study's text in docs/reproduction.md)
         "coulomb_bursts": "CV of |V| 0.30 at 0.807 against 0.15 at 0.76 (omega 20, 0.4 s, "
