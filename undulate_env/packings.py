@@ -104,7 +104,9 @@ def start_template(spec: TaskSpec, index: int) -> Simulation:
     want = json_hash(warmup_payload(spec, index))
     if path.exists():
         try:
-            sim, attrs = read_snapshot(path)
+            # the task's rules, checked where they entered: stored names equal to them are not
+            # matched again (any other stored name is)
+            sim, attrs = read_snapshot(path, rules=spec.scenario(index).rule_indices)
             if attrs.get("warmup_key") != want:
                 raise ValueError(f"stale key {attrs.get('warmup_key')!r}")
         except (SnapshotError, ValueError, OSError) as exc:

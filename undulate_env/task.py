@@ -57,6 +57,12 @@ DEFAULT_MAX_EPISODE_STEPS = 500
 N_OBSERVATION_SECTORS = 8
 
 
+#: A keyword the schema declares without checking it (:func:`~dem_core.support.schema.Deferred`):
+#: its one check, with its range first, is the resolution that needs the preset anyway (the packing
+#: fraction's match against the preset's table, the time step's against its contact times).
+_CHECKED_WITH_THE_PRESET = {"schema": {"deferred": True}}
+
+
 @dataclass(frozen=True)
 class TaskSpec:
     """The env's task keywords (see the env docstring), validated and resolved on construction.
@@ -68,7 +74,7 @@ class TaskSpec:
 
     preset: str | Mapping[str, Any] | SimulationConfig = "small"
     config_overrides: Mapping[str, Any] | None = None
-    packing_fraction: float | None = None
+    packing_fraction: float | None = field(default=None, metadata=_CHECKED_WITH_THE_PRESET)
     F0: float | None = None
     action_mode: str = "angle"
     omega_min: float = 1.0
@@ -102,7 +108,7 @@ class TaskSpec:
     schedule_waveform: str = "triangle"
     residual_schedule: Mapping[str, Any] | None = None
     residual_scale: float = 0.25
-    time_step: float | None = None
+    time_step: float | None = field(default=None, metadata=_CHECKED_WITH_THE_PRESET)
     observe_interval: bool = False
     observation_horizon: int | None = None
     dinkelbach_ratio: float | None = None
@@ -127,11 +133,14 @@ class TaskSpec:
             raise ValueError("preset: needs a box and an intruder")
         resolved("config", cfg)
         resolved("basal_rule", cfg.basal_friction.rule)
-        # The episode's DEM time step; the packings stay those of the preset's time step.
-        if self.time_step is None:
+        # The episode's DEM time step; the packings stay those of the preset's time step. The
+        # keyword's one check (a number > 0, then the contact times) is check_time_step's; the
+        # preset's own time step, checked with the preset, is not checked again.
+        dt = self.time_step
+        if dt is None or (type(dt) is float and dt == cfg.time_step):
             resolved("time_step", float(cfg.time_step))
-        elif self.time_step != cfg.time_step:  # the preset's was checked with the preset
-            check_time_step(dataclasses.replace(cfg, time_step=float(self.time_step)))
+        else:
+            resolved("time_step", check_time_step(dataclasses.replace(cfg, time_step=dt)))
         if self.frame_skip is None:
             steps = CONTROL_INTERVAL / self.time_step
             if abs(steps - round(steps)) > 1e-6 * steps:
@@ -148,8 +157,8 @@ class TaskSpec:
                 )
             resolved("frame_skip", int(round(steps)))
         resolved("intruder_basal_rule", cfg.basal_friction.intruder_rule)
-        # the packing fraction matched once, with the first packing's scenario (the others'
-        # differ by their seed only)
+        # the packing fraction checked (its range, then the preset's table) and matched once,
+        # with the first packing's scenario (the others' differ by their seed only)
         first = resolve_scenario(cfg, packing_fraction=self.packing_fraction, seed=0,
                                  cache_dir=self.cache_dir)  # fmt: skip
         resolved("_scenarios", {0: first})

@@ -26,6 +26,7 @@ from ..support.errors import ConfigError
 from ..support.schema import (
     STRICT,
     Choice,
+    Deferred,
     ExactKeys,
     Flag,
     Inline,
@@ -38,7 +39,7 @@ from ..support.schema import (
     validate,
 )
 from .presets import PresetError, bundled_root, resolve
-from .timestep import check_time_step
+from .timestep import TIME_STEP, check_time_step
 
 
 def preparation_rule(rule: str) -> str:
@@ -57,7 +58,9 @@ CONTACT_KEYS: tuple[str, ...] = ("grain_grain", "grain_intruder", "grain_wall", 
 # mapping against these dataclasses directly, so a field's range is declared once, beside the field.
 # Every constraint a field type carries is the schema's own (a range, a non-empty table, a pair,
 # exact keys): a validation calls no code of this module back; what relates several fields is
-# checked here, in plain code, after the schema has returned (_validate).
+# checked here, in plain code, after the schema has returned (_validate). The time step is the one
+# field the schema declares without checking it: its range's upper bound is the contact times, so
+# its one check, the type and the lower bound first, is check_time_step's (load_config).
 Positive = Number(0.0, lo_open=True)
 NonNegative = Number(0.0)
 Finite = Number()
@@ -190,7 +193,9 @@ class SimulationConfig:
     contacts: Contacts
     basal_friction: BasalFrictionConfig
     drive: DriveConfig
-    time_step: Positive  # s
+    # s; its one check, type and range first, is check_time_step's (the contacts bound it), made
+    # when the schema has returned: declared here, not checked a first time by the schema
+    time_step: Deferred(TIME_STEP)  # type: ignore[valid-type]
     # Table III: packing fraction -> counts
     packings: Annotated[
         dict[Fraction, Annotated[PackingCount, Inline("counts")]], NonEmpty("packing fraction")
@@ -437,8 +442,9 @@ def load_config(
             raise _fail("overrides", overrides, "must be a mapping")
         raw = _merge(raw, overrides)
     cfg = _validate(raw)
-    check_time_step(cfg)  # dt against the contact and Rayleigh times (configuration.timestep)
-    return cfg
+    # dt's one check: a number > 0, then against the contact and Rayleigh times (timestep)
+    dt = check_time_step(cfg)
+    return cfg if dt is cfg.time_step else dataclasses.replace(cfg, time_step=dt)
 
 
 def config_to_dict(cfg: SimulationConfig) -> dict[str, Any]:

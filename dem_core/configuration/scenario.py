@@ -88,6 +88,18 @@ class Scenario:
         return self.packing_config.basal_friction.rule
 
     @property
+    def rule_indices(self) -> dict[str, int]:
+        """The kernel's index of each basal rule name the scenario holds (the run's rules and its
+        packing's, checked where they entered: by the entrance, or with the preset). A System
+        read from the scenario's packing whose names are these takes their indices instead of
+        matching them again (``checked_rules`` of
+        :class:`~dem_core.configuration.system.System`)."""
+        names = (self.config.basal_friction.rule, self.config.basal_friction.intruder_rule,
+                 self.packing_config.basal_friction.rule,
+                 self.packing_config.basal_friction.intruder_rule)  # fmt: skip
+        return {name: BASAL_RULE_INDEX[name] for name in names if name is not None}
+
+    @property
     def packing_time_step(self) -> float:
         return float(self.packing_config.time_step)
 
@@ -140,8 +152,10 @@ def run_configs(
                                     intruder_rule=None)  # fmt: skip
         packing = dataclasses.replace(packing, basal_friction=basal)
     if packing_time_step is not None:
-        packing = dataclasses.replace(packing, time_step=float(packing_time_step))
-        check_time_step(packing, "packing_time_step")  # the same check as the run's time_step
+        packing = dataclasses.replace(packing, time_step=packing_time_step)
+        # the same one check as the run's time_step (a number > 0, then the contacts)
+        dt = check_time_step(packing, "packing_time_step")
+        packing = dataclasses.replace(packing, time_step=dt)
     return cfg, packing
 
 

@@ -9,6 +9,7 @@ tests and users can also assemble any system by hand.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import InitVar, dataclass, field, replace
 from typing import Any
 
@@ -153,6 +154,13 @@ class System:
     changes a rule or the time step by building a new System (``Simulation.set_basal_rule``,
     ``set_time_step``). A rule written into a built System by hand (``system.basal_rule = ...``)
     is resolved, and checked, when the indices are next read.
+
+    ``checked_rules`` (not a field): rule names the builder has already checked, with their
+    kernel indices (:attr:`~dem_core.configuration.scenario.Scenario.rule_indices` for a System
+    read from a scenario's packing, :meth:`checked_rule_indices` for a copy of a System). A rule
+    name of the System that is one of them (the same string) takes its index; any other name is
+    resolved and checked, so a System read from a file without them, or from a file whose names
+    differ, is checked in full.
     """
 
     bodies: Bodies
@@ -173,9 +181,13 @@ class System:
     metadata: dict = field(default_factory=dict)
     #: What the errors of a bad rule name (a setter names its own arguments); not a field.
     rule_fields: InitVar[tuple[str, str]] = RULE_FIELDS
+    #: Rule names already checked, with their indices (see the class docstring); not a field.
+    checked_rules: InitVar[Mapping[str, int] | None] = None
 
-    def __post_init__(self, rule_fields: tuple[str, str]) -> None:
-        self._resolve_rules(rule_fields)
+    def __post_init__(
+        self, rule_fields: tuple[str, str], checked_rules: Mapping[str, int] | None
+    ) -> None:
+        self._resolve_rules(rule_fields, checked_rules)
 
     def __setattr__(self, name: str, value: Any) -> None:
         object.__setattr__(self, name, value)
@@ -183,12 +195,31 @@ class System:
             # the indices no longer say the names: resolved again when next read
             object.__setattr__(self, "_rule_indices", None)
 
-    def _resolve_rules(self, fields: tuple[str, str] = RULE_FIELDS) -> tuple[int, int]:
-        rule = basal_rule_index(self.basal_rule, fields[0])
+    def _resolve_rules(
+        self, fields: tuple[str, str] = RULE_FIELDS, checked: Mapping[str, int] | None = None
+    ) -> tuple[int, int]:
+        def index(name: Any, where: str) -> int:
+            if checked and type(name) is str and name in checked:
+                return checked[name]  # a name checked already: its index, not matched again
+            return basal_rule_index(name, where)
+
+        rule = index(self.basal_rule, fields[0])
         intruder = (rule if self.intruder_basal_rule is None
-                    else basal_rule_index(self.intruder_basal_rule, fields[1]))  # fmt: skip
+                    else index(self.intruder_basal_rule, fields[1]))  # fmt: skip
         self._rule_indices = (rule, intruder)
         return rule, intruder
+
+    def checked_rule_indices(self) -> dict[str, int]:
+        """This System's rule names with their indices, as resolved (and checked) when it was
+        built: the ``checked_rules`` of a copy, which then does not match them again. Empty after
+        a rule was written by hand and not yet resolved (a copy then checks its names)."""
+        if self._rule_indices is None:
+            return {}
+        rule, intruder = self._rule_indices
+        names = {self.basal_rule: rule}
+        if self.intruder_basal_rule is not None:
+            names[self.intruder_basal_rule] = intruder
+        return names
 
     @property
     def rule_indices(self) -> tuple[int, int]:
@@ -219,7 +250,9 @@ class System:
         return self.basal_rule if self.intruder_basal_rule is None else self.intruder_basal_rule
 
     def with_(self, **changes) -> System:
-        return replace(self, **changes)
+        """A copy with ``changes``; its rule names, where they are this System's, are not
+        matched again (a changed rule is resolved and checked)."""
+        return replace(self, checked_rules=self.checked_rule_indices(), **changes)
 
 
 def kind_materials(cfg: SimulationConfig) -> list[Material]:

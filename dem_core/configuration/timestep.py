@@ -11,11 +11,12 @@ Two time scales bound the DEM step (both from the config alone, before any body 
   period of the undamped contact spring. Below about ten steps per contact the semi-implicit
   Euler step no longer resolves a collision, and near 2/pi of t_c per step it is unstable.
 
-:func:`check_time_step` (called by :func:`dem_core.load_config`) raises :class:`ConfigError` when
-dt is well above either bound (more than :data:`ERROR_RAYLEIGH_FRACTION` of T_R, or fewer than
-:data:`MIN_STEPS_PER_CONTACT` steps per contact) and warns when dt is above the paper's 10% of T_R
-but still resolves the contacts. The paper's dt = 3.2 us is 3.7% of the steel intruder's Rayleigh
-time (86 us) and 2% of the stiffest (intruder-wall) contact time (0.15 ms).
+:func:`check_time_step` (called by :func:`dem_core.load_config`) is a time step's one check: it
+raises :class:`ConfigError` when dt is not a finite number > 0 (:data:`TIME_STEP`, in the
+schema's words) or is well above either bound (more than :data:`ERROR_RAYLEIGH_FRACTION` of T_R,
+or fewer than :data:`MIN_STEPS_PER_CONTACT` steps per contact), and warns when dt is above the
+paper's 10% of T_R but still resolves the contacts. The paper's dt = 3.2 us is 3.7% of the steel
+intruder's Rayleigh time (86 us) and 2% of the stiffest (intruder-wall) contact time (0.15 ms).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..physics.contact import effective_modulus, normal_stiffness
 from ..support.errors import ConfigError
+from ..support.schema import Number, validate
 from .disks import disk_mass
 
 if TYPE_CHECKING:  # a config is read, not built: no import of configuration.config at run time
@@ -38,6 +40,10 @@ RAYLEIGH_FRACTION = 0.1
 ERROR_RAYLEIGH_FRACTION = 0.3
 #: Fewer steps than this per (shortest) contact is an error.
 MIN_STEPS_PER_CONTACT = 10.0
+#: A time step's type and lower bound: a finite number > 0, s (its upper bound is physics, the
+#: contact and Rayleigh times). A configuration's ``time_step`` field declares it
+#: (:func:`~dem_core.support.schema.Deferred`) and :func:`check_time_step` checks it.
+TIME_STEP = Number(0.0, lo_open=True)
 
 
 class TimeStepWarning(UserWarning):
@@ -103,12 +109,14 @@ def time_scales(cfg: SimulationConfig) -> TimeScales:
     return TimeScales(rayleigh[body], body, contact[pair], pair)
 
 
-def check_time_step(cfg: SimulationConfig, name: str = "time_step") -> TimeScales:
-    """Raise :class:`ConfigError` if ``cfg.time_step`` cannot resolve the contacts; warn
-    (:class:`TimeStepWarning`) if it is above the paper's 10% of the Rayleigh time. ``name``:
-    the key the message names (``packing_time_step`` for the dt a packing is prepared at)."""
+def check_time_step(cfg: SimulationConfig, name: str = "time_step") -> float:
+    """``cfg.time_step`` as a float, checked once: a finite number > 0 (:data:`TIME_STEP`, the
+    message the schema would give) that resolves the contacts, else :class:`ConfigError`; a
+    warning (:class:`TimeStepWarning`) if it is above the paper's 10% of the Rayleigh time.
+    ``name``: the key the messages name (``packing_time_step`` for the dt a packing is prepared
+    at)."""
+    dt = validate(TIME_STEP, cfg.time_step, ConfigError, name)  # the range first
     ts = time_scales(cfg)
-    dt = cfg.time_step
     limit = min(ERROR_RAYLEIGH_FRACTION * ts.rayleigh_time, ts.contact_time / MIN_STEPS_PER_CONTACT)
     if dt > limit:
         raise ConfigError(
@@ -127,7 +135,7 @@ def check_time_step(cfg: SimulationConfig, name: str = "time_step") -> TimeScale
             TimeStepWarning,
             stacklevel=3,
         )
-    return ts
+    return dt
 
 
 def system_contact_time(system: Any) -> tuple[float, str]:
@@ -186,6 +194,7 @@ __all__ = [
     "ERROR_RAYLEIGH_FRACTION",
     "MIN_STEPS_PER_CONTACT",
     "RAYLEIGH_FRACTION",
+    "TIME_STEP",
     "TimeScales",
     "TimeStepWarning",
     "check_system_time_step",

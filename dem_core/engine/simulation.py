@@ -371,7 +371,8 @@ class Simulation:
         d = self.state.drive
         d[DRIVE_PHASE_REF] = self.drive_phase()
         d[DRIVE_STEP_REF] = self.state.step
-        self.system = replace(self.system, dt=dt)  # a new System, as in set_basal_rule
+        # a new System, as in set_basal_rule; its rules are the old one's: not matched again
+        self.system = self.system.with_(dt=dt)
 
     def set_external_force(self, body: int, fx: float, fy: float) -> None:
         """A constant force (N) on one body's centre, applied every step until changed."""

@@ -38,6 +38,7 @@ from ..configuration.config import (
     match_packing_fraction,
     preparation_rule,
 )
+from ..configuration.run_defaults import PACKING_FRACTION
 from ..configuration.scenario import (
     PresetSource,
     Scenario,
@@ -51,6 +52,7 @@ from ..storage.snapshot import read_snapshot, save_snapshot
 from ..support.files import clean_temp_files
 from ..support.hashing import json_hash, to_json
 from ..support.notices import PreparationProgress
+from ..support.schema import Number, validate
 from .packing import PackingProtocol, prepare_packing
 
 #: Version of the packing preparation; part of every cache key (bump to invalidate the cache).
@@ -130,11 +132,27 @@ def _config(config: Any) -> SimulationConfig:
     return config if isinstance(config, SimulationConfig) else load_config(config)
 
 
-def resolve_packing_fraction(cfg: SimulationConfig, packing_fraction: float | None) -> float:
-    """The key of ``cfg.packings`` matching ``packing_fraction`` (None: the config's default)."""
+#: A packing fraction, as every entrance words its range (dem_core.configuration.run_defaults).
+_FRACTION = Number(**PACKING_FRACTION)
+
+
+def resolve_packing_fraction(cfg: SimulationConfig, packing_fraction: Any) -> float:
+    """The key of ``cfg.packings`` matching ``packing_fraction`` (None: the config's default).
+
+    A fraction's one check where its preset is known, for an entrance that hands the fraction
+    on unchecked (the env's task): a float that matches a key is that key (the table's keys are
+    checked fractions); anything else is checked as a fraction first (a number in (0, 1), in the
+    entrances' words: ``packing_fraction: got 1.5; must be in (0, 1)``) and then against the
+    table (a :class:`ConfigError` naming the keys).
+    """
     if packing_fraction is None:
         return cfg.packing_fraction
-    return match_packing_fraction(cfg.packings, packing_fraction)
+    if type(packing_fraction) is float:
+        key = match_packing_fraction(cfg.packings, packing_fraction, missing=None)
+        if key is not None:
+            return key
+    phi = validate(_FRACTION, packing_fraction, ConfigError, "packing_fraction")
+    return match_packing_fraction(cfg.packings, phi)
 
 
 def resolve_scenario(
@@ -268,9 +286,11 @@ def state_checksum(sim: Simulation) -> str:
     return h.hexdigest()
 
 
-def _verify(path: Path, key: str) -> Simulation:
-    """The cached Simulation, or ValueError/SnapshotError saying why the entry is unusable."""
-    sim, attrs = read_snapshot(path)  # content checksum, format and datasets checked here
+def _verify(path: Path, key: str, rules: Mapping[str, int] | None = None) -> Simulation:
+    """The cached Simulation, or ValueError/SnapshotError saying why the entry is unusable.
+    ``rules``: checked rule names and their indices (:func:`read_snapshot`)."""
+    # content checksum, format, datasets and rule names checked here
+    sim, attrs = read_snapshot(path, rules=rules)
     if attrs.get("packing_key") != key:
         raise ValueError(f"stale key {attrs.get('packing_key')!r} (expected {key!r})")
     if attrs.get("checksum") != state_checksum(sim):
@@ -299,9 +319,13 @@ def cached_packing(
     packing configuration, fraction, seed, protocol, key and file, resolved once) is used and the
     other arguments but ``progress`` are ignored.
     """
+    rules = None  # a file read for a bare configuration: its rule names checked in full
     if isinstance(config, Scenario):
         cfg, phi, seed = config.packing_config, config.packing_fraction, config.seed
         protocol, key, path = config.protocol, config.packing_key, config.cache_path
+        # the scenario's rules, checked where they entered: a stored name equal to one of them
+        # (the key encodes the packing's rule) takes its index instead of being matched again
+        rules = config.rule_indices
     else:
         cfg = _config(config)
         phi = resolve_packing_fraction(cfg, packing_fraction)
@@ -309,7 +333,7 @@ def cached_packing(
         path = _cache_file(cfg, phi, seed, key, cache_dir)
     if path.exists():
         try:
-            sim = _verify(path, key)
+            sim = _verify(path, key, rules)
         except (SnapshotError, ValueError, OSError) as exc:
             logger.warning("packing cache: discarding bad entry %s: %s", path, exc)
             try:

@@ -224,7 +224,12 @@ def write_system(group: h5py.Group, system: System) -> None:
     write_scalars(group, scalars, SYSTEM_SCALAR_TYPES)
 
 
-def read_system_parts(group: h5py.Group) -> tuple[System, dict[str, np.ndarray], dict[str, Any]]:
+def read_system_parts(
+    group: h5py.Group, rules: Mapping[str, int] | None = None
+) -> tuple[System, dict[str, np.ndarray], dict[str, Any]]:
+    """The System stored under ``group``, its arrays and scalars. ``rules``: rule names the
+    caller has checked, with their indices (``checked_rules`` of :class:`System`): a stored name
+    that is one of them takes its index; any other is resolved and checked."""
     scalars = read_scalars(group, SYSTEM_SCALAR_TYPES)
     arrays: dict[str, np.ndarray] = {}
     for name in field_names(Bodies):
@@ -255,6 +260,7 @@ def read_system_parts(group: h5py.Group) -> tuple[System, dict[str, np.ndarray],
         target_x=scalars["target_x"],
         kind_names=tuple(scalars["kind_names"]),
         metadata=scalars["metadata"],
+        checked_rules=rules,
     )
     return system, arrays, scalars
 

@@ -121,14 +121,16 @@ def save_snapshot(
     write_hdf5_atomic(path, writer)
 
 
-def _read(path: Path, verify: bool) -> tuple[Simulation, dict[str, Any]]:
+def _read(
+    path: Path, verify: bool, rules: Mapping[str, int] | None
+) -> tuple[Simulation, dict[str, Any]]:
     with h5py.File(path, "r") as f:
         check_format(f, SNAPSHOT_FORMAT, SNAPSHOT_VERSION)
         attrs = decoded_attrs(f)
         for group in ("system", "state"):
             if group not in f:
                 raise SnapshotError(path, f"required group /{group} is missing")
-        system, sys_arrays, sys_scalars = read_system_parts(f["system"])
+        system, sys_arrays, sys_scalars = read_system_parts(f["system"], rules)
         g = f["state"]
         # the State record read at once (arrays and scalar attributes), not field by field
         st_arrays, st_scalars = read_fields(g, _STATE_FIELDS, path)
@@ -224,17 +226,25 @@ def _restore_stats(sim: Simulation, stats: Mapping[str, int]) -> None:
             buf[index] = int(stats[key])
 
 
-def read_snapshot(path: PathLike, *, verify: bool = True) -> tuple[Simulation, dict[str, Any]]:
+def read_snapshot(
+    path: PathLike, *, verify: bool = True, rules: Mapping[str, int] | None = None
+) -> tuple[Simulation, dict[str, Any]]:
     """The Simulation stored in ``path`` and the file's root attributes (user attrs included).
 
     Raises :class:`SnapshotError` if the file is missing, not HDF5, truncated, of another format or
-    version, lacks a required dataset, or (``verify``) fails its content checksum.
+    version, lacks a required dataset, holds a basal rule name that is no rule, or (``verify``)
+    fails its content checksum.
+
+    ``rules``: basal rule names the caller has checked, with their kernel indices (a scenario's
+    :attr:`~dem_core.configuration.scenario.Scenario.rule_indices`, for the packing that scenario
+    keys): a stored name equal to one of them takes its index; any other stored name is resolved
+    and checked, and a file read without ``rules`` is checked in full.
     """
     path = Path(path)
     if not path.is_file():
         raise SnapshotError(path, "no such file")
     try:
-        return _read(path, verify)
+        return _read(path, verify, rules)
     except SnapshotError:
         raise
     except Exception as exc:  # h5py reports damage as OSError, KeyError, RuntimeError, ...

@@ -28,6 +28,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    SkipValidation,
     TypeAdapter,
     ValidationError,
     create_model,
@@ -293,6 +294,20 @@ def List(item: Any, *, min_length: int = 1, scalar: bool = False) -> Any:  # noq
 
 
 @_factory
+def Deferred(tp: Any) -> Any:  # noqa: N802
+    """``tp`` declared, not checked: the schema passes the value on as it is, its JSON Schema and
+    :class:`Kind` stay ``tp``'s.
+
+    For a value whose one check needs more than the schema holds (a configuration's time step
+    against its contact times, a task's packing fraction against the preset's table): the
+    function that makes that check checks ``tp`` first, in the same words
+    (:func:`validate` of ``tp`` under the field's name), so the value is checked once, there,
+    and the schema does not check its type and range a first time.
+    """
+    return SkipValidation[tp]
+
+
+@_factory
 def NonEmpty(what: str) -> BeforeValidator:  # noqa: N802
     """A mapping's constraint: it holds at least one entry (``what``: an entry, as the message
     names it). Metadata for a mapping type: ``Annotated[dict[Name, X], NonEmpty("species")]``."""
@@ -525,11 +540,14 @@ def field_type(annotation: Any, rule: Mapping[str, Any] | None = None) -> Any:
     ``float`` -> :func:`Number` (``lo``, ``hi``, ``lo_open``, ``hi_open``), ``int`` ->
     :func:`Integer` (``lo``, ``hi``), ``bool`` -> :data:`Flag`, ``str`` -> :func:`Choice` with
     ``choices`` or :data:`Text`; ``X | None`` accepts None; ``rule["path"]`` makes a path;
-    anything else is left to the class's own checks.
+    ``rule["deferred"]`` makes the type :func:`Deferred` (declared here, checked by the class's
+    own resolution of it); anything else is left to the class's own checks.
     """
     rule = dict(rule or {})
     if rule.pop("path", False):
         return OptionalPath
+    if rule.pop("deferred", False):
+        return Deferred(field_type(annotation, rule))
     if typing.get_origin(annotation) is Annotated:  # declared with a type of this module
         return annotation
     tp = annotation
@@ -634,6 +652,7 @@ __all__ = [
     "STRICT",
     "AnyMapping",
     "Choice",
+    "Deferred",
     "ExactKeys",
     "Flag",
     "Inline",
