@@ -71,6 +71,8 @@ Restitution = Number(0.0, 1.0, lo_open=True)
 Rule = Choice(BASAL_RULES)
 OptionalRule = Choice(BASAL_RULES, optional=True)
 Point = Pair(Finite, "numbers [x, y]")
+#: The time step: declared, checked by check_time_step alone (see above)
+TimeStep = Deferred(TIME_STEP)
 
 
 @dataclass(frozen=True)
@@ -193,9 +195,7 @@ class SimulationConfig:
     contacts: Contacts
     basal_friction: BasalFrictionConfig
     drive: DriveConfig
-    # s; its one check, type and range first, is check_time_step's (the contacts bound it), made
-    # when the schema has returned: declared here, not checked a first time by the schema
-    time_step: Deferred(TIME_STEP)  # type: ignore[valid-type]
+    time_step: TimeStep  # s; checked by check_time_step (load_config), not by the schema
     # Table III: packing fraction -> counts
     packings: Annotated[
         dict[Fraction, Annotated[PackingCount, Inline("counts")]], NonEmpty("packing fraction")

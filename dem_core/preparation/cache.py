@@ -132,10 +132,6 @@ def _config(config: Any) -> SimulationConfig:
     return config if isinstance(config, SimulationConfig) else load_config(config)
 
 
-#: A packing fraction, as every entrance words its range (dem_core.configuration.run_defaults).
-_FRACTION = Number(**PACKING_FRACTION)
-
-
 def resolve_packing_fraction(cfg: SimulationConfig, packing_fraction: Any) -> float:
     """The key of ``cfg.packings`` matching ``packing_fraction`` (None: the config's default).
 
@@ -151,7 +147,8 @@ def resolve_packing_fraction(cfg: SimulationConfig, packing_fraction: Any) -> fl
         key = match_packing_fraction(cfg.packings, packing_fraction, missing=None)
         if key is not None:
             return key
-    phi = validate(_FRACTION, packing_fraction, ConfigError, "packing_fraction")
+    # the range as every entrance words it (dem_core.configuration.run_defaults)
+    phi = validate(Number(**PACKING_FRACTION), packing_fraction, ConfigError, "packing_fraction")
     return match_packing_fraction(cfg.packings, phi)
 
 
