@@ -46,7 +46,7 @@ def paired_gains(rows: Sequence[Mapping[str, str]], policy: str,
 
 
 # ------------------------------------------------------------------------------ report
-def _fmt_ci(m: float, half: float, nd: int = 3) -> str:
+def fmt_ci(m: float, half: float, nd: int = 3) -> str:
     if not math.isfinite(half):
         return f"{m:+.{nd}f}"
     return f"{m:+.{nd}f} ± {half:.{nd}f}"
@@ -59,7 +59,7 @@ def _task_section(docs: Path, task: str) -> list[str]:
     return task_section(docs, task)
 
 
-def _pm(m: float, h: float) -> str:
+def pm_text(m: float, h: float) -> str:
     return f"{m:+.3f} ± {h:.3f}"
 
 
@@ -88,7 +88,7 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
         "future before each choice) and a test of whether what a policy observes predicts which",
         "correction helps.",
         "",
-        *_wrap(
+        *wrap_text(
             f"**Domain.** `{first['env_id']}` with its keyword defaults: the **small preset** "
             "(a reduced 120 mm x 80 mm box at φ = 0.80, about 490 grains, not the paper's "
             f"400 mm box), basal rule `{first['basal_rule']}`, episodes of "
@@ -116,7 +116,7 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
     for names, text in POLICY_TEXT:
         shown = [n for n in names if n in present]
         if shown:
-            lines += _wrap("* " + ", ".join(f"`{n}`" for n in shown) + ": " + text, "  ")
+            lines += wrap_text("* " + ", ".join(f"`{n}`" for n in shown) + ": " + text, "  ")
     lines += [
         "",
         "A policy cannot see the future, so an oracle's gain bounds from above what its",
@@ -148,8 +148,8 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
                 " / ".join(f"{100 * c / max(counts.sum(), 1):.0f}" for c in counts))  # fmt: skip
         lines.append(
             f"| `{p}` | {n} | {m:.3f} ± {h:.3f} | "
-            f"{'' if p == BAR else _fmt_ci(gm, gh)} | "
-            f"{'' if not gnull else _fmt_ci(nm, nh)} | {cost:.1f} | {wall:.0f} | {kept} |"
+            f"{'' if p == BAR else fmt_ci(gm, gh)} | "
+            f"{'' if not gnull else fmt_ci(nm, nh)} | {cost:.1f} | {wall:.0f} | {kept} |"
         )  # fmt: skip
     lines += [""]
     fig = Path(md).parent / "figures" / "feedback_value_gains.png"
@@ -174,10 +174,10 @@ def write_report(episodes_csv: str | os.PathLike[str], probes_csv: str | os.Path
                       f"{dev:.1e} in return on the {len(common)} packings they share."]  # fmt: skip
     findings: dict[str, Any] = {}
     lines += ["", "## Could a policy have made the oracle's choices?", ""]
-    lines += _decision_section(decisions, [p for p in oracles if p.startswith("oracle")],
+    lines += decision_section(decisions, [p for p in oracles if p.startswith("oracle")],
                                findings)  # fmt: skip
     lines += ["", "## The information test: small dithers", ""]
-    lines += _information_section(probes, findings)
+    lines += information_section(probes, findings)
     lines += probe_check(rows)
     lines += ["", "## What it means", ""]
     lines += _meaning(summary, findings)
@@ -262,7 +262,7 @@ POLICY_TEXT = (
 )
 
 
-def _wrap(text: str, indent: str) -> list[str]:
+def wrap_text(text: str, indent: str) -> list[str]:
     import textwrap
 
     return textwrap.wrap(text, 92, subsequent_indent=indent, break_on_hyphens=False)
@@ -316,7 +316,7 @@ def probe_check(rows: Sequence[Mapping[str, str]]) -> list[str]:
             "env steps simulated per real one)."]  # fmt: skip
 
 
-def _information_section(probes: Sequence[Mapping[str, str]], findings: dict[str, Any],
+def information_section(probes: Sequence[Mapping[str, str]], findings: dict[str, Any],
                          intro: Sequence[str] | None = None) -> list[str]:  # fmt: skip
     """The dither probe's table and what the observation adds; ``intro``: the lines before the
     table (None: the method, in full)."""
@@ -372,7 +372,7 @@ def _information_section(probes: Sequence[Mapping[str, str]], findings: dict[str
     return [*out, "", "What the observation adds beyond the open-loop features:", "", *added]
 
 
-def _decision_section(decisions: Sequence[Mapping[str, str]], oracles: Sequence[str],
+def decision_section(decisions: Sequence[Mapping[str, str]], oracles: Sequence[str],
                       findings: dict[str, Any],
                       intro: Sequence[str] | None = None) -> list[str]:  # fmt: skip
     """Could a policy have made the oracle's choices: the table of picks and the candidates'

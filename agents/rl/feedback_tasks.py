@@ -19,15 +19,15 @@ from ..common.stats import mean_ci
 from .feedback_report import (
     BAR,
     DECISION_GAIN,
-    _decision_section,
-    _fmt_ci,
-    _information_section,
-    _pm,
-    _wrap,
+    decision_section,
+    fmt_ci,
+    information_section,
     null_of,
     paired_gains,
+    pm_text,
     probe_check,
     read_csv,
+    wrap_text,
 )
 from .feedback_stats import FORCE_FEATURES, RIDGE_ALPHA, cv_r2, force_arrays, force_test
 
@@ -112,10 +112,10 @@ def task_section(docs: Path, task: str) -> list[str]:
     gains = gain_over_robust(rows, lambda v: f"{spec['tuned']}{v:g}", values, key=bars.key,
                              robust=bars.robust)  # fmt: skip
     pm, ph, n = gains.pop("pooled")
-    per = "; ".join(f"{spec['label'].format(v)} {_pm(g[0], g[1])}"
+    per = "; ".join(f"{spec['label'].format(v)} {pm_text(g[0], g[1])}"
                     for v, g in zip(values, gains.values(), strict=True))  # fmt: skip
-    intro = spec["intro"].format(pooled=_pm(pm, ph), n=n, per=per)
-    lines = ["", f"## {spec['title']}", "", *_wrap(intro, ""), ""]
+    intro = spec["intro"].format(pooled=pm_text(pm, ph), n=n, per=per)
+    lines = ["", f"## {spec['title']}", "", *wrap_text(intro, ""), ""]
     findings: dict[str, Any] = {"headroom": (pm, ph, n, per)}
     lines += _task_oracle(docs / spec["oracle_csv"], rows, task, findings)
     lines += _task_bars(rows, task)
@@ -131,7 +131,7 @@ def _task_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]], task: s
     from .medium_bars import TASKS
 
     spec, key, robust = TASK_SECTIONS[task], TASKS[task].key, TASKS[task].robust
-    missing = [*_wrap(spec["missing"]["oracle"], ""), ""] if spec["missing"] else []
+    missing = [*wrap_text(spec["missing"]["oracle"], ""), ""] if spec["missing"] else []
     if not path.exists():
         return missing
     rows = read_csv(path)
@@ -154,7 +154,7 @@ def _task_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]], task: s
             f"{spec['bar']} as the bar (`tuned_best` in `docs/{path.name}`), on "
             f"{n} validation packings, each {spec['in']} that `reset(seed=k)` draws "
             f"({counts or 'not a column of this CSV: run collect again'}): gain over the bar "
-            f"{_fmt_ci(gm, gh)}")  # fmt: skip
+            f"{fmt_ci(gm, gh)}")  # fmt: skip
     if gn:
         nm, nh, _ = mean_ci(list(gn.values()))
         em, eh, en = mean_ci(list(net.values()))
@@ -162,8 +162,8 @@ def _task_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]], task: s
             findings["oracle"] = {"name": p, "null": null, "gain": (gm, gh, n),
                                   "net": (em, eh, en)}  # fmt: skip
         text += (f"; its null control `{null}` (the same rollouts among physically identical "
-                 f"candidates) {_fmt_ci(nm, nh)}; the oracle net of its null "
-                 f"{_fmt_ci(em, eh)} ({en} pairs)")  # fmt: skip
+                 f"candidates) {fmt_ci(nm, nh)}; the oracle net of its null "
+                 f"{fmt_ci(em, eh)} ({en} pairs)")  # fmt: skip
         if math.isfinite(eh) and em - eh <= 0.0 <= em + eh:
             text += (". The oracle's gain is then what picking the luckiest of its "
                      "futures gives: its real corrections add nothing measurable to that")
@@ -178,7 +178,7 @@ def _task_oracle(path: Path, headroom_rows: Sequence[Mapping[str, str]], task: s
         text += (f" The bar's episodes equal the headroom study's `{robust}` episodes "
                  f"{spec['same']} to {dev:.1e} in return "
                  f"({len(common)} shared).")  # fmt: skip
-    return [*_wrap(text, ""), ""]
+    return [*wrap_text(text, ""), ""]
 
 
 def _task_bars(rows: Sequence[Mapping[str, str]], task: str) -> list[str]:
@@ -206,14 +206,14 @@ def _task_bars(rows: Sequence[Mapping[str, str]], task: str) -> list[str]:
             continue
         g = gain_over_robust(rows, bar, task_values(task), key=t.key, robust=t.robust)
         m, h, n = g.pop("pooled")
-        per = "; ".join(f"{v}{spec['suffix']} {_fmt_ci(*x[:2])}" for v, x in g.items())
+        per = "; ".join(f"{v}{spec['suffix']} {fmt_ci(*x[:2])}" for v, x in g.items())
         text = (f"{head}, tuned by the same CMA-ES search on the mixture, started from the "
-                f"robust schedule: its paired gain over the robust schedule is {_fmt_ci(m, h)} "
+                f"robust schedule: its paired gain over the robust schedule is {fmt_ci(m, h)} "
                 f"({n} validation episodes; per {spec['unit']}: {per}); its parameters: "
                 f"`{(t.search_root / bar).relative_to(ROOT).as_posix()}/best.json`.")  # fmt: skip
-        lines += [*_wrap(text, ""), ""]
+        lines += [*wrap_text(text, ""), ""]
     if not lines and spec["missing"]:
-        lines = [*_wrap(spec["missing"]["bars"], ""), ""]
+        lines = [*wrap_text(spec["missing"]["bars"], ""), ""]
     return lines
 
 
@@ -241,7 +241,7 @@ def _task_feedback(docs: Path, task: str, findings: dict[str, Any]) -> list[str]
              "regressions of each candidate's gain on the open-loop features or on these plus "
              "the env's 15 observations, fitted leaving the packing out. 95% percentile "
              "bootstrap over packings.")  # fmt: skip
-    lines += _decision_section(decisions, oracles, findings, intro=_wrap(intro, ""))
+    lines += decision_section(decisions, oracles, findings, intro=wrap_text(intro, ""))
     n_pack = len({r["packing"] for r in probes})
     intro = (f"The probe of the section of that name above (every 10 intervals, bias ± 5° and "
              f"swing x (1 ± 0.15) held for 10 intervals, the outcome y = (R+ - R-) E / (F0 "
@@ -252,7 +252,7 @@ def _task_feedback(docs: Path, task: str, findings: dict[str, Any]) -> list[str]
              "and scored on the one left out, in turn, and the open-loop features as the "
              "control. Intervals: 95% percentile bootstrap over packings.")  # fmt: skip
     lines += ["", "### The information test: small dithers", ""]
-    lines += _information_section(probes, findings, intro=_wrap(intro, ""))
+    lines += information_section(probes, findings, intro=wrap_text(intro, ""))
     lines += _force_in_dithers(findings)
     lines += probe_check(episodes)
     lines += ["", "### Does the observation carry the force?", ""]
@@ -283,7 +283,7 @@ def _force_in_dithers(findings: dict[str, Any]) -> list[str]:
                    "open-loop features alone.")  # fmt: skip
     if not out:
         return []
-    return ["", *_wrap("What the hidden force itself explains of the outcome (the drawn F0, "
+    return ["", *wrap_text("What the hidden force itself explains of the outcome (the drawn F0, "
                        "which no policy sees, as one indicator per force, in the same "
                        "regressions), and what the observation adds to the choice of "
                        "direction:", ""), "", *out]
@@ -300,7 +300,7 @@ def _force_section(probes: Sequence[Mapping[str, str]], findings: dict[str, Any]
     if lacks or len(forces) < 2:
         why = (f"lacks the column(s) {', '.join(f'`{k}`' for k in lacks)}" if lacks else
                f"holds one force only ({', '.join(f'{v:g}' for v in forces)})")  # fmt: skip
-        return _wrap(f"Not measured: the probe CSV {why}, so the drawn force cannot be set "
+        return wrap_text(f"Not measured: the probe CSV {why}, so the drawn force cannot be set "
                      "against the observation (run the dither probe and `collect` again).", "")
     results = {}
     for s in FORCE_STEPS:
@@ -324,7 +324,7 @@ def _force_section(probes: Sequence[Mapping[str, str]], findings: dict[str, Any]
             f"the rate of always naming the commonest force ({fmaj:g} N: {100 * rate:.0f}%). "
             "s = 0 is the first observation, after the 0.2 s warm-up under the drawn force.")
     names = list(FORCE_FEATURES)
-    out = [*_wrap(text, ""), "",
+    out = [*wrap_text(text, ""), "",
            "| s (intervals) | " + " | ".join(names) + f" | always {fmaj:g} N |",
            "|---" * (len(names) + 2) + "|"]  # fmt: skip
     for s, res in results.items():
@@ -353,7 +353,7 @@ def _force_section(probes: Sequence[Mapping[str, str]], findings: dict[str, Any]
     else:
         text = (f"No group of columns names the force above the majority rate at every branch "
                 f"point (s = {steps}): {listed(names)}.")
-    return [*out, "", *_wrap(text, "")]
+    return [*out, "", *wrap_text(text, "")]
 
 
 def _task_meaning(findings: Mapping[str, Any]) -> list[str]:
@@ -365,7 +365,7 @@ def _task_meaning(findings: Mapping[str, Any]) -> list[str]:
     if o and o["net"][2] >= 2:
         em, eh, en = o["net"]
         parts.append(f"`{o['name']}` net of its null control `{o['null']}` gains "
-                     f"{_fmt_ci(em, eh)} ({en} packings): {_vs(em, eh)}")
+                     f"{fmt_ci(em, eh)} ({en} packings): {_vs(em, eh)}")
     for p, res in findings.get("pick", {}).items():
         am, (alo, ahi) = res["added"]
         where = ("above zero" if alo > 0 else
@@ -423,7 +423,7 @@ def _task_meaning(findings: Mapping[str, Any]) -> list[str]:
             head = findings.get("headroom")
             if head:
                 text += (f". What knowing it is worth to an open loop is the headroom above: a "
-                         f"schedule tuned for the episode's force gains {_pm(*head[:2])} over "
+                         f"schedule tuned for the episode's force gains {pm_text(*head[:2])} over "
                          f"the mixture's ({head[3]}), which a policy that reads the force from "
                          "its first observations and then plays that force's schedule could "
                          "approach, less what its misreadings cost; the oracle's corrections, "
