@@ -516,17 +516,25 @@ def _runs(spec: EntrySpec) -> list[Path]:
     return [Path(r) for r in spec.source.split(",") if r]
 
 
-def _model_players(spec: EntrySpec, overrides, deterministic: bool) -> list[Player]:
+def _run_controllers(spec: EntrySpec, overrides) -> list[tuple[Path, dict, dict, int]]:
+    """Per run of a model entry: its folder, its training config, the controller keywords it is
+    played with and its training seed."""
     out = []
     for run in _runs(spec):
         cfg = run_config(run)
-        controller = controller_kwargs(cfg, run, overrides)
+        out.append((run, cfg, controller_kwargs(cfg, run, overrides), int(cfg.get("seed", 0))))
+    return out
+
+
+def _model_players(spec: EntrySpec, overrides, deterministic: bool) -> list[Player]:
+    out = []
+    for run, cfg, controller, seed in _run_controllers(spec, overrides):
         zip_path, steps = resolve_checkpoint(run, spec.checkpoint)
         lazy = _LazyModel(zip_path, deterministic, spec.seed)
         how = "deterministic" if deterministic else f"stochastic seed {spec.seed}"
         if spec.checkpoint is None:  # the run's final model of the plan
             how += " (validation_best)"
-        out.append(Player(controller, lazy.episode, train_seed=int(cfg.get("seed", 0)),
+        out.append(Player(controller, lazy.episode, train_seed=seed,
                           identity=f"{cfg.get('algorithm', 'ppo')} {zip_path.name} steps "
                                    f"{steps} {how}",
                           checkpoint=steps, source=str(zip_path)))  # fmt: skip
@@ -557,14 +565,12 @@ def residual_base(controller: Mapping[str, Any], where: Any):
 @entry_kind("zero_action", "control")
 def _zero_entry(spec: EntrySpec, overrides) -> list[Player]:
     out = []
-    for run in _runs(spec):
-        cfg = run_config(run)
-        controller = controller_kwargs(cfg, run, overrides)
+    for run, _, controller, seed in _run_controllers(spec, overrides):
         base = residual_base(controller, run)
         zero = np.zeros(3, dtype=np.float32)
         out.append(Player(controller, lambda packing, force, zero=zero: lambda t, k, o: zero,
                           identity=f"zero_action {canonical(base.as_dict())}",
-                          train_seed=int(cfg.get("seed", 0)), source=str(run),
+                          train_seed=seed, source=str(run),
                           schedules=base))  # fmt: skip
     return out
 
@@ -572,15 +578,13 @@ def _zero_entry(spec: EntrySpec, overrides) -> list[Player]:
 @entry_kind("distilled", "control")
 def _distilled_entry(spec: EntrySpec, overrides) -> list[Player]:
     out = []
-    for run in _runs(spec):
-        cfg = run_config(run)
-        controller = controller_kwargs(cfg, run, overrides)
+    for run, _, controller, seed in _run_controllers(spec, overrides):
         path = run / "distillation.json"
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no such file; run `python -m "
                                     f"agents.rl.force_leaderboard distill --run {run}` first")
         d = json.loads(path.read_text())
-        out.append(Player(controller, distilled_actor(d), train_seed=int(cfg.get("seed", 0)),
+        out.append(Player(controller, distilled_actor(d), train_seed=seed,
                           identity=f"distilled {table_digest(d['mean_action'])}",
                           checkpoint=d.get("steps", ""), source=str(path)))  # fmt: skip
     return out
