@@ -157,6 +157,44 @@ def test_warm_start_is_driven_cached_and_rebuilt(tmp_path) -> None:
     env_packings._TEMPLATES.clear()
 
 
+def test_twin_rules_share_the_packing_file_not_the_warm_start(tmp_path) -> None:
+    # coulomb_before_drive prepares the packing of coulomb bit for bit (no drive acts in a
+    # preparation), but a warm-up is driven: there the two rules differ, and each env must step
+    # under its own rule, in whatever order the two are made in one process
+    kw = {"warmup_time": 0.004, "cache_dir": str(tmp_path), "n_packings": 1}
+    plain, twin = TaskSpec(**kw), TaskSpec(basal_rule="coulomb_before_drive", **kw)
+    x0 = cached_packing(plain.config, plain.packing_fraction, 0).intruder_position[0]
+    shutil.copy(cache_path(plain.config, plain.packing_fraction, 0),
+                cache_path(plain.config, plain.packing_fraction, 0, cache_dir=str(tmp_path)))
+    assert twin.scenario(0).cache_path == plain.scenario(0).cache_path  # one packing file
+    # the plain rule's key is the one it always had: the rules enter only where they differ
+    assert "basal_rule" not in env_packings.warmup_payload(plain, 0)
+    assert env_packings.warm_path(twin, 0) != env_packings.warm_path(plain, 0)
+    env_packings._TEMPLATES.clear()
+    starts = {}
+    for spec in (plain, twin):
+        env = gym.make("GranularIntruder-v1", basal_rule=spec.basal_rule, **kw)
+        env.reset(seed=0)
+        assert env.unwrapped.sim.system.basal_rule == spec.basal_rule
+        starts[spec.basal_rule] = env_packings.start_template(spec, 0)
+        assert starts[spec.basal_rule].system.basal_rule == spec.basal_rule
+        env.close()
+    # warmed under its own rule: the held intruder creeps less far than the sliding one
+    crept = starts["coulomb_before_drive"].intruder_position[0] - x0
+    slid = starts["coulomb"].intruder_position[0] - x0
+    assert 0.0 < crept < slid
+    # a warm start stored under the plain key by a twin (as before the rules entered the key) is
+    # discarded and rebuilt under the plain rule
+    path = env_packings.warm_path(plain, 0)
+    want = env_packings.json_hash(env_packings.warmup_payload(plain, 0))
+    env_packings.save_snapshot(starts["coulomb_before_drive"], path, {"warmup_key": want})
+    env_packings._TEMPLATES.clear()
+    rebuilt = env_packings.start_template(plain, 0)
+    assert rebuilt.system.basal_rule == "coulomb"
+    np.testing.assert_array_equal(rebuilt.state.x, starts["coulomb"].state.x)
+    env_packings._TEMPLATES.clear()
+
+
 # ------------------------------------------------------------------------------ schedules
 def test_paper_sinusoid_is_the_triangle_of_swing_pi_over_2() -> None:
     t = np.linspace(0.0, 0.2, 2001)

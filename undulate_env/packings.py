@@ -7,16 +7,20 @@ import logging
 import math
 import time
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dem_core import Simulation
-from dem_core.preparation.cache import cached_packing, physics_source_hash
+from dem_core.preparation.cache import cached_packing, packing_rules, physics_source_hash
 from dem_core.storage.snapshot import SnapshotError, read_snapshot, save_snapshot
 from dem_core.support.hashing import json_hash, to_json
 from dem_core.support.schema import Integer, shown, validate
 
 from .task import TaskSpec
+
+if TYPE_CHECKING:
+    from dem_core.configuration.scenario import Scenario
 
 _TEMPLATES: dict[str, Simulation] = {}
 logger = logging.getLogger(__name__)
@@ -32,7 +36,9 @@ def packing_template(spec: TaskSpec, index: int) -> Simulation:
     file.
     """
     scenario = spec.scenario(index)
-    key = str(scenario.cache_path)
+    # twins (rules that share a packing file) share the file, not the loaded System: each
+    # steps under its own rules
+    key = f"{scenario.cache_path}@rules={_run_rules(scenario)}"
     sim = _TEMPLATES.get(key)
     if sim is None:
         sim = cached_packing(scenario)
@@ -43,16 +49,33 @@ def packing_template(spec: TaskSpec, index: int) -> Simulation:
 
 
 def warmup_payload(spec: TaskSpec, index: int) -> dict:
-    """What a warm start depends on: the packing's key, the reference schedule, its duration."""
-    return {
+    """What a warm start depends on: the packing's key, the reference schedule, its duration,
+    and the run's basal rules where they are not the packing's own.
+
+    The packing's key holds the rules it was prepared under
+    (:func:`~dem_core.preparation.cache.packing_rules`), which can differ from the run's
+    (``coulomb_before_drive`` shares the packings of ``coulomb``: no drive acts in a
+    preparation), but a warm-up is driven, and there the two rules differ. The run's rules enter
+    the payload only where they differ from the key's, so every other warm start keeps its key.
+    """
+    scenario = spec.scenario(index)
+    payload = {
         "warmup_version": WARMUP_VERSION,
-        "packing_key": spec.scenario(index).packing_key,
+        "packing_key": scenario.packing_key,
         "physics_source": physics_source_hash(),
         "F0": spec.F0,
         "omega": spec.warmup_omega,
         "steps": spec.warmup_steps * spec.frame_skip,
         "time_step": spec.time_step,
     }
+    if _run_rules(scenario) != packing_rules(scenario.packing_config):
+        payload["basal_rule"], payload["intruder_basal_rule"] = _run_rules(scenario)
+    return payload
+
+
+def _run_rules(scenario: Scenario) -> tuple[str, str | None]:
+    """(the grains' basal rule, the intruder's own or None) of the run."""
+    return scenario.basal_rule, scenario.intruder_basal_rule
 
 
 def warm_path(spec: TaskSpec, index: int):
@@ -92,7 +115,8 @@ def start_template(spec: TaskSpec, index: int) -> Simulation:
         packing = packing_template(spec, index)
         if packing.system.dt == spec.time_step:
             return packing
-        key = f"{spec.scenario(index).cache_path}@dt={spec.time_step!r}"
+        scenario = spec.scenario(index)
+        key = f"{scenario.cache_path}@rules={_run_rules(scenario)}@dt={spec.time_step!r}"
         if key not in _TEMPLATES:
             _TEMPLATES[key] = at_time_step(spec, packing)
         return _TEMPLATES[key]
@@ -109,6 +133,12 @@ def start_template(spec: TaskSpec, index: int) -> Simulation:
             sim, attrs = read_snapshot(path, rules=spec.scenario(index).rule_indices)
             if attrs.get("warmup_key") != want:
                 raise ValueError(f"stale key {attrs.get('warmup_key')!r}")
+            # a state warmed under other rules is another state, whatever its key says (files
+            # written before the rules entered the key)
+            stored = (sim.system.basal_rule, sim.system.intruder_basal_rule)
+            if stored != _run_rules(spec.scenario(index)):
+                raise ValueError(f"warmed under basal rules {stored}, the run's are "
+                                 f"{_run_rules(spec.scenario(index))}")
         except (SnapshotError, ValueError, OSError) as exc:
             logger.warning("warm start cache: discarding bad entry %s: %s", path, exc)
             path.unlink(missing_ok=True)

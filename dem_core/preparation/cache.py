@@ -202,24 +202,28 @@ def key_payload(
     return _payload(cfg, resolve_packing_fraction(cfg, packing_fraction), seed, protocol)
 
 
+def packing_rules(cfg: SimulationConfig) -> tuple[str, str | None]:
+    """The basal rules a packing's key holds for ``cfg``: (the grains' rule, the intruder's own or
+    None), each as the rule it prepares under. Rules that prepare the same packing bit for bit
+    share it (no drive acts in a preparation), and the intruder's rule is named only where it
+    prepares another packing than the grains'."""
+    bf = cfg.basal_friction
+    rule = preparation_rule(bf.rule)
+    intruder = None if bf.intruder_rule is None else preparation_rule(bf.intruder_rule)
+    return rule, (intruder if intruder != rule else None)
+
+
 def _payload(
     cfg: SimulationConfig, phi: float, seed: int, protocol: PackingProtocol
 ) -> dict[str, Any]:
     """:func:`key_payload` of ``phi``, a key of ``cfg.packings`` (already matched)."""
     full = config_to_dict(cfg)
     config = {name: full[name] for name in KEY_SECTIONS}
-    # rules that prepare the same packing bit for bit share it (no drive acts in a preparation)
-    bf = cfg.basal_friction
-    config["basal_friction"] = {
-        **config["basal_friction"],
-        "rule": preparation_rule(bf.rule),
-    }
-    # the intruder's own rule, where it prepares another packing than the grains' rule
+    rule, intruder_rule = packing_rules(cfg)
+    config["basal_friction"] = {**config["basal_friction"], "rule": rule}
     config["basal_friction"].pop("intruder_rule", None)
-    if bf.intruder_rule is not None and preparation_rule(bf.intruder_rule) != preparation_rule(
-        bf.rule
-    ):
-        config["basal_friction"]["intruder_rule"] = preparation_rule(bf.intruder_rule)
+    if intruder_rule is not None:
+        config["basal_friction"]["intruder_rule"] = intruder_rule
     # The radii are concatenated in species order before the seeded shuffle, so the order of the
     # species matters although canonical JSON sorts mapping keys.
     config["species_order"] = list(cfg.grains.species)
@@ -495,6 +499,7 @@ __all__ = [
     "paper_system",
     "CACHE_DIR_ENV",
     "check_cache_dir",
+    "packing_rules",
     "DEFAULT_PROTOCOL",
     "KEY_SECTIONS",
     "PACKING_ALGORITHM_VERSION",
