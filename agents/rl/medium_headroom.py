@@ -453,8 +453,9 @@ def _schedule_label(row: Mapping[str, Any]) -> str:
                 f"A = {float(row['amplitude_deg']):.1f}° (+ boost), "
                 f"bias = {float(row['bias_deg']):.1f}°")  # fmt: skip
     if row.get("family") == "harmonics":
-        return (f"bias and 3 harmonics, ω = {float(row['omega']):.0f} rad/s, "
-                f"a1 = {float(row['amplitude_deg']):.1f}°, bias = {float(row['bias_deg']):.1f}°")
+        # the rows carry the first harmonic only; the second and third are often the larger
+        return (f"bias and 3 harmonics of ω = {float(row['omega']):.0f} rad/s, "
+                f"bias = {float(row['bias_deg']):.1f}° (amplitudes: its search's best.json)")
     amp, bias = float(row["amplitude_deg"]), float(row["bias_deg"])
     return f"{row['waveform']}, ω = {float(row['omega']):.0f} rad/s, A = {amp:.1f}°, " \
            f"bias = {bias:.1f}°"
