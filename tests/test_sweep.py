@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -276,6 +275,12 @@ def test_basal_study_collects_both_rules_and_draws(
     assert all(float(t["median_ratio"]) >= 0.0 for t in table)
     for name in ("v_vs_omega", "v_vs_phi", "v_vs_dt", "v_vs_F0", "trajectories", "packings"):
         assert (docs / "figures" / "basal" / f"{name}.png").stat().st_size > 5_000
+    # a run whose file is gone keeps its committed row: the table is rewritten as it was
+    summary = (docs / "basal_study_summary.csv").read_bytes()
+    next((runs / "grid_stop").glob("*.h5")).unlink()
+    basal_study(runs, docs, plots_only=True, packing_preset="small",
+                packing_protocol=quick_protocol, cache_dir=cache)  # fmt: skip
+    assert (docs / "basal_study_summary.csv").read_bytes() == summary
 
 
 def test_basal_study_before_drive_points_have_intervals_over_packings(
@@ -306,22 +311,71 @@ def test_basal_study_before_drive_points_have_intervals_over_packings(
         assert (docs / "figures" / "basal" / f"{name}.png").stat().st_size > 5_000
     with pytest.raises(SystemExit, match="no finished runs"):
         basal_study(tmp_path / "empty", docs, plots_only=True)
-    # one run of another folder would leave 1 run row and no point: every table is refused
-    # before anything is written
-    other = tmp_path / "other" / "bd_contrast"
-    other.mkdir(parents=True)
-    shutil.copy(next((runs / "bd_contrast").glob("*.h5")), other)
-    before = {p: p.read_bytes() for p in docs.rglob("*") if p.is_file()}
-    assert main(["--plots-only", "--runs", str(tmp_path / "other"), "--docs", str(docs)]) == 2
-    assert {p: p.read_bytes() for p in docs.rglob("*") if p.is_file()} == before
-    # the points table is guarded on its own too: a committed table of two points is not
-    # replaced by the one point of this run
-    (docs / "basal_bd_runs.csv").unlink()
+    # a committed points table of two points is not replaced by the one point of these runs:
+    # every table is refused before anything is written
     lines = (docs / "basal_bd_points.csv").read_text().splitlines(keepends=True)
     (docs / "basal_bd_points.csv").write_text("".join([*lines, lines[-1]]))
+    before = {p: p.read_bytes() for p in docs.rglob("*") if p.is_file()}
+    assert main(["--plots-only", "--runs", str(runs), "--docs", str(docs)]) == 2
+    assert {p: p.read_bytes() for p in docs.rglob("*") if p.is_file()} == before
     with pytest.raises(ReplaceError, match=r"basal_bd_points.csv: would be replaced by 1 row"):
-        basal_study(tmp_path / "other", docs, plots_only=True)
-    assert not (docs / "basal_bd_runs.csv").exists()
+        basal_study(runs, docs, plots_only=True)
+
+
+def test_basal_study_keeps_committed_runs_whose_files_are_gone(
+    tmp_path: Path, cache: str, tiny, capsys
+) -> None:
+    """The committed runs table is the record: a run whose file is not in the runs folder keeps
+    its row, read back with its types, and the per-point statistics over the kept row equal
+    those over its file; a new sweep's runs extend the tables; a figure of run series whose
+    files are all gone is left as it is."""
+    from agents.sweeps.basal_before_drive import add_energy_shares
+    from agents.sweeps.basal_study import basal_study, read_runs_table
+
+    def bd_runs(folder: Path, **kw) -> None:
+        run_sweep(sweep_from_dict(tiny(basal_rules=["coulomb_before_drive"],
+                                       packing_basal_rule="coulomb", **kw)),
+                  folder, workers=0, cache_dir=cache, progress=False,
+                  echo=lambda s: None)  # fmt: skip
+
+    runs, docs = tmp_path / "runs", tmp_path / "docs"
+    bd_runs(runs / "bd_contrast", omegas=[20], seeds=[0, 1])
+    basal_study(runs, docs, plots_only=True)
+    tables = ("basal_bd_runs.csv", "basal_bd_points.csv", "basal_bd_points.md")
+    first = {name: (docs / name).read_bytes() for name in tables}
+    # the committed cells read back as the run files' own values (numbers, booleans, None)
+    for kept in read_runs_table(docs / "basal_bd_runs.csv"):
+        own = {"sweep": "bd_contrast", **validate_run_file(runs / "bd_contrast" / kept["file"])}
+        add_energy_shares([own], runs)
+        assert isinstance(kept["time_capped"], bool) and isinstance(kept["mean_velocity"], float)
+        assert kept["error"] is None and kept["dt"] == 3.2e-6
+        for k, v in own.items():
+            nan = isinstance(v, float) and math.isnan(v) and math.isnan(kept[k])
+            assert v == kept[k] or nan or (v == "" and kept[k] is None), (k, v, kept[k])
+    # one run file gone (its sweep's summary.csv still lists it): the same tables, byte for byte
+    gone = sorted((runs / "bd_contrast").glob("*.h5"))[1]
+    gone.unlink()
+    capsys.readouterr()
+    basal_study(runs, docs, plots_only=True)
+    assert "basal_bd_runs.csv: 1 of its 2 rows kept as committed" in capsys.readouterr().out
+    assert {name: (docs / name).read_bytes() for name in tables} == first
+    # a fresh checkout with a new sweep's runs only: both old rows kept, the new run added
+    bursts = (docs / "figures" / "basal" / "bd_bursts.png").read_bytes()
+    fresh = tmp_path / "fresh"
+    bd_runs(fresh / "bd_omega_more", omegas=[50], seeds=[0])
+    basal_study(fresh, docs, plots_only=True)
+    out = capsys.readouterr().out
+    assert "basal_bd_runs.csv: 2 of its 2 rows kept as committed" in out
+    assert "bd_bursts.png: none of its 2 runs has its file" in out
+    assert [r["sweep"] for r in read_runs_table(docs / "basal_bd_runs.csv")] == [
+        "bd_contrast", "bd_contrast", "bd_omega_more"
+    ]
+    with open(docs / "basal_bd_points.csv", encoding="utf-8") as f:
+        points = list(csv.DictReader(f))
+    assert [(p["omega"], p["n_packings"]) for p in points] == [("20.0", "2"), ("50.0", "1")]
+    old_point = first["basal_bd_points.csv"].decode().splitlines()[1]
+    assert (docs / "basal_bd_points.csv").read_text().splitlines()[1] == old_point
+    assert (docs / "figures" / "basal" / "bd_bursts.png").read_bytes() == bursts
 
 
 def test_basal_study_pairs_have_one_block_per_intruder_rule(

@@ -23,7 +23,9 @@ from .run_file import load_run
 
 RULE = "coulomb_before_drive"
 #: The sweeps of this rule (configs/sweeps/basal/), cheapest and most telling first.
-SWEEPS = ("bd_contrast", "bd_omega", "bd_dt_half", "bd_force", "bd_contrast_more")
+SWEEPS = (
+    "bd_contrast", "bd_omega", "bd_dt_half", "bd_force", "bd_contrast_more", "bd_omega_more",
+)  # fmt: skip
 #: Per-run quantities averaged over the packings of a point.
 MEANS = (
     "mean_velocity", "mean_velocity_path", "unheld_fraction", "fast_sample_fraction",
@@ -200,14 +202,20 @@ def plot_v_vs_omega(points: Sequence[Mapping[str, Any]], path: Path, save) -> Pa
     return save(fig, path)
 
 
+def burst_rows(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The runs :func:`plot_bursts` draws (those of ``bd_contrast`` at phi = 0.76 and 0.807, F0
+    0.8 N, omega 20), by seed; it draws the ones whose run file is present."""
+    return sorted((r for r in rows if r.get("basal_rule") == RULE
+                   and r["packing_fraction"] in (0.76, 0.807) and r["F0"] == 0.8
+                   and r["omega"] == 20.0 and r.get("sweep") == "bd_contrast" and r.get("file")),
+                  key=lambda r: r["seed"])  # fmt: skip
+
+
 def plot_bursts(rows, runs: Path, path: Path, save) -> Path:
     """The paper's Fig. 3: |V|(t) and its histogram at phi = 0.76 and 0.807, F0 0.8 N, omega 20."""
     fig, axes = subplots(2, 2, figsize=(11, 6))
     for col, phi in enumerate((0.76, 0.807)):
-        picks = sorted((r for r in rows if r.get("basal_rule") == RULE
-                        and r["packing_fraction"] == phi and r["F0"] == 0.8 and r["omega"] == 20.0
-                        and r.get("sweep") == "bd_contrast" and r.get("file")),
-                       key=lambda r: r["seed"])  # fmt: skip
+        picks = [r for r in burst_rows(rows) if r["packing_fraction"] == phi]
         for k, r in enumerate(picks):
             f = runs / r["sweep"] / str(r["file"])
             if not f.is_file():
@@ -233,6 +241,6 @@ def plot_bursts(rows, runs: Path, path: Path, save) -> Path:
 
 
 __all__ = [
-    "MEANS", "RULE", "SWEEPS", "add_energy_shares", "markdown_table", "plot_bursts",
+    "MEANS", "RULE", "SWEEPS", "add_energy_shares", "burst_rows", "markdown_table", "plot_bursts",
     "plot_contrast", "plot_v_vs_omega", "point_table",
 ]  # fmt: skip

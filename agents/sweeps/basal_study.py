@@ -5,7 +5,8 @@
 Runs (or resumes) the sweeps of ``configs/sweeps/basal/`` in the paper's box, measures the
 unbalanced force left in prepared packings under each rule, and writes
 ``DOCS/basal_study_summary.csv`` (one row per run), ``DOCS/basal_packings.csv`` and the figures
-under ``DOCS/figures/basal/``. Raw HDF5 stays under RUNS (not committed). Every sweep and figure
+under ``DOCS/figures/basal/``. Raw HDF5 stays under RUNS (not committed): the committed runs
+tables keep the rows of runs whose files RUNS lacks (:func:`with_record`). Every sweep and figure
 is the paper's box, time-capped (the caps are in the sweep files and in every row).
 """
 
@@ -14,9 +15,10 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +33,7 @@ from dem_core.preparation.cache import cached_packing
 
 from ..common.cli_args import OneLineParser, integer
 from ..common.figures import subplots
-from ..common.outputs import ReplaceError, data_rows, refuse_fewer_rows
+from ..common.outputs import ReplaceError, data_rows, read_rows, refuse_fewer_rows
 from . import basal_before_drive as BD
 from .reproduce import PAPER_HIGH_LOW_OMEGA, PAPER_LOW_PHI, PAPER_PEAK_OMEGA, read_summary
 from .run_file import SUMMARY_COLUMNS, load_run, validate_run_file
@@ -110,6 +112,63 @@ def _rows(runs: Path) -> list[dict[str, Any]]:
 def _v(r: Mapping[str, Any], key: str = "mean_velocity") -> float:
     v = r.get(key)
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else float("nan")
+
+
+# ------------------------------------------------------------------------------ the record
+# The run files are not committed, so a checkout may lack some (a fresh clone, another machine).
+# A part's committed runs table is its record: the rows of runs whose files are gone are kept as
+# written, and the runs present update or extend them. Cells are read back as the values they
+# were written from (str() of a number or bool, None empty), so statistics over a kept row equal
+# those over its run file.
+_INT = re.compile(r"[-+]?\d+")
+_FLOAT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|[-+]?(nan|inf)")
+
+
+def table_value(text: str | None) -> Any:
+    """A cell of a table this study wrote, read back: empty None, ``True``/``False`` bools,
+    integers ints, other numbers floats (``nan`` and ``inf`` included), anything else the text."""
+    if text is None or text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    if _INT.fullmatch(text):
+        return int(text)
+    if _FLOAT.fullmatch(text):
+        return float(text)
+    return text
+
+
+def read_runs_table(path: Path) -> list[dict[str, Any]]:
+    """The rows of a committed runs table, cells typed by :func:`table_value` ([] if none)."""
+    return [{k: table_value(v) for k, v in r.items() if k is not None} for r in read_rows(path)]
+
+
+def _has_file(runs: Path, r: Mapping[str, Any]) -> bool:
+    return bool(r.get("file")) and (runs / str(r.get("sweep")) / str(r["file"])).is_file()
+
+
+def _run_key(r: Mapping[str, Any]) -> tuple[str, str]:
+    return str(r.get("sweep")), str(r.get("run_id"))
+
+
+def with_record(found: list[dict[str, Any]], table: Path, runs: Path) -> list[dict[str, Any]]:
+    """A part's runs: the rows of its committed ``table`` in their order, each replaced by its
+    run's row where the run file is under ``runs``, then the ``found`` runs the table lacks.
+
+    A run on record whose file is gone keeps its committed row, even where a summary.csv still
+    lists it: only the file could give its energy shares and dt again. No runs found: none
+    (the part is not tabulated, its committed tables stay as they are)."""
+    committed = read_runs_table(table) if found else []
+    if not committed:
+        return found
+    present = {_run_key(r): r for r in found if _has_file(runs, r)}
+    on_record = {_run_key(c) for c in committed}
+    rows = [present.get(_run_key(c), c) for c in committed]
+    rows += [r for r in found if _run_key(r) not in on_record]
+    kept = sum(_run_key(c) not in present for c in committed)
+    print(f"basal-study: {table}: {kept} of its {len(committed)} rows kept as committed (their "
+          f"run files are not under {runs}), {len(rows) - kept} from run files")  # fmt: skip
+    return rows
 
 
 # ------------------------------------------------------------------------------ packings
@@ -296,6 +355,7 @@ def _run_dt(path: Path) -> float:
 
 
 def _series(rows, runs: Path, keep) -> list[tuple[dict, dict]]:
+    """The rows kept by ``keep`` whose run file is present, each with its run (series read)."""
     out = []
     for r in rows:
         if keep(r) and r.get("file"):
@@ -305,13 +365,18 @@ def _series(rows, runs: Path, keep) -> list[tuple[dict, dict]]:
     return out
 
 
+def _trajectory_rows(rows) -> list[dict[str, Any]]:
+    """The runs :func:`plot_trajectories` draws (it draws those whose run file is present)."""
+    return [r for r in rows if r["sweep"] in ("grid_stop", "grid_coulomb", "launched",
+            "prep_coulomb") and r["packing_fraction"] in (0.76, 0.807) and r["F0"] == 0.8]
+
+
 def plot_trajectories(rows, runs: Path, path: Path) -> Path:
     """x(t) of the intruder under both rules, phi 0.76 and 0.807, F0 0.8 N."""
     fig, axes = subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, phi in zip(axes, (0.76, 0.807), strict=True):
-        picks = _series(rows, runs, lambda r, phi=phi: r["sweep"] in ("grid_stop", "grid_coulomb",
-                        "launched", "prep_coulomb") and r["packing_fraction"] == phi
-                        and r["F0"] == 0.8)  # fmt: skip
+        picks = _series(_trajectory_rows(rows), runs,
+                        lambda r, phi=phi: r["packing_fraction"] == phi)  # fmt: skip
         for r, run in picks:
             s = run["intruder"]
             color, _ = STYLE[r["basal_rule"]]
@@ -363,7 +428,10 @@ def basal_study(
     packing_protocol=None,
     cache_dir=None,
 ) -> list[dict[str, Any]]:
-    """Run (unless ``plots_only``), tabulate and draw the study; returns the combined rows.
+    """Run (unless ``plots_only``), tabulate and draw the study; returns the rows tabulated.
+
+    A part is tabulated when the runs folder has any of its runs; the rows of its committed runs
+    table whose run files are not there are kept (:func:`with_record`).
 
     ``packing_preset``, ``packing_protocol`` and ``cache_dir`` choose the packings whose
     unbalanced force is measured (the paper's box by default; tests use a small stand-in).
@@ -381,13 +449,17 @@ def basal_study(
     rows = _rows(runs)
     if not rows:
         raise SystemExit(f"basal-study: no finished runs under {runs}: nothing written")
-    # each part's tables and figures are written only from its own runs, never emptied, and no
-    # committed table is replaced by fewer rows: every table is checked before anything is drawn
+    # each part's tables and figures are written only from its own runs (those found here and
+    # those kept from its committed runs table), never emptied, and no committed table is
+    # replaced by fewer rows: every table is checked before anything is drawn
     for r in rows:
         r["dt"] = _run_dt(runs / r["sweep"] / str(r["file"]))
-    legacy = [r for r in rows if r["sweep"] not in (*BD.SWEEPS, *PAIR_SWEEPS)]
-    before_drive = [r for r in rows if r["sweep"] in BD.SWEEPS]
-    pairs = [r for r in rows if r["sweep"] in PAIR_SWEEPS]
+    legacy = with_record([r for r in rows if r["sweep"] not in (*BD.SWEEPS, *PAIR_SWEEPS)],
+                         docs / "basal_study_summary.csv", runs)  # fmt: skip
+    before_drive = with_record([r for r in rows if r["sweep"] in BD.SWEEPS],
+                               docs / "basal_bd_runs.csv", runs)  # fmt: skip
+    pairs = with_record([r for r in rows if r["sweep"] in PAIR_SWEEPS],
+                        docs / "basal_pair_runs.csv", runs)  # fmt: skip
     if legacy:
         refuse_fewer_rows(docs / "basal_study_summary.csv", len(legacy))
     points = _per_point_part(before_drive, runs, docs, "bd", BD.point_table)
@@ -407,7 +479,7 @@ def basal_study(
         written += _pair_outputs(pairs, pair_points, docs, figures)
     for p in written:
         print(f"wrote {p}")
-    return rows
+    return [*legacy, *before_drive, *pairs]
 
 
 #: The columns of a per-point part's runs table (``DOCS/basal_<part>_runs.csv``).
@@ -443,6 +515,18 @@ def _write_text(path: Path, text: str) -> Path:
     return path
 
 
+def _series_figure(draw: Callable[[Path], Path], path: Path, needed, runs: Path) -> list[Path]:
+    """``[draw(path)]``, a figure of run series, when a run file of the ``needed`` runs is under
+    ``runs`` (it draws those present); else []: rows kept from a committed table have no series,
+    and the committed figure is left as it is rather than redrawn empty."""
+    if any(_has_file(runs, r) for r in needed):
+        return [draw(path)]
+    if needed:
+        print(f"basal-study: {path}: none of its {len(needed)} runs has its file under {runs}; "
+              "left as it is")  # fmt: skip
+    return []
+
+
 def _legacy_outputs(rows, table, runs, docs, figures):
     """The first three rules' tables and figures (the study's sweeps before bd_*), with the
     packings' ``table`` (:func:`packing_table`)."""
@@ -455,11 +539,12 @@ def _legacy_outputs(rows, table, runs, docs, figures):
         plot_v_vs_phi(rows, figures / "v_vs_phi.png"),
         plot_v_vs_dt(rows, figures / "v_vs_dt.png"),
         plot_v_vs_F0(rows, figures / "v_vs_F0.png"),
-        plot_trajectories(rows, runs, figures / "trajectories.png"),
         plot_packings(table, figures / "packings.png"),
-    ]
-    if any(r["sweep"] == "long" for r in rows):
-        written.append(plot_long(rows, runs, figures / "long_creep.png"))
+        *_series_figure(lambda p: plot_trajectories(rows, runs, p), figures / "trajectories.png",
+                        _trajectory_rows(rows), runs),
+        *_series_figure(lambda p: plot_long(rows, runs, p), figures / "long_creep.png",
+                        [r for r in rows if r["sweep"] == "long"], runs),
+    ]  # fmt: skip
     return written
 
 
@@ -473,8 +558,9 @@ def _before_drive_outputs(rows, points, runs, docs, figures):
         _write_text(docs / "basal_bd_points.md", BD.markdown_table(points)),
         BD.plot_contrast(points, figures / "bd_contrast.png", _save),
         BD.plot_v_vs_omega(points, figures / "bd_v_vs_omega.png", _save),
-        BD.plot_bursts(rows, runs, figures / "bd_bursts.png", _save),
-    ]
+        *_series_figure(lambda p: BD.plot_bursts(rows, runs, p, _save), figures / "bd_bursts.png",
+                        BD.burst_rows(rows), runs),
+    ]  # fmt: skip
 
 
 def pair_point_table(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
