@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -376,6 +377,15 @@ def test_basal_study_keeps_committed_runs_whose_files_are_gone(
     old_point = first["basal_bd_points.csv"].decode().splitlines()[1]
     assert (docs / "basal_bd_points.csv").read_text().splitlines()[1] == old_point
     assert (docs / "figures" / "basal" / "bd_bursts.png").read_bytes() == bursts
+    # the same run in two sweeps whose grids overlap (one key): listed under each, counted once
+    (fresh / "bd_omega").mkdir()
+    for f in (fresh / "bd_omega_more").glob("*.h5"):
+        shutil.copy(f, fresh / "bd_omega" / f.name)
+    basal_study(fresh, docs, plots_only=True)
+    assert len(read_runs_table(docs / "basal_bd_runs.csv")) == 4
+    with open(docs / "basal_bd_points.csv", encoding="utf-8") as f:
+        points = list(csv.DictReader(f))
+    assert [(p["omega"], p["n_packings"]) for p in points] == [("20.0", "2"), ("50.0", "1")]
 
 
 def test_basal_study_pairs_have_one_block_per_intruder_rule(

@@ -486,6 +486,19 @@ def basal_study(
 PART_RUN_FIELDS = ("sweep", *SUMMARY_COLUMNS, "dt", "drive_work", "basal_share")
 
 
+def once_per_run(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """``rows`` with each run once (its first row): sweeps whose grids overlap run the same
+    point on the same packing under one key, and a run counted twice would narrow its point's
+    interval."""
+    seen: set[str] = set()
+    out = []
+    for r in rows:
+        if str(r["run_id"]) not in seen:
+            seen.add(str(r["run_id"]))
+            out.append(r)
+    return out
+
+
 def _per_point_part(rows: list[dict[str, Any]], runs: Path, docs: Path, part: str,
                     point_table) -> list[dict[str, Any]]:  # fmt: skip
     """A part of the study tabulated per point (``part``: ``bd``, ``pair``): its runs gain their
@@ -495,7 +508,7 @@ def _per_point_part(rows: list[dict[str, Any]], runs: Path, docs: Path, part: st
         return []
     refuse_fewer_rows(docs / f"basal_{part}_runs.csv", len(rows))
     BD.add_energy_shares(rows, runs)
-    points = point_table(rows)
+    points = point_table(once_per_run(rows))
     if data_rows(docs / f"basal_{part}_points.csv") or points:
         refuse_fewer_rows(docs / f"basal_{part}_points.csv", len(points))
     return points
