@@ -53,10 +53,10 @@ def test_the_held_creep_is_the_formula() -> None:
     (1/T) sum |F0 cos w t_k| dt^2/m, whatever the packing (the 'by construction' of the table)."""
     rule = "coulomb_before_drive"
     rows = [r for r in V.load_rows(DOCS) if r["column"] == (rule, rule)
-            and r["packing_fraction"] == 0.76 and r["dt"] == V.DT]  # fmt: skip
-    assert len(rows) == 3
-    predicted = V.held_creep_x(0.8, 20.0, 1.0)
-    for r in rows:
+            and r["packing_fraction"] == 0.76 and r["dt"] == V.DT and r["F0"] == 0.8]  # fmt: skip
+    assert len(rows) >= 3 and 20.0 in {r["omega"] for r in rows}
+    for r in rows:  # at each omega its own |cos| mean (over 1 s, omega = 1 is not a period)
+        predicted = V.held_creep_x(0.8, r["omega"], r["time_cap"])
         assert r["delta_x"] / r["time_cap"] == pytest.approx(predicted, rel=1e-9)
 
 

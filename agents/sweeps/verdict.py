@@ -297,11 +297,15 @@ def f1(col, rows, ctx) -> str:
     if col[1] == "coulomb_before_drive":
         low = _phi(main_rows(rows), LOW)
         if _held(low):
-            w, cap = _num(low[0], "omega"), _num(low[0], "time_cap")
-            measured = stat([_num(r, "delta_x") / cap for r in low], 5)
-            parts.append(f"0.76 is the held creep: x-progress {measured} m/s against "
-                         f"(1/T) sum_k |F0 cos w t_k| dt^2/m = "
-                         f"{held_creep_x(0.8, w, cap):.5g}, by construction")
+            # the creep's |cos| mean depends on omega over a window of few periods (omega = 1)
+            by_omega = sorted(groups(low, "omega", "time_cap").items())
+            ws = " / ".join(f"{w:g}" for (w, _), _ in by_omega)
+            measured = " / ".join(stat([_num(r, "delta_x") / cap for r in g], 5)
+                                  for (_, cap), g in by_omega)  # fmt: skip
+            formula = " / ".join(f"{held_creep_x(0.8, w, cap):.5g}" for (w, cap), _ in by_omega)
+            parts.append(f"0.76 is the held creep at every omega: x-progress {measured} m/s at "
+                         f"omega = {ws} against (1/T) sum_k |F0 cos w t_k| dt^2/m = {formula}, "
+                         f"by construction")  # fmt: skip
     if col == ("stop", "stop"):
         parts.append(f"below 0.88 N the value is the creep (2/pi)(F0 - mu_s m g) dt/m = "
                      f"{ctx['stop_creep_x']:.3g} m/s, by construction")
@@ -548,7 +552,10 @@ def f12(col, rows, ctx) -> str:
             for (phi,), g in groups(rs, "packing_fraction").items():
                 pk = _peak(_longest_cap(g))
                 if pk:
-                    found.append(f"{phi:g}: {pk[0]:g}" + ("" if pk[1] else "*"))
+                    found.append(f"{phi:g}: {pk[0]:g}" + ("" if pk[1] else "*")
+                                 + (" (a held creep at every omega: the fastest is the one "
+                                    "whose |cos| mean over the window is largest, by "
+                                    "construction)" if _held(g) else ""))  # fmt: skip
             if found:
                 parts.append(f"{label}, {F0:g} N: " + ", ".join(found))
     if parts:
