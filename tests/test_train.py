@@ -241,6 +241,28 @@ def test_resume_keeps_what_was_logged_before_its_checkpoint(tmp_path: Path) -> N
     assert info["wall_time_s"] == pytest.approx(sum(s["wall_time_s"] for s in info["segments"]))
 
 
+def test_a_row_cut_by_a_kill_is_dropped_before_the_logs_go_on(tmp_path: Path) -> None:
+    """A training killed while writing a row leaves the row's start without a newline; the
+    resumed training's first row continued that line ("3,19,192": step 192 read as 19, under a
+    column too many). The cut row is dropped first, in both logs."""
+    from agents.rl.training_logs import ContinuingCSVOutputFormat, continue_logs
+
+    progress, episodes = tmp_path / "tb" / "progress.csv", tmp_path / "episodes.csv"
+    progress.parent.mkdir()
+    progress.write_text("a,time/total_timesteps\n1,64\n2,128\n3,1")
+    episodes.write_text("timesteps,x\n50,0.1\n120,0.2\n19")
+    continue_logs(tmp_path, 128)
+    writer = ContinuingCSVOutputFormat(progress)
+    writer.write({"a": 9, "time/total_timesteps": 192}, {}, 192)
+    writer.close()
+    assert progress.read_text() == "a,time/total_timesteps\n1,64\n2,128\n9,192\n"
+    assert episodes.read_text() == "timesteps,x\n50,0.1\n120,0.2\n"
+    # a header cut short: nothing was logged, the logger writes the header again
+    progress.write_text("a,time/to")
+    continue_logs(tmp_path, 128)
+    assert progress.read_text() == ""
+
+
 def test_a_full_disk_leaves_intact_checkpoints_and_resume_passes_over_torn_ones(
     tmp_path: Path, capsys
 ) -> None:

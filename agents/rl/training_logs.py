@@ -65,22 +65,28 @@ def _step(value: str | None) -> float:
 
 
 def trim_csv(path: Path, column: str, last_step: int) -> int:
-    """Drop the rows of CSV ``path`` logged after env step ``last_step`` (by ``column``); rows
-    without a step are kept. Returns the rows kept. A missing file is left missing."""
+    """Drop the rows of CSV ``path`` logged after env step ``last_step`` (by ``column``), and a
+    last row cut off by a kill (no newline at its end); other rows without a step are kept.
+    Returns the rows kept. A missing file is left missing."""
     if not path.is_file():
         return 0
     with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    if not rows:
-        return 0
-    header, body = rows[0], rows[1:]
-    if column not in header:
-        return len(body)
-    i = header.index(column)
-    kept = [r for r in body if _step(r[i] if i < len(r) else None) <= last_step]
-    if len(kept) < len(body):
+        text = f.read()
+    rows = list(csv.reader(io.StringIO(text)))
+    # A row the killed training had begun to write: the rows appended next would continue its
+    # line (and a step cut to its first digits would pass for an earlier one).
+    torn = bool(rows) and not text.endswith("\n")
+    if torn:
+        rows.pop()
+    if not rows or column not in rows[0]:
+        kept, changed = rows[1:], torn
+    else:
+        i = rows[0].index(column)
+        kept = [r for r in rows[1:] if _step(r[i] if i < len(r) else None) <= last_step]
+        changed = torn or len(kept) < len(rows) - 1
+    if changed:
         buffer = io.StringIO()
-        csv.writer(buffer, lineterminator="\n").writerows([header, *kept])
+        csv.writer(buffer, lineterminator="\n").writerows(rows[:1] + kept)
         write_text_atomic(path, buffer.getvalue())
     return len(kept)
 
