@@ -1,5 +1,5 @@
 """dem_core.support.jit_cache: a cached kernel is flushed when the dem_core sources it depends on
-change."""
+change, and a cache that cannot be written is no error."""
 
 from __future__ import annotations
 
@@ -36,3 +36,28 @@ def test_digest_follows_the_sources(tmp_path: Path) -> None:
     first = jit_cache.source_digest([a])
     a.write_text("x = 2\n")
     assert jit_cache.source_digest([a]) != first
+
+
+def test_a_cache_that_cannot_be_written_costs_a_compile_not_the_run(tmp_path: Path) -> None:
+    """Under a file-size limit (or on a full disk) Numba cannot write a kernel's cache, and it
+    raised from the kernel's first call an OSError that named no file: the command stopped
+    before any work of its own. The call returns its value instead, and the process says once
+    that nothing was cached."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "kern.py").write_text("from dem_core.support.jit import njit\n\n\n"
+                                      "@njit\ndef twice(x):\n    return 2.0 * x\n")  # fmt: skip
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE, (64, 64)); "
+            "from dem_core.support.files import write_errors_as_exceptions; "
+            f"write_errors_as_exceptions(); sys.path.insert(0, {str(tmp_path)!r}); "
+            "import kern; print(kern.twice(1.5), kern.twice(2.0))")  # fmt: skip
+    env = {k: v for k, v in os.environ.items() if k != "UNDULATE_QUIET"}
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == ["3.0", "4.0"]
+    assert proc.stderr.count("could not be cached on disk (File too large)") == 1, proc.stderr
+    assert not [p for p in tmp_path.rglob("*") if ".tmp." in p.name]  # Numba's temporary files

@@ -186,6 +186,8 @@ DEM_CORE_FIELD_WRITES = {
     ("dem_core/storage/snapshot.py", "x"): "a loaded state's positions, bit for bit",
     ("dem_core/storage/snapshot.py", "y"): "a loaded state's positions, bit for bit",
     ("dem_core/support/jit.py", "THREADING_LAYER_PRIORITY"): "Numba's documented setting",
+    ("dem_core/support/jit_cache.py", "save_overload"): "Numba's cache: a failed write no error",
+    ("dem_core/support/jit_cache.py", "tolerates_write_errors"): "the mark of that patch",
 }
 #: Fields of the project's data objects: a write into their arrays (``sim.state.vx[i] = ...``)
 #: is a write into another object.

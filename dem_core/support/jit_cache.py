@@ -6,6 +6,9 @@ compiled function carries the code of the jitted functions it calls. After an ed
 ``advance_batch``) would keep running the old integrator, silently, even with a changed
 signature. :func:`guard` stores a digest of the dependency sources beside each guarded
 function's cache and flushes that cache when the digest differs, so the next call recompiles.
+
+A cache that cannot be written (a full disk, a file-size limit) is a compile for the next
+process, not an error of this one (:func:`tolerate_failed_cache_writes`, applied on import).
 """
 
 from __future__ import annotations
@@ -15,6 +18,10 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import numba
+from numba.core.caching import Cache
+
+from .files import WRITE_ERRNOS
+from .notices import notice
 
 _DEM_CORE = Path(__file__).resolve().parents[1]
 
@@ -57,4 +64,38 @@ def guard(dispatchers: Iterable, extra_sources: Iterable[Path] = ()) -> None:
             continue
 
 
-__all__ = ["dem_core_sources", "guard", "source_digest"]
+def tolerate_failed_cache_writes() -> None:
+    """Make a write error of Numba's on-disk cache (:data:`~dem_core.support.files.WRITE_ERRNOS`:
+    a full disk, a file-size limit) a line on stderr, once per process.
+
+    Numba raises it from the kernel's first call (the kernel itself compiled), as an OSError
+    that names no file: a command under ``ulimit -f`` or on a full disk stopped at its first
+    kernel, before any output of its own, with a message that said nothing of the cache. Any
+    other error of the cache propagates as before. Numba's class is patched (every dispatcher
+    of the process), here rather than in :mod:`dem_core.support.jit`, whose source is part of
+    every packing's cache key.
+    """
+    save = Cache.save_overload
+    if getattr(save, "tolerates_write_errors", False):
+        return
+    said = False
+
+    def save_overload(self, sig, data) -> None:
+        nonlocal said
+        try:
+            save(self, sig, data)
+        except OSError as exc:
+            if exc.errno not in WRITE_ERRNOS:
+                raise
+            if not said:
+                said = True
+                notice(f"the compiled kernels could not be cached on disk ({exc.strerror or exc})"
+                       ": they are compiled again in the next process")  # fmt: skip
+
+    save_overload.tolerates_write_errors = True  # type: ignore[attr-defined]
+    Cache.save_overload = save_overload
+
+
+tolerate_failed_cache_writes()
+
+__all__ = ["dem_core_sources", "guard", "source_digest", "tolerate_failed_cache_writes"]
