@@ -270,6 +270,23 @@ def test_bad_arguments() -> None:
         GranularIntruderEnv(**KW).step(_a(0.0))
 
 
+def test_a_target_the_intruder_never_reaches_is_refused_as_in_a_config_file() -> None:
+    """The env's target_x takes the range of a config file's intruder.target_x: ahead of the
+    start and no further than the centre of an intruder touching the wall (box.length_x/2 -
+    radius = 0.052 m on the small preset); beyond it, every episode ran to its step limit."""
+    from dem_core.configuration.config import ConfigError, load_config
+    from undulate_env.task import TaskSpec
+
+    for target in (0.055, 0.06, -0.04):
+        with pytest.raises(ValueError, match=r"^target_x: got .*; must be in \(start x, "
+                           r"box\.length_x/2 - radius\] = \(-0\.04, 0\.052\] m"):  # fmt: skip
+            TaskSpec(target_x=target, **KW)
+        with pytest.raises(ConfigError, match=r"^intruder\.target_x: got "):
+            load_config("small", {"intruder": {"target_x": target}})
+    assert TaskSpec(target_x=0.052, **KW).target_x == 0.052
+    load_config("small", {"intruder": {"target_x": 0.052}})
+
+
 def test_task_keywords_are_spelled_out_once() -> None:
     """TaskSpec's fields are the env's task keywords: the constructor takes a TaskSpec (or its
     keywords), the vector env and the trainer take them from there, and the docstring's table

@@ -163,3 +163,16 @@ def test_hours_of_work_by_arithmetic_are_refused(keyword, value, message) -> Non
 
     with pytest.raises(ValueError, match=message):
         TaskSpec(**{keyword: value})
+
+
+def test_a_warm_up_at_a_small_time_step_is_bounded_in_steps_too() -> None:
+    """warmup_time is at most 5 s, but with frame_skip given the time step can be tiny: 0.2 s
+    at 1e-12 s would be 2e11 DEM steps before the first episode. The warm-up's steps are
+    bounded too; the longest warm-up at the presets' time step stays accepted."""
+    from undulate_env.task import MAX_WARMUP_DEM_STEPS, MAX_WARMUP_TIME, TaskSpec
+
+    with pytest.raises(ValueError, match=r"^warmup_time: got 0\.2 s at time_step = 1e-12 s, "
+                       r"2e\+11 DEM steps; must be at most 5e\+06 steps"):  # fmt: skip
+        TaskSpec(time_step=1e-12, frame_skip=1, warmup_time=0.2)
+    longest = TaskSpec(warmup_time=MAX_WARMUP_TIME)
+    assert longest.warmup_steps * longest.frame_skip <= MAX_WARMUP_DEM_STEPS

@@ -278,7 +278,7 @@ class GranularIntruderEnv(gym.Env, EzPickle):
     | `schedule_waveform` | **str** | `"triangle"` | `"sine"`, `"triangle"` or `"square"`: the waveform of `"schedule"` mode |
     | `residual_schedule` | **dict** | `None` | the base schedule of `"schedule_residual"` mode (omega, amplitude, bias, waveform) |
     | `residual_scale` | **float** | `0.25` | the residual's step in the unit box per unit action |
-    | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State; at most 5 s) |
+    | `warmup_time` | **float** | `0` (v1: `0.2`) | s, warm-up before the episode (see Starting State; at most 5 s and 5e6 DEM steps) |
     | `warmup_omega` | **float** | preset drive ω (100 rad/s) | rad/s, the reference sinusoid of the warm-up |
     | `basal_rule` | **str** | preset's (`"coulomb"`) | basal friction rule: `"coulomb"` (dt-independent), `"stop"` (the paper's sentence as written; dt-dependent creep), `"stop_end_of_step"`, `"coulomb_before_drive"` (the hold tested before the drive is added; docs/model.md) |
     | `intruder_basal_rule` | **str** | `None` (the basal rule for every body) | the intruder's own basal rule, one of the same names: e.g. grains under `"stop"` and the intruder under `"coulomb"` |

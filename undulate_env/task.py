@@ -156,6 +156,15 @@ class TaskSpec:
                     "steps per 2 ms env step)"
                 )
             resolved("frame_skip", int(round(steps)))
+        # warmup_time alone is bounded in seconds; at a small time step (with frame_skip given)
+        # its DEM steps are bounded too, or the warm-up before the first episode is hours long
+        warmup_dem_steps = self.warmup_steps * self.frame_skip
+        if warmup_dem_steps > MAX_WARMUP_DEM_STEPS:
+            raise ValueError(
+                f"warmup_time: got {self.warmup_time!r} s at time_step = {self.time_step:g} s, "
+                f"{warmup_dem_steps:.3g} DEM steps; must be at most {MAX_WARMUP_DEM_STEPS:.3g} "
+                "steps (warmup_time / time_step): a shorter warm-up or a larger time_step"
+            )
         resolved("intruder_basal_rule", cfg.basal_friction.intruder_rule)
         # the packing fraction checked (its range, then the preset's table) and matched once,
         # with the first packing's scenario (the others' differ by their seed only)
@@ -197,10 +206,14 @@ class TaskSpec:
         self._resolve_horizon(resolved)
         x0 = float(cfg.intruder.start[0])
         target = float(cfg.intruder.target_x) if self.target_x is None else self.target_x
-        if not x0 < target < 0.5 * cfg.box.length_x:
+        # the bound of a config file's intruder.target_x: the centre of an intruder touching
+        # the wall; a target beyond it is never reached (the episode would run to its limit)
+        x_max = 0.5 * cfg.box.length_x - 0.5 * cfg.intruder.diameter
+        if not x0 < target <= x_max:
             raise ValueError(
-                f"target_x: got {target!r}; must lie between the start x = {x0!r} and the wall "
-                f"x = {0.5 * cfg.box.length_x!r}"
+                f"target_x: got {target!r}; must be in (start x, box.length_x/2 - radius] = "
+                f"({x0:g}, {x_max:g}] m (the drive pushes towards +x, and the intruder's centre "
+                "stops a radius short of the wall)"
             )
         resolved("target_x", target)
         if self.resting_power is None:
@@ -404,6 +417,9 @@ MAX_FRAME_SKIP = 100_000
 #: The longest warm-up, s (25 x v1's 0.2 s): the warm-up is simulated once per packing, and
 #: longer ones are hours of work before the first episode.
 MAX_WARMUP_TIME = 5.0
+#: The longest warm-up in DEM steps: MAX_WARMUP_TIME at 1 us (3x the steps of 5 s at the
+#: presets' 3.2 us), so that a small time_step cannot make it hours long either.
+MAX_WARMUP_DEM_STEPS = 5_000_000
 #: Ranges and choices of the task keywords; their types come from TaskSpec's annotations
 #: (dem_core.support.schema.check_arguments), so a keyword added there is type-checked at once.
 ARGUMENT_RULES: dict[str, dict[str, Any]] = {
@@ -475,6 +491,7 @@ __all__ = [
     "DEFAULT_MAX_EPISODE_STEPS",
     "ENERGY_MEASURES",
     "MAX_FRAME_SKIP",
+    "MAX_WARMUP_DEM_STEPS",
     "MAX_WARMUP_TIME",
     "N_OBSERVATION_SECTORS",
     "REWARD_DEFAULTS",
