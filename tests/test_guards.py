@@ -275,4 +275,8 @@ def test_set_drive_takes_the_ranges_of_the_config():
         sim.set_drive(omega=-100.0)
     with pytest.raises(ValueError, match=r"set_drive: F0: got -0\.8; must be >= 0"):
         sim.set_drive(F0=-0.8)
+    with pytest.raises(ValueError, match=r"set_drive: phase: got inf; must be finite"):
+        sim.set_drive(phase=math.inf)  # the phase has no range, but a number it must be
+    with pytest.raises(ValueError, match=r"set_drive: omega: got 'fast'"):
+        sim.set_drive(omega="fast")
     assert sim.drive_omega == 100.0 and sim.drive_amplitude == 0.8

@@ -252,3 +252,25 @@ def test_a_search_over_conditions_scores_the_mean_over_every_medium(tmp_path) ->
     lb.tune(out, trials=2, packings=[0], workers=0, env_kwargs=QUICK, verbose=False,
             conditions=conds)  # fmt: skip
     assert lb.read_rows(out / "trials.csv") == rows
+
+
+def test_a_failed_write_of_the_report_is_one_line(tmp_path) -> None:
+    """A full disk or a file-size limit while the report is written: one line naming the file
+    (exit 1), no traceback, the tables as they were and no partial figure."""
+    import subprocess
+    import sys
+
+    md = tmp_path / "leaderboard.md"
+    md.write_text("# Leaderboard\n\n<!-- tables -->\n<!-- /tables -->\n")
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE, (8192, 8192)); "
+            "from agents.rl.leaderboard import main; sys.exit(main(sys.argv[1:]))")  # fmt: skip
+    csv_path = ROOT / "docs" / "leaderboard_episodes.csv"
+    argv = [sys.executable, "-c", code, "report", "--csv", str(csv_path), "--out", str(md)]
+    proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    figure = tmp_path / "figures" / "leaderboard.png"
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert proc.stderr.strip().splitlines() == [
+        f"python -m agents.rl.leaderboard report: a write failed: {figure}: File too large (disk "
+        "full or file-size limit; nothing partial was left under the name)"]  # fmt: skip
+    assert md.read_text() == "# Leaderboard\n\n<!-- tables -->\n<!-- /tables -->\n"
+    assert not [p for p in tmp_path.rglob("*") if p.is_file() and p != md]
