@@ -61,6 +61,24 @@ def test_the_report_is_written_with_its_figure(tmp_path):
         mh.report(tmp_path / "missing.csv", tmp_path / "r.md", tmp_path, tmp_path / "f.png")
 
 
+def test_a_report_written_elsewhere_draws_its_figure_beside_it(tmp_path):
+    """Without a figure path the figure goes to figures/ beside the report (for the committed
+    report, the committed figure); before, it always replaced docs/figures' one, whatever the
+    report's own folder."""
+    committed = mh.FIGURE.read_bytes()
+    path = tmp_path / "episodes.csv"
+    _write_csv(path, _rows(np.random.default_rng(1))[:6])
+    try:
+        text = mh.report(path, tmp_path / "report.md", tmp_path / "no-search")
+    finally:  # a failure leaves docs/ as committed
+        replaced = mh.FIGURE.read_bytes() != committed
+        if replaced:
+            mh.FIGURE.write_bytes(committed)
+    assert not replaced
+    assert (tmp_path / "figures" / mh.FIGURE.name).stat().st_size > 1000
+    assert f"![returns by medium](figures/{mh.FIGURE.name})" in text
+
+
 def test_the_report_shows_the_bars_paired_with_the_robust_schedule(tmp_path):
     rows = _rows(np.random.default_rng(2))
     for r in [r for r in rows if r["policy"] == "tuned_mixture"]:

@@ -312,6 +312,36 @@ def test_fewer_rows_never_replace_a_table(tmp_path) -> None:
     refuse_fewer_rows(table, 3)
 
 
+@pytest.mark.parametrize(
+    ("module", "csv_option"),
+    [("force_headroom", "--csv"), ("medium_headroom", "--csv"), ("force_leaderboard", "--csv"),
+     ("feedback_value", "--episodes-csv")],
+)  # fmt: skip
+def test_a_report_from_a_partial_csv_never_replaces_the_committed_one(
+    tmp_path, monkeypatch, capsys, module, csv_option
+) -> None:
+    """`report --csv one_row.csv` with the default output replaced the committed report (and
+    its figure) by a one-row one; it is refused before anything is written. The committed
+    files are copies here: a failure of the guard writes into tmp_path, not docs/."""
+    import importlib
+
+    mod = importlib.import_module(f"agents.rl.{module}")
+    committed_csv, committed_md = tmp_path / "episodes.csv", tmp_path / "report.md"
+    committed_csv.write_text("policy,packing,return\na,8,0.1\na,9,0.2\nb,8,0.3\n")
+    committed_md.write_text("the committed report\n")
+    monkeypatch.setattr(mod, "EPISODES_CSV", committed_csv)
+    monkeypatch.setattr(mod, "REPORT_MD", committed_md)
+    one = tmp_path / "one.csv"
+    one.write_text("".join(committed_csv.read_text().splitlines(keepends=True)[:2]))
+    assert mod.main(["report", csv_option, str(one)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"python -m agents.rl.{module} report: {committed_md}: the committed "
+                          f"report is made from {committed_csv} (3 rows)")  # fmt: skip
+    assert f"{one} has 1; refusing" in err and len(err.strip().splitlines()) == 1
+    assert committed_md.read_text() == "the committed report\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episodes.csv", "one.csv", "report.md"]
+
+
 def test_cli_options_are_checked_by_type(capsys) -> None:
     for args, fragment in (
         (["basal-study", "--workers", "-1"], "--workers"),

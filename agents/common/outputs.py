@@ -64,6 +64,26 @@ def refuse_fewer_rows(path: Path, n_new: int) -> None:
         )
 
 
+def refuse_a_partial_report(
+    out: str | os.PathLike[str], committed: str | os.PathLike[str],
+    sources: Sequence[tuple[str | os.PathLike[str], str | os.PathLike[str]]],
+) -> None:  # fmt: skip
+    """Refuse to rewrite the committed report ``committed`` (its tables and figures) from CSVs of
+    fewer rows than the committed ones it is made from: ``sources`` pairs each CSV given with
+    its committed one. ``report --csv one_row.csv`` would otherwise replace the committed report
+    by a one-row one. A report written elsewhere (``out``) replaces no committed table."""
+    if Path(out).resolve() != Path(committed).resolve():
+        return
+    for given, base in sources:
+        n_new, n_old = data_rows(Path(given)), data_rows(Path(base))
+        if n_new < n_old:
+            raise ReplaceError(
+                f"{out}: the committed report is made from {base} ({n_old} rows); {given} has "
+                f"{n_new}; refusing (its tables and figures would lose rows): give another "
+                "output for a partial report"
+            )
+
+
 def replace_rows(
     path: str | os.PathLike[str],
     existing: Iterable[Mapping[str, Any]],
@@ -99,6 +119,7 @@ __all__ = [
     "append_rows",
     "data_rows",
     "read_rows",
+    "refuse_a_partial_report",
     "refuse_fewer_rows",
     "replace_rows",
     "require_runs",

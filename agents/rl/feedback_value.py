@@ -379,9 +379,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     elif args.command == "collect":
         collect(args.out, args.episodes_csv, args.probes_csv, args.decisions_csv)
     else:
+        from ..common.cli_args import run_with_one_line_errors
+        from ..common.outputs import refuse_a_partial_report
         from .feedback_report import write_report
 
-        write_report(args.episodes_csv, args.probes_csv, args.md, args.decisions_csv)
+        def write() -> int:
+            refuse_a_partial_report(args.md, REPORT_MD, [
+                (args.episodes_csv, EPISODES_CSV), (args.probes_csv, PROBES_CSV),
+                (args.decisions_csv, DECISIONS_CSV)])  # fmt: skip
+            write_report(args.episodes_csv, args.probes_csv, args.md, args.decisions_csv)
+            return 0
+
+        return run_with_one_line_errors("python -m agents.rl.feedback_value report", write)
     return 0
 
 

@@ -235,9 +235,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             "python -m agents.rl.force_headroom evaluate",
             lambda: evaluate(args.out, packings=args.packings, csv=args.csv) and 0,
         )
-    report(args.csv, args.md, args.out)
-    print(f"wrote {args.md}")
-    return 0
+    from ..common.cli_args import run_with_one_line_errors
+    from ..common.outputs import refuse_a_partial_report
+
+    def write() -> int:
+        refuse_a_partial_report(args.md, REPORT_MD, [(args.csv, EPISODES_CSV)])
+        report(args.csv, args.md, args.out)
+        print(f"wrote {args.md}")
+        return 0
+
+    return run_with_one_line_errors("python -m agents.rl.force_headroom report", write)
 
 
 if __name__ == "__main__":

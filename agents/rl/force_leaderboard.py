@@ -492,8 +492,10 @@ def _run(args: argparse.Namespace) -> int:
         n = evaluate(entries, args.packings, csv=args.csv, test=args.test, workers=args.workers)
         print(f"{n} episodes played into {args.csv}")
     else:
+        from ..common.outputs import refuse_a_partial_report
         from .force_leaderboard_report import write_report
 
+        refuse_a_partial_report(args.out, REPORT_MD, [(args.csv, EPISODES_CSV)])
         write_report(args.csv, args.out, bar=args.bar, learned=args.learned,
                      robust=args.robust, reference=args.reference, runs=args.runs,
                      figures=args.figures, n_boot=args.n_boot, seed=args.boot_seed)  # fmt: skip

@@ -288,13 +288,17 @@ def pm(m: float, h: float, digits: int = 3) -> str:
 
 
 def report(csv: str | Path = EPISODES_CSV, out_md: str | Path = REPORT_MD,
-           search_dir: str | Path = SEARCH_DIR, figure: str | Path = FIGURE) -> str:  # fmt: skip
+           search_dir: str | Path = SEARCH_DIR,
+           figure: str | Path | None = None) -> str:  # fmt: skip
     """Write the headroom report (Markdown with its figure) from the episodes CSV and the
-    searches' best trials; return the Markdown."""
+    searches' best trials; return the Markdown. The figure goes to ``figures/`` beside the
+    report unless ``figure`` is given (a report written elsewhere leaves the committed one)."""
     import json
 
     from ..common.figures import subplots
 
+    if figure is None:
+        figure = Path(out_md).parent / "figures" / FIGURE.name
     rows = read_rows(csv)
     if not rows:
         raise ValueError(f"{csv}: no episodes; run `python -m agents.rl.medium_headroom "
@@ -501,9 +505,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
 
         return run_with_one_line_errors("python -m agents.rl.medium_headroom evaluate", run)
-    report(args.csv, args.out, args.search)
-    print(f"wrote {args.out}")
-    return 0
+    from ..common.cli_args import run_with_one_line_errors
+    from ..common.outputs import refuse_a_partial_report
+
+    def write() -> int:
+        refuse_a_partial_report(args.out, REPORT_MD, [(args.csv, EPISODES_CSV)])
+        report(args.csv, args.out, args.search)
+        print(f"wrote {args.out}")
+        return 0
+
+    return run_with_one_line_errors("python -m agents.rl.medium_headroom report", write)
 
 
 if __name__ == "__main__":
