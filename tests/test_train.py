@@ -175,6 +175,17 @@ def test_v1_training_and_its_leaderboard_rows(trained: Path, tmp_path: Path) -> 
         lb.evaluate_model(csv_path, trained, "ppo_v0", packings=[2])
 
 
+def test_a_v0_model_on_the_leaderboard_is_one_line(trained: Path, tmp_path: Path, capsys) -> None:
+    from agents.rl import leaderboard as lb
+
+    csv_path = tmp_path / "episodes.csv"
+    assert lb.main(["learned", "--model", str(trained), "--name", "x", "--csv", str(csv_path)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"python -m agents.rl.leaderboard learned: {trained}: trained on "
+                   "'GranularIntruder-v0'; the leaderboard is GranularIntruder-v1\n")  # fmt: skip
+    assert not csv_path.exists()
+
+
 def test_resume_continues_from_the_newest_checkpoint(tmp_path: Path, capsys) -> None:
     out = tmp_path / "run"
     base = ["train", str(SMOKE), "--out", str(out), "--quiet"]
