@@ -133,15 +133,20 @@ def long_stop_runs_creep_text(windows: Sequence[Mapping[str, Any]], F_leave: flo
     return text
 
 
+def _seconds(t: float) -> str:
+    """Two significant digits, one decimal from 10 s on (a breakout at 13.0 s, x_f at 13.5 s)."""
+    return f"{t:.1f}" if t >= 10 else f"{t:.2g}"
+
+
 def long_hold_text(windows: Sequence[Mapping[str, Any]]) -> str:
     """One phrase for the long windows: when each broke out and whether it reached x_f."""
     parts = []
     for w in windows:
         tb = w["first_breakout_time"]
         text = (f"{w['packing_fraction']:g} (packing {w['seed']}): "
-                + (f"first breakout at {tb:.2g} s" if math.isfinite(tb) else "no breakout"))
+                + (f"first breakout at {_seconds(tb)} s" if math.isfinite(tb) else "no breakout"))
         if w["outcome"] == "reached_target":
-            text += f", x_f at {w['delta_t']:.2g} s"
+            text += f", x_f at {_seconds(w['delta_t'])} s"
         parts.append(text)
     caps = sorted({w["time_cap"] for w in windows})
     text = (f"{'/'.join(f'{c:g}' for c in caps)} s windows from rest, omega 20 "
