@@ -7,12 +7,15 @@ with one line on stderr naming the option and the accepted range (exit code 2), 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from dem_core.support.files import is_write_error, write_error_line, write_errors_as_exceptions
 from dem_core.support.validation import parse_number
+
+from .outputs import refuse_a_partial_report
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -112,11 +115,30 @@ def run_with_one_line_errors(
         return 2
 
 
+def run_report(
+    prog: str, out: str | os.PathLike[str], committed: str | os.PathLike[str],
+    sources: Sequence[tuple[str | os.PathLike[str], str | os.PathLike[str]]],
+    write: Callable[[], object],
+) -> int:  # fmt: skip
+    """A study's ``report`` command: ``write()`` the report to ``out`` and say so, unless it
+    would rewrite the ``committed`` one from CSVs of fewer rows (:func:`refuse_a_partial_report`,
+    ``sources`` as there); errors as one line (:func:`run_with_one_line_errors`)."""
+
+    def run() -> int:
+        refuse_a_partial_report(out, committed, sources)
+        write()
+        print(f"wrote {out}")
+        return 0
+
+    return run_with_one_line_errors(prog, run)
+
+
 __all__ = [
     "PATH_ERRORS",
     "OneLineParser",
     "integer",
     "number",
+    "run_report",
     "run_with_one_line_errors",
     "undocumented_options",
 ]

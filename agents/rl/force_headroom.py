@@ -235,16 +235,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             "python -m agents.rl.force_headroom evaluate",
             lambda: evaluate(args.out, packings=args.packings, csv=args.csv) and 0,
         )
-    from ..common.cli_args import run_with_one_line_errors
-    from ..common.outputs import refuse_a_partial_report
+    from ..common.cli_args import run_report
 
-    def write() -> int:
-        refuse_a_partial_report(args.md, REPORT_MD, [(args.csv, EPISODES_CSV)])
-        report(args.csv, args.md, args.out)
-        print(f"wrote {args.md}")
-        return 0
-
-    return run_with_one_line_errors("python -m agents.rl.force_headroom report", write)
+    return run_report("python -m agents.rl.force_headroom report", args.md, REPORT_MD,
+                      [(args.csv, EPISODES_CSV)], lambda: report(args.csv, args.md, args.out))
 
 
 if __name__ == "__main__":

@@ -505,16 +505,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
 
         return run_with_one_line_errors("python -m agents.rl.medium_headroom evaluate", run)
-    from ..common.cli_args import run_with_one_line_errors
-    from ..common.outputs import refuse_a_partial_report
+    from ..common.cli_args import run_report
 
-    def write() -> int:
-        refuse_a_partial_report(args.out, REPORT_MD, [(args.csv, EPISODES_CSV)])
-        report(args.csv, args.out, args.search)
-        print(f"wrote {args.out}")
-        return 0
-
-    return run_with_one_line_errors("python -m agents.rl.medium_headroom report", write)
+    return run_report("python -m agents.rl.medium_headroom report", args.out, REPORT_MD,
+                      [(args.csv, EPISODES_CSV)], lambda: report(args.csv, args.out, args.search))
 
 
 if __name__ == "__main__":
