@@ -36,9 +36,7 @@ def packing_template(spec: TaskSpec, index: int) -> Simulation:
     file.
     """
     scenario = spec.scenario(index)
-    # twins (rules that share a packing file) share the file, not the loaded System: each
-    # steps under its own rules
-    key = f"{scenario.cache_path}@rules={_run_rules(scenario)}"
+    key = _template_key(scenario)
     sim = _TEMPLATES.get(key)
     if sim is None:
         sim = cached_packing(scenario)
@@ -78,6 +76,12 @@ def _run_rules(scenario: Scenario) -> tuple[str, str | None]:
     return scenario.basal_rule, scenario.intruder_basal_rule
 
 
+def _template_key(scenario: Scenario) -> str:
+    """The in-memory key of a scenario's packing: twins (rules that share a packing file) share
+    the file, not the loaded System, so that each steps under its own rules."""
+    return f"{scenario.cache_path}@rules={_run_rules(scenario)}"
+
+
 def warm_path(spec: TaskSpec, index: int):
     """``<packing file stem>-warm<key16>.h5`` beside the packing."""
     base = spec.scenario(index).cache_path
@@ -115,8 +119,7 @@ def start_template(spec: TaskSpec, index: int) -> Simulation:
         packing = packing_template(spec, index)
         if packing.system.dt == spec.time_step:
             return packing
-        scenario = spec.scenario(index)
-        key = f"{scenario.cache_path}@rules={_run_rules(scenario)}@dt={spec.time_step!r}"
+        key = f"{_template_key(spec.scenario(index))}@dt={spec.time_step!r}"
         if key not in _TEMPLATES:
             _TEMPLATES[key] = at_time_step(spec, packing)
         return _TEMPLATES[key]
@@ -125,20 +128,22 @@ def start_template(spec: TaskSpec, index: int) -> Simulation:
     sim = _TEMPLATES.get(key)
     if sim is not None:
         return sim
-    want = json_hash(warmup_payload(spec, index))
+    scenario = spec.scenario(index)
+    payload = warmup_payload(spec, index)
+    want = json_hash(payload)
     if path.exists():
         try:
             # the task's rules, checked where they entered: stored names equal to them are not
             # matched again (any other stored name is)
-            sim, attrs = read_snapshot(path, rules=spec.scenario(index).rule_indices)
+            sim, attrs = read_snapshot(path, rules=scenario.rule_indices)
             if attrs.get("warmup_key") != want:
                 raise ValueError(f"stale key {attrs.get('warmup_key')!r}")
             # a state warmed under other rules is another state, whatever its key says (files
             # written before the rules entered the key)
             stored = (sim.system.basal_rule, sim.system.intruder_basal_rule)
-            if stored != _run_rules(spec.scenario(index)):
+            if stored != _run_rules(scenario):
                 raise ValueError(f"warmed under basal rules {stored}, the run's are "
-                                 f"{_run_rules(spec.scenario(index))}")
+                                 f"{_run_rules(scenario)}")
         except (SnapshotError, ValueError, OSError) as exc:
             logger.warning("warm start cache: discarding bad entry %s: %s", path, exc)
             path.unlink(missing_ok=True)
@@ -149,7 +154,7 @@ def start_template(spec: TaskSpec, index: int) -> Simulation:
         wall = time.perf_counter() - t0
         path.parent.mkdir(parents=True, exist_ok=True)
         save_snapshot(sim, path, {
-            "warmup_key": want, "warmup_payload": to_json(warmup_payload(spec, index)),
+            "warmup_key": want, "warmup_payload": to_json(payload),
             "warmup_wall_time_s": wall,
         })  # fmt: skip
     if not math.isfinite(sim.intruder_position[0]):
