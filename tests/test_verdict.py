@@ -179,3 +179,37 @@ def test_the_stop_windows_at_0807_are_read_from_their_run_files(tmp_path: Path) 
     stop = {r.split(" | ")[0]: re.split(r"(?<!\\) \| ", r)[col] for r in rows}
     assert "constant force: 2.0 mm in 10 s, held (by construction)" in stop["| F5"]
     assert "omega 10 and constant force, 10 s each from rest" in stop["| F4"]
+
+
+def test_the_long_windows_table_is_generated_from_their_run_files(tmp_path: Path) -> None:
+    """docs/long_runs.csv has a row per committed window in the basal study's per-run columns,
+    and is what the run files give; a table of fewer rows is refused, not written over."""
+    from agents.common.outputs import ReplaceError
+
+    path, same = LW.write_long_runs_table(DOCS, check=True)
+    assert same, "docs/long_runs.csv is stale: python -m agents.sweeps.long_windows"
+    with path.open() as f:
+        header, *rows = list(csv.reader(f))
+    with (DOCS / "basal_bd_runs.csv").open() as f:
+        assert header == next(csv.reader(f))  # the same columns
+    files = sorted(p.relative_to(DOCS).as_posix() for p in DOCS.glob(LW.LONG_RUNS))
+    assert [r[header.index("file")] for r in rows] == files
+    by = {r[header.index("sweep")]: dict(zip(header, r, strict=True)) for r in rows}
+    stop40 = by["long_runs/stop_0807"]
+    assert float(stop40["delta_t"]) == 40.0 and float(stop40["unheld_fraction"]) == 0.0
+    # under `stop` the damping channels can book a little negative work (docs/model.md, 4.2):
+    # the basal share of the dissipation is 1 to within that
+    assert float(stop40["basal_share"]) == pytest.approx(1.0, abs=0.01)
+    assert float(stop40["dt"]) == 3.2e-6
+    # a folder holding one of the windows, beside a table of all of them: refused
+    one = tmp_path / "long_runs" / "stop_0807_w10"
+    one.mkdir(parents=True)
+    shutil.copy(DOCS / "long_runs" / "stop_0807_w10" / "run.h5", one / "run.h5")
+    shutil.copy(path, tmp_path / LW.LONG_RUNS_TABLE)
+    with pytest.raises(ReplaceError, match="instead of"):
+        LW.write_long_runs_table(tmp_path)
+    assert LW.main(["--docs", str(tmp_path), "--check"]) == 1  # out of date, nothing written
+    (tmp_path / LW.LONG_RUNS_TABLE).unlink()
+    assert LW.main(["--docs", str(tmp_path)]) == 0
+    assert len(LW.long_runs_rows(tmp_path)) == 1
+    assert LW.main(["--docs", str(tmp_path), "--check"]) == 0

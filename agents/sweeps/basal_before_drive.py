@@ -25,7 +25,7 @@ RULE = "coulomb_before_drive"
 #: The sweeps of this rule (configs/sweeps/basal/), cheapest and most telling first.
 SWEEPS = (
     "bd_contrast", "bd_omega", "bd_dt_half", "bd_force", "bd_contrast_more", "bd_omega_more",
-    "bd_omega_low",
+    "bd_omega_low", "bd_omega_one",
 )  # fmt: skip
 #: Per-run quantities averaged over the packings of a point.
 MEANS = (

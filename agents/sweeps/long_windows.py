@@ -1,12 +1,15 @@
 """The long windows of docs/long_runs.md as the verdict reads them: the newest kept checkpoint of
 the 40 s ``stop`` window, the run files of the other ``stop`` windows at phi = 0.807 (omega = 10,
 a constant force) and those of the 10 s ``coulomb_before_drive`` windows. Absent files are
-skipped."""
+skipped. ``python -m agents.sweeps.long_windows`` writes the table of every window's run file,
+``docs/long_runs.csv``, with the columns of the basal study's per-run tables."""
 
 from __future__ import annotations
 
+import argparse
 import glob
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,6 +22,10 @@ LONG_STOP = Path("long_runs") / "stop_0807"
 LONG_STOP_RUNS = "long_runs/stop_0807_*/run.h5"
 #: The long `coulomb_before_drive` windows: one run file per folder.
 LONG_HOLD = "long_runs/cbd_*/run.h5"
+#: Every long window: one run file per folder of docs/long_runs/.
+LONG_RUNS = "long_runs/*/run.h5"
+#: The table of those run files (docs/), one row per file.
+LONG_RUNS_TABLE = "long_runs.csv"
 
 
 def long_stop_window(docs: str | Path) -> dict[str, float] | None:
@@ -158,8 +165,86 @@ def long_hold_text(windows: Sequence[Mapping[str, Any]]) -> str:
     return text
 
 
+def long_runs_rows(docs: str | Path) -> list[dict[str, Any]]:
+    """One row per finished, intact run file of ``docs/long_runs/*/`` in the columns of the basal
+    study's per-run tables (``docs/basal_bd_runs.csv``): ``sweep`` is the window's folder
+    (``long_runs/<name>``), ``file`` the run file's path under ``docs``, ``dt``, the drive's
+    work (J) and the basal share of the dissipation from the file itself. Other files are
+    skipped."""
+    from .run_file import load_run, validate_run_file
+
+    docs = Path(docs)
+    rows = []
+    for path in sorted(docs.glob(LONG_RUNS)):
+        row = validate_run_file(path)
+        if row is None:
+            continue
+        run = load_run(path)
+        e = run["energy"]
+        total = float(e.get("dissipated", float("nan")))
+        basal = float(e.get("dissipated_basal", float("nan")))
+        row.update(sweep=f"long_runs/{path.parent.name}", file=path.relative_to(docs).as_posix(),
+                   dt=float(run["attrs"]["dt"]),
+                   drive_work=float(e.get("drive_work", float("nan"))),
+                   basal_share=basal / total if total > 0 else float("nan"))  # fmt: skip
+        rows.append(row)
+    return rows
+
+
+def write_long_runs_table(docs: str | Path, check: bool = False) -> tuple[Path, bool]:
+    """Write ``docs/long_runs.csv`` from :func:`long_runs_rows` (atomically; refusing a table of
+    fewer rows than the one there, as the study's other tables do); with ``check``, write
+    nothing. Returns the path and whether the table on disk was up to date."""
+    import csv
+    import io
+
+    from ..common.outputs import refuse_fewer_rows
+    from .basal_study import PART_RUN_FIELDS
+    from .sweep import write_text_atomic
+
+    path = Path(docs) / LONG_RUNS_TABLE
+    rows = long_runs_rows(docs)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(PART_RUN_FIELDS), extrasaction="ignore",
+                       lineterminator="\n")  # fmt: skip
+    w.writeheader()
+    w.writerows(rows)
+    text = buf.getvalue()
+    same = path.is_file() and path.read_text() == text
+    if not check and not same:
+        refuse_fewer_rows(path, len(rows))
+        write_text_atomic(path, text)
+    return path, same
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m agents.sweeps.long_windows",
+                                description="the table of the long windows' run files")
+    p.add_argument("--docs", default="docs", help="the folder holding long_runs/ (default docs)")
+    p.add_argument("--check", action="store_true",
+                   help="exit 1 if the table is not up to date; write nothing")  # fmt: skip
+    args = p.parse_args(argv)
+    from ..common.outputs import ReplaceError
+
+    try:
+        path, same = write_long_runs_table(args.docs, check=args.check)
+    except ReplaceError as exc:
+        print(f"{p.prog}: {exc}", file=sys.stderr)
+        return 2
+    if args.check:
+        print(f"{path}: {'up to date' if same else 'out of date'}")
+        return 0 if same else 1
+    print(f"{path}: {'unchanged' if same else 'written'}")
+    return 0
+
+
 __all__ = [
-    "LONG_HOLD", "LONG_STOP", "LONG_STOP_RUNS", "drive_label", "long_hold_text",
+    "LONG_HOLD", "LONG_RUNS", "LONG_RUNS_TABLE", "LONG_STOP", "LONG_STOP_RUNS", "drive_label",
+    "long_hold_text", "long_runs_rows", "write_long_runs_table",
     "long_hold_windows", "long_stop_runs", "long_stop_runs_creep_text", "long_stop_runs_held_text",
     "long_stop_window",
 ]  # fmt: skip
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
