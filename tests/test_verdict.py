@@ -212,4 +212,5 @@ def test_the_long_windows_table_is_generated_from_their_run_files(tmp_path: Path
     (tmp_path / LW.LONG_RUNS_TABLE).unlink()
     assert LW.main(["--docs", str(tmp_path)]) == 0
     assert len(LW.long_runs_rows(tmp_path)) == 1
+    assert LW.plot_long_runs(tmp_path).stat().st_size > 0  # the figure, from the run file
     assert LW.main(["--docs", str(tmp_path), "--check"]) == 0

@@ -217,12 +217,67 @@ def write_long_runs_table(docs: str | Path, check: bool = False) -> tuple[Path, 
     return path, same
 
 
+#: The figure of the long windows' progress (docs/figures/).
+LONG_RUNS_FIGURE = "long_windows.png"
+
+
+def plot_long_runs(docs: str | Path, path: str | Path | None = None) -> Path:
+    """The x-progress of every long window against time (log-log), from the run files: the
+    ``coulomb_before_drive`` windows coloured by phi (a dot at each first breakout), and the
+    ``stop`` windows (a dashed line where the packing kept its growth's stress). Written to
+    ``path`` (default ``docs/figures/long_windows.png``)."""
+    from ..common.figures import colormap, subplots
+    from .run_file import load_run
+
+    docs = Path(docs)
+    path = Path(path) if path is not None else docs / "figures" / LONG_RUNS_FIGURE
+    fig, (left, right) = subplots(1, 2, figsize=(10, 4), sharey=True)
+    cmap = colormap("viridis")
+    for f in sorted(docs.glob(LONG_RUNS)):
+        run = load_run(f)
+        spec, series = run["spec"], run["intruder"]
+        t, dx = series["time"][1:], series["x"][1:] - series["x"][0]
+        keep = dx > 0  # log axes: the samples before the first forward step are left out
+        phi = float(spec["packing_fraction"])
+        if spec.get("basal_rule") == "coulomb_before_drive":
+            color = cmap((phi - 0.755) / 0.055)
+            left.loglog(t[keep], dx[keep], color=color, lw=1, label=f"phi {phi:g}")
+            tb = float(run["metrics"].get("first_breakout_time", float("nan")))
+            if math.isfinite(tb) and tb > 0:
+                left.loglog([tb], [np.interp(tb, t, np.maximum(dx, 1e-12))], "o", color=color,
+                            ms=4)  # fmt: skip
+        else:
+            stressed = "relax_steps" in (spec.get("packing_protocol") or {})
+            label = f"phi {phi:g}, " + (drive_label({"omega": spec["omega"],
+                     "policy": spec["policy"]}) if not stressed else "kept stress")  # fmt: skip
+            n_relaxed = sum(ln.get_linestyle() == "-" for ln in right.lines)
+            color = (cmap((phi - 0.755) / 0.055) if stressed
+                     else ("k", "tab:red", "tab:purple", "tab:brown")[n_relaxed % 4])  # fmt: skip
+            right.loglog(t[keep], dx[keep], "--" if stressed else "-", lw=1, color=color,
+                         label=label)  # fmt: skip
+    for ax, title in ((left, "coulomb_before_drive, omega 20 (dots: first breakout)"),
+                      (right, "stop (dashed: packing kept its growth's stress)")):  # fmt: skip
+        ax.set_xlabel("t (s)")
+        ax.set_title(title, fontsize=9)
+        if ax.lines:
+            handles, labels = ax.get_legend_handles_labels()
+            uniq = dict(zip(labels, handles, strict=True))
+            ax.legend(uniq.values(), uniq.keys(), fontsize=7)
+    left.set_ylabel("x - x0 (m)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    return path
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.sweeps.long_windows",
                                 description="the table of the long windows' run files")
     p.add_argument("--docs", default="docs", help="the folder holding long_runs/ (default docs)")
     p.add_argument("--check", action="store_true",
                    help="exit 1 if the table is not up to date; write nothing")  # fmt: skip
+    p.add_argument("--figure", action="store_true",
+                   help=f"also draw figures/{LONG_RUNS_FIGURE} from the run files")  # fmt: skip
     args = p.parse_args(argv)
     from ..common.outputs import ReplaceError
 
@@ -235,12 +290,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{path}: {'up to date' if same else 'out of date'}")
         return 0 if same else 1
     print(f"{path}: {'unchanged' if same else 'written'}")
+    if args.figure:
+        print(f"wrote {plot_long_runs(args.docs)}")
     return 0
 
 
 __all__ = [
     "LONG_HOLD", "LONG_RUNS", "LONG_RUNS_TABLE", "LONG_STOP", "LONG_STOP_RUNS", "drive_label",
-    "long_hold_text", "long_runs_rows", "write_long_runs_table",
+    "long_hold_text", "long_runs_rows", "plot_long_runs", "write_long_runs_table",
     "long_hold_windows", "long_stop_runs", "long_stop_runs_creep_text", "long_stop_runs_held_text",
     "long_stop_window",
 ]  # fmt: skip
