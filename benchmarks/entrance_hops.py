@@ -47,6 +47,31 @@ libraries are not project frames, a project function they call back is). Counted
 * **preset loads** (``load_config``) and **validations** of a configuration;
 * **evals**: module-level code run (an import, or pydantic evaluating an annotation string in a
   module's namespace when it builds a validation type): not calls, so not stops.
+
+A second count, the **visits** rule (``--rule visits`` prints it; the JSON always holds it under
+``visits``), follows the entrance the way one reads it call by call, each function once
+(:class:`Visits`). It is the rule that reproduces tracker issue 32's count of ``execute`` at
+e026b55 (24 modules, 63 stops, 8 climbs, 39 returns to a module already left):
+
+* the entrance is its own call only: for ``execute`` the call of
+  :func:`agents.sweeps.run.execute` (the RunSpec is built before it, untraced); for ``cli run``
+  ``agents.cli.main``; for ``gym.make`` every project call (the env's constructor, ``reset``,
+  ``step`` and ``close``, each a root at depth 0);
+* a call is **followed** when its caller (the nearest project frame below it) was followed, it is
+  the first call of its function (module and qualified name) in the entrance, it is a function of
+  the source (not generated code, such as a dataclass's ``__init__``, nor a lambda, comprehension
+  or generator expression: :data:`UNREAD`) and it lies at most :data:`VISIT_DEPTH` (6) project
+  frames below the entrance's; a call not followed is not followed into either;
+* the followed calls, in call order, are the modules visited: each followed call in another
+  module than the previous followed call's is a **stop** (the entrance's own call is the first);
+  **modules** the distinct modules, **revisits** the stops into a module already visited, and
+  **climbs** the stops whose package is higher (``dem_core`` < ``undulate_env`` < ``agents``) than
+  the previous followed call's: back up, after the calls below have returned, or a call back;
+* ``sequence`` lists each stop (``module.function``), ``stops_by_module`` counts them per module.
+
+The depth bound and the exclusions are what reproduce the issue's four numbers together at
+e026b55 (without the bound: 26 modules, 78 stops, 8 climbs, 52 revisits); they make the count a
+reading of the code's first path through the entrance, not a census of its calls.
 """
 
 from __future__ import annotations
@@ -93,6 +118,14 @@ VALIDATIONS = ("_validate",)
 RUN_ARGS = {"packing_fraction": KNOBS["packing_fraction"], "omega": 100.0, "F0": 0.8,
             "basal_rule": KNOBS["basal_rule"], "time_cap": 1e-4}  # fmt: skip
 QUICK = {"growth_stages": 20, "steps_per_stage": 200, "relax_steps": 2000}
+#: The visits rule (see the docstring): how deep it follows, what it does not read, where each
+#: entrance begins (None: at every project call), and the packages from lowest to highest.
+VISIT_DEPTH = 6
+UNREAD = ("<lambda>", "<listcomp>", "<dictcomp>", "<setcomp>", "<genexpr>")
+VISIT_ROOTS: dict[str, tuple[str, str] | None] = {
+    "execute": ("agents.sweeps.run", "execute"), "cli run": ("agents.cli", "main"),
+    "gym.make": None,
+}  # fmt: skip
 
 
 def layer(module: str) -> int:
@@ -129,11 +162,74 @@ def _holds(value: Any, wanted: Any, depth: int = 0) -> bool:
     return False
 
 
+class Visits:
+    """The visits rule's counts of one entrance (see the module docstring)."""
+
+    def __init__(self, root: tuple[str, str] | None = None, depth: int = VISIT_DEPTH) -> None:
+        self.root = root
+        self.depth = depth
+        self.active = root is None
+        self.done = False
+        self.followed: list[bool] = []  # per project frame on the stack: followed
+        self.seen: set[tuple[str, str]] = set()
+        self.visited: set[str] = set()
+        self.previous: str | None = None
+        self.stops = self.revisits = self.climbs = 0
+        self.sequence: list[str] = []
+        self.by_module: dict[str, int] = {}
+
+    def event(self, event: str, module: str, qual: str, name: str, filename: str) -> None:
+        """One call or return of a project function (``<module>`` code excluded)."""
+        if self.done:
+            return
+        if event == "return":
+            if self.active and self.followed:
+                self.followed.pop()
+                if self.root is not None and not self.followed:
+                    self.done = True
+            return
+        if not self.active:
+            if (module, name) != self.root:
+                return
+            self.active = True
+        first = (module, qual) not in self.seen
+        self.seen.add((module, qual))
+        read = filename != "<string>" and name not in UNREAD
+        follow = (not self.followed or self.followed[-1]) and first and read
+        follow = follow and len(self.followed) <= self.depth
+        self.followed.append(follow)
+        if not follow or module == self.previous:
+            return
+        self.stops += 1
+        self.sequence.append(f"{module}.{qual}")
+        self.by_module[module] = self.by_module.get(module, 0) + 1
+        if module in self.visited:
+            self.revisits += 1
+        if self.previous is not None and _package(module) > _package(self.previous):
+            self.climbs += 1
+        self.visited.add(module)
+        self.previous = module
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "stops": self.stops, "modules": len(self.visited), "revisits": self.revisits,
+            "climbs": self.climbs, "depth": self.depth,
+            "stops_by_module": dict(sorted(self.by_module.items(), key=lambda kv: -kv[1])),
+            "sequence": self.sequence,
+        }  # fmt: skip
+
+
+def _package(module: str) -> int:
+    return PROJECT.index(module.split(".")[0])
+
+
 class Trace:
     """The counts of one traced call (see the module docstring)."""
 
-    def __init__(self, knobs: Mapping[str, Any], from_preset: frozenset[str] = frozenset()) -> None:
+    def __init__(self, knobs: Mapping[str, Any], from_preset: frozenset[str] = frozenset(),
+                 visits_root: tuple[str, str] | None = None) -> None:
         self.knobs = dict(knobs)
+        self.visits = Visits(visits_root)
         self.from_preset = from_preset
         self.stack: list[str] = []
         #: per frame on the stack: its qualified name, the settings whose checker it is, and for
@@ -158,6 +254,9 @@ class Trace:
             if event == "call":
                 self.evals += 1
             return
+        code = frame.f_code
+        qual = getattr(code, "co_qualname", code.co_name)
+        self.visits.event(event, module, qual, code.co_name, code.co_filename)
         if event == "return":
             if self.stack:
                 self.stack.pop()
@@ -168,8 +267,6 @@ class Trace:
         caller = self.stack[-1] if self.stack else None
         self.stack.append(module)
         self.calls += 1
-        code = frame.f_code
-        qual = getattr(code, "co_qualname", code.co_name)
         if self.before_kernel is None and (module, code.co_name) == KERNEL_STEP:
             self.before_kernel = self.stops
         if code.co_name in LOADS:
@@ -233,6 +330,7 @@ class Trace:
             "stops_by_module": dict(sorted(self.by_module.items(), key=lambda kv: -kv[1])),
             "stops_by_phase": dict(sorted(self.by_phase.items(), key=lambda kv: -kv[1])),
             "knobs": {n: {**k, "modules": len(k["modules"])} for n, k in self.knob.items()},
+            "visits": self.visits.summary(),
         }  # fmt: skip
 
 
@@ -288,7 +386,7 @@ def trace_one(name: str, cache: Path, out: Path, traced: bool) -> dict[str, Any]
         with redirect_stdout(io.StringIO()):
             call()
         return None
-    trace = Trace(KNOBS, FROM_PRESET[name])
+    trace = Trace(KNOBS, FROM_PRESET[name], VISIT_ROOTS[name])
     sys.setprofile(trace)
     try:
         with redirect_stdout(io.StringIO()):
@@ -316,6 +414,16 @@ def measure(names: list[str]) -> dict[str, Any]:
     return results
 
 
+def visits_table(results: Mapping[str, Any]) -> str:
+    cols = ("stops", "modules", "revisits", "climbs")
+    lines = [f"{'entrance':<10}" + "".join(f"{c:>10}" for c in cols) + "  most stops"]
+    for name, r in results.items():
+        v = r["visits"]
+        top = ", ".join(f"{m} {n}" for m, n in list(v["stops_by_module"].items())[:4])
+        lines.append(f"{name:<10}" + "".join(f"{v[c]:>10}" for c in cols) + f"  {top}")
+    return "\n".join(lines)
+
+
 def table(results: Mapping[str, Any]) -> str:
     cols = ("stops", "stops_before_kernel", "module_changes", "modules", "revisits", "climbs",
             "preset_loads", "config_validations")  # fmt: skip
@@ -335,6 +443,9 @@ def table(results: Mapping[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--json", action="store_true", help="print the counts as JSON")
+    p.add_argument("--rule", choices=("calls", "visits"), default="calls",
+                   help="the table's count: every call into another module (calls), or the "
+                   "modules visited, each function once (visits; see the docstring)")
     p.add_argument("--entrance", action="append", choices=sorted(ENTRANCES),
                    help="trace only this entrance (repeatable; default all)")
     p.add_argument("--one", choices=sorted(ENTRANCES), help=argparse.SUPPRESS)
@@ -347,7 +458,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result))
         return 0
     results = measure(args.entrance or list(ENTRANCES))
-    print(json.dumps(results, indent=1) if args.json else table(results))
+    shown = visits_table(results) if args.rule == "visits" else table(results)
+    print(json.dumps(results, indent=1) if args.json else shown)
     return 0
 
 
