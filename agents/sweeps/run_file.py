@@ -153,76 +153,78 @@ _GZ = {"compression": "gzip", "shuffle": True}
 def write_run_file(path: str | os.PathLike[str], record: RunRecord) -> None:
     """Write ``record`` to ``path`` (format version 2), atomically: never half-written.
 
-    The file is built in memory and written out at once, as
+    The file is built in memory from its layout (:func:`run_layout`, written by
+    :func:`dem_core.storage.h5md.write_layout` in one call) and written out at once, as
     :func:`dem_core.support.files.write_hdf5_atomic` does (a full disk is one ``OSError`` naming
-    ``path``); the groups are written here, not in a callback of the lower layer.
+    ``path``).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    layout = run_layout(record)
     buffer = io.BytesIO()
     with h5py.File(buffer, "w") as f:
-        _write_groups(f, record)
+        h5md.write_layout(f, layout)
     write_bytes_atomic(path, buffer.getbuffer())
 
 
-def _write_groups(f: h5py.File, record: RunRecord) -> None:
-    """The H5MD groups of the module docstring, then the root attributes, ``complete`` last."""
-    attrs = record.attrs
-    h5md.write_header(f, attrs["code_version"])
-    _write_intruder(f, record)
-    _write_bodies(f, record)
-    _write_observables(f, record)
-    for k, v in attrs.items():
-        f.attrs[k] = np.asarray(v, dtype=np.float64) if isinstance(v, (list, tuple)) else v
-    f.attrs["content_sha256"] = record.content_sha256
-    f.attrs["complete"] = True  # last: a file without it is not a finished run
+def run_layout(record: RunRecord) -> h5md.Layout:
+    """The run file as data: the H5MD groups of the module docstring, then the root attributes
+    (lists as float64 arrays), ``content_sha256`` and, last, ``complete``."""
+    attrs = {k: np.asarray(v, dtype=np.float64) if isinstance(v, (list, tuple)) else v
+             for k, v in record.attrs.items()}  # fmt: skip
+    attrs["content_sha256"] = record.content_sha256
+    attrs["complete"] = True  # last: a file without it is not a finished run
+    groups = (_intruder_group(record), _bodies_group(record), *_observables_groups(record))
+    return h5md.Layout(record.attrs["code_version"], groups, attrs)
 
 
-def _write_intruder(f: h5py.File, record: RunRecord) -> None:
+def _intruder_group(record: RunRecord) -> h5md.Group:
     """``particles/intruder``: the vector series (shape (T, 1 body, 2)) on one step/time axis."""
     series = record.intruder
-    intruder = f.create_group("particles/intruder")
-    h5md.write_box(intruder, record.box)
-    # one sampling: the vectors on the first element's step/time axis, linked by the others
     elements = [(name, np.stack([series[kx], series[ky]], axis=-1)[:, None, :], unit, _GZ)
                 for name, kx, ky, unit in _INTRUDER_VECTORS]  # fmt: skip
     elements.append(("basal_held", series["held"][:, None], None, {}))
-    h5md.write_sampling(intruder, elements, step=series["step"], time=series["time"])
-    intruder.attrs["sample_every"] = record.attrs["sample_every"]
+    return h5md.Group(
+        "particles/intruder", box=h5md.Box(record.box),
+        samplings=[h5md.Sampling(elements, step=series["step"], time=series["time"])],
+        attrs={"sample_every": record.attrs["sample_every"]},
+    )  # fmt: skip
 
 
-def _write_bodies(f: h5py.File, record: RunRecord) -> None:
+def _bodies_group(record: RunRecord) -> h5md.Group:
     """``particles/all``: one frame of every body's position; radius and species."""
     final, attrs = record.final, record.attrs
-    body = f.create_group("particles/all")
-    h5md.write_box(body, record.box)
     value = np.stack([final["x"], final["y"]], axis=-1)[None]  # (1 frame, N, 2)
-    h5md.write_series(body, "position", value, "m", step=[attrs["steps"]],
-                      time=[attrs["physical_time"]], **_GZ)  # fmt: skip
-    h5md.write_fixed_elements(body, [("radius", final["radius"], "m", _GZ),
-                                     ("species", final["kind"], None, _GZ)])  # fmt: skip
+    position = h5md.Sampling([("position", value, "m", _GZ)], step=[attrs["steps"]],
+                             time=[attrs["physical_time"]])  # fmt: skip
+    fixed = [("radius", final["radius"], "m", _GZ), ("species", final["kind"], None, _GZ)]
+    return h5md.Group("particles/all", box=h5md.Box(record.box), samplings=[position],
+                      fixed=fixed)  # fmt: skip
 
 
-def _write_observables(f: h5py.File, record: RunRecord) -> None:
+def _observables_groups(record: RunRecord) -> tuple[h5md.Group, ...]:
     """``observables``: the near-intruder series and histogram, the metrics, the ledger."""
-    contacts, attrs = record.contacts, record.attrs
-    near = f.create_group("observables/intruder")
+    contacts, attrs, energy = record.contacts, record.attrs, record.energy
     position = np.stack([contacts["x"], contacts["y"]], axis=-1)
-    elements = [("position", position, "m", _GZ),
-                *((name, contacts[key], unit, _GZ) for name, key, unit in _NEAR_INTRUDER)]
-    h5md.write_sampling(near, elements, step=contacts["step"], time=contacts["time"])
-    near.attrs["sector_radius"] = attrs["sector_radius"]
-    near.attrs["z_radius"] = attrs["z_radius"]
-    near.attrs["n_sectors"] = N_SECTORS
-    h5md.write_fixed_elements(near, [
-        ("speed_histogram_counts", record.histogram_counts, None, {}),
-        ("speed_histogram_edges", record.histogram_edges, "m s-1", {}),
-    ])  # fmt: skip
-    h5md.write_scalars(f.create_group("observables/metrics"), record.metrics, M.METRIC_UNITS)
-    energy = record.energy
+    elements = [
+        ("position", position, "m", _GZ),
+        *((name, contacts[key], unit, _GZ) for name, key, unit in _NEAR_INTRUDER),
+    ]
+    near = h5md.Group(
+        "observables/intruder",
+        samplings=[h5md.Sampling(elements, step=contacts["step"], time=contacts["time"])],
+        fixed=[("speed_histogram_counts", record.histogram_counts, None, {}),
+               ("speed_histogram_edges", record.histogram_edges, "m s-1", {})],
+        attrs={"sector_radius": attrs["sector_radius"], "z_radius": attrs["z_radius"],
+               "n_sectors": N_SECTORS},
+    )  # fmt: skip
     # the ledger's entries are energies (J) but the relative balance error
-    units = {k: "1" if k.startswith("relative") else "J" for k in energy}
-    h5md.write_scalars(f.create_group("observables/energy"), energy, units)
+    energy_units = {k: "1" if k.startswith("relative") else "J" for k in energy}
+    return (
+        near,
+        h5md.Group("observables/metrics", scalars=record.metrics, units=M.METRIC_UNITS),
+        h5md.Group("observables/energy", scalars=energy, units=energy_units),
+    )
 
 
 # ------------------------------------------------------------------------------ reading
@@ -330,6 +332,7 @@ __all__ = [
     "label",
     "load_run",
     "plain",
+    "run_layout",
     "series_arrays",
     "summary_row",
     "validate_run_file",

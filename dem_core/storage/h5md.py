@@ -15,6 +15,7 @@ from __future__ import annotations
 import getpass
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import h5py
@@ -156,6 +157,63 @@ def write_scalars(group: h5py.Group, values: Mapping[str, Any], units: Mapping[s
         write_fixed(group, name, v, units.get(name))
 
 
+@dataclass(frozen=True)
+class Sampling:
+    """Time-dependent elements sampled together on one ``step``/``time`` axis
+    (:func:`write_sampling`)."""
+
+    elements: Sequence[Element]
+    step: Any
+    time: Any
+
+
+@dataclass(frozen=True)
+class Box:
+    """A particles group's ``box`` (:func:`write_box`): its walls (None: none)."""
+
+    walls: tuple[float, float, float, float] | None
+
+
+@dataclass(frozen=True)
+class Group:
+    """One group of a file's :class:`Layout`, at ``path``: its box (a particles group's), its
+    samplings, fixed elements, scalar observables (with ``units``) and attributes, written in
+    that order."""
+
+    path: str
+    box: Box | None = None
+    samplings: Sequence[Sampling] = ()
+    fixed: Sequence[Element] = ()
+    scalars: Mapping[str, Any] = field(default_factory=dict)
+    units: Mapping[str, str | None] = field(default_factory=dict)
+    attrs: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A whole H5MD file as data: the header's creator version, the groups in order, then the
+    root attributes in order (:func:`write_layout`)."""
+
+    creator_version: str
+    groups: Sequence[Group]
+    attrs: Mapping[str, Any] = field(default_factory=dict)
+
+
+def write_layout(f: h5py.File, layout: Layout) -> None:
+    """Write ``layout`` into ``f``: the ``/h5md`` header, each group, the root attributes."""
+    write_header(f, layout.creator_version)
+    for spec in layout.groups:
+        group = f.create_group(spec.path)
+        if spec.box is not None:
+            write_box(group, spec.box.walls)
+        for sampling in spec.samplings:
+            write_sampling(group, sampling.elements, step=sampling.step, time=sampling.time)
+        write_fixed_elements(group, spec.fixed)
+        write_scalars(group, spec.scalars, spec.units)
+        group.attrs.update(spec.attrs)
+    f.attrs.update(layout.attrs)
+
+
 def missing_units(group: h5py.Group, counts: frozenset[str] = frozenset()) -> list[str]:
     """Datasets under ``group`` of a float type without a ``unit`` (``step`` and names in
     ``counts`` excepted): the physical quantities a file leaves unlabelled."""
@@ -175,6 +233,10 @@ def missing_units(group: h5py.Group, counts: frozenset[str] = frozenset()) -> li
 __all__ = [
     "AUTHOR_ENV",
     "CREATOR",
+    "Box",
+    "Group",
+    "Layout",
+    "Sampling",
     "H5MD_VERSION",
     "STATE_UNITS",
     "author",
@@ -186,6 +248,7 @@ __all__ = [
     "write_fixed",
     "write_fixed_elements",
     "write_header",
+    "write_layout",
     "write_scalars",
     "write_sampling",
     "write_series",
