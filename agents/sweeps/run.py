@@ -412,35 +412,30 @@ class _Run:
     def sample_intruder(self) -> None:
         """Append one intruder sample: position, velocity, drive, contact and resultant forces,
         and whether basal friction holds it."""
-        sim, intr = self.sim, self.intr
-        x, y = sim.intruder_position
-        vx, vy = sim.intruder_velocity
-        fhx, fhy = sim.drive_force()
-        fcx, fcy = obs.intruder_contact_force(sim)
-        bx, by, held = M.basal_force(fhx + fcx, fhy + fcy, vx, vy, *self.basal, fhx, fhy)
-        row = (sim.time - self.t0, x, y, vx, vy, fhx, fhy, fcx, fcy, fhx + fcx + bx, fhy + fcy + by)
+        s, intr = obs.intruder_sample(self.sim), self.intr
+        fhx, fhy, fcx, fcy = s.fhx, s.fhy, s.fcx, s.fcy
+        bx, by, held = M.basal_force(fhx + fcx, fhy + fcy, s.vx, s.vy, *self.basal, fhx, fhy)
+        row = (self.sim.time - self.t0, s.x, s.y, s.vx, s.vy, fhx, fhy, fcx, fcy,
+               fhx + fcx + bx, fhy + fcy + by)  # fmt: skip
         for k, v in zip(INTRUDER_SERIES, row, strict=True):
             intr[k].append(float(v))
-        intr["step"].append(sim.state.step - self.step0)
+        intr["step"].append(self.sim.state.step - self.step0)
         intr["held"].append(bool(held))
 
     def sample_contacts(self) -> None:
         """Append one sample of the near-intruder observables (contact forces computed once)."""
         sim, cont = self.sim, self.cont
         c = sim.intruder_position
+        near = obs.near_intruder_sample(sim, c, SECTOR_RADIUS * self.d_int, Z_RADIUS * self.d_int,
+                                        N_SECTORS)  # fmt: skip
         cont["time"].append(sim.time - self.t0)
         cont["step"].append(sim.state.step - self.step0)
         cont["x"].append(c[0])
         cont["y"].append(c[1])
-        r = SECTOR_RADIUS * self.d_int
-        f = obs.contact_forces(sim)
-        sectors = obs.contact_force_sectors(sim, c, r, N_SECTORS, forces=f)
-        cont["sectors"].append(np.asarray(sectors, dtype=np.float64))
-        cont["grain_contacts"].append(int(obs.grain_contacts_within(sim, c, r, forces=f)))
-        # clipped to the box: a circle reaching past a wall is not diluted by the outside
-        phi_local = obs.local_packing_fraction(sim, c, r, clip_to_box=True)
-        cont["local_packing_fraction"].append(float(phi_local))
-        cont["Z"].append(float(obs.coordination_number(sim, c, Z_RADIUS * self.d_int, forces=f)))
+        cont["sectors"].append(np.asarray(near.sectors, dtype=np.float64))
+        cont["grain_contacts"].append(int(near.grain_contacts))
+        cont["local_packing_fraction"].append(float(near.local_packing_fraction))
+        cont["Z"].append(float(near.Z))
 
     def check_intruder(self) -> str | None:
         """The outcome the last intruder sample ends the run with, None to go on."""

@@ -13,6 +13,7 @@ Public API (stable; used by the env and by the sweep metrics):
 
 - :func:`contact_forces` -> :class:`ContactForces` (one row per touching pair or wall contact)
 - :func:`intruder_contact_force` -> ``(fx, fy)``, the resultant contact force on the intruder
+- :func:`intruder_sample`, :func:`near_intruder_sample`: a run's two samplings, each read at once
 - :func:`local_packing_fraction`, :func:`coordination_number`, :func:`grain_contacts_within`,
   :func:`contact_force_sectors`
 
@@ -419,6 +420,56 @@ def intruder_contact_force(
     )
 
 
+@dataclass(frozen=True)
+class IntruderSample:
+    """One reading of the intruder (:func:`intruder_sample`): position (m), velocity (m/s), the
+    drive force and the resultant contact force from grains and walls (N)."""
+
+    x: float
+    y: float
+    vx: float
+    vy: float
+    fhx: float
+    fhy: float
+    fcx: float
+    fcy: float
+
+
+def intruder_sample(sim: Simulation) -> IntruderSample:
+    """The intruder's position, velocity, drive force and contact force, read at once."""
+    x, y = sim.intruder_position
+    vx, vy = sim.intruder_velocity
+    fhx, fhy = sim.drive_force()
+    fcx, fcy = intruder_contact_force(sim)
+    return IntruderSample(x, y, vx, vy, fhx, fhy, fcx, fcy)
+
+
+@dataclass(frozen=True)
+class NearIntruderSample:
+    """One reading of the near-intruder observables (:func:`near_intruder_sample`)."""
+
+    sectors: np.ndarray  # summed |F| of the grain-grain contacts per sector (N)
+    grain_contacts: int
+    local_packing_fraction: float  # clipped to the box
+    Z: float
+
+
+def near_intruder_sample(
+    sim: Simulation, center, radius: float, z_radius: float, n_sectors: int = N_SECTORS
+) -> NearIntruderSample:
+    """The near-intruder observables around ``center``, the contact forces computed once: the
+    force sectors and grain-grain contacts within ``radius``, the local packing fraction within
+    ``radius`` clipped to the box (a circle reaching past a wall is not diluted by the outside),
+    the coordination number within ``z_radius``."""
+    f = contact_forces(sim)
+    return NearIntruderSample(
+        sectors=contact_force_sectors(sim, center, radius, n_sectors, forces=f),
+        grain_contacts=grain_contacts_within(sim, center, radius, forces=f),
+        local_packing_fraction=local_packing_fraction(sim, center, radius, clip_to_box=True),
+        Z=coordination_number(sim, center, z_radius, forces=f),
+    )
+
+
 def _centre(center) -> tuple[float, float]:
     cx, cy = (float(v) for v in center)
     if not (math.isfinite(cx) and math.isfinite(cy)):
@@ -520,6 +571,8 @@ __all__ = [
     "WALL_Y_HI",
     "WALL_Y_LO",
     "ContactForces",
+    "IntruderSample",
+    "NearIntruderSample",
     "body_forces",
     "circle_box_area",
     "circle_overlap_area",
@@ -529,6 +582,8 @@ __all__ = [
     "grain_contacts_within",
     "intruder_contact_force",
     "intruder_diameter",
+    "intruder_sample",
     "local_packing_fraction",
+    "near_intruder_sample",
     "neighbourhood_kernel",
 ]
