@@ -21,7 +21,7 @@ import pytest
 
 from agents.cli import main
 from agents.sweeps import checkpoint as ckpt
-from agents.sweeps.run import RunInterrupted, RunSpec, execute
+from agents.sweeps.run import RunInterrupted, RunSpec, execute, steps_of
 
 ROOT = Path(__file__).resolve().parent.parent
 DT = 3.2e-6  # the small preset's time step
@@ -104,7 +104,7 @@ def test_cut_after_a_checkpoint_and_resumed_is_bitwise_the_same_run(spec, tmp_pa
     assert [r["step"] for r in resumes(cut)] == [6250]
     assert_same_run(whole, cut)
     # when the run has ended only its newest checkpoint is left: the state at the cap
-    assert [k for k, _ in ckpt.checkpoints(ck.directory)] == [ckpt.steps_of(0.0301, DT)]
+    assert [k for k, _ in ckpt.checkpoints(ck.directory)] == [steps_of(0.0301, DT)]
 
 
 def test_resume_is_bitwise_with_a_policy_and_jam_detector_that_change_state(
@@ -158,7 +158,7 @@ def test_a_finished_run_extends_to_a_longer_cap_bitwise(spec, tmp_path) -> None:
     ck = ckpt.Checkpointing(directory=str(tmp_path / "ck"), final=True, minutes=None)
     short = tmp_path / "short.h5"
     execute(spec, short, checkpoint=ck)
-    cap = ckpt.steps_of(spec.time_cap, DT)
+    cap = steps_of(spec.time_cap, DT)
     assert [k for k, _ in ckpt.checkpoints(ck.directory)] == [cap]
     # the same cap again from its final state (as if its file were lost): only the cap's own
     # sample is redone
@@ -303,7 +303,7 @@ def test_a_sweep_extends_to_a_longer_cap_from_its_runs_final_states(
     assert result.computed == 1 and not result.failed
     run_sweep(sweep(0.03), fresh, **quiet)
     (spec,) = sweep(0.03).specs()
-    assert resumes(out / spec.filename)[0]["step"] == ckpt.steps_of(0.02, DT)
+    assert resumes(out / spec.filename)[0]["step"] == steps_of(0.02, DT)
     assert not resumes(fresh / spec.filename)
     assert_same_run(fresh / spec.filename, out / spec.filename)
 

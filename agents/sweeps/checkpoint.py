@@ -21,7 +21,6 @@ Runs with the same settings but different time caps therefore share their checkp
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import sys
@@ -305,11 +304,6 @@ def prune(directory: str | os.PathLike[str], keep: int) -> None:
             path.unlink()
         except FileNotFoundError:
             pass
-
-
-def steps_of(time_s: float, dt: float) -> int:
-    """A physical time cap in steps, as :func:`agents.sweeps.run.execute` counts it."""
-    return int(math.ceil(time_s / dt - 1e-9))
 
 
 __all__ = [

@@ -33,6 +33,7 @@ import dataclasses
 import datetime as _dt
 import functools
 import json
+import math
 import os
 import re
 import sys
@@ -304,36 +305,41 @@ def _prepare(
     and time step, the policy's drive set, the jam detector started, the series empty (or the
     checkpoint's)."""
     scenario = spec.scenario  # the preset loaded and every setting checked, once
-    cap_steps = ckpt.steps_of(spec.time_cap, scenario.time_step)
+    cap_steps = steps_of(spec.time_cap, scenario.time_step)
     identity = spec.identity()
     if ck is not None and Path(ck.directory).is_dir():
         clean_temp_files(ck.directory)  # a checkpoint half-written by a process that died
     start = ckpt.latest(ck.directory, identity, cap_steps) if resume and ck else None
-    policy = make_policy(spec.policy, spec.omega, spec.F0)
     intr: dict[str, list] = {k: [] for k in (*INTRUDER_SERIES, "step", "held")}
     cont: dict[str, list] = {k: [] for k in (*CONTACT_SERIES, "step", "sectors")}
+    # the start: the simulation, its step, time and intruder x, the wall time spent before it
     if start is None:
         t_wall0 = time.perf_counter()
         sim = _start_from_packing(spec, progress)
         packing_wall = time.perf_counter() - t_wall0
-        policy.reset(sim)
         step0, t0, x0 = sim.state.step, sim.time, sim.intruder_position[0]
         wall_before, resumes = 0.0, []
     else:
         sim = start.sim  # rule and time step are the run's: they are part of the snapshot
         sc = start.scalars
         packing_wall = float(sc["packing_wall_time_s"])
-        policy.restore(sc["policy"])  # not reset: that would set the drive's phase afresh
         step0, t0, x0 = int(sc["step0"]), float(sc["t0"]), float(sc["x0"])
         ckpt.restore_series(start, intr, cont)
         wall_before, resumes = float(sc["wall_time_s"]), _resumes(start)
-    system = sim.system
-    i, b = system.intruder, system.bodies
+    # the controls: the policy (its drive set) and the jam detector, each started or restored
     target_x = float(scenario.config.intruder.target_x)
+    policy = make_policy(spec.policy, spec.omega, spec.F0)
+    if start is None:
+        policy.reset(sim)
+    else:
+        policy.restore(start.scalars["policy"])  # not reset: that would set the drive's phase
     jam = M.JamDetector(spec.jam_window, spec.jam_min_progress, 1.0 if target_x >= x0 else -1.0)
     jam.reset(t0, x0)
     if start is not None:
         jam.restore(start.scalars["jam"])
+    # the intruder's size and basal friction, as the samples read them
+    system = sim.system
+    i, b = system.intruder, system.bodies
     basal = (
         float(b.mass[i]), system.gravity, float(b.basal_static[i]), float(b.basal_dynamic[i]),
         system.speed_threshold, system.intruder_basal_rule_index,  # resolved with the System
@@ -344,6 +350,11 @@ def _prepare(
         target_x=target_x, basal=basal, intr=intr, cont=cont, packing_wall=packing_wall,
         wall_before=wall_before, resumes=resumes,
     )  # fmt: skip
+
+
+def steps_of(time_s: float, dt: float) -> int:
+    """A physical time cap in steps, as :func:`execute` counts it."""
+    return int(math.ceil(time_s / dt - 1e-9))
 
 
 def _start_from_packing(spec: RunSpec, progress: Progress | None) -> Simulation:
@@ -560,34 +571,35 @@ def _metrics(run: _Run) -> dict[str, Any]:
     sim, step0 = run.sim, run.step0
     series = series_arrays(run.intr)
     contacts = contact_arrays(run.cont)
+    # what the simulation holds at the end: the energy ledger, the kernel's per-step log, bodies
+    report, log, system = sim.energy(), sim.driven_log(), sim.system
+    energy = report.as_dict()
+    b = system.bodies
+    final = {"x": sim.state.x.copy(), "y": sim.state.y.copy(), "radius": b.radius.copy(),
+             "kind": b.kind.copy()}  # fmt: skip
+    # the metrics of the series, of the ledger and of the log
     met = M.run_metrics(*(series[k] for k in INTRUDER_SERIES))
     speed = M.speed(series["vx"], series["vy"])
     counts, edges = M.speed_histogram(speed, run.spec.histogram_bins)
-    energy = sim.energy().as_dict()
     duration = met["delta_t"]
     met["W_applied_ledger"] = energy["drive_work"] / duration if duration > 0 else float("nan")
     met["energy_balance_error"] = energy["relative_balance_error"]
-    log = sim.driven_log()
     met["first_breakout_time"] = (
-        (log.first_fast_step - step0) * sim.system.dt if log.first_fast_step >= 0
-        else float("nan")
-    )  # fmt: skip
+        (log.first_fast_step - step0) * system.dt if log.first_fast_step >= 0 else float("nan")
+    )
     met["unheld_fraction"] = log.unheld_fraction
     met["max_speed_per_step"] = log.max_speed
-    met.update(M.burst_statistics(series["time"], speed, sim.system.speed_threshold))
+    met.update(M.burst_statistics(series["time"], speed, system.speed_threshold))
     if contacts["time"].size:
         met["mean_grain_contacts"] = float(np.mean(contacts["grain_contacts"]))
         met["mean_local_packing_fraction"] = float(np.mean(contacts["local_packing_fraction"]))
         met["mean_Z"] = float(np.mean(contacts["Z"]))
     else:
         met.update(mean_grain_contacts=np.nan, mean_local_packing_fraction=np.nan, mean_Z=np.nan)
-    b = sim.system.bodies
-    final = {"x": sim.state.x.copy(), "y": sim.state.y.copy(), "radius": b.radius.copy(),
-             "kind": b.kind.copy()}  # fmt: skip
     return {
         "metrics": met, "energy": energy, "intruder": series, "contacts": contacts,
         "histogram_counts": counts, "histogram_edges": edges, "final": final,
-        "box": sim.system.box,
+        "box": system.box,
     }  # fmt: skip
 
 
@@ -673,6 +685,7 @@ __all__ = [
     "is_reduced_domain",
     "label",
     "load_run",
+    "steps_of",
     "summary_row",
     "validate_run_file",
 ]
