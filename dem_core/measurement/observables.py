@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -420,8 +421,7 @@ def intruder_contact_force(
     )
 
 
-@dataclass(frozen=True)
-class IntruderSample:
+class IntruderSample(NamedTuple):
     """One reading of the intruder (:func:`intruder_sample`): position (m), velocity (m/s), the
     drive force and the resultant contact force from grains and walls (N)."""
 
@@ -444,8 +444,7 @@ def intruder_sample(sim: Simulation) -> IntruderSample:
     return IntruderSample(x, y, vx, vy, fhx, fhy, fcx, fcy)
 
 
-@dataclass(frozen=True)
-class NearIntruderSample:
+class NearIntruderSample(NamedTuple):
     """One reading of the near-intruder observables (:func:`near_intruder_sample`)."""
 
     sectors: np.ndarray  # summed |F| of the grain-grain contacts per sector (N)

@@ -15,8 +15,8 @@ from __future__ import annotations
 import getpass
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from types import MappingProxyType
+from typing import Any, NamedTuple
 
 import h5py
 import numpy as np
@@ -157,8 +157,10 @@ def write_scalars(group: h5py.Group, values: Mapping[str, Any], units: Mapping[s
         write_fixed(group, name, v, units.get(name))
 
 
-@dataclass(frozen=True)
-class Sampling:
+_EMPTY: Mapping[str, Any] = MappingProxyType({})
+
+
+class Sampling(NamedTuple):
     """Time-dependent elements sampled together on one ``step``/``time`` axis
     (:func:`write_sampling`)."""
 
@@ -167,15 +169,13 @@ class Sampling:
     time: Any
 
 
-@dataclass(frozen=True)
-class Box:
+class Box(NamedTuple):
     """A particles group's ``box`` (:func:`write_box`): its walls (None: none)."""
 
     walls: tuple[float, float, float, float] | None
 
 
-@dataclass(frozen=True)
-class Group:
+class Group(NamedTuple):
     """One group of a file's :class:`Layout`, at ``path``: its box (a particles group's), its
     samplings, fixed elements, scalar observables (with ``units``) and attributes, written in
     that order."""
@@ -184,19 +184,18 @@ class Group:
     box: Box | None = None
     samplings: Sequence[Sampling] = ()
     fixed: Sequence[Element] = ()
-    scalars: Mapping[str, Any] = field(default_factory=dict)
-    units: Mapping[str, str | None] = field(default_factory=dict)
-    attrs: Mapping[str, Any] = field(default_factory=dict)
+    scalars: Mapping[str, Any] = _EMPTY
+    units: Mapping[str, str | None] = _EMPTY
+    attrs: Mapping[str, Any] = _EMPTY
 
 
-@dataclass(frozen=True)
-class Layout:
+class Layout(NamedTuple):
     """A whole H5MD file as data: the header's creator version, the groups in order, then the
     root attributes in order (:func:`write_layout`)."""
 
     creator_version: str
     groups: Sequence[Group]
-    attrs: Mapping[str, Any] = field(default_factory=dict)
+    attrs: Mapping[str, Any] = _EMPTY
 
 
 def write_layout(f: h5py.File, layout: Layout) -> None:
