@@ -3,18 +3,20 @@
 :func:`execute` runs a :class:`RunSpec` (defaults: :mod:`dem_core.configuration.run_defaults`) in
 named phases, each a function below it:
 
-1. **prepare** (:func:`_prepare`): the packing (:func:`dem_core.preparation.cache.cached_packing`)
-   or the checkpoint resumed from, under the run's basal rules and time step; the policy sets the
-   drive (the sinusoid once, with phase 0: exactly the paper's Eq. 3); the jam detector starts;
-2. **sample** (:func:`_sample_intruder`, :func:`_sample_contacts`): the intruder every
-   ``sample_every`` steps (default 125 = 0.4 ms): position, velocity, drive force F_h, contact
-   force F_c (grains + walls), resultant F_res = F_h + F_c + basal friction; the near-intruder
-   observables every ``contact_every`` steps (default 375 = 1.2 ms, the paper's storage
-   interval): summed grain-grain contact force per angular sector and the number of grain-grain
-   contacts within 2.5 d_int, the local packing fraction within 2.5 d_int (the disk area inside
-   the circle over the part of the circle inside the box) and the coordination number Z within
-   2 d_int (:mod:`dem_core.measurement.observables`);
-3. **step loop** (:func:`_step_loop`): from one step at which something is due to the next, the
+1. **prepare** (:func:`_prepare`): the start, the packing
+   (:func:`dem_core.preparation.cache.cached_packing`) or the checkpoint resumed from, under the
+   run's basal rules and time step; then the controls: the policy sets the drive (the sinusoid
+   once, with phase 0: exactly the paper's Eq. 3), the jam detector starts;
+2. **sample** (``_Run.sample_intruder``, ``_Run.sample_contacts``, each one reading of
+   :func:`dem_core.measurement.observables.intruder_sample` and ``near_intruder_sample``): the
+   intruder every ``sample_every`` steps (default 125 = 0.4 ms): position, velocity, drive force
+   F_h, contact force F_c (grains + walls), resultant F_res = F_h + F_c + basal friction; the
+   near-intruder observables every ``contact_every`` steps (default 375 = 1.2 ms, the paper's
+   storage interval): summed grain-grain contact force per angular sector and the number of
+   grain-grain contacts within 2.5 d_int, the local packing fraction within 2.5 d_int (the disk
+   area inside the circle over the part of the circle inside the box) and the coordination number Z
+   within 2 d_int (:mod:`dem_core.measurement.observables`);
+3. **step loop** (``_Run.step_loop``): from one step at which something is due to the next, the
    policy called every ``control_steps`` steps, checkpoints between; the run stops at the first
    intruder sample at which x_f is reached, the run is declared jammed
    (:class:`dem_core.measurement.jam.JamDetector`; the after-jam policy switches to the sinusoid
@@ -22,8 +24,9 @@ named phases, each a function below it:
 4. **metrics** (:func:`_metrics`), 5. **attributes** (:func:`_attributes`: every parameter, the
    code version, the honest labels ``reduced_domain``, not the paper's box and Table III counts,
    and ``time_capped``, ended by the cap and not by x_f or a jam), 6. **write**
-   (:func:`agents.sweeps.run_file.write_run_file`: never half-written; the layout and its readers
-   are :mod:`agents.sweeps.run_file`).
+   (:func:`agents.sweeps.run_file.write_run_file`: never half-written; the layout, handed to
+   :func:`dem_core.storage.h5md.write_layout` as data, and its readers are
+   :mod:`agents.sweeps.run_file`).
 """
 
 from __future__ import annotations
