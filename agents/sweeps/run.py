@@ -3,18 +3,20 @@
 :func:`execute` runs a :class:`RunSpec` (defaults: :mod:`dem_core.configuration.run_defaults`) in
 named phases, each a function below it:
 
-1. **prepare** (:func:`_prepare`): the packing (:func:`dem_core.preparation.cache.cached_packing`)
-   or the checkpoint resumed from, under the run's basal rules and time step; the policy sets the
-   drive (the sinusoid once, with phase 0: exactly the paper's Eq. 3); the jam detector starts;
-2. **sample** (:func:`_sample_intruder`, :func:`_sample_contacts`): the intruder every
-   ``sample_every`` steps (default 125 = 0.4 ms): position, velocity, drive force F_h, contact
-   force F_c (grains + walls), resultant F_res = F_h + F_c + basal friction; the near-intruder
-   observables every ``contact_every`` steps (default 375 = 1.2 ms, the paper's storage
-   interval): summed grain-grain contact force per angular sector and the number of grain-grain
-   contacts within 2.5 d_int, the local packing fraction within 2.5 d_int (the disk area inside
-   the circle over the part of the circle inside the box) and the coordination number Z within
-   2 d_int (:mod:`dem_core.measurement.observables`);
-3. **step loop** (:func:`_step_loop`): from one step at which something is due to the next, the
+1. **prepare** (:func:`_prepare`): the start, the packing
+   (:func:`dem_core.preparation.cache.cached_packing`) or the checkpoint resumed from, under the
+   run's basal rules and time step; then the controls: the policy sets the drive (the sinusoid
+   once, with phase 0: exactly the paper's Eq. 3), the jam detector starts;
+2. **sample** (``_Run.sample_intruder``, ``_Run.sample_contacts``, each one reading of
+   :func:`dem_core.measurement.observables.intruder_sample` and ``near_intruder_sample``): the
+   intruder every ``sample_every`` steps (default 125 = 0.4 ms): position, velocity, drive force
+   F_h, contact force F_c (grains + walls), resultant F_res = F_h + F_c + basal friction; the
+   near-intruder observables every ``contact_every`` steps (default 375 = 1.2 ms, the paper's
+   storage interval): summed grain-grain contact force per angular sector and the number of
+   grain-grain contacts within 2.5 d_int, the local packing fraction within 2.5 d_int (the disk
+   area inside the circle over the part of the circle inside the box) and the coordination number Z
+   within 2 d_int (:mod:`dem_core.measurement.observables`);
+3. **step loop** (``_Run.step_loop``): from one step at which something is due to the next, the
    policy called every ``control_steps`` steps, checkpoints between; the run stops at the first
    intruder sample at which x_f is reached, the run is declared jammed
    (:class:`dem_core.measurement.jam.JamDetector`; the after-jam policy switches to the sinusoid
@@ -22,8 +24,9 @@ named phases, each a function below it:
 4. **metrics** (:func:`_metrics`), 5. **attributes** (:func:`_attributes`: every parameter, the
    code version, the honest labels ``reduced_domain``, not the paper's box and Table III counts,
    and ``time_capped``, ended by the cap and not by x_f or a jam), 6. **write**
-   (:func:`agents.sweeps.run_file.write_run_file`: never half-written; the layout and its readers
-   are :mod:`agents.sweeps.run_file`).
+   (:func:`agents.sweeps.run_file.write_run_file`: never half-written; the layout, handed to
+   :func:`dem_core.storage.h5md.write_layout` as data, and its readers are
+   :mod:`agents.sweeps.run_file`).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ import dataclasses
 import datetime as _dt
 import functools
 import json
+import math
 import os
 import re
 import sys
@@ -304,36 +308,41 @@ def _prepare(
     and time step, the policy's drive set, the jam detector started, the series empty (or the
     checkpoint's)."""
     scenario = spec.scenario  # the preset loaded and every setting checked, once
-    cap_steps = ckpt.steps_of(spec.time_cap, scenario.time_step)
+    cap_steps = steps_of(spec.time_cap, scenario.time_step)
     identity = spec.identity()
     if ck is not None and Path(ck.directory).is_dir():
         clean_temp_files(ck.directory)  # a checkpoint half-written by a process that died
     start = ckpt.latest(ck.directory, identity, cap_steps) if resume and ck else None
-    policy = make_policy(spec.policy, spec.omega, spec.F0)
     intr: dict[str, list] = {k: [] for k in (*INTRUDER_SERIES, "step", "held")}
     cont: dict[str, list] = {k: [] for k in (*CONTACT_SERIES, "step", "sectors")}
+    # the start: the simulation, its step, time and intruder x, the wall time spent before it
     if start is None:
         t_wall0 = time.perf_counter()
         sim = _start_from_packing(spec, progress)
         packing_wall = time.perf_counter() - t_wall0
-        policy.reset(sim)
         step0, t0, x0 = sim.state.step, sim.time, sim.intruder_position[0]
         wall_before, resumes = 0.0, []
     else:
         sim = start.sim  # rule and time step are the run's: they are part of the snapshot
         sc = start.scalars
         packing_wall = float(sc["packing_wall_time_s"])
-        policy.restore(sc["policy"])  # not reset: that would set the drive's phase afresh
         step0, t0, x0 = int(sc["step0"]), float(sc["t0"]), float(sc["x0"])
         ckpt.restore_series(start, intr, cont)
         wall_before, resumes = float(sc["wall_time_s"]), _resumes(start)
-    system = sim.system
-    i, b = system.intruder, system.bodies
+    # the controls: the policy (its drive set) and the jam detector, each started or restored
     target_x = float(scenario.config.intruder.target_x)
+    policy = make_policy(spec.policy, spec.omega, spec.F0)
+    if start is None:
+        policy.reset(sim)
+    else:
+        policy.restore(start.scalars["policy"])  # not reset: that would set the drive's phase
     jam = M.JamDetector(spec.jam_window, spec.jam_min_progress, 1.0 if target_x >= x0 else -1.0)
     jam.reset(t0, x0)
     if start is not None:
         jam.restore(start.scalars["jam"])
+    # the intruder's size and basal friction, as the samples read them
+    system = sim.system
+    i, b = system.intruder, system.bodies
     basal = (
         float(b.mass[i]), system.gravity, float(b.basal_static[i]), float(b.basal_dynamic[i]),
         system.speed_threshold, system.intruder_basal_rule_index,  # resolved with the System
@@ -344,6 +353,11 @@ def _prepare(
         target_x=target_x, basal=basal, intr=intr, cont=cont, packing_wall=packing_wall,
         wall_before=wall_before, resumes=resumes,
     )  # fmt: skip
+
+
+def steps_of(time_s: float, dt: float) -> int:
+    """A physical time cap in steps, as :func:`execute` counts it."""
+    return int(math.ceil(time_s / dt - 1e-9))
 
 
 def _start_from_packing(spec: RunSpec, progress: Progress | None) -> Simulation:
@@ -412,35 +426,30 @@ class _Run:
     def sample_intruder(self) -> None:
         """Append one intruder sample: position, velocity, drive, contact and resultant forces,
         and whether basal friction holds it."""
-        sim, intr = self.sim, self.intr
-        x, y = sim.intruder_position
-        vx, vy = sim.intruder_velocity
-        fhx, fhy = sim.drive_force()
-        fcx, fcy = obs.intruder_contact_force(sim)
-        bx, by, held = M.basal_force(fhx + fcx, fhy + fcy, vx, vy, *self.basal, fhx, fhy)
-        row = (sim.time - self.t0, x, y, vx, vy, fhx, fhy, fcx, fcy, fhx + fcx + bx, fhy + fcy + by)
+        s, intr = obs.intruder_sample(self.sim), self.intr
+        fhx, fhy, fcx, fcy = s.fhx, s.fhy, s.fcx, s.fcy
+        bx, by, held = M.basal_force(fhx + fcx, fhy + fcy, s.vx, s.vy, *self.basal, fhx, fhy)
+        row = (self.sim.time - self.t0, s.x, s.y, s.vx, s.vy, fhx, fhy, fcx, fcy,
+               fhx + fcx + bx, fhy + fcy + by)  # fmt: skip
         for k, v in zip(INTRUDER_SERIES, row, strict=True):
             intr[k].append(float(v))
-        intr["step"].append(sim.state.step - self.step0)
+        intr["step"].append(self.sim.state.step - self.step0)
         intr["held"].append(bool(held))
 
     def sample_contacts(self) -> None:
         """Append one sample of the near-intruder observables (contact forces computed once)."""
         sim, cont = self.sim, self.cont
         c = sim.intruder_position
+        near = obs.near_intruder_sample(sim, c, SECTOR_RADIUS * self.d_int, Z_RADIUS * self.d_int,
+                                        N_SECTORS)  # fmt: skip
         cont["time"].append(sim.time - self.t0)
         cont["step"].append(sim.state.step - self.step0)
         cont["x"].append(c[0])
         cont["y"].append(c[1])
-        r = SECTOR_RADIUS * self.d_int
-        f = obs.contact_forces(sim)
-        sectors = obs.contact_force_sectors(sim, c, r, N_SECTORS, forces=f)
-        cont["sectors"].append(np.asarray(sectors, dtype=np.float64))
-        cont["grain_contacts"].append(int(obs.grain_contacts_within(sim, c, r, forces=f)))
-        # clipped to the box: a circle reaching past a wall is not diluted by the outside
-        phi_local = obs.local_packing_fraction(sim, c, r, clip_to_box=True)
-        cont["local_packing_fraction"].append(float(phi_local))
-        cont["Z"].append(float(obs.coordination_number(sim, c, Z_RADIUS * self.d_int, forces=f)))
+        cont["sectors"].append(np.asarray(near.sectors, dtype=np.float64))
+        cont["grain_contacts"].append(int(near.grain_contacts))
+        cont["local_packing_fraction"].append(float(near.local_packing_fraction))
+        cont["Z"].append(float(near.Z))
 
     def check_intruder(self) -> str | None:
         """The outcome the last intruder sample ends the run with, None to go on."""
@@ -565,34 +574,35 @@ def _metrics(run: _Run) -> dict[str, Any]:
     sim, step0 = run.sim, run.step0
     series = series_arrays(run.intr)
     contacts = contact_arrays(run.cont)
+    # what the simulation holds at the end: the energy ledger, the kernel's per-step log, bodies
+    report, log, system = sim.energy(), sim.driven_log(), sim.system
+    energy = report.as_dict()
+    b = system.bodies
+    final = {"x": sim.state.x.copy(), "y": sim.state.y.copy(), "radius": b.radius.copy(),
+             "kind": b.kind.copy()}  # fmt: skip
+    # the metrics of the series, of the ledger and of the log
     met = M.run_metrics(*(series[k] for k in INTRUDER_SERIES))
     speed = M.speed(series["vx"], series["vy"])
     counts, edges = M.speed_histogram(speed, run.spec.histogram_bins)
-    energy = sim.energy().as_dict()
     duration = met["delta_t"]
     met["W_applied_ledger"] = energy["drive_work"] / duration if duration > 0 else float("nan")
     met["energy_balance_error"] = energy["relative_balance_error"]
-    log = sim.driven_log()
     met["first_breakout_time"] = (
-        (log.first_fast_step - step0) * sim.system.dt if log.first_fast_step >= 0
-        else float("nan")
-    )  # fmt: skip
+        (log.first_fast_step - step0) * system.dt if log.first_fast_step >= 0 else float("nan")
+    )
     met["unheld_fraction"] = log.unheld_fraction
     met["max_speed_per_step"] = log.max_speed
-    met.update(M.burst_statistics(series["time"], speed, sim.system.speed_threshold))
+    met.update(M.burst_statistics(series["time"], speed, system.speed_threshold))
     if contacts["time"].size:
         met["mean_grain_contacts"] = float(np.mean(contacts["grain_contacts"]))
         met["mean_local_packing_fraction"] = float(np.mean(contacts["local_packing_fraction"]))
         met["mean_Z"] = float(np.mean(contacts["Z"]))
     else:
         met.update(mean_grain_contacts=np.nan, mean_local_packing_fraction=np.nan, mean_Z=np.nan)
-    b = sim.system.bodies
-    final = {"x": sim.state.x.copy(), "y": sim.state.y.copy(), "radius": b.radius.copy(),
-             "kind": b.kind.copy()}  # fmt: skip
     return {
         "metrics": met, "energy": energy, "intruder": series, "contacts": contacts,
         "histogram_counts": counts, "histogram_edges": edges, "final": final,
-        "box": sim.system.box,
+        "box": system.box,
     }  # fmt: skip
 
 
@@ -678,6 +688,7 @@ __all__ = [
     "is_reduced_domain",
     "label",
     "load_run",
+    "steps_of",
     "summary_row",
     "validate_run_file",
 ]

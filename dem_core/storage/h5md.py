@@ -15,7 +15,8 @@ from __future__ import annotations
 import getpass
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from types import MappingProxyType
+from typing import Any, NamedTuple
 
 import h5py
 import numpy as np
@@ -156,6 +157,62 @@ def write_scalars(group: h5py.Group, values: Mapping[str, Any], units: Mapping[s
         write_fixed(group, name, v, units.get(name))
 
 
+_EMPTY: Mapping[str, Any] = MappingProxyType({})
+
+
+class Sampling(NamedTuple):
+    """Time-dependent elements sampled together on one ``step``/``time`` axis
+    (:func:`write_sampling`)."""
+
+    elements: Sequence[Element]
+    step: Any
+    time: Any
+
+
+class Box(NamedTuple):
+    """A particles group's ``box`` (:func:`write_box`): its walls (None: none)."""
+
+    walls: tuple[float, float, float, float] | None
+
+
+class Group(NamedTuple):
+    """One group of a file's :class:`Layout`, at ``path``: its box (a particles group's), its
+    samplings, fixed elements, scalar observables (with ``units``) and attributes, written in
+    that order."""
+
+    path: str
+    box: Box | None = None
+    samplings: Sequence[Sampling] = ()
+    fixed: Sequence[Element] = ()
+    scalars: Mapping[str, Any] = _EMPTY
+    units: Mapping[str, str | None] = _EMPTY
+    attrs: Mapping[str, Any] = _EMPTY
+
+
+class Layout(NamedTuple):
+    """A whole H5MD file as data: the header's creator version, the groups in order, then the
+    root attributes in order (:func:`write_layout`)."""
+
+    creator_version: str
+    groups: Sequence[Group]
+    attrs: Mapping[str, Any] = _EMPTY
+
+
+def write_layout(f: h5py.File, layout: Layout) -> None:
+    """Write ``layout`` into ``f``: the ``/h5md`` header, each group, the root attributes."""
+    write_header(f, layout.creator_version)
+    for spec in layout.groups:
+        group = f.create_group(spec.path)
+        if spec.box is not None:
+            write_box(group, spec.box.walls)
+        for sampling in spec.samplings:
+            write_sampling(group, sampling.elements, step=sampling.step, time=sampling.time)
+        write_fixed_elements(group, spec.fixed)
+        write_scalars(group, spec.scalars, spec.units)
+        group.attrs.update(spec.attrs)
+    f.attrs.update(layout.attrs)
+
+
 def missing_units(group: h5py.Group, counts: frozenset[str] = frozenset()) -> list[str]:
     """Datasets under ``group`` of a float type without a ``unit`` (``step`` and names in
     ``counts`` excepted): the physical quantities a file leaves unlabelled."""
@@ -175,6 +232,10 @@ def missing_units(group: h5py.Group, counts: frozenset[str] = frozenset()) -> li
 __all__ = [
     "AUTHOR_ENV",
     "CREATOR",
+    "Box",
+    "Group",
+    "Layout",
+    "Sampling",
     "H5MD_VERSION",
     "STATE_UNITS",
     "author",
@@ -186,6 +247,7 @@ __all__ = [
     "write_fixed",
     "write_fixed_elements",
     "write_header",
+    "write_layout",
     "write_scalars",
     "write_sampling",
     "write_series",
