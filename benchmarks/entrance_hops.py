@@ -50,7 +50,7 @@ libraries are not project frames, a project function they call back is). Counted
 
 A second count, the **visits** rule (``--rule visits`` prints it; the JSON always holds it under
 ``visits``), follows the entrance the way one reads it call by call, each function once
-(:class:`Visits`). It is the rule that reproduces tracker issue 32's count of ``execute`` at
+(:class:`Visits`). It is the rule that reproduces a code review's count of ``execute`` at
 e026b55 (24 modules, 63 stops, 8 climbs, 39 returns to a module already left):
 
 * the entrance is its own call only: for ``execute`` the call of
