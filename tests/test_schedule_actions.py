@@ -141,12 +141,12 @@ def test_a_residual_base_is_checked_key_by_key(change, message) -> None:
 
 
 def test_a_misspelt_residual_key_in_a_training_file_is_named() -> None:
-    from agents.rl.train import ConfigError, _set, load_train_config
+    from agents.rl.train import ConfigError, load_train_config, set_entry
 
     raw = {"env_id": "GranularIntruder-v1",
            "env_kwargs": {"action_mode": "schedule_residual", "residual_schedule": BASE.as_dict()}}
     load_train_config(raw)
-    _set(raw, "env_kwargs.residual_schedule.amplitud=0.3")
+    set_entry(raw, "env_kwargs.residual_schedule.amplitud=0.3")
     with pytest.raises(ConfigError, match=r"env_kwargs\.residual_schedule\.amplitud: unknown key"):
         load_train_config(raw)
 

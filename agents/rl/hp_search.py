@@ -239,6 +239,8 @@ def base_config(config: str | os.PathLike[str], sets: Sequence[str] = (),
 
     from dem_core.configuration.presets import resolve
 
+    from .train import set_entry
+
     with open(resolve(config, "train")) as f:
         raw = yaml.safe_load(f) or {}
     space = space_of(raw)
@@ -254,20 +256,6 @@ def base_config(config: str | os.PathLike[str], sets: Sequence[str] = (),
                          "the unknown-force task, GranularIntruderUnknownForce-v0")  # fmt: skip
     raw["env_kwargs"] = {**(raw.get("env_kwargs") or {}), **(task_overrides or {})}
     return raw
-
-
-def set_entry(cfg: dict[str, Any], assignment: str) -> None:
-    """``--set a.b=value`` in ``cfg`` (the value parsed as YAML), as ``undulate train`` does."""
-    import yaml
-
-    key, sep, value = assignment.partition("=")
-    *parents, last = key.split(".")
-    node = cfg
-    for p in parents:
-        node = node.setdefault(p, {}) if isinstance(node, dict) else None
-    if not sep or not key or not isinstance(node, dict):
-        raise ValueError(f"--set {assignment!r}: expected KEY=VALUE, KEY an entry of a mapping")
-    node[last] = yaml.safe_load(value)
 
 
 # ------------------------------------------------------------------------------ episodes
@@ -597,7 +585,7 @@ def _run(args: argparse.Namespace) -> int:
 
 __all__ = ["SPACES", "TRAINING", "Param", "base_config", "check_budget", "check_packings",
            "main", "play_run", "recipe_params", "reference", "run_trial", "score", "search",
-           "set_entry", "space_of", "storage_url", "train_trial", "trial_config"]  # fmt: skip
+           "space_of", "storage_url", "train_trial", "trial_config"]  # fmt: skip
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -605,10 +605,10 @@ def _numba_threads() -> int:
     return int(numba.get_num_threads())
 
 
-def _set(cfg: dict[str, Any], assignment: str) -> None:
-    """``--set a.b=value`` (value parsed as YAML)."""
+def set_entry(cfg: dict[str, Any], assignment: str) -> None:
+    """``--set a.b=value`` in ``cfg`` (value parsed as YAML), for every command that takes one."""
     key, sep, value = assignment.partition("=")
-    if not sep:
+    if not sep or not key:
         raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE")
     node = cfg
     parts = key.split(".")
@@ -649,7 +649,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with open(resolve(args.config, "train")) as f:
             raw = yaml.safe_load(f) or {}
         for a in args.set:
-            _set(raw, a)
+            set_entry(raw, a)
         if args.n_timesteps is not None:
             raw["n_timesteps"] = args.n_timesteps
         if args.seed is not None:
