@@ -193,7 +193,7 @@ def test_the_long_windows_table_is_generated_from_their_run_files(tmp_path: Path
     with (DOCS / "basal_bd_runs.csv").open() as f:
         assert header == next(csv.reader(f))  # the same columns
     files = sorted(p.relative_to(DOCS).as_posix() for p in DOCS.glob(LW.LONG_RUNS))
-    assert [r[header.index("file")] for r in rows] == files
+    assert [f"{r[header.index('sweep')]}/{r[header.index('file')]}" for r in rows] == files
     by = {r[header.index("sweep")]: dict(zip(header, r, strict=True)) for r in rows}
     stop40 = by["long_runs/stop_0807"]
     assert float(stop40["delta_t"]) == 40.0 and float(stop40["unheld_fraction"]) == 0.0

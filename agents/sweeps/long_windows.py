@@ -167,27 +167,21 @@ def long_hold_text(windows: Sequence[Mapping[str, Any]]) -> str:
 
 def long_runs_rows(docs: str | Path) -> list[dict[str, Any]]:
     """One row per finished, intact run file of ``docs/long_runs/*/`` in the columns of the basal
-    study's per-run tables (``docs/basal_bd_runs.csv``): ``sweep`` is the window's folder
-    (``long_runs/<name>``), ``file`` the run file's path under ``docs``, ``dt``, the drive's
-    work (J) and the basal share of the dissipation from the file itself. Other files are
+    study's per-run tables (``docs/basal_bd_runs.csv``), their meanings too: ``sweep`` is the
+    window's folder (``long_runs/<name>``) and ``file`` the run file's name in it; ``dt``, the
+    drive's work and the basal share of the dissipation as the study adds them. Other files are
     skipped."""
-    from .run_file import load_run, validate_run_file
+    from .basal_before_drive import add_energy_shares
+    from .basal_study import _run_dt
+    from .run_file import validate_run_file
 
     docs = Path(docs)
     rows = []
     for path in sorted(docs.glob(LONG_RUNS)):
         row = validate_run_file(path)
-        if row is None:
-            continue
-        run = load_run(path)
-        e = run["energy"]
-        total = float(e.get("dissipated", float("nan")))
-        basal = float(e.get("dissipated_basal", float("nan")))
-        row.update(sweep=f"long_runs/{path.parent.name}", file=path.relative_to(docs).as_posix(),
-                   dt=float(run["attrs"]["dt"]),
-                   drive_work=float(e.get("drive_work", float("nan"))),
-                   basal_share=basal / total if total > 0 else float("nan"))  # fmt: skip
-        rows.append(row)
+        if row is not None:
+            rows.append({**row, "sweep": f"long_runs/{path.parent.name}", "dt": _run_dt(path)})
+    add_energy_shares(rows, docs)
     return rows
 
 
