@@ -346,7 +346,7 @@ def plot_v_vs_F0(rows, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _run_dt(path: Path) -> float:
+def run_dt(path: Path) -> float:
     """A run file's time step, from its attributes alone (the series are not read)."""
     if not path.is_file():
         return float("nan")
@@ -453,7 +453,7 @@ def basal_study(
     # those kept from its committed runs table), never emptied, and no committed table is
     # replaced by fewer rows: every table is checked before anything is drawn
     for r in rows:
-        r["dt"] = _run_dt(runs / r["sweep"] / str(r["file"]))
+        r["dt"] = run_dt(runs / r["sweep"] / str(r["file"]))
     legacy = with_record([r for r in rows if r["sweep"] not in (*BD.SWEEPS, *PAIR_SWEEPS)],
                          docs / "basal_study_summary.csv", runs)  # fmt: skip
     before_drive = with_record([r for r in rows if r["sweep"] in BD.SWEEPS],

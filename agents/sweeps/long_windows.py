@@ -172,7 +172,7 @@ def long_runs_rows(docs: str | Path) -> list[dict[str, Any]]:
     drive's work and the basal share of the dissipation as the study adds them. Other files are
     skipped."""
     from .basal_before_drive import add_energy_shares
-    from .basal_study import _run_dt
+    from .basal_study import run_dt
     from .run_file import validate_run_file
 
     docs = Path(docs)
@@ -180,7 +180,7 @@ def long_runs_rows(docs: str | Path) -> list[dict[str, Any]]:
     for path in sorted(docs.glob(LONG_RUNS)):
         row = validate_run_file(path)
         if row is not None:
-            rows.append({**row, "sweep": f"long_runs/{path.parent.name}", "dt": _run_dt(path)})
+            rows.append({**row, "sweep": f"long_runs/{path.parent.name}", "dt": run_dt(path)})
     add_energy_shares(rows, docs)
     return rows
 
